@@ -1,0 +1,23 @@
+//! # lda-synth
+//!
+//! Model files, an expression language, and the numeric synthesis of diagnostic observers
+//! by the logic-dynamic approach (LDA) of Filaretov, Zuev, Zhirabok and Protsenko (2017).
+//!
+//! The high-level entry points are [`Model::from_file`], [`Model::evaluate`] and
+//! [`synth::synthesize_all`]; [`check`] compares derived observers with reference ones.
+//! The lower-level pieces ([`chain`], [`nullspace`]) are public for users who want to
+//! set up their own problems.
+#![deny(missing_docs)]
+
+pub mod chain;
+pub mod check;
+pub mod error;
+pub mod expr;
+pub mod model;
+pub mod nullspace;
+pub mod report;
+pub mod synth;
+
+pub use error::{InputError, InputErrorKind, Location};
+pub use model::{Evaluated, Model, Point};
+pub use synth::{synthesize, synthesize_all, NoObserver, Observer, TermStatus};

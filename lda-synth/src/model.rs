@@ -1,0 +1,920 @@
+//! Model files: the actuator $\dot x = F(\rho)x + G(\rho)u + B(x,\rho) + E d + W w$,
+//! $y = Cx$, read from JSON and validated.
+//!
+//! The schema is documented in `models/README.md`. Validation resolves every name, keeps
+//! states out of F, G and the fault columns (they belong in B), follows named expressions
+//! down to the states they depend on, and reports every problem with the file, the JSON path
+//! and, inside an expression, the column.
+
+use crate::error::{parse_json, read_json, InputError, InputErrorKind as K};
+use crate::expr::{name_column, Expr};
+use faer::Mat;
+use indexmap::IndexMap;
+use serde::Deserialize;
+use std::collections::{BTreeSet, HashMap};
+use std::path::Path;
+
+mod raw {
+    //! The file as written, before validation.
+    use indexmap::IndexMap;
+    use serde::Deserialize;
+
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Model {
+        pub name: String,
+        #[serde(default)]
+        pub description: String,
+        #[serde(default)]
+        pub source: String,
+        pub states: Vec<Variable>,
+        #[serde(default)]
+        pub inputs: Vec<Variable>,
+        pub outputs: Vec<String>,
+        #[serde(rename = "C", default)]
+        pub c: Option<Vec<Vec<f64>>>,
+        #[serde(default)]
+        pub parameters: IndexMap<String, Quantity>,
+        #[serde(default)]
+        pub signals: IndexMap<String, Quantity>,
+        #[serde(default)]
+        pub expressions: IndexMap<String, Named>,
+        #[serde(rename = "F")]
+        pub f: Vec<Vec<Entry>>,
+        #[serde(rename = "G", default)]
+        pub g: Vec<Vec<Entry>>,
+        #[serde(rename = "B", default)]
+        pub b: Option<Vec<Entry>>,
+        pub faults: Vec<Fault>,
+        #[serde(default)]
+        pub unknown_inputs: Vec<Disturbance>,
+        #[serde(default)]
+        pub notes: Vec<String>,
+    }
+
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Variable {
+        pub name: String,
+        #[serde(default)]
+        pub unit: String,
+        #[serde(default)]
+        pub description: String,
+        #[serde(default)]
+        pub value: f64,
+    }
+
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Quantity {
+        pub value: f64,
+        #[serde(default)]
+        pub unit: String,
+        #[serde(default)]
+        pub description: String,
+        #[serde(default)]
+        pub note: String,
+    }
+
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Named {
+        pub expr: Entry,
+        #[serde(default)]
+        pub unit: String,
+        #[serde(default)]
+        pub description: String,
+    }
+
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Fault {
+        pub name: String,
+        #[serde(default)]
+        pub description: String,
+        #[serde(default)]
+        pub enters: Option<String>,
+        #[serde(default)]
+        pub column: Option<Vec<Entry>>,
+        pub size: String,
+        #[serde(default)]
+        pub unit: String,
+        pub regressor: Entry,
+    }
+
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Disturbance {
+        pub name: String,
+        #[serde(default)]
+        pub description: String,
+        #[serde(default)]
+        pub enters: Option<String>,
+        #[serde(default)]
+        pub column: Option<Vec<Entry>>,
+    }
+
+    /// A matrix entry: a JSON number or an expression string.
+    #[derive(Deserialize, Clone)]
+    #[serde(try_from = "serde_json::Value")]
+    pub struct Entry(pub String);
+
+    impl TryFrom<serde_json::Value> for Entry {
+        type Error = String;
+        fn try_from(v: serde_json::Value) -> Result<Self, String> {
+            match v {
+                serde_json::Value::Number(n) => Ok(Entry(n.to_string())),
+                serde_json::Value::String(s) => Ok(Entry(s)),
+                other => Err(format!(
+                    "expected a number or an expression string, found {other}"
+                )),
+            }
+        }
+    }
+}
+
+/// A state or an input.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Variable {
+    /// Name used in expressions.
+    pub name: String,
+    /// Physical unit.
+    pub unit: String,
+    /// One-line description.
+    pub description: String,
+    /// Operating-point value (states only; 0 by default).
+    pub value: f64,
+}
+
+/// A parameter or an exogenous signal with its operating-point value.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Quantity {
+    /// Name used in expressions.
+    pub name: String,
+    /// Value at the model's operating point.
+    pub value: f64,
+    /// Physical unit.
+    pub unit: String,
+    /// One-line description.
+    pub description: String,
+    /// Why this value was chosen, where the source does not give it.
+    pub note: String,
+}
+
+/// A parsed expression together with its source text and JSON path.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Entry {
+    /// The text as written in the file.
+    pub src: String,
+    /// The parsed expression.
+    pub expr: Expr,
+    /// JSON path of the entry (`$.F[1][0]`).
+    pub path: String,
+}
+
+/// A named intermediate expression such as H(q).
+#[derive(Debug, Clone, PartialEq)]
+pub struct NamedExpr {
+    /// Its name.
+    pub name: String,
+    /// Its definition.
+    pub entry: Entry,
+    /// Physical unit.
+    pub unit: String,
+    /// One-line description.
+    pub description: String,
+}
+
+/// A fault: an additive signal d entering the state equations through a column of E, with its
+/// physical form d = regressor · size (eq. 3).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fault {
+    /// Name (d1, d2, …).
+    pub name: String,
+    /// One-line description.
+    pub description: String,
+    /// The column of E (n entries).
+    pub column: Vec<Entry>,
+    /// The state row it enters, when given by `enters`.
+    pub row: Option<usize>,
+    /// Name of the physical change (ΔM_cfg0 …).
+    pub size: String,
+    /// Unit of the physical change.
+    pub unit: String,
+    /// The known regressor multiplying the size.
+    pub regressor: Entry,
+}
+
+/// An unknown input that every observer must be decoupled from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Disturbance {
+    /// Name.
+    pub name: String,
+    /// One-line description.
+    pub description: String,
+    /// Its column (n entries).
+    pub column: Vec<Entry>,
+}
+
+/// What a name in an expression refers to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Symbol {
+    /// State i.
+    State(usize),
+    /// Input i.
+    Input(usize),
+    /// Parameter i.
+    Parameter(usize),
+    /// Exogenous signal i.
+    Signal(usize),
+    /// Named expression i (index into `Model::expressions`, evaluation order).
+    Expression(usize),
+}
+
+/// A validated model.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// The file it was read from.
+    pub file: String,
+    /// Model name.
+    pub name: String,
+    /// What it models.
+    pub description: String,
+    /// Where the equations come from.
+    pub source: String,
+    /// The states x.
+    pub states: Vec<Variable>,
+    /// The inputs u.
+    pub inputs: Vec<Variable>,
+    /// Names of the outputs y.
+    pub outputs: Vec<String>,
+    /// The output matrix C (p × n).
+    pub c: Mat<f64>,
+    /// Parameters.
+    pub parameters: Vec<Quantity>,
+    /// Exogenous signals ρ.
+    pub signals: Vec<Quantity>,
+    /// Named expressions in evaluation order (each uses only earlier ones).
+    pub expressions: Vec<NamedExpr>,
+    /// F (n × n), entries of parameters and signals.
+    pub f: Vec<Vec<Entry>>,
+    /// G (n × m).
+    pub g: Vec<Vec<Entry>>,
+    /// B(x, ρ), one entry per state row.
+    pub b: Vec<Entry>,
+    /// The faults, one observer each.
+    pub faults: Vec<Fault>,
+    /// Unknown inputs.
+    pub unknown_inputs: Vec<Disturbance>,
+    /// Modelling decisions.
+    pub notes: Vec<String>,
+    symbols: HashMap<String, Symbol>,
+    /// States each named expression depends on (transitively), by expression index.
+    expr_states: Vec<BTreeSet<usize>>,
+}
+
+/// Values of the base symbols (parameters, signals, states) at which a model is evaluated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Point {
+    values: IndexMap<String, f64>,
+}
+
+/// A model evaluated at a point.
+#[derive(Debug, Clone)]
+pub struct Evaluated {
+    /// Every symbol's value: parameters, signals, states, then named expressions.
+    pub values: IndexMap<String, f64>,
+    /// F.
+    pub f: Mat<f64>,
+    /// G.
+    pub g: Mat<f64>,
+    /// C.
+    pub c: Mat<f64>,
+    /// E, one column per fault.
+    pub e: Mat<f64>,
+    /// W, one column per unknown input.
+    pub w: Mat<f64>,
+}
+
+impl Model {
+    /// Read and validate a model file.
+    pub fn from_file(path: &Path) -> Result<Model, InputError> {
+        let raw: raw::Model = read_json(path)?;
+        Builder::new(&path.display().to_string()).build(raw)
+    }
+
+    /// Validate a model given as JSON text; `file` names it in errors.
+    pub fn from_json_str(text: &str, file: &str) -> Result<Model, InputError> {
+        let raw: raw::Model = parse_json(text, file)?;
+        Builder::new(file).build(raw)
+    }
+
+    /// Number of states n.
+    pub fn n(&self) -> usize {
+        self.states.len()
+    }
+
+    /// Number of outputs p.
+    pub fn p(&self) -> usize {
+        self.outputs.len()
+    }
+
+    /// What `name` refers to.
+    pub fn symbol(&self, name: &str) -> Option<Symbol> {
+        self.symbols.get(name).copied()
+    }
+
+    /// Indices of the states `expr` depends on, following named expressions.
+    pub fn state_deps(&self, expr: &Expr) -> BTreeSet<usize> {
+        let mut out = BTreeSet::new();
+        for name in expr.names() {
+            match self.symbol(&name) {
+                Some(Symbol::State(i)) => {
+                    out.insert(i);
+                }
+                Some(Symbol::Expression(i)) => out.extend(self.expr_states[i].iter().copied()),
+                _ => {}
+            }
+        }
+        out
+    }
+
+    /// The model's operating point: every parameter, signal and state at its file value.
+    pub fn default_point(&self) -> Point {
+        let values = self
+            .parameters
+            .iter()
+            .chain(&self.signals)
+            .map(|q| (q.name.clone(), q.value))
+            .chain(self.states.iter().map(|s| (s.name.clone(), s.value)))
+            .collect();
+        Point { values }
+    }
+
+    /// Evaluate named expressions, F, G, C and the fault and unknown-input columns at `point`.
+    pub fn evaluate(&self, point: &Point) -> Result<Evaluated, InputError> {
+        let mut values = point.values.clone();
+        for ne in &self.expressions {
+            let v = self.eval_entry(&ne.entry, &values)?;
+            values.insert(ne.name.clone(), v);
+        }
+        let n = self.n();
+        let mat = |rows: &[Vec<Entry>], ncols: usize| -> Result<Mat<f64>, InputError> {
+            let mut m = Mat::zeros(rows.len(), ncols);
+            for (i, row) in rows.iter().enumerate() {
+                for (j, e) in row.iter().enumerate() {
+                    m[(i, j)] = self.eval_entry(e, &values)?;
+                }
+            }
+            Ok(m)
+        };
+        let columns = |cols: Vec<&Vec<Entry>>| -> Result<Mat<f64>, InputError> {
+            let mut m = Mat::zeros(n, cols.len());
+            for (j, col) in cols.iter().enumerate() {
+                for (i, e) in col.iter().enumerate() {
+                    m[(i, j)] = self.eval_entry(e, &values)?;
+                }
+            }
+            Ok(m)
+        };
+        let f = mat(&self.f, n)?;
+        let g = mat(&self.g, self.inputs.len())?;
+        let e = columns(self.faults.iter().map(|f| &f.column).collect())?;
+        let w = columns(self.unknown_inputs.iter().map(|d| &d.column).collect())?;
+        Ok(Evaluated {
+            values,
+            f,
+            g,
+            c: self.c.clone(),
+            e,
+            w,
+        })
+    }
+
+    /// Evaluate one entry with `values`; a non-finite result is an error at the entry.
+    pub fn eval_entry(&self, e: &Entry, values: &IndexMap<String, f64>) -> Result<f64, InputError> {
+        let lookup = |name: &str| values.get(name).copied();
+        let v = e.expr.eval(&lookup).map_err(|err| {
+            InputError::at(&self.file, &e.path, K::Invalid(err.to_string()))
+        })?;
+        if v.is_finite() {
+            return Ok(v);
+        }
+        let used: Vec<String> = e
+            .expr
+            .names()
+            .iter()
+            .filter_map(|n| values.get(n).map(|v| format!("{n} = {v}")))
+            .collect();
+        let detail = if used.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", used.join(", "))
+        };
+        Err(InputError::at(&self.file, &e.path, K::NonFinite { value: v, detail }))
+    }
+}
+
+impl Point {
+    /// Set a parameter, signal or state; an unknown name is an error listing the known ones.
+    pub fn set(&mut self, name: &str, value: f64) -> Result<(), InputErrorKind> {
+        if !value.is_finite() {
+            return Err(K::NonFinite {
+                value,
+                detail: format!(" (--set {name})"),
+            });
+        }
+        match self.values.get_mut(name) {
+            Some(v) => {
+                *v = value;
+                Ok(())
+            }
+            None => Err(K::UnknownName {
+                name: name.to_string(),
+                hint: suggestion(name, self.values.keys().map(String::as_str)),
+            }),
+        }
+    }
+
+    /// The value of a base symbol.
+    pub fn get(&self, name: &str) -> Option<f64> {
+        self.values.get(name).copied()
+    }
+
+    /// All base symbols with their values.
+    pub fn iter(&self) -> impl Iterator<Item = (&str, f64)> {
+        self.values.iter().map(|(k, v)| (k.as_str(), *v))
+    }
+}
+
+pub use crate::error::InputErrorKind;
+
+/// `; did you mean `x`?` for the closest known name, or the list of known names.
+pub fn suggestion<'a>(name: &str, known: impl Iterator<Item = &'a str>) -> String {
+    let known: Vec<&str> = known.collect();
+    let best = known
+        .iter()
+        .map(|k| (edit_distance(name, k), *k))
+        .min_by_key(|(d, _)| *d);
+    match best {
+        Some((d, k)) if d <= 2 || d * 3 <= name.len() => format!("; did you mean `{k}`?"),
+        _ if known.is_empty() => String::new(),
+        _ => format!("; known names: {}", known.join(", ")),
+    }
+}
+
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1];
+        for (j, cb) in b.iter().enumerate() {
+            let sub = prev[j] + usize::from(ca != *cb);
+            cur.push(sub.min(prev[j + 1] + 1).min(cur[j] + 1));
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+/// Validation of a raw model, one rule at a time.
+struct Builder {
+    file: String,
+    symbols: HashMap<String, Symbol>,
+}
+
+/// Where an expression may be used, which decides which symbols it may name.
+#[derive(Clone, Copy, PartialEq)]
+enum Context {
+    /// F, G, fault and unknown-input columns: no states, no inputs.
+    Linear,
+    /// B, regressors and named expressions: states allowed, no inputs.
+    Nonlinear,
+}
+
+impl Builder {
+    fn new(file: &str) -> Self {
+        Builder {
+            file: file.to_string(),
+            symbols: HashMap::new(),
+        }
+    }
+
+    fn err(&self, path: impl Into<String>, kind: K) -> InputError {
+        InputError::at(&self.file, path, kind)
+    }
+
+    fn declare(&mut self, name: &str, sym: Symbol, path: String) -> Result<(), InputError> {
+        if !is_identifier(name) {
+            return Err(self.err(path, K::Invalid(format!(
+                "`{name}` is not a valid name (letters, digits and `_`, not starting with a digit)"
+            ))));
+        }
+        if self.symbols.insert(name.to_string(), sym).is_some() {
+            return Err(self.err(path, K::Duplicate(name.to_string())));
+        }
+        Ok(())
+    }
+
+    fn build(mut self, raw: raw::Model) -> Result<Model, InputError> {
+        let n = raw.states.len();
+        if n == 0 {
+            return Err(self.err("$.states", K::Invalid("a model needs at least one state".into())));
+        }
+        for (i, s) in raw.states.iter().enumerate() {
+            self.declare(&s.name, Symbol::State(i), format!("$.states[{i}].name"))?;
+        }
+        for (i, s) in raw.inputs.iter().enumerate() {
+            self.declare(&s.name, Symbol::Input(i), format!("$.inputs[{i}].name"))?;
+        }
+        for (i, name) in raw.parameters.keys().enumerate() {
+            self.declare(name, Symbol::Parameter(i), format!("$.parameters.{name}"))?;
+        }
+        for (i, name) in raw.signals.keys().enumerate() {
+            self.declare(name, Symbol::Signal(i), format!("$.signals.{name}"))?;
+        }
+        let (expressions, expr_states) = self.named_expressions(&raw.expressions)?;
+        let (outputs, c) = self.outputs(&raw, n)?;
+        let m = raw.inputs.len();
+        let f = self.matrix(&raw.f, "F", n, n, &expr_states)?;
+        let g = if raw.g.is_empty() && m == 0 {
+            Vec::new()
+        } else {
+            self.matrix(&raw.g, "G", n, m, &expr_states)?
+        };
+        let b = match &raw.b {
+            Some(b) => self.vector(b, "$.B", n, Context::Nonlinear, &expr_states)?,
+            None => (0..n).map(|i| zero_entry(format!("$.B[{i}]"))).collect(),
+        };
+        let faults = self.faults(&raw, &expr_states)?;
+        let unknown_inputs = raw
+            .unknown_inputs
+            .iter()
+            .enumerate()
+            .map(|(i, d)| {
+                let path = format!("$.unknown_inputs[{i}]");
+                let (column, _) =
+                    self.column(d.enters.as_deref(), d.column.as_ref(), &path, &raw, &expr_states)?;
+                Ok(Disturbance {
+                    name: d.name.clone(),
+                    description: d.description.clone(),
+                    column,
+                })
+            })
+            .collect::<Result<_, InputError>>()?;
+        Ok(Model {
+            file: self.file.clone(),
+            name: raw.name,
+            description: raw.description,
+            source: raw.source,
+            states: raw.states.into_iter().map(variable).collect(),
+            inputs: raw.inputs.into_iter().map(variable).collect(),
+            outputs,
+            c,
+            parameters: quantities(raw.parameters),
+            signals: quantities(raw.signals),
+            expressions,
+            f,
+            g,
+            b,
+            faults,
+            unknown_inputs,
+            notes: raw.notes,
+            symbols: self.symbols,
+            expr_states,
+        })
+    }
+
+    /// Parse an entry and check each name against the symbols allowed in `ctx`.
+    fn entry(
+        &self,
+        raw: &raw::Entry,
+        path: String,
+        ctx: Context,
+        expr_states: &[BTreeSet<usize>],
+    ) -> Result<Entry, InputError> {
+        let src = raw.0.clone();
+        let expr = Expr::parse(&src).map_err(|e| {
+            InputError::at(&self.file, &path, K::Parse(e.message.clone())).with_column(e.column)
+        })?;
+        for name in expr.names() {
+            let column = name_column(&src, &name).unwrap_or(1);
+            let at = |kind| InputError::at(&self.file, &path, kind).with_column(column);
+            match self.symbols.get(&name) {
+                None => {
+                    return Err(at(K::UnknownName {
+                        hint: suggestion(&name, self.symbols.keys().map(String::as_str)),
+                        name,
+                    }))
+                }
+                Some(Symbol::Input(_)) => {
+                    return Err(at(K::Invalid(format!(
+                        "the input `{name}` may enter only through G"
+                    ))))
+                }
+                Some(Symbol::State(_)) if ctx == Context::Linear => {
+                    return Err(at(K::StateInLinearPart { state: name, via: String::new() }))
+                }
+                Some(Symbol::Expression(i)) if ctx == Context::Linear => {
+                    if let Some(&s) = expr_states.get(*i).and_then(|s| s.iter().next()) {
+                        return Err(at(K::StateInLinearPart {
+                            state: self.state_name(s),
+                            via: format!(" through `{name}`"),
+                        }));
+                    }
+                }
+                _ => {}
+            }
+        }
+        Ok(Entry { src, expr, path })
+    }
+
+    fn state_name(&self, i: usize) -> String {
+        self.symbols
+            .iter()
+            .find(|(_, s)| **s == Symbol::State(i))
+            .map(|(k, _)| k.clone())
+            .unwrap_or_default()
+    }
+
+    /// Named expressions in dependency order, with the states each depends on.
+    fn named_expressions(
+        &mut self,
+        raw: &IndexMap<String, raw::Named>,
+    ) -> Result<(Vec<NamedExpr>, Vec<BTreeSet<usize>>), InputError> {
+        // Declare first (so expressions may refer to each other), then parse, then order.
+        let names: Vec<&String> = raw.keys().collect();
+        for (i, name) in names.iter().enumerate() {
+            self.declare(name, Symbol::Expression(usize::MAX - i), format!("$.expressions.{name}"))?;
+        }
+        let parsed: Vec<NamedExpr> = raw
+            .iter()
+            .map(|(name, ne)| {
+                let entry =
+                    self.entry(&ne.expr, format!("$.expressions.{name}.expr"), Context::Nonlinear, &[])?;
+                Ok(NamedExpr {
+                    name: name.clone(),
+                    entry,
+                    unit: ne.unit.clone(),
+                    description: ne.description.clone(),
+                })
+            })
+            .collect::<Result<_, InputError>>()?;
+        let order = self.topological_order(&parsed)?;
+        let mut ordered: Vec<NamedExpr> = Vec::with_capacity(parsed.len());
+        let mut states: Vec<BTreeSet<usize>> = Vec::with_capacity(parsed.len());
+        for (pos, &i) in order.iter().enumerate() {
+            self.symbols.insert(parsed[i].name.clone(), Symbol::Expression(pos));
+        }
+        for &i in &order {
+            let mut deps = BTreeSet::new();
+            for name in parsed[i].entry.expr.names() {
+                match self.symbols.get(&name) {
+                    Some(Symbol::State(s)) => {
+                        deps.insert(*s);
+                    }
+                    Some(Symbol::Expression(j)) => deps.extend(states[*j].iter().copied()),
+                    _ => {}
+                }
+            }
+            states.push(deps);
+            ordered.push(parsed[i].clone());
+        }
+        Ok((ordered, states))
+    }
+
+    /// Kahn's algorithm over the references between named expressions.
+    fn topological_order(&self, parsed: &[NamedExpr]) -> Result<Vec<usize>, InputError> {
+        let index: HashMap<&str, usize> =
+            parsed.iter().enumerate().map(|(i, e)| (e.name.as_str(), i)).collect();
+        let uses: Vec<Vec<usize>> = parsed
+            .iter()
+            .map(|e| e.entry.expr.names().iter().filter_map(|n| index.get(n.as_str()).copied()).collect())
+            .collect();
+        let mut done = vec![false; parsed.len()];
+        let mut order = Vec::with_capacity(parsed.len());
+        while order.len() < parsed.len() {
+            let ready = (0..parsed.len()).find(|&i| !done[i] && uses[i].iter().all(|&j| done[j]));
+            match ready {
+                Some(i) => {
+                    done[i] = true;
+                    order.push(i);
+                }
+                None => {
+                    let left: Vec<&str> = (0..parsed.len())
+                        .filter(|&i| !done[i])
+                        .map(|i| parsed[i].name.as_str())
+                        .collect();
+                    let first = left.first().copied().unwrap_or_default();
+                    return Err(self.err(
+                        format!("$.expressions.{first}"),
+                        K::Cycle(left.join(" → ")),
+                    ));
+                }
+            }
+        }
+        Ok(order)
+    }
+
+    fn outputs(&self, raw: &raw::Model, n: usize) -> Result<(Vec<String>, Mat<f64>), InputError> {
+        let p = raw.outputs.len();
+        if p == 0 {
+            return Err(self.err("$.outputs", K::Invalid("a model needs at least one output".into())));
+        }
+        let Some(rows) = &raw.c else {
+            // Measured states: C selects them.
+            let mut c = Mat::zeros(p, n);
+            for (i, name) in raw.outputs.iter().enumerate() {
+                match self.symbols.get(name) {
+                    Some(Symbol::State(j)) => c[(i, *j)] = 1.0,
+                    _ => {
+                        return Err(self.err(format!("$.outputs[{i}]"), K::UnknownName {
+                            name: name.clone(),
+                            hint: format!(
+                                "; outputs name measured states unless a C matrix is given{}",
+                                suggestion(name, raw.states.iter().map(|s| s.name.as_str()))
+                            ),
+                        }))
+                    }
+                }
+            }
+            return Ok((raw.outputs.clone(), c));
+        };
+        self.check_rows(rows.len(), p, "$.C", "rows (one per output)")?;
+        let mut c = Mat::zeros(p, n);
+        for (i, row) in rows.iter().enumerate() {
+            self.check_rows(row.len(), n, &format!("$.C[{i}]"), "entries (one per state)")?;
+            if row.iter().all(|v| *v == 0.0) {
+                return Err(self.err(format!("$.C[{i}]"), K::Invalid("an output row of C is all zero".into())));
+            }
+            for (j, v) in row.iter().enumerate() {
+                c[(i, j)] = *v;
+            }
+        }
+        Ok((raw.outputs.clone(), c))
+    }
+
+    fn check_rows(&self, found: usize, expected: usize, path: &str, what: &str) -> Result<(), InputError> {
+        if found == expected {
+            return Ok(());
+        }
+        Err(self.err(path, K::Dimension {
+            expected: format!("{expected} {what}"),
+            found: found.to_string(),
+        }))
+    }
+
+    fn matrix(
+        &self,
+        rows: &[Vec<raw::Entry>],
+        name: &str,
+        nrows: usize,
+        ncols: usize,
+        expr_states: &[BTreeSet<usize>],
+    ) -> Result<Vec<Vec<Entry>>, InputError> {
+        self.check_rows(rows.len(), nrows, &format!("$.{name}"), "rows (one per state)")?;
+        rows.iter()
+            .enumerate()
+            .map(|(i, row)| {
+                let what = if name == "F" { "entries (one per state)" } else { "entries (one per input)" };
+                self.check_rows(row.len(), ncols, &format!("$.{name}[{i}]"), what)?;
+                row.iter()
+                    .enumerate()
+                    .map(|(j, e)| self.entry(e, format!("$.{name}[{i}][{j}]"), Context::Linear, expr_states))
+                    .collect()
+            })
+            .collect()
+    }
+
+    fn vector(
+        &self,
+        v: &[raw::Entry],
+        path: &str,
+        n: usize,
+        ctx: Context,
+        expr_states: &[BTreeSet<usize>],
+    ) -> Result<Vec<Entry>, InputError> {
+        self.check_rows(v.len(), n, path, "entries (one per state)")?;
+        v.iter()
+            .enumerate()
+            .map(|(i, e)| self.entry(e, format!("{path}[{i}]"), ctx, expr_states))
+            .collect()
+    }
+
+    /// The E column of a fault or unknown input: a unit vector at `enters`, or `column`.
+    fn column(
+        &self,
+        enters: Option<&str>,
+        column: Option<&Vec<raw::Entry>>,
+        path: &str,
+        raw: &raw::Model,
+        expr_states: &[BTreeSet<usize>],
+    ) -> Result<(Vec<Entry>, Option<usize>), InputError> {
+        let n = raw.states.len();
+        match (enters, column) {
+            (Some(state), None) => match self.symbols.get(state) {
+                Some(Symbol::State(r)) => {
+                    let col = (0..n)
+                        .map(|i| {
+                            let mut e = zero_entry(format!("{path}.enters"));
+                            if i == *r {
+                                e.src = "1".into();
+                                e.expr = Expr::Num(1.0);
+                            }
+                            e
+                        })
+                        .collect();
+                    Ok((col, Some(*r)))
+                }
+                _ => Err(self.err(format!("{path}.enters"), K::UnknownName {
+                    name: state.to_string(),
+                    hint: format!(
+                        "; `enters` names a state{}",
+                        suggestion(state, raw.states.iter().map(|s| s.name.as_str()))
+                    ),
+                })),
+            },
+            (None, Some(col)) => {
+                let col = self.vector(col, &format!("{path}.column"), n, Context::Linear, expr_states)?;
+                Ok((col, None))
+            }
+            _ => Err(self.err(path, K::Invalid(
+                "give exactly one of `enters` (a state name) and `column` (n entries of E)".into(),
+            ))),
+        }
+    }
+
+    fn faults(&self, raw: &raw::Model, expr_states: &[BTreeSet<usize>]) -> Result<Vec<Fault>, InputError> {
+        let mut seen = BTreeSet::new();
+        raw.faults
+            .iter()
+            .enumerate()
+            .map(|(i, f)| {
+                let path = format!("$.faults[{i}]");
+                if !seen.insert(f.name.clone()) {
+                    return Err(self.err(format!("{path}.name"), K::Duplicate(f.name.clone())));
+                }
+                let (column, row) =
+                    self.column(f.enters.as_deref(), f.column.as_ref(), &path, raw, expr_states)?;
+                let regressor =
+                    self.entry(&f.regressor, format!("{path}.regressor"), Context::Nonlinear, expr_states)?;
+                Ok(Fault {
+                    name: f.name.clone(),
+                    description: f.description.clone(),
+                    column,
+                    row,
+                    size: f.size.clone(),
+                    unit: f.unit.clone(),
+                    regressor,
+                })
+            })
+            .collect()
+    }
+}
+
+fn zero_entry(path: String) -> Entry {
+    Entry {
+        src: "0".into(),
+        expr: Expr::Num(0.0),
+        path,
+    }
+}
+
+fn is_identifier(s: &str) -> bool {
+    let mut chars = s.chars();
+    matches!(chars.next(), Some(c) if c.is_ascii_alphabetic() || c == '_')
+        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+}
+
+fn variable(v: raw::Variable) -> Variable {
+    Variable {
+        name: v.name,
+        unit: v.unit,
+        description: v.description,
+        value: v.value,
+    }
+}
+
+fn quantities(m: IndexMap<String, raw::Quantity>) -> Vec<Quantity> {
+    m.into_iter()
+        .map(|(name, q)| Quantity {
+            name,
+            value: q.value,
+            unit: q.unit,
+            description: q.description,
+            note: q.note,
+        })
+        .collect()
+}
+
+/// Deserialize helper re-exported for reference files that embed entries.
+#[derive(Deserialize, Clone, Debug)]
+#[serde(try_from = "serde_json::Value")]
+pub struct RawEntry(pub String);
+
+impl TryFrom<serde_json::Value> for RawEntry {
+    type Error = String;
+    fn try_from(v: serde_json::Value) -> Result<Self, String> {
+        raw::Entry::try_from(v).map(|e| RawEntry(e.0))
+    }
+}

@@ -1,0 +1,519 @@
+//! Numeric LDA synthesis: the least-order diagnostic observer of each fault (eq. 6–8).
+//!
+//! For k = 1, 2, …, n the chain end and the decoupling conditions $\Phi E_j = 0$ (every other
+//! fault j and every unknown input) form one homogeneous system $A_k v = 0$ in
+//! $v = [N, m_1, \dots, m_k]$ (see [`crate::chain`]). Its null space, computed on the
+//! equilibrated system so that rank decisions do not depend on units, holds every linear
+//! observer of order k. The logic-dynamic condition then decides each nonlinear row $b_r$ of B:
+//! it is *annihilated* when $\Phi_{:,r} = 0$, *admissible* when every state it depends on
+//! lies in the row space of $[\Phi; C]$ (so $B^* = \Phi B$ is a function of $(x^*, y, \rho)$),
+//! and *blocking* otherwise. The least k with a solution that sees its own fault
+//! ($\Phi E_i \ne 0$) and has no blocking term is the observer's order.
+//!
+//! **Choices.** Where the null space at the least order has more than one dimension, rows
+//! whose terms depend on unmeasured states are first annihilated where that keeps the fault
+//! visible (larger sets of rows first, then by row order), and within what remains the
+//! direction of greatest sensitivity to the own fault is taken: the leading right singular
+//! vector of $v \mapsto \Phi E_i$ on the null space. N is scaled so that its first nonzero
+//! entry is 1.
+
+use crate::chain::{shift_matrix, Chain};
+use crate::model::{Evaluated, Model};
+use crate::nullspace::{null_space_equilibrated, pinv, NullSpace, RANK_RTOL};
+use faer::Mat;
+
+/// Relative tolerance below which a computed quantity (a column of Φ, the fault's image
+/// ΦE, a reconstruction residual) counts as zero.
+pub const ZERO_RTOL: f64 = 1e-9;
+
+/// How a nonlinear row of B enters an observer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TermStatus {
+    /// $\Phi_{:,r} = 0$: the term does not enter the observer.
+    Annihilated,
+    /// The term enters, and every state it depends on is computable from $(x^*, y)$.
+    Admissible,
+    /// The term enters and depends on a state the observer cannot compute.
+    Blocking,
+}
+
+impl TermStatus {
+    /// Lower-case name for output.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TermStatus::Annihilated => "annihilated",
+            TermStatus::Admissible => "admissible",
+            TermStatus::Blocking => "blocking",
+        }
+    }
+}
+
+/// One nonlinear row of B in one observer.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Term {
+    /// State row r of B (0-based).
+    pub row: usize,
+    /// Its status.
+    pub status: TermStatus,
+    /// States the term depends on (0-based).
+    pub depends_on: Vec<usize>,
+    /// States it depends on that the observer cannot compute (blocking terms).
+    pub missing: Vec<usize>,
+}
+
+/// A state computed from the observer: $x_s = \alpha x^* + \beta y$.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reconstruction {
+    /// The state (0-based).
+    pub state: usize,
+    /// Coefficients of $x^*$ (length k).
+    pub xstar: Vec<f64>,
+    /// Coefficients of y (length p).
+    pub y: Vec<f64>,
+}
+
+/// Residuals of eq. 8, each relative, column by column, to the size of its terms (so that
+/// they do not depend on the units of the states).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Eq8Residual {
+    /// $C^*\Phi - NC$.
+    pub output: f64,
+    /// $\Phi F - F^*\Phi - M^*C$.
+    pub dynamics: f64,
+    /// $G^* - \Phi G$.
+    pub input: f64,
+}
+
+impl Eq8Residual {
+    /// The largest of the three.
+    pub fn max(&self) -> f64 {
+        self.output.max(self.dynamics).max(self.input)
+    }
+}
+
+/// A diagnostic observer of one fault at one point.
+#[derive(Debug, Clone)]
+pub struct Observer {
+    /// Index of the fault in the model.
+    pub fault: usize,
+    /// Order k.
+    pub order: usize,
+    /// N (length p), first nonzero entry 1.
+    pub n: Vec<f64>,
+    /// Φ (k × n).
+    pub phi: Mat<f64>,
+    /// F* (k × k shift).
+    pub fstar: Mat<f64>,
+    /// M* (k × p).
+    pub mstar: Mat<f64>,
+    /// G* = ΦG (k × m).
+    pub gstar: Mat<f64>,
+    /// ΦE_i, the image of the own fault (length k).
+    pub fault_image: Vec<f64>,
+    /// First chain row (0-based) where the fault enters: v − 1 in the paper's numbering.
+    pub entry_row: usize,
+    /// $f_v$, the fault's coefficient in that row.
+    pub fv: f64,
+    /// Every nonlinear row of B.
+    pub nonlinear: Vec<Term>,
+    /// The states that admissible terms need, computed from $(x^*, y)$.
+    pub reconstruction: Vec<Reconstruction>,
+    /// Residuals of eq. 8.
+    pub eq8: Eq8Residual,
+    /// Dimension of the null space of the chain and decoupling equations at this order.
+    pub null_dim: usize,
+    /// Dimension left after the chosen annihilations; > 1 means a choice was made.
+    pub feasible_dim: usize,
+    /// Rows of B annihilated by choice rather than by the decoupling itself.
+    pub annihilated_by_choice: Vec<usize>,
+    /// Smallest kept and largest dropped singular value (relative) of the final system:
+    /// the margin of the rank decision.
+    pub rank_gap: (f64, f64),
+}
+
+/// Why a fault has no observer: one line per order tried.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NoObserver {
+    /// Index of the fault.
+    pub fault: usize,
+    /// What failed at each order 1…n.
+    pub attempts: Vec<String>,
+}
+
+impl std::fmt::Display for NoObserver {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "no observer up to order {}: {}", self.attempts.len(), self.attempts.join("; "))
+    }
+}
+
+/// The observer of every fault of `model` at the evaluated point.
+pub fn synthesize_all(model: &Model, ev: &Evaluated) -> Vec<Result<Observer, NoObserver>> {
+    (0..model.faults.len()).map(|i| synthesize(model, ev, i)).collect()
+}
+
+/// The least-order observer of fault `fault`, or the reasons why there is none up to order n.
+pub fn synthesize(model: &Model, ev: &Evaluated, fault: usize) -> Result<Observer, NoObserver> {
+    let problem = Problem::new(model, ev, fault);
+    let mut attempts = Vec::new();
+    for k in 1..=model.n() {
+        match problem.at_order(k) {
+            Ok(obs) => return Ok(obs),
+            Err(why) => attempts.push(format!("order {k}: {why}")),
+        }
+    }
+    Err(NoObserver { fault, attempts })
+}
+
+/// The data of one fault's synthesis.
+struct Problem<'a> {
+    ev: &'a Evaluated,
+    fault: usize,
+    /// Columns the observer must be decoupled from (other faults, unknown inputs).
+    others: Vec<Vec<f64>>,
+    own: Vec<f64>,
+    /// Nonlinear rows of B with the states they depend on.
+    terms: Vec<(usize, Vec<usize>)>,
+    state_names: Vec<String>,
+}
+
+fn column(m: &Mat<f64>, j: usize) -> Vec<f64> {
+    (0..m.nrows()).map(|i| m[(i, j)]).collect()
+}
+
+fn unit(n: usize, r: usize) -> Vec<f64> {
+    (0..n).map(|i| if i == r { 1.0 } else { 0.0 }).collect()
+}
+
+fn stack(blocks: &[&Mat<f64>], ncols: usize) -> Mat<f64> {
+    let nrows = blocks.iter().map(|b| b.nrows()).sum();
+    let mut out = Mat::zeros(nrows, ncols);
+    let mut at = 0;
+    for b in blocks {
+        for i in 0..b.nrows() {
+            for j in 0..ncols {
+                out[(at + i, j)] = b[(i, j)];
+            }
+        }
+        at += b.nrows();
+    }
+    out
+}
+
+/// Frobenius norm.
+fn frob(m: &Mat<f64>) -> f64 {
+    let mut s = 0.0;
+    for j in 0..m.ncols() {
+        for i in 0..m.nrows() {
+            s += m[(i, j)] * m[(i, j)];
+        }
+    }
+    s.sqrt()
+}
+
+/// The leading right singular vector of `m` (the first unit vector if m has no rows).
+fn leading_right_vector(m: &Mat<f64>) -> Vec<f64> {
+    match m.svd() {
+        Ok(svd) if m.nrows() > 0 => column(&svd.V().to_owned(), 0),
+        _ => unit(m.ncols(), 0),
+    }
+}
+
+impl<'a> Problem<'a> {
+    fn new(model: &'a Model, ev: &'a Evaluated, fault: usize) -> Self {
+        let others = (0..ev.e.ncols())
+            .filter(|&j| j != fault)
+            .map(|j| column(&ev.e, j))
+            .chain((0..ev.w.ncols()).map(|j| column(&ev.w, j)))
+            .collect();
+        let terms = model
+            .b
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| !e.expr.is_zero())
+            .map(|(r, e)| (r, model.state_deps(&e.expr).into_iter().collect()))
+            .collect();
+        Problem {
+            ev,
+            fault,
+            others,
+            own: column(&ev.e, fault),
+            terms,
+            state_names: model.states.iter().map(|s| s.name.clone()).collect(),
+        }
+    }
+
+    fn n(&self) -> usize {
+        self.ev.f.nrows()
+    }
+
+    /// Whether state s is measured directly (a row of C proportional to e_s).
+    fn measured(&self, s: usize) -> bool {
+        let c = &self.ev.c;
+        (0..c.nrows()).any(|i| c[(i, s)] != 0.0 && (0..c.ncols()).all(|j| j == s || c[(i, j)] == 0.0))
+    }
+
+    /// Rows of B that may need annihilating: those depending on an unmeasured state.
+    fn candidates(&self) -> Vec<usize> {
+        self.terms
+            .iter()
+            .filter(|(_, deps)| deps.iter().any(|&s| !self.measured(s)))
+            .map(|(r, _)| *r)
+            .collect()
+    }
+
+    fn at_order(&self, k: usize) -> Result<Observer, String> {
+        let chain = Chain::new(&self.ev.f, &self.ev.c, k);
+        let nv = chain.unknowns();
+        let decoupling: Vec<Mat<f64>> = self.others.iter().map(|w| chain.column_rows(w)).collect();
+        let mut blocks: Vec<&Mat<f64>> = vec![chain.end_rows()];
+        blocks.extend(decoupling.iter());
+        let base = stack(&blocks, nv);
+        let base_ns = null_space_equilibrated(&base, RANK_RTOL);
+        if base_ns.basis.ncols() == 0 {
+            return Err("the chain and decoupling equations have only the zero solution".into());
+        }
+        let sens = chain.column_rows(&self.own);
+        let mut reasons = Vec::new();
+        for subset in subsets_largest_first(&self.candidates()) {
+            let ann: Vec<Mat<f64>> =
+                subset.iter().map(|&r| chain.column_rows(&unit(self.n(), r))).collect();
+            let mut all = blocks.clone();
+            all.extend(ann.iter());
+            let ns = null_space_equilibrated(&stack(&all, nv), RANK_RTOL);
+            match self.candidate(&chain, &ns, &sens, base_ns.basis.ncols(), &subset) {
+                Ok(obs) => return Ok(obs),
+                Err(why) => reasons.push(why),
+            }
+        }
+        reasons.dedup();
+        Err(reasons.join(", "))
+    }
+
+    /// Pick the observer in the null space `ns` and check it.
+    fn candidate(
+        &self,
+        chain: &Chain,
+        ns: &NullSpace,
+        sens: &Mat<f64>,
+        null_dim: usize,
+        forced: &[usize],
+    ) -> Result<Observer, String> {
+        if ns.basis.ncols() == 0 {
+            return Err("no solution".into());
+        }
+        // The direction of greatest sensitivity, in equilibrated (unit-free) coordinates.
+        let sens_z = Mat::from_fn(sens.nrows(), sens.ncols(), |i, j| sens[(i, j)] * ns.col_scale[j]);
+        let dir = leading_right_vector(&(&sens_z * &ns.z_basis));
+        let z = snap_relative(&(0..ns.z_basis.nrows())
+            .map(|i| (0..dir.len()).map(|j| ns.z_basis[(i, j)] * dir[j]).sum())
+            .collect::<Vec<f64>>());
+        let mut v: Vec<f64> = z.iter().zip(&ns.col_scale).map(|(z, c)| z * c).collect();
+        let Some(first) = v[..chain.p].iter().position(|x| *x != 0.0) else {
+            return Err("only N = 0 solutions (a lower-order observer shifted down the chain)".into());
+        };
+        let s = v[first];
+        v.iter_mut().for_each(|x| *x /= s);
+        self.observer(chain, &v, ns, null_dim, forced)
+    }
+
+    fn observer(
+        &self,
+        chain: &Chain,
+        v: &[f64],
+        ns: &NullSpace,
+        null_dim: usize,
+        forced: &[usize],
+    ) -> Result<Observer, String> {
+        let phi = snap(&chain.phi(v), &chain.phi_magnitude(v));
+        let mstar = chain.m_star(v);
+        let n_vec = chain.n_vec(v);
+        let fault_image = image(&phi, &self.own);
+        let Some(entry_row) = fault_image.iter().position(|x| *x != 0.0) else {
+            return Err(if forced.is_empty() {
+                "every solution is blind to the fault".to_string()
+            } else {
+                format!("annihilating rows {} of B leaves the fault unseen", rows_1based(forced))
+            });
+        };
+        let nonlinear = self.terms(&phi);
+        if let Some(t) = nonlinear.iter().find(|t| t.status == TermStatus::Blocking) {
+            let names: Vec<&str> = t.missing.iter().map(|&s| self.state_names[s].as_str()).collect();
+            return Err(format!(
+                "row {} of B is blocking ({} cannot be computed from x* and y)",
+                t.row + 1,
+                names.join(", ")
+            ));
+        }
+        let reconstruction = self.reconstructions(&phi, &nonlinear);
+        let fstar = shift_matrix(chain.k);
+        let gstar = snap(&(&phi * &self.ev.g), &abs_product(&phi, &self.ev.g));
+        let eq8 = eq8_residuals(&phi, &n_vec, &fstar, &mstar, &gstar, self.ev);
+        Ok(Observer {
+            fault: self.fault,
+            order: chain.k,
+            n: n_vec,
+            phi,
+            fstar,
+            mstar,
+            gstar,
+            fv: fault_image[entry_row],
+            fault_image,
+            entry_row,
+            nonlinear,
+            reconstruction,
+            eq8,
+            null_dim,
+            feasible_dim: ns.basis.ncols(),
+            annihilated_by_choice: forced.to_vec(),
+            rank_gap: (ns.smallest_kept, ns.largest_dropped),
+        })
+    }
+
+    /// Status of every nonlinear row of B for the observer Φ (entries already snapped).
+    fn terms(&self, phi: &Mat<f64>) -> Vec<Term> {
+        self.terms
+            .iter()
+            .map(|(r, deps)| {
+                let annihilated = (0..phi.nrows()).all(|i| phi[(i, *r)] == 0.0);
+                let missing: Vec<usize> = if annihilated {
+                    Vec::new()
+                } else {
+                    deps.iter().copied().filter(|&s| reconstruct(phi, &self.ev.c, s).is_none()).collect()
+                };
+                let status = match (annihilated, missing.is_empty()) {
+                    (true, _) => TermStatus::Annihilated,
+                    (false, true) => TermStatus::Admissible,
+                    (false, false) => TermStatus::Blocking,
+                };
+                Term { row: *r, status, depends_on: deps.clone(), missing }
+            })
+            .collect()
+    }
+
+    fn reconstructions(&self, phi: &Mat<f64>, terms: &[Term]) -> Vec<Reconstruction> {
+        let mut states: Vec<usize> = terms
+            .iter()
+            .filter(|t| t.status == TermStatus::Admissible)
+            .flat_map(|t| t.depends_on.iter().copied())
+            .collect();
+        states.sort_unstable();
+        states.dedup();
+        states
+            .into_iter()
+            .filter_map(|s| reconstruct(phi, &self.ev.c, s).map(|(xstar, y)| Reconstruction { state: s, xstar, y }))
+            .collect()
+    }
+}
+
+fn rows_1based(rows: &[usize]) -> String {
+    rows.iter().map(|r| (r + 1).to_string()).collect::<Vec<_>>().join(", ")
+}
+
+/// Set to zero the entries of `m` that are rounding dust: |m_ij| ≤ ZERO_RTOL · size_ij, where
+/// `size` holds the magnitudes of the terms summed into each entry. Both scale alike with
+/// the units of the states, so the decision does not depend on them.
+fn snap(m: &Mat<f64>, size: &Mat<f64>) -> Mat<f64> {
+    Mat::from_fn(m.nrows(), m.ncols(), |i, j| {
+        if m[(i, j)].abs() <= ZERO_RTOL * size[(i, j)] { 0.0 } else { m[(i, j)] }
+    })
+}
+
+/// Set to zero the entries of x below ZERO_RTOL of its largest entry.
+fn snap_relative(x: &[f64]) -> Vec<f64> {
+    let max = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    x.iter().map(|v| if v.abs() <= ZERO_RTOL * max { 0.0 } else { *v }).collect()
+}
+
+/// Φw with dust removed.
+fn image(phi: &Mat<f64>, w: &[f64]) -> Vec<f64> {
+    let wm = Mat::from_fn(w.len(), 1, |i, _| w[i]);
+    let out = snap(&(phi * &wm), &abs_product(phi, &wm));
+    column(&out, 0)
+}
+
+/// Every subset of `items`, larger subsets first, each in lexicographic order; the empty set last.
+fn subsets_largest_first(items: &[usize]) -> Vec<Vec<usize>> {
+    let m = items.len().min(16);
+    let mut all: Vec<Vec<usize>> = (0u32..(1 << m))
+        .map(|mask| (0..m).filter(|b| mask & (1 << b) != 0).map(|b| items[b]).collect())
+        .collect();
+    all.sort_by(|a: &Vec<usize>, b: &Vec<usize>| b.len().cmp(&a.len()).then(a.cmp(b)));
+    all
+}
+
+/// Express state s as $x_s = \alpha x^* + \beta y$ from $x^* = \Phi x$, $y = Cx$, or `None`.
+///
+/// Columns are equilibrated first (so the decision does not depend on units). Among the many
+/// solutions where $[\Phi; C]$ has dependent rows, measurements are preferred: α is the
+/// least-norm solution on the part of the state space that C does not see, and β takes the rest.
+pub fn reconstruct(phi: &Mat<f64>, c: &Mat<f64>, s: usize) -> Option<(Vec<f64>, Vec<f64>)> {
+    let n = c.ncols();
+    let w: Vec<f64> = (0..n)
+        .map(|j| {
+            let norm = (0..phi.nrows()).map(|i| phi[(i, j)].powi(2)).sum::<f64>()
+                + (0..c.nrows()).map(|i| c[(i, j)].powi(2)).sum::<f64>();
+            if norm > 0.0 { 1.0 / norm.sqrt() } else { 1.0 }
+        })
+        .collect();
+    let phiw = Mat::from_fn(phi.nrows(), n, |i, j| phi[(i, j)] * w[j]);
+    let cw = Mat::from_fn(c.nrows(), n, |i, j| c[(i, j)] * w[j]);
+    let t = Mat::from_fn(1, n, |_, j| if j == s { w[j] } else { 0.0 });
+    let cw_pinv = pinv(&cw, RANK_RTOL);
+    let proj = Mat::<f64>::identity(n, n) - &cw_pinv * &cw;
+    let alpha = &(&t * &proj) * &pinv(&(&phiw * &proj), RANK_RTOL);
+    let beta = &(&t - &alpha * &phiw) * &cw_pinv;
+    let resid = &t - &alpha * &phiw - &beta * &cw;
+    if frob(&resid) > ZERO_RTOL * frob(&t) {
+        return None;
+    }
+    Some((column(&alpha.transpose().to_owned(), 0), column(&beta.transpose().to_owned(), 0)))
+}
+
+/// Entrywise |a|·|b|: the size of the terms of a product, for relative residuals.
+fn abs_product(a: &Mat<f64>, b: &Mat<f64>) -> Mat<f64> {
+    Mat::from_fn(a.nrows(), b.ncols(), |i, j| {
+        (0..a.ncols()).map(|l| (a[(i, l)] * b[(l, j)]).abs()).sum()
+    })
+}
+
+/// Max over columns of (max |residual| in the column) / (max size of the terms in the column).
+fn column_relative(resid: &Mat<f64>, size: &Mat<f64>) -> f64 {
+    (0..resid.ncols())
+        .map(|j| {
+            let r = (0..resid.nrows()).map(|i| resid[(i, j)].abs()).fold(0.0, f64::max);
+            let s = (0..size.nrows()).map(|i| size[(i, j)]).fold(0.0, f64::max);
+            match (r == 0.0, s > 0.0) {
+                (true, _) => 0.0,
+                (false, true) => r / s,
+                (false, false) => f64::INFINITY,
+            }
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Residuals of eq. 8 for given observer matrices at an evaluated point.
+pub fn eq8_residuals(
+    phi: &Mat<f64>,
+    n_vec: &[f64],
+    fstar: &Mat<f64>,
+    mstar: &Mat<f64>,
+    gstar: &Mat<f64>,
+    ev: &Evaluated,
+) -> Eq8Residual {
+    let nrow = Mat::from_fn(1, n_vec.len(), |_, j| n_vec[j]);
+    let nc = &nrow * &ev.c;
+    let phi1 = Mat::from_fn(1, phi.ncols(), |_, j| phi[(0, j)]);
+    let output = column_relative(&(&phi1 - &nc), &{
+        let a = abs_product(&nrow, &ev.c);
+        Mat::from_fn(1, phi.ncols(), |_, j| a[(0, j)] + phi1[(0, j)].abs())
+    });
+    let dyn_resid = phi * &ev.f - fstar * phi - mstar * &ev.c;
+    let dyn_size = abs_product(phi, &ev.f) + abs_product(fstar, phi) + abs_product(mstar, &ev.c);
+    let pg = phi * &ev.g;
+    let in_size = abs_product(phi, &ev.g) + Mat::from_fn(gstar.nrows(), gstar.ncols(), |i, j| gstar[(i, j)].abs());
+    Eq8Residual {
+        output,
+        dynamics: column_relative(&dyn_resid, &dyn_size),
+        input: column_relative(&(gstar - &pg), &in_size),
+    }
+}

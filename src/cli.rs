@@ -1,0 +1,113 @@
+//! Command-line arguments and the commands they run.
+
+use crate::text;
+use clap::{Parser, Subcommand, ValueEnum};
+use lda_synth::check::{self, Reference};
+use lda_synth::report::DeriveReport;
+use lda_synth::{synthesize_all, Model, Point};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Fault identification for actuators by the logic-dynamic approach (LDA).
+///
+/// Reads an actuator model file (see models/README.md), derives for every fault the
+/// least-order diagnostic observer of Filaretov, Zuev, Zhirabok and Protsenko (2017), and
+/// checks observers against reference (e.g. the paper's printed) observers.
+#[derive(Parser, Debug)]
+#[command(name = "lda", version, about, long_about)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Derive the least-order observer of every fault at the model's operating point.
+    ///
+    /// Prints per fault: the order k, N, Φ, F*, M*, G*, B* = ΦB with the reconstruction of
+    /// the states it needs, the chain row v where the fault enters with f_v, the status of
+    /// every nonlinear term (annihilated / admissible / blocking) and the eq. 8 residuals.
+    /// A fault without an observer up to order n gets the reason at each order.
+    Derive {
+        /// Model file (JSON), e.g. models/servo.json.
+        model: PathBuf,
+        /// Override a parameter, signal or state value at the operating point (repeatable).
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+        /// Output format: text for people, json for programs.
+        #[arg(long, value_enum, default_value_t = Format::Text)]
+        format: Format,
+    },
+    /// Compare derived observers with reference observers written as expressions.
+    ///
+    /// At every time point of the reference file's trajectory, derives the observers,
+    /// evaluates the reference entries, checks each reference observer against eq. 8 on its
+    /// own, and lists every entry that differs. Exit status 0 when every difference is a
+    /// recorded erratum (and the corrected reference satisfies eq. 8), 1 otherwise, 2 on bad input.
+    Check {
+        /// Model file (JSON).
+        model: PathBuf,
+        /// Reference observers (JSON), e.g. models/servo.paper.json.
+        #[arg(long, value_name = "FILE")]
+        reference: PathBuf,
+        /// Output format: text for people, json for programs.
+        #[arg(long, value_enum, default_value_t = Format::Text)]
+        format: Format,
+    },
+}
+
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+enum Format {
+    Text,
+    Json,
+}
+
+/// Run the parsed command; `Err` is a message for the user (exit status 2).
+pub fn run(cli: Cli) -> Result<ExitCode, String> {
+    match cli.command {
+        Command::Derive { model, set, format } => derive(&model, &set, format),
+        Command::Check { model, reference, format } => check_cmd(&model, &reference, format),
+    }
+}
+
+fn parse_set(model: &Model, point: &mut Point, arg: &str) -> Result<(), String> {
+    let (name, value) = arg
+        .split_once('=')
+        .ok_or_else(|| format!("--set {arg}: expected NAME=VALUE"))?;
+    let (name, value) = (name.trim(), value.trim());
+    let v: f64 = value
+        .parse()
+        .map_err(|_| format!("--set {arg}: `{value}` is not a number"))?;
+    point.set(name, v).map_err(|kind| format!("--set {arg}: {kind} (model {})", model.file))
+}
+
+fn json<T: serde::Serialize>(value: &T) -> Result<String, String> {
+    serde_json::to_string_pretty(value).map_err(|e| format!("cannot write JSON: {e}"))
+}
+
+fn derive(path: &PathBuf, set: &[String], format: Format) -> Result<ExitCode, String> {
+    let model = Model::from_file(path).map_err(|e| e.to_string())?;
+    let mut point = model.default_point();
+    for arg in set {
+        parse_set(&model, &mut point, arg)?;
+    }
+    let ev = model.evaluate(&point).map_err(|e| e.to_string())?;
+    let results = synthesize_all(&model, &ev);
+    let report = DeriveReport::new(&model, &ev, &results);
+    match format {
+        Format::Json => println!("{}", json(&report)?),
+        Format::Text => print!("{}", text::derive(&model, &report)),
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn check_cmd(model: &PathBuf, reference: &PathBuf, format: Format) -> Result<ExitCode, String> {
+    let model = Model::from_file(model).map_err(|e| e.to_string())?;
+    let reference = Reference::from_file(reference, &model).map_err(|e| e.to_string())?;
+    let outcome = check::run(&model, &reference).map_err(|e| e.to_string())?;
+    match format {
+        Format::Json => println!("{}", json(&outcome)?),
+        Format::Text => print!("{}", text::check(&outcome)),
+    }
+    Ok(if outcome.passed { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}

@@ -1,0 +1,131 @@
+//! Text output for people: the same content as the JSON reports, laid out for reading.
+
+use lda_synth::check::CheckOutcome;
+use lda_synth::report::{DeriveReport, ObserverJson, Rows};
+use lda_synth::Model;
+use std::fmt::Write;
+
+/// A number in at most 6 significant digits, without trailing zeros.
+pub fn num(x: f64) -> String {
+    if x == 0.0 {
+        return "0".into();
+    }
+    let a = x.abs();
+    if !(1e-4..1e6).contains(&a) {
+        return format!("{x:.5e}");
+    }
+    let digits = (5 - a.log10().floor() as i32).max(0) as usize;
+    let s = format!("{x:.digits$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
+fn matrix(out: &mut String, name: &str, rows: &Rows) {
+    let cells: Vec<Vec<String>> = rows.iter().map(|r| r.iter().map(|x| num(*x)).collect()).collect();
+    let width = cells.iter().flatten().map(String::len).max().unwrap_or(1);
+    for (i, row) in cells.iter().enumerate() {
+        let label = if i == 0 { format!("{name} =") } else { String::new() };
+        let body: Vec<String> = row.iter().map(|c| format!("{c:>width$}")).collect();
+        let _ = writeln!(out, "  {label:<9}[ {} ]", body.join("  "));
+    }
+}
+
+/// The report of `lda derive`.
+pub fn derive(model: &Model, r: &DeriveReport) -> String {
+    let mut out = String::new();
+    let _ = writeln!(out, "model {} ({}): {}", r.model, model.file, model.description);
+    let _ = writeln!(out, "states x = [{}], outputs y = [{}], inputs u = [{}]", r.states.join(", "), r.outputs.join(", "), r.inputs.join(", "));
+    let signals: Vec<String> = model
+        .signals
+        .iter()
+        .map(|s| s.name.as_str())
+        .chain(model.expressions.iter().map(|e| e.name.as_str()))
+        .filter_map(|n| r.point.get(n).map(|v| format!("{n} = {}", num(*v))))
+        .collect();
+    let _ = writeln!(out, "at the point: {}", signals.join(", "));
+    for o in &r.observers {
+        out.push('\n');
+        observer(&mut out, model, o);
+    }
+    out
+}
+
+fn observer(out: &mut String, model: &Model, o: &ObserverJson) {
+    let desc = model.faults.iter().find(|f| f.name == o.fault).map(|f| f.description.as_str()).unwrap_or("");
+    let Some(order) = o.order else {
+        let _ = writeln!(out, "fault {} ({desc}): NO OBSERVER", o.fault);
+        let _ = writeln!(out, "  {}", o.reason.as_deref().unwrap_or(""));
+        return;
+    };
+    let _ = writeln!(out, "fault {} ({desc}): observer of order {order}", o.fault);
+    let pairs: [(&str, &Option<Rows>); 4] = [("Phi", &o.Phi), ("Fstar", &o.Fstar), ("Mstar", &o.Mstar), ("Gstar", &o.Gstar)];
+    if let Some(n) = &o.N {
+        matrix(out, "N", &vec![n.clone()]);
+    }
+    for (name, m) in pairs {
+        if let Some(m) = m {
+            matrix(out, name, m);
+        }
+    }
+    if let Some(b) = &o.Bstar {
+        for (i, e) in b.iter().enumerate() {
+            let label = if i == 0 { "Bstar =" } else { "" };
+            let _ = writeln!(out, "  {label:<9}[ {e} ]");
+        }
+    }
+    if let (Some(v), Some(fv)) = (o.entry_row, o.fv) {
+        let _ = writeln!(out, "  the fault enters chain row v = {v} with f_v = {}", num(fv));
+    }
+    for t in o.nonlinear.iter().flatten() {
+        let missing = if t.missing.is_empty() { String::new() } else { format!("; cannot compute {}", t.missing.join(", ")) };
+        let _ = writeln!(out, "  B row {} ({}): {} (depends on {}{missing})", t.row, t.state, t.status, join_or_none(&t.depends_on));
+    }
+    for rc in o.reconstruction.iter().flatten() {
+        let _ = writeln!(out, "  reconstruction: {}  (xs_i = x*_i, y_j = output j)", rc.expr);
+    }
+    if let Some(e) = &o.eq8_residual {
+        let _ = writeln!(out, "  eq. 8 residual (relative): output {:.1e}, dynamics {:.1e}, input {:.1e}", e.output, e.dynamics, e.input);
+    }
+    if let Some(c) = &o.choice {
+        let _ = writeln!(out, "  solution space: dimension {} ({}); rank margin {:.1e} kept / {:.1e} dropped", c.feasible_dim, c.note, c.smallest_kept_sv, c.largest_dropped_sv);
+    }
+}
+
+fn join_or_none(v: &[String]) -> String {
+    if v.is_empty() { "no state".into() } else { v.join(", ") }
+}
+
+/// The report of `lda check`.
+pub fn check(c: &CheckOutcome) -> String {
+    let mut out = String::new();
+    let times: Vec<String> = c.times.iter().map(|t| num(*t)).collect();
+    let _ = writeln!(out, "reference {} ({})", c.reference, c.source);
+    let _ = writeln!(out, "compared at t = {} s: {}", times.join(", "), c.trajectory);
+    for o in &c.observers {
+        let derived = o.derived_order.map_or("none".to_string(), |k| k.to_string());
+        let eq8 = if o.printed_eq8 <= lda_synth::check::EQ8_TOL { "satisfies eq. 8".to_string() } else { format!("VIOLATES eq. 8 (relative residual {:.2e})", o.printed_eq8) };
+        let _ = writeln!(out, "\n{} (fault {}, eq. {}): order {} printed, {} derived{}; as printed it {eq8}", o.observer, o.fault, o.equation, o.order, derived, if o.derived_unique { " (unique)" } else { "" });
+        for d in c.differences.iter().filter(|d| d.observer == o.observer) {
+            let pv: Vec<String> = d.printed_values.iter().map(|x| num(*x)).collect();
+            let dv: Vec<String> = d.derived.iter().map(|x| num(*x)).collect();
+            let _ = writeln!(out, "  {}[{},{}]: printed {} = [{}], derived [{}]", d.matrix, d.row, d.col, d.printed, pv.join(", "), dv.join(", "));
+            match &d.erratum {
+                Some(e) if e.matches => { let _ = writeln!(out, "    recorded erratum, corrected to {} — {}", e.corrected, e.reason); }
+                Some(e) => { let _ = writeln!(out, "    recorded erratum {} does NOT match the derived value", e.corrected); }
+                None => { let _ = writeln!(out, "    NOT recorded as an erratum"); }
+            }
+        }
+        if o.differences > 0 {
+            let _ = writeln!(out, "  with the recorded errata applied: eq. 8 residual {:.2e}", o.corrected_eq8);
+        }
+    }
+    for e in &c.unused_errata {
+        let _ = writeln!(out, "\nunused erratum: {} {}[{},{}] matches no difference", e.observer, e.matrix, e.row, e.col);
+    }
+    let n = c.differences.len();
+    let _ = writeln!(out, "\n{}", if c.passed { format!("PASS: {n} differences, every one a recorded erratum") } else { format!("FAIL: {n} differences; see above") });
+    out
+}
