@@ -36,7 +36,7 @@ fn matrix(out: &mut String, name: &str, rows: &Rows) {
 /// The report of `lda derive`.
 pub fn derive(model: &Model, r: &DeriveReport) -> String {
     let mut out = String::new();
-    let _ = writeln!(out, "model {} ({}): {}", r.model, model.file, model.description);
+    let _ = writeln!(out, "model {} ({}){}", r.model, model.file, prefixed(": ", &model.description));
     let _ = writeln!(out, "states x = [{}], outputs y = [{}], inputs u = [{}]", r.states.join(", "), r.outputs.join(", "), r.inputs.join(", "));
     let signals: Vec<String> = model
         .signals
@@ -45,7 +45,9 @@ pub fn derive(model: &Model, r: &DeriveReport) -> String {
         .chain(model.expressions.iter().map(|e| e.name.as_str()))
         .filter_map(|n| r.point.get(n).map(|v| format!("{n} = {}", num(*v))))
         .collect();
-    let _ = writeln!(out, "at the point: {}", signals.join(", "));
+    if !signals.is_empty() {
+        let _ = writeln!(out, "at the point: {}", signals.join(", "));
+    }
     for o in &r.observers {
         out.push('\n');
         observer(&mut out, model, o);
@@ -55,12 +57,13 @@ pub fn derive(model: &Model, r: &DeriveReport) -> String {
 
 fn observer(out: &mut String, model: &Model, o: &ObserverJson) {
     let desc = model.faults.iter().find(|f| f.name == o.fault).map(|f| f.description.as_str()).unwrap_or("");
+    let desc = if desc.is_empty() { String::new() } else { format!(" ({desc})") };
     let Some(order) = o.order else {
-        let _ = writeln!(out, "fault {} ({desc}): NO OBSERVER", o.fault);
+        let _ = writeln!(out, "fault {}{desc}: NO OBSERVER", o.fault);
         let _ = writeln!(out, "  {}", o.reason.as_deref().unwrap_or(""));
         return;
     };
-    let _ = writeln!(out, "fault {} ({desc}): observer of order {order}", o.fault);
+    let _ = writeln!(out, "fault {}{desc}: observer of order {order}", o.fault);
     let pairs: [(&str, &Option<Rows>); 4] = [("Phi", &o.Phi), ("Fstar", &o.Fstar), ("Mstar", &o.Mstar), ("Gstar", &o.Gstar)];
     if let Some(n) = &o.N {
         matrix(out, "N", &vec![n.clone()]);
@@ -92,6 +95,10 @@ fn observer(out: &mut String, model: &Model, o: &ObserverJson) {
     if let Some(c) = &o.choice {
         let _ = writeln!(out, "  solution space: dimension {} ({}); rank margin {:.1e} kept / {:.1e} dropped", c.feasible_dim, c.note, c.smallest_kept_sv, c.largest_dropped_sv);
     }
+}
+
+fn prefixed(prefix: &str, s: &str) -> String {
+    if s.is_empty() { String::new() } else { format!("{prefix}{s}") }
 }
 
 fn join_or_none(v: &[String]) -> String {

@@ -21,7 +21,7 @@
 //! argument), `min max` (two or more arguments) and `sat` (`sat(x)` clamps to
 //! `[-1, 1]`, `sat(x, a)` clamps to `[-|a|, |a|]`). Parse errors carry a
 //! 1-based column counted in characters, not bytes. To keep recursion within
-//! the stack, more than 256 nested parentheses, unary signs, exponents and
+//! the stack, more than 128 nested parentheses, unary signs, exponents and
 //! function calls, or expression trees deeper than 1000 (e.g. a sum of more
 //! than 1000 terms) are rejected.
 //!
@@ -34,7 +34,7 @@ use std::fmt;
 
 /// The deepest nesting of parentheses, unary signs, exponents and function
 /// arguments accepted by [`Expr::parse`]; this bounds the parser's recursion.
-const MAX_NESTING: usize = 256;
+const MAX_NESTING: usize = 128;
 
 /// The deepest expression tree accepted by [`Expr::parse`] (long chains such
 /// as `a + b + c + ...` are deep trees); this bounds the recursion of
@@ -147,6 +147,7 @@ impl Func {
     ];
 
     /// The name used in expressions, e.g. `"sin"`.
+    #[must_use]
     pub fn name(self) -> &'static str {
         match self {
             Func::Sin => "sin",
@@ -164,6 +165,7 @@ impl Func {
     }
 
     /// The function with exactly this name, if any.
+    #[must_use]
     pub fn from_name(s: &str) -> Option<Func> {
         Func::ALL.into_iter().find(|f| f.name() == s)
     }
@@ -171,6 +173,7 @@ impl Func {
     /// Applies the function. The caller guarantees a valid number of
     /// arguments; missing arguments give NaN rather than a panic. `min` and
     /// `max` return NaN if any argument is NaN.
+    #[must_use]
     pub fn apply(self, args: &[f64]) -> f64 {
         let x = args.first().copied().unwrap_or(f64::NAN);
         match self {
@@ -275,6 +278,10 @@ pub enum EvalError {
 
 impl Expr {
     /// Parses an expression (see the module documentation for the grammar).
+    ///
+    /// # Errors
+    ///
+    /// A [`ParseError`] with the 1-based character column of the first problem.
     pub fn parse(src: &str) -> Result<Expr, ParseError> {
         let mut parser = Parser::new(src)?;
         if parser.tokens.is_empty() {
@@ -287,6 +294,10 @@ impl Expr {
 
     /// Evaluates with values supplied by `lookup` (`None` = unknown name ->
     /// `Err`). Arithmetic follows IEEE rules: `1/0` is infinite, `ln(-1)` NaN.
+    ///
+    /// # Errors
+    ///
+    /// [`EvalError::UnknownName`] for the first name `lookup` does not know.
     pub fn eval(&self, lookup: &dyn Fn(&str) -> Option<f64>) -> Result<f64, EvalError> {
         Ok(match self {
             Expr::Num(v) => *v,
@@ -304,6 +315,7 @@ impl Expr {
     }
 
     /// The names this expression uses directly (not function names).
+    #[must_use]
     pub fn names(&self) -> BTreeSet<String> {
         let mut names = BTreeSet::new();
         self.for_each_name(&mut |n| {
@@ -328,11 +340,13 @@ impl Expr {
 
     /// True for the literal number 0 only (`Num(0.0)` or `Num(-0.0)`); no
     /// simplification is done, so `-0` or `0*x` are not zero.
+    #[must_use]
     pub fn is_zero(&self) -> bool {
         matches!(self, Expr::Num(v) if *v == 0.0)
     }
 
     /// Replaces names by expressions (names for which `map` gives `None` stay).
+    #[must_use]
     pub fn substitute(&self, map: &dyn Fn(&str) -> Option<Expr>) -> Expr {
         match self {
             Expr::Num(v) => Expr::Num(*v),
@@ -364,6 +378,7 @@ impl Expr {
 /// occurs in `src`, for error messages. Only complete names match: `h` is not
 /// found inside `H_h`, `hx` or the number `1e5` (for `e`). Characters that
 /// are not valid in expressions are skipped.
+#[must_use]
 pub fn name_column(src: &str, name: &str) -> Option<usize> {
     let mut lexer = Lexer::new(src);
     loop {
@@ -931,8 +946,7 @@ mod tests {
             assert_eq!(ev("-(k_vg + h)/H", &vars), -(k_vg + h) / big_h);
         }
         let rigid = "J_n2 + m3*l3s^2 + 2*l2*(m3*l3s + mg*l3)*cos(q3)";
-        for (i, q3) in [0.0, 0.7, -2.5].into_iter().enumerate() {
-            let s = i as f64;
+        for (s, q3) in [(0.0, 0.0), (1.0, 0.7), (2.0, -2.5_f64)] {
             let (j_n2, m3, l3s, l2, mg, l3) = (0.5 + s, 1.25, 0.3 - s, 0.45, 2.0 * s, 0.1);
             let vars = [
                 ("J_n2", j_n2),
@@ -971,14 +985,14 @@ mod tests {
     #[test]
     fn names_and_visits() {
         let e = Expr::parse("a*sin(b) + a").unwrap();
-        let expected: BTreeSet<String> = ["a", "b"].iter().map(|s| s.to_string()).collect();
+        let expected = BTreeSet::from(["a", "b"].map(String::from));
         assert_eq!(e.names(), expected);
         let mut seen = Vec::new();
         e.for_each_name(&mut |n| seen.push(n.to_string()));
         assert_eq!(seen, ["a", "b", "a"]);
         // A function name used without `(` is a variable.
         let e = Expr::parse("sin + cos(x)").unwrap();
-        let expected: BTreeSet<String> = ["sin", "x"].iter().map(|s| s.to_string()).collect();
+        let expected = BTreeSet::from(["sin", "x"].map(String::from));
         assert_eq!(e.names(), expected);
         assert!(Expr::parse("2*min(1, 3)").unwrap().names().is_empty());
     }
@@ -1280,7 +1294,7 @@ mod tests {
 
     fn arb_env() -> impl Strategy<Value = BTreeMap<String, f64>> {
         prop::collection::vec(arb_num(), NAMES.len())
-            .prop_map(|values| NAMES.iter().map(|n| n.to_string()).zip(values).collect())
+            .prop_map(|values| NAMES.map(String::from).into_iter().zip(values).collect())
     }
 
     fn token_soup() -> impl Strategy<Value = String> {

@@ -339,6 +339,27 @@ impl Model {
         out
     }
 
+    /// The base symbols (parameters, signals, states) `expr` depends on, following named
+    /// expressions down: `M_E` gives `a_g` (through `q2`) beside the link parameters.
+    pub fn dependencies(&self, expr: &Expr) -> BTreeSet<String> {
+        let mut out = BTreeSet::new();
+        let mut stack: Vec<String> = expr.names().into_iter().collect();
+        let mut seen = BTreeSet::new();
+        while let Some(name) = stack.pop() {
+            if !seen.insert(name.clone()) {
+                continue;
+            }
+            match self.symbol(&name) {
+                Some(Symbol::Expression(i)) => stack.extend(self.expressions[i].entry.expr.names()),
+                Some(_) => {
+                    out.insert(name);
+                }
+                None => {}
+            }
+        }
+        out
+    }
+
     /// The model's operating point: every parameter, signal and state at its file value.
     pub fn default_point(&self) -> Point {
         let values = self
@@ -360,7 +381,7 @@ impl Model {
         }
         let n = self.n();
         let mat = |rows: &[Vec<Entry>], ncols: usize| -> Result<Mat<f64>, InputError> {
-            let mut m = Mat::zeros(rows.len(), ncols);
+            let mut m = Mat::zeros(n, ncols);
             for (i, row) in rows.iter().enumerate() {
                 for (j, e) in row.iter().enumerate() {
                     m[(i, j)] = self.eval_entry(e, &values)?;
@@ -454,10 +475,10 @@ pub fn suggestion<'a>(name: &str, known: impl Iterator<Item = &'a str>) -> Strin
     let known: Vec<&str> = known.collect();
     let best = known
         .iter()
-        .map(|k| (edit_distance(name, k), *k))
-        .min_by_key(|(d, _)| *d);
+        .map(|k| (edit_distance(name, k), k.len().abs_diff(name.len()), *k))
+        .min_by_key(|(d, l, _)| (*d, *l));
     match best {
-        Some((d, k)) if d <= 2 || d * 3 <= name.len() => format!("; did you mean `{k}`?"),
+        Some((d, _, k)) if d <= 2 || d * 3 <= name.len() => format!("; did you mean `{k}`?"),
         _ if known.is_empty() => String::new(),
         _ => format!("; known names: {}", known.join(", ")),
     }
@@ -916,5 +937,69 @@ impl TryFrom<serde_json::Value> for RawEntry {
     type Error = String;
     fn try_from(v: serde_json::Value) -> Result<Self, String> {
         raw::Entry::try_from(v).map(|e| RawEntry(e.0))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn servo() -> Model {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/servo.json");
+        match Model::from_file(&path) {
+            Ok(m) => m,
+            Err(e) => panic!("servo model: {e}"),
+        }
+    }
+
+    #[test]
+    fn servo_dimensions_and_outputs() {
+        let m = servo();
+        assert_eq!((m.n(), m.p(), m.inputs.len(), m.faults.len()), (5, 3, 1, 3));
+        // C selects a_g, a_m_dot, I.
+        let picks: Vec<usize> = (0..3).map(|i| (0..5).find(|&j| m.c[(i, j)] == 1.0).unwrap_or(99)).collect();
+        assert_eq!(picks, vec![0, 3, 4]);
+        assert_eq!(m.faults.iter().map(|f| f.row).collect::<Vec<_>>(), vec![Some(1), Some(3), Some(4)]);
+    }
+
+    #[test]
+    fn m_e_depends_on_the_gear_angle_through_q2() {
+        let m = servo();
+        let me = Expr::Name("M_E".into());
+        assert_eq!(m.state_deps(&me).into_iter().collect::<Vec<_>>(), vec![0]);
+        let deps = m.dependencies(&me);
+        for name in ["a_g", "q1_dot", "q3", "q3_dot", "q3_ddot", "g", "l2", "J_s3"] {
+            assert!(deps.contains(name), "M_E should depend on {name}: {deps:?}");
+        }
+        assert!(!deps.contains("q2") && !deps.contains("q1"), "q2 is followed down, q1 unused: {deps:?}");
+        // B row 2 depends on a_g (through M_E) and a_g_dot (sign), nothing else among states.
+        assert_eq!(m.state_deps(&m.b[1].expr).into_iter().collect::<Vec<_>>(), vec![0, 1]);
+    }
+
+    #[test]
+    fn named_expressions_evaluate_to_eq_26() {
+        let m = servo();
+        let mut p = m.default_point();
+        let (q3, q3d) = (0.3, -0.7);
+        assert!(p.set("q3", q3).is_ok() && p.set("q3_dot", q3d).is_ok());
+        let ev = match m.evaluate(&p) {
+            Ok(ev) => ev,
+            Err(e) => panic!("{e}"),
+        };
+        // Section 5 values: H = 0.14 + 0.2 + 5·0.04 + 5·0.04 + 10·0.25 + 5·0.25 + 2·0.5·(1 + 2.5) cos q3.
+        let h_big = 0.14 + 0.2 + 0.2 + 0.2 + 2.5 + 1.25 + 3.5 * q3.cos();
+        let h_small = -3.5 * q3d * q3.sin();
+        assert!((ev.values["H"] - h_big).abs() < 1e-12 * h_big);
+        assert!((ev.values["h"] - h_small).abs() < 1e-12 * h_small.abs());
+        // F[1][1] = -(k_vg + h)/H.
+        let want = -(0.005 + h_small) / h_big;
+        assert!((ev.f[(1, 1)] - want).abs() < 1e-12 * want.abs());
+    }
+
+    #[test]
+    fn suggestion_finds_close_names() {
+        let known = ["c", "i_g", "k_vg", "h", "H"];
+        assert_eq!(suggestion("k_gv", known.iter().copied()), "; did you mean `k_vg`?");
+        assert!(suggestion("completely_different", known.iter().copied()).starts_with("; known names:"));
     }
 }

@@ -517,3 +517,110 @@ pub fn eq8_residuals(
         input: column_relative(&(gstar - &pg), &in_size),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model(json: &str) -> (Model, Evaluated) {
+        let m = Model::from_json_str(json, "test.json").unwrap_or_else(|e| panic!("{e}"));
+        let ev = m.evaluate(&m.default_point()).unwrap_or_else(|e| panic!("{e}"));
+        (m, ev)
+    }
+
+    /// An oscillator x1' = x2, x2' = -x1 + d measured twice by the same sensor.
+    const TWIN_SENSORS: &str = r#"{
+        "name": "twin", "states": [{"name": "x1"}, {"name": "x2"}],
+        "outputs": ["y1", "y2"], "C": [[1, 0], [1, 0]],
+        "F": [[0, 1], [-1, 0]],
+        "faults": [{"name": "d", "enters": "x2", "size": "s", "regressor": "1"}]
+    }"#;
+
+    #[test]
+    fn a_many_dimensional_solution_space_is_reported_and_resolved_by_sensitivity() {
+        // By hand: with s = n1 + n2, φ1 = s e1, φ2 = s e2 − (m11 + m12) e1, and the chain end
+        // gives m11 + m12 = 0 and m21 + m22 = −s: 6 unknowns, rank 2, a 4-dimensional space.
+        // Order 1 only has N = [1, −1] (Φ = 0), blind to d. The direction of greatest
+        // sensitivity is symmetric in the twin sensors: N = [1, 1], m1 = 0, m2 = [−1, −1].
+        let (m, ev) = model(TWIN_SENSORS);
+        let o = synthesize(&m, &ev, 0).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!((o.order, o.null_dim, o.feasible_dim), (2, 4, 4));
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(close(o.n[0], 1.0) && close(o.n[1], 1.0), "N = {:?}", o.n);
+        let want_m = [[0.0, 0.0], [-1.0, -1.0]];
+        for (i, row) in want_m.iter().enumerate() {
+            for (j, w) in row.iter().enumerate() {
+                assert!(close(o.mstar[(i, j)], *w), "M*[{i}][{j}] = {}", o.mstar[(i, j)]);
+            }
+        }
+        assert!(close(o.phi[(0, 0)], 2.0) && close(o.phi[(1, 1)], 2.0));
+        assert!(o.entry_row == 1 && close(o.fv, 2.0), "v = {}, f_v = {}", o.entry_row + 1, o.fv);
+        assert!(o.eq8.max() < 1e-14);
+    }
+
+    #[test]
+    fn two_faults_in_one_equation_have_no_observer_and_every_order_says_why() {
+        let json = r#"{
+            "name": "same-row", "states": [{"name": "x1"}, {"name": "x2"}],
+            "outputs": ["x1"], "F": [[0, 1], [-1, -0.5]],
+            "faults": [
+                {"name": "d1", "enters": "x2", "size": "s1", "regressor": "1"},
+                {"name": "d2", "enters": "x2", "size": "s2", "regressor": "1"}
+            ]
+        }"#;
+        let (m, ev) = model(json);
+        for fault in 0..2 {
+            let err = synthesize(&m, &ev, fault).err().unwrap_or_else(|| panic!("fault {fault} has an observer"));
+            assert_eq!(err.attempts.len(), 2);
+            assert!(err.attempts[0].starts_with("order 1: ") && err.attempts[1].starts_with("order 2: "));
+        }
+    }
+
+    #[test]
+    fn a_term_of_an_unmeasured_state_is_admissible_once_phi_spans_it() {
+        // x1' = x2 + d, x2' = −x1 + x3 + sign(x3), x3' = −x3, y = x1. By hand: orders 1 and 2
+        // have only the zero solution (e1F = e2 and φ2F ∋ e3 leave C's span); at order 3
+        // m1 = −1, m2 = −1, m3 = −1 and Φ = [[1,0,0],[1,1,0],[0,1,1]] spans R³, so x3 =
+        // xs3 − xs2 + y1 and sign(x3) is admissible.
+        let json = r#"{
+            "name": "admissible", "states": [{"name": "x1"}, {"name": "x2"}, {"name": "x3"}],
+            "outputs": ["x1"], "F": [[0, 1, 0], [-1, 0, 1], [0, 0, -1]],
+            "B": [0, "sign(x3)", 0],
+            "faults": [{"name": "d", "enters": "x1", "size": "s", "regressor": "1"}]
+        }"#;
+        let (m, ev) = model(json);
+        let o = synthesize(&m, &ev, 0).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(o.order, 3);
+        assert_eq!(o.nonlinear[0].status, TermStatus::Admissible);
+        let want_phi = [[1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 1.0]];
+        for (i, row) in want_phi.iter().enumerate() {
+            for (j, w) in row.iter().enumerate() {
+                assert!((o.phi[(i, j)] - w).abs() < 1e-12, "Φ[{i}][{j}] = {}", o.phi[(i, j)]);
+            }
+        }
+        let r = &o.reconstruction[0];
+        assert_eq!((o.reconstruction.len(), r.state), (1, 2));
+        // x3 = xs3 − xs2 + y1 is not the only form (xs1 = y1): check it computes x3 at a point.
+        let got = [r.xstar[0], r.xstar[1], r.xstar[2], r.y[0]];
+        let x = [0.3, -1.7, 2.9];
+        let xs: Vec<f64> = (0..3).map(|i| (0..3).map(|j| want_phi[i][j] * x[j]).sum()).collect();
+        let value = got[0] * xs[0] + got[1] * xs[1] + got[2] * xs[2] + got[3] * x[0];
+        assert!((value - x[2]).abs() < 1e-12, "reconstruction {got:?} gives {value}, not {}", x[2]);
+    }
+
+    #[test]
+    fn an_unobservable_state_in_an_unremovable_term_blocks_at_every_order() {
+        // As above but x3' = −x3 + x1 and x3 absent from x2': x3 never enters Φ, and sign(x3)
+        // in row 2 cannot be annihilated (φ1 = e1 forces e2 into φ2): no observer.
+        let json = r#"{
+            "name": "blocking", "states": [{"name": "x1"}, {"name": "x2"}, {"name": "x3"}],
+            "outputs": ["x1"], "F": [[0, 1, 0], [-1, 0, 0], [1, 0, -1]],
+            "B": [0, "sign(x3)", 0],
+            "faults": [{"name": "d", "enters": "x1", "size": "s", "regressor": "1"}]
+        }"#;
+        let (m, ev) = model(json);
+        let err = synthesize(&m, &ev, 0).err().unwrap_or_else(|| panic!("an observer was found"));
+        assert_eq!(err.attempts.len(), 3);
+        assert!(err.attempts[2].contains("row 2 of B is blocking (x3"), "{}", err.attempts[2]);
+    }
+}
