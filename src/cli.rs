@@ -3,9 +3,10 @@
 use crate::text;
 use clap::{Parser, Subcommand, ValueEnum};
 use lda_synth::check::{self, Reference};
+use lda_synth::model::Symbol;
 use lda_synth::report::DeriveReport;
 use lda_synth::{synthesize_all, Model, Point};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Fault identification for actuators by the logic-dynamic approach (LDA).
@@ -66,7 +67,11 @@ enum Format {
 pub fn run(cli: Cli) -> Result<ExitCode, String> {
     match cli.command {
         Command::Derive { model, set, format } => derive(&model, &set, format),
-        Command::Check { model, reference, format } => check_cmd(&model, &reference, format),
+        Command::Check {
+            model,
+            reference,
+            format,
+        } => check_cmd(&model, &reference, format),
     }
 }
 
@@ -75,17 +80,34 @@ fn parse_set(model: &Model, point: &mut Point, arg: &str) -> Result<(), String> 
         .split_once('=')
         .ok_or_else(|| format!("--set {arg}: expected NAME=VALUE"))?;
     let (name, value) = (name.trim(), value.trim());
+    if name.is_empty() {
+        return Err(format!("--set {arg}: expected NAME=VALUE"));
+    }
+    if let Some(Symbol::Input(_)) = model.symbol(name) {
+        return Err(format!(
+            "--set {arg}: `{name}` is an input of {}; the observers do not depend on its value",
+            model.file
+        ));
+    }
     let v: f64 = value
         .parse()
         .map_err(|_| format!("--set {arg}: `{value}` is not a number"))?;
-    point.set(name, v).map_err(|kind| format!("--set {arg}: {kind} (model {})", model.file))
+    if let Some(Symbol::Expression(_)) = model.symbol(name) {
+        return Err(format!(
+            "--set {arg}: `{name}` is a named expression of {}; set the parameters, signals or states it depends on",
+            model.file
+        ));
+    }
+    point
+        .set(name, v)
+        .map_err(|kind| format!("--set {arg}: {kind} (model {})", model.file))
 }
 
 fn json<T: serde::Serialize>(value: &T) -> Result<String, String> {
     serde_json::to_string_pretty(value).map_err(|e| format!("cannot write JSON: {e}"))
 }
 
-fn derive(path: &PathBuf, set: &[String], format: Format) -> Result<ExitCode, String> {
+fn derive(path: &Path, set: &[String], format: Format) -> Result<ExitCode, String> {
     let model = Model::from_file(path).map_err(|e| e.to_string())?;
     let mut point = model.default_point();
     for arg in set {
@@ -101,7 +123,7 @@ fn derive(path: &PathBuf, set: &[String], format: Format) -> Result<ExitCode, St
     Ok(ExitCode::SUCCESS)
 }
 
-fn check_cmd(model: &PathBuf, reference: &PathBuf, format: Format) -> Result<ExitCode, String> {
+fn check_cmd(model: &Path, reference: &Path, format: Format) -> Result<ExitCode, String> {
     let model = Model::from_file(model).map_err(|e| e.to_string())?;
     let reference = Reference::from_file(reference, &model).map_err(|e| e.to_string())?;
     let outcome = check::run(&model, &reference).map_err(|e| e.to_string())?;
@@ -109,5 +131,9 @@ fn check_cmd(model: &PathBuf, reference: &PathBuf, format: Format) -> Result<Exi
         Format::Json => println!("{}", json(&outcome)?),
         Format::Text => print!("{}", text::check(&outcome)),
     }
-    Ok(if outcome.passed { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if outcome.passed {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }

@@ -24,10 +24,17 @@ pub fn num(x: f64) -> String {
 }
 
 fn matrix(out: &mut String, name: &str, rows: &Rows) {
-    let cells: Vec<Vec<String>> = rows.iter().map(|r| r.iter().map(|x| num(*x)).collect()).collect();
+    let cells: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| r.iter().map(|x| num(*x)).collect())
+        .collect();
     let width = cells.iter().flatten().map(String::len).max().unwrap_or(1);
     for (i, row) in cells.iter().enumerate() {
-        let label = if i == 0 { format!("{name} =") } else { String::new() };
+        let label = if i == 0 {
+            format!("{name} =")
+        } else {
+            String::new()
+        };
         let body: Vec<String> = row.iter().map(|c| format!("{c:>width$}")).collect();
         let _ = writeln!(out, "  {label:<9}[ {} ]", body.join("  "));
     }
@@ -36,8 +43,20 @@ fn matrix(out: &mut String, name: &str, rows: &Rows) {
 /// The report of `lda derive`.
 pub fn derive(model: &Model, r: &DeriveReport) -> String {
     let mut out = String::new();
-    let _ = writeln!(out, "model {} ({}){}", r.model, model.file, prefixed(": ", &model.description));
-    let _ = writeln!(out, "states x = [{}], outputs y = [{}], inputs u = [{}]", r.states.join(", "), r.outputs.join(", "), r.inputs.join(", "));
+    let _ = writeln!(
+        out,
+        "model {} ({}){}",
+        r.model,
+        model.file,
+        prefixed(": ", &model.description)
+    );
+    let _ = writeln!(
+        out,
+        "states x = [{}], outputs y = [{}], inputs u = [{}]",
+        r.states.join(", "),
+        r.outputs.join(", "),
+        r.inputs.join(", ")
+    );
     let signals: Vec<String> = model
         .signals
         .iter()
@@ -56,15 +75,29 @@ pub fn derive(model: &Model, r: &DeriveReport) -> String {
 }
 
 fn observer(out: &mut String, model: &Model, o: &ObserverJson) {
-    let desc = model.faults.iter().find(|f| f.name == o.fault).map(|f| f.description.as_str()).unwrap_or("");
-    let desc = if desc.is_empty() { String::new() } else { format!(" ({desc})") };
+    let desc = model
+        .faults
+        .iter()
+        .find(|f| f.name == o.fault)
+        .map(|f| f.description.as_str())
+        .unwrap_or("");
+    let desc = if desc.is_empty() {
+        String::new()
+    } else {
+        format!(" ({desc})")
+    };
     let Some(order) = o.order else {
         let _ = writeln!(out, "fault {}{desc}: NO OBSERVER", o.fault);
         let _ = writeln!(out, "  {}", o.reason.as_deref().unwrap_or(""));
         return;
     };
     let _ = writeln!(out, "fault {}{desc}: observer of order {order}", o.fault);
-    let pairs: [(&str, &Option<Rows>); 4] = [("Phi", &o.Phi), ("Fstar", &o.Fstar), ("Mstar", &o.Mstar), ("Gstar", &o.Gstar)];
+    let pairs: [(&str, &Option<Rows>); 4] = [
+        ("Phi", &o.Phi),
+        ("Fstar", &o.Fstar),
+        ("Mstar", &o.Mstar),
+        ("Gstar", &o.Gstar),
+    ];
     if let Some(n) = &o.N {
         matrix(out, "N", &vec![n.clone()]);
     }
@@ -80,29 +113,103 @@ fn observer(out: &mut String, model: &Model, o: &ObserverJson) {
         }
     }
     if let (Some(v), Some(fv)) = (o.entry_row, o.fv) {
-        let _ = writeln!(out, "  the fault enters chain row v = {v} with f_v = {}", num(fv));
+        let _ = writeln!(
+            out,
+            "  the fault enters chain row v = {v} with f_v = {}",
+            num(fv)
+        );
     }
     for t in o.nonlinear.iter().flatten() {
-        let missing = if t.missing.is_empty() { String::new() } else { format!("; cannot compute {}", t.missing.join(", ")) };
-        let _ = writeln!(out, "  B row {} ({}): {} (depends on {}{missing})", t.row, t.state, t.status, join_or_none(&t.depends_on));
+        let missing = if t.missing.is_empty() {
+            String::new()
+        } else {
+            format!("; cannot compute {}", t.missing.join(", "))
+        };
+        let _ = writeln!(
+            out,
+            "  B row {} ({}): {} (depends on {}{missing})",
+            t.row,
+            t.state,
+            t.status,
+            join_or_none(&t.depends_on)
+        );
     }
     for rc in o.reconstruction.iter().flatten() {
-        let _ = writeln!(out, "  reconstruction: {}  (xs_i = x*_i, y_j = output j)", rc.expr);
+        let _ = writeln!(
+            out,
+            "  reconstruction: {} = {}  (xs_i = x*_i, y_j = output j)",
+            rc.state,
+            combination(&rc.xstar, &rc.y)
+        );
     }
     if let Some(e) = &o.eq8_residual {
-        let _ = writeln!(out, "  eq. 8 residual (relative): output {:.1e}, dynamics {:.1e}, input {:.1e}", e.output, e.dynamics, e.input);
+        let _ = writeln!(
+            out,
+            "  eq. 8 residual (relative): output {:.1e}, dynamics {:.1e}, input {:.1e}",
+            e.output, e.dynamics, e.input
+        );
     }
     if let Some(c) = &o.choice {
-        let _ = writeln!(out, "  solution space: dimension {} ({}); rank margin {:.1e} kept / {:.1e} dropped", c.feasible_dim, c.note, c.smallest_kept_sv, c.largest_dropped_sv);
+        let _ = writeln!(
+            out,
+            "  solution space: dimension {} ({}); rank margin {:.1e} kept / {:.1e} dropped",
+            c.feasible_dim, c.note, c.smallest_kept_sv, c.largest_dropped_sv
+        );
+    }
+}
+
+/// `xs2 - 0.205945*y1`, coefficients rounded for reading.
+fn combination(xstar: &[f64], y: &[f64]) -> String {
+    let terms = xstar
+        .iter()
+        .enumerate()
+        .map(|(i, c)| (*c, format!("xs{}", i + 1)));
+    let terms = terms.chain(
+        y.iter()
+            .enumerate()
+            .map(|(j, c)| (*c, format!("y{}", j + 1))),
+    );
+    let mut out = String::new();
+    for (c, name) in terms.filter(|(c, _)| num(*c) != "0" && num(*c) != "-0") {
+        let sign = if c < 0.0 { " - " } else { " + " };
+        let mag = num(c.abs());
+        let term = if mag == "1" {
+            name
+        } else {
+            format!("{mag}*{name}")
+        };
+        out.push_str(if out.is_empty() {
+            if c < 0.0 {
+                "-"
+            } else {
+                ""
+            }
+        } else {
+            sign
+        });
+        out.push_str(&term);
+    }
+    if out.is_empty() {
+        "0".into()
+    } else {
+        out
     }
 }
 
 fn prefixed(prefix: &str, s: &str) -> String {
-    if s.is_empty() { String::new() } else { format!("{prefix}{s}") }
+    if s.is_empty() {
+        String::new()
+    } else {
+        format!("{prefix}{s}")
+    }
 }
 
 fn join_or_none(v: &[String]) -> String {
-    if v.is_empty() { "no state".into() } else { v.join(", ") }
+    if v.is_empty() {
+        "no state".into()
+    } else {
+        v.join(", ")
+    }
 }
 
 /// The report of `lda check`.
@@ -110,29 +217,88 @@ pub fn check(c: &CheckOutcome) -> String {
     let mut out = String::new();
     let times: Vec<String> = c.times.iter().map(|t| num(*t)).collect();
     let _ = writeln!(out, "reference {} ({})", c.reference, c.source);
-    let _ = writeln!(out, "compared at t = {} s: {}", times.join(", "), c.trajectory);
+    let _ = writeln!(
+        out,
+        "compared at t = {} s: {}",
+        times.join(", "),
+        c.trajectory
+    );
     for o in &c.observers {
-        let derived = o.derived_order.map_or("none".to_string(), |k| k.to_string());
-        let eq8 = if o.printed_eq8 <= lda_synth::check::EQ8_TOL { "satisfies eq. 8".to_string() } else { format!("VIOLATES eq. 8 (relative residual {:.2e})", o.printed_eq8) };
-        let _ = writeln!(out, "\n{} (fault {}, eq. {}): order {} printed, {} derived{}; as printed it {eq8}", o.observer, o.fault, o.equation, o.order, derived, if o.derived_unique { " (unique)" } else { "" });
+        let derived = o
+            .derived_order
+            .map_or("none".to_string(), |k| k.to_string());
+        let eq8 = if o.printed_eq8 <= lda_synth::check::EQ8_TOL {
+            "satisfies eq. 8".to_string()
+        } else {
+            format!("VIOLATES eq. 8 (relative residual {:.2e})", o.printed_eq8)
+        };
+        let _ = writeln!(
+            out,
+            "\n{} (fault {}, eq. {}): order {} printed, {} derived{}; as printed it {eq8}",
+            o.observer,
+            o.fault,
+            o.equation,
+            o.order,
+            derived,
+            if o.derived_unique { " (unique)" } else { "" }
+        );
         for d in c.differences.iter().filter(|d| d.observer == o.observer) {
             let pv: Vec<String> = d.printed_values.iter().map(|x| num(*x)).collect();
             let dv: Vec<String> = d.derived.iter().map(|x| num(*x)).collect();
-            let _ = writeln!(out, "  {}[{},{}]: printed {} = [{}], derived [{}]", d.matrix, d.row, d.col, d.printed, pv.join(", "), dv.join(", "));
+            let _ = writeln!(
+                out,
+                "  {}[{},{}]: printed {} = [{}], derived [{}]",
+                d.matrix,
+                d.row,
+                d.col,
+                d.printed,
+                pv.join(", "),
+                dv.join(", ")
+            );
             match &d.erratum {
-                Some(e) if e.matches => { let _ = writeln!(out, "    recorded erratum, corrected to {} — {}", e.corrected, e.reason); }
-                Some(e) => { let _ = writeln!(out, "    recorded erratum {} does NOT match the derived value", e.corrected); }
-                None => { let _ = writeln!(out, "    NOT recorded as an erratum"); }
+                Some(e) if e.matches => {
+                    let _ = writeln!(
+                        out,
+                        "    recorded erratum, corrected to {} — {}",
+                        e.corrected, e.reason
+                    );
+                }
+                Some(e) => {
+                    let _ = writeln!(
+                        out,
+                        "    recorded erratum {} does NOT match the derived value",
+                        e.corrected
+                    );
+                }
+                None => {
+                    let _ = writeln!(out, "    NOT recorded as an erratum");
+                }
             }
         }
         if o.differences > 0 {
-            let _ = writeln!(out, "  with the recorded errata applied: eq. 8 residual {:.2e}", o.corrected_eq8);
+            let _ = writeln!(
+                out,
+                "  with the recorded errata applied: eq. 8 residual {:.2e}",
+                o.corrected_eq8
+            );
         }
     }
     for e in &c.unused_errata {
-        let _ = writeln!(out, "\nunused erratum: {} {}[{},{}] matches no difference", e.observer, e.matrix, e.row, e.col);
+        let _ = writeln!(
+            out,
+            "\nunused erratum: {} {}[{},{}] matches no difference",
+            e.observer, e.matrix, e.row, e.col
+        );
     }
     let n = c.differences.len();
-    let _ = writeln!(out, "\n{}", if c.passed { format!("PASS: {n} differences, every one a recorded erratum") } else { format!("FAIL: {n} differences; see above") });
+    let _ = writeln!(
+        out,
+        "\n{}",
+        if c.passed {
+            format!("PASS: {n} differences, every one a recorded erratum")
+        } else {
+            format!("FAIL: {n} differences; see above")
+        }
+    );
     out
 }

@@ -28,13 +28,19 @@ impl Chain {
         let (n, p) = (f.nrows(), c.nrows());
         let nv = p * (k + 1);
         // C^T S_i: C^T placed at the columns of block i.
-        let ct_block = |i: usize| Mat::from_fn(n, nv, |r, col| {
-            if col / p == i {
-                c[(col % p, r)]
-            } else {
-                0.0
-            }
-        });
+        let ct_block = |i: usize| {
+            Mat::from_fn(
+                n,
+                nv,
+                |r, col| {
+                    if col / p == i {
+                        c[(col % p, r)]
+                    } else {
+                        0.0
+                    }
+                },
+            )
+        };
         let ft = f.transpose().to_owned();
         let mut maps = vec![ct_block(0)];
         for i in 1..=k {
@@ -42,7 +48,12 @@ impl Chain {
             if i < k {
                 maps.push(next);
             } else {
-                return Chain { k, p, maps, end: next };
+                return Chain {
+                    k,
+                    p,
+                    maps,
+                    end: next,
+                };
             }
         }
         unreachable!("the loop returns at i = k")
@@ -61,7 +72,10 @@ impl Chain {
     /// The k rows $w^T P_i$, i = 1…k: $\Phi w$ as a linear map of v.
     pub fn column_rows(&self, w: &[f64]) -> Mat<f64> {
         Mat::from_fn(self.k, self.unknowns(), |i, col| {
-            w.iter().enumerate().map(|(r, wr)| wr * self.maps[i][(r, col)]).sum()
+            w.iter()
+                .enumerate()
+                .map(|(r, wr)| wr * self.maps[i][(r, col)])
+                .sum()
         })
     }
 
@@ -69,7 +83,10 @@ impl Chain {
     pub fn phi(&self, v: &[f64]) -> Mat<f64> {
         let n = self.maps[0].nrows();
         Mat::from_fn(self.k, n, |i, r| {
-            v.iter().enumerate().map(|(col, x)| self.maps[i][(r, col)] * x).sum()
+            v.iter()
+                .enumerate()
+                .map(|(col, x)| self.maps[i][(r, col)] * x)
+                .sum()
         })
     }
 
@@ -78,7 +95,10 @@ impl Chain {
     pub fn phi_magnitude(&self, v: &[f64]) -> Mat<f64> {
         let n = self.maps[0].nrows();
         Mat::from_fn(self.k, n, |i, r| {
-            v.iter().enumerate().map(|(col, x)| (self.maps[i][(r, col)] * x).abs()).sum()
+            v.iter()
+                .enumerate()
+                .map(|(col, x)| (self.maps[i][(r, col)] * x).abs())
+                .sum()
         })
     }
 

@@ -96,6 +96,7 @@ pub struct Erratum {
 struct RefEntry {
     src: String,
     expr: Expr,
+    path: String,
 }
 
 /// The matrices of one reference observer (entries as expressions).
@@ -128,7 +129,12 @@ impl Reference {
     pub fn from_file(path: &Path, model: &Model) -> Result<Reference, InputError> {
         let file = path.display().to_string();
         let raw: raw::Reference = read_json(path)?;
-        RefBuilder { file: &file, model, aliases: Vec::new() }.build(raw)
+        RefBuilder {
+            file: &file,
+            model,
+            aliases: Vec::new(),
+        }
+        .build(raw)
     }
 }
 
@@ -146,7 +152,8 @@ impl RefBuilder<'_> {
     /// Parse `src` and resolve its names: model symbols, aliases, and `extra`.
     fn expr(&self, src: &str, path: &str, extra: &[&str]) -> Result<Expr, InputError> {
         let e = Expr::parse(src).map_err(|e| {
-            self.err(path, K::Parse(e.message.clone())).with_column(e.column)
+            self.err(path, K::Parse(e.message.clone()))
+                .with_column(e.column)
         })?;
         for name in e.names() {
             let known = self.model.symbol(&name).is_some()
@@ -154,8 +161,14 @@ impl RefBuilder<'_> {
                 || extra.contains(&name.as_str());
             if !known {
                 let column = name_column(src, &name).unwrap_or(1);
+                let known = self
+                    .model
+                    .symbol_names()
+                    .chain(self.aliases.iter().map(|(a, _)| a.as_str()))
+                    .chain(extra.iter().copied());
+                let hint = crate::model::suggestion(&name, known);
                 return Err(self
-                    .err(path, K::UnknownName { hint: String::new(), name })
+                    .err(path, K::UnknownName { hint, name })
                     .with_column(column));
             }
         }
@@ -166,10 +179,13 @@ impl RefBuilder<'_> {
     fn build(mut self, raw: raw::Reference) -> Result<Reference, InputError> {
         if let Some(name) = &raw.model {
             if *name != self.model.name {
-                return Err(self.err("$.model", K::Invalid(format!(
-                    "the reference is for the model `{name}`, not `{}`",
-                    self.model.name
-                ))));
+                return Err(self.err(
+                    "$.model",
+                    K::Invalid(format!(
+                        "the reference is for the model `{name}`, not `{}`",
+                        self.model.name
+                    )),
+                ));
             }
         }
         for (name, e) in &raw.symbols {
@@ -177,12 +193,26 @@ impl RefBuilder<'_> {
             self.aliases.push((name.clone(), x));
         }
         let trajectory = self.trajectory(&raw.trajectory)?;
+        if raw.observers.is_empty() {
+            return Err(self.err(
+                "$.observers",
+                K::Invalid("give at least one observer to check".into()),
+            ));
+        }
         let observers = raw
             .observers
             .iter()
             .enumerate()
             .map(|(i, o)| self.observer(o, i))
             .collect::<Result<Vec<_>, _>>()?;
+        for (i, o) in observers.iter().enumerate() {
+            if observers[..i].iter().any(|p| p.name == o.name) {
+                return Err(self.err(
+                    format!("$.observers[{i}].name"),
+                    K::Duplicate(o.name.clone()),
+                ));
+            }
+        }
         let errata = raw
             .errata
             .iter()
@@ -202,7 +232,10 @@ impl RefBuilder<'_> {
 
     fn trajectory(&self, t: &raw::Trajectory) -> Result<Vec<(String, Expr)>, InputError> {
         if t.times.is_empty() {
-            return Err(self.err("$.trajectory.times", K::Invalid("give at least one time".into())));
+            return Err(self.err(
+                "$.trajectory.times",
+                K::Invalid("give at least one time".into()),
+            ));
         }
         let point = self.model.default_point();
         t.values
@@ -210,10 +243,13 @@ impl RefBuilder<'_> {
             .map(|(name, e)| {
                 let path = format!("$.trajectory.values.{name}");
                 if point.get(name).is_none() {
-                    return Err(self.err(&path, K::UnknownName {
-                        name: name.clone(),
-                        hint: "; trajectory values set signals, states or parameters".into(),
-                    }));
+                    return Err(self.err(
+                        &path,
+                        K::UnknownName {
+                            name: name.clone(),
+                            hint: "; trajectory values set signals, states or parameters".into(),
+                        },
+                    ));
                 }
                 Ok((name.clone(), self.expr(&e.0, &path, &["t"])?))
             })
@@ -227,11 +263,32 @@ impl RefBuilder<'_> {
             .faults
             .iter()
             .position(|f| f.name == o.fault)
-            .ok_or_else(|| self.err(format!("{path}.fault"), K::UnknownName {
-                name: o.fault.clone(),
-                hint: crate::model::suggestion(&o.fault, self.model.faults.iter().map(|f| f.name.as_str())),
-            }))?;
-        let (k, n, p, m) = (o.Phi.len(), self.model.n(), self.model.p(), self.model.inputs.len());
+            .ok_or_else(|| {
+                self.err(
+                    format!("{path}.fault"),
+                    K::UnknownName {
+                        name: o.fault.clone(),
+                        hint: crate::model::suggestion(
+                            &o.fault,
+                            self.model.faults.iter().map(|f| f.name.as_str()),
+                        ),
+                    },
+                )
+            })?;
+        let (k, n, p, m) = (
+            o.Phi.len(),
+            self.model.n(),
+            self.model.p(),
+            self.model.inputs.len(),
+        );
+        if k == 0 {
+            return Err(self.err(
+                format!("{path}.Phi"),
+                K::Invalid(
+                    "Phi needs at least one row: its number of rows is the observer's order".into(),
+                ),
+            ));
+        }
         let as_col = |v: &[RawEntry]| v.iter().map(|e| vec![e.clone()]).collect::<Vec<_>>();
         let specs: [(&'static str, Vec<Vec<RawEntry>>, usize, usize); 6] = [
             ("N", vec![o.N.clone()], 1, p),
@@ -243,13 +300,39 @@ impl RefBuilder<'_> {
         ];
         let matrices = specs
             .into_iter()
-            .map(|(name, rows, nr, nc)| Ok((name, self.matrix(&rows, &format!("{path}.{name}"), nr, nc)?)))
+            .map(|(name, rows, nr, nc)| {
+                Ok((name, self.matrix(&rows, &format!("{path}.{name}"), nr, nc)?))
+            })
             .collect::<Result<_, InputError>>()?;
-        Ok(RefObserver { name: o.name.clone(), fault, equation: o.equation.clone(), matrices })
+        Ok(RefObserver {
+            name: o.name.clone(),
+            fault,
+            equation: o.equation.clone(),
+            matrices,
+        })
     }
 
-    fn matrix(&self, rows: &[Vec<RawEntry>], path: &str, nr: usize, nc: usize) -> Result<Vec<Vec<RefEntry>>, InputError> {
-        let dim = |found: String| self.err(path, K::Dimension { expected: format!("{nr} × {nc}"), found });
+    fn matrix(
+        &self,
+        rows: &[Vec<RawEntry>],
+        path: &str,
+        nr: usize,
+        nc: usize,
+    ) -> Result<Vec<Vec<RefEntry>>, InputError> {
+        let order_note = if path.ends_with(".N") || path.ends_with(".Phi") {
+            String::new()
+        } else {
+            format!(" (the order {nr} is the number of rows of Phi)")
+        };
+        let dim = |found: String| {
+            self.err(
+                path,
+                K::Dimension {
+                    expected: format!("{nr} × {nc}{order_note}"),
+                    found,
+                },
+            )
+        };
         if rows.len() != nr {
             return Err(dim(format!("{} rows", rows.len())));
         }
@@ -262,20 +345,46 @@ impl RefBuilder<'_> {
                 row.iter()
                     .enumerate()
                     .map(|(j, e)| {
-                        let at = if nc == 1 && path.ends_with("Bstar") { format!("{path}[{i}]") } else { format!("{path}[{i}][{j}]") };
-                        let at = if path.ends_with(".N") { format!("{path}[{j}]") } else { at };
-                        Ok(RefEntry { src: e.0.clone(), expr: self.expr(&e.0, &at, &[])? })
+                        let at = if nc == 1 && path.ends_with("Bstar") {
+                            format!("{path}[{i}]")
+                        } else {
+                            format!("{path}[{i}][{j}]")
+                        };
+                        let at = if path.ends_with(".N") {
+                            format!("{path}[{j}]")
+                        } else {
+                            at
+                        };
+                        Ok(RefEntry {
+                            src: e.0.clone(),
+                            expr: self.expr(&e.0, &at, &[])?,
+                            path: at,
+                        })
                     })
                     .collect()
             })
             .collect()
     }
 
-    fn erratum(&self, e: &Erratum, i: usize, observers: &[RefObserver]) -> Result<(Erratum, Expr, Expr), InputError> {
+    fn erratum(
+        &self,
+        e: &Erratum,
+        i: usize,
+        observers: &[RefObserver],
+    ) -> Result<(Erratum, Expr, Expr), InputError> {
         let path = format!("$.errata[{i}]");
-        let obs = observers.iter().find(|o| o.name == e.observer).ok_or_else(|| {
-            self.err(format!("{path}.observer"), K::UnknownName { name: e.observer.clone(), hint: String::new() })
-        })?;
+        let obs = observers
+            .iter()
+            .find(|o| o.name == e.observer)
+            .ok_or_else(|| {
+                self.err(
+                    format!("{path}.observer"),
+                    K::UnknownName {
+                        name: e.observer.clone(),
+                        hint: String::new(),
+                    },
+                )
+            })?;
         let entry = obs
             .matrices
             .iter()
@@ -283,10 +392,17 @@ impl RefBuilder<'_> {
             .and_then(|(_, rows)| rows.get(e.row.wrapping_sub(1)))
             .and_then(|r| r.get(e.col.wrapping_sub(1)));
         if entry.is_none() {
-            return Err(self.err(&path, K::Invalid(format!(
-                "{} of {} has no entry ({}, {}); matrices are {}",
-                e.matrix, e.observer, e.row, e.col, MATRICES.join(", ")
-            ))));
+            return Err(self.err(
+                &path,
+                K::Invalid(format!(
+                    "{} of {} has no entry ({}, {}); matrices are {}",
+                    e.matrix,
+                    e.observer,
+                    e.row,
+                    e.col,
+                    MATRICES.join(", ")
+                )),
+            ));
         }
         let printed = self.expr(&e.printed, &format!("{path}.printed"), &[])?;
         let corrected = self.expr(&e.corrected, &format!("{path}.corrected"), &[])?;
@@ -388,14 +504,32 @@ fn to_mat(rows: &[Vec<f64>]) -> Mat<f64> {
 
 fn derived_values(model: &Model, o: &Observer, values: &IndexMap<String, f64>) -> Values {
     let rows = crate::report::rows;
-    let b: Vec<Vec<f64>> = bstar(model, &o.phi).iter().map(|e| vec![eval(e, values)]).collect();
-    vec![vec![o.n.clone()], rows(&o.phi), rows(&o.fstar), rows(&o.mstar), rows(&o.gstar), b]
+    let b: Vec<Vec<f64>> = bstar(model, &o.phi)
+        .iter()
+        .map(|e| vec![eval(e, values)])
+        .collect();
+    vec![
+        vec![o.n.clone()],
+        rows(&o.phi),
+        rows(&o.fstar),
+        rows(&o.mstar),
+        rows(&o.gstar),
+        b,
+    ]
 }
 
 /// Relative eq. 8 residual of numeric observer matrices, B* included.
 fn eq8_of(model: &Model, ev: &crate::model::Evaluated, v: &Values) -> f64 {
     let phi = to_mat(&v[1]);
-    let lin = eq8_residuals(&phi, &v[0][0], &to_mat(&v[2]), &to_mat(&v[3]), &to_mat(&v[4]), ev).max();
+    let lin = eq8_residuals(
+        &phi,
+        &v[0][0],
+        &to_mat(&v[2]),
+        &to_mat(&v[3]),
+        &to_mat(&v[4]),
+        ev,
+    )
+    .max();
     let want = bstar(model, &phi);
     let bres = v[5]
         .iter()
@@ -403,7 +537,13 @@ fn eq8_of(model: &Model, ev: &crate::model::Evaluated, v: &Values) -> f64 {
         .map(|(got, w)| {
             let w = eval(w, &ev.values);
             let scale = got[0].abs().max(w.abs());
-            if got[0] == w { 0.0 } else if scale > 0.0 { (got[0] - w).abs() / scale } else { f64::INFINITY }
+            if got[0] == w {
+                0.0
+            } else if scale > 0.0 {
+                (got[0] - w).abs() / scale
+            } else {
+                f64::INFINITY
+            }
         })
         .fold(0.0, f64::max);
     lin.max(bres)
@@ -445,16 +585,14 @@ pub fn run(model: &Model, reference: &Reference) -> Result<CheckOutcome, InputEr
         let ev = point_at(model, reference, t)?;
         let derived = synthesize_all(model, &ev);
         for (oi, ro) in reference.observers.iter().enumerate() {
-            let printed: Values = ro
-                .matrices
-                .iter()
-                .map(|(_, rows)| rows.iter().map(|r| r.iter().map(|e| eval(&e.expr, &ev.values)).collect()).collect())
-                .collect();
+            let printed = reference_values(reference, ro, &ev.values, t)?;
             let (corrected, erratum_printed) = apply_errata(reference, ro, &printed, &ev.values);
             let check = &mut checks[oi];
             check.printed_eq8 = check.printed_eq8.max(eq8_of(model, &ev, &printed));
             check.corrected_eq8 = check.corrected_eq8.max(eq8_of(model, &ev, &corrected));
-            let Ok(obs) = &derived[ro.fault] else { continue };
+            let Ok(obs) = &derived[ro.fault] else {
+                continue;
+            };
             check.derived_order = Some(obs.order);
             check.derived_unique &= obs.feasible_dim == 1;
             if obs.order != check.order {
@@ -464,7 +602,9 @@ pub fn run(model: &Model, reference: &Reference) -> Result<CheckOutcome, InputEr
             for (mi, p) in printed.iter().enumerate() {
                 for (i, row) in p.iter().enumerate() {
                     for j in 0..row.len() {
-                        let colscale = (0..p.len()).map(|r| p[r][j].abs().max(d[mi][r][j].abs())).fold(0.0, f64::max);
+                        let colscale = (0..p.len())
+                            .map(|r| p[r][j].abs().max(d[mi][r][j].abs()))
+                            .fold(0.0, f64::max);
                         let tr = tracks.entry((oi, mi, i, j)).or_default();
                         tr.printed.push(p[i][j]);
                         tr.derived.push(d[mi][i][j]);
@@ -478,11 +618,16 @@ pub fn run(model: &Model, reference: &Reference) -> Result<CheckOutcome, InputEr
     }
     let mut differences: Vec<Difference> = tracks
         .iter()
-        .filter(|(_, tr)| (0..tr.printed.len()).any(|l| !equal(tr.printed[l], tr.derived[l], tr.colscale[l])))
+        .filter(|(_, tr)| {
+            (0..tr.printed.len()).any(|l| !equal(tr.printed[l], tr.derived[l], tr.colscale[l]))
+        })
         .map(|(&(oi, mi, i, j), tr)| difference(reference, oi, mi, i, j, tr))
         .collect();
     for c in &mut checks {
-        c.differences = differences.iter().filter(|d| d.observer == c.observer).count();
+        c.differences = differences
+            .iter()
+            .filter(|d| d.observer == c.observer)
+            .count();
         for d in differences.iter_mut().filter(|d| d.observer == c.observer) {
             d.violates_eq8 = c.printed_eq8 > EQ8_TOL && c.derived_unique;
         }
@@ -493,9 +638,13 @@ pub fn run(model: &Model, reference: &Reference) -> Result<CheckOutcome, InputEr
         .filter(|(e, _, _)| !differences.iter().any(|d| same_entry(d, e)))
         .map(|(e, _, _)| e.clone())
         .collect();
-    let passed = differences.iter().all(|d| d.erratum.as_ref().is_some_and(|e| e.matches))
+    let passed = differences
+        .iter()
+        .all(|d| d.erratum.as_ref().is_some_and(|e| e.matches))
         && unused_errata.is_empty()
-        && checks.iter().all(|c| c.corrected_eq8 <= EQ8_TOL && c.derived_order == Some(c.order));
+        && checks
+            .iter()
+            .all(|c| c.corrected_eq8 <= EQ8_TOL && c.derived_order == Some(c.order));
     Ok(CheckOutcome {
         reference: reference.file.clone(),
         source: reference.source.clone(),
@@ -508,14 +657,23 @@ pub fn run(model: &Model, reference: &Reference) -> Result<CheckOutcome, InputEr
     })
 }
 
-fn difference(reference: &Reference, oi: usize, mi: usize, i: usize, j: usize, tr: &Track) -> Difference {
+fn difference(
+    reference: &Reference,
+    oi: usize,
+    mi: usize,
+    i: usize,
+    j: usize,
+    tr: &Track,
+) -> Difference {
     let ro = &reference.observers[oi];
     let (name, rows) = &ro.matrices[mi];
     let all = |a: &[f64], b: &[f64]| (0..a.len()).all(|l| equal(a[l], b[l], tr.colscale[l]));
     let erratum = reference
         .errata
         .iter()
-        .find(|(e, _, _)| e.observer == ro.name && e.matrix == *name && e.row == i + 1 && e.col == j + 1)
+        .find(|(e, _, _)| {
+            e.observer == ro.name && e.matrix == *name && e.row == i + 1 && e.col == j + 1
+        })
         .map(|(e, _, _)| ErratumMatch {
             corrected: e.corrected.clone(),
             reason: e.reason.clone(),
@@ -538,30 +696,94 @@ fn same_entry(d: &Difference, e: &Erratum) -> bool {
     d.observer == e.observer && d.matrix == e.matrix && d.row == e.row && d.col == e.col
 }
 
-/// The model evaluated at time t of the reference trajectory.
-fn point_at(model: &Model, reference: &Reference, t: f64) -> Result<crate::model::Evaluated, InputError> {
-    let mut point = model.default_point();
-    let base: IndexMap<String, f64> =
-        point.iter().map(|(k, v)| (k.to_string(), v)).chain([("t".to_string(), t)]).collect();
-    for (name, e) in &reference.trajectory {
-        let v = eval(e, &base);
-        point.set(name, v).map_err(|kind| InputError::at(&reference.file, format!("$.trajectory.values.{name}"), kind))?;
+/// The reference entries of one observer evaluated at a point; a non-finite value is an error.
+fn reference_values(
+    reference: &Reference,
+    ro: &RefObserver,
+    values: &IndexMap<String, f64>,
+    t: f64,
+) -> Result<Values, InputError> {
+    ro.matrices
+        .iter()
+        .map(|(_, rows)| {
+            rows.iter()
+                .map(|r| {
+                    r.iter()
+                        .map(|e| finite(eval(&e.expr, values), &reference.file, &e.path, t))
+                        .collect()
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn finite(v: f64, file: &str, path: &str, t: f64) -> Result<f64, InputError> {
+    if v.is_finite() {
+        return Ok(v);
     }
-    model.evaluate(&point)
+    Err(InputError::at(
+        file,
+        path,
+        K::NonFinite {
+            value: v,
+            detail: format!(" t = {t} of the trajectory"),
+        },
+    ))
+}
+
+/// The model evaluated at time t of the reference trajectory.
+fn point_at(
+    model: &Model,
+    reference: &Reference,
+    t: f64,
+) -> Result<crate::model::Evaluated, InputError> {
+    let mut point = model.default_point();
+    let base: IndexMap<String, f64> = point
+        .iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .chain([("t".to_string(), t)])
+        .collect();
+    for (name, e) in &reference.trajectory {
+        let path = format!("$.trajectory.values.{name}");
+        let v = finite(eval(e, &base), &reference.file, &path, t)?;
+        point
+            .set(name, v)
+            .map_err(|kind| InputError::at(&reference.file, &path, kind))?;
+    }
+    model.evaluate(&point).map_err(|mut e| {
+        if let K::NonFinite { detail, .. } = &mut e.kind {
+            detail.push_str(&format!(" t = {t} of the trajectory of {}", reference.file));
+        }
+        e
+    })
 }
 
 /// The printed values with the recorded corrections put in, and the errata's own printed
 /// values (equal to the transcription where the erratum is recorded faithfully).
-fn apply_errata(reference: &Reference, ro: &RefObserver, printed: &Values, values: &IndexMap<String, f64>) -> (Values, Values) {
+fn apply_errata(
+    reference: &Reference,
+    ro: &RefObserver,
+    printed: &Values,
+    values: &IndexMap<String, f64>,
+) -> (Values, Values) {
     let mut corrected = printed.clone();
     let mut erratum_printed = printed.clone();
-    for (e, p, c) in reference.errata.iter().filter(|(e, _, _)| e.observer == ro.name) {
-        let Some(mi) = MATRICES.iter().position(|m| *m == e.matrix) else { continue };
+    for (e, p, c) in reference
+        .errata
+        .iter()
+        .filter(|(e, _, _)| e.observer == ro.name)
+    {
+        let Some(mi) = MATRICES.iter().position(|m| *m == e.matrix) else {
+            continue;
+        };
         let (r, col) = (e.row.wrapping_sub(1), e.col.wrapping_sub(1));
         if let Some(x) = corrected[mi].get_mut(r).and_then(|row| row.get_mut(col)) {
             *x = eval(c, values);
         }
-        if let Some(x) = erratum_printed[mi].get_mut(r).and_then(|row| row.get_mut(col)) {
+        if let Some(x) = erratum_printed[mi]
+            .get_mut(r)
+            .and_then(|row| row.get_mut(col))
+        {
             *x = eval(p, values);
         }
     }

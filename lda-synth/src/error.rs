@@ -112,8 +112,8 @@ pub enum InputErrorKind {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{location}: {kind}")]
 pub struct InputError {
-    /// Where.
-    pub location: Location,
+    /// Where (boxed, to keep `Result`s small).
+    pub location: Box<Location>,
     /// What.
     pub kind: InputErrorKind,
 }
@@ -122,7 +122,7 @@ impl InputError {
     /// An error at a JSON path of `file`.
     pub fn at(file: &str, path: impl Into<String>, kind: InputErrorKind) -> Self {
         InputError {
-            location: Location::at(file, path),
+            location: Box::new(Location::at(file, path)),
             kind,
         }
     }
@@ -139,10 +139,10 @@ impl InputError {
 pub fn read_json<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> Result<T, InputError> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| InputError {
-        location: Location {
+        location: Box::new(Location {
             file: file.clone(),
             ..Default::default()
-        },
+        }),
         kind: InputErrorKind::Read(e.to_string()),
     })?;
     parse_json(&text, &file)
@@ -152,18 +152,28 @@ pub fn read_json<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> Resu
 pub fn parse_json<T: serde::de::DeserializeOwned>(text: &str, file: &str) -> Result<T, InputError> {
     // Syntax first, so that a syntax error is reported as such and not as a schema error.
     let value: serde_json::Value = serde_json::from_str(text).map_err(|e| InputError {
-        location: Location {
+        location: Box::new(Location {
             file: file.to_string(),
             line: Some(e.line()),
-            column: Some(e.column()),
+            column: Some(char_column(text, e.line(), e.column())),
             path: None,
-        },
+        }),
         kind: InputErrorKind::Json(strip_position(&e.to_string())),
     })?;
     serde_path_to_error::deserialize(value).map_err(|e| {
         let path = json_path(&e.path().to_string());
         InputError::at(file, path, InputErrorKind::Schema(e.inner().to_string()))
     })
+}
+
+/// serde_json counts columns in bytes (0 before the first); count characters from 1.
+fn char_column(text: &str, line: usize, byte_col: usize) -> usize {
+    let line_text = text.lines().nth(line.saturating_sub(1)).unwrap_or("");
+    let chars = line_text
+        .char_indices()
+        .take_while(|(b, _)| *b < byte_col)
+        .count();
+    chars.max(1)
 }
 
 fn strip_position(msg: &str) -> String {

@@ -319,6 +319,11 @@ impl Model {
         self.outputs.len()
     }
 
+    /// Every name an expression of this model may use.
+    pub fn symbol_names(&self) -> impl Iterator<Item = &str> {
+        self.symbols.keys().map(String::as_str)
+    }
+
     /// What `name` refers to.
     pub fn symbol(&self, name: &str) -> Option<Symbol> {
         self.symbols.get(name).copied()
@@ -415,9 +420,10 @@ impl Model {
     /// Evaluate one entry with `values`; a non-finite result is an error at the entry.
     pub fn eval_entry(&self, e: &Entry, values: &IndexMap<String, f64>) -> Result<f64, InputError> {
         let lookup = |name: &str| values.get(name).copied();
-        let v = e.expr.eval(&lookup).map_err(|err| {
-            InputError::at(&self.file, &e.path, K::Invalid(err.to_string()))
-        })?;
+        let v = e
+            .expr
+            .eval(&lookup)
+            .map_err(|err| InputError::at(&self.file, &e.path, K::Invalid(err.to_string())))?;
         if v.is_finite() {
             return Ok(v);
         }
@@ -432,7 +438,11 @@ impl Model {
         } else {
             format!(" ({})", used.join(", "))
         };
-        Err(InputError::at(&self.file, &e.path, K::NonFinite { value: v, detail }))
+        Err(InputError::at(
+            &self.file,
+            &e.path,
+            K::NonFinite { value: v, detail },
+        ))
     }
 }
 
@@ -442,7 +452,7 @@ impl Point {
         if !value.is_finite() {
             return Err(K::NonFinite {
                 value,
-                detail: format!(" (--set {name})"),
+                detail: String::new(),
             });
         }
         match self.values.get_mut(name) {
@@ -527,9 +537,12 @@ impl Builder {
 
     fn declare(&mut self, name: &str, sym: Symbol, path: String) -> Result<(), InputError> {
         if !is_identifier(name) {
-            return Err(self.err(path, K::Invalid(format!(
+            return Err(self.err(
+                path,
+                K::Invalid(format!(
                 "`{name}` is not a valid name (letters, digits and `_`, not starting with a digit)"
-            ))));
+            )),
+            ));
         }
         if self.symbols.insert(name.to_string(), sym).is_some() {
             return Err(self.err(path, K::Duplicate(name.to_string())));
@@ -540,7 +553,10 @@ impl Builder {
     fn build(mut self, raw: raw::Model) -> Result<Model, InputError> {
         let n = raw.states.len();
         if n == 0 {
-            return Err(self.err("$.states", K::Invalid("a model needs at least one state".into())));
+            return Err(self.err(
+                "$.states",
+                K::Invalid("a model needs at least one state".into()),
+            ));
         }
         for (i, s) in raw.states.iter().enumerate() {
             self.declare(&s.name, Symbol::State(i), format!("$.states[{i}].name"))?;
@@ -574,8 +590,13 @@ impl Builder {
             .enumerate()
             .map(|(i, d)| {
                 let path = format!("$.unknown_inputs[{i}]");
-                let (column, _) =
-                    self.column(d.enters.as_deref(), d.column.as_ref(), &path, &raw, &expr_states)?;
+                let (column, _) = self.column(
+                    d.enters.as_deref(),
+                    d.column.as_ref(),
+                    &path,
+                    &raw,
+                    &expr_states,
+                )?;
                 Ok(Disturbance {
                     name: d.name.clone(),
                     description: d.description.clone(),
@@ -634,7 +655,10 @@ impl Builder {
                     ))))
                 }
                 Some(Symbol::State(_)) if ctx == Context::Linear => {
-                    return Err(at(K::StateInLinearPart { state: name, via: String::new() }))
+                    return Err(at(K::StateInLinearPart {
+                        state: name,
+                        via: String::new(),
+                    }))
                 }
                 Some(Symbol::Expression(i)) if ctx == Context::Linear => {
                     if let Some(&s) = expr_states.get(*i).and_then(|s| s.iter().next()) {
@@ -666,13 +690,21 @@ impl Builder {
         // Declare first (so expressions may refer to each other), then parse, then order.
         let names: Vec<&String> = raw.keys().collect();
         for (i, name) in names.iter().enumerate() {
-            self.declare(name, Symbol::Expression(usize::MAX - i), format!("$.expressions.{name}"))?;
+            self.declare(
+                name,
+                Symbol::Expression(usize::MAX - i),
+                format!("$.expressions.{name}"),
+            )?;
         }
         let parsed: Vec<NamedExpr> = raw
             .iter()
             .map(|(name, ne)| {
-                let entry =
-                    self.entry(&ne.expr, format!("$.expressions.{name}.expr"), Context::Nonlinear, &[])?;
+                let entry = self.entry(
+                    &ne.expr,
+                    format!("$.expressions.{name}.expr"),
+                    Context::Nonlinear,
+                    &[],
+                )?;
                 Ok(NamedExpr {
                     name: name.clone(),
                     entry,
@@ -685,7 +717,8 @@ impl Builder {
         let mut ordered: Vec<NamedExpr> = Vec::with_capacity(parsed.len());
         let mut states: Vec<BTreeSet<usize>> = Vec::with_capacity(parsed.len());
         for (pos, &i) in order.iter().enumerate() {
-            self.symbols.insert(parsed[i].name.clone(), Symbol::Expression(pos));
+            self.symbols
+                .insert(parsed[i].name.clone(), Symbol::Expression(pos));
         }
         for &i in &order {
             let mut deps = BTreeSet::new();
@@ -706,11 +739,21 @@ impl Builder {
 
     /// Kahn's algorithm over the references between named expressions.
     fn topological_order(&self, parsed: &[NamedExpr]) -> Result<Vec<usize>, InputError> {
-        let index: HashMap<&str, usize> =
-            parsed.iter().enumerate().map(|(i, e)| (e.name.as_str(), i)).collect();
+        let index: HashMap<&str, usize> = parsed
+            .iter()
+            .enumerate()
+            .map(|(i, e)| (e.name.as_str(), i))
+            .collect();
         let uses: Vec<Vec<usize>> = parsed
             .iter()
-            .map(|e| e.entry.expr.names().iter().filter_map(|n| index.get(n.as_str()).copied()).collect())
+            .map(|e| {
+                e.entry
+                    .expr
+                    .names()
+                    .iter()
+                    .filter_map(|n| index.get(n.as_str()).copied())
+                    .collect()
+            })
             .collect();
         let mut done = vec![false; parsed.len()];
         let mut order = Vec::with_capacity(parsed.len());
@@ -727,10 +770,9 @@ impl Builder {
                         .map(|i| parsed[i].name.as_str())
                         .collect();
                     let first = left.first().copied().unwrap_or_default();
-                    return Err(self.err(
-                        format!("$.expressions.{first}"),
-                        K::Cycle(left.join(" → ")),
-                    ));
+                    return Err(
+                        self.err(format!("$.expressions.{first}"), K::Cycle(left.join(" → ")))
+                    );
                 }
             }
         }
@@ -740,7 +782,10 @@ impl Builder {
     fn outputs(&self, raw: &raw::Model, n: usize) -> Result<(Vec<String>, Mat<f64>), InputError> {
         let p = raw.outputs.len();
         if p == 0 {
-            return Err(self.err("$.outputs", K::Invalid("a model needs at least one output".into())));
+            return Err(self.err(
+                "$.outputs",
+                K::Invalid("a model needs at least one output".into()),
+            ));
         }
         let Some(rows) = &raw.c else {
             // Measured states: C selects them.
@@ -749,13 +794,16 @@ impl Builder {
                 match self.symbols.get(name) {
                     Some(Symbol::State(j)) => c[(i, *j)] = 1.0,
                     _ => {
-                        return Err(self.err(format!("$.outputs[{i}]"), K::UnknownName {
-                            name: name.clone(),
-                            hint: format!(
-                                "; outputs name measured states unless a C matrix is given{}",
-                                suggestion(name, raw.states.iter().map(|s| s.name.as_str()))
-                            ),
-                        }))
+                        return Err(self.err(
+                            format!("$.outputs[{i}]"),
+                            K::UnknownName {
+                                name: name.clone(),
+                                hint: format!(
+                                    "; outputs name measured states unless a C matrix is given{}",
+                                    suggestion(name, raw.states.iter().map(|s| s.name.as_str()))
+                                ),
+                            },
+                        ))
                     }
                 }
             }
@@ -764,9 +812,17 @@ impl Builder {
         self.check_rows(rows.len(), p, "$.C", "rows (one per output)")?;
         let mut c = Mat::zeros(p, n);
         for (i, row) in rows.iter().enumerate() {
-            self.check_rows(row.len(), n, &format!("$.C[{i}]"), "entries (one per state)")?;
+            self.check_rows(
+                row.len(),
+                n,
+                &format!("$.C[{i}]"),
+                "entries (one per state)",
+            )?;
             if row.iter().all(|v| *v == 0.0) {
-                return Err(self.err(format!("$.C[{i}]"), K::Invalid("an output row of C is all zero".into())));
+                return Err(self.err(
+                    format!("$.C[{i}]"),
+                    K::Invalid("an output row of C is all zero".into()),
+                ));
             }
             for (j, v) in row.iter().enumerate() {
                 c[(i, j)] = *v;
@@ -775,14 +831,23 @@ impl Builder {
         Ok((raw.outputs.clone(), c))
     }
 
-    fn check_rows(&self, found: usize, expected: usize, path: &str, what: &str) -> Result<(), InputError> {
+    fn check_rows(
+        &self,
+        found: usize,
+        expected: usize,
+        path: &str,
+        what: &str,
+    ) -> Result<(), InputError> {
         if found == expected {
             return Ok(());
         }
-        Err(self.err(path, K::Dimension {
-            expected: format!("{expected} {what}"),
-            found: found.to_string(),
-        }))
+        Err(self.err(
+            path,
+            K::Dimension {
+                expected: format!("{expected} {what}"),
+                found: found.to_string(),
+            },
+        ))
     }
 
     fn matrix(
@@ -793,15 +858,31 @@ impl Builder {
         ncols: usize,
         expr_states: &[BTreeSet<usize>],
     ) -> Result<Vec<Vec<Entry>>, InputError> {
-        self.check_rows(rows.len(), nrows, &format!("$.{name}"), "rows (one per state)")?;
+        self.check_rows(
+            rows.len(),
+            nrows,
+            &format!("$.{name}"),
+            "rows (one per state)",
+        )?;
         rows.iter()
             .enumerate()
             .map(|(i, row)| {
-                let what = if name == "F" { "entries (one per state)" } else { "entries (one per input)" };
+                let what = if name == "F" {
+                    "entries (one per state)"
+                } else {
+                    "entries (one per input)"
+                };
                 self.check_rows(row.len(), ncols, &format!("$.{name}[{i}]"), what)?;
                 row.iter()
                     .enumerate()
-                    .map(|(j, e)| self.entry(e, format!("$.{name}[{i}][{j}]"), Context::Linear, expr_states))
+                    .map(|(j, e)| {
+                        self.entry(
+                            e,
+                            format!("$.{name}[{i}][{j}]"),
+                            Context::Linear,
+                            expr_states,
+                        )
+                    })
                     .collect()
             })
             .collect()
@@ -847,25 +928,42 @@ impl Builder {
                         .collect();
                     Ok((col, Some(*r)))
                 }
-                _ => Err(self.err(format!("{path}.enters"), K::UnknownName {
-                    name: state.to_string(),
-                    hint: format!(
-                        "; `enters` names a state{}",
-                        suggestion(state, raw.states.iter().map(|s| s.name.as_str()))
-                    ),
-                })),
+                _ => Err(self.err(
+                    format!("{path}.enters"),
+                    K::UnknownName {
+                        name: state.to_string(),
+                        hint: format!(
+                            "; `enters` names a state{}",
+                            suggestion(state, raw.states.iter().map(|s| s.name.as_str()))
+                        ),
+                    },
+                )),
             },
             (None, Some(col)) => {
-                let col = self.vector(col, &format!("{path}.column"), n, Context::Linear, expr_states)?;
+                let col = self.vector(
+                    col,
+                    &format!("{path}.column"),
+                    n,
+                    Context::Linear,
+                    expr_states,
+                )?;
                 Ok((col, None))
             }
-            _ => Err(self.err(path, K::Invalid(
-                "give exactly one of `enters` (a state name) and `column` (n entries of E)".into(),
-            ))),
+            _ => Err(self.err(
+                path,
+                K::Invalid(
+                    "give exactly one of `enters` (a state name) and `column` (n entries of E)"
+                        .into(),
+                ),
+            )),
         }
     }
 
-    fn faults(&self, raw: &raw::Model, expr_states: &[BTreeSet<usize>]) -> Result<Vec<Fault>, InputError> {
+    fn faults(
+        &self,
+        raw: &raw::Model,
+        expr_states: &[BTreeSet<usize>],
+    ) -> Result<Vec<Fault>, InputError> {
         let mut seen = BTreeSet::new();
         raw.faults
             .iter()
@@ -875,10 +973,19 @@ impl Builder {
                 if !seen.insert(f.name.clone()) {
                     return Err(self.err(format!("{path}.name"), K::Duplicate(f.name.clone())));
                 }
-                let (column, row) =
-                    self.column(f.enters.as_deref(), f.column.as_ref(), &path, raw, expr_states)?;
-                let regressor =
-                    self.entry(&f.regressor, format!("{path}.regressor"), Context::Nonlinear, expr_states)?;
+                let (column, row) = self.column(
+                    f.enters.as_deref(),
+                    f.column.as_ref(),
+                    &path,
+                    raw,
+                    expr_states,
+                )?;
+                let regressor = self.entry(
+                    &f.regressor,
+                    format!("{path}.regressor"),
+                    Context::Nonlinear,
+                    expr_states,
+                )?;
                 Ok(Fault {
                     name: f.name.clone(),
                     description: f.description.clone(),
@@ -957,9 +1064,14 @@ mod tests {
         let m = servo();
         assert_eq!((m.n(), m.p(), m.inputs.len(), m.faults.len()), (5, 3, 1, 3));
         // C selects a_g, a_m_dot, I.
-        let picks: Vec<usize> = (0..3).map(|i| (0..5).find(|&j| m.c[(i, j)] == 1.0).unwrap_or(99)).collect();
+        let picks: Vec<usize> = (0..3)
+            .map(|i| (0..5).find(|&j| m.c[(i, j)] == 1.0).unwrap_or(99))
+            .collect();
         assert_eq!(picks, vec![0, 3, 4]);
-        assert_eq!(m.faults.iter().map(|f| f.row).collect::<Vec<_>>(), vec![Some(1), Some(3), Some(4)]);
+        assert_eq!(
+            m.faults.iter().map(|f| f.row).collect::<Vec<_>>(),
+            vec![Some(1), Some(3), Some(4)]
+        );
     }
 
     #[test]
@@ -968,12 +1080,20 @@ mod tests {
         let me = Expr::Name("M_E".into());
         assert_eq!(m.state_deps(&me).into_iter().collect::<Vec<_>>(), vec![0]);
         let deps = m.dependencies(&me);
-        for name in ["a_g", "q1_dot", "q3", "q3_dot", "q3_ddot", "g", "l2", "J_s3"] {
+        for name in [
+            "a_g", "q1_dot", "q3", "q3_dot", "q3_ddot", "g", "l2", "J_s3",
+        ] {
             assert!(deps.contains(name), "M_E should depend on {name}: {deps:?}");
         }
-        assert!(!deps.contains("q2") && !deps.contains("q1"), "q2 is followed down, q1 unused: {deps:?}");
+        assert!(
+            !deps.contains("q2") && !deps.contains("q1"),
+            "q2 is followed down, q1 unused: {deps:?}"
+        );
         // B row 2 depends on a_g (through M_E) and a_g_dot (sign), nothing else among states.
-        assert_eq!(m.state_deps(&m.b[1].expr).into_iter().collect::<Vec<_>>(), vec![0, 1]);
+        assert_eq!(
+            m.state_deps(&m.b[1].expr).into_iter().collect::<Vec<_>>(),
+            vec![0, 1]
+        );
     }
 
     #[test]
@@ -999,7 +1119,12 @@ mod tests {
     #[test]
     fn suggestion_finds_close_names() {
         let known = ["c", "i_g", "k_vg", "h", "H"];
-        assert_eq!(suggestion("k_gv", known.iter().copied()), "; did you mean `k_vg`?");
-        assert!(suggestion("completely_different", known.iter().copied()).starts_with("; known names:"));
+        assert_eq!(
+            suggestion("k_gv", known.iter().copied()),
+            "; did you mean `k_vg`?"
+        );
+        assert!(
+            suggestion("completely_different", known.iter().copied()).starts_with("; known names:")
+        );
     }
 }

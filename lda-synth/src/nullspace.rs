@@ -91,34 +91,48 @@ pub fn rank(a: &Mat<f64>, rtol: f64) -> usize {
 }
 
 fn row_norm(a: &Mat<f64>, i: usize) -> f64 {
-    (0..a.ncols()).map(|j| a[(i, j)].powi(2)).sum::<f64>().sqrt()
+    (0..a.ncols())
+        .map(|j| a[(i, j)].powi(2))
+        .sum::<f64>()
+        .sqrt()
 }
 
-fn col_norm(a: &Mat<f64>, j: usize) -> f64 {
-    (0..a.nrows()).map(|i| a[(i, j)].powi(2)).sum::<f64>().sqrt()
-}
+/// Number of Ruiz sweeps in [`equilibrate`].
+const RUIZ_SWEEPS: usize = 40;
 
-/// Scale rows, then columns of `a` to unit Euclidean norm; zero rows are dropped and zero
-/// columns keep scale 1. Any prior scaling of the rows of `a` is undone exactly.
+/// Scale rows to unit Euclidean norm (zero rows dropped), then balance rows and columns by
+/// Ruiz's iteration (divide each row and column by the square root of its largest entry
+/// until all are near 1); zero columns keep scale 1. Any prior scaling of the rows of `a` is
+/// undone exactly by the first step, so the result does not depend on it.
+///
+/// References: D. Ruiz, "A scaling algorithm to equilibrate both rows and columns norms in
+/// matrices", RAL-TR-2001-034 (2001).
 pub fn equilibrate(a: &Mat<f64>) -> Equilibrated {
     let rows: Vec<(usize, f64)> = (0..a.nrows())
         .map(|i| (i, row_norm(a, i)))
         .filter(|&(_, r)| r > 0.0)
         .collect();
     let mut scaled = Mat::from_fn(rows.len(), a.ncols(), |i, j| a[(rows[i].0, j)] / rows[i].1);
-    let col: Vec<f64> = (0..a.ncols())
-        .map(|j| {
-            let c = col_norm(&scaled, j);
-            if c > 0.0 {
-                1.0 / c
-            } else {
-                1.0
-            }
-        })
-        .collect();
-    for j in 0..scaled.ncols() {
+    let mut col = vec![1.0; a.ncols()];
+    for _ in 0..RUIZ_SWEEPS {
         for i in 0..scaled.nrows() {
-            scaled[(i, j)] *= col[j];
+            let m = (0..scaled.ncols())
+                .map(|j| scaled[(i, j)].abs())
+                .fold(0.0, f64::max);
+            if m > 0.0 {
+                let s = 1.0 / m.sqrt();
+                (0..scaled.ncols()).for_each(|j| scaled[(i, j)] *= s);
+            }
+        }
+        for (j, cj) in col.iter_mut().enumerate() {
+            let m = (0..scaled.nrows())
+                .map(|i| scaled[(i, j)].abs())
+                .fold(0.0, f64::max);
+            if m > 0.0 {
+                let s = 1.0 / m.sqrt();
+                (0..scaled.nrows()).for_each(|i| scaled[(i, j)] *= s);
+                *cj *= s;
+            }
         }
     }
     Equilibrated { scaled, col }
@@ -229,9 +243,14 @@ mod tests {
         assert_eq!(rank(&a, RANK_RTOL), 1, "raw SVD loses the small row");
         let ns = null_space_equilibrated(&a, RANK_RTOL);
         assert_eq!(ns.rank, 2);
+        // By hand: x1 + 2 x2 = 0 and x2 + x3 = 0 give x ∝ [2, −1, 1].
         let x = column(&ns.basis, 0);
+        let s = x[0] / 2.0;
+        for (xi, want) in x.iter().zip([2.0, -1.0, 1.0]) {
+            assert!((xi / s - want).abs() < 1e-12, "{x:?}");
+        }
         let r = apply(&a, &x);
-        assert!(r[0].abs() < 1e-9 && r[1].abs() < 1e-22);
+        assert!(r[0].abs() < 1e-9 * norm(&x) * 1e6 && r[1].abs() < 1e-22 * norm(&x) * 1e6);
     }
 
     #[test]

@@ -13,7 +13,9 @@ pub type Rows = Vec<Vec<f64>>;
 
 /// Rows of a faer matrix.
 pub fn rows(m: &Mat<f64>) -> Rows {
-    (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect()).collect()
+    (0..m.nrows())
+        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+        .collect()
 }
 
 /// The numeric system matrices at the point.
@@ -279,7 +281,11 @@ pub fn linear_combination(terms: impl IntoIterator<Item = (f64, Expr)>) -> Expr 
             continue;
         }
         let (neg, mag) = (c < 0.0, c.abs());
-        let term = if mag == 1.0 { e } else { Expr::Bin(BinOp::Mul, Box::new(Expr::Num(mag)), Box::new(e)) };
+        let term = if mag == 1.0 {
+            e
+        } else {
+            Expr::Bin(BinOp::Mul, Box::new(Expr::Num(mag)), Box::new(e))
+        };
         out = Some(match (out, neg) {
             (None, false) => term,
             (None, true) => Expr::Neg(Box::new(term)),
@@ -308,9 +314,20 @@ pub fn bstar(model: &Model, phi: &Mat<f64>) -> Vec<Expr> {
 
 /// `xs2 - 5.05*y1`: a reconstruction in the names `xs_i` (x*_i) and `y_j`.
 pub fn reconstruction_expr(r: &Reconstruction) -> Expr {
-    let xs = r.xstar.iter().enumerate().map(|(i, c)| (*c, Expr::Name(format!("xs{}", i + 1))));
-    let ys = r.y.iter().enumerate().map(|(j, c)| (*c, Expr::Name(format!("y{}", j + 1))));
-    let scale = r.xstar.iter().chain(&r.y).fold(0.0f64, |a, c| a.max(c.abs()));
+    let xs = r
+        .xstar
+        .iter()
+        .enumerate()
+        .map(|(i, c)| (*c, Expr::Name(format!("xs{}", i + 1))));
+    let ys =
+        r.y.iter()
+            .enumerate()
+            .map(|(j, c)| (*c, Expr::Name(format!("y{}", j + 1))));
+    let scale = r
+        .xstar
+        .iter()
+        .chain(&r.y)
+        .fold(0.0f64, |a, c| a.max(c.abs()));
     linear_combination(xs.chain(ys).map(|(c, e)| (clean(c, scale), e)))
 }
 

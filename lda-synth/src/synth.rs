@@ -142,13 +142,20 @@ pub struct NoObserver {
 
 impl std::fmt::Display for NoObserver {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "no observer up to order {}: {}", self.attempts.len(), self.attempts.join("; "))
+        write!(
+            f,
+            "no observer up to order {}: {}",
+            self.attempts.len(),
+            self.attempts.join("; ")
+        )
     }
 }
 
 /// The observer of every fault of `model` at the evaluated point.
 pub fn synthesize_all(model: &Model, ev: &Evaluated) -> Vec<Result<Observer, NoObserver>> {
-    (0..model.faults.len()).map(|i| synthesize(model, ev, i)).collect()
+    (0..model.faults.len())
+        .map(|i| synthesize(model, ev, i))
+        .collect()
 }
 
 /// The least-order observer of fault `fault`, or the reasons why there is none up to order n.
@@ -249,7 +256,8 @@ impl<'a> Problem<'a> {
     /// Whether state s is measured directly (a row of C proportional to e_s).
     fn measured(&self, s: usize) -> bool {
         let c = &self.ev.c;
-        (0..c.nrows()).any(|i| c[(i, s)] != 0.0 && (0..c.ncols()).all(|j| j == s || c[(i, j)] == 0.0))
+        (0..c.nrows())
+            .any(|i| c[(i, s)] != 0.0 && (0..c.ncols()).all(|j| j == s || c[(i, j)] == 0.0))
     }
 
     /// Rows of B that may need annihilating: those depending on an unmeasured state.
@@ -275,8 +283,10 @@ impl<'a> Problem<'a> {
         let sens = chain.column_rows(&self.own);
         let mut reasons = Vec::new();
         for subset in subsets_largest_first(&self.candidates()) {
-            let ann: Vec<Mat<f64>> =
-                subset.iter().map(|&r| chain.column_rows(&unit(self.n(), r))).collect();
+            let ann: Vec<Mat<f64>> = subset
+                .iter()
+                .map(|&r| chain.column_rows(&unit(self.n(), r)))
+                .collect();
             let mut all = blocks.clone();
             all.extend(ann.iter());
             let ns = null_space_equilibrated(&stack(&all, nv), RANK_RTOL);
@@ -302,14 +312,20 @@ impl<'a> Problem<'a> {
             return Err("no solution".into());
         }
         // The direction of greatest sensitivity, in equilibrated (unit-free) coordinates.
-        let sens_z = Mat::from_fn(sens.nrows(), sens.ncols(), |i, j| sens[(i, j)] * ns.col_scale[j]);
+        let sens_z = Mat::from_fn(sens.nrows(), sens.ncols(), |i, j| {
+            sens[(i, j)] * ns.col_scale[j]
+        });
         let dir = leading_right_vector(&(&sens_z * &ns.z_basis));
-        let z = snap_relative(&(0..ns.z_basis.nrows())
-            .map(|i| (0..dir.len()).map(|j| ns.z_basis[(i, j)] * dir[j]).sum())
-            .collect::<Vec<f64>>());
+        let z = snap_relative(
+            &(0..ns.z_basis.nrows())
+                .map(|i| (0..dir.len()).map(|j| ns.z_basis[(i, j)] * dir[j]).sum())
+                .collect::<Vec<f64>>(),
+        );
         let mut v: Vec<f64> = z.iter().zip(&ns.col_scale).map(|(z, c)| z * c).collect();
         let Some(first) = v[..chain.p].iter().position(|x| *x != 0.0) else {
-            return Err("only N = 0 solutions (a lower-order observer shifted down the chain)".into());
+            return Err(
+                "only N = 0 solutions (a lower-order observer shifted down the chain)".into(),
+            );
         };
         let s = v[first];
         v.iter_mut().for_each(|x| *x /= s);
@@ -325,19 +341,26 @@ impl<'a> Problem<'a> {
         forced: &[usize],
     ) -> Result<Observer, String> {
         let phi = snap(&chain.phi(v), &chain.phi_magnitude(v));
-        let mstar = chain.m_star(v);
+        let mstar = mstar_from_phi(&phi, &self.ev.f, &self.ev.c);
         let n_vec = chain.n_vec(v);
         let fault_image = image(&phi, &self.own);
         let Some(entry_row) = fault_image.iter().position(|x| *x != 0.0) else {
             return Err(if forced.is_empty() {
                 "every solution is blind to the fault".to_string()
             } else {
-                format!("annihilating rows {} of B leaves the fault unseen", rows_1based(forced))
+                format!(
+                    "annihilating rows {} of B leaves the fault unseen",
+                    rows_1based(forced)
+                )
             });
         };
         let nonlinear = self.terms(&phi);
         if let Some(t) = nonlinear.iter().find(|t| t.status == TermStatus::Blocking) {
-            let names: Vec<&str> = t.missing.iter().map(|&s| self.state_names[s].as_str()).collect();
+            let names: Vec<&str> = t
+                .missing
+                .iter()
+                .map(|&s| self.state_names[s].as_str())
+                .collect();
             return Err(format!(
                 "row {} of B is blocking ({} cannot be computed from x* and y)",
                 t.row + 1,
@@ -378,14 +401,22 @@ impl<'a> Problem<'a> {
                 let missing: Vec<usize> = if annihilated {
                     Vec::new()
                 } else {
-                    deps.iter().copied().filter(|&s| reconstruct(phi, &self.ev.c, s).is_none()).collect()
+                    deps.iter()
+                        .copied()
+                        .filter(|&s| reconstruct(phi, &self.ev.c, s).is_none())
+                        .collect()
                 };
                 let status = match (annihilated, missing.is_empty()) {
                     (true, _) => TermStatus::Annihilated,
                     (false, true) => TermStatus::Admissible,
                     (false, false) => TermStatus::Blocking,
                 };
-                Term { row: *r, status, depends_on: deps.clone(), missing }
+                Term {
+                    row: *r,
+                    status,
+                    depends_on: deps.clone(),
+                    missing,
+                }
             })
             .collect()
     }
@@ -400,13 +431,35 @@ impl<'a> Problem<'a> {
         states.dedup();
         states
             .into_iter()
-            .filter_map(|s| reconstruct(phi, &self.ev.c, s).map(|(xstar, y)| Reconstruction { state: s, xstar, y }))
+            .filter_map(|s| {
+                reconstruct(phi, &self.ev.c, s).map(|(xstar, y)| Reconstruction {
+                    state: s,
+                    xstar,
+                    y,
+                })
+            })
             .collect()
     }
 }
 
 fn rows_1based(rows: &[usize]) -> String {
-    rows.iter().map(|r| (r + 1).to_string()).collect::<Vec<_>>().join(", ")
+    rows.iter()
+        .map(|r| (r + 1).to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// M* from Φ by eq. 8, $M^* = (\Phi F - F^*\Phi)\,C^+$, entries of rounding size set to zero.
+///
+/// The null vector carries the blocks $m_i$ with an error relative to the whole vector, whose
+/// N block enters through $F^k$ and may be orders of magnitude larger; Φ itself (its zeros
+/// snapped) is accurate, so solving eq. 8 for M* brings its residual down to rounding level.
+fn mstar_from_phi(phi: &Mat<f64>, f: &Mat<f64>, c: &Mat<f64>) -> Mat<f64> {
+    let fstar = shift_matrix(phi.nrows());
+    let lhs = phi * f - &fstar * phi;
+    let size = abs_product(phi, f) + abs_product(&fstar, phi);
+    let c_pinv = pinv(c, RANK_RTOL);
+    snap(&(&lhs * &c_pinv), &abs_product(&size, &c_pinv))
 }
 
 /// Set to zero the entries of `m` that are rounding dust: |m_ij| ≤ ZERO_RTOL · size_ij, where
@@ -414,14 +467,20 @@ fn rows_1based(rows: &[usize]) -> String {
 /// the units of the states, so the decision does not depend on them.
 fn snap(m: &Mat<f64>, size: &Mat<f64>) -> Mat<f64> {
     Mat::from_fn(m.nrows(), m.ncols(), |i, j| {
-        if m[(i, j)].abs() <= ZERO_RTOL * size[(i, j)] { 0.0 } else { m[(i, j)] }
+        if m[(i, j)].abs() <= ZERO_RTOL * size[(i, j)] {
+            0.0
+        } else {
+            m[(i, j)]
+        }
     })
 }
 
 /// Set to zero the entries of x below ZERO_RTOL of its largest entry.
 fn snap_relative(x: &[f64]) -> Vec<f64> {
     let max = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-    x.iter().map(|v| if v.abs() <= ZERO_RTOL * max { 0.0 } else { *v }).collect()
+    x.iter()
+        .map(|v| if v.abs() <= ZERO_RTOL * max { 0.0 } else { *v })
+        .collect()
 }
 
 /// Φw with dust removed.
@@ -435,7 +494,12 @@ fn image(phi: &Mat<f64>, w: &[f64]) -> Vec<f64> {
 fn subsets_largest_first(items: &[usize]) -> Vec<Vec<usize>> {
     let m = items.len().min(16);
     let mut all: Vec<Vec<usize>> = (0u32..(1 << m))
-        .map(|mask| (0..m).filter(|b| mask & (1 << b) != 0).map(|b| items[b]).collect())
+        .map(|mask| {
+            (0..m)
+                .filter(|b| mask & (1 << b) != 0)
+                .map(|b| items[b])
+                .collect()
+        })
         .collect();
     all.sort_by(|a: &Vec<usize>, b: &Vec<usize>| b.len().cmp(&a.len()).then(a.cmp(b)));
     all
@@ -452,7 +516,11 @@ pub fn reconstruct(phi: &Mat<f64>, c: &Mat<f64>, s: usize) -> Option<(Vec<f64>, 
         .map(|j| {
             let norm = (0..phi.nrows()).map(|i| phi[(i, j)].powi(2)).sum::<f64>()
                 + (0..c.nrows()).map(|i| c[(i, j)].powi(2)).sum::<f64>();
-            if norm > 0.0 { 1.0 / norm.sqrt() } else { 1.0 }
+            if norm > 0.0 {
+                1.0 / norm.sqrt()
+            } else {
+                1.0
+            }
         })
         .collect();
     let phiw = Mat::from_fn(phi.nrows(), n, |i, j| phi[(i, j)] * w[j]);
@@ -466,7 +534,10 @@ pub fn reconstruct(phi: &Mat<f64>, c: &Mat<f64>, s: usize) -> Option<(Vec<f64>, 
     if frob(&resid) > ZERO_RTOL * frob(&t) {
         return None;
     }
-    Some((column(&alpha.transpose().to_owned(), 0), column(&beta.transpose().to_owned(), 0)))
+    Some((
+        column(&alpha.transpose().to_owned(), 0),
+        column(&beta.transpose().to_owned(), 0),
+    ))
 }
 
 /// Entrywise |a|·|b|: the size of the terms of a product, for relative residuals.
@@ -480,7 +551,9 @@ fn abs_product(a: &Mat<f64>, b: &Mat<f64>) -> Mat<f64> {
 fn column_relative(resid: &Mat<f64>, size: &Mat<f64>) -> f64 {
     (0..resid.ncols())
         .map(|j| {
-            let r = (0..resid.nrows()).map(|i| resid[(i, j)].abs()).fold(0.0, f64::max);
+            let r = (0..resid.nrows())
+                .map(|i| resid[(i, j)].abs())
+                .fold(0.0, f64::max);
             let s = (0..size.nrows()).map(|i| size[(i, j)]).fold(0.0, f64::max);
             match (r == 0.0, s > 0.0) {
                 (true, _) => 0.0,
@@ -510,7 +583,8 @@ pub fn eq8_residuals(
     let dyn_resid = phi * &ev.f - fstar * phi - mstar * &ev.c;
     let dyn_size = abs_product(phi, &ev.f) + abs_product(fstar, phi) + abs_product(mstar, &ev.c);
     let pg = phi * &ev.g;
-    let in_size = abs_product(phi, &ev.g) + Mat::from_fn(gstar.nrows(), gstar.ncols(), |i, j| gstar[(i, j)].abs());
+    let in_size = abs_product(phi, &ev.g)
+        + Mat::from_fn(gstar.nrows(), gstar.ncols(), |i, j| gstar[(i, j)].abs());
     Eq8Residual {
         output,
         dynamics: column_relative(&dyn_resid, &dyn_size),
@@ -524,7 +598,9 @@ mod tests {
 
     fn model(json: &str) -> (Model, Evaluated) {
         let m = Model::from_json_str(json, "test.json").unwrap_or_else(|e| panic!("{e}"));
-        let ev = m.evaluate(&m.default_point()).unwrap_or_else(|e| panic!("{e}"));
+        let ev = m
+            .evaluate(&m.default_point())
+            .unwrap_or_else(|e| panic!("{e}"));
         (m, ev)
     }
 
@@ -550,11 +626,20 @@ mod tests {
         let want_m = [[0.0, 0.0], [-1.0, -1.0]];
         for (i, row) in want_m.iter().enumerate() {
             for (j, w) in row.iter().enumerate() {
-                assert!(close(o.mstar[(i, j)], *w), "M*[{i}][{j}] = {}", o.mstar[(i, j)]);
+                assert!(
+                    close(o.mstar[(i, j)], *w),
+                    "M*[{i}][{j}] = {}",
+                    o.mstar[(i, j)]
+                );
             }
         }
         assert!(close(o.phi[(0, 0)], 2.0) && close(o.phi[(1, 1)], 2.0));
-        assert!(o.entry_row == 1 && close(o.fv, 2.0), "v = {}, f_v = {}", o.entry_row + 1, o.fv);
+        assert!(
+            o.entry_row == 1 && close(o.fv, 2.0),
+            "v = {}, f_v = {}",
+            o.entry_row + 1,
+            o.fv
+        );
         assert!(o.eq8.max() < 1e-14);
     }
 
@@ -570,9 +655,14 @@ mod tests {
         }"#;
         let (m, ev) = model(json);
         for fault in 0..2 {
-            let err = synthesize(&m, &ev, fault).err().unwrap_or_else(|| panic!("fault {fault} has an observer"));
+            let err = synthesize(&m, &ev, fault)
+                .err()
+                .unwrap_or_else(|| panic!("fault {fault} has an observer"));
             assert_eq!(err.attempts.len(), 2);
-            assert!(err.attempts[0].starts_with("order 1: ") && err.attempts[1].starts_with("order 2: "));
+            assert!(
+                err.attempts[0].starts_with("order 1: ")
+                    && err.attempts[1].starts_with("order 2: ")
+            );
         }
     }
 
@@ -595,7 +685,11 @@ mod tests {
         let want_phi = [[1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 1.0]];
         for (i, row) in want_phi.iter().enumerate() {
             for (j, w) in row.iter().enumerate() {
-                assert!((o.phi[(i, j)] - w).abs() < 1e-12, "Φ[{i}][{j}] = {}", o.phi[(i, j)]);
+                assert!(
+                    (o.phi[(i, j)] - w).abs() < 1e-12,
+                    "Φ[{i}][{j}] = {}",
+                    o.phi[(i, j)]
+                );
             }
         }
         let r = &o.reconstruction[0];
@@ -603,9 +697,15 @@ mod tests {
         // x3 = xs3 − xs2 + y1 is not the only form (xs1 = y1): check it computes x3 at a point.
         let got = [r.xstar[0], r.xstar[1], r.xstar[2], r.y[0]];
         let x = [0.3, -1.7, 2.9];
-        let xs: Vec<f64> = (0..3).map(|i| (0..3).map(|j| want_phi[i][j] * x[j]).sum()).collect();
+        let xs: Vec<f64> = (0..3)
+            .map(|i| (0..3).map(|j| want_phi[i][j] * x[j]).sum())
+            .collect();
         let value = got[0] * xs[0] + got[1] * xs[1] + got[2] * xs[2] + got[3] * x[0];
-        assert!((value - x[2]).abs() < 1e-12, "reconstruction {got:?} gives {value}, not {}", x[2]);
+        assert!(
+            (value - x[2]).abs() < 1e-12,
+            "reconstruction {got:?} gives {value}, not {}",
+            x[2]
+        );
     }
 
     #[test]
@@ -619,8 +719,14 @@ mod tests {
             "faults": [{"name": "d", "enters": "x1", "size": "s", "regressor": "1"}]
         }"#;
         let (m, ev) = model(json);
-        let err = synthesize(&m, &ev, 0).err().unwrap_or_else(|| panic!("an observer was found"));
+        let err = synthesize(&m, &ev, 0)
+            .err()
+            .unwrap_or_else(|| panic!("an observer was found"));
         assert_eq!(err.attempts.len(), 3);
-        assert!(err.attempts[2].contains("row 2 of B is blocking (x3"), "{}", err.attempts[2]);
+        assert!(
+            err.attempts[2].contains("row 2 of B is blocking (x3"),
+            "{}",
+            err.attempts[2]
+        );
     }
 }

@@ -50,7 +50,10 @@ struct Lcg(u64);
 
 impl Lcg {
     fn next_f64(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (self.0 >> 11) as f64 / (1u64 << 53) as f64
     }
     /// A factor in [0.5, 2], log-uniform.
@@ -117,11 +120,19 @@ struct Sym {
 
 impl Sym {
     fn new(ev: &Evaluated) -> Sym {
-        let v = |name: &str| *ev.values.get(name).unwrap_or_else(|| panic!("no value for {name}"));
+        let v = |name: &str| {
+            *ev.values
+                .get(name)
+                .unwrap_or_else(|| panic!("no value for {name}"))
+        };
         let (q3, q3_dot) = (v("q3"), v("q3_dot"));
         let (l2, l3, l2s, l3s) = (v("l2"), v("l3"), v("l2s"), v("l3s"));
         let (m2, m3, m_g) = (v("m2"), v("m3"), v("m_g"));
-        let big_h = v("J_n2") + v("J_n3") + m2 * l2s * l2s + m3 * l3s * l3s + (m3 + m_g) * l2 * l2
+        let big_h = v("J_n2")
+            + v("J_n3")
+            + m2 * l2s * l2s
+            + m3 * l3s * l3s
+            + (m3 + m_g) * l2 * l2
             + m_g * l3 * l3
             + 2.0 * l2 * (m3 * l3s + m_g * l3) * q3.cos();
         let h = -2.0 * l2 * (m3 * l3s + m_g * l3) * q3_dot * q3.sin();
@@ -179,7 +190,11 @@ fn expected(s: &Sym, fault: usize) -> Expected {
             ],
             n: vec![1.0, 0.0, 0.0],
             // Corrected M* (see the derivation at the top): −b and −c i_g²/H in column 1.
-            mstar: vec![vec![-s.b(), 0.0, 0.0], vec![-s.a(), 0.0, 0.0], vec![0.0, s.e(), 0.0]],
+            mstar: vec![
+                vec![-s.b(), 0.0, 0.0],
+                vec![-s.a(), 0.0, 0.0],
+                vec![0.0, s.e(), 0.0],
+            ],
             gstar: vec![vec![0.0], vec![0.0], vec![0.0]],
             entry_row: 1,
             fv: 1.0,
@@ -187,7 +202,10 @@ fn expected(s: &Sym, fault: usize) -> Expected {
         },
         1 => Expected {
             order: 2,
-            phi: vec![vec![0.0, 0.0, 0.0, 1.0, 0.0], vec![0.0, 0.0, -s.c / s.j, 0.0, 0.0]],
+            phi: vec![
+                vec![0.0, 0.0, 0.0, 1.0, 0.0],
+                vec![0.0, 0.0, -s.c / s.j, 0.0, 0.0],
+            ],
             n: vec![0.0, 1.0, 0.0],
             mstar: vec![
                 vec![s.c * s.i_g / s.j, -s.k_vm / s.j, s.k_m / s.j],
@@ -213,11 +231,15 @@ fn expected(s: &Sym, fault: usize) -> Expected {
 }
 
 fn shift(k: usize) -> Vec<Vec<f64>> {
-    (0..k).map(|i| (0..k).map(|j| if j == i + 1 { 1.0 } else { 0.0 }).collect()).collect()
+    (0..k)
+        .map(|i| (0..k).map(|j| if j == i + 1 { 1.0 } else { 0.0 }).collect())
+        .collect()
 }
 
 fn to_rows(m: &Mat<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect()).collect()
+    (0..m.nrows())
+        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+        .collect()
 }
 
 /// Compare entry by entry: |got − want| ≤ max(RTOL·|want|, COL_FLOOR·(largest |want| of the
@@ -245,14 +267,28 @@ fn assert_matrix(what: &str, got: &[Vec<f64>], want: &[Vec<f64>]) {
 
 /// Compare a reconstruction x_s = α x* + β y with expected (α, β): each coefficient within
 /// max(RTOL·|expected|, COL_FLOOR·(largest expected coefficient)).
-fn assert_coefficients(what: &str, r: &lda_synth::synth::Reconstruction, alpha: &[f64], beta: &[f64]) {
-    assert_eq!((r.xstar.len(), r.y.len()), (alpha.len(), beta.len()), "{what}: lengths");
+fn assert_coefficients(
+    what: &str,
+    r: &lda_synth::synth::Reconstruction,
+    alpha: &[f64],
+    beta: &[f64],
+) {
+    assert_eq!(
+        (r.xstar.len(), r.y.len()),
+        (alpha.len(), beta.len()),
+        "{what}: lengths"
+    );
     let want: Vec<f64> = alpha.iter().chain(beta).copied().collect();
     let got: Vec<f64> = r.xstar.iter().chain(&r.y).copied().collect();
     let scale = want.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     for (i, (g, w)) in got.iter().zip(&want).enumerate() {
         let tol = (RTOL * w.abs()).max(COL_FLOOR * scale);
-        assert!((g - w).abs() <= tol, "{what}: coefficient {i} got {g:e}, expected {w:e} (x* {:?}, y {:?})", r.xstar, r.y);
+        assert!(
+            (g - w).abs() <= tol,
+            "{what}: coefficient {i} got {g:e}, expected {w:e} (x* {:?}, y {:?})",
+            r.xstar,
+            r.y
+        );
     }
 }
 
@@ -262,7 +298,9 @@ fn mat_rows(rows: &[Vec<f64>], ncols: usize) -> Mat<f64> {
 
 /// Entrywise |a|·|b|.
 fn abs_prod(a: &Mat<f64>, b: &Mat<f64>) -> Mat<f64> {
-    Mat::from_fn(a.nrows(), b.ncols(), |i, j| (0..a.ncols()).map(|l| (a[(i, l)] * b[(l, j)]).abs()).sum())
+    Mat::from_fn(a.nrows(), b.ncols(), |i, j| {
+        (0..a.ncols()).map(|l| (a[(i, l)] * b[(l, j)]).abs()).sum()
+    })
 }
 
 /// max_j (max_i |resid_ij|) / (max_i size_ij); a nonzero residual against a zero size is ∞.
@@ -271,7 +309,13 @@ fn column_relative(resid: &Mat<f64>, size: &Mat<f64>) -> f64 {
     for j in 0..resid.ncols() {
         let r = (0..resid.nrows()).fold(0.0f64, |a, i| a.max(resid[(i, j)].abs()));
         let s = (0..size.nrows()).fold(0.0f64, |a, i| a.max(size[(i, j)]));
-        let rel = if r == 0.0 { 0.0 } else if s > 0.0 { r / s } else { f64::INFINITY };
+        let rel = if r == 0.0 {
+            0.0
+        } else if s > 0.0 {
+            r / s
+        } else {
+            f64::INFINITY
+        };
         worst = worst.max(rel);
     }
     worst
@@ -290,14 +334,18 @@ fn assert_eq8(what: &str, o: &Observer, ev: &Evaluated) {
     let dynamics = &o.phi * &ev.f - &fstar * &o.phi - &o.mstar * &ev.c;
     let dyn_size = abs_prod(&o.phi, &ev.f) + abs_prod(&fstar, &o.phi) + abs_prod(&o.mstar, &ev.c);
     let input = &o.gstar - &o.phi * &ev.g;
-    let in_size = abs_prod(&o.phi, &ev.g) + Mat::from_fn(k, ev.g.ncols(), |i, j| o.gstar[(i, j)].abs());
+    let in_size =
+        abs_prod(&o.phi, &ev.g) + Mat::from_fn(k, ev.g.ncols(), |i, j| o.gstar[(i, j)].abs());
     assert_eq!((o.phi.nrows(), o.phi.ncols()), (k, n), "{what}: shape of Φ");
     for (name, r) in [
         ("C*Φ − NC", column_relative(&out, &out_size)),
         ("ΦF − F*Φ − M*C", column_relative(&dynamics, &dyn_size)),
         ("G* − ΦG", column_relative(&input, &in_size)),
     ] {
-        assert!(r <= EQ8_TOL, "{what}: eq. 8 {name} relative residual {r:e} > {EQ8_TOL:e}");
+        assert!(
+            r <= EQ8_TOL,
+            "{what}: eq. 8 {name} relative residual {r:e} > {EQ8_TOL:e}"
+        );
     }
 }
 
@@ -333,8 +381,16 @@ fn sanity_h_and_h_dot_agree_with_the_model_expressions() {
         let ev = model.evaluate(&p).unwrap();
         let s = Sym::new(&ev);
         let (mh, mh_small) = (ev.values["H"], ev.values["h"]);
-        assert!((mh - s.big_h).abs() <= 1e-13 * s.big_h.abs(), "{desc}: H {mh} vs {}", s.big_h);
-        assert!((mh_small - s.h).abs() <= 1e-13 * s.big_h.abs(), "{desc}: h {mh_small} vs {}", s.h);
+        assert!(
+            (mh - s.big_h).abs() <= 1e-13 * s.big_h.abs(),
+            "{desc}: H {mh} vs {}",
+            s.big_h
+        );
+        assert!(
+            (mh_small - s.h).abs() <= 1e-13 * s.big_h.abs(),
+            "{desc}: h {mh_small} vs {}",
+            s.h
+        );
     }
 }
 
@@ -350,7 +406,11 @@ fn matrices_match_the_closed_forms() {
             assert_eq!(o.order, want.order, "{}", what("order"));
             assert_matrix(&what("Φ"), &to_rows(&o.phi), &want.phi);
             assert_matrix(&what("F*"), &to_rows(&o.fstar), &shift(want.order));
-            assert_matrix(&what("N"), &[o.n.clone()], &[want.n.clone()]);
+            assert_matrix(
+                &what("N"),
+                std::slice::from_ref(&o.n),
+                std::slice::from_ref(&want.n),
+            );
             assert_matrix(&what("M*"), &to_rows(&o.mstar), &want.mstar);
             assert_matrix(&what("G*"), &to_rows(&o.gstar), &want.gstar);
             // Unique up to the scaling of N (shown by hand at the top of the file).
@@ -368,7 +428,12 @@ fn fault_entry_row_and_fv() {
         for (i, o) in obs.iter().enumerate() {
             let want = expected(&s, i);
             assert_eq!(o.entry_row, want.entry_row, "{desc}, O{}: entry_row", i + 1);
-            assert!((o.fv - want.fv).abs() <= RTOL * want.fv.abs(), "{desc}, O{}: fv = {}", i + 1, o.fv);
+            assert!(
+                (o.fv - want.fv).abs() <= RTOL * want.fv.abs(),
+                "{desc}, O{}: fv = {}",
+                i + 1,
+                o.fv
+            );
             // ΦE_i is column (fault row) of the expected Φ: d1 → a_g_dot (1), d2 → a_m_dot (3),
             // d3 → I (4).
             let row = [1usize, 3, 4][i];
@@ -393,10 +458,25 @@ fn nonlinear_term_statuses() {
             assert_eq!(rows, vec![1, 3], "{desc}, O{}: nonlinear rows", i + 1);
             for (row, status) in want.status {
                 let t = o.nonlinear.iter().find(|t| t.row == row).unwrap();
-                assert_eq!(t.status, status, "{desc}, O{}: status of B row {row}", i + 1);
+                assert_eq!(
+                    t.status,
+                    status,
+                    "{desc}, O{}: status of B row {row}",
+                    i + 1
+                );
                 let deps: Vec<usize> = if row == 1 { vec![0, 1] } else { vec![3] };
-                assert_eq!(t.depends_on, deps, "{desc}, O{}: B row {row} depends on", i + 1);
-                assert!(t.missing.is_empty(), "{desc}, O{}: B row {row} missing {:?}", i + 1, t.missing);
+                assert_eq!(
+                    t.depends_on,
+                    deps,
+                    "{desc}, O{}: B row {row} depends on",
+                    i + 1
+                );
+                assert!(
+                    t.missing.is_empty(),
+                    "{desc}, O{}: B row {row} missing {:?}",
+                    i + 1,
+                    t.missing
+                );
             }
         }
     }
@@ -415,10 +495,24 @@ fn reconstruction_of_the_gear_speed_in_o1() {
             .iter()
             .find(|r| r.state == 1)
             .unwrap_or_else(|| panic!("{desc}: O1 does not reconstruct a_g_dot"));
-        assert_coefficients(&format!("{desc}: O1 a_g_dot"), r, &[0.0, 1.0, 0.0], &[-s.b(), 0.0, 0.0]);
+        assert_coefficients(
+            &format!("{desc}: O1 a_g_dot"),
+            r,
+            &[0.0, 1.0, 0.0],
+            &[-s.b(), 0.0, 0.0],
+        );
         // a_g (needed by M_E) is measured: a_g = y1.
-        let r0 = o1.reconstruction.iter().find(|r| r.state == 0).expect("O1 reconstructs a_g");
-        assert_coefficients(&format!("{desc}: O1 a_g"), r0, &[0.0, 0.0, 0.0], &[1.0, 0.0, 0.0]);
+        let r0 = o1
+            .reconstruction
+            .iter()
+            .find(|r| r.state == 0)
+            .expect("O1 reconstructs a_g");
+        assert_coefficients(
+            &format!("{desc}: O1 a_g"),
+            r0,
+            &[0.0, 0.0, 0.0],
+            &[1.0, 0.0, 0.0],
+        );
         // Whatever is reported, every reconstruction must satisfy α Φ + β C = e_s.
         for (i, o) in obs.iter().enumerate() {
             for r in &o.reconstruction {
@@ -426,7 +520,9 @@ fn reconstruction_of_the_gear_speed_in_o1() {
                 let b = Mat::from_fn(1, r.y.len(), |_, j| r.y[j]);
                 let got = &a * &o.phi + &b * &ev.c;
                 let size = abs_prod(&a, &o.phi) + abs_prod(&b, &ev.c);
-                let unit: Vec<f64> = (0..5).map(|j| if j == r.state { 1.0 } else { 0.0 }).collect();
+                let unit: Vec<f64> = (0..5)
+                    .map(|j| if j == r.state { 1.0 } else { 0.0 })
+                    .collect();
                 for j in 0..5 {
                     let err = (got[(0, j)] - unit[j]).abs();
                     assert!(
@@ -443,7 +539,10 @@ fn reconstruction_of_the_gear_speed_in_o1() {
         // O2 needs a_m_dot (measured, y2); O3 needs nothing.
         let o2: Vec<usize> = obs[1].reconstruction.iter().map(|r| r.state).collect();
         assert_eq!(o2, vec![3], "{desc}: O2 reconstructions");
-        assert!(obs[2].reconstruction.is_empty(), "{desc}: O3 reconstructions");
+        assert!(
+            obs[2].reconstruction.is_empty(),
+            "{desc}: O3 reconstructions"
+        );
     }
 }
 
@@ -454,7 +553,11 @@ fn eq8_holds_by_the_library_and_by_hand() {
         let (ev, obs) = observers_at(&model, &p);
         for (i, o) in obs.iter().enumerate() {
             let what = format!("{desc}, O{}", i + 1);
-            assert!(o.eq8.max() <= EQ8_TOL, "{what}: library eq. 8 residual {:?}", o.eq8);
+            assert!(
+                o.eq8.max() <= EQ8_TOL,
+                "{what}: library eq. 8 residual {:?}",
+                o.eq8
+            );
             assert_eq8(&what, o, &ev);
         }
     }
@@ -471,13 +574,24 @@ fn the_paper_printed_m_star_of_o1_violates_eq8() {
     let want = expected(&s, 0);
     let phi = mat_rows(&want.phi, 5);
     let fstar = mat_rows(&shift(3), 3);
-    let printed = mat_rows(&[vec![s.b(), 0.0, 0.0], vec![-s.e(), 0.0, 0.0], vec![0.0, s.e(), 0.0]], 3);
+    let printed = mat_rows(
+        &[
+            vec![s.b(), 0.0, 0.0],
+            vec![-s.e(), 0.0, 0.0],
+            vec![0.0, s.e(), 0.0],
+        ],
+        3,
+    );
     let corrected = mat_rows(&want.mstar, 3);
     let resid = |m: &Mat<f64>| {
         let r = &phi * &ev.f - &fstar * &phi - m * &ev.c;
         let size = abs_prod(&phi, &ev.f) + abs_prod(&fstar, &phi) + abs_prod(m, &ev.c);
         column_relative(&r, &size)
     };
-    assert!(resid(&corrected) <= EQ8_TOL, "corrected M*: {:e}", resid(&corrected));
+    assert!(
+        resid(&corrected) <= EQ8_TOL,
+        "corrected M*: {:e}",
+        resid(&corrected)
+    );
     assert!(resid(&printed) > 1e-3, "printed M*: {:e}", resid(&printed));
 }

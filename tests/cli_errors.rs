@@ -1,0 +1,1001 @@
+//! End-to-end tests of the `lda` binary: bad input of every class gives exit status 2,
+//! nothing on stdout and one line `lda: …` on stderr that names the file, the JSON path and,
+//! inside an expression, the column; good input gives the documented results.
+//!
+//! Bad files are made by loading `models/servo.json` (or `models/servo.paper.json`),
+//! changing one thing and writing the copy into a temporary directory. Expected columns are
+//! computed from the planted strings (1-based, counted in characters), never copied from the
+//! program's output.
+
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use tempfile::TempDir;
+
+const MODEL: &str = "models/servo.json";
+const REFERENCE: &str = "models/servo.paper.json";
+
+/// What one run of the binary did.
+struct Run {
+    status: Option<i32>,
+    stdout: String,
+    stderr: String,
+}
+
+/// Run `lda` with `args` from the package directory (so `models/…` resolves).
+fn lda<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Run {
+    let out = Command::new(env!("CARGO_BIN_EXE_lda"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env_remove("RUST_BACKTRACE")
+        .env_remove("RUST_LIB_BACKTRACE")
+        .output()
+        .expect("cannot run the lda binary");
+    Run {
+        status: out.status.code(),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    }
+}
+
+fn load(rel: &str) -> Value {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(rel);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn servo() -> Value {
+    load(MODEL)
+}
+
+fn paper() -> Value {
+    load(REFERENCE)
+}
+
+/// A temporary directory holding the bad files of one test.
+struct Scratch {
+    dir: TempDir,
+}
+
+impl Scratch {
+    fn new() -> Self {
+        Scratch {
+            dir: TempDir::new().expect("cannot create a temporary directory"),
+        }
+    }
+
+    fn text(&self, name: &str, text: &str) -> PathBuf {
+        let path = self.dir.path().join(name);
+        std::fs::write(&path, text).expect("cannot write a temporary file");
+        path
+    }
+
+    fn json(&self, name: &str, value: &Value) -> PathBuf {
+        self.text(name, &serde_json::to_string_pretty(value).unwrap())
+    }
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+/// `derive` of `model` changed by `change`; returns the file written and the run.
+fn derive_changed(change: impl FnOnce(&mut Value)) -> (Scratch, String, Run) {
+    let scratch = Scratch::new();
+    let mut m = servo();
+    change(&mut m);
+    let path = s(&scratch.json("model.json", &m));
+    let run = lda(&["derive", path.as_str()]);
+    (scratch, path, run)
+}
+
+/// `check models/servo.json --reference <paper changed by change>`.
+fn check_changed(change: impl FnOnce(&mut Value)) -> (Scratch, String, Run) {
+    let scratch = Scratch::new();
+    let mut r = paper();
+    change(&mut r);
+    let path = s(&scratch.json("reference.json", &r));
+    let run = lda(&["check", MODEL, "--reference", path.as_str()]);
+    (scratch, path, run)
+}
+
+/// Asserts the shape of an input error and returns its single stderr line.
+#[track_caller]
+fn input_error(run: &Run) -> String {
+    let all = format!(
+        "status {:?}\nstdout:\n{}\nstderr:\n{}",
+        run.status, run.stdout, run.stderr
+    );
+    assert!(
+        !run.stderr.contains("panicked"),
+        "the program panicked:\n{all}"
+    );
+    assert!(
+        !run.stderr.contains("RUST_BACKTRACE"),
+        "backtrace note on stderr:\n{all}"
+    );
+    assert_eq!(
+        run.status,
+        Some(2),
+        "exit status must be 2 on bad input:\n{all}"
+    );
+    assert!(
+        run.stdout.is_empty(),
+        "nothing may be printed on stdout on bad input:\n{all}"
+    );
+    let lines: Vec<&str> = run.stderr.lines().collect();
+    assert_eq!(lines.len(), 1, "stderr must be exactly one line:\n{all}");
+    assert!(
+        lines[0].starts_with("lda: "),
+        "stderr must start with `lda: `:\n{all}"
+    );
+    lines[0].to_string()
+}
+
+/// Asserts that `line` contains every one of `parts`.
+#[track_caller]
+fn has(line: &str, parts: &[&str]) {
+    for p in parts {
+        assert!(line.contains(p), "expected {p:?} in the message\n  {line}");
+    }
+}
+
+/// Asserts that `line` contains none of `parts`.
+#[track_caller]
+fn has_not(line: &str, parts: &[&str]) {
+    for p in parts {
+        assert!(
+            !line.contains(p),
+            "did not expect {p:?} in the message\n  {line}"
+        );
+    }
+}
+
+/// 1-based character column of the first occurrence of `needle` in `src`.
+fn column_of(src: &str, needle: &str) -> usize {
+    let at = src
+        .find(needle)
+        .unwrap_or_else(|| panic!("{needle:?} not in {src:?}"));
+    src[..at].chars().count() + 1
+}
+
+/// 1-based character column one past the end of `src`.
+fn column_past_end(src: &str) -> usize {
+    src.chars().count() + 1
+}
+
+fn col(c: usize) -> String {
+    format!("column {c}")
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-300)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Good input
+// ---------------------------------------------------------------------------------------------
+
+fn derive_json(extra: &[&str]) -> Value {
+    let mut args = vec!["derive", MODEL, "--format", "json"];
+    args.extend_from_slice(extra);
+    let run = lda(&args);
+    assert_eq!(run.status, Some(0), "derive failed:\n{}", run.stderr);
+    assert!(!run.stderr.contains("panicked"), "{}", run.stderr);
+    serde_json::from_str(&run.stdout)
+        .unwrap_or_else(|e| panic!("stdout is not JSON: {e}\n{}", run.stdout))
+}
+
+#[test]
+fn derive_json_has_point_matrices_and_observers() {
+    let d = derive_json(&[]);
+    let point = d["point"].as_object().expect("`point` must be an object");
+    for name in ["c", "i_g", "J", "a_g", "H", "h", "M_E"] {
+        assert!(point[name].is_f64(), "point lacks {name}: {point:?}");
+    }
+    let m = d["matrices"]
+        .as_object()
+        .expect("`matrices` must be an object");
+    for name in ["F", "G", "C", "E"] {
+        assert!(
+            m.contains_key(name),
+            "matrices lack {name}: {:?}",
+            m.keys().collect::<Vec<_>>()
+        );
+    }
+    assert_eq!(m["F"].as_array().unwrap().len(), 5);
+    assert!(m["F"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|r| r.as_array().unwrap().len() == 5));
+    assert_eq!(m["C"].as_array().unwrap().len(), 3);
+    let obs = d["observers"]
+        .as_array()
+        .expect("`observers` must be an array");
+    let got: Vec<(String, u64)> = obs
+        .iter()
+        .map(|o| {
+            (
+                o["fault"].as_str().unwrap().to_string(),
+                o["order"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    let want: Vec<(String, u64)> = vec![("d1".into(), 3), ("d2".into(), 2), ("d3".into(), 1)];
+    assert_eq!(got, want);
+}
+
+#[test]
+fn derive_set_c_changes_point_and_observer() {
+    let d = derive_json(&["--set", "c=10"]);
+    let point = &d["point"];
+    assert_eq!(point["c"].as_f64(), Some(10.0));
+    let (c, i_g, h) = (
+        point["c"].as_f64().unwrap(),
+        point["i_g"].as_f64().unwrap(),
+        point["H"].as_f64().unwrap(),
+    );
+    assert_eq!(i_g, 100.0);
+    let d1 = &d["observers"][0];
+    assert_eq!(d1["fault"], "d1");
+    let phi22 = d1["Phi"][2][2].as_f64().expect("Phi[2][2] of d1");
+    let want = c * i_g / h; // 10*100/H
+    assert!(close(phi22, want), "Phi[2][2] = {phi22}, c*i_g/H = {want}");
+    // and it differs from the default c = 5
+    let d5 = derive_json(&[]);
+    let phi22_5 = d5["observers"][0]["Phi"][2][2].as_f64().unwrap();
+    assert!(close(
+        phi22_5,
+        5.0 * 100.0 / d5["point"]["H"].as_f64().unwrap()
+    ));
+}
+
+#[test]
+fn check_paper_reference_passes() {
+    let run = lda(&["check", MODEL, "--reference", REFERENCE]);
+    assert_eq!(
+        run.status,
+        Some(0),
+        "stdout:\n{}\nstderr:\n{}",
+        run.stdout,
+        run.stderr
+    );
+    assert!(run.stderr.is_empty(), "{}", run.stderr);
+    let run = lda(&["check", MODEL, "--reference", REFERENCE, "--format", "json"]);
+    assert_eq!(run.status, Some(0), "{}", run.stderr);
+    let v: Value = serde_json::from_str(&run.stdout).expect("check JSON");
+    assert_eq!(v["passed"], json!(true));
+    assert_eq!(v["differences"].as_array().unwrap().len(), 2);
+}
+
+#[test]
+fn check_without_errata_fails_with_two_differences() {
+    let scratch = Scratch::new();
+    let mut r = paper();
+    r.as_object_mut()
+        .unwrap()
+        .remove("errata")
+        .expect("the paper reference has errata");
+    let path = s(&scratch.json("reference.json", &r));
+    let run = lda(&[
+        "check",
+        MODEL,
+        "--reference",
+        path.as_str(),
+        "--format",
+        "json",
+    ]);
+    assert_eq!(
+        run.status,
+        Some(1),
+        "stdout:\n{}\nstderr:\n{}",
+        run.stdout,
+        run.stderr
+    );
+    assert!(!run.stderr.contains("panicked"), "{}", run.stderr);
+    let v: Value = serde_json::from_str(&run.stdout).expect("check JSON");
+    assert_eq!(v["passed"], json!(false));
+    let diffs = v["differences"].as_array().unwrap();
+    let got: Vec<(&str, &str, u64, u64)> = diffs
+        .iter()
+        .map(|d| {
+            (
+                d["observer"].as_str().unwrap(),
+                d["matrix"].as_str().unwrap(),
+                d["row"].as_u64().unwrap(),
+                d["col"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(got, vec![("O1", "Mstar", 1, 1), ("O1", "Mstar", 2, 1)]);
+    for d in diffs {
+        assert!(
+            d["erratum"].is_null(),
+            "erratum must be null without errata: {d}"
+        );
+    }
+    // The text format exits 1 as well.
+    let run = lda(&["check", MODEL, "--reference", path.as_str()]);
+    assert_eq!(run.status, Some(1));
+}
+
+/// A model with no inputs (no `inputs`, no `G`) is valid: derive must not panic.
+#[test]
+fn derive_model_without_inputs_does_not_panic() {
+    let scratch = Scratch::new();
+    let mut m = servo();
+    let o = m.as_object_mut().unwrap();
+    o.remove("inputs");
+    o.remove("G");
+    let path = s(&scratch.json("model.json", &m));
+    let run = lda(&["derive", path.as_str(), "--format", "json"]);
+    assert!(
+        !run.stderr.contains("panicked"),
+        "the program panicked:\n{}",
+        run.stderr
+    );
+    assert_eq!(run.status, Some(0), "stderr:\n{}", run.stderr);
+    let v: Value = serde_json::from_str(&run.stdout).expect("derive JSON");
+    assert_eq!(v["observers"].as_array().unwrap().len(), 3);
+}
+
+// ---------------------------------------------------------------------------------------------
+// 1. Unreadable files
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn unreadable_model_file() {
+    let scratch = Scratch::new();
+    let missing = s(&scratch.dir.path().join("no-such-model.json"));
+    let line = input_error(&lda(&["derive", missing.as_str()]));
+    has(&line, &[&missing, "cannot read"]);
+
+    // A directory is not a readable file either.
+    let dir = s(scratch.dir.path());
+    let line = input_error(&lda(&["derive", dir.as_str()]));
+    has(&line, &[&dir, "cannot read"]);
+}
+
+#[test]
+fn unreadable_reference_file() {
+    let scratch = Scratch::new();
+    let missing = s(&scratch.dir.path().join("no-such-reference.json"));
+    let line = input_error(&lda(&["check", MODEL, "--reference", missing.as_str()]));
+    has(&line, &[&missing, "cannot read"]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// 2. Malformed JSON
+// ---------------------------------------------------------------------------------------------
+
+/// The model as pretty JSON with `outputs` moved to a line of its own, line 2, written as
+/// `planted`; returns the text.
+fn with_line_two(planted: &str) -> String {
+    let mut m = servo();
+    m.as_object_mut().unwrap().remove("outputs");
+    let text = serde_json::to_string_pretty(&m).unwrap();
+    let rest = text
+        .strip_prefix("{\n")
+        .expect("pretty JSON starts with `{`");
+    format!("{{\n{planted}\n{rest}")
+}
+
+#[test]
+fn malformed_json_trailing_comma() {
+    let planted = r#"  "outputs": ["a_g", "a_m_dot", "I",],"#;
+    let scratch = Scratch::new();
+    let path = s(&scratch.text("model.json", &with_line_two(planted)));
+    let line = input_error(&lda(&["derive", path.as_str()]));
+    // The offending character is the `]` after the trailing comma.
+    let c = column_of(planted, ",]") + 1;
+    has(
+        &line,
+        &[&path, "malformed JSON", "line 2", &col(c), "trailing comma"],
+    );
+}
+
+#[test]
+fn malformed_json_truncated_mid_line() {
+    let planted = r#"  "outputs": ["a_g", "a_m"#;
+    let scratch = Scratch::new();
+    let text = format!("{{\n{planted}");
+    let path = s(&scratch.text("model.json", &text));
+    let line = input_error(&lda(&["derive", path.as_str()]));
+    has(&line, &[&path, "malformed JSON", "line 2", "EOF"]);
+    // The file ends after the last character of line 2: either that column or the one past it.
+    let last = planted.chars().count();
+    assert!(
+        line.contains(&col(last)) || line.contains(&col(last + 1)),
+        "expected column {last} or {} in\n  {line}",
+        last + 1
+    );
+}
+
+/// A file cut after a complete line ends at the start of the next line: line N+1, column 1.
+/// Columns are 1-based (error.rs), so `column 0` is wrong.
+#[test]
+fn malformed_json_truncated_at_line_end_has_one_based_column() {
+    let text = serde_json::to_string_pretty(&servo()).unwrap();
+    let kept: Vec<&str> = text.lines().take(10).collect();
+    let truncated = format!("{}\n", kept.join("\n"));
+    let scratch = Scratch::new();
+    let path = s(&scratch.text("model.json", &truncated));
+    let line = input_error(&lda(&["derive", path.as_str()]));
+    has(
+        &line,
+        &[&path, "malformed JSON", "EOF", "line 11", "column 1"],
+    );
+    has_not(&line, &["column 0"]);
+
+    // An empty file: line 1, column 1.
+    let path = s(&scratch.text("empty.json", ""));
+    let line = input_error(&lda(&["derive", path.as_str()]));
+    has(&line, &[&path, "malformed JSON", "line 1", "column 1"]);
+    has_not(&line, &["column 0"]);
+}
+
+/// JSON syntax columns, like expression columns, count characters, not bytes: on a line with
+/// `·` (two bytes in UTF-8) before the error, the column is the character column.
+#[test]
+fn malformed_json_column_counts_characters() {
+    let planted = r#"  "note": "N·m/rad" x,"#;
+    let scratch = Scratch::new();
+    let path = s(&scratch.text("model.json", &with_line_two(planted)));
+    let line = input_error(&lda(&["derive", path.as_str()]));
+    let c = column_of(planted, " x") + 1; // the `x`
+    has(&line, &[&path, "malformed JSON", "line 2", &col(c)]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// 3. Schema errors
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn schema_missing_required_field() {
+    let (_t, path, run) = derive_changed(|m| {
+        m.as_object_mut().unwrap().remove("faults");
+    });
+    let line = input_error(&run);
+    has(&line, &[&path, "$", "missing field", "faults"]);
+
+    let (_t, path, run) = derive_changed(|m| {
+        m["faults"][0].as_object_mut().unwrap().remove("regressor");
+    });
+    let line = input_error(&run);
+    has(&line, &[&path, "$.faults[0]", "missing field", "regressor"]);
+}
+
+#[test]
+fn schema_wrong_type() {
+    let (_t, path, run) = derive_changed(|m| m["parameters"]["c"]["value"] = json!("five"));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[&path, "$.parameters.c.value", "invalid type", "five"],
+    );
+
+    // A matrix entry that is neither a number nor a string.
+    let (_t, path, run) = derive_changed(|m| m["F"][1][0] = json!(true));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[
+            &path,
+            "$.F[1][0]",
+            "expected a number or an expression string",
+        ],
+    );
+
+    // An unknown field.
+    let (_t, path, run) = derive_changed(|m| m["Fx"] = json!(1));
+    let line = input_error(&run);
+    has(&line, &[&path, "$.Fx", "unknown field"]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// 4. Unknown names in expressions
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn unknown_name_in_expression() {
+    let src = "-(k_vg + hh)/H";
+    let (_t, path, run) = derive_changed(|m| m["F"][1][1] = json!(src));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[
+            &path,
+            "$.F[1][1]",
+            &col(column_of(src, "hh")),
+            "unknown name `hh`",
+            "did you mean `h`",
+        ],
+    );
+
+    // Columns count characters: a non-breaking space (two bytes) before the name.
+    let src = "-(k_vg\u{a0}+ hh)/H";
+    let (_t, path, run) = derive_changed(|m| m["F"][1][1] = json!(src));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[
+            &path,
+            "$.F[1][1]",
+            &col(column_of(src, "hh")),
+            "unknown name `hh`",
+        ],
+    );
+
+    // In a fault regressor.
+    let src = "-sign(a_g_dt)/H";
+    let (_t, path, run) = derive_changed(|m| m["faults"][0]["regressor"] = json!(src));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[
+            &path,
+            "$.faults[0].regressor",
+            &col(column_of(src, "a_g_dt")),
+            "unknown name `a_g_dt`",
+            "did you mean `a_g_dot`",
+        ],
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// 5. Expressions that do not parse
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn parse_error_in_expression() {
+    let src = "c*i_g^2/(H";
+    let (_t, path, run) = derive_changed(|m| m["F"][1][0] = json!(src));
+    let line = input_error(&run);
+    // The error is at the end of the string; the message also names the open parenthesis.
+    has(
+        &line,
+        &[
+            &path,
+            "$.F[1][0]",
+            &col(column_past_end(src)),
+            "unclosed `(`",
+            &col(column_of(src, "(H")),
+        ],
+    );
+
+    let src = "2 $ 3";
+    let (_t, path, run) = derive_changed(|m| m["F"][1][0] = json!(src));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[
+            &path,
+            "$.F[1][0]",
+            &col(column_of(src, "$")),
+            "unexpected character `$`",
+        ],
+    );
+
+    let src = "-(k_vg + h)/H + sinn(c)";
+    let (_t, path, run) = derive_changed(|m| m["F"][1][1] = json!(src));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[
+            &path,
+            "$.F[1][1]",
+            &col(column_of(src, "sinn")),
+            "unknown function `sinn`",
+        ],
+    );
+
+    let (_t, path, run) = derive_changed(|m| m["B"][1] = json!(""));
+    let line = input_error(&run);
+    has(&line, &[&path, "$.B[1]", &col(1), "empty"]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// 6. Wrong dimensions
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn wrong_dimensions() {
+    let dims = |line: &str, path: &str, file: &str, expected: &str, found: &str| {
+        has(
+            line,
+            &[
+                file,
+                path,
+                "wrong dimensions",
+                &format!("expected {expected}"),
+                &format!("found {found}"),
+            ],
+        );
+    };
+
+    let (_t, path, run) = derive_changed(|m| {
+        m["F"].as_array_mut().unwrap().pop();
+    });
+    dims(&input_error(&run), "$.F:", &path, "5 rows", "4");
+
+    let (_t, path, run) = derive_changed(|m| {
+        m["F"][2].as_array_mut().unwrap().pop();
+    });
+    dims(&input_error(&run), "$.F[2]:", &path, "5 entries", "4");
+
+    let (_t, path, run) = derive_changed(|m| {
+        m["B"].as_array_mut().unwrap().pop();
+    });
+    dims(&input_error(&run), "$.B:", &path, "5 entries", "4");
+
+    // C with 2 rows for 3 outputs.
+    let (_t, path, run) = derive_changed(|m| m["C"] = json!([[1, 0, 0, 0, 0], [0, 0, 0, 1, 0]]));
+    dims(&input_error(&run), "$.C:", &path, "3 rows", "2");
+
+    // C with a row of 4 entries for 5 states.
+    let (_t, path, run) =
+        derive_changed(|m| m["C"] = json!([[1, 0, 0, 0, 0], [0, 0, 0, 1], [0, 0, 0, 0, 1]]));
+    dims(&input_error(&run), "$.C[1]:", &path, "5 entries", "4");
+
+    // G with a row of 2 entries for 1 input.
+    let (_t, path, run) = derive_changed(|m| m["G"][4] = json!(["k_u/L", 0]));
+    dims(&input_error(&run), "$.G[4]:", &path, "1 entries", "2");
+}
+
+// ---------------------------------------------------------------------------------------------
+// 7. States in F
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn state_in_f_must_move_to_b() {
+    let src = "-c*i_g^2/H*a_g";
+    let (_t, path, run) = derive_changed(|m| m["F"][1][0] = json!(src));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[
+            &path,
+            "$.F[1][0]",
+            &col(column_of(src, "a_g")),
+            "`a_g`",
+            "move the term into B",
+        ],
+    );
+
+    // Through a named expression: M_E depends on a_g through q2.
+    let src = "-(k_vg + h)/H + M_E";
+    let (_t, path, run) = derive_changed(|m| m["F"][1][1] = json!(src));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[
+            &path,
+            "$.F[1][1]",
+            &col(column_of(src, "M_E")),
+            "`M_E`",
+            "`a_g`",
+            "move the term into B",
+        ],
+    );
+
+    // A state in a fault column.
+    let src = "a_g";
+    let (_t, path, run) = derive_changed(|m| {
+        let f = m["faults"][1].as_object_mut().unwrap();
+        f.remove("enters");
+        f.insert("column".into(), json!([0, 0, 0, src, 0]));
+    });
+    let line = input_error(&run);
+    has(
+        &line,
+        &[
+            &path,
+            "$.faults[1].column[3]",
+            &col(1),
+            "`a_g`",
+            "move the term into B",
+        ],
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// 8. Values that are not finite at the point
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn non_finite_value_at_the_point() {
+    // k_m/J, c*i_g/J, … in row 4 of F become infinite.
+    let line = input_error(&lda(&["derive", MODEL, "--set", "J=0"]));
+    has(&line, &[MODEL, "$.F[3][", "not finite"]);
+
+    let (_t, path, run) =
+        derive_changed(|m| m["expressions"]["S_neg"] = json!({ "expr": "sqrt(-c)" }));
+    let line = input_error(&run);
+    has(&line, &[&path, "$.expressions.S_neg.expr", "not finite"]);
+
+    // A non-finite --set value is refused.
+    let line = input_error(&lda(&["derive", MODEL, "--set", "c=inf"]));
+    has(&line, &["c=inf", "not finite"]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// 9. --set
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn set_errors() {
+    let line = input_error(&lda(&["derive", MODEL, "--set", "cc=1"]));
+    has(&line, &["`cc`", "unknown name", "did you mean `c`", MODEL]);
+
+    let line = input_error(&lda(&["derive", MODEL, "--set", "c=abc"]));
+    has(&line, &["c=abc", "`abc`", "not a number"]);
+
+    let line = input_error(&lda(&["derive", MODEL, "--set", "c"]));
+    has(&line, &["--set c", "NAME=VALUE"]);
+}
+
+/// `q2` (a named expression) and `u` (an input) are names of the model: `--set` must not
+/// call them unknown and suggest another name, but say why they cannot be set.
+#[test]
+fn set_of_a_named_expression_or_input_is_not_an_unknown_name() {
+    let line = input_error(&lda(&["derive", MODEL, "--set", "q2=1"]));
+    has(&line, &["`q2`", "expression"]);
+    has_not(&line, &["unknown name", "did you mean"]);
+
+    let line = input_error(&lda(&["derive", MODEL, "--set", "u=1"]));
+    has(&line, &["`u`", "input"]);
+    has_not(&line, &["unknown name", "did you mean"]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// 10. Names, cycles, outputs and fault columns
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn duplicate_name() {
+    let (_t, path, run) = derive_changed(|m| m["parameters"]["a_g"] = json!({ "value": 1.0 }));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[&path, "$.parameters.a_g", "`a_g`", "more than once"],
+    );
+
+    let (_t, path, run) = derive_changed(|m| m["faults"][2]["name"] = json!("d1"));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[&path, "$.faults[2].name", "`d1`", "more than once"],
+    );
+}
+
+#[test]
+fn cycle_between_named_expressions() {
+    let (_t, path, run) = derive_changed(|m| {
+        m["expressions"]["cyc_one"] = json!({ "expr": "2*cyc_two" });
+        m["expressions"]["cyc_two"] = json!({ "expr": "cyc_one + 1" });
+    });
+    let line = input_error(&run);
+    has(&line, &[&path, "cycle", "cyc_one", "cyc_two"]);
+    assert!(
+        line.contains("$.expressions.cyc_one") || line.contains("$.expressions.cyc_two"),
+        "expected the path of one of the expressions in\n  {line}"
+    );
+}
+
+#[test]
+fn unknown_state_in_outputs() {
+    let (_t, path, run) = derive_changed(|m| m["outputs"][1] = json!("a_m_dt"));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[
+            &path,
+            "$.outputs[1]",
+            "unknown name `a_m_dt`",
+            "did you mean `a_m_dot`",
+        ],
+    );
+}
+
+#[test]
+fn unknown_state_in_fault_enters() {
+    let (_t, path, run) = derive_changed(|m| m["faults"][1]["enters"] = json!("a_m_dt"));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[
+            &path,
+            "$.faults[1].enters",
+            "unknown name `a_m_dt`",
+            "did you mean `a_m_dot`",
+        ],
+    );
+}
+
+#[test]
+fn fault_with_both_enters_and_column() {
+    let (_t, path, run) = derive_changed(|m| m["faults"][1]["column"] = json!([0, 0, 0, 1, 0]));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[&path, "$.faults[1]", "exactly one of", "enters", "column"],
+    );
+
+    let (_t, path, run) = derive_changed(|m| {
+        m["faults"][1].as_object_mut().unwrap().remove("enters");
+    });
+    let line = input_error(&run);
+    has(&line, &[&path, "$.faults[1]", "exactly one of"]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// 11. Reference files of `check`
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn check_reference_unknown_name() {
+    let src = "(k_vg + hq)/H";
+    let (_t, path, run) = check_changed(|r| r["observers"][0]["Phi"][1][0] = json!(src));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[
+            &path,
+            "$.observers[0].Phi[1][0]",
+            &col(column_of(src, "hq")),
+            "unknown name `hq`",
+        ],
+    );
+
+    // In B*, a column vector: one index.
+    let src = "-(M_E + M_cfq0*sign(x22))/H";
+    let (_t, path, run) = check_changed(|r| r["observers"][0]["Bstar"][1] = json!(src));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[
+            &path,
+            "$.observers[0].Bstar[1]",
+            &col(column_of(src, "x22")),
+            "unknown name `x22`",
+        ],
+    );
+}
+
+#[test]
+fn check_reference_parse_error() {
+    let src = "-c*i_g/";
+    let (_t, path, run) = check_changed(|r| r["observers"][0]["Mstar"][1][0] = json!(src));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[
+            &path,
+            "$.observers[0].Mstar[1][0]",
+            &col(column_past_end(src)),
+        ],
+    );
+}
+
+#[test]
+fn check_reference_wrong_dimensions() {
+    // A row of Phi (3 × 5 for O1) with 4 entries.
+    let (_t, path, run) = check_changed(|r| {
+        r["observers"][0]["Phi"][1].as_array_mut().unwrap().pop();
+    });
+    let line = input_error(&run);
+    has(
+        &line,
+        &[
+            &path,
+            "$.observers[0].Phi",
+            "wrong dimensions",
+            "3 × 5",
+            "4 entries",
+            "row 2",
+        ],
+    );
+
+    // Mstar of O2 (2 × 3) with a row of 2 entries.
+    let (_t, path, run) = check_changed(|r| {
+        r["observers"][1]["Mstar"][0].as_array_mut().unwrap().pop();
+    });
+    let line = input_error(&run);
+    has(
+        &line,
+        &[
+            &path,
+            "$.observers[1].Mstar",
+            "wrong dimensions",
+            "2 × 3",
+            "2 entries",
+            "row 1",
+        ],
+    );
+
+    // N of O3 with 2 entries for 3 outputs.
+    let (_t, path, run) = check_changed(|r| r["observers"][2]["N"] = json!([0, 1]));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[
+            &path,
+            "$.observers[2].N",
+            "wrong dimensions",
+            "1 × 3",
+            "2 entries",
+        ],
+    );
+}
+
+#[test]
+fn check_reference_unknown_fault() {
+    let (_t, path, run) = check_changed(|r| r["observers"][1]["fault"] = json!("d7"));
+    let line = input_error(&run);
+    has(&line, &[&path, "$.observers[1].fault", "unknown name `d7`"]);
+}
+
+#[test]
+fn check_reference_unknown_trajectory_name_and_erratum_observer() {
+    let (_t, path, run) = check_changed(|r| r["trajectory"]["values"]["q9"] = json!("sin(t)"));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[&path, "$.trajectory.values.q9", "unknown name `q9`"],
+    );
+
+    let (_t, path, run) = check_changed(|r| r["errata"][0]["observer"] = json!("O9"));
+    let line = input_error(&run);
+    has(&line, &[&path, "$.errata[0].observer", "unknown name `O9`"]);
+
+    let (_t, path, run) = check_changed(|r| r["model"] = json!("other"));
+    let line = input_error(&run);
+    has(&line, &[&path, "$.model", "`other`", "`servo`"]);
+}
+
+/// An observer of order 0 (every matrix but N empty) is bad input, not a crash.
+#[test]
+fn check_reference_empty_observer_is_an_input_error() {
+    let (_t, path, run) = check_changed(|r| {
+        for k in ["Phi", "Fstar", "Mstar", "Gstar", "Bstar"] {
+            r["observers"][2][k] = json!([]);
+        }
+    });
+    let line = input_error(&run);
+    has(&line, &[&path, "$.observers[2]"]);
+}
+
+/// A trajectory value that is not finite at a time is an error of the reference file at
+/// that value, naming the time; it is not a `--set` (there is none on the command line).
+#[test]
+fn check_reference_trajectory_not_finite_names_the_time() {
+    let (_t, path, run) = check_changed(|r| r["trajectory"]["values"]["c"] = json!("5/(t - 1)"));
+    let line = input_error(&run);
+    has(
+        &line,
+        &[&path, "$.trajectory.values.c", "not finite", "t = 1"],
+    );
+    has_not(&line, &["--set"]);
+}
+
+/// A reference entry that is not finite at a point of the trajectory is bad input (exit 2,
+/// like a model entry), not a difference (exit 1).
+#[test]
+fn check_reference_entry_not_finite_is_an_input_error() {
+    let (_t, path, run) = check_changed(|r| r["observers"][0]["Phi"][1][0] = json!("sqrt(-c)"));
+    let line = input_error(&run);
+    has(&line, &[&path, "$.observers[0].Phi[1][0]", "not finite"]);
+}
+
+/// Two reference observers with the same name make errata ambiguous: an input error, like two
+/// faults with the same name in a model.
+#[test]
+fn check_reference_duplicate_observer_name() {
+    let (_t, path, run) = check_changed(|r| {
+        let o1 = r["observers"][0].clone();
+        r["observers"].as_array_mut().unwrap().push(o1);
+    });
+    let line = input_error(&run);
+    has(&line, &[&path, "$.observers[3]", "`O1`", "more than once"]);
+}
