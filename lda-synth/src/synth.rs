@@ -309,7 +309,10 @@ impl<'a> Problem<'a> {
         forced: &[usize],
     ) -> Result<Observer, String> {
         if ns.basis.ncols() == 0 {
-            return Err("no solution".into());
+            return Err(format!(
+                "annihilating rows {} of B leaves no solution",
+                rows_1based(forced)
+            ));
         }
         // The direction of greatest sensitivity, in equilibrated (unit-free) coordinates.
         let sens_z = Mat::from_fn(sens.nrows(), sens.ncols(), |i, j| {
