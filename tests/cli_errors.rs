@@ -79,22 +79,29 @@ fn s(p: &Path) -> String {
     p.display().to_string()
 }
 
+/// `value` changed by `change`, written as `name` into a new temporary directory; returns
+/// the directory (keep it while the file is used) and the file's path.
+fn write_changed(
+    mut value: Value,
+    name: &str,
+    change: impl FnOnce(&mut Value),
+) -> (Scratch, String) {
+    let scratch = Scratch::new();
+    change(&mut value);
+    let path = s(&scratch.json(name, &value));
+    (scratch, path)
+}
+
 /// `derive` of `model` changed by `change`; returns the file written and the run.
 fn derive_changed(change: impl FnOnce(&mut Value)) -> (Scratch, String, Run) {
-    let scratch = Scratch::new();
-    let mut m = servo();
-    change(&mut m);
-    let path = s(&scratch.json("model.json", &m));
+    let (scratch, path) = write_changed(servo(), "model.json", change);
     let run = lda(&["derive", path.as_str()]);
     (scratch, path, run)
 }
 
 /// `check models/servo.json --reference <paper changed by change>`.
 fn check_changed(change: impl FnOnce(&mut Value)) -> (Scratch, String, Run) {
-    let scratch = Scratch::new();
-    let mut r = paper();
-    change(&mut r);
-    let path = s(&scratch.json("reference.json", &r));
+    let (scratch, path) = write_changed(paper(), "reference.json", change);
     let run = lda(&["check", MODEL, "--reference", path.as_str()]);
     (scratch, path, run)
 }
@@ -140,6 +147,62 @@ fn has(line: &str, parts: &[&str]) {
     }
 }
 
+/// `derive` of the model changed by `change` is an input error whose line names the file
+/// written and contains every one of `parts`; returns the line.
+#[track_caller]
+fn derive_error(change: impl FnOnce(&mut Value), parts: &[&str]) -> String {
+    let (_t, path, run) = derive_changed(change);
+    let line = input_error(&run);
+    has(&line, &[path.as_str()]);
+    has(&line, parts);
+    line
+}
+
+/// `check` against the paper reference changed by `change` is an input error whose line
+/// names the reference file written and contains every one of `parts`; returns the line.
+#[track_caller]
+fn check_error(change: impl FnOnce(&mut Value), parts: &[&str]) -> String {
+    let (_t, path, run) = check_changed(change);
+    let line = input_error(&run);
+    has(&line, &[path.as_str()]);
+    has(&line, parts);
+    line
+}
+
+/// `lda derive <path>` is an input error; returns its line.
+#[track_caller]
+fn derive_path_error(path: &str) -> String {
+    input_error(&lda(&["derive", path]))
+}
+
+/// `lda derive` of a file `name` holding `text` is an input error; returns the file's path
+/// and the line.
+#[track_caller]
+fn derive_text_error(name: &str, text: &str) -> (String, String) {
+    let scratch = Scratch::new();
+    let path = s(&scratch.text(name, text));
+    let line = derive_path_error(&path);
+    (path, line)
+}
+
+/// `lda derive models/servo.json --set <assignment>` is an input error; returns its line.
+#[track_caller]
+fn set_error(assignment: &str) -> String {
+    input_error(&lda(&["derive", MODEL, "--set", assignment]))
+}
+
+/// Asserts the exit status of a run of good input, showing its output otherwise.
+#[track_caller]
+fn assert_status(run: &Run, status: i32) {
+    assert_eq!(
+        run.status,
+        Some(status),
+        "stdout:\n{}\nstderr:\n{}",
+        run.stdout,
+        run.stderr
+    );
+}
+
 /// Asserts that `line` contains none of `parts`.
 #[track_caller]
 fn has_not(line: &str, parts: &[&str]) {
@@ -180,7 +243,7 @@ fn derive_json(extra: &[&str]) -> Value {
     let mut args = vec!["derive", MODEL, "--format", "json"];
     args.extend_from_slice(extra);
     let run = lda(&args);
-    assert_eq!(run.status, Some(0), "derive failed:\n{}", run.stderr);
+    assert_status(&run, 0);
     assert!(!run.stderr.contains("panicked"), "{}", run.stderr);
     serde_json::from_str(&run.stdout)
         .unwrap_or_else(|e| panic!("stdout is not JSON: {e}\n{}", run.stdout))
@@ -254,16 +317,10 @@ fn derive_set_c_changes_point_and_observer() {
 #[test]
 fn check_paper_reference_passes() {
     let run = lda(&["check", MODEL, "--reference", REFERENCE]);
-    assert_eq!(
-        run.status,
-        Some(0),
-        "stdout:\n{}\nstderr:\n{}",
-        run.stdout,
-        run.stderr
-    );
+    assert_status(&run, 0);
     assert!(run.stderr.is_empty(), "{}", run.stderr);
     let run = lda(&["check", MODEL, "--reference", REFERENCE, "--format", "json"]);
-    assert_eq!(run.status, Some(0), "{}", run.stderr);
+    assert_status(&run, 0);
     let v: Value = serde_json::from_str(&run.stdout).expect("check JSON");
     assert_eq!(v["passed"], json!(true));
     assert_eq!(v["differences"].as_array().unwrap().len(), 2);
@@ -271,13 +328,12 @@ fn check_paper_reference_passes() {
 
 #[test]
 fn check_without_errata_fails_with_two_differences() {
-    let scratch = Scratch::new();
-    let mut r = paper();
-    r.as_object_mut()
-        .unwrap()
-        .remove("errata")
-        .expect("the paper reference has errata");
-    let path = s(&scratch.json("reference.json", &r));
+    let (_t, path) = write_changed(paper(), "reference.json", |r| {
+        r.as_object_mut()
+            .unwrap()
+            .remove("errata")
+            .expect("the paper reference has errata");
+    });
     let run = lda(&[
         "check",
         MODEL,
@@ -286,13 +342,7 @@ fn check_without_errata_fails_with_two_differences() {
         "--format",
         "json",
     ]);
-    assert_eq!(
-        run.status,
-        Some(1),
-        "stdout:\n{}\nstderr:\n{}",
-        run.stdout,
-        run.stderr
-    );
+    assert_status(&run, 1);
     assert!(!run.stderr.contains("panicked"), "{}", run.stderr);
     let v: Value = serde_json::from_str(&run.stdout).expect("check JSON");
     assert_eq!(v["passed"], json!(false));
@@ -317,25 +367,24 @@ fn check_without_errata_fails_with_two_differences() {
     }
     // The text format exits 1 as well.
     let run = lda(&["check", MODEL, "--reference", path.as_str()]);
-    assert_eq!(run.status, Some(1));
+    assert_status(&run, 1);
 }
 
 /// A model with no inputs (no `inputs`, no `G`) is valid: derive must not panic.
 #[test]
 fn derive_model_without_inputs_does_not_panic() {
-    let scratch = Scratch::new();
-    let mut m = servo();
-    let o = m.as_object_mut().unwrap();
-    o.remove("inputs");
-    o.remove("G");
-    let path = s(&scratch.json("model.json", &m));
+    let (_t, path) = write_changed(servo(), "model.json", |m| {
+        let o = m.as_object_mut().unwrap();
+        o.remove("inputs");
+        o.remove("G");
+    });
     let run = lda(&["derive", path.as_str(), "--format", "json"]);
     assert!(
         !run.stderr.contains("panicked"),
         "the program panicked:\n{}",
         run.stderr
     );
-    assert_eq!(run.status, Some(0), "stderr:\n{}", run.stderr);
+    assert_status(&run, 0);
     let v: Value = serde_json::from_str(&run.stdout).expect("derive JSON");
     assert_eq!(v["observers"].as_array().unwrap().len(), 3);
 }
@@ -348,12 +397,12 @@ fn derive_model_without_inputs_does_not_panic() {
 fn unreadable_model_file() {
     let scratch = Scratch::new();
     let missing = s(&scratch.dir.path().join("no-such-model.json"));
-    let line = input_error(&lda(&["derive", missing.as_str()]));
+    let line = derive_path_error(&missing);
     has(&line, &[&missing, "cannot read"]);
 
     // A directory is not a readable file either.
     let dir = s(scratch.dir.path());
-    let line = input_error(&lda(&["derive", dir.as_str()]));
+    let line = derive_path_error(&dir);
     has(&line, &[&dir, "cannot read"]);
 }
 
@@ -384,9 +433,7 @@ fn with_line_two(planted: &str) -> String {
 #[test]
 fn malformed_json_trailing_comma() {
     let planted = r#"  "outputs": ["a_g", "a_m_dot", "I",],"#;
-    let scratch = Scratch::new();
-    let path = s(&scratch.text("model.json", &with_line_two(planted)));
-    let line = input_error(&lda(&["derive", path.as_str()]));
+    let (path, line) = derive_text_error("model.json", &with_line_two(planted));
     // The offending character is the `]` after the trailing comma.
     let c = column_of(planted, ",]") + 1;
     has(
@@ -398,10 +445,7 @@ fn malformed_json_trailing_comma() {
 #[test]
 fn malformed_json_truncated_mid_line() {
     let planted = r#"  "outputs": ["a_g", "a_m"#;
-    let scratch = Scratch::new();
-    let text = format!("{{\n{planted}");
-    let path = s(&scratch.text("model.json", &text));
-    let line = input_error(&lda(&["derive", path.as_str()]));
+    let (path, line) = derive_text_error("model.json", &format!("{{\n{planted}"));
     has(&line, &[&path, "malformed JSON", "line 2", "EOF"]);
     // The file ends after the last character of line 2: either that column or the one past it.
     let last = planted.chars().count();
@@ -419,9 +463,7 @@ fn malformed_json_truncated_at_line_end_has_one_based_column() {
     let text = serde_json::to_string_pretty(&servo()).unwrap();
     let kept: Vec<&str> = text.lines().take(10).collect();
     let truncated = format!("{}\n", kept.join("\n"));
-    let scratch = Scratch::new();
-    let path = s(&scratch.text("model.json", &truncated));
-    let line = input_error(&lda(&["derive", path.as_str()]));
+    let (path, line) = derive_text_error("model.json", &truncated);
     has(
         &line,
         &[&path, "malformed JSON", "EOF", "line 11", "column 1"],
@@ -429,8 +471,7 @@ fn malformed_json_truncated_at_line_end_has_one_based_column() {
     has_not(&line, &["column 0"]);
 
     // An empty file: line 1, column 1.
-    let path = s(&scratch.text("empty.json", ""));
-    let line = input_error(&lda(&["derive", path.as_str()]));
+    let (path, line) = derive_text_error("empty.json", "");
     has(&line, &[&path, "malformed JSON", "line 1", "column 1"]);
     has_not(&line, &["column 0"]);
 }
@@ -440,9 +481,7 @@ fn malformed_json_truncated_at_line_end_has_one_based_column() {
 #[test]
 fn malformed_json_column_counts_characters() {
     let planted = r#"  "note": "N·m/rad" x,"#;
-    let scratch = Scratch::new();
-    let path = s(&scratch.text("model.json", &with_line_two(planted)));
-    let line = input_error(&lda(&["derive", path.as_str()]));
+    let (path, line) = derive_text_error("model.json", &with_line_two(planted));
     let c = column_of(planted, " x") + 1; // the `x`
     has(&line, &[&path, "malformed JSON", "line 2", &col(c)]);
 }
@@ -453,44 +492,36 @@ fn malformed_json_column_counts_characters() {
 
 #[test]
 fn schema_missing_required_field() {
-    let (_t, path, run) = derive_changed(|m| {
-        m.as_object_mut().unwrap().remove("faults");
-    });
-    let line = input_error(&run);
-    has(&line, &[&path, "$", "missing field", "faults"]);
+    derive_error(
+        |m| {
+            m.as_object_mut().unwrap().remove("faults");
+        },
+        &["$", "missing field", "faults"],
+    );
 
-    let (_t, path, run) = derive_changed(|m| {
-        m["faults"][0].as_object_mut().unwrap().remove("regressor");
-    });
-    let line = input_error(&run);
-    has(&line, &[&path, "$.faults[0]", "missing field", "regressor"]);
+    derive_error(
+        |m| {
+            m["faults"][0].as_object_mut().unwrap().remove("regressor");
+        },
+        &["$.faults[0]", "missing field", "regressor"],
+    );
 }
 
 #[test]
 fn schema_wrong_type() {
-    let (_t, path, run) = derive_changed(|m| m["parameters"]["c"]["value"] = json!("five"));
-    let line = input_error(&run);
-    has(
-        &line,
-        &[&path, "$.parameters.c.value", "invalid type", "five"],
+    derive_error(
+        |m| m["parameters"]["c"]["value"] = json!("five"),
+        &["$.parameters.c.value", "invalid type", "five"],
     );
 
     // A matrix entry that is neither a number nor a string.
-    let (_t, path, run) = derive_changed(|m| m["F"][1][0] = json!(true));
-    let line = input_error(&run);
-    has(
-        &line,
-        &[
-            &path,
-            "$.F[1][0]",
-            "expected a number or an expression string",
-        ],
+    derive_error(
+        |m| m["F"][1][0] = json!(true),
+        &["$.F[1][0]", "expected a number or an expression string"],
     );
 
     // An unknown field.
-    let (_t, path, run) = derive_changed(|m| m["Fx"] = json!(1));
-    let line = input_error(&run);
-    has(&line, &[&path, "$.Fx", "unknown field"]);
+    derive_error(|m| m["Fx"] = json!(1), &["$.Fx", "unknown field"]);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -500,12 +531,9 @@ fn schema_wrong_type() {
 #[test]
 fn unknown_name_in_expression() {
     let src = "-(k_vg + hh)/H";
-    let (_t, path, run) = derive_changed(|m| m["F"][1][1] = json!(src));
-    let line = input_error(&run);
-    has(
-        &line,
+    derive_error(
+        |m| m["F"][1][1] = json!(src),
         &[
-            &path,
             "$.F[1][1]",
             &col(column_of(src, "hh")),
             "unknown name `hh`",
@@ -515,26 +543,16 @@ fn unknown_name_in_expression() {
 
     // Columns count characters: a non-breaking space (two bytes) before the name.
     let src = "-(k_vg\u{a0}+ hh)/H";
-    let (_t, path, run) = derive_changed(|m| m["F"][1][1] = json!(src));
-    let line = input_error(&run);
-    has(
-        &line,
-        &[
-            &path,
-            "$.F[1][1]",
-            &col(column_of(src, "hh")),
-            "unknown name `hh`",
-        ],
+    derive_error(
+        |m| m["F"][1][1] = json!(src),
+        &["$.F[1][1]", &col(column_of(src, "hh")), "unknown name `hh`"],
     );
 
     // In a fault regressor.
     let src = "-sign(a_g_dt)/H";
-    let (_t, path, run) = derive_changed(|m| m["faults"][0]["regressor"] = json!(src));
-    let line = input_error(&run);
-    has(
-        &line,
+    derive_error(
+        |m| m["faults"][0]["regressor"] = json!(src),
         &[
-            &path,
             "$.faults[0].regressor",
             &col(column_of(src, "a_g_dt")),
             "unknown name `a_g_dt`",
@@ -550,13 +568,10 @@ fn unknown_name_in_expression() {
 #[test]
 fn parse_error_in_expression() {
     let src = "c*i_g^2/(H";
-    let (_t, path, run) = derive_changed(|m| m["F"][1][0] = json!(src));
-    let line = input_error(&run);
     // The error is at the end of the string; the message also names the open parenthesis.
-    has(
-        &line,
+    derive_error(
+        |m| m["F"][1][0] = json!(src),
         &[
-            &path,
             "$.F[1][0]",
             &col(column_past_end(src)),
             "unclosed `(`",
@@ -565,12 +580,9 @@ fn parse_error_in_expression() {
     );
 
     let src = "2 $ 3";
-    let (_t, path, run) = derive_changed(|m| m["F"][1][0] = json!(src));
-    let line = input_error(&run);
-    has(
-        &line,
+    derive_error(
+        |m| m["F"][1][0] = json!(src),
         &[
-            &path,
             "$.F[1][0]",
             &col(column_of(src, "$")),
             "unexpected character `$`",
@@ -578,21 +590,16 @@ fn parse_error_in_expression() {
     );
 
     let src = "-(k_vg + h)/H + sinn(c)";
-    let (_t, path, run) = derive_changed(|m| m["F"][1][1] = json!(src));
-    let line = input_error(&run);
-    has(
-        &line,
+    derive_error(
+        |m| m["F"][1][1] = json!(src),
         &[
-            &path,
             "$.F[1][1]",
             &col(column_of(src, "sinn")),
             "unknown function `sinn`",
         ],
     );
 
-    let (_t, path, run) = derive_changed(|m| m["B"][1] = json!(""));
-    let line = input_error(&run);
-    has(&line, &[&path, "$.B[1]", &col(1), "empty"]);
+    derive_error(|m| m["B"][1] = json!(""), &["$.B[1]", &col(1), "empty"]);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -601,46 +608,69 @@ fn parse_error_in_expression() {
 
 #[test]
 fn wrong_dimensions() {
-    let dims = |line: &str, path: &str, file: &str, expected: &str, found: &str| {
-        has(
-            line,
+    #[track_caller]
+    fn dims(change: impl FnOnce(&mut Value), path: &str, expected: &str, found: &str) {
+        derive_error(
+            change,
             &[
-                file,
                 path,
                 "wrong dimensions",
                 &format!("expected {expected}"),
                 &format!("found {found}"),
             ],
         );
-    };
+    }
 
-    let (_t, path, run) = derive_changed(|m| {
-        m["F"].as_array_mut().unwrap().pop();
-    });
-    dims(&input_error(&run), "$.F:", &path, "5 rows", "4");
+    dims(
+        |m| {
+            m["F"].as_array_mut().unwrap().pop();
+        },
+        "$.F:",
+        "5 rows",
+        "4",
+    );
 
-    let (_t, path, run) = derive_changed(|m| {
-        m["F"][2].as_array_mut().unwrap().pop();
-    });
-    dims(&input_error(&run), "$.F[2]:", &path, "5 entries", "4");
+    dims(
+        |m| {
+            m["F"][2].as_array_mut().unwrap().pop();
+        },
+        "$.F[2]:",
+        "5 entries",
+        "4",
+    );
 
-    let (_t, path, run) = derive_changed(|m| {
-        m["B"].as_array_mut().unwrap().pop();
-    });
-    dims(&input_error(&run), "$.B:", &path, "5 entries", "4");
+    dims(
+        |m| {
+            m["B"].as_array_mut().unwrap().pop();
+        },
+        "$.B:",
+        "5 entries",
+        "4",
+    );
 
     // C with 2 rows for 3 outputs.
-    let (_t, path, run) = derive_changed(|m| m["C"] = json!([[1, 0, 0, 0, 0], [0, 0, 0, 1, 0]]));
-    dims(&input_error(&run), "$.C:", &path, "3 rows", "2");
+    dims(
+        |m| m["C"] = json!([[1, 0, 0, 0, 0], [0, 0, 0, 1, 0]]),
+        "$.C:",
+        "3 rows",
+        "2",
+    );
 
     // C with a row of 4 entries for 5 states.
-    let (_t, path, run) =
-        derive_changed(|m| m["C"] = json!([[1, 0, 0, 0, 0], [0, 0, 0, 1], [0, 0, 0, 0, 1]]));
-    dims(&input_error(&run), "$.C[1]:", &path, "5 entries", "4");
+    dims(
+        |m| m["C"] = json!([[1, 0, 0, 0, 0], [0, 0, 0, 1], [0, 0, 0, 0, 1]]),
+        "$.C[1]:",
+        "5 entries",
+        "4",
+    );
 
     // G with a row of 2 entries for 1 input.
-    let (_t, path, run) = derive_changed(|m| m["G"][4] = json!(["k_u/L", 0]));
-    dims(&input_error(&run), "$.G[4]:", &path, "1 entries", "2");
+    dims(
+        |m| m["G"][4] = json!(["k_u/L", 0]),
+        "$.G[4]:",
+        "1 entries",
+        "2",
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -650,12 +680,9 @@ fn wrong_dimensions() {
 #[test]
 fn state_in_f_must_move_to_b() {
     let src = "-c*i_g^2/H*a_g";
-    let (_t, path, run) = derive_changed(|m| m["F"][1][0] = json!(src));
-    let line = input_error(&run);
-    has(
-        &line,
+    derive_error(
+        |m| m["F"][1][0] = json!(src),
         &[
-            &path,
             "$.F[1][0]",
             &col(column_of(src, "a_g")),
             "`a_g`",
@@ -665,12 +692,9 @@ fn state_in_f_must_move_to_b() {
 
     // Through a named expression: M_E depends on a_g through q2.
     let src = "-(k_vg + h)/H + M_E";
-    let (_t, path, run) = derive_changed(|m| m["F"][1][1] = json!(src));
-    let line = input_error(&run);
-    has(
-        &line,
+    derive_error(
+        |m| m["F"][1][1] = json!(src),
         &[
-            &path,
             "$.F[1][1]",
             &col(column_of(src, "M_E")),
             "`M_E`",
@@ -681,16 +705,13 @@ fn state_in_f_must_move_to_b() {
 
     // A state in a fault column.
     let src = "a_g";
-    let (_t, path, run) = derive_changed(|m| {
-        let f = m["faults"][1].as_object_mut().unwrap();
-        f.remove("enters");
-        f.insert("column".into(), json!([0, 0, 0, src, 0]));
-    });
-    let line = input_error(&run);
-    has(
-        &line,
+    derive_error(
+        |m| {
+            let f = m["faults"][1].as_object_mut().unwrap();
+            f.remove("enters");
+            f.insert("column".into(), json!([0, 0, 0, src, 0]));
+        },
         &[
-            &path,
             "$.faults[1].column[3]",
             &col(1),
             "`a_g`",
@@ -706,16 +727,16 @@ fn state_in_f_must_move_to_b() {
 #[test]
 fn non_finite_value_at_the_point() {
     // k_m/J, c*i_g/J, … in row 4 of F become infinite.
-    let line = input_error(&lda(&["derive", MODEL, "--set", "J=0"]));
+    let line = set_error("J=0");
     has(&line, &[MODEL, "$.F[3][", "not finite"]);
 
-    let (_t, path, run) =
-        derive_changed(|m| m["expressions"]["S_neg"] = json!({ "expr": "sqrt(-c)" }));
-    let line = input_error(&run);
-    has(&line, &[&path, "$.expressions.S_neg.expr", "not finite"]);
+    derive_error(
+        |m| m["expressions"]["S_neg"] = json!({ "expr": "sqrt(-c)" }),
+        &["$.expressions.S_neg.expr", "not finite"],
+    );
 
     // A non-finite --set value is refused.
-    let line = input_error(&lda(&["derive", MODEL, "--set", "c=inf"]));
+    let line = set_error("c=inf");
     has(&line, &["c=inf", "not finite"]);
 }
 
@@ -725,13 +746,13 @@ fn non_finite_value_at_the_point() {
 
 #[test]
 fn set_errors() {
-    let line = input_error(&lda(&["derive", MODEL, "--set", "cc=1"]));
+    let line = set_error("cc=1");
     has(&line, &["`cc`", "unknown name", "did you mean `c`", MODEL]);
 
-    let line = input_error(&lda(&["derive", MODEL, "--set", "c=abc"]));
+    let line = set_error("c=abc");
     has(&line, &["c=abc", "`abc`", "not a number"]);
 
-    let line = input_error(&lda(&["derive", MODEL, "--set", "c"]));
+    let line = set_error("c");
     has(&line, &["--set c", "NAME=VALUE"]);
 }
 
@@ -739,11 +760,11 @@ fn set_errors() {
 /// call them unknown and suggest another name, but say why they cannot be set.
 #[test]
 fn set_of_a_named_expression_or_input_is_not_an_unknown_name() {
-    let line = input_error(&lda(&["derive", MODEL, "--set", "q2=1"]));
+    let line = set_error("q2=1");
     has(&line, &["`q2`", "expression"]);
     has_not(&line, &["unknown name", "did you mean"]);
 
-    let line = input_error(&lda(&["derive", MODEL, "--set", "u=1"]));
+    let line = set_error("u=1");
     has(&line, &["`u`", "input"]);
     has_not(&line, &["unknown name", "did you mean"]);
 }
@@ -754,29 +775,26 @@ fn set_of_a_named_expression_or_input_is_not_an_unknown_name() {
 
 #[test]
 fn duplicate_name() {
-    let (_t, path, run) = derive_changed(|m| m["parameters"]["a_g"] = json!({ "value": 1.0 }));
-    let line = input_error(&run);
-    has(
-        &line,
-        &[&path, "$.parameters.a_g", "`a_g`", "more than once"],
+    derive_error(
+        |m| m["parameters"]["a_g"] = json!({ "value": 1.0 }),
+        &["$.parameters.a_g", "`a_g`", "more than once"],
     );
 
-    let (_t, path, run) = derive_changed(|m| m["faults"][2]["name"] = json!("d1"));
-    let line = input_error(&run);
-    has(
-        &line,
-        &[&path, "$.faults[2].name", "`d1`", "more than once"],
+    derive_error(
+        |m| m["faults"][2]["name"] = json!("d1"),
+        &["$.faults[2].name", "`d1`", "more than once"],
     );
 }
 
 #[test]
 fn cycle_between_named_expressions() {
-    let (_t, path, run) = derive_changed(|m| {
-        m["expressions"]["cyc_one"] = json!({ "expr": "2*cyc_two" });
-        m["expressions"]["cyc_two"] = json!({ "expr": "cyc_one + 1" });
-    });
-    let line = input_error(&run);
-    has(&line, &[&path, "cycle", "cyc_one", "cyc_two"]);
+    let line = derive_error(
+        |m| {
+            m["expressions"]["cyc_one"] = json!({ "expr": "2*cyc_two" });
+            m["expressions"]["cyc_two"] = json!({ "expr": "cyc_one + 1" });
+        },
+        &["cycle", "cyc_one", "cyc_two"],
+    );
     assert!(
         line.contains("$.expressions.cyc_one") || line.contains("$.expressions.cyc_two"),
         "expected the path of one of the expressions in\n  {line}"
@@ -785,12 +803,9 @@ fn cycle_between_named_expressions() {
 
 #[test]
 fn unknown_state_in_outputs() {
-    let (_t, path, run) = derive_changed(|m| m["outputs"][1] = json!("a_m_dt"));
-    let line = input_error(&run);
-    has(
-        &line,
+    derive_error(
+        |m| m["outputs"][1] = json!("a_m_dt"),
         &[
-            &path,
             "$.outputs[1]",
             "unknown name `a_m_dt`",
             "did you mean `a_m_dot`",
@@ -800,12 +815,9 @@ fn unknown_state_in_outputs() {
 
 #[test]
 fn unknown_state_in_fault_enters() {
-    let (_t, path, run) = derive_changed(|m| m["faults"][1]["enters"] = json!("a_m_dt"));
-    let line = input_error(&run);
-    has(
-        &line,
+    derive_error(
+        |m| m["faults"][1]["enters"] = json!("a_m_dt"),
         &[
-            &path,
             "$.faults[1].enters",
             "unknown name `a_m_dt`",
             "did you mean `a_m_dot`",
@@ -815,18 +827,17 @@ fn unknown_state_in_fault_enters() {
 
 #[test]
 fn fault_with_both_enters_and_column() {
-    let (_t, path, run) = derive_changed(|m| m["faults"][1]["column"] = json!([0, 0, 0, 1, 0]));
-    let line = input_error(&run);
-    has(
-        &line,
-        &[&path, "$.faults[1]", "exactly one of", "enters", "column"],
+    derive_error(
+        |m| m["faults"][1]["column"] = json!([0, 0, 0, 1, 0]),
+        &["$.faults[1]", "exactly one of", "enters", "column"],
     );
 
-    let (_t, path, run) = derive_changed(|m| {
-        m["faults"][1].as_object_mut().unwrap().remove("enters");
-    });
-    let line = input_error(&run);
-    has(&line, &[&path, "$.faults[1]", "exactly one of"]);
+    derive_error(
+        |m| {
+            m["faults"][1].as_object_mut().unwrap().remove("enters");
+        },
+        &["$.faults[1]", "exactly one of"],
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -836,12 +847,9 @@ fn fault_with_both_enters_and_column() {
 #[test]
 fn check_reference_unknown_name() {
     let src = "(k_vg + hq)/H";
-    let (_t, path, run) = check_changed(|r| r["observers"][0]["Phi"][1][0] = json!(src));
-    let line = input_error(&run);
-    has(
-        &line,
+    check_error(
+        |r| r["observers"][0]["Phi"][1][0] = json!(src),
         &[
-            &path,
             "$.observers[0].Phi[1][0]",
             &col(column_of(src, "hq")),
             "unknown name `hq`",
@@ -850,12 +858,9 @@ fn check_reference_unknown_name() {
 
     // In B*, a column vector: one index.
     let src = "-(M_E + M_cfq0*sign(x22))/H";
-    let (_t, path, run) = check_changed(|r| r["observers"][0]["Bstar"][1] = json!(src));
-    let line = input_error(&run);
-    has(
-        &line,
+    check_error(
+        |r| r["observers"][0]["Bstar"][1] = json!(src),
         &[
-            &path,
             "$.observers[0].Bstar[1]",
             &col(column_of(src, "x22")),
             "unknown name `x22`",
@@ -866,29 +871,20 @@ fn check_reference_unknown_name() {
 #[test]
 fn check_reference_parse_error() {
     let src = "-c*i_g/";
-    let (_t, path, run) = check_changed(|r| r["observers"][0]["Mstar"][1][0] = json!(src));
-    let line = input_error(&run);
-    has(
-        &line,
-        &[
-            &path,
-            "$.observers[0].Mstar[1][0]",
-            &col(column_past_end(src)),
-        ],
+    check_error(
+        |r| r["observers"][0]["Mstar"][1][0] = json!(src),
+        &["$.observers[0].Mstar[1][0]", &col(column_past_end(src))],
     );
 }
 
 #[test]
 fn check_reference_wrong_dimensions() {
     // A row of Phi (3 × 5 for O1) with 4 entries.
-    let (_t, path, run) = check_changed(|r| {
-        r["observers"][0]["Phi"][1].as_array_mut().unwrap().pop();
-    });
-    let line = input_error(&run);
-    has(
-        &line,
+    check_error(
+        |r| {
+            r["observers"][0]["Phi"][1].as_array_mut().unwrap().pop();
+        },
         &[
-            &path,
             "$.observers[0].Phi",
             "wrong dimensions",
             "3 × 5",
@@ -898,14 +894,11 @@ fn check_reference_wrong_dimensions() {
     );
 
     // Mstar of O2 (2 × 3) with a row of 2 entries.
-    let (_t, path, run) = check_changed(|r| {
-        r["observers"][1]["Mstar"][0].as_array_mut().unwrap().pop();
-    });
-    let line = input_error(&run);
-    has(
-        &line,
+    check_error(
+        |r| {
+            r["observers"][1]["Mstar"][0].as_array_mut().unwrap().pop();
+        },
         &[
-            &path,
             "$.observers[1].Mstar",
             "wrong dimensions",
             "2 × 3",
@@ -915,66 +908,58 @@ fn check_reference_wrong_dimensions() {
     );
 
     // N of O3 with 2 entries for 3 outputs.
-    let (_t, path, run) = check_changed(|r| r["observers"][2]["N"] = json!([0, 1]));
-    let line = input_error(&run);
-    has(
-        &line,
-        &[
-            &path,
-            "$.observers[2].N",
-            "wrong dimensions",
-            "1 × 3",
-            "2 entries",
-        ],
+    check_error(
+        |r| r["observers"][2]["N"] = json!([0, 1]),
+        &["$.observers[2].N", "wrong dimensions", "1 × 3", "2 entries"],
     );
 }
 
 #[test]
 fn check_reference_unknown_fault() {
-    let (_t, path, run) = check_changed(|r| r["observers"][1]["fault"] = json!("d7"));
-    let line = input_error(&run);
-    has(&line, &[&path, "$.observers[1].fault", "unknown name `d7`"]);
+    check_error(
+        |r| r["observers"][1]["fault"] = json!("d7"),
+        &["$.observers[1].fault", "unknown name `d7`"],
+    );
 }
 
 #[test]
 fn check_reference_unknown_trajectory_name_and_erratum_observer() {
-    let (_t, path, run) = check_changed(|r| r["trajectory"]["values"]["q9"] = json!("sin(t)"));
-    let line = input_error(&run);
-    has(
-        &line,
-        &[&path, "$.trajectory.values.q9", "unknown name `q9`"],
+    check_error(
+        |r| r["trajectory"]["values"]["q9"] = json!("sin(t)"),
+        &["$.trajectory.values.q9", "unknown name `q9`"],
     );
 
-    let (_t, path, run) = check_changed(|r| r["errata"][0]["observer"] = json!("O9"));
-    let line = input_error(&run);
-    has(&line, &[&path, "$.errata[0].observer", "unknown name `O9`"]);
+    check_error(
+        |r| r["errata"][0]["observer"] = json!("O9"),
+        &["$.errata[0].observer", "unknown name `O9`"],
+    );
 
-    let (_t, path, run) = check_changed(|r| r["model"] = json!("other"));
-    let line = input_error(&run);
-    has(&line, &[&path, "$.model", "`other`", "`servo`"]);
+    check_error(
+        |r| r["model"] = json!("other"),
+        &["$.model", "`other`", "`servo`"],
+    );
 }
 
 /// An observer of order 0 (every matrix but N empty) is bad input, not a crash.
 #[test]
 fn check_reference_empty_observer_is_an_input_error() {
-    let (_t, path, run) = check_changed(|r| {
-        for k in ["Phi", "Fstar", "Mstar", "Gstar", "Bstar"] {
-            r["observers"][2][k] = json!([]);
-        }
-    });
-    let line = input_error(&run);
-    has(&line, &[&path, "$.observers[2]"]);
+    check_error(
+        |r| {
+            for k in ["Phi", "Fstar", "Mstar", "Gstar", "Bstar"] {
+                r["observers"][2][k] = json!([]);
+            }
+        },
+        &["$.observers[2]"],
+    );
 }
 
 /// A trajectory value that is not finite at a time is an error of the reference file at
 /// that value, naming the time; it is not a `--set` (there is none on the command line).
 #[test]
 fn check_reference_trajectory_not_finite_names_the_time() {
-    let (_t, path, run) = check_changed(|r| r["trajectory"]["values"]["c"] = json!("5/(t - 1)"));
-    let line = input_error(&run);
-    has(
-        &line,
-        &[&path, "$.trajectory.values.c", "not finite", "t = 1"],
+    let line = check_error(
+        |r| r["trajectory"]["values"]["c"] = json!("5/(t - 1)"),
+        &["$.trajectory.values.c", "not finite", "t = 1"],
     );
     has_not(&line, &["--set"]);
 }
@@ -983,19 +968,21 @@ fn check_reference_trajectory_not_finite_names_the_time() {
 /// like a model entry), not a difference (exit 1).
 #[test]
 fn check_reference_entry_not_finite_is_an_input_error() {
-    let (_t, path, run) = check_changed(|r| r["observers"][0]["Phi"][1][0] = json!("sqrt(-c)"));
-    let line = input_error(&run);
-    has(&line, &[&path, "$.observers[0].Phi[1][0]", "not finite"]);
+    check_error(
+        |r| r["observers"][0]["Phi"][1][0] = json!("sqrt(-c)"),
+        &["$.observers[0].Phi[1][0]", "not finite"],
+    );
 }
 
 /// Two reference observers with the same name make errata ambiguous: an input error, like two
 /// faults with the same name in a model.
 #[test]
 fn check_reference_duplicate_observer_name() {
-    let (_t, path, run) = check_changed(|r| {
-        let o1 = r["observers"][0].clone();
-        r["observers"].as_array_mut().unwrap().push(o1);
-    });
-    let line = input_error(&run);
-    has(&line, &[&path, "$.observers[3]", "`O1`", "more than once"]);
+    check_error(
+        |r| {
+            let o1 = r["observers"][0].clone();
+            r["observers"].as_array_mut().unwrap().push(o1);
+        },
+        &["$.observers[3]", "`O1`", "more than once"],
+    );
 }

@@ -28,10 +28,16 @@
 //! φ1F = n1·[0,1,0,0,0] + n3·[0,0,0,−k_w/L,−R/L] in the span of C ⇒ n1 = 0, n3 = 1,
 //! M* = [0, −k_w/L, −R/L], G* = ΦG = k_u/L (as printed, unique).
 
+mod common;
+
+use common::{
+    abs_prod, assert_columns_close, assert_entries_close, column_relative, dynamics_residual,
+    mat_rows, observers_at, row_mat, servo, shift, to_rows, trajectory_point, Lcg, ZeroColumn,
+    PERTURBED,
+};
 use faer::Mat;
 use lda_synth::synth::TermStatus;
-use lda_synth::{synthesize_all, Evaluated, Model, Observer, Point};
-use std::path::Path;
+use lda_synth::{Evaluated, Model, Observer, Point};
 
 /// Relative tolerance of every closed-form comparison.
 const RTOL: f64 = 1e-10;
@@ -40,45 +46,6 @@ const COL_FLOOR: f64 = 1e-12;
 /// Tolerance of the eq. 8 residuals, relative (column by column) to the size of the terms.
 const EQ8_TOL: f64 = 1e-12;
 
-fn servo() -> Model {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/servo.json");
-    Model::from_file(&path).expect("servo model loads")
-}
-
-/// A tiny deterministic linear congruential generator (Knuth's MMIX constants).
-struct Lcg(u64);
-
-impl Lcg {
-    fn next_f64(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// A factor in [0.5, 2], log-uniform.
-    fn factor(&mut self) -> f64 {
-        2f64.powf(2.0 * self.next_f64() - 1.0)
-    }
-}
-
-/// The section-5 trajectory at time t (q2 follows sin 0.5t, a_m = i_g·a_g, I = 0.5 A).
-fn trajectory_point(model: &Model, t: f64) -> Point {
-    let mut p = model.default_point();
-    let set = |p: &mut Point, name: &str, v: f64| p.set(name, v).expect(name);
-    set(&mut p, "q1", (0.2 * t).sin());
-    set(&mut p, "q1_dot", 0.2 * (0.2 * t).cos());
-    set(&mut p, "q3", t.sin());
-    set(&mut p, "q3_dot", t.cos());
-    set(&mut p, "q3_ddot", -t.sin());
-    set(&mut p, "a_g", (0.5 * t).sin());
-    set(&mut p, "a_g_dot", 0.5 * (0.5 * t).cos());
-    set(&mut p, "a_m", 100.0 * (0.5 * t).sin());
-    set(&mut p, "a_m_dot", 50.0 * (0.5 * t).cos());
-    set(&mut p, "I", 0.5);
-    p
-}
-
 /// Every point tested: 4 trajectory times, then 5 random parameter points at random times.
 fn points(model: &Model) -> Vec<(String, Point)> {
     let mut out: Vec<(String, Point)> = [0.7, 3.3, 8.1, 13.9]
@@ -86,12 +53,11 @@ fn points(model: &Model) -> Vec<(String, Point)> {
         .map(|&t| (format!("trajectory t = {t}"), trajectory_point(model, t)))
         .collect();
     let mut rng = Lcg(0x5eed_1234_abcd_0001);
-    let perturbed = ["c", "J", "L", "R", "k_vg", "k_vm", "k_m", "k_w", "k_u"];
     for i in 0..5 {
         let t = 20.0 * rng.next_f64();
         let mut p = trajectory_point(model, t);
         let mut desc = format!("random point {i} (t = {t:.3}");
-        for name in perturbed {
+        for name in PERTURBED {
             let v = p.get(name).expect(name) * rng.factor();
             p.set(name, v).expect(name);
             desc += &format!(", {name} = {v:.6}");
@@ -230,39 +196,10 @@ fn expected(s: &Sym, fault: usize) -> Expected {
     }
 }
 
-fn shift(k: usize) -> Vec<Vec<f64>> {
-    (0..k)
-        .map(|i| (0..k).map(|j| if j == i + 1 { 1.0 } else { 0.0 }).collect())
-        .collect()
-}
-
-fn to_rows(m: &Mat<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows())
-        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
-        .collect()
-}
-
 /// Compare entry by entry: |got − want| ≤ max(RTOL·|want|, COL_FLOOR·(largest |want| of the
 /// column)); for an all-zero expected column the floor is taken from the whole matrix.
 fn assert_matrix(what: &str, got: &[Vec<f64>], want: &[Vec<f64>]) {
-    assert_eq!(got.len(), want.len(), "{what}: number of rows");
-    let ncols = want.first().map_or(0, |r| r.len());
-    let all_max = want.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()));
-    for (i, row) in got.iter().enumerate() {
-        assert_eq!(row.len(), ncols, "{what}: number of columns in row {i}");
-    }
-    for j in 0..ncols {
-        let col_max = want.iter().fold(0.0f64, |a, r| a.max(r[j].abs()));
-        let scale = if col_max > 0.0 { col_max } else { all_max };
-        for i in 0..want.len() {
-            let (g, w) = (got[i][j], want[i][j]);
-            let tol = (RTOL * w.abs()).max(COL_FLOOR * scale);
-            assert!(
-                (g - w).abs() <= tol,
-                "{what}[{i}][{j}]: got {g:e}, expected {w:e} (tolerance {tol:e})\n got  {got:?}\n want {want:?}"
-            );
-        }
-    }
+    assert_columns_close(what, got, want, RTOL, COL_FLOOR, ZeroColumn::MatrixMax);
 }
 
 /// Compare a reconstruction x_s = α x* + β y with expected (α, β): each coefficient within
@@ -280,45 +217,7 @@ fn assert_coefficients(
     );
     let want: Vec<f64> = alpha.iter().chain(beta).copied().collect();
     let got: Vec<f64> = r.xstar.iter().chain(&r.y).copied().collect();
-    let scale = want.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-    for (i, (g, w)) in got.iter().zip(&want).enumerate() {
-        let tol = (RTOL * w.abs()).max(COL_FLOOR * scale);
-        assert!(
-            (g - w).abs() <= tol,
-            "{what}: coefficient {i} got {g:e}, expected {w:e} (x* {:?}, y {:?})",
-            r.xstar,
-            r.y
-        );
-    }
-}
-
-fn mat_rows(rows: &[Vec<f64>], ncols: usize) -> Mat<f64> {
-    Mat::from_fn(rows.len(), ncols, |i, j| rows[i][j])
-}
-
-/// Entrywise |a|·|b|.
-fn abs_prod(a: &Mat<f64>, b: &Mat<f64>) -> Mat<f64> {
-    Mat::from_fn(a.nrows(), b.ncols(), |i, j| {
-        (0..a.ncols()).map(|l| (a[(i, l)] * b[(l, j)]).abs()).sum()
-    })
-}
-
-/// max_j (max_i |resid_ij|) / (max_i size_ij); a nonzero residual against a zero size is ∞.
-fn column_relative(resid: &Mat<f64>, size: &Mat<f64>) -> f64 {
-    let mut worst = 0.0f64;
-    for j in 0..resid.ncols() {
-        let r = (0..resid.nrows()).fold(0.0f64, |a, i| a.max(resid[(i, j)].abs()));
-        let s = (0..size.nrows()).fold(0.0f64, |a, i| a.max(size[(i, j)]));
-        let rel = if r == 0.0 {
-            0.0
-        } else if s > 0.0 {
-            r / s
-        } else {
-            f64::INFINITY
-        };
-        worst = worst.max(rel);
-    }
-    worst
+    assert_entries_close(what, &got, &want, RTOL, COL_FLOOR);
 }
 
 /// eq. 8 checked with this file's own products: C*Φ − NC, ΦF − F*Φ − M*C and G* − ΦG, each
@@ -326,20 +225,19 @@ fn column_relative(resid: &Mat<f64>, size: &Mat<f64>) -> f64 {
 fn assert_eq8(what: &str, o: &Observer, ev: &Evaluated) {
     let k = o.order;
     let n = ev.f.nrows();
-    let fstar = mat_rows(&shift(k), k);
+    let fstar = shift(k);
     let cstar = Mat::from_fn(1, k, |_, j| if j == 0 { 1.0 } else { 0.0 });
-    let nrow = Mat::from_fn(1, o.n.len(), |_, j| o.n[j]);
+    let nrow = row_mat(&o.n);
     let out = &cstar * &o.phi - &nrow * &ev.c;
     let out_size = abs_prod(&cstar, &o.phi) + abs_prod(&nrow, &ev.c);
-    let dynamics = &o.phi * &ev.f - &fstar * &o.phi - &o.mstar * &ev.c;
-    let dyn_size = abs_prod(&o.phi, &ev.f) + abs_prod(&fstar, &o.phi) + abs_prod(&o.mstar, &ev.c);
+    let dynamics = dynamics_residual(&o.phi, &ev.f, &fstar, &o.mstar, &ev.c);
     let input = &o.gstar - &o.phi * &ev.g;
     let in_size =
         abs_prod(&o.phi, &ev.g) + Mat::from_fn(k, ev.g.ncols(), |i, j| o.gstar[(i, j)].abs());
     assert_eq!((o.phi.nrows(), o.phi.ncols()), (k, n), "{what}: shape of Φ");
     for (name, r) in [
         ("C*Φ − NC", column_relative(&out, &out_size)),
-        ("ΦF − F*Φ − M*C", column_relative(&dynamics, &dyn_size)),
+        ("ΦF − F*Φ − M*C", dynamics),
         ("G* − ΦG", column_relative(&input, &in_size)),
     ] {
         assert!(
@@ -349,21 +247,34 @@ fn assert_eq8(what: &str, o: &Observer, ev: &Evaluated) {
     }
 }
 
-fn observers_at(model: &Model, point: &Point) -> (Evaluated, Vec<Observer>) {
-    let ev = model.evaluate(point).expect("the point evaluates");
-    let obs = synthesize_all(model, &ev)
+/// Every point of `points` with its evaluation and the observers of the three faults.
+fn synthesized_points() -> Vec<(String, Evaluated, Vec<Observer>)> {
+    let model = servo();
+    points(&model)
         .into_iter()
-        .enumerate()
-        .map(|(i, r)| r.unwrap_or_else(|e| panic!("fault d{} has no observer: {e}", i + 1)))
-        .collect();
-    (ev, obs)
+        .map(|(desc, p)| {
+            let (ev, obs) = observers_at(&model, &p);
+            (desc, ev, obs)
+        })
+        .collect()
+}
+
+/// Every observer of every point with its closed form: (point, fault index, observer, closed
+/// form).
+fn observers_with_closed_forms() -> Vec<(String, usize, Observer, Expected)> {
+    let mut out = Vec::new();
+    for (desc, ev, obs) in synthesized_points() {
+        let s = Sym::new(&ev);
+        for (i, o) in obs.into_iter().enumerate() {
+            out.push((desc.clone(), i, o, expected(&s, i)));
+        }
+    }
+    out
 }
 
 #[test]
 fn orders_are_3_2_1_at_every_point() {
-    let model = servo();
-    for (desc, p) in points(&model) {
-        let (_, obs) = observers_at(&model, &p);
+    for (desc, _, obs) in synthesized_points() {
         let orders: Vec<usize> = obs.iter().map(|o| o.order).collect();
         assert_eq!(orders, vec![3, 2, 1], "{desc}");
         for (i, o) in obs.iter().enumerate() {
@@ -396,97 +307,81 @@ fn sanity_h_and_h_dot_agree_with_the_model_expressions() {
 
 #[test]
 fn matrices_match_the_closed_forms() {
-    let model = servo();
-    for (desc, p) in points(&model) {
-        let (ev, obs) = observers_at(&model, &p);
-        let s = Sym::new(&ev);
-        for (i, o) in obs.iter().enumerate() {
-            let want = expected(&s, i);
-            let what = |m: &str| format!("{desc}, O{}: {m}", i + 1);
-            assert_eq!(o.order, want.order, "{}", what("order"));
-            assert_matrix(&what("Φ"), &to_rows(&o.phi), &want.phi);
-            assert_matrix(&what("F*"), &to_rows(&o.fstar), &shift(want.order));
-            assert_matrix(
-                &what("N"),
-                std::slice::from_ref(&o.n),
-                std::slice::from_ref(&want.n),
-            );
-            assert_matrix(&what("M*"), &to_rows(&o.mstar), &want.mstar);
-            assert_matrix(&what("G*"), &to_rows(&o.gstar), &want.gstar);
-            // Unique up to the scaling of N (shown by hand at the top of the file).
-            assert_eq!(o.feasible_dim, 1, "{}", what("feasible_dim"));
-        }
+    for (desc, i, o, want) in observers_with_closed_forms() {
+        let what = |m: &str| format!("{desc}, O{}: {m}", i + 1);
+        assert_eq!(o.order, want.order, "{}", what("order"));
+        assert_matrix(&what("Φ"), &to_rows(&o.phi), &want.phi);
+        assert_matrix(
+            &what("F*"),
+            &to_rows(&o.fstar),
+            &to_rows(&shift(want.order)),
+        );
+        assert_matrix(
+            &what("N"),
+            std::slice::from_ref(&o.n),
+            std::slice::from_ref(&want.n),
+        );
+        assert_matrix(&what("M*"), &to_rows(&o.mstar), &want.mstar);
+        assert_matrix(&what("G*"), &to_rows(&o.gstar), &want.gstar);
+        // Unique up to the scaling of N (shown by hand at the top of the file).
+        assert_eq!(o.feasible_dim, 1, "{}", what("feasible_dim"));
     }
 }
 
 #[test]
 fn fault_entry_row_and_fv() {
-    let model = servo();
-    for (desc, p) in points(&model) {
-        let (ev, obs) = observers_at(&model, &p);
-        let s = Sym::new(&ev);
-        for (i, o) in obs.iter().enumerate() {
-            let want = expected(&s, i);
-            assert_eq!(o.entry_row, want.entry_row, "{desc}, O{}: entry_row", i + 1);
-            assert!(
-                (o.fv - want.fv).abs() <= RTOL * want.fv.abs(),
-                "{desc}, O{}: fv = {}",
-                i + 1,
-                o.fv
-            );
-            // ΦE_i is column (fault row) of the expected Φ: d1 → a_g_dot (1), d2 → a_m_dot (3),
-            // d3 → I (4).
-            let row = [1usize, 3, 4][i];
-            let img: Vec<Vec<f64>> = want.phi.iter().map(|r| vec![r[row]]).collect();
-            let got: Vec<Vec<f64>> = o.fault_image.iter().map(|x| vec![*x]).collect();
-            assert_matrix(&format!("{desc}, O{}: ΦE", i + 1), &got, &img);
-        }
+    for (desc, i, o, want) in observers_with_closed_forms() {
+        assert_eq!(o.entry_row, want.entry_row, "{desc}, O{}: entry_row", i + 1);
+        assert!(
+            (o.fv - want.fv).abs() <= RTOL * want.fv.abs(),
+            "{desc}, O{}: fv = {}",
+            i + 1,
+            o.fv
+        );
+        // ΦE_i is column (fault row) of the expected Φ: d1 → a_g_dot (1), d2 → a_m_dot (3),
+        // d3 → I (4).
+        let row = [1usize, 3, 4][i];
+        let img: Vec<Vec<f64>> = want.phi.iter().map(|r| vec![r[row]]).collect();
+        let got: Vec<Vec<f64>> = o.fault_image.iter().map(|x| vec![*x]).collect();
+        assert_matrix(&format!("{desc}, O{}: ΦE", i + 1), &got, &img);
     }
 }
 
 #[test]
 fn nonlinear_term_statuses() {
-    let model = servo();
-    for (desc, p) in points(&model) {
-        let (ev, obs) = observers_at(&model, &p);
-        let s = Sym::new(&ev);
-        for (i, o) in obs.iter().enumerate() {
-            let want = expected(&s, i);
-            // B has two nonzero rows: row 1 (a_g_dot equation) depends on a_g (M_E through
-            // q2 = a_g) and a_g_dot (sign); row 3 (a_m_dot equation) on a_m_dot.
-            let rows: Vec<usize> = o.nonlinear.iter().map(|t| t.row).collect();
-            assert_eq!(rows, vec![1, 3], "{desc}, O{}: nonlinear rows", i + 1);
-            for (row, status) in want.status {
-                let t = o.nonlinear.iter().find(|t| t.row == row).unwrap();
-                assert_eq!(
-                    t.status,
-                    status,
-                    "{desc}, O{}: status of B row {row}",
-                    i + 1
-                );
-                let deps: Vec<usize> = if row == 1 { vec![0, 1] } else { vec![3] };
-                assert_eq!(
-                    t.depends_on,
-                    deps,
-                    "{desc}, O{}: B row {row} depends on",
-                    i + 1
-                );
-                assert!(
-                    t.missing.is_empty(),
-                    "{desc}, O{}: B row {row} missing {:?}",
-                    i + 1,
-                    t.missing
-                );
-            }
+    for (desc, i, o, want) in observers_with_closed_forms() {
+        // B has two nonzero rows: row 1 (a_g_dot equation) depends on a_g (M_E through
+        // q2 = a_g) and a_g_dot (sign); row 3 (a_m_dot equation) on a_m_dot.
+        let rows: Vec<usize> = o.nonlinear.iter().map(|t| t.row).collect();
+        assert_eq!(rows, vec![1, 3], "{desc}, O{}: nonlinear rows", i + 1);
+        for (row, status) in want.status {
+            let t = o.nonlinear.iter().find(|t| t.row == row).unwrap();
+            assert_eq!(
+                t.status,
+                status,
+                "{desc}, O{}: status of B row {row}",
+                i + 1
+            );
+            let deps: Vec<usize> = if row == 1 { vec![0, 1] } else { vec![3] };
+            assert_eq!(
+                t.depends_on,
+                deps,
+                "{desc}, O{}: B row {row} depends on",
+                i + 1
+            );
+            assert!(
+                t.missing.is_empty(),
+                "{desc}, O{}: B row {row} missing {:?}",
+                i + 1,
+                t.missing
+            );
         }
     }
 }
 
 #[test]
 fn reconstruction_of_the_gear_speed_in_o1() {
-    let model = servo();
-    for (desc, p) in points(&model) {
-        let (ev, obs) = observers_at(&model, &p);
+    for (desc, ev, obs) in synthesized_points() {
         let s = Sym::new(&ev);
         // x*_2 = b·a_g + a_g_dot and y1 = a_g, so a_g_dot = x*_2 − b·y1.
         let o1 = &obs[0];
@@ -516,8 +411,8 @@ fn reconstruction_of_the_gear_speed_in_o1() {
         // Whatever is reported, every reconstruction must satisfy α Φ + β C = e_s.
         for (i, o) in obs.iter().enumerate() {
             for r in &o.reconstruction {
-                let a = Mat::from_fn(1, r.xstar.len(), |_, j| r.xstar[j]);
-                let b = Mat::from_fn(1, r.y.len(), |_, j| r.y[j]);
+                let a = row_mat(&r.xstar);
+                let b = row_mat(&r.y);
                 let got = &a * &o.phi + &b * &ev.c;
                 let size = abs_prod(&a, &o.phi) + abs_prod(&b, &ev.c);
                 let unit: Vec<f64> = (0..5)
@@ -548,9 +443,7 @@ fn reconstruction_of_the_gear_speed_in_o1() {
 
 #[test]
 fn eq8_holds_by_the_library_and_by_hand() {
-    let model = servo();
-    for (desc, p) in points(&model) {
-        let (ev, obs) = observers_at(&model, &p);
+    for (desc, ev, obs) in synthesized_points() {
         for (i, o) in obs.iter().enumerate() {
             let what = format!("{desc}, O{}", i + 1);
             assert!(
@@ -573,7 +466,7 @@ fn the_paper_printed_m_star_of_o1_violates_eq8() {
     let s = Sym::new(&ev);
     let want = expected(&s, 0);
     let phi = mat_rows(&want.phi, 5);
-    let fstar = mat_rows(&shift(3), 3);
+    let fstar = shift(3);
     let printed = mat_rows(
         &[
             vec![s.b(), 0.0, 0.0],
@@ -583,11 +476,7 @@ fn the_paper_printed_m_star_of_o1_violates_eq8() {
         3,
     );
     let corrected = mat_rows(&want.mstar, 3);
-    let resid = |m: &Mat<f64>| {
-        let r = &phi * &ev.f - &fstar * &phi - m * &ev.c;
-        let size = abs_prod(&phi, &ev.f) + abs_prod(&fstar, &phi) + abs_prod(m, &ev.c);
-        column_relative(&r, &size)
-    };
+    let resid = |m: &Mat<f64>| dynamics_residual(&phi, &ev.f, &fstar, m, &ev.c);
     assert!(
         resid(&corrected) <= EQ8_TOL,
         "corrected M*: {:e}",

@@ -19,6 +19,9 @@
 //! k itself 2(k+1) ≤ n + k for n ≥ k + 2, so the planted solution is generically the only
 //! one up to scale: the null space has dimension 1 and N = [1 0] after normalisation.
 
+mod common;
+
+use common::{abs_prod, column_relative, dynamics_residual, shift, to_rows, Lcg};
 use faer::Mat;
 use lda_synth::synth::TermStatus;
 use lda_synth::{synthesize, Model};
@@ -26,35 +29,6 @@ use serde_json::{json, Value};
 
 /// Relative tolerance for eq. 8, the decoupling and the planted matrices.
 const TOL: f64 = 1e-9;
-
-/// A tiny deterministic linear congruential generator (Knuth's MMIX constants).
-struct Lcg(u64);
-
-impl Lcg {
-    fn next_f64(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// Uniform in [-1, 1].
-    fn sym(&mut self) -> f64 {
-        2.0 * self.next_f64() - 1.0
-    }
-    /// Magnitude in [0.5, 1.5], random sign: bounded away from zero.
-    fn nonzero(&mut self) -> f64 {
-        let m = 0.5 + self.next_f64();
-        if self.next_f64() < 0.5 {
-            -m
-        } else {
-            m
-        }
-    }
-    fn below(&mut self, n: usize) -> usize {
-        ((self.next_f64() * n as f64) as usize).min(n - 1)
-    }
-}
 
 /// Inverse by Gauss–Jordan elimination with partial pivoting (panics if singular).
 fn inverse(a: &Mat<f64>) -> Mat<f64> {
@@ -176,10 +150,9 @@ fn planted(rng: &mut Lcg, n: usize, k: usize, with_b: bool) -> Planted {
     }
 }
 
-fn rows(m: &Mat<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows())
-        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
-        .collect()
+/// Column `j` of E as an n × 1 matrix.
+fn e_column(p: &Planted, j: usize) -> Mat<f64> {
+    Mat::from_fn(p.n, 1, |i, _| p.e[(i, j)])
 }
 
 /// The model file of a planted system; `same_row` makes both faults enter state x2 instead.
@@ -203,8 +176,8 @@ fn model_json(p: &Planted, same_row: bool) -> String {
         "name": "planted",
         "states": states,
         "outputs": ["y1", "y2"],
-        "C": rows(&p.c),
-        "F": rows(&p.f),
+        "C": to_rows(&p.c),
+        "F": to_rows(&p.f),
         "faults": faults,
     });
     if let Some(r) = p.b_row {
@@ -220,29 +193,6 @@ fn model_json(p: &Planted, same_row: bool) -> String {
         model["B"] = Value::Array(b);
     }
     serde_json::to_string(&model).unwrap()
-}
-
-fn abs_prod(a: &Mat<f64>, b: &Mat<f64>) -> Mat<f64> {
-    Mat::from_fn(a.nrows(), b.ncols(), |i, j| {
-        (0..a.ncols()).map(|l| (a[(i, l)] * b[(l, j)]).abs()).sum()
-    })
-}
-
-/// max over columns of max|resid| / max size (∞ for a nonzero residual against zero size).
-fn column_relative(resid: &Mat<f64>, size: &Mat<f64>) -> f64 {
-    (0..resid.ncols())
-        .map(|j| {
-            let r = (0..resid.nrows()).fold(0.0f64, |a, i| a.max(resid[(i, j)].abs()));
-            let s = (0..size.nrows()).fold(0.0f64, |a, i| a.max(size[(i, j)]));
-            if r == 0.0 {
-                0.0
-            } else if s > 0.0 {
-                r / s
-            } else {
-                f64::INFINITY
-            }
-        })
-        .fold(0.0, f64::max)
 }
 
 /// Singular values of `m` with each row scaled to unit norm, nonincreasing.
@@ -274,17 +224,15 @@ fn systems() -> Vec<Planted> {
 fn the_construction_satisfies_eq8() {
     // Guard of the construction itself, before any synthesis.
     for (idx, p) in systems().iter().enumerate() {
-        let fstar = Mat::from_fn(p.k, p.k, |i, j| if j == i + 1 { 1.0 } else { 0.0 });
-        let r = &p.phi * &p.f - &fstar * &p.phi - &p.mstar * &p.c;
-        let size = abs_prod(&p.phi, &p.f) + abs_prod(&fstar, &p.phi) + abs_prod(&p.mstar, &p.c);
+        let fstar = shift(p.k);
         assert!(
-            column_relative(&r, &size) <= 1e-12,
+            dynamics_residual(&p.phi, &p.f, &fstar, &p.mstar, &p.c) <= 1e-12,
             "system {idx}: planted eq. 8"
         );
         for j in 0..p.n {
             assert!((p.phi[(0, j)] - p.c[(0, j)]).abs() <= 1e-15 * p.c[(0, j)].abs().max(1.0));
         }
-        let e1 = Mat::from_fn(p.n, 1, |i, _| p.e[(i, 1)]);
+        let e1 = e_column(p, 1);
         let img = &p.phi * &e1;
         let img_size = abs_prod(&p.phi, &e1);
         assert!(
@@ -322,26 +270,24 @@ fn synthesis_finds_the_planted_observer() {
 
         // eq. 8 by this file's products.
         let k = o.order;
-        let fstar = Mat::from_fn(k, k, |i, j| if j == i + 1 { 1.0 } else { 0.0 });
+        let fstar = shift(k);
         let nrow = Mat::from_fn(1, 2, |_, j| o.n[j]);
         let phi1 = Mat::from_fn(1, p.n, |_, j| o.phi[(0, j)]);
         let out = &phi1 - &nrow * &p.c;
         let out_size = Mat::from_fn(1, p.n, |_, j| phi1[(0, j)].abs()) + abs_prod(&nrow, &p.c);
         assert!(column_relative(&out, &out_size) <= TOL, "{tag}: C*Φ = NC");
-        let dynamics = &o.phi * &p.f - &fstar * &o.phi - &o.mstar * &p.c;
-        let dyn_size = abs_prod(&o.phi, &p.f) + abs_prod(&fstar, &o.phi) + abs_prod(&o.mstar, &p.c);
         assert!(
-            column_relative(&dynamics, &dyn_size) <= TOL,
+            dynamics_residual(&o.phi, &p.f, &fstar, &o.mstar, &p.c) <= TOL,
             "{tag}: ΦF = F*Φ + M*C"
         );
 
         // Decoupled from fault 1, and sees fault 0 first at row v.
-        let e1 = Mat::from_fn(p.n, 1, |i, _| p.e[(i, 1)]);
+        let e1 = e_column(p, 1);
         let img1 = &o.phi * &e1;
         assert!(
             column_relative(&img1, &abs_prod(&o.phi, &e1)) <= TOL,
             "{tag}: ΦE_1 = {:?}",
-            rows(&img1)
+            to_rows(&img1)
         );
 
         // Row space of the found Φ equals that of the planted [I_k 0]T.

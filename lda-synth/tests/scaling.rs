@@ -9,34 +9,18 @@
 //! the order, the entry row, f_v (Φ̃Ẽ = ΦE) and the status of every nonlinear term are
 //! unchanged; a reconstruction x_s = αx* + βy becomes x̃_s = d_s·α x* + d_s·β y.
 
+mod common;
+
+use common::{
+    assert_columns_close, assert_entries_close, observers_at, row_mat, servo, servo_path,
+    set_trajectory, to_rows, Lcg, ZeroColumn, PERTURBED,
+};
 use faer::Mat;
-use lda_synth::{synthesize_all, Evaluated, Model, Observer, Point};
+use lda_synth::{Model, Point};
 use serde_json::{json, Map, Value};
-use std::path::Path;
 
 /// Relative tolerance of the comparisons between the two coordinate systems.
 const RTOL: f64 = 1e-9;
-
-fn servo_path() -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/servo.json")
-}
-
-fn servo() -> Model {
-    Model::from_file(&servo_path()).expect("servo model loads")
-}
-
-/// A tiny deterministic linear congruential generator (Knuth's MMIX constants).
-struct Lcg(u64);
-
-impl Lcg {
-    fn next_f64(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
 
 /// `scale * entry` as a model-file entry (a number stays a number).
 fn scaled_entry(entry: &Value, scale: f64) -> Value {
@@ -58,6 +42,21 @@ fn scaled_entry(entry: &Value, scale: f64) -> Value {
         }
         other => panic!("unexpected entry {other}"),
     }
+}
+
+/// The matrix `m` (an array of rows) with entry (i, j) scaled by `factor(i, j)`.
+fn scaled_matrix(m: &Value, factor: impl Fn(usize, usize) -> f64) -> Value {
+    let rows = m.as_array().unwrap().iter().enumerate().map(|(i, row)| {
+        Value::Array(
+            row.as_array()
+                .unwrap()
+                .iter()
+                .enumerate()
+                .map(|(j, e)| scaled_entry(e, factor(i, j)))
+                .collect(),
+        )
+    });
+    Value::Array(rows.collect())
 }
 
 /// The servo model file rewritten in the states x̃ = D x.
@@ -120,39 +119,8 @@ fn scaled_model_text(d: &[f64; 5]) -> String {
     m.insert("C".into(), Value::Array(c));
 
     // F̃_ij = d_i/d_j · F_ij, G̃_i = d_i · G_i, B̃_i = d_i · B_i.
-    let f: Vec<Value> = o["F"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .enumerate()
-        .map(|(i, row)| {
-            Value::Array(
-                row.as_array()
-                    .unwrap()
-                    .iter()
-                    .enumerate()
-                    .map(|(j, e)| scaled_entry(e, d[i] / d[j]))
-                    .collect(),
-            )
-        })
-        .collect();
-    m.insert("F".into(), Value::Array(f));
-    let g: Vec<Value> = o["G"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .enumerate()
-        .map(|(i, row)| {
-            Value::Array(
-                row.as_array()
-                    .unwrap()
-                    .iter()
-                    .map(|e| scaled_entry(e, d[i]))
-                    .collect(),
-            )
-        })
-        .collect();
-    m.insert("G".into(), Value::Array(g));
+    m.insert("F".into(), scaled_matrix(&o["F"], |i, j| d[i] / d[j]));
+    m.insert("G".into(), scaled_matrix(&o["G"], |i, _| d[i]));
     let b: Vec<Value> = o["B"]
         .as_array()
         .unwrap()
@@ -186,31 +154,6 @@ fn scaled_model_text(d: &[f64; 5]) -> String {
     serde_json::to_string_pretty(&Value::Object(m)).unwrap()
 }
 
-/// The section-5 trajectory at time t in the original states, with optional parameter factors.
-fn set_point(p: &mut Point, t: f64, state_suffix: &str, d: &[f64; 5], params: &[(&str, f64)]) {
-    let set = |p: &mut Point, name: &str, v: f64| {
-        p.set(name, v).unwrap_or_else(|e| panic!("{name}: {e}"))
-    };
-    set(p, "q1", (0.2 * t).sin());
-    set(p, "q1_dot", 0.2 * (0.2 * t).cos());
-    set(p, "q3", t.sin());
-    set(p, "q3_dot", t.cos());
-    set(p, "q3_ddot", -t.sin());
-    let x = [
-        (0.5 * t).sin(),
-        0.5 * (0.5 * t).cos(),
-        100.0 * (0.5 * t).sin(),
-        50.0 * (0.5 * t).cos(),
-        0.5,
-    ];
-    for (i, name) in ["a_g", "a_g_dot", "a_m", "a_m_dot", "I"].iter().enumerate() {
-        set(p, &format!("{name}{state_suffix}"), d[i] * x[i]);
-    }
-    for (name, v) in params {
-        set(p, name, *v);
-    }
-}
-
 fn scale_vectors() -> Vec<[f64; 5]> {
     let mut out = vec![
         [1e-3, 1e3, 1.0, 1e3, 1e-3],
@@ -238,14 +181,9 @@ fn cases() -> Vec<(f64, Vec<(&'static str, f64)>)> {
     let mut out = vec![(3.3, Vec::new()), (13.9, Vec::new())];
     for _ in 0..2 {
         let t = 20.0 * rng.next_f64();
-        let params = ["c", "J", "L", "R", "k_vg", "k_vm", "k_m", "k_w", "k_u"]
+        let params = PERTURBED
             .iter()
-            .map(|&n| {
-                (
-                    n,
-                    p0.get(n).unwrap() * 2f64.powf(2.0 * rng.next_f64() - 1.0),
-                )
-            })
+            .map(|&n| (n, p0.get(n).unwrap() * rng.factor()))
             .collect();
         out.push((t, params));
     }
@@ -260,33 +198,39 @@ fn assert_close(what: &str, got: &Mat<f64>, want: &Mat<f64>) {
         (want.nrows(), want.ncols()),
         "{what}: shape"
     );
-    for j in 0..want.ncols() {
-        let col_max = (0..want.nrows()).fold(0.0f64, |a, i| a.max(want[(i, j)].abs()));
-        for i in 0..want.nrows() {
-            let (g, w) = (got[(i, j)], want[(i, j)]);
-            let tol = (RTOL * w.abs()).max(RTOL * col_max);
-            assert!(
-                (g - w).abs() <= tol,
-                "{what}[{i}][{j}]: got {g:e}, expected {w:e} (tolerance {tol:e})"
-            );
-        }
-    }
+    assert_columns_close(
+        what,
+        &to_rows(got),
+        &to_rows(want),
+        RTOL,
+        RTOL,
+        ZeroColumn::Exact,
+    );
 }
 
-fn row(v: &[f64]) -> Mat<f64> {
-    Mat::from_fn(1, v.len(), |_, j| v[j])
+/// The diagonal matrix with `d` on its diagonal.
+fn diag(d: [f64; 5]) -> Mat<f64> {
+    Mat::from_fn(5, 5, |i, j| if i == j { d[i] } else { 0.0 })
 }
 
-fn synth(model: &Model, p: &Point) -> (Evaluated, Vec<Observer>) {
-    let ev = model.evaluate(p).expect("evaluates");
-    let obs = synthesize_all(model, &ev)
-        .into_iter()
-        .enumerate()
-        .map(|(i, r)| {
-            r.unwrap_or_else(|e| panic!("{}: no observer for fault {i}: {e}", model.name))
-        })
-        .collect();
-    (ev, obs)
+/// The servo model rewritten in the states x̃ = D x.
+fn scaled_model(d: &[f64; 5]) -> Model {
+    Model::from_json_str(&scaled_model_text(d), "servo-scaled.json").expect("scaled model valid")
+}
+
+/// The trajectory point at time t with `params` in the original model and in the scaled one.
+fn point_pair(
+    base: &Model,
+    scaled: &Model,
+    t: f64,
+    d: &[f64; 5],
+    params: &[(&str, f64)],
+) -> (Point, Point) {
+    let mut p = base.default_point();
+    set_trajectory(&mut p, t, "", &[1.0; 5], params);
+    let mut ps = scaled.default_point();
+    set_trajectory(&mut ps, t, "_s", d, params);
+    (p, ps)
 }
 
 #[test]
@@ -295,18 +239,13 @@ fn the_scaled_model_evaluates_to_d_f_dinv() {
     // from the original evaluated matrices.
     let base = servo();
     for d in scale_vectors() {
-        let scaled = Model::from_json_str(&scaled_model_text(&d), "servo-scaled.json")
-            .expect("scaled model valid");
+        let scaled = scaled_model(&d);
         for (t, params) in cases() {
-            let mut p = base.default_point();
-            set_point(&mut p, t, "", &[1.0; 5], &params);
-            let mut ps = scaled.default_point();
-            set_point(&mut ps, t, "_s", &d, &params);
+            let (p, ps) = point_pair(&base, &scaled, t, &d, &params);
             let ev = base.evaluate(&p).unwrap();
             let evs = scaled.evaluate(&ps).unwrap();
-            let n = 5;
-            let dm = Mat::from_fn(n, n, |i, j| if i == j { d[i] } else { 0.0 });
-            let dinv = Mat::from_fn(n, n, |i, j| if i == j { 1.0 / d[i] } else { 0.0 });
+            let dm = diag(d);
+            let dinv = diag(d.map(|x| 1.0 / x));
             let tag = format!("d = {d:?}, t = {t}");
             assert_close(&format!("{tag}: F̃"), &evs.f, &(&(&dm * &ev.f) * &dinv));
             assert_close(&format!("{tag}: G̃"), &evs.g, &(&dm * &ev.g));
@@ -328,16 +267,12 @@ fn the_scaled_model_evaluates_to_d_f_dinv() {
 fn observers_are_invariant_under_state_scaling() {
     let base = servo();
     for d in scale_vectors() {
-        let scaled = Model::from_json_str(&scaled_model_text(&d), "servo-scaled.json")
-            .expect("scaled model valid");
-        let dinv = Mat::from_fn(5, 5, |i, j| if i == j { 1.0 / d[i] } else { 0.0 });
+        let scaled = scaled_model(&d);
+        let dinv = diag(d.map(|x| 1.0 / x));
         for (t, params) in cases() {
-            let mut p = base.default_point();
-            set_point(&mut p, t, "", &[1.0; 5], &params);
-            let mut ps = scaled.default_point();
-            set_point(&mut ps, t, "_s", &d, &params);
-            let (_, obs) = synth(&base, &p);
-            let (_, sobs) = synth(&scaled, &ps);
+            let (p, ps) = point_pair(&base, &scaled, t, &d, &params);
+            let (_, obs) = observers_at(&base, &p);
+            let (_, sobs) = observers_at(&scaled, &ps);
             for (i, (o, s)) in obs.iter().zip(&sobs).enumerate() {
                 let tag = format!("d = {d:?}, t = {t}, params {params:?}, O{}", i + 1);
                 assert_eq!(s.order, o.order, "{tag}: order");
@@ -348,15 +283,15 @@ fn observers_are_invariant_under_state_scaling() {
                     s.fv,
                     o.fv
                 );
-                assert_close(&format!("{tag}: N"), &row(&s.n), &row(&o.n));
+                assert_close(&format!("{tag}: N"), &row_mat(&s.n), &row_mat(&o.n));
                 assert_close(&format!("{tag}: Φ̃ = ΦD⁻¹"), &s.phi, &(&o.phi * &dinv));
                 assert_close(&format!("{tag}: M*"), &s.mstar, &o.mstar);
                 assert_close(&format!("{tag}: G*"), &s.gstar, &o.gstar);
                 assert_close(&format!("{tag}: F*"), &s.fstar, &o.fstar);
                 assert_close(
                     &format!("{tag}: ΦE"),
-                    &row(&s.fault_image),
-                    &row(&o.fault_image),
+                    &row_mat(&s.fault_image),
+                    &row_mat(&o.fault_image),
                 );
                 assert!(s.eq8.max() <= 1e-9, "{tag}: eq. 8 residual {:?}", s.eq8);
                 assert_eq!(
@@ -378,14 +313,13 @@ fn observers_are_invariant_under_state_scaling() {
                     let k = d[b.state];
                     let want: Vec<f64> = b.xstar.iter().chain(&b.y).map(|c| k * c).collect();
                     let got: Vec<f64> = a.xstar.iter().chain(&a.y).copied().collect();
-                    let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-                    for (g, w) in got.iter().zip(&want) {
-                        assert!(
-                            (g - w).abs() <= RTOL * w.abs().max(scale),
-                            "{tag}: reconstruction of state {}: got {got:?}, expected {want:?}",
-                            b.state
-                        );
-                    }
+                    assert_entries_close(
+                        &format!("{tag}: reconstruction of state {}", b.state),
+                        &got,
+                        &want,
+                        RTOL,
+                        RTOL,
+                    );
                 }
             }
         }
