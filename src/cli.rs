@@ -38,6 +38,9 @@ enum Command {
         /// Output format: text for people, json for programs.
         #[arg(long, value_enum, default_value_t = Format::Text)]
         format: Format,
+        /// Also give every matrix in closed form, in the model's symbols (JSON: `Phi_sym`, …).
+        #[arg(long)]
+        symbolic: bool,
     },
     /// Compare derived observers with reference observers written as expressions.
     ///
@@ -66,7 +69,12 @@ enum Format {
 /// Run the parsed command; `Err` is a message for the user (exit status 2).
 pub fn run(cli: Cli) -> Result<ExitCode, String> {
     match cli.command {
-        Command::Derive { model, set, format } => derive(&model, &set, format),
+        Command::Derive {
+            model,
+            set,
+            format,
+            symbolic,
+        } => derive(&model, &set, format, symbolic),
         Command::Check {
             model,
             reference,
@@ -107,7 +115,7 @@ fn json<T: serde::Serialize>(value: &T) -> Result<String, String> {
     serde_json::to_string_pretty(value).map_err(|e| format!("cannot write JSON: {e}"))
 }
 
-fn derive(path: &Path, set: &[String], format: Format) -> Result<ExitCode, String> {
+fn derive(path: &Path, set: &[String], format: Format, symbolic: bool) -> Result<ExitCode, String> {
     let model = Model::from_file(path).map_err(|e| e.to_string())?;
     let mut point = model.default_point();
     for arg in set {
@@ -115,7 +123,10 @@ fn derive(path: &Path, set: &[String], format: Format) -> Result<ExitCode, Strin
     }
     let ev = model.evaluate(&point).map_err(|e| e.to_string())?;
     let results = synthesize_all(&model, &ev);
-    let report = DeriveReport::new(&model, &ev, &results);
+    let mut report = DeriveReport::new(&model, &ev, &results);
+    if symbolic {
+        report.add_symbolic(&model);
+    }
     match format {
         Format::Json => println!("{}", json(&report)?),
         Format::Text => print!("{}", text::derive(&model, &report)),

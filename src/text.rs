@@ -1,7 +1,7 @@
 //! Text output for people: the same content as the JSON reports, laid out for reading.
 
 use lda_synth::check::CheckOutcome;
-use lda_synth::report::{DeriveReport, ObserverJson, Rows};
+use lda_synth::report::{DeriveReport, ObserverJson, Rows, SymbolicJson};
 use lda_synth::Model;
 use std::fmt::Write;
 
@@ -149,6 +149,9 @@ fn observer(out: &mut String, model: &Model, o: &ObserverJson) {
             e.output, e.dynamics, e.input
         );
     }
+    if let Some(sym) = &o.symbolic {
+        symbolic(out, sym);
+    }
     if let Some(c) = &o.choice {
         let _ = writeln!(
             out,
@@ -204,6 +207,57 @@ fn prefixed(prefix: &str, s: &str) -> String {
     }
 }
 
+/// The closed forms of one observer.
+fn symbolic(out: &mut String, s: &SymbolicJson) {
+    if let Some(e) = &s.symbolic_error {
+        let _ = writeln!(out, "  closed form: none ({e})");
+        return;
+    }
+    let _ = writeln!(out, "  closed forms:");
+    if let Some(n) = &s.N_sym {
+        string_matrix(out, "N", std::slice::from_ref(n));
+    }
+    let mats = [
+        ("Phi", &s.Phi_sym),
+        ("Fstar", &s.Fstar_sym),
+        ("Mstar", &s.Mstar_sym),
+        ("Gstar", &s.Gstar_sym),
+    ];
+    for (name, m) in mats {
+        if let Some(m) = m {
+            string_matrix(out, name, m);
+        }
+    }
+    if let Some(b) = &s.Bstar_sym {
+        string_matrix(
+            out,
+            "Bstar",
+            &b.iter().map(|e| vec![e.clone()]).collect::<Vec<_>>(),
+        );
+    }
+    for r in s.reconstruction_sym.iter().flatten() {
+        let _ = writeln!(out, "    where {r}");
+    }
+}
+
+fn string_matrix(out: &mut String, name: &str, rows: &[Vec<String>]) {
+    let width = rows
+        .iter()
+        .flatten()
+        .map(|c| c.chars().count())
+        .max()
+        .unwrap_or(1);
+    for (i, row) in rows.iter().enumerate() {
+        let label = if i == 0 {
+            format!("{name} =")
+        } else {
+            String::new()
+        };
+        let body: Vec<String> = row.iter().map(|c| format!("{c:>width$}")).collect();
+        let _ = writeln!(out, "    {label:<9}[ {} ]", body.join("  "));
+    }
+}
+
 fn join_or_none(v: &[String]) -> String {
     if v.is_empty() {
         "no state".into()
@@ -255,6 +309,13 @@ pub fn check(c: &CheckOutcome) -> String {
                 pv.join(", "),
                 dv.join(", ")
             );
+            if let Some(sym) = &d.derived_sym {
+                let _ = writeln!(
+                    out,
+                    "    as closed forms: printed {}, derived {sym}",
+                    d.printed
+                );
+            }
             match &d.erratum {
                 Some(e) if e.matches => {
                     let _ = writeln!(

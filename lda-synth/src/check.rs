@@ -12,6 +12,9 @@ use crate::error::{read_json, InputError, InputErrorKind as K};
 use crate::expr::{name_column, Expr};
 use crate::model::{Model, RawEntry};
 use crate::report::bstar;
+use crate::symbolic::closed::{closed_forms, ClosedForm};
+use crate::symbolic::ratfun::RatFun;
+use crate::symbolic::SymSystem;
 use crate::synth::{eq8_residuals, synthesize_all, Observer};
 use faer::Mat;
 use indexmap::IndexMap;
@@ -427,6 +430,11 @@ pub struct Difference {
     pub printed_values: Vec<f64>,
     /// The derived value at each point.
     pub derived: Vec<f64>,
+    /// The derived entry in closed form (where the observer has one).
+    pub derived_sym: Option<String>,
+    /// The printed and derived entries are equal as rational functions of the symbols
+    /// (`null` where either is not a rational function of them or there is no closed form).
+    pub symbolic_equal: Option<bool>,
     /// The reference as written violates eq. 8 and the derived observer is the only
     /// solution, so this entry must change for eq. 8 to hold.
     pub violates_eq8: bool,
@@ -441,7 +449,8 @@ pub struct ErratumMatch {
     pub corrected: String,
     /// Why.
     pub reason: String,
-    /// The corrected value equals the derived value at every point.
+    /// The corrected value equals the derived value at every point and, where both have
+    /// closed forms, identically.
     pub matches: bool,
 }
 
@@ -616,13 +625,16 @@ pub fn run(model: &Model, reference: &Reference) -> Result<CheckOutcome, InputEr
             }
         }
     }
-    let mut differences: Vec<Difference> = tracks
-        .iter()
-        .filter(|(_, tr)| {
-            (0..tr.printed.len()).any(|l| !equal(tr.printed[l], tr.derived[l], tr.colscale[l]))
-        })
-        .map(|(&(oi, mi, i, j), tr)| difference(reference, oi, mi, i, j, tr))
-        .collect();
+    let mut sym = Symbolic::new(model);
+    let mut differences: Vec<Difference> = Vec::new();
+    for (&(oi, mi, i, j), tr) in &tracks {
+        let comparison = sym.compare(reference, oi, mi, i, j);
+        let numeric_differs =
+            (0..tr.printed.len()).any(|l| !equal(tr.printed[l], tr.derived[l], tr.colscale[l]));
+        if numeric_differs || comparison.equal == Some(false) {
+            differences.push(difference(reference, oi, mi, i, j, tr, comparison));
+        }
+    }
     for c in &mut checks {
         c.differences = differences
             .iter()
@@ -664,6 +676,7 @@ fn difference(
     i: usize,
     j: usize,
     tr: &Track,
+    sym: Comparison,
 ) -> Difference {
     let ro = &reference.observers[oi];
     let (name, rows) = &ro.matrices[mi];
@@ -677,7 +690,9 @@ fn difference(
         .map(|(e, _, _)| ErratumMatch {
             corrected: e.corrected.clone(),
             reason: e.reason.clone(),
-            matches: all(&tr.corrected, &tr.derived) && all(&tr.erratum_printed, &tr.printed),
+            matches: all(&tr.corrected, &tr.derived)
+                && all(&tr.erratum_printed, &tr.printed)
+                && sym.corrected_equal != Some(false),
         });
     Difference {
         observer: ro.name.clone(),
@@ -687,6 +702,8 @@ fn difference(
         printed: rows[i][j].src.clone(),
         printed_values: tr.printed.clone(),
         derived: tr.derived.clone(),
+        derived_sym: sym.derived,
+        symbolic_equal: sym.equal,
         violates_eq8: false,
         erratum,
     }
@@ -788,4 +805,90 @@ fn apply_errata(
         }
     }
     (corrected, erratum_printed)
+}
+
+/// The closed forms of the derived observers, for comparing entries as expressions.
+struct Symbolic {
+    sys: Option<SymSystem>,
+    forms: Vec<Option<ClosedForm>>,
+}
+
+/// One entry compared as expressions.
+struct Comparison {
+    derived: Option<String>,
+    equal: Option<bool>,
+    corrected_equal: Option<bool>,
+}
+
+impl Symbolic {
+    fn new(model: &Model) -> Self {
+        let Some(mut sys) = SymSystem::of(model) else {
+            return Symbolic {
+                sys: None,
+                forms: Vec::new(),
+            };
+        };
+        let forms = closed_forms(model, &mut sys)
+            .into_iter()
+            .map(Result::ok)
+            .collect();
+        Symbolic {
+            sys: Some(sys),
+            forms,
+        }
+    }
+
+    /// The derived entry of matrix `mi` (in [`MATRICES`] order) at (i, j) of fault `fault`.
+    fn derived(&mut self, fault: usize, mi: usize, i: usize, j: usize) -> Option<RatFun> {
+        let cf = self.forms.get(fault)?.as_ref()?;
+        let pick = |m: &[Vec<RatFun>]| m.get(i).and_then(|r| r.get(j)).cloned();
+        match MATRICES[mi] {
+            "N" => cf.n.get(j).cloned(),
+            "Phi" => pick(&cf.phi),
+            "Fstar" => pick(&cf.fstar),
+            "Mstar" => pick(&cf.mstar),
+            "Gstar" => pick(&cf.gstar),
+            _ => {
+                let e = cf.bstar_x.get(i)?.clone();
+                self.sys.as_mut()?.atoms.ratfun(&e)
+            }
+        }
+    }
+
+    fn compare(
+        &mut self,
+        reference: &Reference,
+        oi: usize,
+        mi: usize,
+        i: usize,
+        j: usize,
+    ) -> Comparison {
+        let ro = &reference.observers[oi];
+        let (name, rows) = &ro.matrices[mi];
+        let derived = self.derived(ro.fault, mi, i, j);
+        let Some(sys) = self.sys.as_mut() else {
+            return Comparison {
+                derived: None,
+                equal: None,
+                corrected_equal: None,
+            };
+        };
+        let printed = sys.atoms.ratfun(&rows[i][j].expr);
+        let corrected = reference
+            .errata
+            .iter()
+            .find(|(e, _, _)| {
+                e.observer == ro.name && e.matrix == *name && e.row == i + 1 && e.col == j + 1
+            })
+            .and_then(|(_, _, c)| sys.atoms.ratfun(c));
+        let eq = |a: &Option<RatFun>| match (a, &derived) {
+            (Some(a), Some(d)) => Some(a.equals(d)),
+            _ => None,
+        };
+        Comparison {
+            equal: eq(&printed),
+            corrected_equal: eq(&corrected),
+            derived: derived.as_ref().map(|d| sys.atoms.show(d)),
+        }
+    }
 }

@@ -16,6 +16,7 @@ pub mod expr;
 pub mod model;
 pub mod nullspace;
 pub mod report;
+pub mod symbolic;
 pub mod synth;
 
 pub use error::{InputError, InputErrorKind, Location};

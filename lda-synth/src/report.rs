@@ -141,6 +141,82 @@ pub struct ObserverJson {
     /// How the solution was chosen.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub choice: Option<ChoiceJson>,
+    /// Closed forms (with `--symbolic`).
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub symbolic: Option<SymbolicJson>,
+}
+
+/// The closed forms of one observer, as strings of the expression language.
+#[derive(Debug, Clone, Serialize, Default)]
+#[allow(non_snake_case)]
+pub struct SymbolicJson {
+    /// N.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub N_sym: Option<Vec<String>>,
+    /// Φ.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub Phi_sym: Option<Vec<Vec<String>>>,
+    /// F*.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub Fstar_sym: Option<Vec<Vec<String>>>,
+    /// M*.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub Mstar_sym: Option<Vec<Vec<String>>>,
+    /// G*.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub Gstar_sym: Option<Vec<Vec<String>>>,
+    /// B* as a function of (x*, y, ρ): `xs_i` = x*_i, output names = measurements.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub Bstar_sym: Option<Vec<String>>,
+    /// B* = ΦB in the states.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub Bstar_x_sym: Option<Vec<String>>,
+    /// `state = expression of (x*, y)` for each state B* needs that is not measured.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reconstruction_sym: Option<Vec<String>>,
+    /// Why there is no closed form.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub symbolic_error: Option<String>,
+}
+
+impl SymbolicJson {
+    /// The closed form of one observer, or the reason there is none.
+    pub fn new(
+        model: &Model,
+        atoms: &crate::symbolic::Atoms,
+        cf: &Result<crate::symbolic::closed::ClosedForm, crate::symbolic::closed::ClosedFormError>,
+    ) -> Self {
+        let cf = match cf {
+            Ok(cf) => cf,
+            Err(e) => {
+                return SymbolicJson {
+                    symbolic_error: Some(e.to_string()),
+                    ..Default::default()
+                }
+            }
+        };
+        let show = |rows: &[Vec<crate::symbolic::ratfun::RatFun>]| -> Vec<Vec<String>> {
+            rows.iter()
+                .map(|r| r.iter().map(|x| atoms.show(x)).collect())
+                .collect()
+        };
+        SymbolicJson {
+            N_sym: Some(cf.n.iter().map(|x| atoms.show(x)).collect()),
+            Phi_sym: Some(show(&cf.phi)),
+            Fstar_sym: Some(show(&cf.fstar)),
+            Mstar_sym: Some(show(&cf.mstar)),
+            Gstar_sym: Some(show(&cf.gstar)),
+            Bstar_sym: Some(cf.bstar.iter().map(|e| e.to_string()).collect()),
+            Bstar_x_sym: Some(cf.bstar_x.iter().map(|e| e.to_string()).collect()),
+            reconstruction_sym: Some(
+                cf.reconstruction
+                    .iter()
+                    .map(|(s, e)| format!("{} = {e}", model.states[*s].name))
+                    .collect(),
+            ),
+            symbolic_error: None,
+        }
+    }
 }
 
 /// The report of `lda derive`.
@@ -163,6 +239,23 @@ pub struct DeriveReport {
 }
 
 impl DeriveReport {
+    /// Add the closed form of every observer (`lda derive --symbolic`).
+    pub fn add_symbolic(&mut self, model: &Model) {
+        let Some(mut sys) = crate::symbolic::SymSystem::of(model) else {
+            for o in &mut self.observers {
+                o.symbolic = Some(SymbolicJson {
+                    symbolic_error: Some("an entry divides by zero".into()),
+                    ..Default::default()
+                });
+            }
+            return;
+        };
+        let forms = crate::symbolic::closed::closed_forms(model, &mut sys);
+        for (o, cf) in self.observers.iter_mut().zip(&forms) {
+            o.symbolic = Some(SymbolicJson::new(model, &sys.atoms, cf));
+        }
+    }
+
     /// Build the report of a synthesis.
     pub fn new(model: &Model, ev: &Evaluated, results: &[Result<Observer, NoObserver>]) -> Self {
         let names = |v: &[crate::model::Variable]| v.iter().map(|s| s.name.clone()).collect();
@@ -205,6 +298,7 @@ fn observer_json(model: &Model, r: &Result<Observer, NoObserver>) -> ObserverJso
                 eq8_residual: None,
                 nonlinear: None,
                 choice: None,
+                symbolic: None,
             }
         }
     };
@@ -251,6 +345,7 @@ fn observer_json(model: &Model, r: &Result<Observer, NoObserver>) -> ObserverJso
                 .collect(),
         ),
         choice: Some(choice_json(o)),
+        symbolic: None,
     }
 }
 

@@ -1,0 +1,419 @@
+//! The observer of each fault in closed form.
+//!
+//! The numeric synthesis at a generic point (parameters and signals moved off any special
+//! values) fixes the structure: the order k, the rows of B annihilated by choice, and which
+//! unknowns of $v = [N, m_1, \dots, m_k]$ are zero. The same equations
+//! $\varphi_k F = m_k C$, $\varphi_i E_j = 0$ are then set up over $\mathbb{Q}(\text{atoms})$
+//! and solved exactly ([`super::solve`]) with the normalising entry of N equal to 1; Φ follows
+//! from the chain $\varphi_1 = NC$, $\varphi_{i+1} = \varphi_i F - m_i C$, and the chain end is
+//! verified to vanish identically. B* = ΦB is formed with B's expressions, and the states it
+//! needs that are not measured are replaced by their reconstruction from $(x^*, y)$.
+
+use super::ratfun::RatFun;
+use super::solve::{solve, SolveError};
+use super::SymSystem;
+use crate::expr::{BinOp, Expr};
+use crate::model::{Model, Point, Symbol};
+use crate::synth::{synthesize, Observer};
+use std::collections::BTreeSet;
+
+/// Why a closed form could not be derived.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ClosedFormError {
+    /// The numeric synthesis found no observer at the generic point.
+    #[error("no observer at the generic point: {0}")]
+    NoObserver(String),
+    /// The solutions form a space of more than one dimension; the numeric choice in it is
+    /// not a rational function of the symbols.
+    #[error(
+        "the observer is not unique (a {0}-dimensional solution space); no closed form is given"
+    )]
+    NotUnique(usize),
+    /// The exact equations could not be solved with the numeric structure.
+    #[error("the exact equations could not be solved: {0}")]
+    Solve(#[from] SolveError),
+    /// The exact solution does not close the chain (the generic point was not generic).
+    #[error("the exact solution does not satisfy eq. 8 identically")]
+    NotIdentical,
+    /// An entry of the model divides by zero symbolically.
+    #[error("an entry of F, G or a fault column divides by zero")]
+    DivisionByZero,
+}
+
+/// One observer with every matrix in closed form.
+#[derive(Debug, Clone)]
+pub struct ClosedForm {
+    /// Index of the fault.
+    pub fault: usize,
+    /// Order k.
+    pub order: usize,
+    /// N (p).
+    pub n: Vec<RatFun>,
+    /// Φ (k × n).
+    pub phi: Vec<Vec<RatFun>>,
+    /// F* (k × k).
+    pub fstar: Vec<Vec<RatFun>>,
+    /// M* (k × p).
+    pub mstar: Vec<Vec<RatFun>>,
+    /// G* (k × m).
+    pub gstar: Vec<Vec<RatFun>>,
+    /// B* = ΦB as expressions of the states.
+    pub bstar_x: Vec<Expr>,
+    /// B* as expressions of (x*, y, ρ): `xs_i` for x*_i, output names for y.
+    pub bstar: Vec<Expr>,
+    /// Each state B* needs that is not an output, as an expression of (x*, y).
+    pub reconstruction: Vec<(usize, Expr)>,
+}
+
+/// A point of `model` moved off special values: every parameter, signal and state value
+/// multiplied by a fixed pseudo-random factor in [0.8, 1.25] (zeros become values in
+/// [0.3, 0.9]), so that no entry vanishes or coincides by accident.
+pub fn generic_point(model: &Model) -> Point {
+    let mut point = model.default_point();
+    let mut state: u64 = 0x2545_f491_4f6c_dd1d;
+    let names: Vec<(String, f64)> = point.iter().map(|(n, v)| (n.to_string(), v)).collect();
+    for (name, v) in names {
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        let u = (state >> 11) as f64 / (1u64 << 53) as f64;
+        let new = if v == 0.0 {
+            0.3 + 0.6 * u
+        } else {
+            v * 0.8 * (1.25f64 / 0.8).powf(u)
+        };
+        // Setting a known name to a finite value cannot fail.
+        let _ = point.set(&name, new);
+    }
+    point
+}
+
+/// The closed form of every fault's observer; `sys` gains the opaque atoms of B.
+pub fn closed_forms(
+    model: &Model,
+    sys: &mut SymSystem,
+) -> Vec<Result<ClosedForm, ClosedFormError>> {
+    let point = generic_point(model);
+    let ev = match model
+        .evaluate(&point)
+        .or_else(|_| model.evaluate(&model.default_point()))
+    {
+        Ok(ev) => ev,
+        Err(e) => {
+            return model
+                .faults
+                .iter()
+                .map(|_| Err(ClosedFormError::NoObserver(e.to_string())))
+                .collect()
+        }
+    };
+    (0..model.faults.len())
+        .map(|i| match synthesize(model, &ev, i) {
+            Ok(obs) => closed_form(model, sys, &obs),
+            Err(e) => Err(ClosedFormError::NoObserver(e.to_string())),
+        })
+        .collect()
+}
+
+/// Σ_l a_l b_l, skipping zeros.
+fn dot<'a>(pairs: impl Iterator<Item = (&'a RatFun, &'a RatFun)>) -> RatFun {
+    pairs
+        .filter(|(a, b)| !a.is_zero() && !b.is_zero())
+        .fold(RatFun::zero(), |acc, (a, b)| acc.add(&a.mul(b)))
+}
+
+/// Row vector times matrix.
+fn row_times(row: &[RatFun], m: &[Vec<RatFun>]) -> Vec<RatFun> {
+    let cols = m.first().map_or(0, Vec::len);
+    (0..cols)
+        .map(|j| dot(row.iter().zip(m.iter().map(|r| &r[j]))))
+        .collect()
+}
+
+/// The linear maps $\varphi_i = v^T P_i^T$ as rows: `maps[i][col]` is the row vector (length n)
+/// that unknown `col` contributes to $\varphi_{i+1}$; plus the chain end.
+struct SymChain {
+    p: usize,
+    maps: Vec<Vec<Vec<RatFun>>>,
+    end: Vec<Vec<RatFun>>,
+}
+
+impl SymChain {
+    fn new(sys: &SymSystem, k: usize) -> SymChain {
+        let p = sys.c.len();
+        let nv = p * (k + 1);
+        // Unknown col of block b contributes −C[col % p] to φ_{b+1} (b ≥ 1) and +C to φ_1 (b = 0).
+        let block = |b: usize| -> Vec<Vec<RatFun>> {
+            (0..nv)
+                .map(|col| {
+                    if col / p == b {
+                        let row = &sys.c[col % p];
+                        if b == 0 {
+                            row.clone()
+                        } else {
+                            row.iter().map(RatFun::neg).collect()
+                        }
+                    } else {
+                        vec![RatFun::zero(); sys.f.len()]
+                    }
+                })
+                .collect()
+        };
+        let mut maps = vec![block(0)];
+        for i in 1..=k {
+            let prev = &maps[i - 1];
+            let add = block(i);
+            let next: Vec<Vec<RatFun>> = prev
+                .iter()
+                .zip(&add)
+                .map(|(row, extra)| {
+                    row_times(row, &sys.f)
+                        .iter()
+                        .zip(extra)
+                        .map(|(a, b)| a.add(b))
+                        .collect()
+                })
+                .collect();
+            if i == k {
+                return SymChain {
+                    p,
+                    maps,
+                    end: transpose(&next),
+                };
+            }
+            maps.push(next);
+        }
+        unreachable!("the loop returns at i = k")
+    }
+
+    /// The k rows $w^T P_i$: unknown col's contribution to $\varphi_i w$.
+    fn column_rows(&self, w: &[RatFun]) -> Vec<Vec<RatFun>> {
+        self.maps
+            .iter()
+            .map(|m| m.iter().map(|row| dot(row.iter().zip(w))).collect())
+            .collect()
+    }
+}
+
+fn transpose(m: &[Vec<RatFun>]) -> Vec<Vec<RatFun>> {
+    let cols = m.first().map_or(0, Vec::len);
+    (0..cols)
+        .map(|j| m.iter().map(|r| r[j].clone()).collect())
+        .collect()
+}
+
+fn unit(n: usize, r: usize) -> Vec<RatFun> {
+    (0..n)
+        .map(|i| {
+            if i == r {
+                RatFun::one()
+            } else {
+                RatFun::zero()
+            }
+        })
+        .collect()
+}
+
+/// The closed form of the observer whose numeric form (at a generic point) is `obs`.
+pub fn closed_form(
+    model: &Model,
+    sys: &mut SymSystem,
+    obs: &Observer,
+) -> Result<ClosedForm, ClosedFormError> {
+    if obs.feasible_dim > 1 {
+        return Err(ClosedFormError::NotUnique(obs.feasible_dim));
+    }
+    let (k, n) = (obs.order, model.n());
+    let chain = SymChain::new(sys, k);
+    let p = chain.p;
+    let mut rows: Vec<Vec<RatFun>> = chain.end.clone();
+    let others = (0..sys.e.len())
+        .filter(|&j| j != obs.fault)
+        .map(|j| &sys.e[j])
+        .chain(&sys.w);
+    for w in others {
+        rows.extend(chain.column_rows(w));
+    }
+    for &r in &obs.annihilated_by_choice {
+        rows.extend(chain.column_rows(&unit(n, r)));
+    }
+    // The numeric solution's support; the normalising unknown is N's first nonzero entry.
+    let numeric: Vec<f64> = obs
+        .n
+        .iter()
+        .copied()
+        .chain(
+            (0..k)
+                .flat_map(|i| (0..p).map(move |j| (i, j)))
+                .map(|(i, j)| obs.mstar[(i, j)]),
+        )
+        .collect();
+    let support: Vec<usize> = (0..numeric.len()).filter(|&c| numeric[c] != 0.0).collect();
+    let norm = support
+        .first()
+        .copied()
+        .filter(|&c| c < p)
+        .ok_or(ClosedFormError::NotIdentical)?;
+    let unknowns: Vec<usize> = support.iter().copied().filter(|&c| c != norm).collect();
+    let a: Vec<Vec<RatFun>> = rows
+        .iter()
+        .map(|r| unknowns.iter().map(|&c| r[c].clone()).collect())
+        .collect();
+    let b: Vec<RatFun> = rows.iter().map(|r| r[norm].neg()).collect();
+    let sol = solve(&a, &b)?;
+    let mut v = vec![RatFun::zero(); p * (k + 1)];
+    v[norm] = RatFun::one();
+    for (x, &c) in sol.x.into_iter().zip(&unknowns) {
+        v[c] = x;
+    }
+    let n_vec: Vec<RatFun> = v[..p].to_vec();
+    let mstar: Vec<Vec<RatFun>> = (0..k)
+        .map(|i| v[(i + 1) * p..(i + 2) * p].to_vec())
+        .collect();
+    let phi = phi_of(sys, &n_vec, &mstar);
+    let end: Vec<RatFun> = row_times(&phi[k - 1], &sys.f)
+        .iter()
+        .zip(row_times(&mstar[k - 1], &sys.c))
+        .map(|(a, b)| a.sub(&b))
+        .collect();
+    if end.iter().any(|x| !x.is_zero()) {
+        return Err(ClosedFormError::NotIdentical);
+    }
+    let gstar: Vec<Vec<RatFun>> = phi.iter().map(|row| row_times(row, &sys.g)).collect();
+    let fstar = (0..k)
+        .map(|i| {
+            (0..k)
+                .map(|j| {
+                    if j == i + 1 {
+                        RatFun::one()
+                    } else {
+                        RatFun::zero()
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let bstar_x: Vec<Expr> = phi
+        .iter()
+        .map(|row| bstar_row(model, sys, row))
+        .collect::<Option<_>>()
+        .ok_or(ClosedFormError::DivisionByZero)?;
+    let reconstruction = reconstructions(model, sys, obs, &phi)?;
+    let bstar = bstar_x
+        .iter()
+        .map(|e| substitute_states(model, e, &reconstruction))
+        .collect();
+    Ok(ClosedForm {
+        fault: obs.fault,
+        order: k,
+        n: n_vec,
+        phi,
+        fstar,
+        mstar,
+        gstar,
+        bstar_x,
+        bstar,
+        reconstruction,
+    })
+}
+
+/// Φ from N and M* by the chain.
+fn phi_of(sys: &SymSystem, n_vec: &[RatFun], mstar: &[Vec<RatFun>]) -> Vec<Vec<RatFun>> {
+    let mut phi = vec![row_times(n_vec, &sys.c)];
+    for m in &mstar[..mstar.len() - 1] {
+        let last = &phi[phi.len() - 1];
+        let next: Vec<RatFun> = row_times(last, &sys.f)
+            .iter()
+            .zip(row_times(m, &sys.c))
+            .map(|(a, b)| a.sub(&b))
+            .collect();
+        phi.push(next);
+    }
+    phi
+}
+
+/// Σ_r Φ_r B_r as an expression.
+fn bstar_row(model: &Model, sys: &SymSystem, row: &[RatFun]) -> Option<Expr> {
+    let terms = row
+        .iter()
+        .zip(&model.b)
+        .filter(|(_, b)| !b.expr.is_zero())
+        .map(|(c, b)| (c.clone(), b.expr.clone()));
+    Some(combination(sys, terms))
+}
+
+/// Σ c_i·e_i with unit coefficients dropped and negative ones subtracted (0 when empty).
+fn combination(sys: &SymSystem, terms: impl IntoIterator<Item = (RatFun, Expr)>) -> Expr {
+    let mut out: Option<Expr> = None;
+    for (c, e) in terms {
+        if c.is_zero() {
+            continue;
+        }
+        let negative = sys.atoms.show(&c).starts_with('-');
+        let mag = if negative { c.neg() } else { c };
+        let term = if mag.is_one() {
+            e
+        } else {
+            Expr::Bin(BinOp::Mul, Box::new(sys.atoms.expr(&mag)), Box::new(e))
+        };
+        out = Some(match (out, negative) {
+            (None, false) => term,
+            (None, true) => Expr::Neg(Box::new(term)),
+            (Some(acc), false) => Expr::Bin(BinOp::Add, Box::new(acc), Box::new(term)),
+            (Some(acc), true) => Expr::Bin(BinOp::Sub, Box::new(acc), Box::new(term)),
+        });
+    }
+    out.unwrap_or(Expr::Num(0.0))
+}
+
+/// The states B* needs, except those that are outputs themselves, in closed form.
+fn reconstructions(
+    model: &Model,
+    sys: &mut SymSystem,
+    obs: &Observer,
+    phi: &[Vec<RatFun>],
+) -> Result<Vec<(usize, Expr)>, ClosedFormError> {
+    let mut out = Vec::new();
+    for rec in &obs.reconstruction {
+        if model.outputs.contains(&model.states[rec.state].name) {
+            continue;
+        }
+        // Unknowns: the α_i and β_j the numeric reconstruction uses.
+        let xs: Vec<usize> = (0..rec.xstar.len())
+            .filter(|&i| rec.xstar[i] != 0.0)
+            .collect();
+        let ys: Vec<usize> = (0..rec.y.len()).filter(|&j| rec.y[j] != 0.0).collect();
+        let a: Vec<Vec<RatFun>> = (0..model.n())
+            .map(|col| {
+                xs.iter()
+                    .map(|&i| phi[i][col].clone())
+                    .chain(ys.iter().map(|&j| sys.c[j][col].clone()))
+                    .collect()
+            })
+            .collect();
+        let b = unit(model.n(), rec.state);
+        let sol = solve(&a, &b)?;
+        let names = xs
+            .iter()
+            .map(|i| format!("xs{}", i + 1))
+            .chain(ys.iter().map(|&j| model.outputs[j].clone()));
+        let terms = sol.x.into_iter().zip(names.map(Expr::Name));
+        out.push((rec.state, combination(sys, terms)));
+    }
+    Ok(out)
+}
+
+/// Replace each reconstructed state by its expression, inlining named expressions that
+/// depend on such a state.
+fn substitute_states(model: &Model, e: &Expr, rec: &[(usize, Expr)]) -> Expr {
+    let replaced: BTreeSet<usize> = rec.iter().map(|(s, _)| *s).collect();
+    e.substitute(&|name| match model.symbol(name) {
+        Some(Symbol::State(s)) => rec.iter().find(|(r, _)| *r == s).map(|(_, x)| x.clone()),
+        Some(Symbol::Expression(i)) => {
+            let def = &model.expressions[i].entry.expr;
+            let deps = model.state_deps(def);
+            (!deps.is_disjoint(&replaced)).then(|| substitute_states(model, def, rec))
+        }
+        _ => None,
+    })
+}

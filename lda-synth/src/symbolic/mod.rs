@@ -1,0 +1,212 @@
+//! Closed forms: the observer matrices as rational functions of the model's own symbols.
+//!
+//! Every parameter, signal, named expression and state is an *atom*; so is any
+//! subexpression that is not a rational function of atoms (`sin(q3)`, `sign(a_g_dot)`).
+//! Entries of F, G, C and the fault columns become elements of the field
+//! $\mathbb{Q}(\text{atoms})$, in which the LDA equations are solved exactly
+//! ([`solve`], [`closed`]); the result prints in the expression language.
+
+pub mod closed;
+pub mod poly;
+pub mod ratfun;
+pub mod solve;
+
+use crate::expr::{BinOp, Expr};
+use crate::model::Model;
+use num_bigint::BigInt;
+use num_rational::BigRational;
+use ratfun::RatFun;
+use std::collections::HashMap;
+
+/// The atoms of a model: names in declaration order, then opaque subexpressions as met.
+#[derive(Debug, Clone)]
+pub struct Atoms {
+    names: Vec<String>,
+    /// For opaque atoms, the subexpression they stand for.
+    opaque: Vec<Option<Expr>>,
+    index: HashMap<String, usize>,
+}
+
+impl Atoms {
+    /// The atoms of `model`: parameters, signals, named expressions, states, in that order
+    /// (the order in which products and sums print).
+    pub fn of(model: &Model) -> Atoms {
+        let mut atoms = Atoms {
+            names: Vec::new(),
+            opaque: Vec::new(),
+            index: HashMap::new(),
+        };
+        let names = model
+            .parameters
+            .iter()
+            .chain(&model.signals)
+            .map(|q| q.name.clone())
+            .chain(model.expressions.iter().map(|e| e.name.clone()))
+            .chain(model.states.iter().map(|s| s.name.clone()));
+        for n in names {
+            atoms.intern(n, None);
+        }
+        atoms
+    }
+
+    fn intern(&mut self, name: String, opaque: Option<Expr>) -> usize {
+        if let Some(&i) = self.index.get(&name) {
+            return i;
+        }
+        self.index.insert(name.clone(), self.names.len());
+        self.names.push(name);
+        self.opaque.push(opaque);
+        self.names.len() - 1
+    }
+
+    /// The atom for `name`, added if new.
+    pub fn var(&mut self, name: &str) -> usize {
+        self.intern(name.to_string(), None)
+    }
+
+    /// Names for printing, indexed like the variables.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// Values of every atom from the values of the base symbols and named expressions;
+    /// opaque atoms are evaluated (NaN where a name is missing).
+    pub fn values(&self, lookup: &dyn Fn(&str) -> Option<f64>) -> Vec<f64> {
+        self.names
+            .iter()
+            .zip(&self.opaque)
+            .map(|(n, o)| match o {
+                Some(e) => e.eval(lookup).unwrap_or(f64::NAN),
+                None => lookup(n).unwrap_or(f64::NAN),
+            })
+            .collect()
+    }
+
+    /// `e` as a rational function of the atoms; `None` where it divides by zero.
+    pub fn ratfun(&mut self, e: &Expr) -> Option<RatFun> {
+        Some(match e {
+            Expr::Num(x) => RatFun::constant(decimal(*x)?),
+            Expr::Name(n) => RatFun::var(self.var(n)),
+            Expr::Neg(a) => self.ratfun(a)?.neg(),
+            Expr::Bin(op, a, b) => {
+                if let (BinOp::Pow, Some(k)) = (op, small_integer(b)) {
+                    return self.ratfun(a)?.pow(k);
+                }
+                if *op == BinOp::Pow {
+                    return Some(self.opaque(e));
+                }
+                let (x, y) = (self.ratfun(a)?, self.ratfun(b)?);
+                match op {
+                    BinOp::Add => x.add(&y),
+                    BinOp::Sub => x.sub(&y),
+                    BinOp::Mul => x.mul(&y),
+                    BinOp::Div => x.div(&y)?,
+                    BinOp::Pow => unreachable!("handled above"),
+                }
+            }
+            Expr::Call(..) => self.opaque(e),
+        })
+    }
+
+    fn opaque(&mut self, e: &Expr) -> RatFun {
+        RatFun::var(self.intern(e.to_string(), Some(e.clone())))
+    }
+
+    /// Print a rational function in the expression language.
+    pub fn show(&self, r: &RatFun) -> String {
+        r.display(&self.names)
+    }
+
+    /// A rational function as an expression tree (by printing and parsing back).
+    pub fn expr(&self, r: &RatFun) -> Expr {
+        Expr::parse(&self.show(r)).unwrap_or(Expr::Num(f64::NAN))
+    }
+}
+
+/// An integer exponent of at most 64 in magnitude, if `e` is one.
+fn small_integer(e: &Expr) -> Option<i32> {
+    let v = match e {
+        Expr::Num(x) => *x,
+        Expr::Neg(a) => match a.as_ref() {
+            Expr::Num(x) => -x,
+            _ => return None,
+        },
+        _ => return None,
+    };
+    (v.fract() == 0.0 && v.abs() <= 64.0).then_some(v as i32)
+}
+
+/// The decimal number that `x` prints as, exactly: 0.1 is 1/10, not the binary double.
+pub fn decimal(x: f64) -> Option<BigRational> {
+    if !x.is_finite() {
+        return None;
+    }
+    let s = format!("{}", x.abs());
+    let (int, frac) = s.split_once('.').unwrap_or((&s, ""));
+    let digits: BigInt = format!("{int}{frac}").parse().ok()?;
+    let scale = BigInt::from(10u32).pow(frac.len() as u32);
+    let r = BigRational::new(digits, scale);
+    Some(if x < 0.0 { -r } else { r })
+}
+
+/// The closed forms of a model's symbols: its atoms, F, G, C and fault columns.
+#[derive(Debug, Clone)]
+pub struct SymSystem {
+    /// The atoms.
+    pub atoms: Atoms,
+    /// F (n × n).
+    pub f: Vec<Vec<RatFun>>,
+    /// G (n × m).
+    pub g: Vec<Vec<RatFun>>,
+    /// C (p × n).
+    pub c: Vec<Vec<RatFun>>,
+    /// E, one column per fault.
+    pub e: Vec<Vec<RatFun>>,
+    /// W, one column per unknown input.
+    pub w: Vec<Vec<RatFun>>,
+}
+
+impl SymSystem {
+    /// The system matrices of `model` as rational functions; `None` if an entry divides by zero.
+    pub fn of(model: &Model) -> Option<SymSystem> {
+        let mut atoms = Atoms::of(model);
+        let mut conv = |rows: &[Vec<crate::model::Entry>]| -> Option<Vec<Vec<RatFun>>> {
+            rows.iter()
+                .map(|r| r.iter().map(|e| atoms.ratfun(&e.expr)).collect())
+                .collect()
+        };
+        let f = conv(&model.f)?;
+        let g = conv(&model.g)?;
+        let e = conv(
+            &model
+                .faults
+                .iter()
+                .map(|f| f.column.clone())
+                .collect::<Vec<_>>(),
+        )?;
+        let w = conv(
+            &model
+                .unknown_inputs
+                .iter()
+                .map(|d| d.column.clone())
+                .collect::<Vec<_>>(),
+        )?;
+        let c = (0..model.c.nrows())
+            .map(|i| {
+                (0..model.c.ncols())
+                    .map(|j| decimal(model.c[(i, j)]).map(RatFun::constant))
+                    .collect()
+            })
+            .collect::<Option<Vec<Vec<RatFun>>>>()?;
+        let n = model.n();
+        let g = if g.is_empty() { vec![Vec::new(); n] } else { g };
+        Some(SymSystem {
+            atoms,
+            f,
+            g,
+            c,
+            e,
+            w,
+        })
+    }
+}

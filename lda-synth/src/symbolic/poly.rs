@@ -1,0 +1,1545 @@
+//! Exact multivariate polynomials with rational coefficients.
+//!
+//! A [`Poly`] is an element of Q[x_0, x_1, …]: a finite sum of terms c·M, c a nonzero rational
+//! and M = x_0^e_0·x_1^e_1·… a [`Monomial`]; variables are identified by their index. Terms are
+//! stored sorted in the lexicographic order with x_0 most significant and larger exponents first
+//! (see the `Ord` of [`Monomial`]). That order is a monomial order — a well-order with
+//! a < b ⇒ a·m < b·m — so the leading (first) term of a product is the product of the leading
+//! terms, and division by leading terms terminates. [`Poly::div_exact`] is that division, accepted
+//! only when it leaves no remainder; the quotient's degree in every variable is bounded by the
+//! difference of the operands' degrees, which bounds the work also when the division fails.
+//!
+//! [`Poly::gcd`] is a true multivariate gcd over Q (equivalently, by Gauss's lemma, over Z up to
+//! a unit). Both arguments are made integer-primitive and their common monomial factor is split
+//! off. Variables occurring in only one argument cannot occur in the gcd, so the gcd is the gcd of
+//! that argument's coefficients with respect to those variables (recursively, in fewer variables).
+//! When both involve the same variables, for each variable x both are mapped to F_p[x]
+//! (p = 2^61 − 1) by substituting fixed pseudo-random residues for the other variables; if both
+//! keep their x-degree and their images are coprime, the gcd cannot involve x (the image of the gcd
+//! divides both images and keeps its degree), and again it is the gcd of the x-coefficients. Only
+//! otherwise are the polynomials viewed as univariate in x over Q[other variables]: their contents
+//! (gcds of the coefficients) are removed recursively, and the subresultant polynomial remainder
+//! sequence (Collins, Brown; Cohen, *A Course in Computational Algebraic Number Theory*, Alg. 3.3.1)
+//! yields the primitive part of the gcd. Every recursive call involves strictly fewer variables, so
+//! the computation terminates; the modular test only ever short-cuts to a case that is proved
+//! correct, never decides the answer by chance.
+
+use std::cmp::Ordering;
+use std::collections::{BTreeMap, BTreeSet};
+
+use num_bigint::BigInt;
+use num_integer::Integer;
+use num_rational::BigRational;
+use num_traits::{One, Signed, ToPrimitive, Zero};
+
+/// One term of a polynomial: its monomial and its (nonzero) coefficient.
+type Term = (Monomial, BigRational);
+
+/// Adds two exponents. Exponents must fit in `u32` (a documented precondition of every operation
+/// that multiplies monomials); overflowing it panics.
+fn add_exp(a: u32, b: u32) -> u32 {
+    match a.checked_add(b) {
+        Some(s) => s,
+        None => panic!("monomial exponent overflows u32"),
+    }
+}
+
+/// Multiplies an exponent by a power; same precondition as [`add_exp`].
+fn mul_exp(a: u32, e: u32) -> u32 {
+    match a.checked_mul(e) {
+        Some(s) => s,
+        None => panic!("monomial exponent overflows u32"),
+    }
+}
+
+/// A monomial: sorted (variable index, exponent > 0) pairs.
+///
+/// The invariant is that the variable indices are strictly increasing and every exponent is
+/// positive; [`Monomial::from_pairs`] establishes it for arbitrary input, and [`Poly::from_terms`]
+/// normalises the monomials it is given. The empty monomial is 1.
+///
+/// **Order.** `Ord` is the lexicographic order on dense exponent vectors with variable 0 most
+/// significant and *larger exponents first*: `a < b` (`a` is printed first, `a` is "leading")
+/// when at the first variable where their exponents differ `a` has the larger exponent. So
+/// `x0 < x1`, `x0^2 < x0*x1 < x0 < x1^5 < 1`: monomials with lower-index variables come first and
+/// the constant monomial comes last. This is a monomial order (compatible with multiplication).
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct Monomial(pub Vec<(usize, u32)>);
+
+impl Ord for Monomial {
+    fn cmp(&self, other: &Self) -> Ordering {
+        let (a, b) = (&self.0, &other.0);
+        let mut i = 0;
+        loop {
+            match (a.get(i), b.get(i)) {
+                (None, None) => return Ordering::Equal,
+                // `self` has a further variable with a positive exponent where `other` has 0.
+                (Some(_), None) => return Ordering::Less,
+                (None, Some(_)) => return Ordering::Greater,
+                (Some(&(va, ea)), Some(&(vb, eb))) => {
+                    if va != vb {
+                        // The one holding the smaller variable has the larger exponent there.
+                        return va.cmp(&vb);
+                    }
+                    if ea != eb {
+                        return eb.cmp(&ea);
+                    }
+                    i += 1;
+                }
+            }
+        }
+    }
+}
+
+impl PartialOrd for Monomial {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Monomial {
+    /// The monomial 1 (no variables).
+    pub fn one() -> Self {
+        Monomial(Vec::new())
+    }
+
+    /// The monomial consisting of variable `i` to the first power.
+    pub fn var(i: usize) -> Self {
+        Monomial(vec![(i, 1)])
+    }
+
+    /// Builds a monomial from arbitrary (variable, exponent) pairs: sorts them, adds the
+    /// exponents of repeated variables and drops zero exponents.
+    pub fn from_pairs(pairs: impl IntoIterator<Item = (usize, u32)>) -> Self {
+        let mut v: Vec<(usize, u32)> = pairs.into_iter().filter(|&(_, e)| e > 0).collect();
+        v.sort_unstable_by_key(|&(var, _)| var);
+        let mut out: Vec<(usize, u32)> = Vec::with_capacity(v.len());
+        for (var, e) in v {
+            match out.last_mut() {
+                Some(last) if last.0 == var => last.1 = add_exp(last.1, e),
+                _ => out.push((var, e)),
+            }
+        }
+        Monomial(out)
+    }
+
+    /// Whether the pairs satisfy the invariant (strictly increasing variables, exponents > 0).
+    fn is_normalised(&self) -> bool {
+        self.0.iter().all(|&(_, e)| e > 0) && self.0.windows(2).all(|w| w[0].0 < w[1].0)
+    }
+
+    /// `self` if it satisfies the invariant, otherwise its normalisation.
+    fn normalised(self) -> Self {
+        if self.is_normalised() {
+            self
+        } else {
+            Monomial::from_pairs(self.0)
+        }
+    }
+
+    /// Whether this is the monomial 1.
+    pub fn is_one(&self) -> bool {
+        self.0.is_empty()
+    }
+
+    /// Total degree (sum of the exponents; saturates at `u32::MAX`).
+    pub fn degree(&self) -> u32 {
+        self.0.iter().fold(0u32, |s, &(_, e)| s.saturating_add(e))
+    }
+
+    /// Product of two monomials. Precondition: the exponents of the product fit in `u32`.
+    pub fn mul(&self, o: &Self) -> Self {
+        if o.0.is_empty() {
+            return self.clone();
+        }
+        if self.0.is_empty() {
+            return o.clone();
+        }
+        let (a, b) = (&self.0, &o.0);
+        let mut out = Vec::with_capacity(a.len() + b.len());
+        let (mut i, mut j) = (0, 0);
+        while i < a.len() && j < b.len() {
+            let (va, ea) = a[i];
+            let (vb, eb) = b[j];
+            match va.cmp(&vb) {
+                Ordering::Less => {
+                    out.push((va, ea));
+                    i += 1;
+                }
+                Ordering::Greater => {
+                    out.push((vb, eb));
+                    j += 1;
+                }
+                Ordering::Equal => {
+                    out.push((va, add_exp(ea, eb)));
+                    i += 1;
+                    j += 1;
+                }
+            }
+        }
+        out.extend_from_slice(&a[i..]);
+        out.extend_from_slice(&b[j..]);
+        Monomial(out)
+    }
+
+    /// Quotient `self / o`, or `None` if `o` does not divide `self`.
+    pub fn div(&self, o: &Self) -> Option<Self> {
+        let b = &o.0;
+        let mut out = Vec::with_capacity(self.0.len());
+        let mut j = 0;
+        for &(va, ea) in &self.0 {
+            if j < b.len() && b[j].0 < va {
+                return None;
+            }
+            if j < b.len() && b[j].0 == va {
+                let eb = b[j].1;
+                j += 1;
+                match ea.cmp(&eb) {
+                    Ordering::Less => return None,
+                    Ordering::Equal => {}
+                    Ordering::Greater => out.push((va, ea - eb)),
+                }
+            } else {
+                out.push((va, ea));
+            }
+        }
+        if j < b.len() {
+            return None;
+        }
+        Some(Monomial(out))
+    }
+
+    /// Greatest common divisor: the minimum of the exponents, variable by variable.
+    pub fn gcd(&self, o: &Self) -> Self {
+        let (a, b) = (&self.0, &o.0);
+        let mut out = Vec::new();
+        let (mut i, mut j) = (0, 0);
+        while i < a.len() && j < b.len() {
+            match a[i].0.cmp(&b[j].0) {
+                Ordering::Less => i += 1,
+                Ordering::Greater => j += 1,
+                Ordering::Equal => {
+                    out.push((a[i].0, a[i].1.min(b[j].1)));
+                    i += 1;
+                    j += 1;
+                }
+            }
+        }
+        Monomial(out)
+    }
+
+    /// Exponent of variable `var` (0 if it does not occur).
+    pub fn exponent(&self, var: usize) -> u32 {
+        match self.0.binary_search_by_key(&var, |&(v, _)| v) {
+            Ok(k) => self.0[k].1,
+            Err(_) => 0,
+        }
+    }
+
+    /// Splits off variable `var`: its exponent and the monomial without it.
+    fn split_var(&self, var: usize) -> (u32, Monomial) {
+        match self.0.binary_search_by_key(&var, |&(v, _)| v) {
+            Ok(k) => {
+                let mut rest = self.0.clone();
+                let (_, e) = rest.remove(k);
+                (e, Monomial(rest))
+            }
+            Err(_) => (0, self.clone()),
+        }
+    }
+
+    /// Splits into the part in the variables of `set` and the part outside it.
+    fn split_set(&self, set: &BTreeSet<usize>) -> (Monomial, Monomial) {
+        let (inside, outside): (Vec<_>, Vec<_>) = self.0.iter().partition(|(v, _)| set.contains(v));
+        (Monomial(inside), Monomial(outside))
+    }
+
+    /// `self * var^e` where `var` does not occur in `self`.
+    fn with_var(&self, var: usize, e: u32) -> Monomial {
+        if e == 0 {
+            return self.clone();
+        }
+        let mut v = self.0.clone();
+        let pos = v.partition_point(|&(x, _)| x < var);
+        v.insert(pos, (var, e));
+        Monomial(v)
+    }
+
+    /// `self^e`.
+    fn pow(&self, e: u32) -> Monomial {
+        if e == 0 {
+            return Monomial::one();
+        }
+        Monomial(self.0.iter().map(|&(v, x)| (v, mul_exp(x, e))).collect())
+    }
+}
+
+/// A polynomial with rational coefficients; no zero coefficients are stored.
+///
+/// Terms are kept sorted by [`Monomial`] order (the leading term first) with distinct monomials,
+/// so structural equality is equality of polynomials. Operations that multiply monomials require
+/// that the resulting exponents fit in `u32`.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct Poly {
+    /// Strictly increasing monomials, nonzero coefficients.
+    terms: Vec<Term>,
+}
+
+impl Default for Poly {
+    fn default() -> Self {
+        Poly::zero()
+    }
+}
+
+impl Poly {
+    /// The zero polynomial.
+    pub fn zero() -> Self {
+        Poly { terms: Vec::new() }
+    }
+
+    /// The constant polynomial 1.
+    pub fn one() -> Self {
+        Poly::constant(BigRational::one())
+    }
+
+    /// A constant polynomial (zero if `c` is zero).
+    pub fn constant(c: BigRational) -> Self {
+        if c.is_zero() {
+            Poly::zero()
+        } else {
+            Poly {
+                terms: vec![(Monomial::one(), c)],
+            }
+        }
+    }
+
+    /// The polynomial consisting of variable `i`.
+    pub fn var(i: usize) -> Self {
+        Poly {
+            terms: vec![(Monomial::var(i), BigRational::one())],
+        }
+    }
+
+    /// The single term `c * m` (zero if `c` is zero); `m` is normalised.
+    pub fn monomial(c: BigRational, m: Monomial) -> Self {
+        if c.is_zero() {
+            Poly::zero()
+        } else {
+            Poly {
+                terms: vec![(m.normalised(), c)],
+            }
+        }
+    }
+
+    /// Builds a polynomial from terms in any order: monomials are normalised, coefficients of
+    /// equal monomials are summed and zero coefficients dropped.
+    pub fn from_terms(terms: impl IntoIterator<Item = (Monomial, BigRational)>) -> Self {
+        Poly::from_unsorted(
+            terms
+                .into_iter()
+                .filter(|(_, c)| !c.is_zero())
+                .map(|(m, c)| (m.normalised(), c))
+                .collect(),
+        )
+    }
+
+    /// Sorts normalised terms, sums duplicates and drops zeros.
+    fn from_unsorted(mut v: Vec<Term>) -> Self {
+        v.sort_unstable_by(|a, b| a.0.cmp(&b.0));
+        let mut out: Vec<Term> = Vec::with_capacity(v.len());
+        for (m, c) in v {
+            if let Some(last) = out.last_mut() {
+                if last.0 == m {
+                    last.1 += c;
+                    continue;
+                }
+            }
+            if out.last().is_some_and(|l| l.1.is_zero()) {
+                out.pop();
+            }
+            out.push((m, c));
+        }
+        if out.last().is_some_and(|l| l.1.is_zero()) {
+            out.pop();
+        }
+        Poly { terms: out }
+    }
+
+    /// The terms in [`Monomial`] order (the first is the leading term).
+    pub fn terms(&self) -> impl Iterator<Item = (&Monomial, &BigRational)> {
+        self.terms.iter().map(|(m, c)| (m, c))
+    }
+
+    /// Whether this is the zero polynomial.
+    pub fn is_zero(&self) -> bool {
+        self.terms.is_empty()
+    }
+
+    /// Whether this is the constant 1.
+    pub fn is_one(&self) -> bool {
+        self.terms.len() == 1 && self.terms[0].0.is_one() && self.terms[0].1.is_one()
+    }
+
+    /// Whether this is a constant (including zero).
+    fn is_constant(&self) -> bool {
+        self.terms.is_empty() || (self.terms.len() == 1 && self.terms[0].0.is_one())
+    }
+
+    /// The value of a constant polynomial (`Some(0)` for zero), `None` otherwise.
+    pub fn as_constant(&self) -> Option<BigRational> {
+        match self.terms.as_slice() {
+            [] => Some(BigRational::zero()),
+            [(m, c)] if m.is_one() => Some(c.clone()),
+            _ => None,
+        }
+    }
+
+    /// Coefficient and monomial of a single-term polynomial, `None` otherwise (also for zero).
+    pub fn as_monomial(&self) -> Option<(BigRational, Monomial)> {
+        match self.terms.as_slice() {
+            [(m, c)] => Some((c.clone(), m.clone())),
+            _ => None,
+        }
+    }
+
+    /// Number of terms.
+    pub fn len(&self) -> usize {
+        self.terms.len()
+    }
+
+    /// Whether there are no terms, i.e. the polynomial is zero.
+    pub fn is_empty(&self) -> bool {
+        self.terms.is_empty()
+    }
+
+    /// The leading (first in [`Monomial`] order) term, `None` for zero.
+    pub fn leading(&self) -> Option<(&Monomial, &BigRational)> {
+        self.terms.first().map(|(m, c)| (m, c))
+    }
+
+    /// Sum.
+    pub fn add(&self, o: &Self) -> Self {
+        Poly {
+            terms: merge(&self.terms, &o.terms, false),
+        }
+    }
+
+    /// Difference `self - o`.
+    pub fn sub(&self, o: &Self) -> Self {
+        Poly {
+            terms: merge(&self.terms, &o.terms, true),
+        }
+    }
+
+    /// Product.
+    pub fn mul(&self, o: &Self) -> Self {
+        match (self.terms.as_slice(), o.terms.as_slice()) {
+            ([], _) | (_, []) => Poly::zero(),
+            ([(m, c)], _) => o.mul_term(m, c),
+            (_, [(m, c)]) => self.mul_term(m, c),
+            (a, b) => {
+                let mut v = Vec::with_capacity(a.len() * b.len());
+                for (ma, ca) in a {
+                    for (mb, cb) in b {
+                        v.push((ma.mul(mb), ca * cb));
+                    }
+                }
+                Poly::from_unsorted(v)
+            }
+        }
+    }
+
+    /// `self * c * m` for a nonzero `c` and a normalised `m` (order is preserved).
+    fn mul_term(&self, m: &Monomial, c: &BigRational) -> Self {
+        Poly {
+            terms: self
+                .terms
+                .iter()
+                .map(|(tm, tc)| (tm.mul(m), tc * c))
+                .collect(),
+        }
+    }
+
+    /// Negation.
+    pub fn neg(&self) -> Self {
+        Poly {
+            terms: self.terms.iter().map(|(m, c)| (m.clone(), -c)).collect(),
+        }
+    }
+
+    /// Multiplication by a rational constant.
+    pub fn scale(&self, c: &BigRational) -> Self {
+        if c.is_zero() {
+            return Poly::zero();
+        }
+        if c.is_one() {
+            return self.clone();
+        }
+        Poly {
+            terms: self.terms.iter().map(|(m, t)| (m.clone(), t * c)).collect(),
+        }
+    }
+
+    /// `self^e` (with `p^0 = 1`, also for `p = 0`).
+    pub fn pow(&self, e: u32) -> Self {
+        if e == 0 {
+            return Poly::one();
+        }
+        if let [(m, c)] = self.terms.as_slice() {
+            let c = BigRational::new_raw(c.numer().pow(e), c.denom().pow(e));
+            return Poly {
+                terms: vec![(m.pow(e), c)],
+            };
+        }
+        let mut result = Poly::one();
+        let mut base = self.clone();
+        let mut e = e;
+        loop {
+            if e & 1 == 1 {
+                result = result.mul(&base);
+            }
+            e >>= 1;
+            if e == 0 {
+                return result;
+            }
+            base = base.mul(&base);
+        }
+    }
+
+    /// Multiplication by a monomial.
+    pub fn mul_monomial(&self, m: &Monomial) -> Self {
+        let m = m.clone().normalised();
+        if m.is_one() {
+            return self.clone();
+        }
+        Poly {
+            terms: self
+                .terms
+                .iter()
+                .map(|(tm, c)| (tm.mul(&m), c.clone()))
+                .collect(),
+        }
+    }
+
+    /// Division by a monomial, `None` if it does not divide every term.
+    fn div_monomial(&self, m: &Monomial) -> Option<Self> {
+        if m.is_one() {
+            return Some(self.clone());
+        }
+        let terms = self
+            .terms
+            .iter()
+            .map(|(tm, c)| tm.div(m).map(|q| (q, c.clone())))
+            .collect::<Option<Vec<_>>>()?;
+        Some(Poly { terms })
+    }
+
+    /// Exact division: `Some(q)` with `self = q*d`, `None` if `d` does not divide `self`
+    /// (and `None` for `d = 0`).
+    pub fn div_exact(&self, d: &Self) -> Option<Self> {
+        let (lm, lc) = d.leading()?;
+        if self.is_zero() {
+            return Some(Poly::zero());
+        }
+        if d.terms.len() == 1 {
+            let q = self.div_monomial(lm)?;
+            return Some(q.scale(&lc.recip()));
+        }
+        // Degree box: the quotient's degree in each variable is deg(self) - deg(d).
+        let max_var = self
+            .terms
+            .iter()
+            .filter_map(|(m, _)| m.0.last().map(|&(v, _)| v))
+            .max();
+        let mut bound = vec![0u32; max_var.map_or(0, |v| v + 1)];
+        for (m, _) in &self.terms {
+            for &(v, e) in &m.0 {
+                bound[v] = bound[v].max(e);
+            }
+        }
+        for (m, _) in &d.terms {
+            for &(v, e) in &m.0 {
+                match bound.get(v) {
+                    Some(&b) if b >= e => {}
+                    _ => return None,
+                }
+            }
+        }
+        for v in d.vars() {
+            bound[v] -= d.degree_in(v);
+        }
+        let lc_inv = lc.recip();
+        let rest = &d.terms[1..];
+        let mut r = self.terms.clone();
+        let mut q: Vec<Term> = Vec::new();
+        while let Some((rm, rc)) = r.first() {
+            let tm = rm.div(lm)?;
+            if tm
+                .0
+                .iter()
+                .any(|&(v, e)| bound.get(v).is_none_or(|&b| e > b))
+            {
+                return None;
+            }
+            let tc = rc * &lc_inv;
+            // r - tc*tm*d; the leading terms cancel exactly.
+            r.remove(0);
+            r = sub_scaled(r, rest, &tm, &tc);
+            q.push((tm, tc));
+        }
+        // Leading monomials of r strictly increase, hence so do the quotient's monomials.
+        Some(Poly { terms: q })
+    }
+
+    /// The same polynomial scaled to leading coefficient 1 (zero stays zero).
+    pub fn monic(&self) -> Self {
+        match self.leading() {
+            Some((_, c)) => self.scale(&c.recip()),
+            None => Poly::zero(),
+        }
+    }
+
+    /// Greatest common divisor, monic (leading coefficient 1 in [`Monomial`] order);
+    /// `gcd(0, b)` is `b` made monic, `gcd(0, 0) = 0`, and the gcd of nonzero constants is 1.
+    pub fn gcd(&self, o: &Self) -> Self {
+        match (self.is_zero(), o.is_zero()) {
+            (true, true) => Poly::zero(),
+            (true, false) => o.monic(),
+            (false, true) => self.monic(),
+            (false, false) => match gcd_prim(self, o) {
+                Some(g) => g.monic(),
+                None => {
+                    // Unreachable: every division inside is exact by construction.
+                    debug_assert!(false, "inexact division inside gcd");
+                    Poly::one()
+                }
+            },
+        }
+    }
+
+    /// Least common multiple, monic; zero if either argument is zero.
+    pub fn lcm(&self, o: &Self) -> Self {
+        if self.is_zero() || o.is_zero() {
+            return Poly::zero();
+        }
+        let g = self.gcd(o);
+        match self.div_exact(&g) {
+            Some(q) => q.mul(o).monic(),
+            None => {
+                debug_assert!(false, "gcd does not divide its argument");
+                self.mul(o).monic()
+            }
+        }
+    }
+
+    /// The gcd of all monomials (the largest monomial dividing every term); one() for zero.
+    pub fn monomial_content(&self) -> Monomial {
+        let mut it = self.terms.iter();
+        let Some((first, _)) = it.next() else {
+            return Monomial::one();
+        };
+        let mut g = first.clone();
+        for (m, _) in it {
+            if g.is_one() {
+                break;
+            }
+            g = g.gcd(m);
+        }
+        g
+    }
+
+    /// Rational content: the positive rational `c` such that `self/c` has coprime integer
+    /// coefficients (the gcd of the numerators over the lcm of the denominators); 1 for zero.
+    pub fn content(&self) -> BigRational {
+        if self.is_zero() {
+            return BigRational::one();
+        }
+        let mut g = BigInt::zero();
+        let mut l = BigInt::one();
+        for (_, c) in &self.terms {
+            if !g.is_one() {
+                g = g.gcd(c.numer());
+            }
+            if !c.denom().is_one() {
+                l = l.lcm(c.denom());
+            }
+        }
+        BigRational::new(g, l)
+    }
+
+    /// `self` divided by ± its content: coprime integer coefficients, positive leading one.
+    fn primitive_pos(&self) -> Self {
+        let Some((_, lc)) = self.leading() else {
+            return Poly::zero();
+        };
+        let c = self.content();
+        let c = if lc.is_negative() { -c } else { c };
+        self.scale(&c.recip())
+    }
+
+    /// The set of variables that occur.
+    pub fn vars(&self) -> BTreeSet<usize> {
+        self.terms
+            .iter()
+            .flat_map(|(m, _)| m.0.iter().map(|&(v, _)| v))
+            .collect()
+    }
+
+    /// Degree in variable `var` (0 for zero).
+    pub fn degree_in(&self, var: usize) -> u32 {
+        self.terms
+            .iter()
+            .map(|(m, _)| m.exponent(var))
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// Floating-point value; variable `i` takes `values[i]` (a missing value counts as NaN).
+    pub fn eval(&self, values: &[f64]) -> f64 {
+        let mut s = 0.0;
+        for (m, c) in &self.terms {
+            let mut t = c.to_f64().unwrap_or(f64::NAN);
+            for &(v, e) in &m.0 {
+                t *= powu(values.get(v).copied().unwrap_or(f64::NAN), e);
+            }
+            s += t;
+        }
+        s
+    }
+
+    /// Prints the polynomial, terms in [`Monomial`] order joined by ` + ` / ` - `. A coefficient
+    /// `p/q` times monomial `M` prints as `M`, `-M`, `3*M`, `M/2`, `3*M/2`, `-3*M/2`; constants as
+    /// `3`, `-1/2`; powers as `i_g^2`; zero as `0`. Variable `i` prints as `names[i]`, or `x{i}`
+    /// if `names` is too short. The output re-parses with standard precedence
+    /// (`^` > unary minus > `*` `/` left-associative > `+` `-`), e.g. by sympy.
+    pub fn display(&self, names: &[String]) -> String {
+        if self.terms.is_empty() {
+            return "0".to_string();
+        }
+        let mut s = String::new();
+        for (k, (m, c)) in self.terms.iter().enumerate() {
+            let neg = c.is_negative();
+            s.push_str(match (k == 0, neg) {
+                (true, false) => "",
+                (true, true) => "-",
+                (false, false) => " + ",
+                (false, true) => " - ",
+            });
+            push_term(&mut s, m, c.numer().abs(), c.denom(), names);
+        }
+        s
+    }
+
+    /// The polynomial as univariate in `x`: coefficient of `x^i` (free of `x`) at index `i`.
+    fn to_univariate(&self, x: usize) -> Vec<Poly> {
+        let deg = self.degree_in(x) as usize;
+        let mut out: Vec<Vec<Term>> = vec![Vec::new(); deg + 1];
+        for (m, c) in &self.terms {
+            let (e, rest) = m.split_var(x);
+            // Removing x keeps the relative order of terms with equal x-exponent.
+            out[e as usize].push((rest, c.clone()));
+        }
+        out.into_iter().map(|terms| Poly { terms }).collect()
+    }
+
+    /// Inverse of [`Poly::to_univariate`].
+    fn from_univariate(coeffs: &[Poly], x: usize) -> Poly {
+        let mut v = Vec::new();
+        for (i, c) in coeffs.iter().enumerate() {
+            let e = u32::try_from(i).unwrap_or(u32::MAX);
+            v.extend(c.terms.iter().map(|(m, t)| (m.with_var(x, e), t.clone())));
+        }
+        Poly::from_unsorted(v)
+    }
+
+    /// The coefficients (free of the variables in `set`) of `self` viewed as a polynomial in the
+    /// variables of `set`; `[self]` if `set` is empty.
+    fn coefficients_wrt(&self, set: &BTreeSet<usize>) -> Vec<Poly> {
+        if set.is_empty() {
+            return vec![self.clone()];
+        }
+        let mut groups: BTreeMap<Monomial, Vec<Term>> = BTreeMap::new();
+        for (m, c) in &self.terms {
+            let (inside, outside) = m.split_set(set);
+            // Equal inside-parts: removing them keeps the relative order.
+            groups.entry(inside).or_default().push((outside, c.clone()));
+        }
+        groups.into_values().map(|terms| Poly { terms }).collect()
+    }
+}
+
+/// `x^e` in floating point.
+fn powu(x: f64, e: u32) -> f64 {
+    match i32::try_from(e) {
+        Ok(i) => x.powi(i),
+        Err(_) => x.powf(f64::from(e)),
+    }
+}
+
+/// Appends the name of variable `i`.
+fn push_name(s: &mut String, names: &[String], i: usize) {
+    match names.get(i) {
+        Some(n) => s.push_str(n),
+        None => {
+            s.push('x');
+            s.push_str(&i.to_string());
+        }
+    }
+}
+
+/// Appends `M` as `a*b^2*c` (nothing for 1).
+fn push_monomial(s: &mut String, m: &Monomial, names: &[String]) {
+    for (k, &(v, e)) in m.0.iter().enumerate() {
+        if k > 0 {
+            s.push('*');
+        }
+        push_name(s, names, v);
+        if e != 1 {
+            s.push('^');
+            s.push_str(&e.to_string());
+        }
+    }
+}
+
+/// Appends the term `(p/q) * m` with `p > 0`, `q > 0`.
+fn push_term(s: &mut String, m: &Monomial, p: BigInt, q: &BigInt, names: &[String]) {
+    if m.is_one() {
+        s.push_str(&p.to_string());
+    } else {
+        if !p.is_one() {
+            s.push_str(&p.to_string());
+            s.push('*');
+        }
+        push_monomial(s, m, names);
+    }
+    if !q.is_one() {
+        s.push('/');
+        s.push_str(&q.to_string());
+    }
+}
+
+/// Merges two sorted term lists into `a + b` (or `a - b`).
+fn merge(a: &[Term], b: &[Term], negate_b: bool) -> Vec<Term> {
+    let mut out = Vec::with_capacity(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() && j < b.len() {
+        match a[i].0.cmp(&b[j].0) {
+            Ordering::Less => {
+                out.push(a[i].clone());
+                i += 1;
+            }
+            Ordering::Greater => {
+                let c = if negate_b { -&b[j].1 } else { b[j].1.clone() };
+                out.push((b[j].0.clone(), c));
+                j += 1;
+            }
+            Ordering::Equal => {
+                let c = if negate_b {
+                    &a[i].1 - &b[j].1
+                } else {
+                    &a[i].1 + &b[j].1
+                };
+                if !c.is_zero() {
+                    out.push((a[i].0.clone(), c));
+                }
+                i += 1;
+                j += 1;
+            }
+        }
+    }
+    out.extend_from_slice(&a[i..]);
+    for (m, c) in &b[j..] {
+        out.push((m.clone(), if negate_b { -c } else { c.clone() }));
+    }
+    out
+}
+
+/// `r - c*m*d` for sorted term lists `r`, `d`.
+fn sub_scaled(r: Vec<Term>, d: &[Term], m: &Monomial, c: &BigRational) -> Vec<Term> {
+    let mut out = Vec::with_capacity(r.len() + d.len());
+    let mut ri = r.into_iter().peekable();
+    let mut di = d.iter().map(|(dm, dc)| (dm.mul(m), dc * c)).peekable();
+    loop {
+        let ord = match (ri.peek(), di.peek()) {
+            (Some(x), Some(y)) => x.0.cmp(&y.0),
+            (Some(_), None) => Ordering::Less,
+            (None, Some(_)) => Ordering::Greater,
+            (None, None) => return out,
+        };
+        match ord {
+            Ordering::Less => out.extend(ri.next()),
+            Ordering::Greater => out.extend(di.next().map(|(mm, cc)| (mm, -cc))),
+            Ordering::Equal => {
+                if let (Some((mm, rc)), Some((_, cc))) = (ri.next(), di.next()) {
+                    let v = rc - cc;
+                    if !v.is_zero() {
+                        out.push((mm, v));
+                    }
+                }
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// GCD machinery. Internal functions return `None` only if an exact division unexpectedly fails,
+// which cannot happen (every division performed is exact by construction).
+
+/// gcd of two nonzero polynomials: integer-primitive with positive leading coefficient.
+fn gcd_prim(a: &Poly, b: &Poly) -> Option<Poly> {
+    if a.is_constant() || b.is_constant() {
+        return Some(Poly::one());
+    }
+    let a = a.primitive_pos();
+    let b = b.primitive_pos();
+    if a == b {
+        return Some(a);
+    }
+    let ma = a.monomial_content();
+    let mb = b.monomial_content();
+    let mg = ma.gcd(&mb);
+    let a = a.div_monomial(&ma)?;
+    let b = b.div_monomial(&mb)?;
+    let g = gcd_core(&a, &b)?;
+    Some(g.mul_monomial(&mg))
+}
+
+/// gcd of integer-primitive polynomials with positive leading coefficients and no monomial
+/// factor; the result is integer-primitive with positive leading coefficient.
+fn gcd_core(a: &Poly, b: &Poly) -> Option<Poly> {
+    if a.is_constant() || b.is_constant() {
+        return Some(Poly::one());
+    }
+    if a == b {
+        return Some(a.clone());
+    }
+    let va = a.vars();
+    let vb = b.vars();
+    if va != vb {
+        // A common divisor involves only common variables, so it divides every coefficient with
+        // respect to the others.
+        let only_a: BTreeSet<usize> = va.difference(&vb).copied().collect();
+        let only_b: BTreeSet<usize> = vb.difference(&va).copied().collect();
+        let mut list = a.coefficients_wrt(&only_a);
+        list.extend(b.coefficients_wrt(&only_b));
+        return gcd_many(list);
+    }
+    for &x in &va {
+        if coprime_image_in(a, b, x) {
+            // The gcd is free of x: it is the gcd of all x-coefficients.
+            let mut list: Vec<Poly> = a.to_univariate(x);
+            list.extend(b.to_univariate(x));
+            return gcd_many(list);
+        }
+    }
+    let x = va
+        .iter()
+        .copied()
+        .min_by_key(|&x| {
+            let (da, db) = (a.degree_in(x), b.degree_in(x));
+            (da.min(db), da.max(db))
+        })
+        .unwrap_or(0);
+    prs_gcd(a, b, x)
+}
+
+/// gcd of a list of polynomials (zeros ignored); integer-primitive, positive leading
+/// coefficient; 1 for an empty list.
+fn gcd_many(mut list: Vec<Poly>) -> Option<Poly> {
+    list.retain(|p| !p.is_zero());
+    if list.is_empty() || list.iter().any(Poly::is_constant) {
+        return Some(Poly::one());
+    }
+    list.sort_by_key(Poly::len);
+    let mut g = list[0].primitive_pos();
+    for p in &list[1..] {
+        if g.is_constant() {
+            break;
+        }
+        if p.div_exact(&g).is_none() {
+            g = gcd_prim(&g, p)?;
+        }
+    }
+    Some(g)
+}
+
+/// Divides every coefficient of a univariate polynomial by `c`.
+fn div_coeffs(u: &mut [Poly], c: &Poly) -> Option<()> {
+    if c.is_one() {
+        return Some(());
+    }
+    for t in u.iter_mut() {
+        if !t.is_zero() {
+            *t = t.div_exact(c)?;
+        }
+    }
+    Some(())
+}
+
+/// gcd via the subresultant PRS in variable `x` (both arguments involve `x`).
+fn prs_gcd(a: &Poly, b: &Poly, x: usize) -> Option<Poly> {
+    let mut ua = a.to_univariate(x);
+    let mut ub = b.to_univariate(x);
+    if ua.len() < ub.len() {
+        std::mem::swap(&mut ua, &mut ub);
+    }
+    let ca = gcd_many(ua.clone())?;
+    let cb = gcd_many(ub.clone())?;
+    div_coeffs(&mut ua, &ca)?;
+    div_coeffs(&mut ub, &cb)?;
+    let c = gcd_prim(&ca, &cb)?;
+    let mut g = Poly::one();
+    let mut h = Poly::one();
+    let mut last = loop {
+        let delta = u32::try_from(ua.len() - ub.len()).unwrap_or(u32::MAX);
+        let r = prem(&ua, &ub);
+        if r.is_empty() {
+            break ub;
+        }
+        if r.len() == 1 {
+            break vec![Poly::one()];
+        }
+        let divisor = g.mul(&h.pow(delta));
+        ua = ub;
+        ub = r;
+        div_coeffs(&mut ub, &divisor)?;
+        g = ua.last()?.clone();
+        h = match delta {
+            0 => h,
+            1 => g.clone(),
+            _ => g.pow(delta).div_exact(&h.pow(delta - 1))?,
+        };
+    };
+    let cl = gcd_many(last.clone())?;
+    div_coeffs(&mut last, &cl)?;
+    Some(Poly::from_univariate(&last, x).mul(&c).primitive_pos())
+}
+
+/// Pseudo-remainder `lc(b)^(deg a - deg b + 1) * a mod b` of univariate polynomials (index =
+/// degree, no leading zeros, `deg a >= deg b`); the result has no leading zeros.
+fn prem(a: &[Poly], b: &[Poly]) -> Vec<Poly> {
+    let Some(lb) = b.last() else {
+        return a.to_vec();
+    };
+    let n = b.len() - 1;
+    let mut r: Vec<Poly> = a.to_vec();
+    let mut e = (a.len() + 1).saturating_sub(b.len());
+    while r.len() > n {
+        let dr = r.len() - 1;
+        let Some(lr) = r.pop() else { break };
+        let shift = dr - n;
+        if !lb.is_one() {
+            for t in r.iter_mut() {
+                if !t.is_zero() {
+                    *t = t.mul(lb);
+                }
+            }
+        }
+        for (j, bj) in b[..n].iter().enumerate() {
+            if !bj.is_zero() {
+                r[j + shift] = r[j + shift].sub(&lr.mul(bj));
+            }
+        }
+        while r.last().is_some_and(Poly::is_zero) {
+            r.pop();
+        }
+        e = e.saturating_sub(1);
+    }
+    if e > 0 && !lb.is_one() && !r.is_empty() {
+        let f = lb.pow(u32::try_from(e).unwrap_or(u32::MAX));
+        for t in r.iter_mut() {
+            if !t.is_zero() {
+                *t = t.mul(&f);
+            }
+        }
+    }
+    r
+}
+
+/// The prime 2^61 − 1 used for the modular coprimality test.
+const P: u64 = (1 << 61) - 1;
+
+fn mulmod(a: u64, b: u64) -> u64 {
+    ((u128::from(a) * u128::from(b)) % u128::from(P)) as u64
+}
+
+fn powmod(mut b: u64, mut e: u64) -> u64 {
+    let mut r = 1;
+    while e > 0 {
+        if e & 1 == 1 {
+            r = mulmod(r, b);
+        }
+        b = mulmod(b, b);
+        e >>= 1;
+    }
+    r
+}
+
+fn invmod(a: u64) -> u64 {
+    powmod(a, P - 2)
+}
+
+/// A rational reduced modulo `P`, `None` if `P` divides its denominator.
+fn coef_mod(c: &BigRational) -> Option<u64> {
+    let p = BigInt::from(P);
+    let n = c.numer().mod_floor(&p).to_u64()?;
+    let d = c.denom().mod_floor(&p).to_u64()?;
+    if d == 0 {
+        None
+    } else {
+        Some(mulmod(n, invmod(d)))
+    }
+}
+
+/// Fixed pseudo-random nonzero residue for variable `v` (splitmix64).
+fn point(v: usize) -> u64 {
+    let mut z = (v as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    z % (P - 2) + 2
+}
+
+/// Image of `a` in F_P[x] with the other variables replaced by [`point`]s.
+fn image(a: &Poly, x: usize) -> Option<Vec<u64>> {
+    let mut v = vec![0u64; a.degree_in(x) as usize + 1];
+    for (m, c) in &a.terms {
+        let mut t = coef_mod(c)?;
+        let mut ex = 0usize;
+        for &(var, e) in &m.0 {
+            if var == x {
+                ex = e as usize;
+            } else {
+                t = mulmod(t, powmod(point(var), u64::from(e)));
+            }
+        }
+        v[ex] = (v[ex] + t) % P;
+    }
+    Some(v)
+}
+
+/// True if the images of `a` and `b` in F_P[x] keep their degrees in `x` and are coprime, which
+/// proves that gcd(a, b) does not involve `x`. False means "don't know".
+fn coprime_image_in(a: &Poly, b: &Poly, x: usize) -> bool {
+    let (Some(ia), Some(ib)) = (image(a, x), image(b, x)) else {
+        return false;
+    };
+    if ia.last() == Some(&0) || ib.last() == Some(&0) {
+        return false;
+    }
+    gcd_mod_degree(ia, ib) == Some(0)
+}
+
+/// Degree of the gcd of two nonzero polynomials over F_P (`None` if both are zero).
+fn gcd_mod_degree(mut a: Vec<u64>, mut b: Vec<u64>) -> Option<usize> {
+    let trim = |v: &mut Vec<u64>| {
+        while v.last() == Some(&0) {
+            v.pop();
+        }
+    };
+    trim(&mut a);
+    trim(&mut b);
+    if a.len() < b.len() {
+        std::mem::swap(&mut a, &mut b);
+    }
+    while let Some(&lb) = b.last() {
+        let inv = invmod(lb);
+        while a.len() >= b.len() {
+            let Some(&la) = a.last() else { break };
+            let q = mulmod(la, inv);
+            let shift = a.len() - b.len();
+            for (j, &bj) in b.iter().enumerate() {
+                a[j + shift] = (a[j + shift] + P - mulmod(q, bj)) % P;
+            }
+            trim(&mut a);
+        }
+        std::mem::swap(&mut a, &mut b);
+    }
+    a.len().checked_sub(1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn q(n: i64) -> BigRational {
+        BigRational::from_integer(BigInt::from(n))
+    }
+
+    fn qq(n: i64, d: i64) -> BigRational {
+        BigRational::new(BigInt::from(n), BigInt::from(d))
+    }
+
+    fn x(i: usize) -> Poly {
+        Poly::var(i)
+    }
+
+    fn c(n: i64) -> Poly {
+        Poly::constant(q(n))
+    }
+
+    fn names(v: &[&str]) -> Vec<String> {
+        v.iter().map(|s| s.to_string()).collect()
+    }
+
+    /// Small deterministic generator (64-bit LCG, high bits).
+    struct Lcg(u64);
+
+    impl Lcg {
+        fn next(&mut self) -> u64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            self.0 >> 33
+        }
+        fn below(&mut self, n: u64) -> u64 {
+            self.next() % n
+        }
+        fn coef(&mut self, r: i64) -> i64 {
+            let v = self.below(2 * r as u64 + 1) as i64 - r;
+            if v == 0 {
+                1
+            } else {
+                v
+            }
+        }
+        fn f64_in(&mut self, lo: f64, hi: f64) -> f64 {
+            lo + (hi - lo) * (self.next() as f64 / (1u64 << 31) as f64)
+        }
+    }
+
+    /// Random polynomial: `nterms` terms in variables `0..nvars`, each exponent ≤ `maxdeg`
+    /// and total degree ≤ `maxdeg`, coefficients in [-r, r] \ {0}.
+    fn rand_poly(rng: &mut Lcg, nvars: usize, maxdeg: u32, nterms: usize, r: i64) -> Poly {
+        let mut terms = Vec::new();
+        for _ in 0..nterms {
+            let mut left = maxdeg;
+            let mut pairs = Vec::new();
+            for v in 0..nvars {
+                let e = rng.below(u64::from(left) + 1) as u32;
+                let e = if rng.below(2) == 0 { e } else { 0 };
+                left -= e;
+                pairs.push((v, e));
+            }
+            terms.push((Monomial::from_pairs(pairs), q(rng.coef(r))));
+        }
+        Poly::from_terms(terms)
+    }
+
+    fn rand_nonconst(rng: &mut Lcg, nvars: usize, maxdeg: u32, nterms: usize, r: i64) -> Poly {
+        loop {
+            let p = rand_poly(rng, nvars, maxdeg, nterms, r);
+            if p.as_constant().is_none() {
+                return p;
+            }
+        }
+    }
+
+    #[test]
+    fn monomial_order_and_ops() {
+        let m = |v: &[(usize, u32)]| Monomial::from_pairs(v.iter().copied());
+        // x0^2 < x0*x1 < x0 < x1^5 < 1
+        let seq = [
+            m(&[(0, 2)]),
+            m(&[(0, 1), (1, 1)]),
+            m(&[(0, 1)]),
+            m(&[(1, 5)]),
+            Monomial::one(),
+        ];
+        for w in seq.windows(2) {
+            assert!(w[0] < w[1], "{:?} < {:?}", w[0], w[1]);
+        }
+        assert_eq!(m(&[(2, 1), (0, 3), (2, 2), (1, 0)]), m(&[(0, 3), (2, 3)]));
+        let a = m(&[(0, 2), (3, 1)]);
+        let b = m(&[(0, 1), (1, 4)]);
+        assert_eq!(a.mul(&b), m(&[(0, 3), (1, 4), (3, 1)]));
+        assert_eq!(a.mul(&b).div(&b), Some(a.clone()));
+        assert_eq!(a.div(&b), None);
+        assert_eq!(b.div(&m(&[(1, 5)])), None);
+        assert_eq!(a.gcd(&b), m(&[(0, 1)]));
+        assert_eq!(a.exponent(3), 1);
+        assert_eq!(a.exponent(1), 0);
+        assert_eq!(a.degree(), 3);
+        assert_eq!(Monomial::one().degree(), 0);
+    }
+
+    #[test]
+    fn construction_and_accessors() {
+        let p = Poly::from_terms(vec![
+            (Monomial::var(1), q(2)),
+            (Monomial::var(0), q(1)),
+            (Monomial::var(1), q(-2)),
+            (Monomial::one(), q(0)),
+            (Monomial::one(), q(5)),
+        ]);
+        assert_eq!(p, x(0).add(&c(5)));
+        assert_eq!(p.len(), 2);
+        assert!(!p.is_empty());
+        assert_eq!(p.leading(), Some((&Monomial::var(0), &q(1))));
+        assert_eq!(c(5).as_constant(), Some(q(5)));
+        assert_eq!(Poly::zero().as_constant(), Some(q(0)));
+        assert_eq!(p.as_constant(), None);
+        assert_eq!(
+            x(2).mul(&x(0)).scale(&q(3)).as_monomial(),
+            Some((q(3), Monomial::from_pairs([(0, 1), (2, 1)])))
+        );
+        assert_eq!(p.as_monomial(), None);
+        assert!(Poly::one().is_one() && !c(2).is_one() && Poly::zero().is_zero());
+        assert!(Poly::zero().is_empty());
+        assert_eq!(
+            x(3).mul(&x(1)).add(&x(1)).vars(),
+            [1, 3].into_iter().collect()
+        );
+        assert_eq!(x(1).pow(3).add(&x(1).mul(&x(2))).degree_in(1), 3);
+        assert_eq!(Poly::zero().degree_in(0), 0);
+        assert_eq!(
+            x(0).pow(2)
+                .mul(&x(1))
+                .add(&x(0).mul(&x(1).pow(2)))
+                .monomial_content(),
+            Monomial::from_pairs([(0, 1), (1, 1)])
+        );
+        assert_eq!(Poly::zero().monomial_content(), Monomial::one());
+        // content of 4/3 x + 2/9 y is 2/9: 6x + y
+        let p = x(0).scale(&qq(4, 3)).add(&x(1).scale(&qq(2, 9)));
+        assert_eq!(p.content(), qq(2, 9));
+        assert_eq!(p.neg().content(), qq(2, 9));
+        assert_eq!(Poly::zero().content(), q(1));
+        assert_eq!(Poly::constant(qq(-3, 7)).content(), qq(3, 7));
+    }
+
+    #[test]
+    fn arithmetic_identities_random() {
+        let mut rng = Lcg(12345);
+        for _ in 0..200 {
+            let a = rand_poly(&mut rng, 4, 3, 5, 5);
+            let b = rand_poly(&mut rng, 4, 3, 5, 5);
+            let d = rand_poly(&mut rng, 4, 3, 4, 5);
+            assert_eq!(a.add(&b).mul(&d), a.mul(&d).add(&b.mul(&d)));
+            assert_eq!(a.mul(&b), b.mul(&a));
+            assert_eq!(a.add(&b).sub(&b), a);
+            assert_eq!(a.sub(&a), Poly::zero());
+            assert_eq!(a.add(&a.neg()), Poly::zero());
+            assert_eq!(a.mul(&b).mul(&d), a.mul(&b.mul(&d)));
+            assert_eq!(a.scale(&qq(3, 2)), a.mul(&Poly::constant(qq(3, 2))));
+            let m = Monomial::from_pairs([(1, 2), (3, 1)]);
+            assert_eq!(a.mul_monomial(&m), a.mul(&Poly::monomial(q(1), m)));
+            if !b.is_zero() {
+                assert_eq!(a.mul(&b).div_exact(&b), Some(a.clone()));
+                // a*b + 1 is not divisible by b unless b is a constant
+                if b.as_constant().is_none() {
+                    assert_eq!(a.mul(&b).add(&c(1)).div_exact(&b), None);
+                }
+            }
+            assert_eq!(a.pow(3), a.mul(&a).mul(&a));
+            assert_eq!(a.pow(0), Poly::one());
+            assert_eq!(a.pow(1), a);
+            assert_eq!(
+                a.add(&b).pow(2),
+                a.pow(2).add(&a.mul(&b).scale(&q(2))).add(&b.pow(2))
+            );
+        }
+    }
+
+    #[test]
+    fn division_failures() {
+        assert_eq!(x(0).div_exact(&Poly::zero()), None);
+        assert_eq!(Poly::zero().div_exact(&Poly::zero()), None);
+        assert_eq!(Poly::zero().div_exact(&x(1)), Some(Poly::zero()));
+        assert_eq!(x(0).div_exact(&x(1)), None);
+        assert_eq!(x(0).div_exact(&x(0).pow(2)), None);
+        assert_eq!(
+            x(0).pow(2).sub(&c(1)).div_exact(&x(0).add(&c(1))),
+            Some(x(0).sub(&c(1)))
+        );
+        assert_eq!(x(0).pow(2).add(&c(1)).div_exact(&x(0).add(&c(1))), None);
+        assert_eq!(
+            x(0).scale(&q(4)).div_exact(&c(8)),
+            Some(x(0).scale(&qq(1, 2)))
+        );
+        // x0 - x1^10 is not divisible by x0 + x1: must fail quickly via the degree box
+        let big = x(0).sub(&x(1).pow(10));
+        assert_eq!(big.div_exact(&x(0).add(&x(1))), None);
+    }
+
+    #[test]
+    fn eval_matches_formula() {
+        // p = 3 x0^2 x1 - x1/2 + 7 x2^3 - 5
+        let p = x(0)
+            .pow(2)
+            .mul(&x(1))
+            .scale(&q(3))
+            .sub(&x(1).scale(&qq(1, 2)))
+            .add(&x(2).pow(3).scale(&q(7)))
+            .sub(&c(5));
+        let mut rng = Lcg(7);
+        for _ in 0..50 {
+            let v = [
+                rng.f64_in(-2.0, 2.0),
+                rng.f64_in(-2.0, 2.0),
+                rng.f64_in(-2.0, 2.0),
+            ];
+            let want = 3.0 * v[0] * v[0] * v[1] - v[1] / 2.0 + 7.0 * v[2] * v[2] * v[2] - 5.0;
+            assert!((p.eval(&v) - want).abs() <= 1e-12 * (1.0 + want.abs()));
+        }
+        assert!(p.eval(&[1.0, 2.0]).is_nan());
+        assert_eq!(Poly::zero().eval(&[]), 0.0);
+        assert_eq!(Poly::constant(qq(-1, 4)).eval(&[]), -0.25);
+    }
+
+    #[test]
+    fn display_forms() {
+        let n = names(&["c", "i_g", "J", "k_vg", "h", "H"]);
+        assert_eq!(Poly::zero().display(&n), "0");
+        assert_eq!(c(3).display(&n), "3");
+        assert_eq!(Poly::constant(qq(-1, 2)).display(&n), "-1/2");
+        assert_eq!(x(3).add(&x(4)).display(&n), "k_vg + h");
+        assert_eq!(x(4).add(&x(3)).neg().display(&n), "-k_vg - h");
+        let p = x(0)
+            .mul(&x(1).pow(2))
+            .sub(&x(2).scale(&q(3)))
+            .add(&x(4).scale(&qq(1, 2)))
+            .sub(&x(5).scale(&qq(3, 2)))
+            .add(&x(5).pow(2).scale(&qq(-3, 2)))
+            .add(&Poly::constant(qq(-1, 2)));
+        assert_eq!(p.display(&n), "c*i_g^2 - 3*J + h/2 - 3*H^2/2 - 3*H/2 - 1/2");
+        assert_eq!(x(7).add(&c(1)).display(&n), "x7 + 1");
+        assert_eq!(x(0).scale(&qq(-3, 2)).display(&n), "-3*c/2");
+    }
+
+    /// Checks the gcd contract: monic, divides both.
+    fn check_gcd(a: &Poly, b: &Poly) -> Poly {
+        let g = a.gcd(b);
+        assert_eq!(g, b.gcd(a), "gcd symmetric");
+        if !g.is_zero() {
+            assert!(g.leading().is_some_and(|(_, c)| c.is_one()), "monic");
+            assert!(a.div_exact(&g).is_some(), "gcd divides a");
+            assert!(b.div_exact(&g).is_some(), "gcd divides b");
+        }
+        g
+    }
+
+    #[test]
+    fn gcd_special_cases() {
+        let p = x(0).scale(&q(2)).add(&c(4));
+        assert_eq!(Poly::zero().gcd(&Poly::zero()), Poly::zero());
+        assert_eq!(Poly::zero().gcd(&p), x(0).add(&c(2)));
+        assert_eq!(p.gcd(&Poly::zero()), x(0).add(&c(2)));
+        assert_eq!(c(6).gcd(&c(4)), Poly::one());
+        assert_eq!(Poly::constant(qq(2, 3)).gcd(&p), Poly::one());
+        assert_eq!(p.gcd(&p.scale(&qq(-5, 7))), x(0).add(&c(2)));
+        // gcd(2x+2, 4x+4) = x + 1
+        let a = x(0).scale(&q(2)).add(&c(2));
+        assert_eq!(a.gcd(&a.scale(&q(2))), x(0).add(&c(1)));
+        // monomials
+        let m1 = x(0).pow(3).mul(&x(1)).scale(&q(6));
+        let m2 = x(0).mul(&x(1).pow(2)).mul(&x(2)).scale(&q(4));
+        assert_eq!(m1.gcd(&m2), x(0).mul(&x(1)));
+        // monomial with polynomial: gcd(x0^2 x1, x0^3 + x0 x1) = x0
+        let pp = x(0).pow(3).add(&x(0).mul(&x(1)));
+        assert_eq!(x(0).pow(2).mul(&x(1)).gcd(&pp), x(0));
+        // lcm
+        let u = x(0).add(&x(1));
+        let v = x(0).sub(&x(1));
+        assert_eq!(u.mul(&v).lcm(&u.pow(2)), u.pow(2).mul(&v));
+        assert_eq!(u.lcm(&Poly::zero()), Poly::zero());
+    }
+
+    #[test]
+    fn gcd_hand_examples() {
+        // Expected values follow from the factorisations (checked with sympy's factor).
+        let (a, b, cc, d) = (x(0), x(1), x(2), x(3));
+        // (a + b)^2 (a - c) and (a + b)(a c + 1)(a - c): gcd (a + b)(a - c)
+        let f1 = a.add(&b);
+        let f2 = a.sub(&cc);
+        let f3 = a.mul(&cc).add(&c(1));
+        let p = f1.pow(2).mul(&f2);
+        let r = f1.mul(&f3).mul(&f2);
+        assert_eq!(check_gcd(&p, &r), f1.mul(&f2));
+        // variables only in one argument: gcd(a^2 d - b^2 d, a + b) = a + b
+        let p = a.pow(2).sub(&b.pow(2)).mul(&d);
+        assert_eq!(check_gcd(&p, &f1), f1);
+        // coprime: x^2 + y^2 and x + y
+        assert_eq!(check_gcd(&a.pow(2).add(&b.pow(2)), &f1), Poly::one());
+        // 3 (a b - c d)^2 (b + 2) / 2 and 4 (a b - c d)(b + 2)^3: gcd (a b - c d)(b + 2)
+        let g1 = a.mul(&b).sub(&cc.mul(&d));
+        let g2 = b.add(&c(2));
+        let p = g1.pow(2).mul(&g2).scale(&qq(3, 2));
+        let r = g1.mul(&g2.pow(3)).scale(&q(4));
+        assert_eq!(check_gcd(&p, &r), g1.mul(&g2));
+        // monic normalisation: gcd(-(2a + 3b) c, (2a + 3b) d) = a + 3/2 b
+        let h = a.scale(&q(2)).add(&b.scale(&q(3)));
+        let got = check_gcd(&h.mul(&cc).neg(), &h.mul(&d));
+        assert_eq!(got, a.add(&b.scale(&qq(3, 2))));
+        // univariate with repeated factors: gcd((x-1)^3 (x+2), (x-1)^2 (x+3)^2) = (x-1)^2
+        let xm = a.sub(&c(1));
+        let p = xm.pow(3).mul(&a.add(&c(2)));
+        let r = xm.pow(2).mul(&a.add(&c(3)).pow(2));
+        assert_eq!(check_gcd(&p, &r), xm.pow(2));
+    }
+
+    #[test]
+    fn gcd_random_common_factor() {
+        let mut rng = Lcg(2024);
+        let mut clean = 0;
+        let mut total = 0;
+        for round in 0..150 {
+            let nvars = 2 + round % 3;
+            let a = rand_nonconst(&mut rng, nvars, 3, 4, 4);
+            let b = rand_nonconst(&mut rng, nvars, 3, 4, 4);
+            let g = rand_nonconst(&mut rng, nvars, 3, 3, 4);
+            let ag = a.mul(&g);
+            let bg = b.mul(&g);
+            let got = check_gcd(&ag, &bg);
+            let cof = got.div_exact(&g);
+            assert!(cof.is_some(), "g divides gcd(a g, b g)");
+            total += 1;
+            if cof.is_some_and(|c| c.as_constant().is_some()) {
+                clean += 1;
+            } else {
+                // then a and b must share a factor themselves
+                assert!(a.gcd(&b).as_constant().is_none());
+            }
+            // gcd(a g, b g) = gcd(a, b) * g up to a constant
+            assert_eq!(got, a.gcd(&b).mul(&g).monic());
+        }
+        assert!(clean * 10 >= total * 8, "clean {clean} of {total}");
+    }
+
+    #[test]
+    fn gcd_random_no_common_factor() {
+        let mut rng = Lcg(99);
+        let mut nontrivial = 0;
+        for _ in 0..200 {
+            let a = rand_nonconst(&mut rng, 3, 3, 4, 3);
+            let b = rand_nonconst(&mut rng, 3, 3, 4, 3);
+            let g = check_gcd(&a, &b);
+            if !g.is_one() {
+                nontrivial += 1;
+            }
+        }
+        assert!(nontrivial < 40, "{nontrivial}");
+    }
+
+    #[test]
+    fn gcd_larger_six_vars() {
+        let mut rng = Lcg(6);
+        for _ in 0..5 {
+            let g = rand_nonconst(&mut rng, 6, 3, 5, 9);
+            let a = rand_nonconst(&mut rng, 6, 3, 5, 9);
+            let b = rand_nonconst(&mut rng, 6, 3, 5, 9);
+            let got = check_gcd(&a.mul(&g), &b.mul(&g));
+            assert!(got.div_exact(&g).is_some());
+        }
+    }
+
+    #[test]
+    fn modular_degree() {
+        // (x+1)(x+2) and (x+1)(x+3) over F_p: gcd degree 1
+        let to = |v: &[i64]| v.iter().map(|&t| t.rem_euclid(P as i64) as u64).collect();
+        assert_eq!(gcd_mod_degree(to(&[2, 3, 1]), to(&[3, 4, 1])), Some(1));
+        assert_eq!(gcd_mod_degree(to(&[1, 1]), to(&[2, 1])), Some(0));
+        assert_eq!(gcd_mod_degree(to(&[0, 0]), to(&[0])), None);
+    }
+}
