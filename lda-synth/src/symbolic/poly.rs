@@ -1,31 +1,40 @@
 //! Exact multivariate polynomials with rational coefficients.
 //!
-//! A [`Poly`] is an element of Q[x_0, x_1, …]: a finite sum of terms c·M, c a nonzero rational
+//! A [`Poly`] is an element of Q\[x_0, x_1, …\]: a finite sum of terms c·M, c a nonzero rational
 //! and M = x_0^e_0·x_1^e_1·… a [`Monomial`]; variables are identified by their index. Terms are
 //! stored sorted in the lexicographic order with x_0 most significant and larger exponents first
 //! (see the `Ord` of [`Monomial`]). That order is a monomial order — a well-order with
 //! a < b ⇒ a·m < b·m — so the leading (first) term of a product is the product of the leading
-//! terms, and division by leading terms terminates. [`Poly::div_exact`] is that division, accepted
-//! only when it leaves no remainder; the quotient's degree in every variable is bounded by the
-//! difference of the operands' degrees, which bounds the work also when the division fails.
+//! terms, and division by leading terms terminates. [`Poly::div_exact`] is that division (with a
+//! heap of pending products, after Monagan and Pearce), accepted only when it leaves no
+//! remainder; the quotient's degree in every variable is at most the difference of the operands'
+//! degrees, which also bounds the work when the division fails.
 //!
-//! [`Poly::gcd`] is a true multivariate gcd over Q (equivalently, by Gauss's lemma, over Z up to
-//! a unit). Both arguments are made integer-primitive and their common monomial factor is split
-//! off. Variables occurring in only one argument cannot occur in the gcd, so the gcd is the gcd of
-//! that argument's coefficients with respect to those variables (recursively, in fewer variables).
-//! When both involve the same variables, for each variable x both are mapped to F_p[x]
-//! (p = 2^61 − 1) by substituting fixed pseudo-random residues for the other variables; if both
-//! keep their x-degree and their images are coprime, the gcd cannot involve x (the image of the gcd
-//! divides both images and keeps its degree), and again it is the gcd of the x-coefficients. Only
-//! otherwise are the polynomials viewed as univariate in x over Q[other variables]: their contents
-//! (gcds of the coefficients) are removed recursively, and the subresultant polynomial remainder
-//! sequence (Collins, Brown; Cohen, *A Course in Computational Algebraic Number Theory*, Alg. 3.3.1)
-//! yields the primitive part of the gcd. Every recursive call involves strictly fewer variables, so
-//! the computation terminates; the modular test only ever short-cuts to a case that is proved
-//! correct, never decides the answer by chance.
+//! [`Poly::gcd`] is a true multivariate gcd over Q (by Gauss's lemma: the gcd over Z of the
+//! integer-primitive parts, up to a unit). First the integer contents and the common monomial
+//! factor are split off. A variable occurring in only one argument cannot occur in the gcd, so the
+//! gcd is then the gcd of that argument's coefficients with respect to it, in fewer variables.
+//! For every remaining variable x both arguments are mapped to F_p\[x\] by substituting fixed
+//! pseudo-random residues for the other variables; when both keep their x-degree, the degree of
+//! the gcd of the images bounds deg_x of the gcd from above (the image of the gcd divides both
+//! images and keeps its degree). A bound 0 means the gcd is free of x, and it is the gcd of the
+//! x-coefficients; bounds equal to the degrees of one argument make that argument the candidate,
+//! tried by exact division. Otherwise Brown's dense modular algorithm is used: modulo primes
+//! p < 2^31 that do not divide the leading coefficients, the gcd in F_p\[x_1, …, x_k\] is computed
+//! recursively by evaluating the last variable at successive points, taking gcds in one variable
+//! fewer, and Newton-interpolating the images scaled by the gcd of the leading coefficients.
+//! Images whose leading monomial is larger than another's are unlucky and discarded, and every
+//! interpolated result is accepted only after trial division, so each modular gcd is exact. The
+//! images modulo several primes are combined by Chinese remaindering until the primitive part of
+//! the reconstruction divides both arguments over Q; as its leading monomial is that of the gcd
+//! modulo a prime, it then is the gcd. Unlucky points and primes are finitely many, and a budget
+//! on the number of evaluations hands the rare pathological case to the subresultant polynomial
+//! remainder sequence (Collins, Brown; Cohen, *A Course in Computational Algebraic Number
+//! Theory*, Alg. 3.3.1), which needs no luck. Every result is exact; randomness only affects speed.
 
 use std::cmp::Ordering;
-use std::collections::{BTreeMap, BTreeSet};
+use std::cmp::Reverse;
+use std::collections::{BTreeMap, BTreeSet, BinaryHeap};
 
 use num_bigint::BigInt;
 use num_integer::Integer;
@@ -49,6 +58,42 @@ fn mul_exp(a: u32, e: u32) -> u32 {
     match a.checked_mul(e) {
         Some(s) => s,
         None => panic!("monomial exponent overflows u32"),
+    }
+}
+
+/// `a * b`, skipping the gcd normalisation when both are integers.
+fn q_mul(a: &BigRational, b: &BigRational) -> BigRational {
+    if a.is_integer() && b.is_integer() {
+        BigRational::from_integer(a.numer() * b.numer())
+    } else {
+        a * b
+    }
+}
+
+/// `a + b` (or `a - b`), skipping the normalisation for integers.
+fn q_add(a: &BigRational, b: &BigRational, negate_b: bool) -> BigRational {
+    match (a.is_integer() && b.is_integer(), negate_b) {
+        (true, false) => BigRational::from_integer(a.numer() + b.numer()),
+        (true, true) => BigRational::from_integer(a.numer() - b.numer()),
+        (false, false) => a + b,
+        (false, true) => a - b,
+    }
+}
+
+/// `*a += b` (or `-=`), skipping the normalisation for integers.
+fn q_add_assign(a: &mut BigRational, b: &BigRational, negate_b: bool) {
+    if a.is_integer() && b.is_integer() {
+        let (mut n, _) = std::mem::replace(a, BigRational::zero()).into_raw();
+        if negate_b {
+            n -= b.numer();
+        } else {
+            n += b.numer();
+        }
+        *a = BigRational::from_integer(n);
+    } else if negate_b {
+        *a -= b;
+    } else {
+        *a += b;
     }
 }
 
@@ -109,7 +154,8 @@ impl Monomial {
     }
 
     /// Builds a monomial from arbitrary (variable, exponent) pairs: sorts them, adds the
-    /// exponents of repeated variables and drops zero exponents.
+    /// exponents of repeated variables and drops zero exponents. Precondition: the sums fit in
+    /// `u32` (overflow panics).
     pub fn from_pairs(pairs: impl IntoIterator<Item = (usize, u32)>) -> Self {
         let mut v: Vec<(usize, u32)> = pairs.into_iter().filter(|&(_, e)| e > 0).collect();
         v.sort_unstable_by_key(|&(var, _)| var);
@@ -147,7 +193,8 @@ impl Monomial {
         self.0.iter().fold(0u32, |s, &(_, e)| s.saturating_add(e))
     }
 
-    /// Product of two monomials. Precondition: the exponents of the product fit in `u32`.
+    /// Product of two monomials. Precondition: the exponents of the product fit in `u32`
+    /// (overflow panics).
     pub fn mul(&self, o: &Self) -> Self {
         if o.0.is_empty() {
             return self.clone();
@@ -277,8 +324,11 @@ impl Monomial {
 /// A polynomial with rational coefficients; no zero coefficients are stored.
 ///
 /// Terms are kept sorted by [`Monomial`] order (the leading term first) with distinct monomials,
-/// so structural equality is equality of polynomials. Operations that multiply monomials require
-/// that the resulting exponents fit in `u32`.
+/// so structural equality is equality of polynomials.
+///
+/// Precondition of every operation that multiplies monomials (`mul`, `pow`, `mul_monomial`,
+/// `from_terms` with repeated variables, …): the resulting exponents fit in `u32`; an overflow
+/// panics. Apart from that, no public method panics.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub struct Poly {
     /// Strictly increasing monomials, nonzero coefficients.
@@ -350,7 +400,7 @@ impl Poly {
         for (m, c) in v {
             if let Some(last) = out.last_mut() {
                 if last.0 == m {
-                    last.1 += c;
+                    q_add_assign(&mut last.1, &c, false);
                     continue;
                 }
             }
@@ -441,7 +491,7 @@ impl Poly {
                 let mut v = Vec::with_capacity(a.len() * b.len());
                 for (ma, ca) in a {
                     for (mb, cb) in b {
-                        v.push((ma.mul(mb), ca * cb));
+                        v.push((ma.mul(mb), q_mul(ca, cb)));
                     }
                 }
                 Poly::from_unsorted(v)
@@ -455,7 +505,7 @@ impl Poly {
             terms: self
                 .terms
                 .iter()
-                .map(|(tm, tc)| (tm.mul(m), tc * c))
+                .map(|(tm, tc)| (tm.mul(m), q_mul(tc, c)))
                 .collect(),
         }
     }
@@ -476,7 +526,11 @@ impl Poly {
             return self.clone();
         }
         Poly {
-            terms: self.terms.iter().map(|(m, t)| (m.clone(), t * c)).collect(),
+            terms: self
+                .terms
+                .iter()
+                .map(|(m, t)| (m.clone(), q_mul(t, c)))
+                .collect(),
         }
     }
 
@@ -568,12 +622,49 @@ impl Poly {
         for v in d.vars() {
             bound[v] -= d.degree_in(v);
         }
+        // Heap division (Monagan & Pearce): the heap holds the next product q_i * d_j of every
+        // quotient term, so the current leading term of self - q*d is found without ever
+        // forming the remainder.
         let lc_inv = lc.recip();
-        let rest = &d.terms[1..];
-        let mut r = self.terms.clone();
+        let dt = &d.terms;
         let mut q: Vec<Term> = Vec::new();
-        while let Some((rm, rc)) = r.first() {
-            let tm = rm.div(lm)?;
+        let mut heap: BinaryHeap<Reverse<(Monomial, usize, usize)>> = BinaryHeap::new();
+        let mut next = 0;
+        loop {
+            let mono = match (self.terms.get(next), heap.peek()) {
+                (None, None) => break,
+                (Some((m, _)), None) => m.clone(),
+                (None, Some(Reverse((m, _, _)))) => m.clone(),
+                (Some((m1, _)), Some(Reverse((m2, _, _)))) => {
+                    if m1 <= m2 {
+                        m1.clone()
+                    } else {
+                        m2.clone()
+                    }
+                }
+            };
+            let mut coef = BigRational::zero();
+            if let Some((m, c)) = self.terms.get(next) {
+                if *m == mono {
+                    q_add_assign(&mut coef, c, false);
+                    next += 1;
+                }
+            }
+            while let Some(Reverse((m, i, j))) = heap.peek() {
+                if *m != mono {
+                    break;
+                }
+                let (i, j) = (*i, *j);
+                heap.pop();
+                q_add_assign(&mut coef, &q_mul(&q[i].1, &dt[j].1), true);
+                if j + 1 < dt.len() {
+                    heap.push(Reverse((q[i].0.mul(&dt[j + 1].0), i, j + 1)));
+                }
+            }
+            if coef.is_zero() {
+                continue;
+            }
+            let tm = mono.div(lm)?;
             if tm
                 .0
                 .iter()
@@ -581,13 +672,10 @@ impl Poly {
             {
                 return None;
             }
-            let tc = rc * &lc_inv;
-            // r - tc*tm*d; the leading terms cancel exactly.
-            r.remove(0);
-            r = sub_scaled(r, rest, &tm, &tc);
-            q.push((tm, tc));
+            heap.push(Reverse((tm.mul(&dt[1].0), q.len(), 1)));
+            q.push((tm, q_mul(&coef, &lc_inv)));
         }
-        // Leading monomials of r strictly increase, hence so do the quotient's monomials.
+        // The current leading monomials strictly increase, hence so do the quotient's.
         Some(Poly { terms: q })
     }
 
@@ -834,11 +922,7 @@ fn merge(a: &[Term], b: &[Term], negate_b: bool) -> Vec<Term> {
                 j += 1;
             }
             Ordering::Equal => {
-                let c = if negate_b {
-                    &a[i].1 - &b[j].1
-                } else {
-                    &a[i].1 + &b[j].1
-                };
+                let c = q_add(&a[i].1, &b[j].1, negate_b);
                 if !c.is_zero() {
                     out.push((a[i].0.clone(), c));
                 }
@@ -852,33 +936,6 @@ fn merge(a: &[Term], b: &[Term], negate_b: bool) -> Vec<Term> {
         out.push((m.clone(), if negate_b { -c } else { c.clone() }));
     }
     out
-}
-
-/// `r - c*m*d` for sorted term lists `r`, `d`.
-fn sub_scaled(r: Vec<Term>, d: &[Term], m: &Monomial, c: &BigRational) -> Vec<Term> {
-    let mut out = Vec::with_capacity(r.len() + d.len());
-    let mut ri = r.into_iter().peekable();
-    let mut di = d.iter().map(|(dm, dc)| (dm.mul(m), dc * c)).peekable();
-    loop {
-        let ord = match (ri.peek(), di.peek()) {
-            (Some(x), Some(y)) => x.0.cmp(&y.0),
-            (Some(_), None) => Ordering::Less,
-            (None, Some(_)) => Ordering::Greater,
-            (None, None) => return out,
-        };
-        match ord {
-            Ordering::Less => out.extend(ri.next()),
-            Ordering::Greater => out.extend(di.next().map(|(mm, cc)| (mm, -cc))),
-            Ordering::Equal => {
-                if let (Some((mm, rc)), Some((_, cc))) = (ri.next(), di.next()) {
-                    let v = rc - cc;
-                    if !v.is_zero() {
-                        out.push((mm, v));
-                    }
-                }
-            }
-        }
-    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -924,14 +981,37 @@ fn gcd_core(a: &Poly, b: &Poly) -> Option<Poly> {
         list.extend(b.coefficients_wrt(&only_b));
         return gcd_many(list);
     }
+    let mut bounds: Vec<(usize, usize)> = Vec::with_capacity(va.len());
+    let probe = Probe::new(&va);
+    let values = probe.term_values(a).zip(probe.term_values(b));
     for &x in &va {
-        if coprime_image_in(a, b, x) {
+        let d = values
+            .as_ref()
+            .and_then(|(ta, tb)| probe.gcd_degree_bound((a, ta), (b, tb), x));
+        if d == Some(0) {
             // The gcd is free of x: it is the gcd of all x-coefficients.
             let mut list: Vec<Poly> = a.to_univariate(x);
             list.extend(b.to_univariate(x));
             return gcd_many(list);
         }
+        bounds.push((x, d.unwrap_or(usize::MAX)));
     }
+    // If the bounds equal the degrees of one argument, the gcd is probably that argument.
+    for (p, o) in [(a, b), (b, a)] {
+        if bounds.iter().all(|&(x, d)| d == p.degree_in(x) as usize) && o.div_exact(p).is_some() {
+            return Some(p.clone());
+        }
+    }
+    // The variable with the largest degree bound stays univariate (it is never evaluated).
+    let mut order: Vec<usize> = va.iter().copied().collect();
+    if let Some(&(base, _)) = bounds.iter().max_by_key(|&&(x, d)| (d, Reverse(x))) {
+        order.retain(|&v| v != base);
+        order.insert(0, base);
+    }
+    if let Some(g) = modular_gcd(a, b, &order) {
+        return Some(g);
+    }
+    // Fallback (never needed in practice): subresultant PRS in the variable of least degree.
     let x = va
         .iter()
         .copied()
@@ -951,6 +1031,7 @@ fn gcd_many(mut list: Vec<Poly>) -> Option<Poly> {
         return Some(Poly::one());
     }
     list.sort_by_key(Poly::len);
+    list.dedup();
     let mut g = list[0].primitive_pos();
     for p in &list[1..] {
         if g.is_constant() {
@@ -1056,106 +1137,872 @@ fn prem(a: &[Poly], b: &[Poly]) -> Vec<Poly> {
     r
 }
 
-/// The prime 2^61 − 1 used for the modular coprimality test.
-const P: u64 = (1 << 61) - 1;
+// ---------------------------------------------------------------------------------------------
+// Arithmetic modulo a prime p < 2^31 (products fit in u64).
 
-fn mulmod(a: u64, b: u64) -> u64 {
-    ((u128::from(a) * u128::from(b)) % u128::from(P)) as u64
-}
+/// The prime field F_p, p < 2^31.
+#[derive(Clone, Copy, Debug)]
+struct Zp(u64);
 
-fn powmod(mut b: u64, mut e: u64) -> u64 {
-    let mut r = 1;
-    while e > 0 {
-        if e & 1 == 1 {
-            r = mulmod(r, b);
+impl Zp {
+    fn add(self, a: u64, b: u64) -> u64 {
+        let s = a + b;
+        if s >= self.0 {
+            s - self.0
+        } else {
+            s
         }
-        b = mulmod(b, b);
-        e >>= 1;
     }
-    r
-}
-
-fn invmod(a: u64) -> u64 {
-    powmod(a, P - 2)
-}
-
-/// A rational reduced modulo `P`, `None` if `P` divides its denominator.
-fn coef_mod(c: &BigRational) -> Option<u64> {
-    let p = BigInt::from(P);
-    let n = c.numer().mod_floor(&p).to_u64()?;
-    let d = c.denom().mod_floor(&p).to_u64()?;
-    if d == 0 {
-        None
-    } else {
-        Some(mulmod(n, invmod(d)))
+    fn sub(self, a: u64, b: u64) -> u64 {
+        if a >= b {
+            a - b
+        } else {
+            a + self.0 - b
+        }
+    }
+    fn mul(self, a: u64, b: u64) -> u64 {
+        a * b % self.0
+    }
+    fn pow(self, mut b: u64, mut e: u64) -> u64 {
+        let mut r = 1 % self.0;
+        while e > 0 {
+            if e & 1 == 1 {
+                r = self.mul(r, b);
+            }
+            b = self.mul(b, b);
+            e >>= 1;
+        }
+        r
+    }
+    /// Inverse of a nonzero element (Fermat).
+    fn inv(self, a: u64) -> u64 {
+        self.pow(a, self.0 - 2)
+    }
+    /// An integer reduced into [0, p).
+    fn int(self, n: &BigInt) -> u64 {
+        let r = n % self.0;
+        match r.to_i64() {
+            Some(v) if v < 0 => (v + self.0 as i64) as u64,
+            Some(v) => v as u64,
+            None => 0,
+        }
+    }
+    /// A rational reduced modulo p, `None` if p divides its denominator.
+    fn rat(self, c: &BigRational) -> Option<u64> {
+        let d = self.int(c.denom());
+        if d == 0 {
+            None
+        } else {
+            Some(self.mul(self.int(c.numer()), self.inv(d)))
+        }
     }
 }
 
-/// Fixed pseudo-random nonzero residue for variable `v` (splitmix64).
-fn point(v: usize) -> u64 {
-    let mut z = (v as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
+/// Deterministic Miller–Rabin for n < 2^32 (bases 2, 7, 61).
+fn is_prime_u32(n: u64) -> bool {
+    if n < 2 {
+        return false;
+    }
+    for sp in [2u64, 3, 5, 7, 11, 13, 61] {
+        if Integer::is_multiple_of(&n, &sp) {
+            return n == sp;
+        }
+    }
+    let f = Zp(n);
+    // n - 1 = d * 2^s with d odd
+    let s = (n - 1).trailing_zeros();
+    let d = (n - 1) >> s;
+    'bases: for a in [2u64, 7, 61] {
+        let mut x = f.pow(a, d);
+        if x == 1 || x == n - 1 {
+            continue;
+        }
+        for _ in 1..s {
+            x = f.mul(x, x);
+            if x == n - 1 {
+                continue 'bases;
+            }
+        }
+        return false;
+    }
+    true
+}
+
+/// The primes below 2^31, descending.
+fn primes() -> impl Iterator<Item = u64> {
+    (1u64 << 20..1u64 << 31).rev().filter(|&n| is_prime_u32(n))
+}
+
+/// Dense univariate polynomials over F_p: coefficient of x^i at index i, no trailing zeros.
+fn u_trim(v: &mut Vec<u64>) {
+    while v.last() == Some(&0) {
+        v.pop();
+    }
+}
+
+fn u_eval(f: Zp, u: &[u64], x: u64) -> u64 {
+    u.iter().rev().fold(0, |acc, &c| f.add(f.mul(acc, x), c))
+}
+
+fn u_mul(f: Zp, a: &[u64], b: &[u64]) -> Vec<u64> {
+    if a.is_empty() || b.is_empty() {
+        return Vec::new();
+    }
+    let mut out = vec![0; a.len() + b.len() - 1];
+    for (i, &x) in a.iter().enumerate() {
+        if x != 0 {
+            for (j, &y) in b.iter().enumerate() {
+                out[i + j] = f.add(out[i + j], f.mul(x, y));
+            }
+        }
+    }
+    out
+}
+
+/// Quotient and remainder; `b` must be nonzero (trimmed).
+fn u_divmod(f: Zp, a: &[u64], b: &[u64]) -> (Vec<u64>, Vec<u64>) {
+    let mut r = a.to_vec();
+    u_trim(&mut r);
+    let Some(&lb) = b.last() else {
+        return (Vec::new(), r);
+    };
+    let n = b.len();
+    if r.len() < n {
+        return (Vec::new(), r);
+    }
+    let inv = f.inv(lb);
+    let mut q = vec![0; r.len() - n + 1];
+    while r.len() >= n {
+        let Some(&lr) = r.last() else { break };
+        let t = f.mul(lr, inv);
+        let shift = r.len() - n;
+        q[shift] = t;
+        for (j, &bj) in b.iter().enumerate() {
+            r[shift + j] = f.sub(r[shift + j], f.mul(t, bj));
+        }
+        r.pop();
+        u_trim(&mut r);
+    }
+    (q, r)
+}
+
+/// Monic gcd (empty for gcd(0, 0)).
+fn u_gcd(f: Zp, mut a: Vec<u64>, mut b: Vec<u64>) -> Vec<u64> {
+    u_trim(&mut a);
+    u_trim(&mut b);
+    while let Some(&lb) = b.last() {
+        // a <- a mod b, in place
+        let inv = f.inv(lb);
+        let n = b.len();
+        while a.len() >= n {
+            let Some(&la) = a.last() else { break };
+            let t = f.mul(la, inv);
+            let shift = a.len() - n;
+            for (j, &bj) in b[..n - 1].iter().enumerate() {
+                a[shift + j] = f.sub(a[shift + j], f.mul(t, bj));
+            }
+            a.pop();
+            u_trim(&mut a);
+        }
+        std::mem::swap(&mut a, &mut b);
+    }
+    match a.last() {
+        Some(&l) => {
+            let inv = f.inv(l);
+            a.iter().map(|&c| f.mul(c, inv)).collect()
+        }
+        None => a,
+    }
+}
+
+/// A sparse polynomial over F_p in `k` variables: terms sorted by exponent vector, lexicographic
+/// descending (variable 0 most significant), nonzero coefficients; exponents stored flat.
+#[derive(Clone, Debug, PartialEq)]
+struct MP {
+    k: usize,
+    e: Vec<u32>,
+    c: Vec<u64>,
+}
+
+impl MP {
+    fn new(k: usize) -> Self {
+        MP {
+            k,
+            e: Vec::new(),
+            c: Vec::new(),
+        }
+    }
+    fn len(&self) -> usize {
+        self.c.len()
+    }
+    fn is_zero(&self) -> bool {
+        self.c.is_empty()
+    }
+    fn exps(&self, i: usize) -> &[u32] {
+        &self.e[i * self.k..(i + 1) * self.k]
+    }
+    fn prefix(&self, i: usize) -> &[u32] {
+        &self.e[i * self.k..(i + 1) * self.k - 1]
+    }
+    fn last_exp(&self, i: usize) -> usize {
+        self.e[(i + 1) * self.k - 1] as usize
+    }
+    fn push(&mut self, e: &[u32], c: u64) {
+        self.e.extend_from_slice(e);
+        self.c.push(c);
+    }
+    /// Leading exponent vector (empty slice for zero).
+    fn lm(&self) -> &[u32] {
+        if self.is_zero() {
+            &[]
+        } else {
+            self.exps(0)
+        }
+    }
+    /// Whether the polynomial is a constant (or zero).
+    fn is_const(&self) -> bool {
+        self.is_zero() || (self.len() == 1 && self.exps(0).iter().all(|&x| x == 0))
+    }
+    /// Ranges of terms sharing all exponents but the last (k ≥ 1).
+    fn groups(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        let n = self.len();
+        let mut s = 0;
+        std::iter::from_fn(move || {
+            if s >= n {
+                return None;
+            }
+            let mut t = s + 1;
+            while t < n && self.prefix(t) == self.prefix(s) {
+                t += 1;
+            }
+            let r = (s, t);
+            s = t;
+            Some(r)
+        })
+    }
+    /// The coefficient (in F_p\[last variable\]) of one group.
+    fn uni(&self, (s, t): (usize, usize)) -> Vec<u64> {
+        let mut v = vec![0; self.last_exp(s) + 1];
+        for i in s..t {
+            v[self.last_exp(i)] = self.c[i];
+        }
+        v
+    }
+    /// Appends the terms `prefix * x_last^i * u[i]`.
+    fn push_group(&mut self, prefix: &[u32], u: &[u64]) {
+        for (i, &c) in u.iter().enumerate().rev() {
+            if c != 0 {
+                self.e.extend_from_slice(prefix);
+                self.e.push(u32::try_from(i).unwrap_or(u32::MAX));
+                self.c.push(c);
+            }
+        }
+    }
+    /// Applies `g` to the coefficient of every group.
+    fn map_groups(&self, mut g: impl FnMut(Vec<u64>) -> Option<Vec<u64>>) -> Option<MP> {
+        let mut out = MP::new(self.k);
+        for r in self.groups() {
+            let u = g(self.uni(r))?;
+            out.push_group(self.prefix(r.0), &u);
+        }
+        Some(out)
+    }
+    /// Content as a polynomial in the other variables with coefficients in F_p\[last variable\].
+    fn content_last(&self, f: Zp) -> Vec<u64> {
+        // A group consisting of one term with last exponent 0 is a nonzero constant.
+        if self
+            .groups()
+            .any(|(s, t)| t == s + 1 && self.last_exp(s) == 0)
+        {
+            return vec![1];
+        }
+        let mut g: Vec<u64> = Vec::new();
+        for r in self.groups() {
+            g = u_gcd(f, g, self.uni(r));
+            if g.len() == 1 {
+                break;
+            }
+        }
+        g
+    }
+    fn div_content(&self, f: Zp, c: &[u64]) -> Option<MP> {
+        if c.len() == 1 && c[0] == 1 {
+            return Some(self.clone());
+        }
+        self.map_groups(|u| {
+            let (q, r) = u_divmod(f, &u, c);
+            r.is_empty().then_some(q)
+        })
+    }
+    fn mul_content(&self, f: Zp, c: &[u64]) -> MP {
+        let mut out = MP::new(self.k);
+        for r in self.groups() {
+            out.push_group(self.prefix(r.0), &u_mul(f, &self.uni(r), c));
+        }
+        out
+    }
+    /// Leading coefficient in F_p\[last variable\].
+    fn lc_last(&self) -> Vec<u64> {
+        match self.groups().next() {
+            Some(r) => self.uni(r),
+            None => Vec::new(),
+        }
+    }
+    fn deg_last(&self) -> usize {
+        (0..self.len()).map(|i| self.last_exp(i)).max().unwrap_or(0)
+    }
+    /// Substitutes `x` for the last variable.
+    fn eval_last(&self, f: Zp, x: u64) -> MP {
+        let mut pw = vec![1 % f.0];
+        for _ in 0..self.deg_last() {
+            let l = pw[pw.len() - 1];
+            pw.push(f.mul(l, x));
+        }
+        let mut out = MP::new(self.k - 1);
+        for (s, t) in self.groups() {
+            let v = (s..t).fold(0, |acc, i| {
+                f.add(acc, f.mul(self.c[i], pw[self.last_exp(i)]))
+            });
+            if v != 0 {
+                out.push(self.prefix(s), v);
+            }
+        }
+        out
+    }
+    fn scale(&self, f: Zp, s: u64) -> MP {
+        MP {
+            k: self.k,
+            e: self.e.clone(),
+            c: self.c.iter().map(|&c| f.mul(c, s)).collect(),
+        }
+    }
+    fn monic(&self, f: Zp) -> MP {
+        match self.c.first() {
+            Some(&l) => self.scale(f, f.inv(l)),
+            None => self.clone(),
+        }
+    }
+    /// Maximum exponent of each variable.
+    fn degrees(&self) -> Vec<u32> {
+        let mut d = vec![0; self.k];
+        for i in 0..self.len() {
+            for (j, &x) in self.exps(i).iter().enumerate() {
+                d[j] = d[j].max(x);
+            }
+        }
+        d
+    }
+    /// Whether `d` divides `self` exactly.
+    fn divisible_by(&self, f: Zp, d: &MP) -> bool {
+        if d.is_zero() {
+            return false;
+        }
+        if self.is_zero() {
+            return true;
+        }
+        let k = self.k;
+        let (da, dd) = (self.degrees(), d.degrees());
+        if da.iter().zip(&dd).any(|(a, b)| a < b) {
+            return false;
+        }
+        let bound: Vec<u32> = da.iter().zip(&dd).map(|(a, b)| a - b).collect();
+        // Exponent vectors packed into u64 keys, variable 0 most significant: every product
+        // q_i * d_j stays within the degree box of `self`, so fields never overflow and integer
+        // order is the lexicographic order.
+        let bits: Vec<u32> = da.iter().map(|&x| u32::BITS - x.leading_zeros()).collect();
+        if bits.iter().sum::<u32>() > 64 {
+            return self.divisible_by_unpacked(f, d, &bound);
+        }
+        let pack = |e: &[u32]| -> u64 {
+            e.iter()
+                .zip(&bits)
+                .fold(0u64, |acc, (&x, &b)| (acc << b) | u64::from(x))
+        };
+        let fields = |key: u64| -> Vec<u32> {
+            let mut out = vec![0u32; k];
+            let mut key = key;
+            for j in (0..k).rev() {
+                out[j] = (key & ((1u64 << bits[j]) - 1)) as u32;
+                key = key.checked_shr(bits[j]).unwrap_or(0);
+            }
+            out
+        };
+        let ak: Vec<u64> = (0..self.len()).map(|i| pack(self.exps(i))).collect();
+        let dk: Vec<u64> = (0..d.len()).map(|i| pack(d.exps(i))).collect();
+        let lm = d.exps(0);
+        let lc_inv = f.inv(d.c[0]);
+        let mut q: Vec<(u64, u64)> = Vec::new();
+        let mut heap: BinaryHeap<(u64, usize, usize)> = BinaryHeap::new();
+        let mut next = 0;
+        loop {
+            let key = match (ak.get(next), heap.peek()) {
+                (None, None) => return true,
+                (Some(&x), None) => x,
+                (None, Some(&(y, _, _))) => y,
+                (Some(&x), Some(&(y, _, _))) => x.max(y),
+            };
+            let mut coef = 0;
+            if ak.get(next) == Some(&key) {
+                coef = self.c[next];
+                next += 1;
+            }
+            while let Some(&(y, i, j)) = heap.peek() {
+                if y != key {
+                    break;
+                }
+                heap.pop();
+                coef = f.sub(coef, f.mul(q[i].1, d.c[j]));
+                if j + 1 < d.len() {
+                    heap.push((q[i].0 + dk[j + 1], i, j + 1));
+                }
+            }
+            if coef == 0 {
+                continue;
+            }
+            let e = fields(key);
+            for j in 0..k {
+                if e[j] < lm[j] || e[j] - lm[j] > bound[j] {
+                    return false;
+                }
+            }
+            let t = key - dk[0];
+            if d.len() > 1 {
+                heap.push((t + dk[1], q.len(), 1));
+            }
+            q.push((t, f.mul(coef, lc_inv)));
+        }
+    }
+
+    /// [`MP::divisible_by`] for exponent vectors too wide to pack.
+    fn divisible_by_unpacked(&self, f: Zp, d: &MP, bound: &[u32]) -> bool {
+        let k = self.k;
+        let lc_inv = f.inv(d.c[0]);
+        let mut r = self.clone();
+        let mut t = vec![0u32; k];
+        let mut buf = vec![0u32; k];
+        while !r.is_zero() {
+            for j in 0..k {
+                let (x, y) = (r.e[j], d.e[j]);
+                if x < y || x - y > bound[j] {
+                    return false;
+                }
+                t[j] = x - y;
+            }
+            let tc = f.mul(r.c[0], lc_inv);
+            // r <- r - tc * x^t * d, whose leading terms cancel.
+            let mut out = MP::new(k);
+            let (mut i, mut j) = (1, 1);
+            while i < r.len() || j < d.len() {
+                if j < d.len() {
+                    for (x, b) in buf.iter_mut().enumerate() {
+                        *b = d.e[j * k + x] + t[x];
+                    }
+                }
+                let ord = if j >= d.len() {
+                    Ordering::Greater
+                } else if i >= r.len() {
+                    Ordering::Less
+                } else {
+                    r.exps(i).cmp(&buf[..])
+                };
+                match ord {
+                    Ordering::Greater => {
+                        out.push(r.exps(i), r.c[i]);
+                        i += 1;
+                    }
+                    Ordering::Less => {
+                        out.push(&buf, f.sub(0, f.mul(tc, d.c[j])));
+                        j += 1;
+                    }
+                    Ordering::Equal => {
+                        let v = f.sub(r.c[i], f.mul(tc, d.c[j]));
+                        if v != 0 {
+                            out.push(&buf, v);
+                        }
+                        i += 1;
+                        j += 1;
+                    }
+                }
+            }
+            r = out;
+        }
+        true
+    }
+}
+
+/// Newton interpolation step for polynomials in the prefix variables with coefficients in
+/// F_p\[x\]: `h` (sorted descending by prefix) is replaced by the polynomial that agrees with it at
+/// the roots of `q` and takes the value `s * img` at `x = alpha` (q(alpha) ≠ 0). Returns whether
+/// anything changed.
+fn newton_update(
+    f: Zp,
+    h: &mut Vec<(Vec<u32>, Vec<u64>)>,
+    q: &[u64],
+    alpha: u64,
+    img: &MP,
+    s: u64,
+) -> bool {
+    let qinv = f.inv(u_eval(f, q, alpha));
+    let mut changed = false;
+    let mut fix = |u: &mut Vec<u64>, v: u64| {
+        let d = f.mul(f.sub(v, u_eval(f, u, alpha)), qinv);
+        if d != 0 {
+            changed = true;
+            if u.len() < q.len() {
+                u.resize(q.len(), 0);
+            }
+            for (x, &qi) in u.iter_mut().zip(q) {
+                *x = f.add(*x, f.mul(d, qi));
+            }
+            u_trim(u);
+        }
+    };
+    let old = std::mem::take(h);
+    let mut it = old.into_iter().peekable();
+    let mut j = 0;
+    loop {
+        let ord = match (it.peek(), j < img.len()) {
+            (Some((p, _)), true) => p.as_slice().cmp(img.exps(j)),
+            (Some(_), false) => Ordering::Greater,
+            (None, true) => Ordering::Less,
+            (None, false) => break,
+        };
+        match ord {
+            Ordering::Greater => {
+                if let Some((p, mut u)) = it.next() {
+                    fix(&mut u, 0);
+                    if !u.is_empty() {
+                        h.push((p, u));
+                    }
+                }
+            }
+            Ordering::Less => {
+                let mut u = Vec::new();
+                fix(&mut u, f.mul(s, img.c[j]));
+                h.push((img.exps(j).to_vec(), u));
+                j += 1;
+            }
+            Ordering::Equal => {
+                if let Some((p, mut u)) = it.next() {
+                    fix(&mut u, f.mul(s, img.c[j]));
+                    if !u.is_empty() {
+                        h.push((p, u));
+                    }
+                }
+                j += 1;
+            }
+        }
+    }
+    changed
+}
+
+/// Multiplier for deriving evaluation-point offsets.
+fn mix(a: u64, b: u64) -> u64 {
+    let mut z = a.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ b.wrapping_add(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^= z >> 31;
-    z % (P - 2) + 2
+    z ^ (z >> 31)
 }
 
-/// Image of `a` in F_P[x] with the other variables replaced by [`point`]s.
-fn image(a: &Poly, x: usize) -> Option<Vec<u64>> {
-    let mut v = vec![0u64; a.degree_in(x) as usize + 1];
-    for (m, c) in &a.terms {
-        let mut t = coef_mod(c)?;
-        let mut ex = 0usize;
-        for &(var, e) in &m.0 {
-            if var == x {
-                ex = e as usize;
-            } else {
-                t = mulmod(t, powmod(point(var), u64::from(e)));
+/// Monic gcd over F_p by Brown's dense evaluation/interpolation scheme, recursive in the
+/// variables (the last one is evaluated). Every result is verified by trial division, so it is
+/// the true gcd; `None` only when the evaluation budget runs out.
+fn pgcd(f: Zp, a: &MP, b: &MP, salt: u64, budget: &mut u64) -> Option<MP> {
+    if a.is_zero() {
+        return Some(b.monic(f));
+    }
+    if b.is_zero() {
+        return Some(a.monic(f));
+    }
+    let k = a.k;
+    if a.is_const() || b.is_const() {
+        let mut one = MP::new(k);
+        one.push(&vec![0; k], 1);
+        return Some(one);
+    }
+    if k == 1 {
+        let g = u_gcd(f, a.uni((0, a.len())), b.uni((0, b.len())));
+        let mut out = MP::new(1);
+        out.push_group(&[], &g);
+        return Some(out);
+    }
+    let ca = a.content_last(f);
+    let cb = b.content_last(f);
+    let a1 = a.div_content(f, &ca)?;
+    let b1 = b.div_content(f, &cb)?;
+    let c = u_gcd(f, ca, cb);
+    let content_only = |c: &[u64]| {
+        let mut out = MP::new(k);
+        out.push_group(&vec![0; k - 1], c);
+        out
+    };
+    let prefix_free = |p: &MP| p.prefix(0).iter().all(|&x| x == 0);
+    if prefix_free(&a1) || prefix_free(&b1) {
+        return Some(content_only(&c));
+    }
+    let la = a1.lc_last();
+    let lb = b1.lc_last();
+    let gamma = u_gcd(f, la.clone(), lb.clone());
+    let max_deg = a1.deg_last().min(b1.deg_last()) + gamma.len() - 1;
+    let mut lm: Option<Vec<u32>> = None;
+    let mut h: Vec<(Vec<u32>, Vec<u64>)> = Vec::new();
+    let mut q: Vec<u64> = vec![1];
+    let mut npts = 0usize;
+    let mut alpha = mix(salt, k as u64) % f.0;
+    loop {
+        *budget = budget.checked_sub(1)?;
+        alpha = (alpha + 1) % f.0;
+        let ga_at = u_eval(f, &gamma, alpha);
+        if ga_at == 0 || u_eval(f, &la, alpha) == 0 || u_eval(f, &lb, alpha) == 0 {
+            continue;
+        }
+        let img = pgcd(
+            f,
+            &a1.eval_last(f, alpha),
+            &b1.eval_last(f, alpha),
+            mix(salt, alpha),
+            budget,
+        )?;
+        if img.is_const() {
+            return Some(content_only(&c));
+        }
+        match lm.as_deref().map(|l| img.lm().cmp(l)) {
+            Some(Ordering::Greater) => continue,
+            Some(Ordering::Equal) => {}
+            None | Some(Ordering::Less) => {
+                lm = Some(img.lm().to_vec());
+                h.clear();
+                q = vec![1];
+                npts = 0;
             }
         }
-        v[ex] = (v[ex] + t) % P;
-    }
-    Some(v)
-}
-
-/// True if the images of `a` and `b` in F_P[x] keep their degrees in `x` and are coprime, which
-/// proves that gcd(a, b) does not involve `x`. False means "don't know".
-fn coprime_image_in(a: &Poly, b: &Poly, x: usize) -> bool {
-    let (Some(ia), Some(ib)) = (image(a, x), image(b, x)) else {
-        return false;
-    };
-    if ia.last() == Some(&0) || ib.last() == Some(&0) {
-        return false;
-    }
-    gcd_mod_degree(ia, ib) == Some(0)
-}
-
-/// Degree of the gcd of two nonzero polynomials over F_P (`None` if both are zero).
-fn gcd_mod_degree(mut a: Vec<u64>, mut b: Vec<u64>) -> Option<usize> {
-    let trim = |v: &mut Vec<u64>| {
-        while v.last() == Some(&0) {
-            v.pop();
-        }
-    };
-    trim(&mut a);
-    trim(&mut b);
-    if a.len() < b.len() {
-        std::mem::swap(&mut a, &mut b);
-    }
-    while let Some(&lb) = b.last() {
-        let inv = invmod(lb);
-        while a.len() >= b.len() {
-            let Some(&la) = a.last() else { break };
-            let q = mulmod(la, inv);
-            let shift = a.len() - b.len();
-            for (j, &bj) in b.iter().enumerate() {
-                a[j + shift] = (a[j + shift] + P - mulmod(q, bj)) % P;
+        let changed = newton_update(f, &mut h, &q, alpha, &img, ga_at);
+        q = u_mul(f, &q, &[f.sub(0, alpha), 1]);
+        npts += 1;
+        if !changed || npts > max_deg {
+            let mut cand = MP::new(k);
+            for (p, u) in &h {
+                cand.push_group(p, u);
             }
-            trim(&mut a);
+            let cc = cand.content_last(f);
+            let cand = cand.div_content(f, &cc)?;
+            if a1.divisible_by(f, &cand) && b1.divisible_by(f, &cand) {
+                return Some(cand.mul_content(f, &c).monic(f));
+            }
         }
-        std::mem::swap(&mut a, &mut b);
     }
-    a.len().checked_sub(1)
+}
+
+/// Integer polynomial in local variables: exponent vectors (descending) and coefficients.
+type IntLocal = Vec<(Vec<u32>, BigInt)>;
+
+/// `p` (integer coefficients) with variable `order[i]` as local variable `i`, sorted descending.
+fn to_local(p: &Poly, order: &[usize]) -> Option<IntLocal> {
+    let mut out: IntLocal = Vec::with_capacity(p.len());
+    for (m, c) in &p.terms {
+        if !c.is_integer() {
+            return None;
+        }
+        let mut e = vec![0u32; order.len()];
+        for &(v, x) in &m.0 {
+            let i = order.iter().position(|&o| o == v)?;
+            e[i] = x;
+        }
+        out.push((e, c.numer().clone()));
+    }
+    out.sort_unstable_by(|a, b| b.0.cmp(&a.0));
+    Some(out)
+}
+
+fn reduce_local(f: Zp, p: &IntLocal) -> MP {
+    let k = p.first().map_or(0, |t| t.0.len());
+    let mut out = MP::new(k);
+    for (e, c) in p {
+        let v = f.int(c);
+        if v != 0 {
+            out.push(e, v);
+        }
+    }
+    out
+}
+
+/// Evaluation budget of one modular gcd (a guard; practical inputs use far fewer).
+const BUDGET: u64 = 1 << 22;
+
+/// Brown's modular gcd of integer-primitive `a`, `b` with positive leading coefficients, in the
+/// variables `order` (local order; the last is evaluated first): images modulo primes are
+/// combined by Chinese remaindering, scaled by the gcd of the leading coefficients, until the
+/// primitive part of the reconstruction divides both. `None` if the budget runs out.
+fn modular_gcd(a: &Poly, b: &Poly, order: &[usize]) -> Option<Poly> {
+    let ia = to_local(a, order)?;
+    let ib = to_local(b, order)?;
+    let gamma = ia.first()?.1.gcd(&ib.first()?.1);
+    let mut budget = BUDGET;
+    // Accumulated residues modulo `m`, with the leading exponent vector of the images.
+    let mut acc: Vec<(Vec<u32>, BigInt)> = Vec::new();
+    let mut acc_lm: Option<Vec<u32>> = None;
+    let mut m = BigInt::one();
+    let mut last_failed: Option<Poly> = None;
+    for p in primes().take(200) {
+        let f = Zp(p);
+        if f.int(&ia[0].1) == 0 || f.int(&ib[0].1) == 0 {
+            continue;
+        }
+        let g = pgcd(
+            f,
+            &reduce_local(f, &ia),
+            &reduce_local(f, &ib),
+            p,
+            &mut budget,
+        )?;
+        if g.is_const() {
+            return Some(Poly::one());
+        }
+        let g = g.scale(f, f.int(&gamma));
+        match acc_lm.as_deref().map(|l| g.lm().cmp(l)) {
+            Some(Ordering::Greater) => continue,
+            Some(Ordering::Equal) => {
+                // CRT: x = r + m * ((v - r) * m^-1 mod p).
+                let minv = f.inv(f.int(&m));
+                let old = std::mem::take(&mut acc);
+                let mut it = old.into_iter().peekable();
+                let mut j = 0;
+                let mut combine = |e: Vec<u32>, r: BigInt, v: u64| {
+                    let t = f.mul(f.sub(v, f.int(&r)), minv);
+                    let x = r + &m * BigInt::from(t);
+                    if !x.is_zero() {
+                        acc.push((e, x));
+                    }
+                };
+                loop {
+                    let ord = match (it.peek(), j < g.len()) {
+                        (Some((e, _)), true) => e.as_slice().cmp(g.exps(j)),
+                        (Some(_), false) => Ordering::Greater,
+                        (None, true) => Ordering::Less,
+                        (None, false) => break,
+                    };
+                    match ord {
+                        Ordering::Greater => {
+                            if let Some((e, r)) = it.next() {
+                                combine(e, r, 0);
+                            }
+                        }
+                        Ordering::Less => {
+                            combine(g.exps(j).to_vec(), BigInt::zero(), g.c[j]);
+                            j += 1;
+                        }
+                        Ordering::Equal => {
+                            if let Some((e, r)) = it.next() {
+                                combine(e, r, g.c[j]);
+                            }
+                            j += 1;
+                        }
+                    }
+                }
+                m *= BigInt::from(p);
+            }
+            None | Some(Ordering::Less) => {
+                acc_lm = Some(g.lm().to_vec());
+                acc = (0..g.len())
+                    .map(|i| (g.exps(i).to_vec(), BigInt::from(g.c[i])))
+                    .collect();
+                m = BigInt::from(p);
+            }
+        }
+        // Symmetric reconstruction and trial division over Q.
+        let half = &m >> 1u32;
+        let terms = acc.iter().map(|(e, r)| {
+            let v = if r > &half { r - &m } else { r.clone() };
+            let mono = Monomial::from_pairs(order.iter().copied().zip(e.iter().copied()));
+            (mono, BigRational::from_integer(v))
+        });
+        let cand = Poly::from_terms(terms).primitive_pos();
+        if last_failed.as_ref() == Some(&cand) {
+            continue;
+        }
+        if a.div_exact(&cand).is_some() && b.div_exact(&cand).is_some() {
+            return Some(cand);
+        }
+        last_failed = Some(cand);
+    }
+    None
+}
+
+/// The prime used by the coprimality probe.
+const PROBE_PRIME: u64 = (1 << 31) - 1;
+
+/// Fixed pseudo-random nonzero residue for variable `v`.
+fn point(v: usize) -> u64 {
+    mix(v as u64, 0x5EED) % (PROBE_PRIME - 2) + 2
+}
+
+/// Images of polynomials in F_p\[x\], for each variable x, with the other variables replaced by
+/// fixed pseudo-random [`point`]s: the value of every term at the full point is computed once,
+/// and the image in x divides x's own factor back out.
+struct Probe {
+    f: Zp,
+    /// point value and its inverse for each variable (dense by index; zero where unused)
+    pts: Vec<(u64, u64)>,
+}
+
+impl Probe {
+    fn new(vars: &BTreeSet<usize>) -> Self {
+        let f = Zp(PROBE_PRIME);
+        let mut pts = vec![(0, 0); vars.last().map_or(0, |&v| v + 1)];
+        for &v in vars {
+            let x = point(v);
+            pts[v] = (x, f.inv(x));
+        }
+        Probe { f, pts }
+    }
+
+    /// Value of every term of `a` at the full point, `None` if a denominator vanishes mod p.
+    fn term_values(&self, a: &Poly) -> Option<Vec<u64>> {
+        let f = self.f;
+        a.terms
+            .iter()
+            .map(|(m, c)| {
+                let mut t = if c.is_integer() {
+                    f.int(c.numer())
+                } else {
+                    f.rat(c)?
+                };
+                for &(v, e) in &m.0 {
+                    t = f.mul(t, f.pow(self.pts[v].0, u64::from(e)));
+                }
+                Some(t)
+            })
+            .collect()
+    }
+
+    /// Image of `a` in F_p\[x\] from its term values.
+    fn image(&self, a: &Poly, values: &[u64], x: usize) -> Vec<u64> {
+        let f = self.f;
+        let deg = a.degree_in(x) as usize;
+        let inv = self.pts[x].1;
+        let mut inv_pows = vec![1u64; deg + 1];
+        for i in 1..=deg {
+            inv_pows[i] = f.mul(inv_pows[i - 1], inv);
+        }
+        let mut v = vec![0u64; deg + 1];
+        for ((m, _), &t) in a.terms.iter().zip(values) {
+            let e = m.exponent(x) as usize;
+            v[e] = f.add(v[e], f.mul(t, inv_pows[e]));
+        }
+        v
+    }
+
+    /// An upper bound for deg_x gcd(a, b): the degree of the gcd of the images in F_p\[x\] when
+    /// both keep their degree in `x` (the image of the gcd divides both images and keeps its
+    /// degree); `None` if an image loses degree.
+    fn gcd_degree_bound(&self, a: (&Poly, &[u64]), b: (&Poly, &[u64]), x: usize) -> Option<usize> {
+        let ia = self.image(a.0, a.1, x);
+        let ib = self.image(b.0, b.1, x);
+        if ia.last() == Some(&0) || ib.last() == Some(&0) {
+            return None;
+        }
+        u_gcd(self.f, ia, ib).len().checked_sub(1)
+    }
 }
 
 #[cfg(test)]
@@ -1535,11 +2382,138 @@ mod tests {
     }
 
     #[test]
-    fn modular_degree() {
-        // (x+1)(x+2) and (x+1)(x+3) over F_p: gcd degree 1
-        let to = |v: &[i64]| v.iter().map(|&t| t.rem_euclid(P as i64) as u64).collect();
-        assert_eq!(gcd_mod_degree(to(&[2, 3, 1]), to(&[3, 4, 1])), Some(1));
-        assert_eq!(gcd_mod_degree(to(&[1, 1]), to(&[2, 1])), Some(0));
-        assert_eq!(gcd_mod_degree(to(&[0, 0]), to(&[0])), None);
+    fn modular_and_prs_agree() {
+        // Two independent algorithms on the same prepared inputs.
+        let mut rng = Lcg(4242);
+        for round in 0..80 {
+            let nvars = 2 + round % 3;
+            let g = rand_nonconst(&mut rng, nvars, 3, 3, 5);
+            let a = rand_nonconst(&mut rng, nvars, 3, 4, 5)
+                .mul(&g)
+                .primitive_pos();
+            let b = rand_nonconst(&mut rng, nvars, 3, 4, 5)
+                .mul(&g)
+                .primitive_pos();
+            let vars: Vec<usize> = a.vars().union(&b.vars()).copied().collect();
+            let Some(&x) = a.vars().intersection(&b.vars()).next() else {
+                continue;
+            };
+            let m = modular_gcd(&a, &b, &vars);
+            let p = prs_gcd(&a, &b, x);
+            assert!(m.is_some() && p.is_some());
+            assert_eq!(m, p, "round {round}");
+            let mut rev = vars.clone();
+            rev.reverse();
+            assert_eq!(
+                modular_gcd(&a, &b, &rev),
+                p,
+                "reversed order, round {round}"
+            );
+        }
+    }
+
+    #[test]
+    fn gcd_large_coefficients() {
+        // Coefficients beyond 2^31 need several primes and Chinese remaindering.
+        let big = |s: &str| Poly::constant(BigRational::from_integer(s.parse().expect("int")));
+        let g = x(0)
+            .mul(&big("1000000000039"))
+            .add(&x(1).mul(&x(2)).mul(&big("-98765432123456789")))
+            .add(&big("7000000000000000000000001"));
+        let a = x(0).pow(2).add(&x(1).scale(&q(3))).add(&c(1));
+        let b = x(1).mul(&x(2)).sub(&x(0).scale(&q(5))).add(&c(2));
+        let got = check_gcd(&a.mul(&g), &b.mul(&g));
+        assert_eq!(got, g.monic());
+        let got = check_gcd(&a.mul(&g).pow(2), &b.mul(&g));
+        assert_eq!(got, g.monic());
+    }
+
+    #[test]
+    fn gcd_shared_leading_coefficients() {
+        // a = (y+1)(z-2) x^2 + ..., with the gcd's leading coefficient (y+1) shared.
+        let (xx, y, z) = (x(0), x(1), x(2));
+        let g = y.add(&c(1)).mul(&xx).add(&z.mul(&y)).add(&c(3));
+        let a = z.sub(&c(2)).mul(&xx).add(&y.pow(2)).add(&c(1));
+        let b = z.sub(&c(2)).mul(&y.add(&c(1))).mul(&xx).add(&z);
+        let got = check_gcd(&a.mul(&g), &b.mul(&g));
+        assert_eq!(got, g.monic());
+        // content in the last variable on both sides: (z^2 + 1) g a and (z^2 + 1) g b
+        let cz = z.pow(2).add(&c(1));
+        let got = check_gcd(&a.mul(&g).mul(&cz), &b.mul(&g).mul(&cz));
+        assert_eq!(got, g.mul(&cz).monic());
+        // repeated factors
+        let got = check_gcd(&a.mul(&g.pow(3)), &b.mul(&g.pow(2)));
+        assert_eq!(got, g.pow(2).monic());
+    }
+
+    #[test]
+    fn modular_division_paths_agree() {
+        // Packed and unpacked trial division over F_p on random products and perturbations.
+        let f = Zp(PROBE_PRIME);
+        let mut rng = Lcg(77);
+        let order = [0usize, 1, 2];
+        for _ in 0..100 {
+            let d = rand_nonconst(&mut rng, 3, 3, 3, 5).primitive_pos();
+            let qt = rand_nonconst(&mut rng, 3, 3, 4, 5);
+            let prod = qt.mul(&d).primitive_pos();
+            let other = prod.add(&rand_poly(&mut rng, 3, 2, 1, 3)).primitive_pos();
+            let (Some(ld), Some(lp), Some(lo)) = (
+                to_local(&d, &order),
+                to_local(&prod, &order),
+                to_local(&other, &order),
+            ) else {
+                continue;
+            };
+            let (md, mp, mo) = (
+                reduce_local(f, &ld),
+                reduce_local(f, &lp),
+                reduce_local(f, &lo),
+            );
+            let bound = |a: &MP| -> Vec<u32> {
+                a.degrees()
+                    .iter()
+                    .zip(md.degrees())
+                    .map(|(x, y)| x.saturating_sub(y))
+                    .collect()
+            };
+            assert!(mp.divisible_by(f, &md));
+            assert!(mp.divisible_by_unpacked(f, &md, &bound(&mp)));
+            let want = other.div_exact(&d).is_some();
+            let deg_ok = mo.degrees().iter().zip(md.degrees()).all(|(x, y)| *x >= y);
+            assert_eq!(mo.divisible_by(f, &md), want);
+            if deg_ok {
+                assert_eq!(mo.divisible_by_unpacked(f, &md, &bound(&mo)), want);
+            }
+        }
+        // exponents too wide to pack into 64 bits: (x^(2^22) y^(2^22) z + 1)(x - y)
+        let big = 1u32 << 22;
+        let g = Poly::from_terms([
+            (Monomial::from_pairs([(0, big), (1, big), (2, big)]), q(1)),
+            (Monomial::one(), q(1)),
+        ]);
+        let h = x(0).sub(&x(1));
+        let l = |p: &Poly| reduce_local(f, &to_local(p, &order).expect("integer"));
+        assert!(l(&g.mul(&h)).divisible_by(f, &l(&h)));
+        assert!(l(&g.mul(&h)).divisible_by(f, &l(&g)));
+        assert!(!l(&g.mul(&h).add(&x(2))).divisible_by(f, &l(&g)));
+    }
+
+    #[test]
+    fn modular_univariate() {
+        let f = Zp(PROBE_PRIME);
+        let to = |v: &[i64]| -> Vec<u64> {
+            v.iter()
+                .map(|&t| t.rem_euclid(PROBE_PRIME as i64) as u64)
+                .collect()
+        };
+        // (x+1)(x+2) and (x+1)(x+3): gcd x + 1
+        assert_eq!(u_gcd(f, to(&[2, 3, 1]), to(&[3, 4, 1])), to(&[1, 1]));
+        assert_eq!(u_gcd(f, to(&[1, 1]), to(&[2, 1])), to(&[1]));
+        assert_eq!(u_gcd(f, vec![], vec![]), Vec::<u64>::new());
+        let (qq, r) = u_divmod(f, &to(&[-1, 0, 1]), &to(&[1, 1]));
+        assert_eq!((qq, r), (to(&[-1, 1]), vec![]));
+        assert!(is_prime_u32(PROBE_PRIME) && !is_prime_u32(PROBE_PRIME - 2));
+        let ps: Vec<u64> = primes().take(3).collect();
+        assert_eq!(ps, vec![2147483647, 2147483629, 2147483587]);
     }
 }

@@ -1,10 +1,10 @@
 //! Exact rational functions over Q, kept in a canonical lowest-terms form.
 //!
 //! A [`RatFun`] is an element num/den of the field Q(x_0, x_1, …) of fractions of
-//! [`Poly`]. Since Q[x_0, …] is a unique factorisation domain, a fraction has a representation
+//! [`Poly`]. Since Q\[x_0, …\] is a unique factorisation domain, a fraction has a representation
 //! with gcd(num, den) = 1 that is unique up to a common nonzero rational factor; we fix that
 //! factor by requiring den to have coprime integer coefficients and a positive leading
-//! coefficient (in [`Monomial`](super::poly::Monomial) order). Zero is 0/1. Hence equal rational
+//! coefficient (in [`Monomial`] order). Zero is 0/1. Hence equal rational
 //! functions have identical representations (and print identically), and derived `==` is
 //! mathematical equality; [`RatFun::equals`] checks num·den' = num'·den directly.
 //!
@@ -459,7 +459,6 @@ mod tests {
     #[test]
     fn canonical_form_random() {
         let mut rng = Lcg(31337);
-        let mut cancelled = 0;
         for _ in 0..150 {
             let a = rand_poly(&mut rng, 4, 3);
             let b = rand_nonzero(&mut rng, 4, 3);
@@ -478,11 +477,6 @@ mod tests {
             assert!(f1.den().content().is_one());
             assert!(f1.den().terms().all(|(_, c)| c.is_integer()));
             assert!(f1.num().gcd(f1.den()).is_one() || f1.is_zero());
-            if f1.den() != &b.scale(&b.content().recip())
-                && f1.den() != &b.neg().scale(&b.content().recip())
-            {
-                cancelled += 1;
-            }
             // sum built two ways
             let h = RatFun::new(g.clone(), b.clone()).expect("nonzero");
             let lhs = f1.add(&h);
@@ -490,7 +484,6 @@ mod tests {
             assert_eq!(lhs, rhs);
             assert!(!f1.add(&RatFun::one()).equals(&f1));
         }
-        let _ = cancelled;
     }
 
     #[test]
@@ -545,13 +538,19 @@ mod tests {
     }
 
     fn arb_e() -> impl Strategy<Value = E> {
-        let leaf = prop_oneof![(0..4usize).prop_map(E::Var), (-3i64..=3).prop_map(E::Const)];
-        leaf.prop_recursive(4, 24, 2, |inner| {
+        let leaf = prop_oneof![
+            3 => (0..4usize).prop_map(E::Var),
+            1 => (-3i64..=3).prop_map(E::Const),
+        ];
+        leaf.prop_recursive(8, 80, 2, |inner| {
             prop_oneof![
-                (inner.clone(), inner.clone()).prop_map(|(a, b)| E::Add(Box::new(a), Box::new(b))),
-                (inner.clone(), inner.clone()).prop_map(|(a, b)| E::Sub(Box::new(a), Box::new(b))),
-                (inner.clone(), inner.clone()).prop_map(|(a, b)| E::Mul(Box::new(a), Box::new(b))),
-                (inner.clone(), inner).prop_map(|(a, b)| E::Div(Box::new(a), Box::new(b))),
+                2 => (inner.clone(), inner.clone())
+                    .prop_map(|(a, b)| E::Add(Box::new(a), Box::new(b))),
+                2 => (inner.clone(), inner.clone())
+                    .prop_map(|(a, b)| E::Sub(Box::new(a), Box::new(b))),
+                3 => (inner.clone(), inner.clone())
+                    .prop_map(|(a, b)| E::Mul(Box::new(a), Box::new(b))),
+                3 => (inner.clone(), inner).prop_map(|(a, b)| E::Div(Box::new(a), Box::new(b))),
             ]
         })
     }
@@ -601,7 +600,7 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(400))]
+        #![proptest_config(ProptestConfig::with_cases(500))]
         #[test]
         fn eval_matches_f64_construction(
             e in arb_e(),
