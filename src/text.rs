@@ -28,16 +28,7 @@ fn matrix(out: &mut String, name: &str, rows: &Rows) {
         .iter()
         .map(|r| r.iter().map(|x| num(*x)).collect())
         .collect();
-    let width = cells.iter().flatten().map(String::len).max().unwrap_or(1);
-    for (i, row) in cells.iter().enumerate() {
-        let label = if i == 0 {
-            format!("{name} =")
-        } else {
-            String::new()
-        };
-        let body: Vec<String> = row.iter().map(|c| format!("{c:>width$}")).collect();
-        let _ = writeln!(out, "  {label:<9}[ {} ]", body.join("  "));
-    }
+    string_matrix(out, "  ", name, &cells);
 }
 
 /// The report of `lda derive`.
@@ -215,7 +206,7 @@ fn symbolic(out: &mut String, s: &SymbolicJson) {
     }
     let _ = writeln!(out, "  closed forms:");
     if let Some(n) = &s.N_sym {
-        string_matrix(out, "N", std::slice::from_ref(n));
+        string_matrix(out, "    ", "N", std::slice::from_ref(n));
     }
     let mats = [
         ("Phi", &s.Phi_sym),
@@ -225,12 +216,13 @@ fn symbolic(out: &mut String, s: &SymbolicJson) {
     ];
     for (name, m) in mats {
         if let Some(m) = m {
-            string_matrix(out, name, m);
+            string_matrix(out, "    ", name, m);
         }
     }
     if let Some(b) = &s.Bstar_sym {
         string_matrix(
             out,
+            "    ",
             "Bstar",
             &b.iter().map(|e| vec![e.clone()]).collect::<Vec<_>>(),
         );
@@ -240,7 +232,8 @@ fn symbolic(out: &mut String, s: &SymbolicJson) {
     }
 }
 
-fn string_matrix(out: &mut String, name: &str, rows: &[Vec<String>]) {
+/// A labelled matrix of right-aligned cells, indented by `indent`.
+fn string_matrix(out: &mut String, indent: &str, name: &str, rows: &[Vec<String>]) {
     let width = rows
         .iter()
         .flatten()
@@ -254,7 +247,7 @@ fn string_matrix(out: &mut String, name: &str, rows: &[Vec<String>]) {
             String::new()
         };
         let body: Vec<String> = row.iter().map(|c| format!("{c:>width$}")).collect();
-        let _ = writeln!(out, "    {label:<9}[ {} ]", body.join("  "));
+        let _ = writeln!(out, "{indent}{label:<9}[ {} ]", body.join("  "));
     }
 }
 

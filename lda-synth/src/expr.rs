@@ -797,6 +797,25 @@ impl Parser {
     }
 }
 
+/// Σ ± cᵢ·eᵢ as one expression: each item is (negative, coefficient or `None` for 1, term);
+/// negative items are subtracted (the first is negated); 0 when there are none.
+pub fn signed_sum(terms: impl IntoIterator<Item = (bool, Option<Expr>, Expr)>) -> Expr {
+    let mut out: Option<Expr> = None;
+    for (negative, coef, e) in terms {
+        let term = match coef {
+            None => e,
+            Some(c) => Expr::Bin(BinOp::Mul, Box::new(c), Box::new(e)),
+        };
+        out = Some(match (out, negative) {
+            (None, false) => term,
+            (None, true) => Expr::Neg(Box::new(term)),
+            (Some(acc), false) => Expr::Bin(BinOp::Add, Box::new(acc), Box::new(term)),
+            (Some(acc), true) => Expr::Bin(BinOp::Sub, Box::new(acc), Box::new(term)),
+        });
+    }
+    out.unwrap_or(Expr::Num(0.0))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

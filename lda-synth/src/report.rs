@@ -1,7 +1,7 @@
 //! Serialisable reports of a synthesis, for `lda derive --format json` and any program that
 //! reads it. Indices are 1-based here, as in the paper.
 
-use crate::expr::{BinOp, Expr};
+use crate::expr::{signed_sum, Expr};
 use crate::model::{Evaluated, Model};
 use crate::synth::{NoObserver, Observer, Reconstruction};
 use faer::Mat;
@@ -370,25 +370,10 @@ fn choice_json(o: &Observer) -> ChoiceJson {
 
 /// Σ coefficient · term over nonzero coefficients, as an expression (0 when empty).
 pub fn linear_combination(terms: impl IntoIterator<Item = (f64, Expr)>) -> Expr {
-    let mut out: Option<Expr> = None;
-    for (c, e) in terms {
-        if c == 0.0 {
-            continue;
-        }
-        let (neg, mag) = (c < 0.0, c.abs());
-        let term = if mag == 1.0 {
-            e
-        } else {
-            Expr::Bin(BinOp::Mul, Box::new(Expr::Num(mag)), Box::new(e))
-        };
-        out = Some(match (out, neg) {
-            (None, false) => term,
-            (None, true) => Expr::Neg(Box::new(term)),
-            (Some(acc), false) => Expr::Bin(BinOp::Add, Box::new(acc), Box::new(term)),
-            (Some(acc), true) => Expr::Bin(BinOp::Sub, Box::new(acc), Box::new(term)),
-        });
-    }
-    out.unwrap_or(Expr::Num(0.0))
+    signed_sum(terms.into_iter().filter(|(c, _)| *c != 0.0).map(|(c, e)| {
+        let mag = c.abs();
+        (c < 0.0, (mag != 1.0).then_some(Expr::Num(mag)), e)
+    }))
 }
 
 /// B* = ΦB, row by row, as expressions of the model's symbols with Φ's numbers.

@@ -12,7 +12,7 @@
 use super::ratfun::RatFun;
 use super::solve::{solve, SolveError};
 use super::SymSystem;
-use crate::expr::{BinOp, Expr};
+use crate::expr::{signed_sum, Expr};
 use crate::model::{Model, Point, Symbol};
 use crate::synth::{synthesize, Observer};
 use std::collections::BTreeSet;
@@ -344,26 +344,16 @@ fn bstar_row(model: &Model, sys: &SymSystem, row: &[RatFun]) -> Option<Expr> {
 
 /// Σ c_i·e_i with unit coefficients dropped and negative ones subtracted (0 when empty).
 fn combination(sys: &SymSystem, terms: impl IntoIterator<Item = (RatFun, Expr)>) -> Expr {
-    let mut out: Option<Expr> = None;
-    for (c, e) in terms {
-        if c.is_zero() {
-            continue;
-        }
-        let negative = sys.atoms.show(&c).starts_with('-');
-        let mag = if negative { c.neg() } else { c };
-        let term = if mag.is_one() {
-            e
-        } else {
-            Expr::Bin(BinOp::Mul, Box::new(sys.atoms.expr(&mag)), Box::new(e))
-        };
-        out = Some(match (out, negative) {
-            (None, false) => term,
-            (None, true) => Expr::Neg(Box::new(term)),
-            (Some(acc), false) => Expr::Bin(BinOp::Add, Box::new(acc), Box::new(term)),
-            (Some(acc), true) => Expr::Bin(BinOp::Sub, Box::new(acc), Box::new(term)),
-        });
-    }
-    out.unwrap_or(Expr::Num(0.0))
+    signed_sum(
+        terms
+            .into_iter()
+            .filter(|(c, _)| !c.is_zero())
+            .map(|(c, e)| {
+                let negative = sys.atoms.show(&c).starts_with('-');
+                let mag = if negative { c.neg() } else { c };
+                (negative, (!mag.is_one()).then(|| sys.atoms.expr(&mag)), e)
+            }),
+    )
 }
 
 /// The states B* needs, except those that are outputs themselves, in closed form.
