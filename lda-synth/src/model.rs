@@ -10,7 +10,6 @@ use crate::error::{parse_json, read_json, InputError, InputErrorKind as K};
 use crate::expr::{name_column, Expr};
 use faer::Mat;
 use indexmap::IndexMap;
-use serde::Deserialize;
 use std::collections::{BTreeSet, HashMap};
 use std::path::Path;
 
@@ -115,7 +114,7 @@ mod raw {
     }
 
     /// A matrix entry: a JSON number or an expression string.
-    #[derive(Deserialize, Clone)]
+    #[derive(Deserialize, Clone, Debug)]
     #[serde(try_from = "serde_json::Value")]
     pub struct Entry(pub String);
 
@@ -1035,17 +1034,9 @@ fn quantities(m: IndexMap<String, raw::Quantity>) -> Vec<Quantity> {
         .collect()
 }
 
-/// Deserialize helper re-exported for reference files that embed entries.
-#[derive(Deserialize, Clone, Debug)]
-#[serde(try_from = "serde_json::Value")]
-pub struct RawEntry(pub String);
-
-impl TryFrom<serde_json::Value> for RawEntry {
-    type Error = String;
-    fn try_from(v: serde_json::Value) -> Result<Self, String> {
-        raw::Entry::try_from(v).map(|e| RawEntry(e.0))
-    }
-}
+/// A matrix entry as written in a file (a JSON number or an expression string), before
+/// parsing; reference files use it too.
+pub use raw::Entry as RawEntry;
 
 #[cfg(test)]
 mod tests {

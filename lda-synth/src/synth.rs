@@ -287,9 +287,14 @@ impl<'a> Problem<'a> {
                 .iter()
                 .map(|&r| chain.column_rows(&unit(self.n(), r)))
                 .collect();
-            let mut all = blocks.clone();
-            all.extend(ann.iter());
-            let ns = null_space_equilibrated(&stack(&all, nv), RANK_RTOL);
+            // The empty subset adds no rows: its null space is the base one.
+            let ns = if ann.is_empty() {
+                base_ns.clone()
+            } else {
+                let mut all = blocks.clone();
+                all.extend(ann.iter());
+                null_space_equilibrated(&stack(&all, nv), RANK_RTOL)
+            };
             match self.candidate(&chain, &ns, &sens, base_ns.basis.ncols(), &subset) {
                 Ok(obs) => return Ok(obs),
                 Err(why) => reasons.push(why),
