@@ -3,6 +3,8 @@
 use crate::text;
 use clap::{Parser, Subcommand, ValueEnum};
 use lda_synth::check::{self, Reference};
+use lda_synth::design::{design, GainsReport, Override};
+use lda_synth::feedback;
 use lda_synth::model::Symbol;
 use lda_synth::report::DeriveReport;
 use lda_synth::{synthesize_all, Model, Point};
@@ -42,6 +44,27 @@ enum Command {
         #[arg(long)]
         symbolic: bool,
     },
+    /// Place the residual-feedback gains of every observer (paper section 4, eq. 19–24).
+    ///
+    /// With the fault entering chain row v, the integral scheme w_n = (T_n/T_0) r (n < v),
+    /// w_v = (T_v/T_0) r + (1/T_0)∫r gives the closed-loop polynomial
+    /// T_0 s^(v+1) + T_1 s^v + … + T_v s + 1, so v+1 poles fix T_0 … T_v; a first-order
+    /// observer given one pole or gain uses the proportional w = T r (pole −T). Defaults come
+    /// from the `poles` or `gains` of each fault in the model file. Prints poles, gains, the
+    /// feedback rows [k_p, k_i] and the rows left open loop.
+    Gains {
+        /// Model file (JSON).
+        model: PathBuf,
+        /// Closed-loop poles for a fault, e.g. `d1=-90,-90,-90` or `d2=-50+20i,-50-20i` (repeatable).
+        #[arg(long = "poles", value_name = "FAULT=P1,P2,…")]
+        poles: Vec<String>,
+        /// Gains for a fault, e.g. `d1=1.372e-6,3.704e-4,0.033` or `d3=100`; prints the poles they imply (repeatable).
+        #[arg(long = "from-gains", value_name = "FAULT=T0,T1,…")]
+        from_gains: Vec<String>,
+        /// Output format: text for people, json for programs.
+        #[arg(long, value_enum, default_value_t = Format::Text)]
+        format: Format,
+    },
     /// Compare derived observers with reference observers written as expressions.
     ///
     /// At every time point of the reference file's trajectory, derives the observers,
@@ -80,6 +103,12 @@ pub fn run(cli: Cli) -> Result<ExitCode, String> {
             reference,
             format,
         } => check_cmd(&model, &reference, format),
+        Command::Gains {
+            model,
+            poles,
+            from_gains,
+            format,
+        } => gains(&model, &poles, &from_gains, format),
     }
 }
 
@@ -124,12 +153,55 @@ fn derive(path: &Path, set: &[String], format: Format, symbolic: bool) -> Result
     let ev = model.evaluate(&point).map_err(|e| e.to_string())?;
     let results = synthesize_all(&model, &ev);
     let mut report = DeriveReport::new(&model, &ev, &results);
+    report.design = Some(design(&model, &point, &[]).map_err(|e| format!("{}: {e}", model.file))?);
     if symbolic {
         report.add_symbolic(&model);
     }
     match format {
         Format::Json => println!("{}", json(&report)?),
         Format::Text => print!("{}", text::derive(&model, &report)),
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `FAULT=list` options as feedback overrides.
+fn overrides(poles: &[String], gains: &[String]) -> Result<Vec<(String, Override)>, String> {
+    let split = |opt: &str, arg: &str| -> Result<(String, String), String> {
+        match arg.split_once('=') {
+            Some((f, list)) if !f.trim().is_empty() => Ok((f.trim().to_string(), list.to_string())),
+            _ => Err(format!(
+                "{opt} {arg}: expected FAULT=LIST, e.g. d1=-90,-90,-90"
+            )),
+        }
+    };
+    let mut out = Vec::new();
+    for arg in poles {
+        let (f, list) = split("--poles", arg)?;
+        let p = feedback::parse_poles(&list).map_err(|e| format!("--poles {arg}: {e}"))?;
+        out.push((f, Override::Poles(p)));
+    }
+    for arg in gains {
+        let (f, list) = split("--from-gains", arg)?;
+        let g = feedback::parse_gains(&list).map_err(|e| format!("--from-gains {arg}: {e}"))?;
+        out.push((f, Override::Gains(g)));
+    }
+    Ok(out)
+}
+
+fn gains(
+    path: &Path,
+    poles: &[String],
+    from: &[String],
+    format: Format,
+) -> Result<ExitCode, String> {
+    let model = Model::from_file(path).map_err(|e| e.to_string())?;
+    let ov = overrides(poles, from)?;
+    let d =
+        design(&model, &model.default_point(), &ov).map_err(|e| format!("{}: {e}", model.file))?;
+    let report = GainsReport::new(&d);
+    match format {
+        Format::Json => println!("{}", json(&report)?),
+        Format::Text => print!("{}", text::gains(&report)),
     }
     Ok(ExitCode::SUCCESS)
 }

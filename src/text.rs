@@ -1,6 +1,7 @@
 //! Text output for people: the same content as the JSON reports, laid out for reading.
 
 use lda_synth::check::CheckOutcome;
+use lda_synth::design::{GainsReport, ObserverDesign};
 use lda_synth::report::{DeriveReport, ObserverJson, Rows, SymbolicJson};
 use lda_synth::Model;
 use std::fmt::Write;
@@ -61,8 +62,72 @@ pub fn derive(model: &Model, r: &DeriveReport) -> String {
     for o in &r.observers {
         out.push('\n');
         observer(&mut out, model, o);
+        let d = r
+            .design
+            .as_ref()
+            .and_then(|d| d.observers.iter().find(|x| x.fault == o.fault));
+        if let Some(d) = d {
+            identification(&mut out, d);
+        }
+    }
+    if let Some(d) = r.design.as_ref().filter(|d| !d.rates.is_empty()) {
+        let _ = writeln!(out, "\nrates used by the corrections:");
+        for (n, e) in &d.rates {
+            let _ = writeln!(out, "  {n} = {e}");
+        }
     }
     out
+}
+
+/// Feedback, identification law, correction and flags of one observer design.
+fn identification(out: &mut String, d: &ObserverDesign) {
+    if let Some(f) = &d.feedback {
+        let poles: Vec<String> = f.poles.iter().filter(|p| p[1] >= 0.0).map(pole).collect();
+        let t: Vec<String> = f.T.iter().map(|x| num(*x)).collect();
+        let _ = writeln!(
+            out,
+            "  feedback ({}): poles {}, T = [{}]",
+            f.scheme,
+            poles.join(", "),
+            t.join(", ")
+        );
+    }
+    let l = &d.identification;
+    let law = if l.from == "integral" {
+        "∫r/(f_v T0)"
+    } else {
+        "T r/f_v"
+    };
+    let _ = writeln!(
+        out,
+        "  identification: {} = d/({}), d = {law}; held while |{}| < {} and {} s after",
+        l.size,
+        l.regressor,
+        l.excitation,
+        num(l.min_excitation),
+        num(l.hold_s)
+    );
+    let c = &d.correction;
+    match c.status.as_str() {
+        "exact" => {
+            let _ = writeln!(out, "  Φ̇x correction: P_x x* + P_y y");
+            string_matrix(out, "    ", "P_x", &c.px);
+            string_matrix(out, "    ", "P_y", &c.py);
+        }
+        "none_needed" => {
+            let _ = writeln!(out, "  Φ̇x correction: none needed (Φ is constant)");
+        }
+        _ => {
+            let _ = writeln!(
+                out,
+                "  Φ̇x correction: unavailable ({})",
+                c.reason.as_deref().unwrap_or("")
+            );
+        }
+    }
+    for f in &d.flags {
+        let _ = writeln!(out, "  note: {f}");
+    }
 }
 
 fn observer(out: &mut String, model: &Model, o: &ObserverJson) {
@@ -354,5 +419,52 @@ pub fn check(c: &CheckOutcome) -> String {
             format!("FAIL: {n} differences; see above")
         }
     );
+    out
+}
+
+/// A pole as `-90` or `-50 ± 20i` (the conjugate printed once).
+fn pole(p: &[f64; 2]) -> String {
+    if p[1] == 0.0 {
+        num(p[0])
+    } else {
+        format!("{} ± {}i", num(p[0]), num(p[1].abs()))
+    }
+}
+
+/// The report of `lda gains`.
+pub fn gains(r: &GainsReport) -> String {
+    let mut out = format!("model {}: residual feedback (paper section 4)\n", r.model);
+    for o in &r.observers {
+        let poles: Vec<String> = o.poles.iter().filter(|p| p[1] >= 0.0).map(pole).collect();
+        let t: Vec<String> = o.T.iter().map(|x| num(*x)).collect();
+        let _ = writeln!(
+            out,
+            "\n{}: order {}, fault in row v = {}, {} scheme{}",
+            o.fault,
+            o.order,
+            o.entry_row,
+            o.scheme,
+            if o.stable { "" } else { " — UNSTABLE" }
+        );
+        let _ = writeln!(out, "  poles: {}", poles.join(", "));
+        let _ = writeln!(out, "  T: [{}]", t.join(", "));
+        let _ = writeln!(out, "  feedback w = k_p r + k_i ∫r:");
+        for (i, row) in o.feedback.iter().enumerate() {
+            let _ = writeln!(
+                out,
+                "    row {}: k_p = {}, k_i = {}",
+                i + 1,
+                num(row[0]),
+                num(row[1])
+            );
+        }
+        if !o.open_loop_rows.is_empty() {
+            let rows: Vec<String> = o.open_loop_rows.iter().map(usize::to_string).collect();
+            let _ = writeln!(out, "  open loop: row {} (no feedback)", rows.join(", "));
+        }
+    }
+    for m in &r.missing {
+        let _ = writeln!(out, "\n{}: no feedback — {}", m.fault, m.reason);
+    }
     out
 }

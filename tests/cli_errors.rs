@@ -986,3 +986,170 @@ fn check_reference_duplicate_observer_name() {
         &["$.observers[3]", "`O1`", "more than once"],
     );
 }
+
+/// `lda gains MODEL args… --format json`.
+fn gains_json(args: &[&str]) -> Value {
+    let mut all = vec!["gains", MODEL, "--format", "json"];
+    all.extend_from_slice(args);
+    let run = lda(&all);
+    assert_status(&run, 0);
+    serde_json::from_str(&run.stdout).expect("gains prints JSON")
+}
+
+fn floats(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .map(|a| a.iter().filter_map(Value::as_f64).collect())
+        .unwrap_or_default()
+}
+
+fn rel_close(a: f64, b: f64, rtol: f64) -> bool {
+    (a - b).abs() <= rtol * a.abs().max(b.abs())
+}
+
+#[test]
+fn gains_reproduce_eq_27() {
+    let g = gains_json(&[]);
+    let obs = &g["observers"];
+    // O1: poles (−90)³ → T0 s³ + T1 s² + T2 s + 1 = (1 + s/90)³.
+    let t = floats(&obs[0]["T"]);
+    let want = [1.0 / 729_000.0, 3.0 / 8100.0, 3.0 / 90.0];
+    assert!(
+        t.iter().zip(want).all(|(a, b)| rel_close(*a, b, 1e-12)),
+        "{t:?}"
+    );
+    assert_eq!(obs[0]["integral_row"], json!(2));
+    let fb: Vec<Vec<f64>> = obs[0]["feedback"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(floats)
+        .collect();
+    assert!(rel_close(fb[0][0], want[1] / want[0], 1e-12) && fb[0][1] == 0.0);
+    assert!(
+        rel_close(fb[1][0], want[2] / want[0], 1e-12) && rel_close(fb[1][1], 1.0 / want[0], 1e-12)
+    );
+    assert_eq!(fb[2], vec![0.0, 0.0]);
+    // O2: printed gains → roots of 2.564e-4 s² + 0.033 s + 1 by the quadratic formula.
+    let (a, b): (f64, f64) = (2.564e-4, 0.033);
+    let disc = (b * b - 4.0 * a).sqrt();
+    let mut want2 = [(-b - disc) / (2.0 * a), (-b + disc) / (2.0 * a)];
+    want2.sort_by(f64::total_cmp);
+    let mut got2: Vec<f64> = obs[1]["poles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| floats(p)[0])
+        .collect();
+    got2.sort_by(f64::total_cmp);
+    assert!(
+        got2.iter().zip(want2).all(|(g, w)| rel_close(*g, w, 1e-9)),
+        "{got2:?} vs {want2:?}"
+    );
+    // O3: w = T4 r with T4 = 100 → pole −100.
+    assert_eq!(obs[2]["scheme"], json!("proportional"));
+    assert!(rel_close(floats(&obs[2]["poles"][0])[0], -100.0, 1e-12));
+}
+
+#[test]
+fn gains_from_complex_poles_and_from_gains() {
+    let g = gains_json(&["--poles", "d1=-50+20i,-50-20i,-80"]);
+    // (s² + 100 s + 2900)(s + 80) / (2900·80), constant term 1.
+    let k = 2900.0 * 80.0;
+    let want = [1.0 / k, 180.0 / k, (2900.0 + 8000.0) / k];
+    let t = floats(&g["observers"][0]["T"]);
+    assert!(
+        t.iter().zip(want).all(|(a, b)| rel_close(*a, b, 1e-12)),
+        "{t:?}"
+    );
+    // The printed (rounded) gains: each reported pole is a root of
+    // T0 s³ + T1 s² + T2 s + 1, relative to the size of its terms.
+    let t = [1.372e-6, 3.704e-4, 0.033, 1.0];
+    let g = gains_json(&["--from-gains", "d1=1.372e-6,3.704e-4,0.033"]);
+    let poles = g["observers"][0]["poles"].as_array().unwrap();
+    assert_eq!(poles.len(), 3);
+    for p in poles {
+        let p = floats(p);
+        let (mut re, mut im, mut size) = (0.0, 0.0, 0.0);
+        let (mut pr, mut pi) = (1.0f64, 0.0f64); // p^i, from the constant term up
+        for c in t.iter().rev() {
+            re += c * pr;
+            im += c * pi;
+            size += c * (pr * pr + pi * pi).sqrt();
+            (pr, pi) = (pr * p[0] - pi * p[1], pr * p[1] + pi * p[0]);
+        }
+        assert!(
+            (re * re + im * im).sqrt() <= 1e-9 * size,
+            "{p:?} is not a root"
+        );
+    }
+}
+
+#[test]
+fn gains_errors() {
+    let err = |args: &[&str], parts: &[&str]| {
+        let mut all = vec!["gains", MODEL];
+        all.extend_from_slice(args);
+        let line = input_error(&lda(&all));
+        has(&line, parts);
+    };
+    err(&["--poles", "d9=-1"], &["unknown fault `d9`"]);
+    err(&["--poles", "d1=-90,-90"], &["fault d1", "3"]);
+    err(
+        &["--poles", "d1=-90,abc,-1"],
+        &["--poles d1=-90,abc,-1", "abc"],
+    );
+    err(&["--poles", "d1=1,-2,-3"], &["fault d1"]);
+    err(&["--poles", "d1=-1+2i,-1,-3"], &["fault d1"]);
+    err(&["--poles=-90"], &["FAULT=LIST"]);
+    err(&["--from-gains", "d3=x"], &["--from-gains d3=x"]);
+}
+
+#[test]
+fn model_feedback_and_identification_fields_are_checked() {
+    derive_error(
+        |m| m["faults"][0]["gains"] = json!([1.0, 2.0, 3.0]),
+        &["$.faults[0].gains", "not both"],
+    );
+    derive_error(
+        |m| m["faults"][0]["poles"] = json!(["-1", "abc"]),
+        &["$.faults[0].poles", "abc"],
+    );
+    derive_error(
+        |m| m["faults"][2]["min_excitation"] = json!(-1.0),
+        &["$.faults[2].min_excitation", "≥ 0"],
+    );
+    derive_error(
+        |m| m["faults"][2]["excitation"] = json!("I +"),
+        &["$.faults[2].excitation"],
+    );
+    derive_error(
+        |m| m["signals"]["q3"]["derivative"] = json!("q3_dott"),
+        &["$.signals.q3.derivative", "q3_dot"],
+    );
+    derive_error(
+        |m| m["parameters"]["c"]["derivative"] = json!("q3_dot"),
+        &["$.parameters.c.derivative", "constant"],
+    );
+    derive_error(
+        |m| m["faults"][0]["poles"] = json!([-90, -90]),
+        &["$.faults[0].poles", "3"],
+    );
+}
+
+#[test]
+fn missing_signal_derivative_disables_the_correction_with_a_reason() {
+    let (_t, path) = write_changed(servo(), "model.json", |m| {
+        m["signals"]["q3_dot"]
+            .as_object_mut()
+            .map(|o| o.remove("derivative"));
+    });
+    let run = lda(&["derive", path.as_str(), "--format", "json"]);
+    assert_status(&run, 0);
+    let v: Value = serde_json::from_str(&run.stdout).expect("json");
+    let c = &v["design"]["observers"][0]["correction"];
+    assert_eq!(c["status"], json!("unavailable"));
+    has(
+        c["reason"].as_str().unwrap_or(""),
+        &["q3_dot", "derivative"],
+    );
+}

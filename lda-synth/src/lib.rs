@@ -11,8 +11,13 @@
 
 pub mod chain;
 pub mod check;
+pub mod correction;
+pub mod design;
+pub mod diff;
 pub mod error;
 pub mod expr;
+pub mod feedback;
+pub mod identify;
 pub mod model;
 pub mod nullspace;
 pub mod report;

@@ -73,6 +73,8 @@ mod raw {
         pub description: String,
         #[serde(default)]
         pub note: String,
+        #[serde(default)]
+        pub derivative: Option<String>,
     }
 
     #[derive(Deserialize)]
@@ -99,6 +101,16 @@ mod raw {
         #[serde(default)]
         pub unit: String,
         pub regressor: Entry,
+        #[serde(default)]
+        pub poles: Option<Vec<Entry>>,
+        #[serde(default)]
+        pub gains: Option<Vec<f64>>,
+        #[serde(default)]
+        pub excitation: Option<Entry>,
+        #[serde(default)]
+        pub min_excitation: Option<f64>,
+        #[serde(default)]
+        pub hold_s: Option<f64>,
     }
 
     #[derive(Deserialize)]
@@ -158,6 +170,8 @@ pub struct Quantity {
     pub description: String,
     /// Why this value was chosen, where the source does not give it.
     pub note: String,
+    /// For a signal: the signal that is its time derivative (`q3` → `q3_dot`), if declared.
+    pub derivative: Option<String>,
 }
 
 /// A parsed expression together with its source text and JSON path.
@@ -202,6 +216,24 @@ pub struct Fault {
     pub unit: String,
     /// The known regressor multiplying the size.
     pub regressor: Entry,
+    /// Default residual-feedback design: closed-loop poles or gains T₀…T_v (section 4).
+    pub feedback: Option<FeedbackSpec>,
+    /// The quantity whose magnitude says whether the size can be identified (the argument of
+    /// `sign` in the regressor, a current, …); the regressor itself by default.
+    pub excitation: Entry,
+    /// Below this |excitation| the size estimate is held and flagged unexcited.
+    pub min_excitation: Option<f64>,
+    /// How long the estimate stays held after the excitation returns (s).
+    pub hold_s: f64,
+}
+
+/// The default feedback design of a fault, as written in the model file.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FeedbackSpec {
+    /// Closed-loop poles (real or complex, `-50+20i`), with the JSON path.
+    Poles(Vec<crate::feedback::Complex64>, String),
+    /// Gains T₀ … T_v (or T for a proportional first-order observer), with the JSON path.
+    Gains(Vec<f64>, String),
 }
 
 /// An unknown input that every observer must be decoupled from.
@@ -563,8 +595,14 @@ impl Builder {
         for (i, s) in raw.inputs.iter().enumerate() {
             self.declare(&s.name, Symbol::Input(i), format!("$.inputs[{i}].name"))?;
         }
-        for (i, name) in raw.parameters.keys().enumerate() {
+        for (i, (name, q)) in raw.parameters.iter().enumerate() {
             self.declare(name, Symbol::Parameter(i), format!("$.parameters.{name}"))?;
+            if q.derivative.is_some() {
+                return Err(self.err(
+                    format!("$.parameters.{name}.derivative"),
+                    K::Invalid("parameters are constant; `derivative` belongs to signals".into()),
+                ));
+            }
         }
         for (i, name) in raw.signals.keys().enumerate() {
             self.declare(name, Symbol::Signal(i), format!("$.signals.{name}"))?;
@@ -613,7 +651,7 @@ impl Builder {
             outputs,
             c,
             parameters: quantities(raw.parameters),
-            signals: quantities(raw.signals),
+            signals: self.signals(raw.signals)?,
             expressions,
             f,
             g,
@@ -985,6 +1023,15 @@ impl Builder {
                     Context::Nonlinear,
                     expr_states,
                 )?;
+                let excitation = match &f.excitation {
+                    Some(e) => self.entry(
+                        e,
+                        format!("{path}.excitation"),
+                        Context::Nonlinear,
+                        expr_states,
+                    )?,
+                    None => regressor.clone(),
+                };
                 Ok(Fault {
                     name: f.name.clone(),
                     description: f.description.clone(),
@@ -993,9 +1040,75 @@ impl Builder {
                     size: f.size.clone(),
                     unit: f.unit.clone(),
                     regressor,
+                    feedback: self.feedback_spec(f, &path)?,
+                    excitation,
+                    min_excitation: self.nonnegative(f.min_excitation, &path, "min_excitation")?,
+                    hold_s: self.nonnegative(f.hold_s, &path, "hold_s")?.unwrap_or(0.0),
                 })
             })
             .collect()
+    }
+}
+
+impl Builder {
+    /// Parameters checked, signals with their declared derivatives resolved.
+    fn signals(&self, m: IndexMap<String, raw::Quantity>) -> Result<Vec<Quantity>, InputError> {
+        for (name, q) in &m {
+            if let Some(d) = &q.derivative {
+                if !m.contains_key(d) || d == name {
+                    let others = m.keys().filter(|k| *k != name).map(String::as_str);
+                    return Err(self.err(
+                        format!("$.signals.{name}.derivative"),
+                        K::Invalid(format!(
+                            "the derivative of a signal must be another signal, not `{d}`{}",
+                            suggestion(d, others)
+                        )),
+                    ));
+                }
+            }
+        }
+        Ok(quantities(m))
+    }
+
+    /// A fault's `poles` or `gains`, at most one of them.
+    fn feedback_spec(
+        &self,
+        f: &raw::Fault,
+        path: &str,
+    ) -> Result<Option<FeedbackSpec>, InputError> {
+        match (&f.poles, &f.gains) {
+            (Some(_), Some(_)) => Err(self.err(
+                format!("{path}.gains"),
+                K::Invalid("give `poles` or `gains`, not both".into()),
+            )),
+            (Some(p), None) => {
+                let text: Vec<&str> = p.iter().map(|e| e.0.as_str()).collect();
+                let poles = crate::feedback::parse_poles(&text.join(","))
+                    .map_err(|e| self.err(format!("{path}.poles"), K::Invalid(e.to_string())))?;
+                Ok(Some(FeedbackSpec::Poles(poles, format!("{path}.poles"))))
+            }
+            (None, Some(g)) => Ok(Some(FeedbackSpec::Gains(
+                g.clone(),
+                format!("{path}.gains"),
+            ))),
+            (None, None) => Ok(None),
+        }
+    }
+
+    /// An optional field that must be finite and ≥ 0.
+    fn nonnegative(
+        &self,
+        v: Option<f64>,
+        path: &str,
+        field: &str,
+    ) -> Result<Option<f64>, InputError> {
+        match v {
+            Some(x) if !(x.is_finite() && x >= 0.0) => Err(self.err(
+                format!("{path}.{field}"),
+                K::Invalid(format!("`{field}` must be a finite number ≥ 0, got {x}")),
+            )),
+            _ => Ok(v),
+        }
     }
 }
 
@@ -1030,6 +1143,7 @@ fn quantities(m: IndexMap<String, raw::Quantity>) -> Vec<Quantity> {
             unit: q.unit,
             description: q.description,
             note: q.note,
+            derivative: q.derivative,
         })
         .collect()
 }

@@ -236,6 +236,9 @@ pub struct DeriveReport {
     pub matrices: Matrices,
     /// One entry per fault.
     pub observers: Vec<ObserverJson>,
+    /// Everything a runtime needs: feedback, identification law, Φ̇ correction.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub design: Option<crate::design::Design>,
 }
 
 impl DeriveReport {
@@ -273,6 +276,7 @@ impl DeriveReport {
                 W: rows(&ev.w),
             },
             observers: results.iter().map(|r| observer_json(model, r)).collect(),
+            design: None,
         }
     }
 }

@@ -180,6 +180,8 @@ struct Problem<'a> {
     own: Vec<f64>,
     /// Nonlinear rows of B with the states they depend on.
     terms: Vec<(usize, Vec<usize>)>,
+    /// States of the own fault's regressor and excitation.
+    law_states: Vec<usize>,
     state_names: Vec<String>,
 }
 
@@ -239,9 +241,13 @@ impl<'a> Problem<'a> {
             .filter(|(_, e)| !e.expr.is_zero())
             .map(|(r, e)| (r, model.state_deps(&e.expr).into_iter().collect()))
             .collect();
+        let law = &model.faults[fault];
+        let mut law_states = model.state_deps(&law.regressor.expr);
+        law_states.extend(model.state_deps(&law.excitation.expr));
         Problem {
             ev,
             fault,
+            law_states: law_states.into_iter().collect(),
             others,
             own: column(&ev.e, fault),
             terms,
@@ -429,11 +435,13 @@ impl<'a> Problem<'a> {
             .collect()
     }
 
+    /// The states that admissible terms and the own fault's identification law need.
     fn reconstructions(&self, phi: &Mat<f64>, terms: &[Term]) -> Vec<Reconstruction> {
         let mut states: Vec<usize> = terms
             .iter()
             .filter(|t| t.status == TermStatus::Admissible)
             .flat_map(|t| t.depends_on.iter().copied())
+            .chain(self.law_states.iter().copied())
             .collect();
         states.sort_unstable();
         states.dedup();

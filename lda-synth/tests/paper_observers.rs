@@ -431,13 +431,12 @@ fn reconstruction_of_the_gear_speed_in_o1() {
                 }
             }
         }
-        // O2 needs a_m_dot (measured, y2); O3 needs nothing.
+        // O2 needs a_m_dot (measured, y2) for B* and its regressor; O3 needs the current I
+        // (measured, y3) for its regressor -I/L, nothing for B*.
         let o2: Vec<usize> = obs[1].reconstruction.iter().map(|r| r.state).collect();
         assert_eq!(o2, vec![3], "{desc}: O2 reconstructions");
-        assert!(
-            obs[2].reconstruction.is_empty(),
-            "{desc}: O3 reconstructions"
-        );
+        let o3: Vec<usize> = obs[2].reconstruction.iter().map(|r| r.state).collect();
+        assert_eq!(o3, vec![4], "{desc}: O3 reconstructions");
     }
 }
 

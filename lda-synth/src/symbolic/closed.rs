@@ -395,7 +395,7 @@ fn reconstructions(
 
 /// Replace each reconstructed state by its expression, inlining named expressions that
 /// depend on such a state.
-fn substitute_states(model: &Model, e: &Expr, rec: &[(usize, Expr)]) -> Expr {
+pub fn substitute_states(model: &Model, e: &Expr, rec: &[(usize, Expr)]) -> Expr {
     let replaced: BTreeSet<usize> = rec.iter().map(|(s, _)| *s).collect();
     e.substitute(&|name| match model.symbol(name) {
         Some(Symbol::State(s)) => rec.iter().find(|(r, _)| *r == s).map(|(_, x)| x.clone()),

@@ -64,6 +64,11 @@ impl Atoms {
         self.intern(name.to_string(), None)
     }
 
+    /// For an opaque atom, the subexpression it stands for.
+    pub fn definition(&self, a: usize) -> Option<&Expr> {
+        self.opaque.get(a).and_then(Option::as_ref)
+    }
+
     /// Names for printing, indexed like the variables.
     pub fn names(&self) -> &[String] {
         &self.names

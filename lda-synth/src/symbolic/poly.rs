@@ -854,6 +854,23 @@ impl Poly {
         }
         groups.into_values().map(|terms| Poly { terms }).collect()
     }
+
+    /// The exact partial derivative with respect to variable `var`.
+    pub fn derivative(&self, var: usize) -> Poly {
+        let terms = self
+            .terms
+            .iter()
+            .filter(|(m, _)| m.exponent(var) > 0)
+            .map(|(m, c)| {
+                let (e, rest) = m.split_var(var);
+                let c = q_mul(c, &BigRational::from_integer(BigInt::from(e)));
+                (rest.with_var(var, e - 1), c)
+            })
+            .collect();
+        // Lowering one exponent of every surviving term keeps them distinct and in order
+        // (the order is compatible with division by a common monomial).
+        Poly { terms }
+    }
 }
 
 /// `x^e` in floating point.
@@ -2233,6 +2250,41 @@ mod tests {
         assert!(p.eval(&[1.0, 2.0]).is_nan());
         assert_eq!(Poly::zero().eval(&[]), 0.0);
         assert_eq!(Poly::constant(qq(-1, 4)).eval(&[]), -0.25);
+    }
+
+    #[test]
+    fn derivative_exact_and_numeric() {
+        // d/dx0 (x0^2 x1 + 3 x0 - x2/2) = 2 x0 x1 + 3; d/dx2 = -1/2; d/dx3 = 0
+        let p = x(0)
+            .pow(2)
+            .mul(&x(1))
+            .add(&x(0).scale(&q(3)))
+            .sub(&x(2).scale(&qq(1, 2)));
+        assert_eq!(p.derivative(0), x(0).mul(&x(1)).scale(&q(2)).add(&c(3)));
+        assert_eq!(p.derivative(2), Poly::constant(qq(-1, 2)));
+        assert!(p.derivative(3).is_zero());
+        assert!(Poly::zero().derivative(0).is_zero());
+        let mut rng = Lcg(11);
+        for _ in 0..40 {
+            let f = rand_poly(&mut rng, 3, 4, 5, 5);
+            let g = rand_poly(&mut rng, 3, 4, 5, 5);
+            for v in 0..3 {
+                // Product rule and a sorted, canonical result.
+                let lhs = f.mul(&g).derivative(v);
+                let rhs = f.derivative(v).mul(&g).add(&f.mul(&g.derivative(v)));
+                assert_eq!(lhs, rhs);
+                let d = f.derivative(v);
+                assert_eq!(Poly::from_terms(d.terms.clone()), d);
+                // Central difference at a random point.
+                let pt: Vec<f64> = (0..3).map(|_| rng.f64_in(-1.5, 1.5)).collect();
+                let h = 1e-5;
+                let (mut lo, mut hi) = (pt.clone(), pt.clone());
+                lo[v] -= h;
+                hi[v] += h;
+                let fd = (f.eval(&hi) - f.eval(&lo)) / (2.0 * h);
+                assert!((fd - d.eval(&pt)).abs() <= 1e-6 * (1.0 + fd.abs()));
+            }
+        }
     }
 
     #[test]

@@ -297,6 +297,20 @@ impl RatFun {
         }
         s
     }
+
+    /// The partial derivative with respect to variable `var` by the quotient rule,
+    /// (num'·den − num·den')/den², in canonical lowest terms.
+    pub fn derivative(&self, var: usize) -> RatFun {
+        let dn = self.num.derivative(var);
+        let dd = self.den.derivative(var);
+        // den ≠ 0, so `new` succeeds; num' may share factors with den (d/dx (xy + 1)/y = 1).
+        let (num, den) = if dd.is_zero() {
+            (dn, self.den.clone())
+        } else {
+            (dn.mul(&self.den).sub(&self.num.mul(&dd)), self.den.pow(2))
+        };
+        RatFun::new(num, den).unwrap_or_else(RatFun::zero)
+    }
 }
 
 #[cfg(test)]
@@ -524,6 +538,33 @@ mod tests {
             checked += 1;
         }
         assert!(checked > 150);
+    }
+
+    #[test]
+    fn derivative_quotient_rule() {
+        // d/dx0 (1/x0) = -1/x0^2; d/dx1 (x0/x1 + x1) = 1 - x0/x1^2
+        let inv = div(&k(1), &v(0));
+        assert_eq!(inv.derivative(0), div(&k(-1), &v(0).mul(&v(0))));
+        assert!(inv.derivative(1).is_zero());
+        // The numerator's derivative cancels the denominator: d/dx0 (x0 x1 + 1)/x1 = 1.
+        let g = div(&v(0).mul(&v(1)).add(&k(1)), &v(1));
+        assert!(g.derivative(0).is_one());
+        let f = div(&v(0), &v(1)).add(&v(1));
+        let want = k(1).sub(&div(&v(0), &v(1).mul(&v(1))));
+        assert_eq!(f.derivative(1), want);
+        let mut rng = Lcg(77);
+        for _ in 0..60 {
+            let f = RatFun::new(rand_poly(&mut rng, 3, 3), rand_nonzero(&mut rng, 3, 3));
+            let g = RatFun::new(rand_poly(&mut rng, 3, 3), rand_nonzero(&mut rng, 3, 3));
+            let (f, g) = (f.expect("nonzero"), g.expect("nonzero"));
+            for x in 0..3 {
+                let d = f.mul(&g).derivative(x);
+                let rule = f.derivative(x).mul(&g).add(&f.mul(&g.derivative(x)));
+                assert_eq!(d, rule);
+                let again = RatFun::new(d.num().clone(), d.den().clone());
+                assert_eq!(again.as_ref(), Some(&d));
+            }
+        }
     }
 
     /// Expression trees for the property test.

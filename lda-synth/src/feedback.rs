@@ -1,0 +1,687 @@
+//! Residual feedback for fault identification (section 4 of the paper, eq. 15–27).
+//!
+//! # Error dynamics
+//!
+//! Let $e \in \mathbb{R}^k$ be the mismatch between the actuator and an observer of order
+//! $k$, with residual $r = e_1$. With a residual feedback $w(r)$ (eq. 15–18) the mismatch obeys
+//!
+//! $$\dot e = F_* e + f_v\, d\, \delta_v - w(r), \qquad r = C_* e, \quad C_* = [1\ 0\ \cdots\ 0],$$
+//!
+//! where $F_*$ is the $k \times k$ upper shift ($\dot e_n = e_{n+1}$), the fault $d$ enters
+//! row $v$ ($1 \le v \le k$, 1-based) with coefficient $f_v$, and $\delta_v$ is the $v$-th
+//! unit vector.
+//!
+//! # Integral scheme (eq. 19–22)
+//!
+//! The feedback is proportional to the residual in rows $1 \dots v-1$, adds the integral
+//! $z = \int r\,dt$ in row $v$ and leaves rows $v+1 \dots k$ alone:
+//!
+//! $$w_n = \frac{T_n}{T_0}\, r \quad (n < v), \qquad
+//!   w_v = \frac{T_v}{T_0}\, r + \frac{1}{T_0}\, z, \qquad w_n = 0 \quad (n > v).$$
+//!
+//! Rows past $v$ then stay at zero (eq. 18 → 19), and eliminating $e_2 \dots e_v$ gives the
+//! closed-loop characteristic polynomial of $(e_1, \dots, e_v, z)$ (eq. 20):
+//!
+//! $$T_0 s^{v+1} + T_1 s^v + \dots + T_v s + 1.$$
+//!
+//! The $v + 1$ gains $T = [T_0, \dots, T_v]$ are placed from $v + 1$ poles $p_i$ by
+//!
+//! $$T_0 s^{v+1} + T_1 s^v + \dots + T_v s + 1 = \prod_{i=0}^{v} \left(1 - \frac{s}{p_i}\right),$$
+//!
+//! and in steady state $r \to 0$ while the integral carries the fault (eq. 21):
+//!
+//! $$d = \frac{z}{f_v T_0}.$$
+//!
+//! # Proportional scheme (eq. 24)
+//!
+//! For a first-order observer ($k = v = 1$) the feedback $w = T r$ suffices: the
+//! characteristic polynomial is the monic $s + T$ (this is the form [`characteristic`]
+//! returns), the single pole is $-T$ and the steady state gives $d = T r / f_v$.
+//!
+//! # Closed loop
+//!
+//! [`closed_loop`] builds the error-system matrix. For the integral scheme it acts on
+//! $(e, z)$ and for the proportional one on $e$ alone:
+//!
+//! $$A = \begin{bmatrix} F_* - k_p C_* & -k_i \\ C_* & 0 \end{bmatrix}, \qquad
+//!   A = F_* - k_p C_*,$$
+//!
+//! with the feedback $w = k_p r + k_i z$ of [`feedback`]. Its eigenvalues are the placed poles
+//! plus $k - v$ zeros from the rows that get no feedback ([`open_loop_rows`]).
+//!
+//! # Example
+//!
+//! The paper's observer $O_1$ ($k = 3$, $v = 2$) with the triple pole $-90$ (eq. 27):
+//!
+//! ```
+//! use lda_synth::feedback::{place, Complex64, Scheme};
+//! let p = [Complex64::new(-90.0, 0.0); 3];
+//! let g = place(&p, 3, 2, Scheme::Integral).unwrap();
+//! assert!((g.t[0] - 1.0 / 90f64.powi(3)).abs() < 1e-18); // T_01 = 1.372e-6
+//! assert!((g.t[1] - 3.0 / 90f64.powi(2)).abs() < 1e-15); // T_1 = 3.704e-4
+//! assert!((g.t[2] - 3.0 / 90.0).abs() < 1e-15); // T_2 = 0.033
+//! ```
+
+use faer::Mat;
+use serde::Serialize;
+use std::fmt;
+
+pub use num_complex::Complex64;
+
+/// Relative tolerance for deciding that a pole is real and that two poles are conjugate.
+const CONJ_RTOL: f64 = 1e-9;
+
+/// Newton steps allowed per root when polishing companion-matrix eigenvalues.
+const NEWTON_STEPS: usize = 30;
+
+/// The form of the residual feedback.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Scheme {
+    /// Proportional plus one integral of the residual in the fault row (eq. 19–22).
+    Integral,
+    /// Proportional to the residual, first-order observers only (eq. 24).
+    Proportional,
+}
+
+impl fmt::Display for Scheme {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Scheme::Integral => "integral",
+            Scheme::Proportional => "proportional",
+        })
+    }
+}
+
+/// Feedback coefficients as the paper writes them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Gains {
+    /// The scheme the coefficients belong to.
+    pub scheme: Scheme,
+    /// Integral: $[T_0, \dots, T_v]$ (eq. 20); proportional: the one gain $T$ (eq. 24).
+    pub t: Vec<f64>,
+}
+
+/// The feedback $w = k_p r + k_i z$ as vectors over the observer rows.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Feedback {
+    /// Proportional coefficients, one per row (length $k$).
+    pub kp: Vec<f64>,
+    /// Coefficients of the residual integral $z$, one per row (length $k$; all zero for the
+    /// proportional scheme).
+    pub ki: Vec<f64>,
+    /// The 0-based row receiving the integral ($v - 1$), `None` for the proportional scheme.
+    pub integral_row: Option<usize>,
+}
+
+/// Errors of pole placement, gain conversion and parsing.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FeedbackError {
+    /// The fault row is outside $1 \le v \le k$ (or the order is zero).
+    #[error("the fault row v = {v} must satisfy 1 ≤ v ≤ k = {order} (the observer order)")]
+    FaultRow {
+        /// Observer order $k$.
+        order: usize,
+        /// Fault row $v$ (1-based).
+        v: usize,
+    },
+    /// The proportional scheme was asked for an observer of order above one.
+    #[error(
+        "proportional feedback (eq. 24) identifies faults only for first-order observers; \
+         order {order} needs the integral scheme (eq. 19-22)"
+    )]
+    ProportionalOrder {
+        /// The observer order given.
+        order: usize,
+    },
+    /// The number of poles does not match the scheme.
+    #[error("{reason}, got {got}")]
+    PoleCount {
+        /// Number of poles needed.
+        expected: usize,
+        /// Number of poles given.
+        got: usize,
+        /// Why that many, e.g. "order-3 observer with the fault in row 2 needs 3 poles (v + 1)".
+        reason: String,
+    },
+    /// The number of gains does not match the scheme.
+    #[error("{reason}, got {got}")]
+    GainCount {
+        /// Number of gains needed (the minimum when only the scheme is known).
+        expected: usize,
+        /// Number of gains given.
+        got: usize,
+        /// Why that many.
+        reason: String,
+    },
+    /// A complex pole lacks its conjugate, so no real gains place it.
+    #[error(
+        "complex pole {pole} has no conjugate partner; \
+         real gains need poles closed under conjugation"
+    )]
+    NotConjugate {
+        /// The unmatched pole.
+        pole: Complex64,
+    },
+    /// A pole with $\operatorname{Re} p \ge 0$ was requested.
+    #[error("pole {pole} has Re ≥ 0 ({}); the error would not decay", stability_word(*pole))]
+    UnstablePole {
+        /// The offending pole.
+        pole: Complex64,
+    },
+    /// The leading gain is zero.
+    #[error("{}", zero_gain_message(*scheme))]
+    ZeroGain {
+        /// The scheme of the gains.
+        scheme: Scheme,
+    },
+    /// A pole or gain is NaN or infinite.
+    #[error("non-finite {what}")]
+    NonFinite {
+        /// Which value, e.g. "pole 2 (NaN+0i)".
+        what: String,
+    },
+    /// An item of a comma-separated list could not be read.
+    #[error("item {position} `{item}`: {reason}")]
+    Parse {
+        /// 1-based position of the item in the list.
+        position: usize,
+        /// The offending item, trimmed.
+        item: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// The eigenvalue iteration on the companion matrix did not converge.
+    #[error("the eigenvalue iteration on the companion matrix did not converge")]
+    NoConvergence,
+}
+
+fn stability_word(p: Complex64) -> &'static str {
+    if p.re > 0.0 {
+        "unstable"
+    } else {
+        "marginally stable"
+    }
+}
+
+fn zero_gain_message(scheme: Scheme) -> &'static str {
+    match scheme {
+        Scheme::Integral => {
+            "the leading gain T_0 is zero; it divides every feedback coefficient (eq. 22)"
+        }
+        Scheme::Proportional => "the gain T is zero, so there is no feedback (eq. 24)",
+    }
+}
+
+/// The scheme the paper uses for an observer of the given order.
+///
+/// # Parameters
+/// - `order`: observer order $k$.
+///
+/// # Returns
+/// [`Scheme::Proportional`] for $k = 1$, [`Scheme::Integral`] otherwise.
+///
+/// # References
+/// Section 4, the remark after eq. 14 and eq. 24.
+pub fn default_scheme(order: usize) -> Scheme {
+    if order == 1 {
+        Scheme::Proportional
+    } else {
+        Scheme::Integral
+    }
+}
+
+/// Whether every pole is finite with a strictly negative real part.
+pub fn is_stable(poles: &[Complex64]) -> bool {
+    poles
+        .iter()
+        .all(|p| p.re.is_finite() && p.im.is_finite() && p.re < 0.0)
+}
+
+/// Feedback gains placing the closed-loop poles of the error system.
+///
+/// # Parameters
+/// - `poles`: the desired poles, closed under conjugation, all with $\operatorname{Re} p < 0$;
+///   $v + 1$ of them for the integral scheme, one (real) for the proportional one.
+/// - `order`: observer order $k$.
+/// - `v`: 1-based row the fault enters, $1 \le v \le k$.
+/// - `scheme`: [`Scheme::Proportional`] requires $k = 1$.
+///
+/// # Returns
+/// Integral: $[T_0, \dots, T_v]$ with $T_0 s^{v+1} + \dots + T_v s + 1 = \prod (1 - s/p_i)$;
+/// proportional: the one gain $T = -p$.
+///
+/// # References
+/// Eq. 19–22 (integral), eq. 24 (proportional), eq. 27 (the paper's values).
+pub fn place(
+    poles: &[Complex64],
+    order: usize,
+    v: usize,
+    scheme: Scheme,
+) -> Result<Gains, FeedbackError> {
+    check_structure(order, v, scheme)?;
+    let expected = needed(v, scheme);
+    if poles.len() != expected {
+        return Err(FeedbackError::PoleCount {
+            expected,
+            got: poles.len(),
+            reason: count_reason("pole", order, v, scheme),
+        });
+    }
+    for (i, p) in poles.iter().enumerate() {
+        if !(p.re.is_finite() && p.im.is_finite()) {
+            return Err(FeedbackError::NonFinite {
+                what: format!("pole {} ({p})", i + 1),
+            });
+        }
+        if p.re >= 0.0 {
+            return Err(FeedbackError::UnstablePole { pole: *p });
+        }
+    }
+    let poly = real_factors(poles)?
+        .iter()
+        .fold(vec![1.0], |acc, f| poly_mul(&acc, f));
+    let t = match scheme {
+        // ∏(1 − s/p) ends in the constant 1; the gains are the other coefficients.
+        Scheme::Integral => poly[..poly.len() - 1].to_vec(),
+        // s + T = 0 at s = p; real_factors has checked that p is real.
+        Scheme::Proportional => vec![-poles[0].re],
+    };
+    Ok(Gains { scheme, t })
+}
+
+/// The closed-loop poles produced by the given gains.
+///
+/// Gains with $T_0 < 0$ or an unstable polynomial are not an error: the poles are reported
+/// as they are, and [`is_stable`] tells whether they decay.
+///
+/// # Parameters
+/// - `g`: gains; at least $[T_0, T_1]$ for the integral scheme, exactly the one gain $T$ for the
+///   proportional one.
+///
+/// # Returns
+/// The roots of [`characteristic`]`(g)`, from the eigenvalues of the (scaled) companion
+/// matrix polished by Newton's method on the polynomial, sorted by (re, im).
+///
+/// # References
+/// Eq. 20 (integral polynomial), eq. 24 (proportional).
+pub fn poles(g: &Gains) -> Result<Vec<Complex64>, FeedbackError> {
+    check_gains(g)?;
+    let mut roots = match g.scheme {
+        Scheme::Proportional => vec![Complex64::new(-g.t[0], 0.0)],
+        Scheme::Integral => poly_roots(&characteristic(g))?,
+    };
+    roots.sort_by(|a, b| a.re.total_cmp(&b.re).then(a.im.total_cmp(&b.im)));
+    Ok(roots)
+}
+
+/// Coefficients of the closed-loop characteristic polynomial, highest degree first.
+///
+/// Integral: $[T_0, T_1, \dots, T_v, 1]$ for $T_0 s^{v+1} + \dots + T_v s + 1$ (eq. 20).
+/// Proportional: the monic $[1, T]$ for $s + T$ (eq. 24). The gains are not validated.
+pub fn characteristic(g: &Gains) -> Vec<f64> {
+    match g.scheme {
+        Scheme::Integral => g.t.iter().copied().chain([1.0]).collect(),
+        Scheme::Proportional => [1.0].into_iter().chain(g.t.iter().copied()).collect(),
+    }
+}
+
+/// The feedback vectors $w = k_p r + k_i z$ realising the gains in an observer.
+///
+/// # Parameters
+/// - `g`: gains for `v` ($v + 1$ integral gains, one proportional gain).
+/// - `order`: observer order $k$.
+/// - `v`: 1-based fault row.
+///
+/// # Returns
+/// Integral: $k_{p,n} = T_n / T_0$ for $n = 1 \dots v$, $k_{i,v} = 1/T_0$, zero elsewhere;
+/// proportional: $k_p = (T)$, $k_i = (0)$.
+///
+/// # References
+/// Eq. 22–24.
+pub fn feedback(g: &Gains, order: usize, v: usize) -> Result<Feedback, FeedbackError> {
+    check_structure(order, v, g.scheme)?;
+    let expected = needed(v, g.scheme);
+    if g.t.len() != expected {
+        return Err(FeedbackError::GainCount {
+            expected,
+            got: g.t.len(),
+            reason: count_reason("gain", order, v, g.scheme),
+        });
+    }
+    check_gains(g)?;
+    let mut kp = vec![0.0; order];
+    let mut ki = vec![0.0; order];
+    match g.scheme {
+        Scheme::Proportional => {
+            kp[0] = g.t[0];
+            Ok(Feedback {
+                kp,
+                ki,
+                integral_row: None,
+            })
+        }
+        Scheme::Integral => {
+            let t0 = g.t[0];
+            for (k, t) in kp.iter_mut().zip(&g.t[1..]) {
+                *k = t / t0;
+            }
+            ki[v - 1] = 1.0 / t0;
+            Ok(Feedback {
+                kp,
+                ki,
+                integral_row: Some(v - 1),
+            })
+        }
+    }
+}
+
+/// The error-system matrix with the feedback closed.
+///
+/// Integral scheme (`fb.integral_row` set): $(k+1) \times (k+1)$ on $(e, z)$,
+/// $\begin{bmatrix} F_* - k_p C_* & -k_i \\ C_* & 0 \end{bmatrix}$; proportional:
+/// $k \times k$, $F_* - k_p C_*$. Entries of `kp`, `ki` beyond their length count as zero.
+///
+/// # References
+/// Eq. 17–18 with eq. 22–24.
+pub fn closed_loop(order: usize, fb: &Feedback) -> Mat<f64> {
+    let integral = fb.integral_row.is_some();
+    let n = order + usize::from(integral);
+    let gain = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(0.0);
+    Mat::from_fn(n, n, |i, j| {
+        if i == order {
+            return f64::from(u8::from(j == 0));
+        }
+        let shift = f64::from(u8::from(j == i + 1 && j < order));
+        let p = if j == 0 { gain(&fb.kp, i) } else { 0.0 };
+        let q = if j == order { gain(&fb.ki, i) } else { 0.0 };
+        shift - p - q
+    })
+}
+
+/// The 0-based observer rows that get no feedback at all.
+///
+/// These are the trailing rows with $k_p = k_i = 0$ — for the paper's schemes the rows past
+/// the fault row $v$ (eq. 18: $w_{v+1} = \dots = w_k = 0$), whose errors stay at zero when the
+/// initial conditions agree. Each contributes a zero eigenvalue to [`closed_loop`].
+pub fn open_loop_rows(order: usize, fb: &Feedback) -> Vec<usize> {
+    let fed = |i: usize| {
+        fb.integral_row == Some(i)
+            || fb.kp.get(i).is_some_and(|&x| x != 0.0)
+            || fb.ki.get(i).is_some_and(|&x| x != 0.0)
+    };
+    let first = (0..order).rev().find(|&i| fed(i)).map_or(0, |i| i + 1);
+    (first..order).collect()
+}
+
+/// Parses comma-separated poles: reals (`-90`, `-9e1`) or complex numbers (`-50+20i`,
+/// `-50 - 20j`, `-3i`, `-i`); whitespace is allowed around items and signs.
+pub fn parse_poles(s: &str) -> Result<Vec<Complex64>, FeedbackError> {
+    split_items(s)?
+        .into_iter()
+        .enumerate()
+        .map(|(i, item)| {
+            parse_complex(item).map_err(|reason| FeedbackError::Parse {
+                position: i + 1,
+                item: item.to_string(),
+                reason,
+            })
+        })
+        .collect()
+}
+
+/// Parses comma-separated real gains (`1.372e-6, 3.704e-4, 0.033`).
+pub fn parse_gains(s: &str) -> Result<Vec<f64>, FeedbackError> {
+    split_items(s)?
+        .into_iter()
+        .enumerate()
+        .map(|(i, item)| {
+            parse_real(item).map_err(|reason| FeedbackError::Parse {
+                position: i + 1,
+                item: item.to_string(),
+                reason,
+            })
+        })
+        .collect()
+}
+
+fn needed(v: usize, scheme: Scheme) -> usize {
+    match scheme {
+        Scheme::Integral => v + 1,
+        Scheme::Proportional => 1,
+    }
+}
+
+fn count_reason(noun: &str, order: usize, v: usize, scheme: Scheme) -> String {
+    match scheme {
+        Scheme::Integral => format!(
+            "order-{order} observer with the fault in row {v} needs {} {noun}s (v + 1, eq. 20)",
+            v + 1
+        ),
+        Scheme::Proportional => {
+            format!("order-1 observer with proportional feedback needs 1 {noun} (eq. 24)")
+        }
+    }
+}
+
+fn check_structure(order: usize, v: usize, scheme: Scheme) -> Result<(), FeedbackError> {
+    if v == 0 || v > order {
+        return Err(FeedbackError::FaultRow { order, v });
+    }
+    if scheme == Scheme::Proportional && order != 1 {
+        return Err(FeedbackError::ProportionalOrder { order });
+    }
+    Ok(())
+}
+
+/// Count, finiteness and a nonzero leading gain; the rest may be anything.
+fn check_gains(g: &Gains) -> Result<(), FeedbackError> {
+    let (ok, reason) = match g.scheme {
+        Scheme::Integral => (
+            g.t.len() >= 2,
+            "integral feedback needs at least 2 gains T_0, T_1 (v ≥ 1, eq. 20)",
+        ),
+        Scheme::Proportional => (
+            g.t.len() == 1,
+            "proportional feedback needs exactly 1 gain T (eq. 24)",
+        ),
+    };
+    if !ok {
+        return Err(FeedbackError::GainCount {
+            expected: if g.scheme == Scheme::Integral { 2 } else { 1 },
+            got: g.t.len(),
+            reason: reason.to_string(),
+        });
+    }
+    if let Some(i) = g.t.iter().position(|t| !t.is_finite()) {
+        return Err(FeedbackError::NonFinite {
+            what: format!("gain T_{i} = {}", g.t[i]),
+        });
+    }
+    if g.t[0] == 0.0 {
+        return Err(FeedbackError::ZeroGain { scheme: g.scheme });
+    }
+    Ok(())
+}
+
+/// Real factors $(1 - s/p)$ or $(1 - s/p)(1 - s/\bar p)$, highest degree first.
+///
+/// Pairing conjugates before multiplying keeps every coefficient exactly real.
+fn real_factors(poles: &[Complex64]) -> Result<Vec<Vec<f64>>, FeedbackError> {
+    let mut used = vec![false; poles.len()];
+    let mut factors = Vec::with_capacity(poles.len());
+    for i in 0..poles.len() {
+        if used[i] {
+            continue;
+        }
+        used[i] = true;
+        let p = poles[i];
+        let tol = CONJ_RTOL * p.norm();
+        if p.im.abs() <= tol {
+            factors.push(vec![-1.0 / p.re, 1.0]);
+            continue;
+        }
+        let partner = (i + 1..poles.len())
+            .filter(|&j| !used[j] && (poles[j] - p.conj()).norm() <= tol)
+            .min_by(|&a, &b| {
+                let da = (poles[a] - p.conj()).norm();
+                da.total_cmp(&(poles[b] - p.conj()).norm())
+            })
+            .ok_or(FeedbackError::NotConjugate { pole: p })?;
+        used[partner] = true;
+        let q = poles[partner];
+        let (re, im) = ((p.re + q.re) / 2.0, (p.im.abs() + q.im.abs()) / 2.0);
+        let m2 = re * re + im * im;
+        factors.push(vec![1.0 / m2, -2.0 * re / m2, 1.0]);
+    }
+    Ok(factors)
+}
+
+fn poly_mul(a: &[f64], b: &[f64]) -> Vec<f64> {
+    let mut out = vec![0.0; a.len() + b.len() - 1];
+    for (i, x) in a.iter().enumerate() {
+        for (j, y) in b.iter().enumerate() {
+            out[i + j] += x * y;
+        }
+    }
+    out
+}
+
+/// Value and derivative of a real polynomial (highest degree first) at a complex point.
+fn horner(c: &[f64], z: Complex64) -> (Complex64, Complex64) {
+    let mut p = Complex64::new(0.0, 0.0);
+    let mut dp = Complex64::new(0.0, 0.0);
+    for &a in c {
+        dp = dp * z + p;
+        p = p * z + a;
+    }
+    (p, dp)
+}
+
+/// Roots of a real polynomial with nonzero leading and constant coefficients.
+fn poly_roots(c: &[f64]) -> Result<Vec<Complex64>, FeedbackError> {
+    let n = c.len() - 1;
+    // Substituting s = σx with σ = |c_n/c_0|^{1/n} puts the roots near the unit circle, so the
+    // companion matrix is well scaled even when T_0 ≈ 1e-6 and the constant is 1.
+    let sigma = (c[n] / c[0]).abs().powf(1.0 / n as f64);
+    let sigma = if sigma.is_finite() && sigma > 0.0 {
+        sigma
+    } else {
+        1.0
+    };
+    let a: Vec<f64> = (1..=n)
+        .map(|i| c[i] / c[0] / sigma.powi(i as i32))
+        .collect();
+    if a.iter().any(|x| !x.is_finite()) {
+        return Err(FeedbackError::NonFinite {
+            what: "coefficient after dividing by T_0 (T_0 too small)".into(),
+        });
+    }
+    let companion = Mat::from_fn(n, n, |i, j| match i {
+        0 => -a[j],
+        _ => f64::from(u8::from(j + 1 == i)),
+    });
+    let eig = companion
+        .eigenvalues()
+        .map_err(|_| FeedbackError::NoConvergence)?;
+    Ok(eig.into_iter().map(|x| polish(c, x * sigma)).collect())
+}
+
+/// Newton's method on the polynomial, keeping only steps that reduce |p|.
+///
+/// The eigenvalues are backward stable for the companion matrix, not for the polynomial;
+/// a few Newton steps recover full relative accuracy for simple roots.
+fn polish(c: &[f64], mut z: Complex64) -> Complex64 {
+    let (mut pz, _) = horner(c, z);
+    for _ in 0..NEWTON_STEPS {
+        let (_, dp) = horner(c, z);
+        if dp.norm() == 0.0 {
+            break;
+        }
+        let next = z - pz / dp;
+        let (pn, _) = horner(c, next);
+        // NaN compares as unordered and also stops the iteration.
+        if pn.norm().partial_cmp(&pz.norm()) != Some(std::cmp::Ordering::Less) {
+            break;
+        }
+        let done = (next - z).norm() <= f64::EPSILON * next.norm();
+        z = next;
+        pz = pn;
+        if done {
+            break;
+        }
+    }
+    z
+}
+
+fn split_items(s: &str) -> Result<Vec<&str>, FeedbackError> {
+    if s.trim().is_empty() {
+        return Err(FeedbackError::Parse {
+            position: 1,
+            item: String::new(),
+            reason: "no values given".into(),
+        });
+    }
+    let items: Vec<&str> = s.split(',').map(str::trim).collect();
+    match items.iter().position(|x| x.is_empty()) {
+        Some(i) => Err(FeedbackError::Parse {
+            position: i + 1,
+            item: String::new(),
+            reason: "empty item (a doubled or trailing comma?)".into(),
+        }),
+        None => Ok(items),
+    }
+}
+
+fn parse_number(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() => Ok(x),
+        Ok(_) => Err("not a finite number".into()),
+        Err(_) => Err("not a number".into()),
+    }
+}
+
+fn parse_real(s: &str) -> Result<f64, String> {
+    parse_number(s).map_err(|e| format!("{e} (expected e.g. -90, 0.033 or 1.372e-6)"))
+}
+
+/// A signed coefficient of `i`: `"+ 20"`, `"-"`, `"3.5"`; a bare sign means 1.
+fn parse_imag_coeff(s: &str) -> Result<f64, String> {
+    let s = s.trim();
+    let (sign, rest) = match s.strip_prefix('-') {
+        Some(r) => (-1.0, r.trim_start()),
+        None => (1.0, s.strip_prefix('+').unwrap_or(s).trim_start()),
+    };
+    if rest.is_empty() {
+        return Ok(sign);
+    }
+    if rest.starts_with(['+', '-']) {
+        return Err("doubled sign in the imaginary part".into());
+    }
+    parse_number(rest).map(|x| sign * x)
+}
+
+fn parse_complex(s: &str) -> Result<Complex64, String> {
+    let Some(body) = s.strip_suffix(['i', 'j', 'I', 'J']) else {
+        return parse_number(s)
+            .map(|x| Complex64::new(x, 0.0))
+            .map_err(|e| {
+                format!("{e} (expected a real pole like -90 or a complex one like -50+20i)")
+            });
+    };
+    let bytes = body.as_bytes();
+    // The real/imaginary split is the last sign that is not an exponent's.
+    let split = (1..bytes.len()).rev().find(|&k| {
+        matches!(bytes[k], b'+' | b'-')
+            && !matches!(body[..k].trim_end().bytes().last(), Some(b'e' | b'E'))
+    });
+    let bad = |e: String| format!("{e} in a part of the complex number (expected e.g. -50+20i)");
+    match split {
+        Some(k) => {
+            let re = parse_number(&body[..k]).map_err(bad)?;
+            let im = parse_imag_coeff(&body[k..]).map_err(bad)?;
+            Ok(Complex64::new(re, im))
+        }
+        None => Ok(Complex64::new(0.0, parse_imag_coeff(body).map_err(bad)?)),
+    }
+}
