@@ -65,6 +65,30 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Format::Text)]
         format: Format,
     },
+    /// Run one scenario: plant, sampled sensors, servo controller and every observer.
+    ///
+    /// Writes into DIR: trace.csv (time, states, measured outputs, u, true fault sizes,
+    /// and per observer the size estimate, d̂, the residual and the excited flag),
+    /// metrics.json (per variant and fault: rms/max error, relative errors, excluded
+    /// fraction, crosstalk, settling time, fault-free maximum; plant peaks, run time) and
+    /// the figures fault_<name>.svg/.png and overview.svg/.png.
+    Simulate {
+        /// Scenario file (JSON), e.g. models/scenarios/paper-constant.json.
+        scenario: PathBuf,
+        /// Output folder.
+        #[arg(long, value_name = "DIR", default_value = "out")]
+        out: PathBuf,
+    },
+    /// The paper end to end: derive O1–O3, check them against the printed ones (errata),
+    /// place the gains, run both section-5 scenarios, write figures and DIR/report.md.
+    Paper {
+        /// Output folder (one sub-folder per scenario, plus report.md).
+        #[arg(long, value_name = "DIR", default_value = "paper-out")]
+        out: PathBuf,
+        /// Folder holding servo.json, servo.paper.json and scenarios/.
+        #[arg(long, value_name = "DIR", default_value = "models")]
+        models: PathBuf,
+    },
     /// Compare derived observers with reference observers written as expressions.
     ///
     /// At every time point of the reference file's trajectory, derives the observers,
@@ -109,6 +133,8 @@ pub fn run(cli: Cli) -> Result<ExitCode, String> {
             from_gains,
             format,
         } => gains(&model, &poles, &from_gains, format),
+        Command::Simulate { scenario, out } => crate::run::simulate(&scenario, &out),
+        Command::Paper { out, models } => crate::run::paper(&models, &out),
     }
 }
 

@@ -2,6 +2,8 @@
 //! logic-dynamic approach. Errors print as one line and exit with status 2.
 
 mod cli;
+mod report;
+mod run;
 mod text;
 
 use clap::Parser;

@@ -1153,3 +1153,46 @@ fn missing_signal_derivative_disables_the_correction_with_a_reason() {
         &["q3_dot", "derivative"],
     );
 }
+
+/// `lda simulate` of the constant scenario changed by `change` (model path made absolute).
+fn simulate_error(change: impl FnOnce(&mut Value), parts: &[&str]) {
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join(MODEL);
+    let (_t, path) = write_changed(
+        load("models/scenarios/paper-constant.json"),
+        "s.json",
+        |s| {
+            s["model"] = json!(model.display().to_string());
+            change(s);
+        },
+    );
+    let out = Path::new(&path).with_file_name("out");
+    let line = input_error(&lda(&["simulate", path.as_str(), "--out", &s(&out)]));
+    has(&line, &[path.as_str()]);
+    has(&line, parts);
+}
+
+#[test]
+fn simulate_errors_name_the_file_and_path() {
+    simulate_error(|s| s["duration"] = json!(-1.0), &["$.duration", "> 0"]);
+    simulate_error(
+        |s| s["faults"][1]["fault"] = json!("d7"),
+        &["$.faults[1].fault", "unknown fault `d7`"],
+    );
+    simulate_error(|s| s["signals"]["q3"] = json!("sin(t"), &["$.signals.q3"]);
+    simulate_error(
+        |s| s["signals"]["q3"] = json!("sin(x)"),
+        &["$.signals.q3", "`x`"],
+    );
+    simulate_error(
+        |s| s["controller"]["kc"] = json!(3.0),
+        &["$.controller.kc", "unstable"],
+    );
+    simulate_error(
+        |s| s["sensors"] = json!({"a_g_dot": {"noise": 0.1}}),
+        &["$.sensors.a_g_dot", "not an output"],
+    );
+    simulate_error(
+        |s| s["plant_step"] = json!(0.01),
+        &["$.plant_step", "sample interval"],
+    );
+}

@@ -132,7 +132,8 @@ pub enum Func {
 }
 
 impl Func {
-    const ALL: [Func; 11] = [
+    /// Every built-in function.
+    pub const ALL: [Func; 11] = [
         Func::Sin,
         Func::Cos,
         Func::Tan,

@@ -44,19 +44,7 @@ const SMOOTH: [Func; 6] = [
     Func::Ln,
     Func::Sqrt,
 ];
-const ALL: [Func; 11] = [
-    Func::Sin,
-    Func::Cos,
-    Func::Tan,
-    Func::Exp,
-    Func::Ln,
-    Func::Sqrt,
-    Func::Abs,
-    Func::Sign,
-    Func::Min,
-    Func::Max,
-    Func::Sat,
-];
+const ALL: [Func; 11] = Func::ALL;
 const OPS: [BinOp; 5] = [BinOp::Add, BinOp::Sub, BinOp::Mul, BinOp::Div, BinOp::Pow];
 
 fn name(n: &str) -> Expr {

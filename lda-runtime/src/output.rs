@@ -1,0 +1,164 @@
+//! Files of a run: `trace.csv`, `metrics.json`, and the figures (as Figures 2–7 of the paper:
+//! per fault the true size and its estimates over time; plus one overview).
+
+use crate::plot::{chart, overview, Dash, Panel, PlotError, Series};
+use crate::simulate::{Outcome, Trace};
+use std::io::Write;
+use std::path::Path;
+
+/// Why the output could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    /// A file could not be written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// A figure could not be drawn.
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+    /// JSON could not be written.
+    #[error("metrics.json: {0}")]
+    Json(#[from] serde_json::Error),
+}
+
+fn io(path: &Path) -> impl Fn(std::io::Error) -> OutputError + '_ {
+    move |source| OutputError::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+/// Write `trace.csv`, `metrics.json` and the figures into `dir` (created if needed).
+pub fn write(outcome: &Outcome, dir: &Path, units: &[(String, String)]) -> Result<(), OutputError> {
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    write_csv(&outcome.trace, &dir.join("trace.csv"))?;
+    let path = dir.join("metrics.json");
+    let text = serde_json::to_string_pretty(&outcome.metrics)?;
+    std::fs::write(&path, text + "\n").map_err(io(&path))?;
+    figures(outcome, dir, units)
+}
+
+/// One row per sample: t, states, measured outputs, u, true sizes, then per observer run
+/// the size estimate, d̂, the residual and the excited flag (1/0).
+pub fn write_csv(tr: &Trace, path: &Path) -> Result<(), OutputError> {
+    let file = std::fs::File::create(path).map_err(io(path))?;
+    let mut w = std::io::BufWriter::new(file);
+    let mut head: Vec<String> = vec!["t".into()];
+    head.extend(tr.states.iter().cloned());
+    head.extend(tr.outputs.iter().map(|o| format!("y_{o}")));
+    head.push("u".into());
+    head.extend(tr.faults.iter().map(|f| format!("true_{f}")));
+    for o in &tr.observers {
+        for what in ["size", "d", "r", "excited"] {
+            head.push(format!("{what}_{}_{}", o.variant, o.fault));
+        }
+    }
+    writeln!(w, "{}", head.join(",")).map_err(io(path))?;
+    for k in 0..tr.t.len() {
+        let mut row: Vec<String> = vec![format!("{}", tr.t[k])];
+        row.extend(tr.x[k].iter().map(|v| format!("{v:e}")));
+        row.extend(tr.y[k].iter().map(|v| format!("{v:e}")));
+        row.push(format!("{:e}", tr.u[k]));
+        row.extend(tr.truth.iter().map(|s| format!("{:e}", s[k])));
+        for o in &tr.observers {
+            row.push(format!("{:e}", o.size[k]));
+            row.push(format!("{:e}", o.additive[k]));
+            row.push(format!("{:e}", o.residual[k]));
+            row.push(if o.excited[k] { "1" } else { "0" }.into());
+        }
+        writeln!(w, "{}", row.join(",")).map_err(io(path))?;
+    }
+    w.flush().map_err(io(path))
+}
+
+/// The panel of one fault: each chosen variant's estimate, then the true size on top.
+fn fault_panel<'a>(tr: &'a Trace, j: usize, unit: &str, variants: &[&str]) -> Panel<'a> {
+    let fault = &tr.faults[j];
+    let mut series = Vec::new();
+    for (i, o) in tr
+        .observers
+        .iter()
+        .filter(|o| &o.fault == fault)
+        .enumerate()
+    {
+        if !variants.contains(&o.variant.as_str()) {
+            continue;
+        }
+        series.push(Series {
+            label: format!("estimate, {} observer", o.variant),
+            t: &tr.t,
+            y: &o.size,
+            color: i + 1,
+            dash: if o.variant == "frozen" {
+                Dash::Dashed
+            } else {
+                Dash::Solid
+            },
+            width: 2,
+        });
+    }
+    series.push(Series {
+        label: "true size".into(),
+        t: &tr.t,
+        y: &tr.truth[j],
+        color: 0,
+        dash: Dash::Solid,
+        width: 1,
+    });
+    Panel {
+        title: format!("fault {fault}: {}", variants.join(" and ")),
+        x_label: "time t, s".into(),
+        y_label: format!("size of {fault}, {unit}"),
+        series,
+        shade: Vec::new(),
+    }
+}
+
+/// Whether the frozen estimate of fault j stays within 5 times the fault's size, so that it
+/// can share the axes with the true size without flattening it.
+fn frozen_on_scale(tr: &Trace, j: usize) -> bool {
+    let size = tr.truth[j].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    tr.observers
+        .iter()
+        .filter(|o| o.fault == tr.faults[j] && o.variant == "frozen")
+        .all(|o| {
+            o.size
+                .iter()
+                .all(|v| v.is_finite() && v.abs() <= 5.0 * size.max(f64::MIN_POSITIVE))
+        })
+}
+
+fn figures(outcome: &Outcome, dir: &Path, units: &[(String, String)]) -> Result<(), OutputError> {
+    let tr = &outcome.trace;
+    let unit = |j: usize| {
+        units
+            .get(j)
+            .map(|(size, unit)| format!("{unit} ({size})"))
+            .unwrap_or_default()
+    };
+    let mut panels = Vec::new();
+    let has_frozen = tr.observers.iter().any(|o| o.variant == "frozen");
+    for j in 0..tr.faults.len() {
+        let stem = dir.join(format!("fault_{}", tr.faults[j]));
+        if has_frozen && !frozen_on_scale(tr, j) {
+            chart(&stem, &fault_panel(tr, j, &unit(j), &["exact"]))?;
+            let frozen = dir.join(format!("fault_{}_frozen", tr.faults[j]));
+            chart(&frozen, &fault_panel(tr, j, &unit(j), &["frozen"]))?;
+            panels.push(fault_panel(tr, j, &unit(j), &["exact"]));
+        } else {
+            let panel = fault_panel(tr, j, &unit(j), &["exact", "frozen"]);
+            chart(&stem, &panel)?;
+            panels.push(panel);
+        }
+    }
+    let title = format!(
+        "scenario {}: true fault sizes and their estimates",
+        outcome.metrics.scenario
+    );
+    overview(&dir.join("overview"), &title, &panels)?;
+    Ok(())
+}

@@ -1,0 +1,714 @@
+//! Figures: time-series charts written as SVG and PNG.
+//!
+//! [`chart`] draws one [`Panel`] (1200×700 px); [`overview`] stacks several panels
+//! vertically in one figure (1200 × 380·n px) that share the time axis. Every figure is
+//! written twice, as `<stem>.svg` and `<stem>.png`.
+//!
+//! Text is rendered with the DejaVu Sans font embedded in the crate, so PNG output
+//! does not depend on system fonts or fontconfig.
+//!
+//! Long traces are reduced with [`decimate`] before drawing: per pixel column the
+//! first, minimum, maximum and last samples are kept, so the envelope of the signal
+//! (including single-sample spikes) stays visible while a 30 000-point trace is drawn
+//! with a few thousand vertices.
+
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+use plotters::chart::SeriesAnno;
+use plotters::coord::Shift;
+use plotters::element::DashedPathElement;
+use plotters::prelude::*;
+use plotters::style::{register_font, FontStyle};
+
+/// Error produced while writing a figure.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// Drawing or writing one of the output files failed.
+    #[error("{path}: {message}")]
+    Write {
+        /// The file that could not be written.
+        path: String,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+/// Line style of a [`Series`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Dash {
+    /// A continuous line.
+    Solid,
+    /// A dashed line.
+    Dashed,
+}
+
+/// One trace of a [`Panel`].
+#[derive(Debug, Clone)]
+pub struct Series<'a> {
+    /// Legend text; an empty label leaves the series out of the legend.
+    pub label: String,
+    /// Sample times (x values).
+    pub t: &'a [f64],
+    /// Sample values (y values); non-finite values break the line.
+    pub y: &'a [f64],
+    /// Index into a fixed palette of clearly distinct colours (taken modulo its
+    /// length); 0 is near-black and meant for the true value.
+    pub color: usize,
+    /// Line style.
+    pub dash: Dash,
+    /// Line width in pixels (0 is treated as 1).
+    pub width: u32,
+}
+
+/// One chart: a set of series over time with optional shaded intervals.
+#[derive(Debug, Clone)]
+pub struct Panel<'a> {
+    /// Chart title.
+    pub title: String,
+    /// Label of the x axis.
+    pub x_label: String,
+    /// Label of the y axis.
+    pub y_label: String,
+    /// The traces.
+    pub series: Vec<Series<'a>>,
+    /// Time intervals `(start, end)` to shade lightly, e.g. where a fault is active or
+    /// the estimate is flagged unexcited. May be empty.
+    pub shade: Vec<(f64, f64)>,
+}
+
+/// The palette: near-black, then colour-blind-friendly distinct hues (Okabe–Ito).
+const PALETTE: [RGBColor; 7] = [
+    RGBColor(25, 25, 25),    // near-black: true value
+    RGBColor(0, 114, 178),   // blue
+    RGBColor(213, 94, 0),    // vermillion
+    RGBColor(0, 158, 115),   // bluish green
+    RGBColor(204, 121, 167), // reddish purple
+    RGBColor(230, 159, 0),   // orange
+    RGBColor(86, 180, 233),  // sky blue
+];
+
+/// Fill of shaded intervals (drawn with transparency).
+const SHADE: RGBColor = RGBColor(255, 170, 60);
+const SHADE_ALPHA: f64 = 0.18;
+const GRID_BOLD: RGBColor = RGBColor(205, 205, 205);
+const GRID_LIGHT: RGBColor = RGBColor(236, 236, 236);
+
+const FONT: &str = "sans-serif";
+static FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+static FONT_ONCE: Once = Once::new();
+
+fn ensure_font() {
+    FONT_ONCE.call_once(|| {
+        // The font is embedded and known to be valid; a failure here would only mean
+        // text is missing from PNG output, which the tests would catch.
+        let _ = register_font(FONT, FontStyle::Normal, FONT_BYTES);
+    });
+}
+
+/// Figure width in pixels.
+const WIDTH: u32 = 1200;
+/// Height of a single-panel chart.
+const CHART_HEIGHT: u32 = 700;
+/// Height per panel in an overview.
+const PANEL_HEIGHT: u32 = 380;
+
+/// Reduces a trace for drawing into `columns` pixel columns spanning `t_range`.
+///
+/// Returns the finite pieces of the trace (a non-finite `t` or `y` ends a piece), each
+/// reduced so that for every column only the first, minimum, maximum and last samples
+/// falling into it are kept, in time order. The minimum and maximum of every column
+/// therefore survive, so spikes remain visible. Samples outside `t_range` are clamped
+/// into the first/last column. Slices of different lengths are truncated to the
+/// shorter one.
+pub fn decimate(t: &[f64], y: &[f64], t_range: (f64, f64), columns: usize) -> Vec<Vec<(f64, f64)>> {
+    let columns = columns.max(1);
+    let (t0, t1) = t_range;
+    let span = t1 - t0;
+    let scale = if span.is_finite() && span > 0.0 {
+        columns as f64 / span
+    } else {
+        0.0
+    };
+    let column_of = |tv: f64| -> usize {
+        let c = ((tv - t0) * scale).floor();
+        if c.is_nan() || c < 0.0 {
+            0
+        } else {
+            (c as usize).min(columns - 1)
+        }
+    };
+
+    struct Bucket {
+        col: usize,
+        first: usize,
+        min: usize,
+        max: usize,
+        last: usize,
+    }
+    fn flush(b: &Bucket, t: &[f64], y: &[f64], out: &mut Vec<(f64, f64)>) {
+        let mut idx = [b.first, b.min, b.max, b.last];
+        idx.sort_unstable();
+        let mut prev = usize::MAX;
+        for i in idx {
+            if i != prev {
+                out.push((t[i], y[i]));
+                prev = i;
+            }
+        }
+    }
+
+    let n = t.len().min(y.len());
+    let mut pieces = Vec::new();
+    let mut piece: Vec<(f64, f64)> = Vec::new();
+    let mut bucket: Option<Bucket> = None;
+    for i in 0..n {
+        let (tv, yv) = (t[i], y[i]);
+        if !(tv.is_finite() && yv.is_finite()) {
+            if let Some(b) = bucket.take() {
+                flush(&b, t, y, &mut piece);
+            }
+            if !piece.is_empty() {
+                pieces.push(std::mem::take(&mut piece));
+            }
+            continue;
+        }
+        let col = column_of(tv);
+        match &mut bucket {
+            Some(b) if b.col == col => {
+                if yv < y[b.min] {
+                    b.min = i;
+                }
+                if yv > y[b.max] {
+                    b.max = i;
+                }
+                b.last = i;
+            }
+            _ => {
+                if let Some(b) = bucket.take() {
+                    flush(&b, t, y, &mut piece);
+                }
+                bucket = Some(Bucket {
+                    col,
+                    first: i,
+                    min: i,
+                    max: i,
+                    last: i,
+                });
+            }
+        }
+    }
+    if let Some(b) = bucket.take() {
+        flush(&b, t, y, &mut piece);
+    }
+    if !piece.is_empty() {
+        pieces.push(piece);
+    }
+    pieces
+}
+
+/// Writes `<stem>.svg` and `<stem>.png` (1200×700 px) showing one panel.
+///
+/// The legend sits in the upper right in a white box; the grid is light grey. Series
+/// are drawn in order (later ones on top); shaded intervals lie under everything.
+/// NaN/infinite values are skipped and break the line. The y range covers the finite
+/// data with an 8% margin (±1 around the value if all values are equal); if the legend
+/// would then hide data, the upper limit is raised just enough to clear it.
+pub fn chart(stem: &Path, panel: &Panel) -> Result<(), PlotError> {
+    write_both(stem, (WIDTH, CHART_HEIGHT), &ChartFigure { panel })
+}
+
+/// Writes `<stem>.svg` and `<stem>.png` with several panels stacked vertically
+/// (1200 × 380·n px), a figure title on top and the x label (taken from the last
+/// panel) shown once at the bottom. All panels share the same time range; each panel
+/// is laid out as in [`chart`].
+pub fn overview(stem: &Path, title: &str, panels: &[Panel]) -> Result<(), PlotError> {
+    let n = panels.len().max(1) as u32;
+    write_both(
+        stem,
+        (WIDTH, PANEL_HEIGHT * n),
+        &OverviewFigure { title, panels },
+    )
+}
+
+type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+/// Something that can be drawn onto any plotters backend.
+trait Figure {
+    /// `raster` is true for the PNG output (wide lines are then drawn with `brush`).
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        raster: bool,
+    ) -> DrawResult<DB>;
+}
+
+struct ChartFigure<'p, 'a> {
+    panel: &'p Panel<'a>,
+}
+
+impl Figure for ChartFigure<'_, '_> {
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        raster: bool,
+    ) -> DrawResult<DB> {
+        let x_range = x_range_of(std::slice::from_ref(self.panel));
+        let layout = Layout {
+            title: 26,
+            tick: 17,
+            desc: 19,
+            legend: 17,
+            x_label_area: 58,
+            x_label_area_inner: 58,
+        };
+        draw_panel(
+            &root.margin(6, 0, 0, 0),
+            self.panel,
+            x_range,
+            Some(&self.panel.x_label),
+            &layout,
+            raster,
+        )
+    }
+}
+
+struct OverviewFigure<'p, 'a> {
+    title: &'p str,
+    panels: &'p [Panel<'a>],
+}
+
+impl Figure for OverviewFigure<'_, '_> {
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        raster: bool,
+    ) -> DrawResult<DB> {
+        let x_range = x_range_of(self.panels);
+        let layout = Layout {
+            title: 20,
+            tick: 15,
+            desc: 17,
+            legend: 15,
+            x_label_area: 52,
+            x_label_area_inner: 30,
+        };
+        let body = root
+            .margin(6, 0, 0, 0)
+            .titled(self.title, (FONT, 28).into_font().color(&BLACK))?;
+        let body = body.margin(8, 0, 0, 0);
+        if self.panels.is_empty() {
+            return Ok(());
+        }
+        let areas = body.split_evenly((self.panels.len(), 1));
+        let last = self.panels.len() - 1;
+        for (i, (panel, area)) in self.panels.iter().zip(areas.iter()).enumerate() {
+            let x_desc = if i == last {
+                Some(panel.x_label.as_str())
+            } else {
+                None
+            };
+            draw_panel(area, panel, x_range, x_desc, &layout, raster)?;
+        }
+        Ok(())
+    }
+}
+
+/// Font sizes and label-area sizes of one figure type.
+struct Layout {
+    title: u32,
+    tick: u32,
+    desc: u32,
+    legend: u32,
+    /// Height of the x label area on a panel that shows the x description.
+    x_label_area: u32,
+    /// Height of the x label area on a panel that shows only tick labels.
+    x_label_area_inner: u32,
+}
+
+fn path_with_ext(stem: &Path, ext: &str) -> PathBuf {
+    let mut s: OsString = stem.as_os_str().to_owned();
+    s.push(".");
+    s.push(ext);
+    PathBuf::from(s)
+}
+
+/// Renders the figure with `draw` into both an SVG and a PNG file.
+fn write_both<F: Figure>(stem: &Path, size: (u32, u32), fig: &F) -> Result<(), PlotError> {
+    ensure_font();
+    let svg_path = path_with_ext(stem, "svg");
+    let png_path = path_with_ext(stem, "png");
+    let err = |path: &Path, message: String| PlotError::Write {
+        path: path.display().to_string(),
+        message,
+    };
+
+    // SVG: render into memory, then write, so that I/O errors are reported precisely.
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE)
+            .map_err(|e| err(&svg_path, e.to_string()))?;
+        fig.draw(&root, false)
+            .map_err(|e| err(&svg_path, e.to_string()))?;
+        root.present().map_err(|e| err(&svg_path, e.to_string()))?;
+    }
+    std::fs::write(&svg_path, svg).map_err(|e| err(&svg_path, e.to_string()))?;
+
+    {
+        let root = BitMapBackend::new(&png_path, size).into_drawing_area();
+        root.fill(&WHITE)
+            .map_err(|e| err(&png_path, e.to_string()))?;
+        fig.draw(&root, true)
+            .map_err(|e| err(&png_path, e.to_string()))?;
+        root.present().map_err(|e| err(&png_path, e.to_string()))?;
+    }
+    Ok(())
+}
+
+/// Time range covered by the finite samples of all series of all panels.
+fn x_range_of(panels: &[Panel]) -> (f64, f64) {
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for s in panels.iter().flat_map(|p| p.series.iter()) {
+        for (&t, &y) in s.t.iter().zip(s.y.iter()) {
+            if t.is_finite() && y.is_finite() {
+                lo = lo.min(t);
+                hi = hi.max(t);
+            }
+        }
+    }
+    if !(lo.is_finite() && hi.is_finite()) {
+        (0.0, 1.0)
+    } else if hi > lo {
+        (lo, hi)
+    } else {
+        (lo - 1.0, hi + 1.0)
+    }
+}
+
+/// Value range of the finite samples of a panel, with an 8% margin.
+fn y_range_of(panel: &Panel) -> (f64, f64) {
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for s in &panel.series {
+        for (&t, &y) in s.t.iter().zip(s.y.iter()) {
+            if t.is_finite() && y.is_finite() {
+                lo = lo.min(y);
+                hi = hi.max(y);
+            }
+        }
+    }
+    if !(lo.is_finite() && hi.is_finite()) {
+        (-1.0, 1.0)
+    } else if hi > lo {
+        let m = 0.08 * (hi - lo);
+        (lo - m, hi + m)
+    } else {
+        (lo - 1.0, hi + 1.0)
+    }
+}
+
+fn series_style(s: &Series) -> ShapeStyle {
+    PALETTE[s.color % PALETTE.len()].stroke_width(s.width.max(1))
+}
+
+/// Pixel offsets of a round brush `width` pixels wide (a single pixel for width 1).
+fn brush(width: u32) -> Vec<(i32, i32)> {
+    if width <= 1 {
+        return vec![(0, 0)];
+    }
+    let w = width as i32;
+    let lo = -(w - 1) / 2;
+    let hi = lo + w - 1;
+    let c = (lo + hi) as f64 / 2.0;
+    let r2 = (width as f64 / 2.0).powi(2) + 0.25;
+    let mut out = Vec::new();
+    for dx in lo..=hi {
+        for dy in lo..=hi {
+            let (fx, fy) = (dx as f64 - c, dy as f64 - c);
+            if width <= 2 || fx * fx + fy * fy <= r2 {
+                out.push((dx, dy));
+            }
+        }
+    }
+    out
+}
+
+/// Splits a pixel polyline into dashes `on` px long separated by `off` px gaps
+/// (measured along the line) and calls `f` with each dash.
+fn for_each_dash<E>(
+    pts: &[(i32, i32)],
+    on: f64,
+    off: f64,
+    mut f: impl FnMut(&[(i32, i32)]) -> Result<(), E>,
+) -> Result<(), E> {
+    let Some(&first) = pts.first() else {
+        return Ok(());
+    };
+    let to_i = |p: (f64, f64)| (p.0.round() as i32, p.1.round() as i32);
+    let mut start = (first.0 as f64, first.1 as f64);
+    let mut solid = true;
+    let mut dist = 0.0;
+    let mut dash: Vec<(i32, i32)> = vec![first];
+    for &p in &pts[1..] {
+        let end = (p.0 as f64, p.1 as f64);
+        while start != end {
+            let (dx, dy) = (end.0 - start.0, end.1 - start.1);
+            let d = dx.hypot(dy);
+            let len = if solid { on } else { off };
+            let left = len - dist;
+            if left < d {
+                let k = left / d;
+                start = (start.0 + dx * k, start.1 + dy * k);
+                dist = len;
+            } else {
+                start = end;
+                dist += d;
+            }
+            if solid {
+                dash.push(to_i(start));
+            }
+            if dist >= len {
+                if solid {
+                    f(&dash)?;
+                    dash.clear();
+                } else {
+                    dash.push(to_i(start));
+                }
+                dist = 0.0;
+                solid = !solid;
+            }
+        }
+    }
+    if dash.len() > 1 {
+        f(&dash)?;
+    }
+    Ok(())
+}
+
+/// Padding inside the legend box, px.
+const LEGEND_MARGIN: u32 = 8;
+/// Width reserved for the line sample in the legend, px.
+const LEGEND_SAMPLE: u32 = 38;
+/// Distance of the legend box from the plot's upper right corner, px (fixed by plotters).
+const LEGEND_OFFSET: i32 = 5;
+
+/// If the legend box (upper right) would cover data, returns a raised upper y limit
+/// that puts the data under the box instead; `None` if no change is needed or the box
+/// is too tall for that to be reasonable.
+fn legend_headroom(
+    panel: &Panel,
+    layout: &Layout,
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+    (plot_w, plot_h): (u32, u32),
+) -> Option<f64> {
+    let labels: Vec<&str> = panel
+        .series
+        .iter()
+        .map(|s| s.label.as_str())
+        .filter(|l| !l.is_empty())
+        .collect();
+    if labels.is_empty() || plot_w == 0 || plot_h == 0 {
+        return None;
+    }
+    // Same measurement plotters uses to lay out the legend.
+    let font = (FONT, layout.legend).into_font();
+    let mut text = MultiLineText::<(i32, i32), &str>::new((0, 0), font);
+    for l in &labels {
+        text.push_line(*l);
+    }
+    let (w, h) = text.estimate_dimension().ok()?;
+    let box_w = w + LEGEND_SAMPLE as i32 + 2 * LEGEND_MARGIN as i32;
+    let box_h = h + 2 * LEGEND_MARGIN as i32;
+    // Fraction of the plot covered from the top, with a few px of clearance.
+    let f = (LEGEND_OFFSET + box_h + 6) as f64 / plot_h as f64;
+    if f >= 0.45 {
+        return None;
+    }
+    let left_px = plot_w as i32 - box_w - LEGEND_OFFSET - 4;
+    let t_left = x_range.0 + left_px as f64 / plot_w as f64 * (x_range.1 - x_range.0);
+    let mut m = f64::NEG_INFINITY;
+    for s in &panel.series {
+        for (&t, &y) in s.t.iter().zip(s.y.iter()) {
+            if t >= t_left && t.is_finite() && y.is_finite() {
+                m = m.max(y);
+            }
+        }
+    }
+    let (lo, hi) = y_range;
+    let bottom = hi - f * (hi - lo);
+    if m <= bottom {
+        return None;
+    }
+    let top = (m - f * lo) / (1.0 - f);
+    (top > hi && top.is_finite()).then_some(top)
+}
+
+/// Attaches a legend entry (label and a short line sample) to a drawn series.
+fn add_legend<'a, DB: DrawingBackend + 'a>(
+    anno: &mut SeriesAnno<'a, DB>,
+    label: &str,
+    dash: Dash,
+    style: ShapeStyle,
+) {
+    anno.label(label).legend(move |(x, y)| {
+        let pts = vec![(x, y), (x + 30, y)];
+        match dash {
+            Dash::Solid => PathElement::new(pts, style).into_dyn(),
+            Dash::Dashed => DashedPathElement::new(pts, 7, 5, style).into_dyn(),
+        }
+    });
+}
+
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    x_range: (f64, f64),
+    x_desc: Option<&str>,
+    layout: &Layout,
+    raster: bool,
+) -> DrawResult<DB> {
+    let area = area.titled(&panel.title, (FONT, layout.title).into_font().color(&BLACK))?;
+    let x_area = if x_desc.is_some() {
+        layout.x_label_area
+    } else {
+        layout.x_label_area_inner
+    };
+    let build = |y_range: (f64, f64)| {
+        ChartBuilder::on(&area)
+            .margin_left(10)
+            .margin_right(25)
+            .margin_top(4)
+            .margin_bottom(6)
+            .x_label_area_size(x_area)
+            .y_label_area_size(90)
+            .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)
+    };
+    let mut y_range = y_range_of(panel);
+    let mut chart = build(y_range)?;
+    // Building a chart without caption draws nothing, so it may be rebuilt with more
+    // headroom if the legend would otherwise hide data.
+    let plot_dim = chart.plotting_area().dim_in_pixel();
+    if let Some(top) = legend_headroom(panel, layout, x_range, y_range, plot_dim) {
+        y_range.1 = top;
+        chart = build(y_range)?;
+    }
+
+    // Shaded intervals first, so grid and data are drawn over them.
+    let shade_style = SHADE.mix(SHADE_ALPHA).filled();
+    chart.draw_series(
+        panel
+            .shade
+            .iter()
+            .filter_map(|&(a, b)| {
+                let (a, b) = if a <= b { (a, b) } else { (b, a) };
+                let a = if a.is_nan() {
+                    x_range.0
+                } else {
+                    a.max(x_range.0)
+                };
+                let b = if b.is_nan() {
+                    x_range.1
+                } else {
+                    b.min(x_range.1)
+                };
+                (a < b).then_some((a, b))
+            })
+            .map(|(a, b)| Rectangle::new([(a, y_range.0), (b, y_range.1)], shade_style)),
+    )?;
+
+    {
+        let tick_font = (FONT, layout.tick).into_font().color(&BLACK);
+        let desc_font = (FONT, layout.desc).into_font().color(&BLACK);
+        let mut mesh = chart.configure_mesh();
+        mesh.bold_line_style(GRID_BOLD.stroke_width(1))
+            .light_line_style(GRID_LIGHT.stroke_width(1))
+            .axis_style(RGBColor(90, 90, 90).stroke_width(1))
+            .label_style(tick_font)
+            .axis_desc_style(desc_font)
+            .x_labels(12)
+            .y_labels(8)
+            .y_desc(panel.y_label.as_str());
+        if let Some(d) = x_desc {
+            mesh.x_desc(d);
+        }
+        mesh.draw()?;
+    }
+
+    // Traces are drawn in pixel coordinates of the plotting area, so that dashes and
+    // the raster brush (see `brush`) are measured in pixels.
+    let pixels = chart.plotting_area().strip_coord_spec();
+    let base = chart.plotting_area().get_base_pixel();
+    let columns = pixels.dim_in_pixel().0.max(1) as usize;
+    let mut any_label = false;
+    for s in &panel.series {
+        let style = series_style(s);
+        let width = style.stroke_width;
+        // plotters rasterises lines wider than 1 px as one mitred polygon, which
+        // produces long spurious spikes at the sharp reversals typical of noisy (and
+        // min/max-decimated) data. For raster output wide lines are therefore stamped
+        // with a round brush of 1 px lines; SVG renderers join wide polylines correctly.
+        let offsets = brush(if raster { width } else { 1 });
+        let line_style = if offsets.len() > 1 {
+            ShapeStyle {
+                stroke_width: 1,
+                ..style
+            }
+        } else {
+            style
+        };
+        let mut stroke = |path: &[(i32, i32)]| -> DrawResult<DB> {
+            if path.len() < 2 {
+                return Ok(());
+            }
+            for &(dx, dy) in &offsets {
+                let shifted: Vec<(i32, i32)> = path.iter().map(|p| (p.0 + dx, p.1 + dy)).collect();
+                pixels.draw(&PathElement::new(shifted, line_style))?;
+            }
+            Ok(())
+        };
+        for piece in decimate(s.t, s.y, x_range, columns) {
+            let mut px: Vec<(i32, i32)> = piece
+                .iter()
+                .map(|p| {
+                    let (x, y) = chart.backend_coord(p);
+                    (x - base.0, y - base.1)
+                })
+                .collect();
+            px.dedup();
+            if px.len() == 1 {
+                // An isolated sample: draw it as a dot.
+                px.push((px[0].0 + 1, px[0].1));
+            }
+            match s.dash {
+                Dash::Solid => stroke(&px)?,
+                Dash::Dashed => {
+                    let on = 3.0 * width as f64 + 3.0;
+                    let off = 2.0 * width as f64 + 2.0;
+                    for_each_dash(&px, on, off, &mut stroke)?;
+                }
+            }
+        }
+        if !s.label.is_empty() {
+            let anno = chart.draw_series(std::iter::empty::<PathElement<(f64, f64)>>())?;
+            add_legend(anno, &s.label, s.dash, style);
+            any_label = true;
+        }
+    }
+
+    if any_label {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .margin(LEGEND_MARGIN)
+            .legend_area_size(LEGEND_SAMPLE)
+            .background_style(WHITE.mix(0.9))
+            .border_style(RGBColor(150, 150, 150))
+            .label_font((FONT, layout.legend).into_font().color(&BLACK))
+            .draw()?;
+    }
+    Ok(())
+}

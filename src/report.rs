@@ -1,0 +1,271 @@
+//! `report.md` of `lda paper`: observers, errata, gains, accuracy, plant peaks, run time.
+
+use lda_runtime::scenario::Scenario;
+use lda_runtime::simulate::Outcome;
+use lda_synth::check::{self, Reference};
+use lda_synth::design::{design, Design, GainsReport};
+use lda_synth::Model;
+use std::fmt::Write;
+use std::path::Path;
+use std::time::Instant;
+
+/// The whole report.
+pub fn paper(
+    model: &Model,
+    reference: &Path,
+    runs: &[(Scenario, Outcome)],
+    sweep: &[(f64, Outcome)],
+    started: Instant,
+) -> Result<String, String> {
+    let d = design(model, &model.default_point(), &[]).map_err(|e| e.to_string())?;
+    let reference = Reference::from_file(reference, model).map_err(|e| e.to_string())?;
+    let checked = check::run(model, &reference).map_err(|e| e.to_string())?;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "# Section 5 of Filaretov, Zuev, Zhirabok, Protsenko (2017), reproduced\n"
+    );
+    let _ = writeln!(
+        out,
+        "Produced by `cargo run --release -- paper` from `{}` and `models/scenarios/`. \
+         Figures: one folder per scenario (SVG and PNG).\n",
+        model.file
+    );
+    observers(&mut out, &d);
+    errata(&mut out, &checked);
+    gains(&mut out, &d);
+    for (s, o) in runs {
+        accuracy(&mut out, s, o);
+    }
+    if let Some((s, o)) = runs.first() {
+        rates(&mut out, s, o, sweep);
+    }
+    let _ = writeln!(out, "## Run time\n");
+    for (s, o) in runs {
+        let _ = writeln!(
+            out,
+            "- {}: {:.2} s for {} s of simulated time",
+            s.name, o.metrics.run_time_s, s.duration
+        );
+    }
+    let _ = writeln!(
+        out,
+        "- whole `lda paper`: {:.2} s\n",
+        started.elapsed().as_secs_f64()
+    );
+    Ok(out)
+}
+
+fn matrix(out: &mut String, name: &str, rows: &[Vec<String>]) {
+    let body: Vec<String> = rows.iter().map(|r| format!("[{}]", r.join(", "))).collect();
+    let _ = writeln!(out, "- {name} = [{}]", body.join("; "));
+}
+
+fn observers(out: &mut String, d: &Design) {
+    let _ = writeln!(out, "## The observers (closed forms)\n");
+    let _ = writeln!(
+        out,
+        "x*' = F*x* + G*u + B* + M*y + P_x x* + P_y y + w(r), r = N y − x*₁, with F* the shift \
+         matrix; `xs_i` is x*_i, outputs are named as the states they measure.\n"
+    );
+    for o in &d.observers {
+        let _ = writeln!(
+            out,
+            "### {} — order {}, fault in row v = {}\n",
+            o.fault, o.order, o.entry_row
+        );
+        let _ = writeln!(out, "- N = [{}]", o.N.join(", "));
+        matrix(out, "Φ", &o.Phi);
+        matrix(out, "M*", &o.Mstar);
+        matrix(out, "G*", &o.Gstar);
+        let _ = writeln!(out, "- B* = [{}]", o.Bstar.join(", "));
+        for (s, e) in &o.reconstruction {
+            let _ = writeln!(out, "- {s} = {e}");
+        }
+        match o.correction.status.as_str() {
+            "exact" => {
+                matrix(out, "P_x", &o.correction.px);
+                matrix(out, "P_y", &o.correction.py);
+            }
+            other => {
+                let _ = writeln!(out, "- Φ̇ correction: {other}");
+            }
+        }
+        let l = &o.identification;
+        let _ = writeln!(
+            out,
+            "- identification: {} = d̂ / ({}), d̂ from the {}; held while |{}| < {} and {} s after\n",
+            l.size, l.regressor, l.from, l.excitation, l.min_excitation, l.hold_s
+        );
+    }
+    if !d.rates.is_empty() {
+        let _ = writeln!(
+            out,
+            "Rates: {}\n",
+            d.rates
+                .iter()
+                .map(|(n, e)| format!("{n} = {e}"))
+                .collect::<Vec<_>>()
+                .join("; ")
+        );
+    }
+}
+
+fn errata(out: &mut String, c: &check::CheckOutcome) {
+    let _ = writeln!(out, "## Errata of the printed observers (eq. 9–11)\n");
+    let _ = writeln!(
+        out,
+        "| observer | entry | printed | derived | recorded |\n|---|---|---|---|---|"
+    );
+    for diff in &c.differences {
+        let derived = diff
+            .derived_sym
+            .clone()
+            .unwrap_or_else(|| format!("{:?}", diff.derived));
+        let _ = writeln!(
+            out,
+            "| {} | {}[{},{}] | `{}` | `{}` | {} |",
+            diff.observer,
+            diff.matrix,
+            diff.row,
+            diff.col,
+            diff.printed,
+            derived,
+            if diff.erratum.is_some() { "yes" } else { "NO" }
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\nCheck {}: every difference is a recorded erratum and the corrected observers satisfy eq. 8.\n",
+        if c.passed { "passed" } else { "FAILED" }
+    );
+}
+
+fn gains(out: &mut String, d: &Design) {
+    let g = GainsReport::new(d);
+    let _ = writeln!(out, "## Feedback gains and poles (eq. 22–24, 27)\n");
+    let _ = writeln!(
+        out,
+        "| observer | scheme | T | poles | open-loop rows |\n|---|---|---|---|---|"
+    );
+    for o in &g.observers {
+        let t: Vec<String> = o.T.iter().map(|x| format!("{x:.4e}")).collect();
+        let p: Vec<String> = o
+            .poles
+            .iter()
+            .map(|p| {
+                if p[1] == 0.0 {
+                    format!("{:.2}", p[0])
+                } else {
+                    format!("{:.2}{:+.2}i", p[0], p[1])
+                }
+            })
+            .collect();
+        let rows: Vec<String> = o.open_loop_rows.iter().map(usize::to_string).collect();
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} |",
+            o.fault,
+            o.scheme,
+            t.join(", "),
+            p.join(", "),
+            rows.join(", ")
+        );
+    }
+    let _ = writeln!(out);
+}
+
+fn pct(x: f64) -> String {
+    format!("{:.3} %", 100.0 * x)
+}
+
+fn accuracy(out: &mut String, s: &Scenario, o: &Outcome) {
+    let m = &o.metrics;
+    let _ = writeln!(out, "## Scenario `{}`\n\n{}\n", s.name, s.description);
+    let _ = writeln!(out, "![overview]({}/overview.png)\n", s.name);
+    let variants: Vec<&String> = m.variants.keys().collect();
+    let mut head = String::from("| fault | metric |");
+    let mut rule = String::from("|---|---|");
+    for v in &variants {
+        let _ = write!(head, " {v} |");
+        rule.push_str("---|");
+    }
+    let _ = writeln!(out, "{head}\n{rule}");
+    let faults: Vec<&String> = m
+        .variants
+        .values()
+        .next()
+        .map(|f| f.keys().collect())
+        .unwrap_or_default();
+    type Get = fn(&lda_runtime::metrics::FaultMetrics) -> String;
+    let rows: [(&str, Get); 7] = [
+        ("rms_rel", |x| pct(x.rms_rel)),
+        ("max_rel", |x| pct(x.max_rel)),
+        ("crosstalk", |x| pct(x.crosstalk)),
+        ("excluded_fraction", |x| pct(x.excluded_fraction)),
+        ("settle_s", |x| {
+            x.settle_s.map_or("never".into(), |s| format!("{s:.3}"))
+        }),
+        ("fault_free_rel", |x| pct(x.fault_free_rel)),
+        ("rms_error", |x| format!("{:.3e}", x.rms_error)),
+    ];
+    for f in &faults {
+        for (name, get) in &rows {
+            let mut line = format!("| {f} | {name} |");
+            for v in &variants {
+                let cell = m.variants[*v].get(*f).map_or("—".into(), get);
+                let _ = write!(line, " {cell} |");
+            }
+            let _ = writeln!(out, "{line}");
+        }
+    }
+    let p = &m.plant;
+    let _ = writeln!(
+        out,
+        "\nPlant: peak current {:.2} A, peak amplifier output {:.2} V (input {:.4} V), tracking error rms {:.2e} rad, max {:.2e} rad.\n",
+        p.peak_current, p.peak_voltage, p.peak_u, p.tracking_rms, p.tracking_max
+    );
+}
+
+/// Accuracy of the exact observers against the sample rate of the sensors.
+fn rates(out: &mut String, s: &Scenario, o: &Outcome, sweep: &[(f64, Outcome)]) {
+    let _ = writeln!(out, "## Sample rate\n");
+    let _ = writeln!(
+        out,
+        "Scenario `{}`, exact observers, plant step 1e-4 s (at most the sample interval). O1 integrates the sampled motor \
+         speed open loop into c·i_g/H·a_m (≈ 7·10³ per rad), so the interpolation error of the \
+         speed at its kinks (friction at reversals, sticking, fault switchings) becomes a \
+         gear-friction offset; the other observers are far less sensitive.\n",
+        s.name
+    );
+    let faults: Vec<String> = o
+        .metrics
+        .variants
+        .get("exact")
+        .map(|f| f.keys().cloned().collect())
+        .unwrap_or_default();
+    let mut head = String::from("| sample rate |");
+    let mut rule = String::from("|---|");
+    for f in &faults {
+        let _ = write!(head, " {f} rms_rel | {f} crosstalk |");
+        rule.push_str("---|---|");
+    }
+    let _ = writeln!(out, "{head}\n{rule}");
+    let all = sweep
+        .iter()
+        .map(|(r, o)| (*r, o))
+        .chain([(s.sample_rate, o)]);
+    for (rate, o) in all {
+        let mut line = format!("| {} Hz |", rate);
+        for f in &faults {
+            match o.metrics.variants.get("exact").and_then(|m| m.get(f)) {
+                Some(m) => {
+                    let _ = write!(line, " {} | {} |", pct(m.rms_rel), pct(m.crosstalk));
+                }
+                None => line.push_str(" — | — |"),
+            }
+        }
+        let _ = writeln!(out, "{line}");
+    }
+    let _ = writeln!(out);
+}
