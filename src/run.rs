@@ -51,7 +51,7 @@ pub fn run_one(s: &Scenario) -> Result<Outcome, String> {
     Ok(outcome)
 }
 
-/// Write the files of a run.
+/// Write the files of a run (the model gives the units of the fault sizes).
 pub fn write(s: &Scenario, outcome: &Outcome, out: &Path) -> Result<(), String> {
     let model = Model::from_file(&s.model).map_err(|e| e.to_string())?;
     let units: Vec<(String, String)> = model

@@ -168,7 +168,7 @@ pub fn run(
     let h = dt / sub as f64;
     let samples = (scenario.duration * scenario.sample_rate).round() as usize;
     let mut x = initial_state(scenario, model)?;
-    let (n, p, nf) = (model.n(), model.p(), model.faults.len());
+    let (p, nf) = (model.p(), model.faults.len());
     let mut trace = Trace {
         states: model.states.iter().map(|s| s.name.clone()).collect(),
         outputs: model.outputs.clone(),
@@ -225,7 +225,6 @@ pub fn run(
             progress(k as f64 / samples.max(1) as f64);
         }
     }
-    let _ = n;
     let summary = plant_summary(scenario, model, &trace);
     let metrics = ScenarioMetrics {
         scenario: scenario.name.clone(),
