@@ -149,8 +149,9 @@ fn gains(out: &mut String, d: &Design) {
         "| observer | scheme | T | poles | open-loop rows |\n|---|---|---|---|---|"
     );
     for o in &g.observers {
-        let t: Vec<String> = o.T.iter().map(|x| format!("{x:.4e}")).collect();
+        let t: Vec<String> = o.feedback.T.iter().map(|x| format!("{x:.4e}")).collect();
         let p: Vec<String> = o
+            .feedback
             .poles
             .iter()
             .map(|p| {
@@ -166,7 +167,7 @@ fn gains(out: &mut String, d: &Design) {
             out,
             "| {} | {} | {} | {} | {} |",
             o.fault,
-            o.scheme,
+            o.feedback.scheme,
             t.join(", "),
             p.join(", "),
             rows.join(", ")

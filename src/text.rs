@@ -435,21 +435,31 @@ fn pole(p: &[f64; 2]) -> String {
 pub fn gains(r: &GainsReport) -> String {
     let mut out = format!("model {}: residual feedback (paper section 4)\n", r.model);
     for o in &r.observers {
-        let poles: Vec<String> = o.poles.iter().filter(|p| p[1] >= 0.0).map(pole).collect();
-        let t: Vec<String> = o.T.iter().map(|x| num(*x)).collect();
+        let poles: Vec<String> = o
+            .feedback
+            .poles
+            .iter()
+            .filter(|p| p[1] >= 0.0)
+            .map(pole)
+            .collect();
+        let t: Vec<String> = o.feedback.T.iter().map(|x| num(*x)).collect();
         let _ = writeln!(
             out,
             "\n{}: order {}, fault in row v = {}, {} scheme{}",
             o.fault,
             o.order,
             o.entry_row,
-            o.scheme,
-            if o.stable { "" } else { " — UNSTABLE" }
+            o.feedback.scheme,
+            if o.feedback.stable {
+                ""
+            } else {
+                " — UNSTABLE"
+            }
         );
         let _ = writeln!(out, "  poles: {}", poles.join(", "));
         let _ = writeln!(out, "  T: [{}]", t.join(", "));
         let _ = writeln!(out, "  feedback w = k_p r + k_i ∫r:");
-        for (i, row) in o.feedback.iter().enumerate() {
+        for (i, row) in o.feedback.feedback.iter().enumerate() {
             let _ = writeln!(
                 out,
                 "    row {}: k_p = {}, k_i = {}",

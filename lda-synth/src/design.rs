@@ -16,7 +16,7 @@ use crate::expr::Expr;
 use crate::feedback::{self, Complex64, FeedbackError, Gains, Scheme};
 use crate::model::{FeedbackSpec, Model};
 use crate::nullspace::{pinv, RANK_RTOL};
-use crate::report::linear_combination;
+use crate::report::{linear_combination, reconstruction_in};
 use crate::symbolic::closed::{closed_forms, substitute_states, ClosedForm};
 use crate::symbolic::ratfun::RatFun;
 use crate::symbolic::{Atoms, SymSystem};
@@ -427,18 +427,7 @@ fn numeric_strings(model: &Model, obs: &Observer) -> Forms {
         .reconstruction
         .iter()
         .filter(|r| !model.outputs.contains(&model.states[r.state].name))
-        .map(|r| {
-            let xs = r
-                .xstar
-                .iter()
-                .enumerate()
-                .map(|(i, c)| (*c, Expr::Name(format!("xs{}", i + 1))));
-            let ys =
-                r.y.iter()
-                    .zip(&model.outputs)
-                    .map(|(c, n)| (*c, Expr::Name(n.clone())));
-            (r.state, linear_combination(xs.chain(ys)))
-        })
+        .map(|r| (r.state, reconstruction_in(r, &model.outputs)))
         .collect();
     let bstar = crate::report::bstar(model, &obs.phi)
         .iter()
@@ -633,7 +622,6 @@ fn reset_expr(model: &Model, obs: &Observer, row: usize, last_fed: usize) -> Opt
 
 /// The gains of one observer, as `lda gains` reports them.
 #[derive(Debug, Clone, Serialize)]
-#[allow(non_snake_case)]
 pub struct GainsEntry {
     /// Fault name.
     pub fault: String,
@@ -641,18 +629,9 @@ pub struct GainsEntry {
     pub order: usize,
     /// Row v (1-based) where the fault enters.
     pub entry_row: usize,
-    /// `integral` or `proportional`.
-    pub scheme: String,
-    /// Closed-loop poles as [re, im].
-    pub poles: Vec<[f64; 2]>,
-    /// T₀ … T_v, or [T].
-    pub T: Vec<f64>,
-    /// Rows of [k_p, k_i].
-    pub feedback: Vec<[f64; 2]>,
-    /// Row (1-based) that receives the integral.
-    pub integral_row: Option<usize>,
-    /// Whether every pole has a negative real part.
-    pub stable: bool,
+    /// Scheme, poles, gains, feedback rows, integral row, stability.
+    #[serde(flatten)]
+    pub feedback: FeedbackDesign,
     /// Rows (1-based) without feedback.
     pub open_loop_rows: Vec<usize>,
 }
@@ -685,12 +664,7 @@ impl GainsReport {
                 fault: o.fault.clone(),
                 order: o.order,
                 entry_row: o.entry_row,
-                scheme: f.scheme.clone(),
-                poles: f.poles.clone(),
-                T: f.T.clone(),
-                feedback: f.feedback.clone(),
-                integral_row: f.integral_row,
-                stable: f.stable,
+                feedback: f.clone(),
                 open_loop_rows: o.open_loop.iter().map(|r| r.row).collect(),
             });
         }

@@ -398,6 +398,12 @@ pub fn bstar(model: &Model, phi: &Mat<f64>) -> Vec<Expr> {
 
 /// `xs2 - 5.05*y1`: a reconstruction in the names `xs_i` (x*_i) and `y_j`.
 pub fn reconstruction_expr(r: &Reconstruction) -> Expr {
+    let names: Vec<String> = (1..=r.y.len()).map(|j| format!("y{j}")).collect();
+    reconstruction_in(r, &names)
+}
+
+/// A reconstruction in the names `xs_i` (x*_i) and the given output names.
+pub fn reconstruction_in(r: &Reconstruction, outputs: &[String]) -> Expr {
     let xs = r
         .xstar
         .iter()
@@ -405,8 +411,8 @@ pub fn reconstruction_expr(r: &Reconstruction) -> Expr {
         .map(|(i, c)| (*c, Expr::Name(format!("xs{}", i + 1))));
     let ys =
         r.y.iter()
-            .enumerate()
-            .map(|(j, c)| (*c, Expr::Name(format!("y{}", j + 1))));
+            .zip(outputs)
+            .map(|(c, n)| (*c, Expr::Name(n.clone())));
     let scale = r
         .xstar
         .iter()
