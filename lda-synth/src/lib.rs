@@ -11,6 +11,7 @@
 
 pub mod chain;
 pub mod check;
+pub mod codegen;
 pub mod correction;
 pub mod design;
 pub mod diff;
