@@ -43,6 +43,10 @@ enum Command {
         /// Also give every matrix in closed form, in the model's symbols (JSON: `Phi_sym`, …).
         #[arg(long)]
         symbolic: bool,
+        /// Print instead the Rust code `lda_macros::observers!` emits for this model,
+        /// formatted (with the model file's poles and gains, f64, one RK4 step per sample).
+        #[arg(long, value_enum, value_name = "LANG", conflicts_with_all = ["set", "symbolic", "format"])]
+        emit: Option<Emit>,
     },
     /// Place the residual-feedback gains of every observer (paper section 4, eq. 19–24).
     ///
@@ -78,6 +82,11 @@ enum Command {
         /// Output folder.
         #[arg(long, value_name = "DIR", default_value = "out")]
         out: PathBuf,
+        /// Which observers to run: the generic runtime (any model), or the servo model's
+        /// observers compiled into this binary by lda-macros (the scenario's model must
+        /// design the same observers).
+        #[arg(long, value_enum, default_value_t = crate::run::Observers::Runtime)]
+        observers: crate::run::Observers,
     },
     /// The paper end to end: derive O1–O3, check them against the printed ones (errata),
     /// place the gains, run both section-5 scenarios, write figures and DIR/report.md.
@@ -107,6 +116,13 @@ enum Command {
     },
 }
 
+/// Code `lda derive --emit` prints.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+enum Emit {
+    /// The module `lda_macros::observers!` expands to.
+    Rust,
+}
+
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
 enum Format {
     Text,
@@ -118,9 +134,15 @@ pub fn run(cli: Cli) -> Result<ExitCode, String> {
     match cli.command {
         Command::Derive {
             model,
+            emit: Some(Emit::Rust),
+            ..
+        } => emit_rust(&model),
+        Command::Derive {
+            model,
             set,
             format,
             symbolic,
+            emit: None,
         } => derive(&model, &set, format, symbolic),
         Command::Check {
             model,
@@ -133,7 +155,11 @@ pub fn run(cli: Cli) -> Result<ExitCode, String> {
             from_gains,
             format,
         } => gains(&model, &poles, &from_gains, format),
-        Command::Simulate { scenario, out } => crate::run::simulate(&scenario, &out),
+        Command::Simulate {
+            scenario,
+            out,
+            observers,
+        } => crate::run::simulate(&scenario, &out, observers),
         Command::Paper { out, models } => crate::run::paper(&models, &out),
     }
 }
@@ -168,6 +194,20 @@ fn parse_set(model: &Model, point: &mut Point, arg: &str) -> Result<(), String> 
 
 fn json<T: serde::Serialize>(value: &T) -> Result<String, String> {
     serde_json::to_string_pretty(value).map_err(|e| format!("cannot write JSON: {e}"))
+}
+
+/// `lda derive MODEL --emit rust`: the macro's expansion, formatted.
+fn emit_rust(path: &Path) -> Result<ExitCode, String> {
+    let model = Model::from_file(path).map_err(|e| e.to_string())?;
+    // As the macro: the model file's bytes are included, so that editing it rebuilds.
+    let full = std::fs::canonicalize(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let options = lda_synth::codegen::Options {
+        include_path: Some(full.display().to_string()),
+        ..Default::default()
+    };
+    let tokens = lda_synth::codegen::generate_model(&model, &options).map_err(|e| e.to_string())?;
+    print!("{}", lda_synth::codegen::render(&tokens)?);
+    Ok(ExitCode::SUCCESS)
 }
 
 fn derive(path: &Path, set: &[String], format: Format, symbolic: bool) -> Result<ExitCode, String> {

@@ -1,7 +1,8 @@
-//! `lda`: derive, check and (later) run diagnostic observers of actuator models by the
+//! `lda`: derive, check and run diagnostic observers of actuator models by the
 //! logic-dynamic approach. Errors print as one line and exit with status 2.
 
 mod cli;
+mod generated;
 mod report;
 mod run;
 mod text;

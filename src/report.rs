@@ -9,11 +9,21 @@ use std::fmt::Write;
 use std::path::Path;
 use std::time::Instant;
 
+/// One scenario run twice: by the generic runtime and by the generated observers.
+pub struct Run {
+    /// The scenario.
+    pub scenario: Scenario,
+    /// With the generic runtime observers.
+    pub runtime: Outcome,
+    /// With the observers `lda-macros` compiled into the binary.
+    pub generated: Outcome,
+}
+
 /// The whole report.
 pub fn paper(
     model: &Model,
     reference: &Path,
-    runs: &[(Scenario, Outcome)],
+    runs: &[Run],
     sweep: &[(f64, Outcome)],
     started: Instant,
 ) -> Result<String, String> {
@@ -34,18 +44,22 @@ pub fn paper(
     observers(&mut out, &d);
     errata(&mut out, &checked);
     gains(&mut out, &d);
-    for (s, o) in runs {
-        accuracy(&mut out, s, o);
+    for r in runs {
+        accuracy(&mut out, &r.scenario, &r.runtime);
     }
-    if let Some((s, o)) = runs.first() {
-        rates(&mut out, s, o, sweep);
+    generated(&mut out, runs);
+    if let Some(r) = runs.first() {
+        rates(&mut out, &r.scenario, &r.runtime, sweep);
     }
     let _ = writeln!(out, "## Run time\n");
-    for (s, o) in runs {
+    for r in runs {
         let _ = writeln!(
             out,
-            "- {}: {:.2} s for {} s of simulated time",
-            s.name, o.metrics.run_time_s, s.duration
+            "- {}: {:.2} s for {} s of simulated time (runtime observers), {:.2} s (generated)",
+            r.scenario.name,
+            r.runtime.metrics.run_time_s,
+            r.scenario.duration,
+            r.generated.metrics.run_time_s
         );
     }
     let _ = writeln!(
@@ -54,6 +68,69 @@ pub fn paper(
         started.elapsed().as_secs_f64()
     );
     Ok(out)
+}
+
+/// Largest |a − b| / max(|a|, |b|) over every estimate of every observer (0 where equal).
+fn worst_difference(a: &Outcome, b: &Outcome) -> f64 {
+    let mut w = 0.0f64;
+    for (oa, ob) in a.trace.observers.iter().zip(&b.trace.observers) {
+        for (x, y) in [
+            (&oa.size, &ob.size),
+            (&oa.additive, &ob.additive),
+            (&oa.residual, &ob.residual),
+        ] {
+            for (p, q) in x.iter().zip(y.iter()) {
+                if p != q {
+                    w = w.max((p - q).abs() / p.abs().max(q.abs()));
+                }
+            }
+        }
+    }
+    w
+}
+
+/// The same scenarios with the generated observers: equality and time.
+fn generated(out: &mut String, runs: &[Run]) {
+    let _ = writeln!(out, "## Generated versus runtime observers\n");
+    let _ = writeln!(
+        out,
+        "Each scenario run again with the observers `lda_macros::observers!` compiled into \
+         the binary from the same model file (`lda simulate --observers generated`; files in \
+         `<scenario>-generated/`). Observer time is the wall-clock time spent stepping the \
+         observers (both variants) over the whole run.\n"
+    );
+    let _ = writeln!(
+        out,
+        "| scenario | observer time, runtime (s) | generated (s) | runtime / generated | worst relative difference of size, d̂, r | samples |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|---|");
+    let mut worst = 0.0f64;
+    for r in runs {
+        let (a, b) = (
+            r.runtime.metrics.observer_time_s,
+            r.generated.metrics.observer_time_s,
+        );
+        let w = worst_difference(&r.runtime, &r.generated);
+        worst = worst.max(w);
+        let _ = writeln!(
+            out,
+            "| {} | {a:.2} | {b:.3} | {:.0}× | {:.1e} | {} |",
+            r.scenario.name,
+            a / b,
+            w,
+            r.runtime.trace.t.len()
+        );
+    }
+    let agree = if worst == 0.0 {
+        "agree to the last bit at every sample, and every metric above holds for both".to_string()
+    } else {
+        format!("differ by at most {worst:.1e} (relative)")
+    };
+    let _ = writeln!(
+        out,
+        "\nThe two share the observer kernel and evaluate every expression in the same order; \
+         in f64 they {agree}.\n"
+    );
 }
 
 fn matrix(out: &mut String, name: &str, rows: &[Vec<String>]) {

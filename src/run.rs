@@ -4,28 +4,41 @@ use crate::report;
 use indicatif::{ProgressBar, ProgressStyle};
 use lda_runtime::output;
 use lda_runtime::scenario::Scenario;
-use lda_runtime::simulate::{run as run_scenario, Mode, Outcome};
+use lda_runtime::simulate::{run_with, runtime_banks, Outcome};
 use lda_synth::design::design;
 use lda_synth::Model;
 use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
 
+/// Which observers a run steps.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Observers {
+    /// The generic runtime, which reads any model.
+    Runtime,
+    /// The servo model's observers compiled into this binary by `lda-macros`.
+    Generated,
+}
+
 /// Run `scenario` and write its files into `out`.
-pub fn simulate(scenario: &Path, out: &Path) -> Result<ExitCode, String> {
+pub fn simulate(scenario: &Path, out: &Path, observers: Observers) -> Result<ExitCode, String> {
     let s = Scenario::from_file(scenario).map_err(|e| e.to_string())?;
-    let outcome = run_one(&s)?;
+    let outcome = run_one(&s, observers)?;
     write(&s, &outcome, out)?;
     println!("{}", summary(&outcome));
     println!("wrote {}", out.display());
     Ok(ExitCode::SUCCESS)
 }
 
-/// Load the model of a scenario, design its observers and run it.
-pub fn run_one(s: &Scenario) -> Result<Outcome, String> {
+/// Load the model of a scenario, design its observers and run it with `observers`.
+pub fn run_one(s: &Scenario, observers: Observers) -> Result<Outcome, String> {
     let model = Model::from_file(&s.model).map_err(|e| e.to_string())?;
     let d =
         design(&model, &model.default_point(), &[]).map_err(|e| format!("{}: {e}", model.file))?;
+    let mut banks = match observers {
+        Observers::Runtime => runtime_banks(s, &d).map_err(|e| e.to_string())?,
+        Observers::Generated => crate::generated::banks(s, &d)?,
+    };
     let started = Instant::now();
     let mut bar: Option<ProgressBar> = None;
     let mut progress = |f: f64| {
@@ -43,8 +56,7 @@ pub fn run_one(s: &Scenario) -> Result<Outcome, String> {
             b.set_position((f * 1000.0) as u64);
         }
     };
-    let outcome =
-        run_scenario(s, &model, &d, Mode::Full, &mut progress).map_err(|e| e.to_string())?;
+    let outcome = run_with(s, &model, &mut banks, &mut progress).map_err(|e| e.to_string())?;
     if let Some(b) = bar {
         b.finish_and_clear();
     }
@@ -65,9 +77,10 @@ pub fn write(s: &Scenario, outcome: &Outcome, out: &Path) -> Result<(), String> 
 /// One line per variant and fault: rms_rel, max_rel, crosstalk.
 pub fn summary(o: &Outcome) -> String {
     let mut lines = vec![format!(
-        "scenario {}: run time {:.2} s, peak current {:.2} A, peak voltage {:.2} V",
+        "scenario {}: run time {:.2} s (observers {:.2} s), peak current {:.2} A, peak voltage {:.2} V",
         o.metrics.scenario,
         o.metrics.run_time_s,
+        o.metrics.observer_time_s,
         o.metrics.plant.peak_current,
         o.metrics.plant.peak_voltage
     )];
@@ -96,12 +109,24 @@ pub fn paper(models: &Path, out: &Path) -> Result<ExitCode, String> {
     for name in ["paper-constant", "paper-variable"] {
         let path = models.join("scenarios").join(format!("{name}.json"));
         let s = Scenario::from_file(&path).map_err(|e| e.to_string())?;
-        let outcome = run_one(&s)?;
+        let outcome = run_one(&s, Observers::Runtime)?;
         write(&s, &outcome, &out.join(&s.name))?;
         println!("{}", summary(&outcome));
-        runs.push((s, outcome));
+        let generated = run_one(&s, Observers::Generated)?;
+        let g = out.join(format!("{}-generated", s.name));
+        write(&s, &generated, &g)?;
+        println!("{}", summary(&generated));
+        runs.push((s, outcome, generated));
     }
     let sweep = sample_rate_sweep(&runs[0].0)?;
+    let runs: Vec<report::Run> = runs
+        .into_iter()
+        .map(|(scenario, runtime, generated)| report::Run {
+            scenario,
+            runtime,
+            generated,
+        })
+        .collect();
     let text = report::paper(
         &model,
         &models.join("servo.paper.json"),
@@ -127,7 +152,7 @@ fn sample_rate_sweep(base: &Scenario) -> Result<Vec<(f64, Outcome)>, String> {
         s.sample_rate = rate;
         s.plant_step = base.plant_step.max(1.0 / rate).min(1e-4);
         s.variants = vec![lda_runtime::observer::Variant::Exact];
-        out.push((rate, run_one(&s)?));
+        out.push((rate, run_one(&s, Observers::Runtime)?));
     }
     Ok(out)
 }

@@ -1196,3 +1196,43 @@ fn simulate_errors_name_the_file_and_path() {
         &["$.plant_step", "sample interval"],
     );
 }
+
+/// `lda simulate --observers generated` on a scenario whose model differs from the one
+/// compiled in, or whose discretisation differs, is refused with exit status 2.
+#[test]
+fn generated_observers_refuse_another_model() {
+    let scratch = Scratch::new();
+    let mut model = servo();
+    model["parameters"]["R"]["value"] = json!(0.7);
+    let m = scratch.json("other.json", &model);
+    let mut sc = load("models/scenarios/paper-constant.json");
+    sc["model"] = json!(s(&m));
+    sc["duration"] = json!(0.01);
+    let path = scratch.json("s.json", &sc);
+    let out = scratch.dir.path().join("out");
+    let run = lda(&["simulate", &s(&path), "--observers", "generated", "--out", &s(&out)]);
+    assert_eq!(run.status, Some(2), "{}", run.stderr);
+    assert!(run.stdout.is_empty());
+    has(run.stderr.trim(), &["--observers generated", "models/servo.json", "other.json", "--observers runtime"]);
+    sc["model"] = json!(s(&Path::new(env!("CARGO_MANIFEST_DIR")).join(MODEL)));
+    sc["observer_substeps"] = json!(2);
+    let path = scratch.json("s2.json", &sc);
+    let run = lda(&["simulate", &s(&path), "--observers", "generated", "--out", &s(&out)]);
+    assert_eq!(run.status, Some(2), "{}", run.stderr);
+    has(run.stderr.trim(), &["observer_substeps is 2", "take 1"]);
+}
+
+/// `lda derive --emit rust` prints the module the macro emits, formatted Rust that parses.
+#[test]
+fn derive_emit_rust_prints_the_generated_module() {
+    let run = lda(&["derive", MODEL, "--emit", "rust"]);
+    assert_eq!(run.status, Some(0), "{}", run.stderr);
+    for want in ["pub mod servo", "pub struct Bank", "pub struct D1", "include_bytes!", "pub fn step("] {
+        assert!(run.stdout.contains(want), "missing `{want}`");
+    }
+    // Formatted: no line of the token dump's length.
+    assert!(run.stdout.lines().all(|l| l.chars().count() <= 120));
+    let bad = lda(&["derive", "lda-macros/tests/models/undetectable.json", "--emit", "rust"]);
+    assert_eq!(bad.status, Some(2));
+    has(bad.stderr.trim(), &["undetectable.json", "fault `d2` has no observer"]);
+}

@@ -3,7 +3,7 @@
 //!
 //! Every name is resolved once, at [`compile`], to an index into a [`Slots`] table; the
 //! program then reads `values[index]`. The semantics are exactly those of [`Expr::eval`]:
-//! `+ - * /` are the IEEE operations, `a^b` is `powf`, and every function call goes through
+//! `+ - * /` are the IEEE operations, `a^b` is [`lda_synth::kernel::powr`], and every function call goes through
 //! [`Func::apply`] with its arguments in their written order, so results agree bit for bit.
 //! Two rewrites keep that identity:
 //!
@@ -107,7 +107,7 @@ impl Op2 {
             Op2::Arith(BinOp::Sub) => a - b,
             Op2::Arith(BinOp::Mul) => a * b,
             Op2::Arith(BinOp::Div) => a / b,
-            Op2::Arith(BinOp::Pow) => a.powf(b),
+            Op2::Arith(BinOp::Pow) => lda_synth::kernel::powr(a, b),
             Op2::Call(f) => f.apply(&[a, b]),
         }
     }

@@ -29,7 +29,8 @@
 use crate::eval::{compile, Program, Slots};
 use lda_synth::design::{Design, ObserverDesign};
 use lda_synth::expr::Expr;
-use lda_synth::identify::{Additive, Guard, SizeEstimator};
+use lda_synth::identify::{Guard, SizeEstimator};
+use lda_synth::kernel::{self, Piece, WINDOW};
 
 /// Why an observer design cannot be run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -126,6 +127,8 @@ pub struct RuntimeObserver {
     estimator: SizeEstimator,
     /// x*, then z, then the regressor filter state (ψ_f and its derivatives).
     s: Vec<f64>,
+    /// RK4 scratch: five vectors of the state's length.
+    work: Vec<f64>,
     window: std::collections::VecDeque<Sample>,
 }
 
@@ -243,6 +246,7 @@ impl RuntimeObserver {
             integral,
             t_gain: fb.T.first().copied().unwrap_or(f64::NAN),
             s: vec![0.0; od.order + poly.len()],
+            work: vec![0.0; 5 * (od.order + poly.len())],
             poly,
             fv: c.one(&od.fv)?,
             regressor: c.one(&law.regressor)?,
@@ -295,7 +299,7 @@ impl RuntimeObserver {
             let v = &self.values;
             self.s[i] = self.phi[i].iter().zip(x0).map(|(e, x)| e.eval(v) * x).sum();
         }
-        self.set_xs();
+        self.sync_xs();
         self.refresh();
         self.s[k..].iter_mut().for_each(|q| *q = 0.0);
         self.s[k + 1] = self.regressor.eval(&self.values);
@@ -307,14 +311,12 @@ impl RuntimeObserver {
     /// `LATENCY` before, whose interval can be integrated once the samples around it are known.
     pub fn step(&mut self, sample: &Sample) -> Option<Estimate> {
         self.window.push_back(sample.clone());
-        let n = self.window.len();
-        if n < LATENCY + 2 {
-            let e = self.estimate_at(0);
-            return Some(e);
-        }
-        self.integrate(n - LATENCY - 2);
-        let e = self.estimate_at(n - LATENCY - 1);
-        if n == WINDOW {
+        let Some(i) = kernel::interval(self.window.len()) else {
+            return Some(self.estimate_at(0));
+        };
+        self.integrate(i);
+        let e = self.estimate_at(i + 1);
+        if self.window.len() == WINDOW {
             self.window.pop_front();
         }
         Some(e)
@@ -324,22 +326,15 @@ impl RuntimeObserver {
     fn estimate_at(&mut self, i: usize) -> Estimate {
         let sample = self.window[i].clone();
         self.load(&sample, &sample.y, &sample.signals);
-        self.set_xs();
+        self.sync_xs();
         self.refresh();
         let k = self.k();
-        let r = self.residual(&sample.y);
+        let r = self.residual(&sample.y, self.s[0]);
         let fv = self.fv.eval(&self.values);
-        let law = Additive::new(self.integral, &[self.t_gain], fv);
-        let additive = law.map_or(f64::NAN, |l| l.estimate(r, self.s[k]));
+        let additive = kernel::additive(self.integral, self.t_gain, fv, r, self.s[k]);
         let psi = self.regressor.eval(&self.values);
         let psi_f = self.s[k + 1];
-        let exc = self.excitation.eval(&self.values);
-        // Held also while the filtered regressor is far from the regressor itself.
-        let exc = if psi_f.abs() >= 0.5 * psi.abs() {
-            exc
-        } else {
-            0.0
-        };
+        let exc = kernel::gate(self.excitation.eval(&self.values), psi, psi_f);
         let est = self.estimator.update(sample.t, additive, psi_f, exc);
         Estimate {
             residual: r,
@@ -349,67 +344,65 @@ impl RuntimeObserver {
         }
     }
 
-    fn residual(&self, y: &[f64]) -> f64 {
+    fn residual(&self, y: &[f64], x1: f64) -> f64 {
         let ny: f64 = self
             .n
             .iter()
             .zip(y)
             .map(|(e, y)| e.eval(&self.values) * y)
             .sum();
-        ny - self.s[0]
+        ny - x1
     }
 
     /// RK4 over window interval [i, i+1] in `substeps` steps; y and ρ from the cubic
     /// chosen per channel (ENO), u held from sample i.
     fn integrate(&mut self, i: usize) {
-        let win: Vec<Sample> = self.window.iter().cloned().collect();
-        let (t0, t1) = (win[i].t, win[i + 1].t);
-        let h = (t1 - t0) / self.substeps as f64;
-        let mut s = self.s.clone();
-        let len = s.len();
-        let ys = Interpolant::new(&win, i, |smp| &smp.y);
-        let rhos = Interpolant::new(&win, i, |smp| &smp.signals);
-        let mut y = vec![0.0; win[i].y.len()];
-        let mut rho = vec![0.0; win[i].signals.len()];
-        let u = win[i].u.clone();
-        let mut f = |obs: &mut Self, tau: f64, state: &[f64], out: &mut [f64]| {
-            ys.at(&win, tau, |smp| &smp.y, &mut y);
-            rhos.at(&win, tau, |smp| &smp.signals, &mut rho);
-            obs.values[obs.at.inputs..obs.at.inputs + u.len()].copy_from_slice(&u);
-            obs.load_yr(&y, &rho);
-            obs.s.copy_from_slice(state);
-            obs.set_xs();
-            obs.refresh();
-            obs.rate(&y, &u, out);
+        let ts: Vec<f64> = self.window.iter().map(|smp| smp.t).collect();
+        let ys = channels(&self.window, |smp| &smp.y);
+        let rhos = channels(&self.window, |smp| &smp.signals);
+        let pieces = |chs: &[Vec<f64>]| -> Vec<Piece> {
+            chs.iter().map(|v| kernel::piece(&ts, v, i)).collect()
         };
-        let mut k1 = vec![0.0; len];
-        let (mut k2, mut k3, mut k4, mut tmp) = (k1.clone(), k1.clone(), k1.clone(), k1.clone());
-        for step in 0..self.substeps {
-            let t = t0 + step as f64 * h;
-            f(self, t, &s, &mut k1);
-            axpy(&s, &k1, h / 2.0, &mut tmp);
-            f(self, t + h / 2.0, &tmp, &mut k2);
-            axpy(&s, &k2, h / 2.0, &mut tmp);
-            f(self, t + h / 2.0, &tmp, &mut k3);
-            axpy(&s, &k3, h, &mut tmp);
-            f(self, t + h, &tmp, &mut k4);
-            for j in 0..len {
-                s[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
-            }
-        }
+        let (yp, rp) = (pieces(&ys), pieces(&rhos));
+        let basis = kernel::Basis::new(&ts);
+        let (mut y, mut rho) = (vec![0.0; ys.len()], vec![0.0; rhos.len()]);
+        let u = self.window[i].u.clone();
+        let (mut s, mut work) = (std::mem::take(&mut self.s), std::mem::take(&mut self.work));
+        kernel::rk4(
+            &mut s,
+            &mut work,
+            ts[i],
+            ts[i + 1],
+            self.substeps,
+            |tau, state, out| {
+                let x = basis.nodes(tau);
+                for ((o, p), v) in y.iter_mut().zip(&yp).zip(&ys) {
+                    *o = basis.value(*p, &x, tau, v);
+                }
+                for ((o, p), v) in rho.iter_mut().zip(&rp).zip(&rhos) {
+                    *o = basis.value(*p, &x, tau, v);
+                }
+                self.values[self.at.inputs..self.at.inputs + u.len()].copy_from_slice(&u);
+                self.load_yr(&y, &rho);
+                self.set_xs(state);
+                self.refresh();
+                self.rate(state, &y, &u, out);
+            },
+        );
         self.s = s;
+        self.work = work;
     }
 
     /// d/dt of (x*, z, ψ_f…) with the current values loaded.
-    fn rate(&self, y: &[f64], u: &[f64], out: &mut [f64]) {
+    fn rate(&self, state: &[f64], y: &[f64], u: &[f64], out: &mut [f64]) {
         let k = self.k();
         let v = &self.values;
         let dot = |row: &[Program], w: &[f64]| -> f64 {
             row.iter().zip(w).map(|(e, w)| e.eval(v) * w).sum()
         };
-        let xs = &self.s[..k];
-        let z = self.s[k];
-        let r = self.residual(y);
+        let xs = &state[..k];
+        let z = state[k];
+        let r = self.residual(y, state[0]);
         for i in 0..k {
             let mut d = if i + 1 < k { xs[i + 1] } else { 0.0 };
             d += dot(&self.gstar[i], u) + self.bstar[i].eval(v) + dot(&self.mstar[i], y);
@@ -420,7 +413,7 @@ impl RuntimeObserver {
         }
         out[k] = r;
         // ψ_f = ψ/P(s) in controllable form: q = (ψ_f, ψ_f', …), P(s) = Σ c_j s^j.
-        let q = &self.s[k + 1..];
+        let q = &state[k + 1..];
         let c = &self.poly;
         let m = q.len();
         for j in 0..m - 1 {
@@ -443,9 +436,14 @@ impl RuntimeObserver {
         self.values[at.outputs..at.outputs + y.len()].copy_from_slice(y);
     }
 
-    fn set_xs(&mut self) {
+    fn sync_xs(&mut self) {
         let (at, k) = (self.at.xs, self.k());
         self.values[at..at + k].copy_from_slice(&self.s[..k]);
+    }
+
+    fn set_xs(&mut self, state: &[f64]) {
+        let (at, k) = (self.at.xs, self.k());
+        self.values[at..at + k].copy_from_slice(&state[..k]);
     }
 
     /// Named expressions and rates, in order.
@@ -456,133 +454,15 @@ impl RuntimeObserver {
     }
 }
 
-/// Samples the observer waits for beyond the interval it integrates.
-const LATENCY: usize = 3;
-
-/// Samples kept: three before the interval, its two ends, and `LATENCY` after.
-const WINDOW: usize = 5 + LATENCY;
-
-/// How one channel is interpolated on one interval.
-#[derive(Debug, Clone, Copy)]
-enum Piece {
-    /// The cubic (or lower, while few samples are known) through `len` samples from `start`.
-    Poly { start: usize, len: usize },
-    /// A kink inside the interval at `tau`: the cubic through the four samples on the left
-    /// before it, the one through the four on the right after it.
-    Split { left: usize, right: usize, tau: f64 },
-}
-
-/// Per channel, the interpolation of one interval. Essentially non-oscillatory (ENO) with
-/// subcell resolution: among the 4-sample stencils that contain the interval the one with
-/// the smallest third difference is used, so that a kink of a measured speed at a sample
-/// (a fault switching) lies at a stencil's edge. Where every such stencil is much rougher
-/// than the stencils just left and right of the interval, the kink is inside it (Coulomb
-/// friction at a reversal, the end of a stick): it is located where the left and right
-/// cubics meet, and each side uses its own. The integral then keeps its order across kinks
-/// instead of losing it to O(Δt²) per kink, which O1's open-loop row would accumulate.
-struct Interpolant {
-    pieces: Vec<Piece>,
-}
-
-/// Lagrange polynomial through `pts` (times, values) at `tau`.
-fn lagrange(ts: &[f64], vs: &[f64], tau: f64) -> f64 {
-    (0..ts.len())
-        .map(|a| {
-            let w: f64 = (0..ts.len())
-                .filter(|b| *b != a)
-                .map(|b| (tau - ts[b]) / (ts[a] - ts[b]))
-                .product();
-            w * vs[a]
-        })
-        .sum()
-}
-
-impl Interpolant {
-    fn new(win: &[Sample], i: usize, get: impl Fn(&Sample) -> &Vec<f64>) -> Interpolant {
-        let channels = get(&win[i]).len();
-        let n = win.len();
-        if n < 4 {
-            return Interpolant {
-                pieces: vec![Piece::Poly { start: 0, len: n }; channels],
-            };
-        }
-        let pieces = (0..channels)
-            .map(|c| {
-                let v = |j: usize| get(&win[j])[c];
-                let third = |s: usize| (v(s + 3) - 3.0 * v(s + 2) + 3.0 * v(s + 1) - v(s)).abs();
-                let candidates = (i.saturating_sub(2)..=i).filter(|&s| s + 3 < n);
-                let best = candidates
-                    .min_by(|a, b| third(*a).total_cmp(&third(*b)))
-                    .unwrap_or(n - 4);
-                Self::split(win, i, &v, third(best), &third).unwrap_or(Piece::Poly {
-                    start: best,
-                    len: 4,
-                })
-            })
-            .collect();
-        Interpolant { pieces }
-    }
-
-    /// A kink inside interval i, if the stencils around it say so and it can be located.
-    fn split(
-        win: &[Sample],
-        i: usize,
-        v: &dyn Fn(usize) -> f64,
-        inner: f64,
-        third: &dyn Fn(usize) -> f64,
-    ) -> Option<Piece> {
-        if i < 3 || i + 4 >= win.len() {
-            return None;
-        }
-        let (left, right) = (i - 3, i + 1);
-        let outer = third(left).max(third(right));
-        let scale = (left..right + 4).map(|j| v(j).abs()).fold(0.0, f64::max);
-        if !(inner > 8.0 * outer && inner > 1e-12 * scale) {
-            return None;
-        }
-        let ts = |s: usize| [win[s].t, win[s + 1].t, win[s + 2].t, win[s + 3].t];
-        let vs = |s: usize| [v(s), v(s + 1), v(s + 2), v(s + 3)];
-        let (tl, vl, tr, vr) = (ts(left), vs(left), ts(right), vs(right));
-        let gap = |tau: f64| lagrange(&tl, &vl, tau) - lagrange(&tr, &vr, tau);
-        let (mut a, mut b) = (win[i].t, win[i + 1].t);
-        let (ga, gb) = (gap(a), gap(b));
-        if ga * gb >= 0.0 || ga.is_nan() || gb.is_nan() {
-            return None;
-        }
-        for _ in 0..60 {
-            let m = 0.5 * (a + b);
-            if gap(m) * ga > 0.0 {
-                a = m;
-            } else {
-                b = m;
-            }
-        }
-        Some(Piece::Split {
-            left,
-            right,
-            tau: 0.5 * (a + b),
-        })
-    }
-
-    /// Every channel at `tau`.
-    fn at(&self, win: &[Sample], tau: f64, get: impl Fn(&Sample) -> &Vec<f64>, out: &mut [f64]) {
-        for (c, (o, piece)) in out.iter_mut().zip(&self.pieces).enumerate() {
-            let (start, len) = match *piece {
-                Piece::Poly { start, len } => (start, len),
-                Piece::Split {
-                    left,
-                    right,
-                    tau: k,
-                } => (if tau < k { left } else { right }, 4),
-            };
-            let (mut ts, mut vs) = ([0.0; 4], [0.0; 4]);
-            for (j, smp) in win[start..start + len].iter().enumerate() {
-                ts[j] = smp.t;
-                vs[j] = get(smp)[c];
-            }
-            *o = lagrange(&ts[..len], &vs[..len], tau);
-        }
-    }
+/// The window's values channel by channel.
+fn channels(
+    win: &std::collections::VecDeque<Sample>,
+    get: impl Fn(&Sample) -> &Vec<f64>,
+) -> Vec<Vec<f64>> {
+    let m = win.front().map_or(0, |smp| get(smp).len());
+    (0..m)
+        .map(|c| win.iter().map(|smp| get(smp)[c]).collect())
+        .collect()
 }
 
 /// Slots: parameters, signals, outputs, inputs, xs1…xsk, the states (for `init` only).
@@ -638,10 +518,4 @@ fn derived(c: &Compiler, d: &Design) -> Result<Vec<(usize, Program)>, ObserverEr
         }
     }
     Ok(out)
-}
-
-fn axpy(x: &[f64], d: &[f64], h: f64, out: &mut [f64]) {
-    for ((o, a), b) in out.iter_mut().zip(x).zip(d) {
-        *o = a + h * b;
-    }
 }

@@ -5,9 +5,10 @@
 //! plant integrates to $t_{k+1}$ by RK4 with the scenario's plant step (rounded so that a
 //! whole number of steps fills the sample interval).
 
+use crate::bank::ObserverBank;
 use crate::controller::{ControllerError, Servo};
 use crate::metrics::{fault_metrics, FaultMetrics, FaultTrace, MetricOptions, Window};
-use crate::observer::{ObserverError, RuntimeObserver, Sample, Variant};
+use crate::observer::{Estimate, ObserverError, RuntimeObserver, Sample, Variant};
 use crate::plant::{FaultInjection, Plant, PlantError};
 use crate::scenario::Scenario;
 use crate::sensors::Sensors;
@@ -117,6 +118,8 @@ pub struct ScenarioMetrics {
     pub plant: PlantSummary,
     /// Wall-clock time of the run (s).
     pub run_time_s: f64,
+    /// Of that, the time spent in the observers (s).
+    pub observer_time_s: f64,
     /// Plant step (s) and sample rate (Hz) used.
     pub plant_step: f64,
     /// Sample rate (Hz).
@@ -141,12 +144,39 @@ pub enum Mode {
     PlantOnly,
 }
 
-/// Run `scenario` on `model` with the observers of `design`; `progress` gets the fraction done.
+/// Run `scenario` on `model` with the generic runtime observers of `design`; `progress`
+/// gets the fraction done.
 pub fn run(
     scenario: &Scenario,
     model: &Model,
     design: &Design,
     mode: Mode,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Outcome, RunError> {
+    let mut banks = if mode == Mode::Full {
+        runtime_banks(scenario, design)?
+    } else {
+        Vec::new()
+    };
+    run_with(scenario, model, &mut banks, progress)
+}
+
+/// The generic runtime observers of `design` for the scenario's variants, one bank each.
+pub fn runtime_banks(
+    scenario: &Scenario,
+    design: &Design,
+) -> Result<Vec<Box<dyn ObserverBank>>, RunError> {
+    Ok(build_observers(scenario, design)?
+        .into_iter()
+        .map(|o| Box::new(o) as Box<dyn ObserverBank>)
+        .collect())
+}
+
+/// Run `scenario` on `model` with the observer `banks` (none: plant and controller only).
+pub fn run_with(
+    scenario: &Scenario,
+    model: &Model,
+    banks: &mut [Box<dyn ObserverBank>],
     progress: &mut dyn FnMut(f64),
 ) -> Result<Outcome, RunError> {
     let started = Instant::now();
@@ -158,11 +188,12 @@ pub fn run(
             source,
         })?;
     let mut sensors = build_sensors(scenario, model)?;
-    let mut observers = if mode == Mode::Full {
-        build_observers(scenario, design)?
-    } else {
-        Vec::new()
-    };
+    let labels: Vec<Vec<(String, Variant)>> = banks.iter().map(|b| b.labels()).collect();
+    let mut estimates: Vec<Vec<Estimate>> = labels
+        .iter()
+        .map(|l| vec![Estimate::default(); l.len()])
+        .collect();
+    let mut observer_time = std::time::Duration::ZERO;
     let dt = 1.0 / scenario.sample_rate;
     let sub = ((dt / scenario.plant_step).round() as usize).max(1);
     let h = dt / sub as f64;
@@ -174,11 +205,12 @@ pub fn run(
         outputs: model.outputs.clone(),
         faults: model.faults.iter().map(|f| f.name.clone()).collect(),
         truth: vec![Vec::with_capacity(samples + 1); nf],
-        observers: observers
+        observers: labels
             .iter()
-            .map(|o| ObserverTrace {
-                fault: o.fault().to_string(),
-                variant: variant_name(o.variant()).into(),
+            .flatten()
+            .map(|(fault, v)| ObserverTrace {
+                fault: fault.clone(),
+                variant: variant_name(*v).into(),
                 ..Default::default()
             })
             .collect(),
@@ -199,14 +231,18 @@ pub fn run(
         };
         // Each row holds what the observer has *available* at t_k: after init its initial
         // state, later the estimate of t_{k-1}, which the interpolation needs y(t_k) for.
-        for (o, tr) in observers.iter_mut().zip(&mut trace.observers) {
-            let e = if k == 0 {
-                o.init(&sample, &x);
-                None
+        let clock = Instant::now();
+        for (b, out) in banks.iter_mut().zip(&mut estimates) {
+            if k == 0 {
+                b.init(&sample, &x);
+                out.fill(Estimate::default());
             } else {
-                o.step(&sample)
-            };
-            record(tr, &e.unwrap_or_default());
+                b.step(&sample, out);
+            }
+        }
+        observer_time += clock.elapsed();
+        for (tr, e) in trace.observers.iter_mut().zip(estimates.iter().flatten()) {
+            record(tr, e);
         }
         plant.fault_sizes(t, &mut sizes);
         for (row, s) in trace.truth.iter_mut().zip(&sizes) {
@@ -231,6 +267,7 @@ pub fn run(
         variants: metrics_of(scenario, &trace),
         plant: summary,
         run_time_s: started.elapsed().as_secs_f64(),
+        observer_time_s: observer_time.as_secs_f64(),
         plant_step: h,
         sample_rate: scenario.sample_rate,
     };
@@ -239,7 +276,7 @@ pub fn run(
 }
 
 /// Append one estimate.
-fn record(tr: &mut ObserverTrace, e: &crate::observer::Estimate) {
+fn record(tr: &mut ObserverTrace, e: &Estimate) {
     tr.size.push(e.size);
     tr.additive.push(e.additive);
     tr.residual.push(e.residual);

@@ -188,14 +188,21 @@ fn outputs_signals_and_values() {
         t.cos(),
         -t.sin(),
     ];
-    assert_eq!(rho, want);
+    // The evaluator uses libm (shared with generated code), std the platform's: 1e-15.
+    for (a, b) in rho.iter().zip(&want) {
+        assert!(close(*a, *b, 1e-15), "{a} vs {b}");
+    }
     let (big_h, small_h, m_e) = eq26(x[0], t);
     assert!(close(value(&plant, "H", t, &x), big_h, 1e-14));
     assert!(close(value(&plant, "h", t, &x), small_h, 1e-14));
     assert!(close(value(&plant, "M_E", t, &x), m_e, 1e-13));
     assert_eq!(plant.value("q2", t, &x), Some(0.3));
     assert_eq!(plant.value("R", t, &x), Some(0.5));
-    assert_eq!(plant.value("q3", t, &x), Some(t.sin()));
+    assert!(close(
+        plant.value("q3", t, &x).unwrap_or(f64::NAN),
+        t.sin(),
+        1e-15
+    ));
     assert_eq!(plant.value("t", t, &x), Some(t));
     assert_eq!(plant.value("u", t, &x), None);
     assert_eq!(plant.value("nope", t, &x), None);

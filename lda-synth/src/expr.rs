@@ -70,7 +70,7 @@ impl BinOp {
             BinOp::Sub => a - b,
             BinOp::Mul => a * b,
             BinOp::Div => a / b,
-            BinOp::Pow => a.powf(b),
+            BinOp::Pow => crate::kernel::powr(a, b),
         }
     }
 
@@ -178,17 +178,17 @@ impl Func {
     pub fn apply(self, args: &[f64]) -> f64 {
         let x = args.first().copied().unwrap_or(f64::NAN);
         match self {
-            Func::Sin => x.sin(),
-            Func::Cos => x.cos(),
-            Func::Tan => x.tan(),
-            Func::Exp => x.exp(),
-            Func::Ln => x.ln(),
-            Func::Sqrt => x.sqrt(),
+            Func::Sin => libm::sin(x),
+            Func::Cos => libm::cos(x),
+            Func::Tan => libm::tan(x),
+            Func::Exp => libm::exp(x),
+            Func::Ln => libm::log(x),
+            Func::Sqrt => libm::sqrt(x),
             Func::Abs => x.abs(),
-            Func::Sign => sign(x),
+            Func::Sign => crate::kernel::sign(x),
             Func::Min => extremum(args, f64::min),
             Func::Max => extremum(args, f64::max),
-            Func::Sat => saturate(x, args.get(1).copied().unwrap_or(1.0)),
+            Func::Sat => crate::kernel::sat(x, args.get(1).copied().unwrap_or(1.0)),
         }
     }
 
@@ -201,29 +201,6 @@ impl Func {
         };
         let name = self.name();
         (!ok).then(|| format!("function `{name}` takes {expected}, got {n}"))
-    }
-}
-
-/// `sign(x)`: ±1 for nonzero `x`; zeros and NaN are returned unchanged.
-fn sign(x: f64) -> f64 {
-    if x == 0.0 || x.is_nan() {
-        x
-    } else {
-        x.signum()
-    }
-}
-
-/// Clamps `x` to `[-|limit|, |limit|]`, propagating NaN (never panics).
-fn saturate(x: f64, limit: f64) -> f64 {
-    let limit = limit.abs();
-    if x.is_nan() || limit.is_nan() {
-        f64::NAN
-    } else if x > limit {
-        limit
-    } else if x < -limit {
-        -limit
-    } else {
-        x
     }
 }
 

@@ -71,46 +71,28 @@ pub struct SizeEstimate {
     pub excited: bool,
 }
 
-/// The running size estimator: the last excited estimate and the end of the hold.
+/// The running size estimator: the last excited estimate and the end of the hold
+/// ([`crate::kernel::Estimator`], the same code the generated observers run).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SizeEstimator {
-    guard: Guard,
-    held: f64,
-    hold_until: f64,
+    inner: crate::kernel::Estimator,
 }
 
 impl SizeEstimator {
     /// A fresh estimator; the held value starts at 0 (no fault known).
     pub fn new(guard: Guard) -> SizeEstimator {
         SizeEstimator {
-            guard,
-            held: 0.0,
-            hold_until: f64::NEG_INFINITY,
+            inner: crate::kernel::Estimator::new(guard.min_excitation, guard.hold_s),
         }
     }
 
     /// The estimate at time `t` from $\hat d$, the regressor ψ and the excitation.
     ///
-    /// Held (and flagged) when |excitation| < ε, within `hold_s` after that, or when
-    /// $\hat d/\psi$ is not finite; otherwise $\hat d/\psi$.
+    /// Held (and flagged) when |excitation| < ε (NaN counts as low), within `hold_s` after
+    /// that, or when $\hat d/\psi$ is not finite; otherwise $\hat d/\psi$.
     pub fn update(&mut self, t: f64, d_hat: f64, regressor: f64, excitation: f64) -> SizeEstimate {
-        // NaN excitation counts as low.
-        let low = excitation.is_nan() || excitation.abs() < self.guard.min_excitation;
-        if low {
-            self.hold_until = t + self.guard.hold_s;
-        }
-        let size = d_hat / regressor;
-        if low || t < self.hold_until || !size.is_finite() {
-            return SizeEstimate {
-                size: self.held,
-                excited: false,
-            };
-        }
-        self.held = size;
-        SizeEstimate {
-            size,
-            excited: true,
-        }
+        let (size, excited) = self.inner.update(t, d_hat, regressor, excitation);
+        SizeEstimate { size, excited }
     }
 }
 

@@ -19,6 +19,19 @@ pub mod error;
 pub mod expr;
 pub mod feedback;
 pub mod identify;
+/// The observer kernel shared with generated code (`codegen/kernel.rs`, here with
+/// `Real = f64`): integer powers, `sign`, `sat`, the ENO interpolation of samples, RK4, the
+/// identification law and the guarded division. One implementation for the expression
+/// evaluator, the generic runtime and the code `lda-macros` emits, so they agree bit for bit.
+pub mod kernel {
+    /// The floating-point type of this instance of the kernel.
+    pub type Real = f64;
+    #[inline]
+    fn m_pow(a: Real, b: Real) -> Real {
+        libm::pow(a, b)
+    }
+    include!("codegen/kernel.rs");
+}
 pub mod model;
 pub mod nullspace;
 pub mod report;

@@ -9,6 +9,10 @@ use crate::design::{design, Design, DesignError, Override};
 use crate::{InputError, Model};
 use proc_macro2::TokenStream;
 
+mod expr;
+mod module;
+mod observer;
+
 /// Floating-point type of the emitted code.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Float {
@@ -85,7 +89,9 @@ pub enum CodegenError {
         reason: String,
     },
     /// An observer has no feedback design.
-    #[error("{file}: fault `{fault}` has no `poles` or `gains`, so its observer cannot identify it")]
+    #[error(
+        "{file}: fault `{fault}` has no `poles` or `gains`, so its observer cannot identify it"
+    )]
     NoFeedback {
         /// Model file.
         file: String,
@@ -118,8 +124,11 @@ pub fn generate(text: &str, file: &str, options: &Options) -> Result<TokenStream
 /// As [`generate`].
 pub fn generate_model(model: &Model, options: &Options) -> Result<TokenStream, CodegenError> {
     let d = checked_design(model, options)?;
-    let _ = d;
-    Ok(TokenStream::new())
+    let unsupported = |message: String| CodegenError::Unsupported {
+        file: model.file.clone(),
+        message,
+    };
+    module::module(&d, model, options).map_err(unsupported)
 }
 
 /// The design, with every fault given a closed-form observer with feedback.

@@ -83,7 +83,7 @@ fn q_add(a: &BigRational, b: &BigRational, negate_b: bool) -> BigRational {
 /// `*a += b` (or `-=`), skipping the normalisation for integers.
 fn q_add_assign(a: &mut BigRational, b: &BigRational, negate_b: bool) {
     if a.is_integer() && b.is_integer() {
-        let (mut n, _) = std::mem::replace(a, BigRational::zero()).into_raw();
+        let (mut n, _) = std::mem::take(a).into_raw();
         if negate_b {
             n -= b.numer();
         } else {

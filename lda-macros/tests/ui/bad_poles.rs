@@ -1,0 +1,3 @@
+lda_macros::observers!("models/servo.json", poles(d1 = "-90,x,-90"));
+
+fn main() {}

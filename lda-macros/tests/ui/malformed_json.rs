@@ -1,0 +1,3 @@
+lda_macros::observers!("lda-macros/tests/models/malformed.json");
+
+fn main() {}

@@ -1,0 +1,3 @@
+lda_macros::observers!("models/nope.json");
+
+fn main() {}

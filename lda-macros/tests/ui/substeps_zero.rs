@@ -1,0 +1,3 @@
+lda_macros::observers!("models/servo.json", substeps = 0);
+
+fn main() {}

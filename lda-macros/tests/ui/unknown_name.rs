@@ -1,0 +1,3 @@
+lda_macros::observers!("lda-macros/tests/models/unknown_name.json");
+
+fn main() {}

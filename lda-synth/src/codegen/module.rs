@@ -1,0 +1,384 @@
+//! The emitted module: header, kernel, window, one type per observer and the bank.
+
+use super::expr::{ident, Emitter};
+use super::observer::{ix, ObserverCode, Parsed};
+use super::{Float, Options};
+use crate::design::Design;
+use crate::expr::Expr;
+use crate::Model;
+use proc_macro2::{Ident, Span, TokenStream};
+use quote::{format_ident, quote};
+
+/// Items the generated module defines itself, which observer types must not shadow.
+const RESERVED: [&str; 6] = ["Bank", "Window", "Pieces", "Estimate", "Real", "Core"];
+
+/// `d1` → `D1`, `motor_friction` → `MotorFriction`.
+fn camel(name: &str) -> String {
+    name.split('_')
+        .filter(|p| !p.is_empty())
+        .map(|p| {
+            let mut c = p.chars();
+            c.next()
+                .map(|f| f.to_uppercase().chain(c).collect::<String>())
+                .unwrap_or_default()
+        })
+        .collect()
+}
+
+/// The tokens of a template file of this directory.
+fn template(src: &str, what: &str) -> Result<TokenStream, String> {
+    src.parse()
+        .map_err(|e| format!("internal error: the {what} template does not parse: {e}"))
+}
+
+/// Named expressions and rates the observers may use: as in the runtime, those that do not
+/// need an unmeasured state.
+fn derived(d: &Design) -> Result<Vec<(String, Expr)>, String> {
+    let unmeasured: Vec<&String> = d.states.iter().filter(|s| !d.outputs.contains(s)).collect();
+    let mut out = Vec::new();
+    for (name, src) in d.expressions.iter().chain(&d.rates) {
+        let e = Expr::parse(src).map_err(|e| {
+            format!(
+                "expression `{name}` = `{src}` does not parse: {}",
+                e.message
+            )
+        })?;
+        if !e.names().iter().any(|n| unmeasured.contains(&n)) {
+            out.push((name.clone(), e));
+        }
+    }
+    Ok(out)
+}
+
+fn str_array(items: &[String]) -> TokenStream {
+    let n = ix(items.len());
+    quote!([&str; #n] = [#(#items),*])
+}
+
+/// One `#[doc]` attribute per line of `text` (so formatters keep `///` comments).
+fn docs(text: &str) -> TokenStream {
+    let lines = text.lines().map(|l| format!(" {l}"));
+    quote!(#(#[doc = #lines])*)
+}
+
+/// The whole module.
+pub(crate) fn module(d: &Design, model: &Model, o: &Options) -> Result<TokenStream, String> {
+    let name = o.module.clone().unwrap_or_else(|| model.name.clone());
+    let modname = syn::parse_str::<Ident>(&name).map_err(|_| {
+        format!("the model name `{name}` is not a Rust identifier; give `module = NAME`")
+    })?;
+    let (real, pow) = match o.float {
+        Float::F64 => (quote!(f64), quote!(::libm::pow)),
+        Float::F32 => (quote!(f32), quote!(::libm::powf)),
+    };
+    let kernel = template(include_str!("kernel.rs"), "kernel")?;
+    let window = template(include_str!("window.rs"), "window")?;
+    let em = Emitter::new(&d.parameters, o.float);
+    let derived = derived(d)?;
+    let mut observers = Vec::new();
+    for od in &d.observers {
+        let p = Parsed::of(od, d, o.correction)?;
+        observers.push(ObserverCode {
+            design: d,
+            od,
+            p,
+            em: &em,
+            derived: &derived,
+        });
+    }
+    let mut items = TokenStream::new();
+    let mut types = Vec::new();
+    let mut mods = Vec::new();
+    for oc in &observers {
+        let (m, t) = observer_items(oc)?;
+        items.extend(m);
+        types.push(t);
+        mods.push(ident(&oc.od.fault)?);
+    }
+    items.extend(bank(&mods, &types));
+    let (ny, nu, nr, nx, nf) = (
+        ix(d.outputs.len()),
+        ix(d.inputs.len()),
+        ix(d.signals.len()),
+        ix(d.states.len()),
+        ix(d.observers.len()),
+    );
+    let (outputs, inputs, signals, states) = (
+        str_array(&d.outputs),
+        str_array(&d.inputs),
+        str_array(&d.signals),
+        str_array(&d.states),
+    );
+    let faults = str_array(
+        &d.observers
+            .iter()
+            .map(|x| x.fault.clone())
+            .collect::<Vec<_>>(),
+    );
+    let substeps = ix(o.substeps.max(1));
+    let file = model.file.clone();
+    let source = match &o.include_path {
+        Some(path) => quote! {
+            /// The model file's bytes (`include_bytes!`: editing the file rebuilds the caller).
+            pub const MODEL_SOURCE: &[u8] = include_bytes!(#path);
+        },
+        None => TokenStream::new(),
+    };
+    let measured: Vec<TokenStream> = d
+        .states
+        .iter()
+        .map(|s| match d.outputs.iter().position(|y| y == s) {
+            Some(c) => {
+                let c = ix(c);
+                quote!(y[#c])
+            }
+            None => quote!(0.0),
+        })
+        .collect();
+    let variant = if o.correction {
+        "with the Φ̇x correction"
+    } else {
+        "without the Φ̇x correction (the paper's frozen observer)"
+    };
+    let doc = docs(&format!(
+        "The fault-identification observers of model `{}`, generated by `lda-macros` from\n\
+         `{file}` ({variant}, {} RK4 step(s) per sample interval).\n\n\
+         Each observer type, and [`Bank`] for all of them, is started on the first sample and\n\
+         then stepped once per sample; an estimate comes three samples late, when the samples\n\
+         around its interval are known (the discretisation of `lda-runtime`'s observer).\n\
+         Core and `libm` only: no heap, no solver at run time.",
+        d.model,
+        o.substeps.max(1)
+    ));
+    Ok(quote! {
+        #doc
+        #[allow(non_snake_case, non_upper_case_globals, unused_variables, unused_parens, clippy::all)]
+        pub mod #modname {
+            /// The floating-point type of this module.
+            pub type Real = #real;
+            /// The model file the code was generated from.
+            pub const MODEL_FILE: &str = #file;
+            #source
+            /// Output names: the order of `y`.
+            pub const OUTPUTS: #outputs;
+            /// Input names: the order of `u`.
+            pub const INPUTS: #inputs;
+            /// Signal names: the order of `signals` (ρ).
+            pub const SIGNALS: #signals;
+            /// State names: the order of `x0`.
+            pub const STATES: #states;
+            /// Faults, one observer each, in the order of [`Bank::step`]'s estimates.
+            pub const FAULTS: #faults;
+            /// Number of outputs.
+            pub const NY: usize = #ny;
+            /// Number of inputs.
+            pub const NU: usize = #nu;
+            /// Number of signals.
+            pub const NR: usize = #nr;
+            /// Number of states.
+            pub const NX: usize = #nx;
+            /// Number of observers.
+            pub const NF: usize = #nf;
+            /// RK4 steps per sample interval.
+            pub const SUBSTEPS: usize = #substeps;
+
+            /// The observer kernel shared with `lda-runtime` (lda-synth `codegen/kernel.rs`).
+            pub mod kernel {
+                use super::Real;
+                #[inline]
+                fn m_pow(a: Real, b: Real) -> Real {
+                    #pow(a, b)
+                }
+                #kernel
+            }
+
+            #window
+
+            /// One observer's output at one sample.
+            #[derive(Debug, Clone, Copy, PartialEq, Default)]
+            pub struct Estimate {
+                /// The additive fault estimate d̂.
+                pub additive: Real,
+                /// The physical size d̂/ψ (held while unexcited).
+                pub size: Real,
+                /// The residual r = N y − x*₁.
+                pub residual: Real,
+                /// The size was held, not computed, at this sample.
+                pub unexcited: bool,
+            }
+
+            /// The state estimate from a measurement: measured states from `y`, the others 0.
+            pub fn measured_state(y: &[Real; NY]) -> [Real; NX] {
+                [#(#measured),*]
+            }
+
+            #items
+        }
+    })
+}
+
+/// The module `fault` with its `Core`, and the public observer type.
+fn observer_items(oc: &ObserverCode) -> Result<(TokenStream, Ident), String> {
+    let od = oc.od;
+    let m = ident(&od.fault)?;
+    let tname = camel(&od.fault);
+    if RESERVED.contains(&tname.as_str()) || tname.is_empty() {
+        return Err(format!(
+            "fault `{}` would name a type `{tname}`, which the generated module uses itself",
+            od.fault
+        ));
+    }
+    let t = Ident::new(&tname, Span::call_site());
+    let (start, advance, estimate) = (oc.start()?, oc.advance()?, oc.estimate()?);
+    let (len, k) = (ix(oc.len()), ix(od.order));
+    let law = &od.identification;
+    let fault = &od.fault;
+    let (size, unit) = (&law.size, &law.unit);
+    let doc = docs(&format!(
+        "Observer of fault `{fault}` (order {}): identifies `{size}` ({unit}) from the\n\
+         {} of the residual; the fault enters chain row {}.",
+        od.order, law.from, od.entry_row
+    ));
+    let modoc = format!(" Internals of the observer of fault `{fault}`.");
+    let items = quote! {
+        #[doc = #modoc]
+        pub mod #m {
+            use super::*;
+            /// Length of the state: x* (order), z, and the regressor filter.
+            pub const LEN: usize = #len;
+            /// Observer order k.
+            pub const ORDER: usize = #k;
+
+            /// The observer's state without its window.
+            #[derive(Debug, Clone, Copy, PartialEq)]
+            pub struct Core {
+                s: [Real; LEN],
+                est: kernel::Estimator,
+            }
+
+            impl Core {
+                #start
+                #advance
+                #estimate
+
+                /// The observer state x*.
+                pub fn state(&self) -> &[Real] {
+                    &self.s[..ORDER]
+                }
+
+                /// The integral z = ∫r.
+                pub fn integral(&self) -> Real {
+                    self.s[ORDER]
+                }
+            }
+        }
+
+        #doc
+        #[derive(Debug, Clone, Copy)]
+        pub struct #t {
+            win: Window,
+            core: #m::Core,
+        }
+
+        impl #t {
+            /// Fault name.
+            pub const FAULT: &'static str = #fault;
+            /// The physical size it identifies.
+            pub const SIZE: &'static str = #size;
+            /// Its unit.
+            pub const UNIT: &'static str = #unit;
+
+            /// Start on the first measurement at time `t0`; the states no output measures
+            /// start at 0 (see [`measured_state`]). A wrong start of a state that an
+            /// open-loop row integrates stays as an offset of the estimate: where the true
+            /// state is known, use [`Self::with_state`].
+            pub fn new(t0: Real, y: &[Real; NY], u: &[Real; NU], signals: &[Real; NR]) -> Self {
+                Self::with_state(t0, y, u, signals, &measured_state(y))
+            }
+
+            /// Start with x* = Φ(ρ₀)x₀ from the state estimate `x0` (the matched initial
+            /// values of the paper), z = 0 and the regressor filter at rest.
+            pub fn with_state(t0: Real, y: &[Real; NY], u: &[Real; NU], signals: &[Real; NR], x0: &[Real; NX]) -> Self {
+                let win = Window::new(t0, y, u, signals);
+                let core = #m::Core::start(&win, x0);
+                Self { win, core }
+            }
+
+            /// Take the next sample, `dt` after the last; returns the latest estimate
+            /// available (that of three samples before).
+            pub fn step(&mut self, y: &[Real; NY], u: &[Real; NU], signals: &[Real; NR], dt: Real) -> Estimate {
+                self.win.push(y, u, signals, dt);
+                let e = match kernel::interval(self.win.len()) {
+                    None => self.core.estimate(&self.win, 0),
+                    Some(i) => {
+                        let p = self.win.pieces(i);
+                        self.core.advance(&self.win, &p, i);
+                        self.core.estimate(&self.win, i + 1)
+                    }
+                };
+                self.win.settle();
+                e
+            }
+
+            /// The observer state x*.
+            pub fn state(&self) -> &[Real] {
+                self.core.state()
+            }
+
+            /// The integral z = ∫r.
+            pub fn integral(&self) -> Real {
+                self.core.integral()
+            }
+        }
+    };
+    Ok((items, t))
+}
+
+/// The bank: one window, every observer.
+fn bank(mods: &[Ident], types: &[Ident]) -> TokenStream {
+    let fields: Vec<Ident> = mods.iter().map(|m| format_ident!("{}", m)).collect();
+    quote! {
+        /// Every observer of the model on one shared window: one step advances them all.
+        #[derive(Debug, Clone, Copy)]
+        pub struct Bank {
+            win: Window,
+            #(
+                #[doc = concat!("The observer of fault `", stringify!(#fields), "` (see [`", stringify!(#types), "`]).")]
+                pub #fields: #mods::Core,
+            )*
+        }
+
+        impl Bank {
+            /// Start on the first measurement; unmeasured states start at 0 (see the
+            /// observer types' `new`).
+            pub fn new(t0: Real, y: &[Real; NY], u: &[Real; NU], signals: &[Real; NR]) -> Self {
+                Self::with_state(t0, y, u, signals, &measured_state(y))
+            }
+
+            /// Start with the state estimate `x0`.
+            pub fn with_state(t0: Real, y: &[Real; NY], u: &[Real; NU], signals: &[Real; NR], x0: &[Real; NX]) -> Self {
+                let win = Window::new(t0, y, u, signals);
+                Self {
+                    #( #fields: #mods::Core::start(&win, x0), )*
+                    win,
+                }
+            }
+
+            /// Take the next sample, `dt` after the last; one estimate per fault, in the
+            /// order of [`FAULTS`].
+            pub fn step(&mut self, y: &[Real; NY], u: &[Real; NU], signals: &[Real; NR], dt: Real) -> [Estimate; NF] {
+                self.win.push(y, u, signals, dt);
+                let out = match kernel::interval(self.win.len()) {
+                    None => [ #( self.#fields.estimate(&self.win, 0) ),* ],
+                    Some(i) => {
+                        let p = self.win.pieces(i);
+                        #( self.#fields.advance(&self.win, &p, i); )*
+                        [ #( self.#fields.estimate(&self.win, i + 1) ),* ]
+                    }
+                };
+                self.win.settle();
+                out
+            }
+        }
+    }
+}

@@ -1,0 +1,67 @@
+//! The servo observers compiled into this binary by `lda_macros::observers!` from
+//! `models/servo.json` (both variants), as banks for the run loop.
+
+use lda_runtime::bank::ObserverBank;
+use lda_runtime::observer::Variant;
+use lda_runtime::scenario::Scenario;
+use lda_synth::design::{design, Design};
+use lda_synth::Model;
+
+mod exact {
+    lda_macros::observers!("models/servo.json", module = servo);
+}
+
+mod frozen {
+    lda_macros::observers!("models/servo.json", correction = false, module = servo);
+}
+
+/// The design of the model the generated code was compiled from.
+fn compiled_design() -> Result<Design, String> {
+    let text = String::from_utf8_lossy(exact::servo::MODEL_SOURCE);
+    let model = Model::from_json_str(&text, exact::servo::MODEL_FILE).map_err(|e| e.to_string())?;
+    design(&model, &model.default_point(), &[]).map_err(|e| e.to_string())
+}
+
+fn same(a: &Design, b: &Design) -> bool {
+    serde_json::to_value(a).ok() == serde_json::to_value(b).ok()
+}
+
+/// The generated banks for the scenario's variants, if the scenario's model designs the
+/// same observers as the model compiled in and its discretisation matches.
+pub fn banks(s: &Scenario, runtime: &Design) -> Result<Vec<Box<dyn ObserverBank>>, String> {
+    let compiled = compiled_design()?;
+    if !same(&compiled, runtime) {
+        return Err(format!(
+            "--observers generated: this binary's observers were compiled from {}, and the \
+             observers of {} differ from them; use --observers runtime (or rebuild after \
+             editing {})",
+            exact::servo::MODEL_FILE,
+            s.model.display(),
+            exact::servo::MODEL_FILE
+        ));
+    }
+    if s.observer_substeps != exact::servo::SUBSTEPS {
+        return Err(format!(
+            "--observers generated: {}: observer_substeps is {}, the generated observers take {}; use --observers runtime",
+            s.file,
+            s.observer_substeps,
+            exact::servo::SUBSTEPS
+        ));
+    }
+    let dt = 1.0 / s.sample_rate;
+    Ok(s.variants
+        .iter()
+        .map(|v| match v {
+            Variant::Exact => Box::new(lda_runtime::generated_bank!(
+                exact::servo,
+                Variant::Exact,
+                dt
+            )) as Box<dyn ObserverBank>,
+            Variant::Frozen => Box::new(lda_runtime::generated_bank!(
+                frozen::servo,
+                Variant::Frozen,
+                dt
+            )),
+        })
+        .collect())
+}

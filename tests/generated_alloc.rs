@@ -1,0 +1,97 @@
+//! The generated observers do not allocate: a counting global allocator sees no allocation
+//! in 20 000 steps of the bank and of each observer type (this thread only).
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+}
+
+// SAFETY: forwards to the system allocator; counting touches only a const thread-local.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        count();
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+mod gen {
+    lda_macros::observers!("models/servo.json", module = servo);
+}
+use gen::servo;
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(|c| c.get())
+}
+
+/// A smooth trajectory with speed reversals (the friction switches), on the stack.
+fn sample(t: f64) -> ([f64; servo::NY], [f64; servo::NU], [f64; servo::NR]) {
+    let (a, w) = ((0.5 * t).sin(), 0.5 * (0.5 * t).cos());
+    (
+        [a, 100.0 * w, 6.8 * (3.0 * t).cos()],
+        [0.3 * (2.0 * t).sin()],
+        [
+            (0.2 * t).sin(),
+            0.2 * (0.2 * t).cos(),
+            t.sin(),
+            t.cos(),
+            -t.sin(),
+        ],
+    )
+}
+
+#[test]
+fn steps_do_not_allocate() {
+    let dt = 1.0 / 20_000.0;
+    let (y, u, r) = sample(0.0);
+    let mut bank = servo::Bank::new(0.0, &y, &u, &r);
+    let mut d1 = servo::D1::new(0.0, &y, &u, &r);
+    let mut d2 = servo::D2::new(0.0, &y, &u, &r);
+    let mut d3 = servo::D3::new(0.0, &y, &u, &r);
+    let mut finite = 0usize;
+    let before = allocations();
+    for k in 1..=20_000 {
+        let (y, u, r) = sample(k as f64 * dt);
+        let e = bank.step(&y, &u, &r, dt);
+        let single = [
+            d1.step(&y, &u, &r, dt),
+            d2.step(&y, &u, &r, dt),
+            d3.step(&y, &u, &r, dt),
+        ];
+        finite += e
+            .iter()
+            .chain(&single)
+            .filter(|e| e.additive.is_finite())
+            .count();
+        // The bank and the single observers are the same observers.
+        assert_eq!(e, single, "at sample {k}");
+    }
+    let during = allocations() - before;
+    assert_eq!(during, 0, "{during} allocations in 20 000 steps");
+    assert_eq!(finite, 6 * 20_000, "every estimate is finite");
+    assert_eq!(bank.d1.state(), d1.state());
+    // The counter does count.
+    let v = std::hint::black_box(vec![1u8; 16]);
+    assert_eq!(allocations() - before, 1, "{}", v.len());
+}

@@ -1,0 +1,114 @@
+//! The generated observers (`lda_macros::observers!`) and the generic runtime give the same
+//! estimates at every sample of both section-5 scenarios, exact and frozen variants.
+//!
+//! They share the kernel (lda-synth `codegen/kernel.rs`) and the evaluation order of every
+//! expression, so in f64 they agree to round-off; the test allows 1e-12 relative.
+
+use lda_runtime::bank::ObserverBank;
+use lda_runtime::observer::Variant;
+use lda_runtime::scenario::Scenario;
+use lda_runtime::simulate::{run_with, runtime_banks, Trace};
+use lda_synth::design::design;
+use lda_synth::Model;
+use std::path::Path;
+
+mod exact {
+    lda_macros::observers!("models/servo.json", module = servo);
+}
+mod frozen {
+    lda_macros::observers!("models/servo.json", correction = false, module = servo);
+}
+
+fn generated(s: &Scenario) -> Vec<Box<dyn ObserverBank>> {
+    let dt = 1.0 / s.sample_rate;
+    s.variants
+        .iter()
+        .map(|v| match v {
+            Variant::Exact => Box::new(lda_runtime::generated_bank!(
+                exact::servo,
+                Variant::Exact,
+                dt
+            )) as Box<dyn ObserverBank>,
+            Variant::Frozen => Box::new(lda_runtime::generated_bank!(
+                frozen::servo,
+                Variant::Frozen,
+                dt
+            )),
+        })
+        .collect()
+}
+
+fn traces(name: &str) -> (Trace, Trace) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("models/scenarios/{name}.json"));
+    let s = Scenario::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+    let model = Model::from_file(&s.model).unwrap_or_else(|e| panic!("{e}"));
+    let d = design(&model, &model.default_point(), &[]).unwrap_or_else(|e| panic!("{e}"));
+    let mut rt = runtime_banks(&s, &d).unwrap_or_else(|e| panic!("{e}"));
+    let a = run_with(&s, &model, &mut rt, &mut |_| {}).unwrap_or_else(|e| panic!("{e}"));
+    let b = run_with(&s, &model, &mut generated(&s), &mut |_| {}).unwrap_or_else(|e| panic!("{e}"));
+    (a.trace, b.trace)
+}
+
+/// Largest |a − b| / max(|a|, |b|) over the samples (0 where both are 0).
+fn worst(a: &[f64], b: &[f64]) -> (f64, usize) {
+    assert_eq!(a.len(), b.len());
+    let mut w = (0.0, 0);
+    for (k, (x, y)) in a.iter().zip(b).enumerate() {
+        let scale = x.abs().max(y.abs());
+        let rel = if x == y { 0.0 } else { (x - y).abs() / scale };
+        if rel > w.0 || rel.is_nan() {
+            w = (rel, k);
+        }
+    }
+    w
+}
+
+fn assert_same(name: &str) {
+    let (a, b) = traces(name);
+    assert_eq!(a.observers.len(), b.observers.len());
+    assert!(a.observers.len() >= 3);
+    for (oa, ob) in a.observers.iter().zip(&b.observers) {
+        assert_eq!((&oa.fault, &oa.variant), (&ob.fault, &ob.variant));
+        // Not vacuous: the observers see their faults.
+        assert!(
+            oa.size.iter().any(|v| v.abs() > 1e-3),
+            "{name}: {} never estimates",
+            oa.fault
+        );
+        for (what, x, y) in [
+            ("size", &oa.size, &ob.size),
+            ("additive", &oa.additive, &ob.additive),
+            ("residual", &oa.residual, &ob.residual),
+        ] {
+            let (rel, k) = worst(x, y);
+            eprintln!(
+                "{name} {} {} {what}: worst relative difference {rel:.3e} at sample {k}",
+                oa.variant, oa.fault
+            );
+            assert!(
+                rel <= 1e-12,
+                "{name}: {} {} {what} differs by {rel:.3e} (relative) at t = {}: {} vs {}",
+                oa.variant,
+                oa.fault,
+                a.t[k],
+                x[k],
+                y[k]
+            );
+        }
+        assert_eq!(
+            oa.excited, ob.excited,
+            "{name}: {} {} excited flags",
+            oa.variant, oa.fault
+        );
+    }
+}
+
+#[test]
+fn constant_faults_agree() {
+    assert_same("paper-constant");
+}
+
+#[test]
+fn variable_faults_agree() {
+    assert_same("paper-variable");
+}
