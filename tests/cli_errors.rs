@@ -1210,14 +1210,36 @@ fn generated_observers_refuse_another_model() {
     sc["duration"] = json!(0.01);
     let path = scratch.json("s.json", &sc);
     let out = scratch.dir.path().join("out");
-    let run = lda(&["simulate", &s(&path), "--observers", "generated", "--out", &s(&out)]);
+    let run = lda(&[
+        "simulate",
+        &s(&path),
+        "--observers",
+        "generated",
+        "--out",
+        &s(&out),
+    ]);
     assert_eq!(run.status, Some(2), "{}", run.stderr);
     assert!(run.stdout.is_empty());
-    has(run.stderr.trim(), &["--observers generated", "models/servo.json", "other.json", "--observers runtime"]);
+    has(
+        run.stderr.trim(),
+        &[
+            "--observers generated",
+            "models/servo.json",
+            "other.json",
+            "--observers runtime",
+        ],
+    );
     sc["model"] = json!(s(&Path::new(env!("CARGO_MANIFEST_DIR")).join(MODEL)));
     sc["observer_substeps"] = json!(2);
     let path = scratch.json("s2.json", &sc);
-    let run = lda(&["simulate", &s(&path), "--observers", "generated", "--out", &s(&out)]);
+    let run = lda(&[
+        "simulate",
+        &s(&path),
+        "--observers",
+        "generated",
+        "--out",
+        &s(&out),
+    ]);
     assert_eq!(run.status, Some(2), "{}", run.stderr);
     has(run.stderr.trim(), &["observer_substeps is 2", "take 1"]);
 }
@@ -1227,12 +1249,26 @@ fn generated_observers_refuse_another_model() {
 fn derive_emit_rust_prints_the_generated_module() {
     let run = lda(&["derive", MODEL, "--emit", "rust"]);
     assert_eq!(run.status, Some(0), "{}", run.stderr);
-    for want in ["pub mod servo", "pub struct Bank", "pub struct D1", "include_bytes!", "pub fn step("] {
+    for want in [
+        "pub mod servo",
+        "pub struct Bank",
+        "pub struct D1",
+        "include_bytes!",
+        "pub fn step(",
+    ] {
         assert!(run.stdout.contains(want), "missing `{want}`");
     }
     // Formatted: no line of the token dump's length.
     assert!(run.stdout.lines().all(|l| l.chars().count() <= 120));
-    let bad = lda(&["derive", "lda-macros/tests/models/undetectable.json", "--emit", "rust"]);
+    let bad = lda(&[
+        "derive",
+        "lda-macros/tests/models/undetectable.json",
+        "--emit",
+        "rust",
+    ]);
     assert_eq!(bad.status, Some(2));
-    has(bad.stderr.trim(), &["undetectable.json", "fault `d2` has no observer"]);
+    has(
+        bad.stderr.trim(),
+        &["undetectable.json", "fault `d2` has no observer"],
+    );
 }

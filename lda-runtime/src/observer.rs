@@ -364,7 +364,7 @@ impl RuntimeObserver {
             chs.iter().map(|v| kernel::piece(&ts, v, i)).collect()
         };
         let (yp, rp) = (pieces(&ys), pieces(&rhos));
-        let basis = kernel::Basis::new(&ts);
+        let basis = kernel::Basis::new(&ts, i);
         let (mut y, mut rho) = (vec![0.0; ys.len()], vec![0.0; rhos.len()]);
         let u = self.window[i].u.clone();
         let (mut s, mut work) = (std::mem::take(&mut self.s), std::mem::take(&mut self.work));

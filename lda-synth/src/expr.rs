@@ -878,14 +878,21 @@ mod tests {
     #[test]
     fn functions() {
         assert_eq!(ev0("sin(0)"), 0.0);
-        assert_eq!(ev0("sin(1)"), 1f64.sin());
+        // libm (shared with generated code), against the platform's to 1 ulp.
+        let near = |a: f64, b: f64| (a - b).abs() <= 2.3e-16 * b.abs();
+        assert!(near(ev0("sin(1)"), 1f64.sin()));
         assert_eq!(ev0("cos(0)"), 1.0);
-        assert_eq!(ev0("cos(2)"), 2f64.cos());
-        assert_eq!(ev0("tan(0.5)"), 0.5f64.tan());
+        assert!(near(ev0("cos(2)"), 2f64.cos()));
+        assert!(near(ev0("tan(0.5)"), 0.5f64.tan()));
         assert_eq!(ev0("exp(0)"), 1.0);
-        assert_eq!(ev0("exp(1)"), std::f64::consts::E);
+        assert!(near(ev0("exp(1)"), std::f64::consts::E));
         assert_eq!(ev0("ln(1)"), 0.0);
-        assert_eq!(ev0("ln(10)"), std::f64::consts::LN_10);
+        assert!(near(ev0("ln(10)"), std::f64::consts::LN_10));
+        // Integer powers are exact products; others go through pow.
+        assert_eq!(ev0("3^2"), 9.0);
+        assert_eq!(ev0("1.1^3"), 1.1 * (1.1 * 1.1));
+        assert_eq!(ev0("2^-2"), 0.25);
+        assert!(near(ev0("2^0.5"), std::f64::consts::SQRT_2));
         assert_eq!(ev0("sqrt(16)"), 4.0);
         assert_eq!(ev0("abs(-3)"), 3.0);
         assert_eq!(ev0("abs(3)"), 3.0);

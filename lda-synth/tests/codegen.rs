@@ -18,14 +18,16 @@ fn zero_entries_emit_nothing() {
     for bad in ["(0.0 *", "* 0.0)", "+ 0.0)", "(0.0 +"] {
         assert!(!c.contains(bad), "emitted `{bad}`");
     }
-    // O3 (first order): x*' = G* u + M* y + T r with M* = [0, -k_w/L, -R/L], G* = k_u/L.
+    // O3 (first order): x*' = G* u + M* y + T r with M* = [0, -k_w/L, -R/L], G* = k_u/L,
+    // T = 100; G* u and M* y do not depend on the state, so they are computed with the
+    // inputs (`Inputs::at`) and the rate adds them.
     let d3 = &c[c.find("pub mod d3").unwrap_or(0)..];
     let rate = &d3[d3.find("__out[0] =").unwrap_or(0)..];
     let rate = &rate[..rate.find(';').unwrap_or(0)];
-    assert!(rate.contains("1600000.0 * u"), "{rate}");
-    assert!(rate.contains("(-80.0) * a_m_dot"), "{rate}");
-    assert!(rate.contains("(-1000.0) * I"), "{rate}");
-    assert!(!rate.contains("a_g"), "M*_11 = 0 must not appear: {rate}");
+    assert_eq!(rate, "__out[0] = ((__d3_1 + __d3_2) + (100.0 * __r))");
+    let at = &c[c.find("pub fn at(").unwrap_or(0)..];
+    assert!(at.contains("let __d3_1: Real = (1600000.0 * u);"));
+    assert!(at.contains("let __d3_2: Real = (((-80.0) * a_m_dot) + ((-1000.0) * I));"));
 }
 
 #[test]
@@ -39,7 +41,7 @@ fn poles_override_the_model_file() {
     });
     let d1 = &c[c.find("pub mod d1").unwrap_or(0)..c.find("pub mod d2").unwrap_or(0)];
     let gains = |of: &str| -> Vec<f64> {
-        d1.split(&format!(" * {of})"))
+        d1.split(&format!(" * __{of})"))
             .filter_map(|s| s.rsplit('(').next()?.trim().parse().ok())
             .collect::<Vec<_>>()
     };
@@ -77,8 +79,15 @@ fn correction_can_be_left_out() {
         correction: false,
         ..Default::default()
     });
-    // O1's row 3 carries −Ḣ/H·x*₃ only with the correction.
-    assert!(exact.contains("((-H_dot) / H) * xs3"));
+    // O1's row 3 carries −Ḣ/H·x*₃ only with the correction (−Ḣ/H computed with the inputs).
+    let lifted = exact
+        .lines()
+        .find(|l| l.trim().ends_with("= ((-H_dot) / H);"))
+        .and_then(|l| l.trim().strip_prefix("let "))
+        .and_then(|l| l.split(':').next())
+        .unwrap_or("none")
+        .to_string();
+    assert!(exact.contains(&format!("({lifted} * xs3)")), "{lifted}");
     assert!(!frozen.contains("H_dot"));
 }
 

@@ -157,6 +157,10 @@ fn plant_rate(model: &Model, x: &[f64], t: f64) -> (Vec<f64>, f64, Values) {
 struct Run {
     /// max |r| of each observer over the run.
     max_r: Vec<f64>,
+    /// max |x*| of each observer over the run (the scale of its rounding).
+    max_xs: Vec<f64>,
+    /// RK4 steps taken.
+    steps: usize,
 }
 
 /// RK4 of plant + observers over [0, t_end] with step h; e(0) = 0.
@@ -204,6 +208,7 @@ fn simulate(model: &Model, d: &Design, h: f64, t_end: f64, exact: bool) -> Run {
         out
     };
     let mut max_r = vec![0.0f64; obs.len()];
+    let mut max_xs = vec![0.0f64; obs.len()];
     let steps = (t_end / h).round() as usize;
     let mut t = 0.0;
     for step in 0..steps {
@@ -225,11 +230,19 @@ fn simulate(model: &Model, d: &Design, h: f64, t_end: f64, exact: bool) -> Run {
             let ny: f64 = o.n.iter().zip(&y).map(|(e, yi)| eval(e, &v) * yi).sum();
             let r = ny - state[at];
             max_r[j] = max_r[j].max(r.abs());
+            let xs = state[at..at + o.k()]
+                .iter()
+                .fold(0.0f64, |m, v| m.max(v.abs()));
+            max_xs[j] = max_xs[j].max(xs);
             at += o.k();
         }
         assert!(state.iter().all(|s| s.is_finite()), "diverged at t = {t}");
     }
-    Run { max_r }
+    Run {
+        max_r,
+        max_xs,
+        steps,
+    }
 }
 
 #[test]
@@ -250,14 +263,17 @@ fn correction_makes_fault_free_residuals_exact() {
     }
     // Residuals are in the units of N·y (rad for O1, rad/s for O2, A for O3). Integration
     // error shrinks when h is halved (RK4: ~16×; at least 4× is asserted) until it meets
-    // round-off: O1 carries x*₃ = c·i_g/H·a_m ≈ 4·10³, whose rounding over 2·10⁴ steps is
-    // ~1e-10, so below that floor no shrinking is required.
-    const ROUNDOFF: f64 = 1e-10;
+    // round-off. The open-loop rows integrate large states (O1's x*₃ = c·i_g/H·a_m ≈ 4·10³,
+    // O2's x*₂ = −c/J·a_m ≈ 10⁵), whose rounding is a random walk of ε·max|x*| per step,
+    // reaching ε·max|x*|·√steps; below that floor no shrinking is required.
     for j in 0..3 {
+        let floor = |r: &Run| f64::EPSILON * r.max_xs[j] * (r.steps as f64).sqrt();
+        let roundoff = floor(&exact).max(floor(&exact_half));
+        println!("observer {j}: round-off floor {roundoff:.3e}");
         assert!(exact.max_r[j] < 1e-8, "observer {j}: {:e}", exact.max_r[j]);
         assert!(
             exact_half.max_r[j] <= exact.max_r[j] / 4.0
-                || exact.max_r[j].max(exact_half.max_r[j]) < ROUNDOFF,
+                || exact.max_r[j].max(exact_half.max_r[j]) < roundoff,
             "observer {j}: {:e} then {:e}",
             exact.max_r[j],
             exact_half.max_r[j]

@@ -29,6 +29,16 @@ pub(crate) struct Emitter<'a> {
 struct Memo {
     calls: Vec<(String, Ident)>,
     pending: TokenStream,
+    hoist: Option<Hoist>,
+}
+
+/// Subexpressions that do not depend on the observer's state, lifted out of the
+/// right-hand side into the inputs computed once per time (the same operations, done once
+/// instead of at every RK4 stage that shares the time).
+struct Hoist {
+    prefix: String,
+    state: BTreeSet<String>,
+    items: Vec<(String, Ident, Expr)>,
 }
 
 /// A Rust identifier for a model name (raw where it is a keyword).
@@ -76,9 +86,48 @@ impl<'a> Emitter<'a> {
         }
     }
 
-    /// Start a new scope: no call is bound yet.
+    /// Start a new scope: no call is bound yet (hoisting stays as it is).
     pub fn reset(&self) {
-        *self.memo.borrow_mut() = Memo::default();
+        let mut m = self.memo.borrow_mut();
+        m.calls.clear();
+        m.pending = TokenStream::new();
+    }
+
+    /// From now on, lift subexpressions free of the `state` names into fields `__{prefix}N`.
+    pub fn begin_hoist(&self, prefix: &str, state: BTreeSet<String>) {
+        self.memo.borrow_mut().hoist = Some(Hoist {
+            prefix: prefix.to_string(),
+            state,
+            items: Vec::new(),
+        });
+    }
+
+    /// Stop lifting; the fields lifted, with their expressions.
+    pub fn end_hoist(&self) -> Vec<(Ident, Expr)> {
+        let h = self.memo.borrow_mut().hoist.take();
+        h.map(|h| h.items.into_iter().map(|(_, i, e)| (i, e)).collect())
+            .unwrap_or_default()
+    }
+
+    /// The field of `e` if it is lifted: not trivial, and free of the state.
+    fn lifted(&self, e: &Expr) -> Option<TokenStream> {
+        if matches!(e, Expr::Num(_) | Expr::Name(_)) {
+            return None;
+        }
+        let mut m = self.memo.borrow_mut();
+        let h = m.hoist.as_mut()?;
+        let mut free = true;
+        e.for_each_name(&mut |n| free &= !h.state.contains(n));
+        if !free {
+            return None;
+        }
+        let key = e.to_string();
+        if let Some((_, id, _)) = h.items.iter().find(|(k, _, _)| *k == key) {
+            return Some(quote!(#id));
+        }
+        let id = format_ident!("__{}{}", h.prefix, h.items.len() + 1);
+        h.items.push((key, id.clone(), e.clone()));
+        Some(quote!(#id))
     }
 
     /// The `let`s of the calls emitted since the last flush.
@@ -110,6 +159,9 @@ impl<'a> Emitter<'a> {
     pub fn expr(&self, e: &Expr) -> Result<TokenStream, String> {
         if let Some(v) = self.constant(e) {
             return Ok(literal(v));
+        }
+        if let Some(field) = self.lifted(e) {
+            return Ok(field);
         }
         Ok(match e {
             Expr::Num(v) => literal(*v),
@@ -194,6 +246,28 @@ impl<'a> Emitter<'a> {
             }
         }
         Ok(sum(terms))
+    }
+}
+
+impl Emitter<'_> {
+    /// `Σ e_j · w_j` over input names `w` (not the state), as one expression, so that it can
+    /// be lifted whole; the same operations as [`Emitter::dot`].
+    pub fn dot_inputs(&self, row: &[Expr], w: &[String]) -> Result<Option<TokenStream>, String> {
+        let mut terms: Vec<Expr> = Vec::new();
+        for (e, w) in row.iter().zip(w) {
+            let name = Expr::Name(w.clone());
+            match self.constant(e) {
+                Some(0.0) => {}
+                Some(1.0) => terms.push(name),
+                Some(-1.0) => terms.push(Expr::Neg(Box::new(name))),
+                _ => terms.push(Expr::Bin(BinOp::Mul, Box::new(e.clone()), Box::new(name))),
+            }
+        }
+        terms
+            .into_iter()
+            .reduce(|a, b| Expr::Bin(BinOp::Add, Box::new(a), Box::new(b)))
+            .map(|e| self.expr(&e))
+            .transpose()
     }
 }
 

@@ -223,6 +223,7 @@ pub fn interpolate(p: Piece, ts: &[Real], vs: &[Real], tau: Real) -> Real {
 pub struct Basis {
     ts: [Real; WINDOW],
     n: usize,
+    i: usize,
     inv: [[Real; 4]; WINDOW],
 }
 
@@ -233,12 +234,13 @@ pub struct Nodes {
 }
 
 impl Basis {
-    /// The stencils of the window times `ts` (at most [`WINDOW`] of them).
-    pub fn new(ts: &[Real]) -> Basis {
+    /// The stencils of the window times `ts` (at most [`WINDOW`] of them) for interval `i`.
+    pub fn new(ts: &[Real], i: usize) -> Basis {
         let n = ts.len().min(WINDOW);
         let mut b = Basis {
             ts: [0.0; WINDOW],
             n,
+            i,
             inv: [[0.0; 4]; WINDOW],
         };
         b.ts[..n].copy_from_slice(&ts[..n]);
@@ -266,9 +268,19 @@ impl Basis {
         Nodes { d }
     }
 
-    /// One channel (its window values `vs`) at the nodes' τ by its piece.
+    /// One channel (its window values `vs`) at the nodes' τ by its piece; at the interval's
+    /// ends the samples themselves, whatever the piece (not their round-off).
     #[inline]
     pub fn value(&self, p: Piece, x: &Nodes, tau: Real, vs: &[Real]) -> Real {
+        let i = self.i;
+        if i + 1 < self.n {
+            if x.d[i] == 0.0 {
+                return vs[i];
+            }
+            if x.d[i + 1] == 0.0 {
+                return vs[i + 1];
+            }
+        }
         let start = match p {
             Piece::Poly { start, len: 4 } => start,
             Piece::Poly { start, len } => {
@@ -327,6 +339,51 @@ pub fn rk4<F: FnMut(Real, &[Real], &mut [Real])>(
             s[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
         }
     }
+}
+
+/// [`rk4`] with the inputs of the right-hand side computed once per distinct time:
+/// `inputs(t)` at t, t + h/2 (shared by stages 2 and 3) and t + h, then `rate(inputs,
+/// state, out)` at each stage; `first`, where given, is `inputs(t0)` known already. Same
+/// operations as [`rk4`] with `f = rate(inputs(t), …)`. Returns the inputs of the last
+/// stage with its time.
+#[inline]
+pub fn rk4_shared<I, FI: FnMut(Real) -> I, FR: FnMut(&I, &[Real], &mut [Real])>(
+    s: &mut [Real],
+    work: &mut [Real],
+    (t0, t1, substeps): (Real, Real, usize),
+    mut first: Option<I>,
+    mut inputs: FI,
+    mut rate: FR,
+) -> Option<(I, Real)> {
+    let len = s.len();
+    let (k1, rest) = work.split_at_mut(len);
+    let (k2, rest) = rest.split_at_mut(len);
+    let (k3, rest) = rest.split_at_mut(len);
+    let (k4, tmp) = rest.split_at_mut(len);
+    let tmp = &mut tmp[..len];
+    let h = (t1 - t0) / substeps as Real;
+    let mut last = None;
+    for step in 0..substeps {
+        let t = t0 + step as Real * h;
+        let a = match first.take() {
+            Some(a) => a,
+            None => inputs(t),
+        };
+        rate(&a, s, k1);
+        axpy(s, k1, h / 2.0, tmp);
+        let b = inputs(t + h / 2.0);
+        rate(&b, tmp, k2);
+        axpy(s, k2, h / 2.0, tmp);
+        rate(&b, tmp, k3);
+        axpy(s, k3, h, tmp);
+        let c = inputs(t + h);
+        rate(&c, tmp, k4);
+        for j in 0..len {
+            s[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+        }
+        last = Some((c, t + h));
+    }
+    last
 }
 
 #[inline]

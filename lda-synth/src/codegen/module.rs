@@ -1,7 +1,7 @@
 //! The emitted module: header, kernel, window, one type per observer and the bank.
 
 use super::expr::{ident, Emitter};
-use super::observer::{ix, ObserverCode, Parsed};
+use super::observer::{bind, input_sources, ix, Lifted, ObserverCode, Parsed};
 use super::{Float, Options};
 use crate::design::Design;
 use crate::expr::Expr;
@@ -50,6 +50,127 @@ fn derived(d: &Design) -> Result<Vec<(String, Expr)>, String> {
     Ok(out)
 }
 
+fn is_xs(name: &str) -> bool {
+    name.strip_prefix("xs")
+        .is_some_and(|n| !n.is_empty() && n.chars().all(|c| c.is_ascii_digit()))
+}
+
+/// `Inputs`: every value the observers take from the samples at one time (outputs,
+/// signals, inputs, and the named expressions and rates of them), computed once per time
+/// for all observers.
+/// The `Inputs` items and the names they hold.
+struct InputsCode {
+    tokens: TokenStream,
+    names: Vec<String>,
+}
+
+fn inputs(
+    em: &Emitter,
+    derived: &[(String, Expr)],
+    d: &Design,
+    need: &std::collections::BTreeSet<String>,
+    lifted: &[(Ident, Expr)],
+) -> Result<InputsCode, String> {
+    let missing = |n: String| format!("the observers use `{n}`, which no sample gives");
+    let body = |at_sample: bool| -> Result<(TokenStream, Vec<String>), String> {
+        em.reset();
+        let (mut code, names) =
+            bind(em, derived, need, &input_sources(d, at_sample)).map_err(missing)?;
+        for (id, e) in lifted {
+            let v = em.expr(e)?;
+            code.extend(em.flush());
+            code.extend(quote!(let #id: Real = #v;));
+        }
+        Ok((code, names))
+    };
+    let (at, mut names) = body(false)?;
+    let (sample, _) = body(true)?;
+    let with_u = with_inputs(em, derived, d, &names, lifted)?;
+    let mut fields: Vec<Ident> = names.iter().map(|n| ident(n)).collect::<Result<_, _>>()?;
+    fields.extend(lifted.iter().map(|(i, _)| i.clone()));
+    names.extend(lifted.iter().map(|(i, _)| i.to_string()));
+    let docs: Vec<String> = names
+        .iter()
+        .map(|n| match lifted.iter().find(|(i, _)| *i == n.as_str()) {
+            Some((_, e)) => format!(" `{e}` (lifted out of an observer's right-hand side)."),
+            None => format!(" `{n}`."),
+        })
+        .collect();
+    let tokens = quote! {
+        /// The values the observers take from the samples at one time.
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub struct Inputs {
+            #( #[doc = #docs] pub #fields: Real, )*
+        }
+
+        impl Inputs {
+            /// At `tau` inside window interval `i`: y and ρ by their pieces, u held from sample `i`.
+            #[inline]
+            pub fn at(win: &Window, p: &Pieces, tau: Real, i: usize) -> Inputs {
+                let __x = p.nodes(tau);
+                #at
+                Inputs { #(#fields),* }
+            }
+
+            /// At window sample `j`.
+            #[inline]
+            pub fn sample(win: &Window, j: usize) -> Inputs {
+                #sample
+                Inputs { #(#fields),* }
+            }
+
+            /// These inputs with u (and what depends on it) from window sample `j`: the
+            /// inputs at the end of an interval, where u is held from its start, become
+            /// those of the sample there.
+            #[inline]
+            pub fn with_u(self, win: &Window, j: usize) -> Inputs {
+                let Inputs { #(#fields),* } = self;
+                #with_u
+                Inputs { #(#fields),* }
+            }
+        }
+    };
+    Ok(InputsCode { tokens, names })
+}
+
+/// The `let`s that recompute u and everything depending on it from window sample `j`.
+fn with_inputs(
+    em: &Emitter,
+    derived: &[(String, Expr)],
+    d: &Design,
+    names: &[String],
+    lifted: &[(Ident, Expr)],
+) -> Result<TokenStream, String> {
+    let mut dep: std::collections::BTreeSet<String> = d.inputs.iter().cloned().collect();
+    let uses = |e: &Expr, dep: &std::collections::BTreeSet<String>| {
+        e.names().iter().any(|n| dep.contains(n))
+    };
+    em.reset();
+    let mut out = TokenStream::new();
+    for (c, n) in d.inputs.iter().enumerate() {
+        if names.contains(n) {
+            let (i, c) = (ident(n)?, ix(c));
+            out.extend(quote!(let #i: Real = win.u(#c, j);));
+        }
+    }
+    for (n, e) in derived {
+        if names.contains(n) && uses(e, &dep) {
+            dep.insert(n.clone());
+            let (i, v) = (ident(n)?, em.expr(e)?);
+            out.extend(em.flush());
+            out.extend(quote!(let #i: Real = #v;));
+        }
+    }
+    for (i, e) in lifted {
+        if uses(e, &dep) {
+            let v = em.expr(e)?;
+            out.extend(em.flush());
+            out.extend(quote!(let #i: Real = #v;));
+        }
+    }
+    Ok(out)
+}
+
 fn str_array(items: &[String]) -> TokenStream {
     let n = ix(items.len());
     quote!([&str; #n] = [#(#items),*])
@@ -89,13 +210,39 @@ pub(crate) fn module(d: &Design, model: &Model, o: &Options) -> Result<TokenStre
     let mut items = TokenStream::new();
     let mut types = Vec::new();
     let mut mods = Vec::new();
+    let mut lens = Vec::new();
+    let mut need = std::collections::BTreeSet::new();
+    let mut lifted = Vec::new();
     for oc in &observers {
-        let (m, t) = observer_items(oc)?;
+        let (m, t, used, l) = observer_items(oc)?;
         items.extend(m);
         types.push(t);
         mods.push(ident(&oc.od.fault)?);
+        lens.push(oc.len());
+        need.extend(used.into_iter().filter(|n| !is_xs(n)));
+        lifted.extend(l);
     }
-    items.extend(bank(&mods, &types));
+    for (id, e) in &lifted {
+        need.remove(&id.to_string());
+        need.extend(
+            e.names()
+                .into_iter()
+                .filter(|n| !d.parameters.contains_key(n)),
+        );
+    }
+    let inputs_code = inputs(&em, &derived, d, &need, &lifted)?;
+    items.extend(inputs_code.tokens);
+    let used_y: Vec<bool> = d
+        .outputs
+        .iter()
+        .map(|n| inputs_code.names.contains(n))
+        .collect();
+    let used_rho: Vec<bool> = d
+        .signals
+        .iter()
+        .map(|n| inputs_code.names.contains(n))
+        .collect();
+    items.extend(bank(&mods, &types, &lens));
     let (ny, nu, nr, nx, nf) = (
         ix(d.outputs.len()),
         ix(d.inputs.len()),
@@ -181,6 +328,10 @@ pub(crate) fn module(d: &Design, model: &Model, o: &Options) -> Result<TokenStre
             pub const NF: usize = #nf;
             /// RK4 steps per sample interval.
             pub const SUBSTEPS: usize = #substeps;
+            /// The outputs some observer reads between samples (the others are not interpolated).
+            pub const USED_Y: [bool; NY] = [#(#used_y),*];
+            /// The signals some observer reads between samples.
+            pub const USED_SIGNALS: [bool; NR] = [#(#used_rho),*];
 
             /// The observer kernel shared with `lda-runtime` (lda-synth `codegen/kernel.rs`).
             pub mod kernel {
@@ -217,8 +368,19 @@ pub(crate) fn module(d: &Design, model: &Model, o: &Options) -> Result<TokenStre
     })
 }
 
-/// The module `fault` with its `Core`, and the public observer type.
-fn observer_items(oc: &ObserverCode) -> Result<(TokenStream, Ident), String> {
+/// The module `fault` with its `Core`, the public observer type, and the input names the
+/// observer uses.
+fn observer_items(
+    oc: &ObserverCode,
+) -> Result<
+    (
+        TokenStream,
+        Ident,
+        std::collections::BTreeSet<String>,
+        Lifted,
+    ),
+    String,
+> {
     let od = oc.od;
     let m = ident(&od.fault)?;
     let tname = camel(&od.fault);
@@ -229,7 +391,10 @@ fn observer_items(oc: &ObserverCode) -> Result<(TokenStream, Ident), String> {
         ));
     }
     let t = Ident::new(&tname, Span::call_site());
-    let (start, advance, estimate) = (oc.start()?, oc.advance()?, oc.estimate()?);
+    let start = oc.start()?;
+    let (rate, mut used, lifted) = oc.rate()?;
+    let (estimate, est_used) = oc.estimate()?;
+    used.extend(est_used);
     let (len, k) = (ix(oc.len()), ix(od.order));
     let law = &od.identification;
     let fault = &od.fault;
@@ -252,14 +417,29 @@ fn observer_items(oc: &ObserverCode) -> Result<(TokenStream, Ident), String> {
             /// The observer's state without its window.
             #[derive(Debug, Clone, Copy, PartialEq)]
             pub struct Core {
-                s: [Real; LEN],
+                pub(super) s: [Real; LEN],
                 est: kernel::Estimator,
             }
 
             impl Core {
                 #start
-                #advance
+                #rate
                 #estimate
+
+                /// Integrate window interval `i` (RK4, [`SUBSTEPS`] steps), y and ρ by their
+                /// pieces, u held from sample `i`.
+                ///
+                /// `first` is [`Inputs::sample`] of sample `i`: the inputs at the interval's start.
+                /// Returns the inputs of the last stage if it is at sample `i + 1`.
+                pub fn advance(&mut self, win: &Window, p: &Pieces, i: usize, first: Inputs) -> Option<Inputs> {
+                    let mut work = [0.0; 5 * LEN];
+                    let end = kernel::rk4_shared(
+                        &mut self.s, &mut work, (win.t(i), win.t(i + 1), SUBSTEPS), Some(first),
+                        |tau| Inputs::at(win, p, tau, i),
+                        Core::rate,
+                    );
+                    end.filter(|(_, t)| *t == win.t(i + 1)).map(|(x, _)| x)
+                }
 
                 /// The observer state x*.
                 pub fn state(&self) -> &[Real] {
@@ -278,6 +458,8 @@ fn observer_items(oc: &ObserverCode) -> Result<(TokenStream, Ident), String> {
         pub struct #t {
             win: Window,
             core: #m::Core,
+            /// The inputs of the last estimate's sample, where the next interval starts.
+            last: Inputs,
         }
 
         impl #t {
@@ -301,21 +483,26 @@ fn observer_items(oc: &ObserverCode) -> Result<(TokenStream, Ident), String> {
             pub fn with_state(t0: Real, y: &[Real; NY], u: &[Real; NU], signals: &[Real; NR], x0: &[Real; NX]) -> Self {
                 let win = Window::new(t0, y, u, signals);
                 let core = #m::Core::start(&win, x0);
-                Self { win, core }
+                let last = Inputs::sample(&win, 0);
+                Self { win, core, last }
             }
 
             /// Take the next sample, `dt` after the last; returns the latest estimate
             /// available (that of three samples before).
             pub fn step(&mut self, y: &[Real; NY], u: &[Real; NU], signals: &[Real; NR], dt: Real) -> Estimate {
                 self.win.push(y, u, signals, dt);
-                let e = match kernel::interval(self.win.len()) {
-                    None => self.core.estimate(&self.win, 0),
+                let (j, end) = match kernel::interval(self.win.len()) {
+                    None => (0, None),
                     Some(i) => {
                         let p = self.win.pieces(i);
-                        self.core.advance(&self.win, &p, i);
-                        self.core.estimate(&self.win, i + 1)
+                        (i + 1, self.core.advance(&self.win, &p, i, self.last))
                     }
                 };
+                self.last = match end {
+                    Some(x) => x.with_u(&self.win, j),
+                    None => Inputs::sample(&self.win, j),
+                };
+                let e = self.core.estimate(&self.last, self.win.t(j));
                 self.win.settle();
                 e
             }
@@ -331,17 +518,29 @@ fn observer_items(oc: &ObserverCode) -> Result<(TokenStream, Ident), String> {
             }
         }
     };
-    Ok((items, t))
+    Ok((items, t, used, lifted))
 }
 
-/// The bank: one window, every observer.
-fn bank(mods: &[Ident], types: &[Ident]) -> TokenStream {
+/// The bank: one window, every observer, integrated together so that the inputs at each
+/// time are computed once for all.
+fn bank(mods: &[Ident], types: &[Ident], lens: &[usize]) -> TokenStream {
     let fields: Vec<Ident> = mods.iter().map(|m| format_ident!("{}", m)).collect();
+    let total: usize = lens.iter().sum();
+    let mut offsets = Vec::new();
+    let mut at = 0;
+    for l in lens {
+        offsets.push((ix(at), ix(at + l)));
+        at += l;
+    }
+    let (from, to): (Vec<_>, Vec<_>) = offsets.into_iter().unzip();
+    let (total, work) = (ix(total), ix(5 * total));
     quote! {
         /// Every observer of the model on one shared window: one step advances them all.
         #[derive(Debug, Clone, Copy)]
         pub struct Bank {
             win: Window,
+            /// The inputs of the last estimate's sample, where the next interval starts.
+            last: Inputs,
             #(
                 #[doc = concat!("The observer of fault `", stringify!(#fields), "` (see [`", stringify!(#types), "`]).")]
                 pub #fields: #mods::Core,
@@ -360,24 +559,48 @@ fn bank(mods: &[Ident], types: &[Ident]) -> TokenStream {
                 let win = Window::new(t0, y, u, signals);
                 Self {
                     #( #fields: #mods::Core::start(&win, x0), )*
+                    last: Inputs::sample(&win, 0),
                     win,
                 }
             }
 
             /// Take the next sample, `dt` after the last; one estimate per fault, in the
-            /// order of [`FAULTS`].
+            /// order of [`FAULTS`] (each that of three samples before).
             pub fn step(&mut self, y: &[Real; NY], u: &[Real; NU], signals: &[Real; NR], dt: Real) -> [Estimate; NF] {
                 self.win.push(y, u, signals, dt);
-                let out = match kernel::interval(self.win.len()) {
-                    None => [ #( self.#fields.estimate(&self.win, 0) ),* ],
-                    Some(i) => {
-                        let p = self.win.pieces(i);
-                        #( self.#fields.advance(&self.win, &p, i); )*
-                        [ #( self.#fields.estimate(&self.win, i + 1) ),* ]
-                    }
+                let (j, end) = match kernel::interval(self.win.len()) {
+                    None => (0, None),
+                    Some(i) => (i + 1, self.advance(i)),
                 };
+                let x = match end {
+                    Some(x) => x.with_u(&self.win, j),
+                    None => Inputs::sample(&self.win, j),
+                };
+                self.last = x;
+                let t = self.win.t(j);
+                let out = [ #( self.#fields.estimate(&x, t) ),* ];
                 self.win.settle();
                 out
+            }
+
+            /// All observers over window interval `i` as one RK4 system (the same
+            /// operations per observer as alone); the inputs of the last stage if it is at
+            /// sample `i + 1`.
+            fn advance(&mut self, i: usize) -> Option<Inputs> {
+                let win = &self.win;
+                let p = win.pieces(i);
+                let mut s = [0.0; #total];
+                #( s[#from..#to].copy_from_slice(&self.#fields.s); )*
+                let mut work = [0.0; #work];
+                let end = kernel::rk4_shared(
+                    &mut s, &mut work, (win.t(i), win.t(i + 1), SUBSTEPS), Some(self.last),
+                    |tau| Inputs::at(win, &p, tau, i),
+                    |x, st, out| {
+                        #( #mods::Core::rate(x, &st[#from..#to], &mut out[#from..#to]); )*
+                    },
+                );
+                #( self.#fields.s.copy_from_slice(&s[#from..#to]); )*
+                end.filter(|(_, t)| *t == win.t(i + 1)).map(|(x, _)| x)
             }
         }
     }

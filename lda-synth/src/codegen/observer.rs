@@ -11,7 +11,7 @@ use super::expr::{free_names, ident, literal, sum, Emitter};
 use crate::design::{Design, ObserverDesign};
 use crate::expr::Expr;
 use indexmap::IndexMap;
-use proc_macro2::TokenStream;
+use proc_macro2::{Ident, TokenStream};
 use quote::{format_ident, quote};
 
 /// An index literal without suffix.
@@ -21,7 +21,10 @@ pub(crate) fn ix(i: usize) -> proc_macro2::Literal {
 use std::collections::BTreeSet;
 
 /// Where the observer's base names come from in one function.
-type Sources = IndexMap<String, TokenStream>;
+pub(crate) type Sources = IndexMap<String, TokenStream>;
+
+/// State-free subexpressions lifted into the shared inputs: field and expression.
+pub(crate) type Lifted = Vec<(Ident, Expr)>;
 
 /// An observer's expressions, parsed.
 pub(crate) struct Parsed {
@@ -139,39 +142,15 @@ impl ObserverCode<'_> {
             .collect()
     }
 
-    /// `let` bindings of the used base names from `src`, then of the derived ones needed.
     fn bind(&self, used: &BTreeSet<String>, src: &Sources) -> Result<TokenStream, String> {
-        let mut need = used.clone();
-        for (name, e) in self.derived.iter().rev() {
-            if need.contains(name) && !src.contains_key(name) {
-                free_names(e, self.em.params, &mut need);
-            }
-        }
-        let mut out = TokenStream::new();
-        let mut bound = BTreeSet::new();
-        for (name, s) in src {
-            if need.contains(name) {
-                let i = ident(name)?;
-                out.extend(quote!(let #i: Real = #s;));
-                bound.insert(name.clone());
-            }
-        }
-        for (name, e) in self.derived {
-            if need.contains(name) && !bound.contains(name) {
-                let i = ident(name)?;
-                let v = self.em.expr(e)?;
-                out.extend(self.em.flush());
-                out.extend(quote!(let #i: Real = #v;));
-                bound.insert(name.clone());
-            }
-        }
-        if let Some(missing) = need.iter().find(|n| !bound.contains(*n)) {
-            return Err(format!(
-                "observer {}: uses `{missing}`, which the observer does not have",
-                self.od.fault
-            ));
-        }
-        Ok(out)
+        bind(self.em, self.derived, used, src)
+            .map(|(t, _)| t)
+            .map_err(|n| {
+                format!(
+                    "observer {}: uses `{n}`, which the observer does not have",
+                    self.od.fault
+                )
+            })
     }
 
     fn used(&self, exprs: &[&Expr]) -> BTreeSet<String> {
@@ -194,7 +173,6 @@ impl ObserverCode<'_> {
     fn rate_body(&self) -> Result<(TokenStream, BTreeSet<String>), String> {
         let (k, em, p) = (self.k(), self.em, &self.p);
         let y = self.names(&self.design.outputs);
-        let u = self.names(&self.design.inputs);
         let xs = self.xs();
         let fb = self.feedback();
         let mut body = TokenStream::new();
@@ -235,18 +213,23 @@ impl ObserverCode<'_> {
         let r = self.residual(&y)?;
         let kk = ix(k);
         body.extend(em.flush());
-        body.extend(quote!(let r: Real = #r; let z: Real = __s[#kk];));
+        body.extend(quote!(let __r: Real = #r; let __z: Real = __s[#kk];));
         for i in 0..k {
             let shift = (i + 1 < k).then(|| xs[i + 1].clone());
             let b = (em.constant(&p.bstar[i]) != Some(0.0))
                 .then(|| em.expr(&p.bstar[i]))
                 .transpose()?;
-            let parts: Vec<TokenStream> = [em.dot(&p.gstar[i], &u)?, b, em.dot(&p.mstar[i], &y)?]
-                .into_iter()
-                .flatten()
-                .collect();
+            let (ins, outs) = (&self.design.inputs, &self.design.outputs);
+            let parts: Vec<TokenStream> = [
+                em.dot_inputs(&p.gstar[i], ins)?,
+                b,
+                em.dot_inputs(&p.mstar[i], outs)?,
+            ]
+            .into_iter()
+            .flatten()
+            .collect();
             let d = sum([shift, sum(parts)].into_iter().flatten().collect());
-            let corr = sum([em.dot(&p.px[i], &xs)?, em.dot(&p.py[i], &y)?]
+            let corr = sum([em.dot(&p.px[i], &xs)?, em.dot_inputs(&p.py[i], outs)?]
                 .into_iter()
                 .flatten()
                 .collect());
@@ -255,18 +238,18 @@ impl ObserverCode<'_> {
             let mut terms: Vec<TokenStream> = d.into_iter().collect();
             if kp != 0.0 {
                 let g = literal(kp);
-                terms.push(quote!((#g * r)));
+                terms.push(quote!((#g * __r)));
             }
             if ki != 0.0 {
                 let g = literal(ki);
-                terms.push(quote!((#g * z)));
+                terms.push(quote!((#g * __z)));
             }
             let v = sum(terms).unwrap_or_else(|| literal(0.0));
             let i = ix(i);
             body.extend(em.flush());
             body.extend(quote!(__out[#i] = #v;));
         }
-        body.extend(quote!(__out[#kk] = r;));
+        body.extend(quote!(__out[#kk] = __r;));
         body.extend(self.filter_rows()?);
         Ok((body, names))
     }
@@ -301,65 +284,67 @@ impl ObserverCode<'_> {
         Ok(out)
     }
 
-    /// Base names bound from a window sample `j` (`at`) or by interpolation (`None`).
-    fn sources(&self, at: Option<TokenStream>) -> Sources {
-        let mut src = Sources::new();
-        let d = self.design;
-        for (c, n) in d.outputs.iter().enumerate() {
-            let c = ix(c);
-            let v = match &at {
-                Some(j) => quote!(win.y(#c, #j)),
-                None => quote!(win.y_at(p, &__x, #c, tau)),
-            };
-            src.insert(n.clone(), v);
-        }
-        for (c, n) in d.signals.iter().enumerate() {
-            let c = ix(c);
-            let v = match &at {
-                Some(j) => quote!(win.rho(#c, #j)),
-                None => quote!(win.rho_at(p, &__x, #c, tau)),
-            };
-            src.insert(n.clone(), v);
-        }
-        for (c, n) in d.inputs.iter().enumerate() {
-            let c = ix(c);
-            let j = at.clone().unwrap_or_else(|| quote!(i));
-            src.insert(n.clone(), quote!(win.u(#c, #j)));
-        }
-        for i in 0..self.k() {
-            let q = ix(i);
-            src.insert(format!("xs{}", i + 1), quote!(__s[#q]));
-        }
-        src
-    }
-
-    /// `fn advance`: RK4 over window interval `i`.
-    pub fn advance(&self) -> Result<TokenStream, String> {
-        // Bindings first (their calls are bound first), then the body.
-        self.em.reset();
-        let (_, used) = self.rate_body()?;
-        self.em.reset();
-        let mut used = used;
-        used.insert("xs1".into());
-        let binds = self.bind(&used, &self.sources(None))?;
-        let (body, _) = self.rate_body()?;
-        let work = ix(5 * self.len());
-        Ok(quote! {
-            /// Integrate window interval `i` (RK4, `SUBSTEPS` steps), y and ρ by their pieces,
-            /// u held from sample `i`.
-            pub fn advance(&mut self, win: &Window, p: &Pieces, i: usize) {
-                let mut work: [Real; #work] = [0.0; #work];
-                kernel::rk4(&mut self.s, &mut work, win.t(i), win.t(i + 1), SUBSTEPS, |tau: Real, __s: &[Real], __out: &mut [Real]| {
-                    let __x = p.nodes(tau);
-                    #binds
-                    #body
-                });
+    /// `let Inputs { a, b, .. } = *x;` and the observer states from `state`.
+    fn unpack(&self, used: &BTreeSet<String>, state: TokenStream) -> TokenStream {
+        let xs: Vec<String> = (1..=self.k()).map(|i| format!("xs{i}")).collect();
+        let fields: Vec<TokenStream> = used
+            .iter()
+            .filter(|n| !xs.contains(n))
+            .filter_map(|n| {
+                // Lifted fields carry the reserved `__` prefix.
+                if n.starts_with("__") {
+                    Some(format_ident!("{}", n))
+                } else {
+                    ident(n).ok()
+                }
+            })
+            .map(|i| quote!(#i))
+            .collect();
+        let mut out = quote!(let Inputs { #(#fields,)* .. } = *x;);
+        for (i, name) in xs.iter().enumerate() {
+            if used.contains(name) {
+                let (id, q) = (format_ident!("{}", name), ix(i));
+                out.extend(quote!(let #id: Real = #state[#q];));
             }
-        })
+        }
+        out
     }
 
-    /// `fn estimate`: the estimate with the state at window sample `j`.
-    pub fn estimate(&self) -> Result<TokenStream, String> {
+    /// `fn rate`, the names it takes from the shared inputs, and the state-free
+    /// subexpressions it lifts into them.
+    pub fn rate(&self) -> Result<(TokenStream, BTreeSet<String>, Lifted), String> {
+        self.em.reset();
+        let state: BTreeSet<String> = (1..=self.k()).map(|i| format!("xs{i}")).collect();
+        self.em.begin_hoist(&format!("{}_", self.od.fault), state);
+        let body = self.rate_body();
+        let lifted = self.em.end_hoist();
+        let (body, mut used) = body?;
+        used.insert("xs1".into());
+        used.extend(lifted.iter().map(|(i, _)| i.to_string()));
+        // Only what the body still reads after lifting.
+        let mut idents = BTreeSet::new();
+        idents_of(&body, &mut idents);
+        used.retain(|n| idents.contains(n.trim_start_matches("r#")));
+        let unpack = self.unpack(&used, quote!(__s));
+        let doc = format!(
+            " The right-hand side of the observer of fault `{}` (x*, z, ψ_f) from the inputs `x` at one time.",
+            self.od.fault
+        );
+        Ok((
+            quote! {
+                #[doc = #doc]
+                pub fn rate(x: &Inputs, __s: &[Real], __out: &mut [Real]) {
+                    #unpack
+                    #body
+                }
+            },
+            used,
+            lifted,
+        ))
+    }
+
+    /// `fn estimate`: the estimate with the current state and the inputs of its sample.
+    pub fn estimate(&self) -> Result<(TokenStream, BTreeSet<String>), String> {
         let p = &self.p;
         let k = self.k();
         let y = self.names(&self.design.outputs);
@@ -371,13 +356,8 @@ impl ObserverCode<'_> {
                 used.insert(name.clone());
             }
         }
-        let mut src = self.sources(Some(quote!(j)));
-        for i in 0..k {
-            let (x, q) = (format!("xs{}", i + 1), ix(i));
-            src.insert(x, quote!(self.s[#q]));
-        }
         self.em.reset();
-        let binds = self.bind(&used, &src)?;
+        let unpack = self.unpack(&used, quote!(self.s));
         let r = self.residual(&y)?;
         let (fv, psi, exc) = (
             self.em.expr(&p.fv)?,
@@ -389,21 +369,24 @@ impl ObserverCode<'_> {
         let integral = fb.scheme == "integral";
         let t0 = literal(fb.T.first().copied().unwrap_or(f64::NAN));
         let (q, k) = (ix(k + 1), ix(k));
-        Ok(quote! {
-            /// The estimate with the state at window sample `j`.
-            pub fn estimate(&mut self, win: &Window, j: usize) -> Estimate {
-                #binds
-                #pending
-                let r: Real = #r;
-                let fv: Real = #fv;
-                let additive = kernel::additive(#integral, #t0, fv, r, self.s[#k]);
-                let psi: Real = #psi;
-                let psi_f = self.s[#q];
-                let exc = kernel::gate(#exc, psi, psi_f);
-                let (size, excited) = self.est.update(win.t(j), additive, psi_f, exc);
-                Estimate { additive, size, residual: r, unexcited: !excited }
-            }
-        })
+        Ok((
+            quote! {
+                /// The estimate with the current state and the inputs `x` of its sample at `t`.
+                pub fn estimate(&mut self, x: &Inputs, t: Real) -> Estimate {
+                    #unpack
+                    #pending
+                    let __r: Real = #r;
+                    let __fv: Real = #fv;
+                    let additive = kernel::additive(#integral, #t0, __fv, __r, self.s[#k]);
+                    let __psi: Real = #psi;
+                    let __psi_f = self.s[#q];
+                    let __exc = kernel::gate(#exc, __psi, __psi_f);
+                    let (size, excited) = self.est.update(t, additive, __psi_f, __exc);
+                    Estimate { additive, size, residual: __r, unexcited: !excited }
+                }
+            },
+            used,
+        ))
     }
 
     /// `fn start`: x* = Φ(ρ₀)x₀, z = 0, the regressor filter at rest on ψ(0).
@@ -411,13 +394,10 @@ impl ObserverCode<'_> {
         let p = &self.p;
         let k = self.k();
         let d = self.design;
-        let mut src = self.sources(Some(quote!(0)));
+        let mut src = input_sources(d, true);
         for (j, n) in d.states.iter().enumerate() {
             let j = ix(j);
             src.insert(n.clone(), quote!(x0[#j]));
-        }
-        for i in 0..k {
-            src.shift_remove(&format!("xs{}", i + 1));
         }
         let x0: Vec<TokenStream> = (0..d.states.len())
             .map(|j| {
@@ -451,6 +431,7 @@ impl ObserverCode<'_> {
         Ok(quote! {
             /// Start on the window's first sample with the state estimate `x0`.
             pub fn start(win: &Window, x0: &[Real; NX]) -> Core {
+                let j = 0;
                 let mut s: [Real; #len] = [0.0; #len];
                 {
                     #binds
@@ -464,5 +445,86 @@ impl ObserverCode<'_> {
                 Core { s, est: kernel::Estimator::new(#eps, #hold) }
             }
         })
+    }
+}
+
+/// `let` bindings of the `used` names: those in `src` from their sources, then the derived
+/// ones needed, in order; returns them and the names bound, or the name nothing binds.
+pub(crate) fn bind(
+    em: &Emitter,
+    derived: &[(String, Expr)],
+    used: &BTreeSet<String>,
+    src: &Sources,
+) -> Result<(TokenStream, Vec<String>), String> {
+    let mut need = used.clone();
+    for (name, e) in derived.iter().rev() {
+        if need.contains(name) && !src.contains_key(name) {
+            free_names(e, em.params, &mut need);
+        }
+    }
+    let mut out = TokenStream::new();
+    let mut bound = Vec::new();
+    for (name, s) in src {
+        if need.contains(name) {
+            let i = ident(name)?;
+            out.extend(quote!(let #i: Real = #s;));
+            bound.push(name.clone());
+        }
+    }
+    for (name, e) in derived {
+        if need.contains(name) && !bound.contains(name) {
+            let i = ident(name)?;
+            let v = em.expr(e)?;
+            out.extend(em.flush());
+            out.extend(quote!(let #i: Real = #v;));
+            bound.push(name.clone());
+        }
+    }
+    match need.iter().find(|n| !bound.contains(*n)) {
+        Some(missing) => Err(missing.clone()),
+        None => Ok((out, bound)),
+    }
+}
+
+/// Where the shared inputs come from: window sample `j`, or the interpolation at τ with u
+/// held from sample `i`.
+pub(crate) fn input_sources(d: &Design, at_sample: bool) -> Sources {
+    let mut src = Sources::new();
+    for (c, n) in d.outputs.iter().enumerate() {
+        let c = ix(c);
+        let v = if at_sample {
+            quote!(win.y(#c, j))
+        } else {
+            quote!(win.y_at(p, &__x, #c, tau))
+        };
+        src.insert(n.clone(), v);
+    }
+    for (c, n) in d.signals.iter().enumerate() {
+        let c = ix(c);
+        let v = if at_sample {
+            quote!(win.rho(#c, j))
+        } else {
+            quote!(win.rho_at(p, &__x, #c, tau))
+        };
+        src.insert(n.clone(), v);
+    }
+    for (c, n) in d.inputs.iter().enumerate() {
+        let c = ix(c);
+        let j = if at_sample { quote!(j) } else { quote!(i) };
+        src.insert(n.clone(), quote!(win.u(#c, #j)));
+    }
+    src
+}
+
+/// Every identifier in `t`.
+fn idents_of(t: &TokenStream, out: &mut BTreeSet<String>) {
+    for tt in t.clone() {
+        match tt {
+            proc_macro2::TokenTree::Ident(i) => {
+                out.insert(i.to_string().trim_start_matches("r#").to_string());
+            }
+            proc_macro2::TokenTree::Group(g) => idents_of(&g.stream(), out),
+            _ => {}
+        }
     }
 }

@@ -1,6 +1,6 @@
 // The sample window of generated observers: the last `kernel::WINDOW` samples, channel by
 // channel, and the sample clock. Emitted into every generated module after the kernel; it
-// needs `Real`, `NY`, `NU`, `NR` and `kernel` in scope.
+// needs `Real`, `NY`, `NU`, `NR`, `USED_Y`, `USED_SIGNALS` and `kernel` in scope.
 
 /// The last [`kernel::WINDOW`] samples, channel by channel, with their times.
 ///
@@ -117,13 +117,17 @@ impl Window {
         let mut p = Pieces {
             y: [kernel::Piece::Poly { start: 0, len: 0 }; NY],
             rho: [kernel::Piece::Poly { start: 0, len: 0 }; NR],
-            basis: kernel::Basis::new(ts),
+            basis: kernel::Basis::new(ts, i),
         };
         for c in 0..NY {
-            p.y[c] = kernel::piece(ts, &self.y[c][..self.n], i);
+            if USED_Y[c] {
+                p.y[c] = kernel::piece(ts, &self.y[c][..self.n], i);
+            }
         }
         for c in 0..NR {
-            p.rho[c] = kernel::piece(ts, &self.rho[c][..self.n], i);
+            if USED_SIGNALS[c] {
+                p.rho[c] = kernel::piece(ts, &self.rho[c][..self.n], i);
+            }
         }
         p
     }
