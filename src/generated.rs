@@ -2,7 +2,6 @@
 //! `models/servo.json` (both variants), as banks for the run loop.
 
 use lda_runtime::bank::ObserverBank;
-use lda_runtime::observer::Variant;
 use lda_runtime::scenario::Scenario;
 use lda_synth::design::{design, Design};
 use lda_synth::Model;
@@ -48,20 +47,9 @@ pub fn banks(s: &Scenario, runtime: &Design) -> Result<Vec<Box<dyn ObserverBank>
             exact::servo::SUBSTEPS
         ));
     }
-    let dt = 1.0 / s.sample_rate;
-    Ok(s.variants
-        .iter()
-        .map(|v| match v {
-            Variant::Exact => Box::new(lda_runtime::generated_bank!(
-                exact::servo,
-                Variant::Exact,
-                dt
-            )) as Box<dyn ObserverBank>,
-            Variant::Frozen => Box::new(lda_runtime::generated_bank!(
-                frozen::servo,
-                Variant::Frozen,
-                dt
-            )),
-        })
-        .collect())
+    Ok(lda_runtime::generated_banks!(
+        exact::servo,
+        frozen::servo,
+        s
+    ))
 }

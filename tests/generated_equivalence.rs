@@ -5,7 +5,6 @@
 //! expression, so in f64 they agree to round-off; the test allows 1e-12 relative.
 
 use lda_runtime::bank::ObserverBank;
-use lda_runtime::observer::Variant;
 use lda_runtime::scenario::Scenario;
 use lda_runtime::simulate::{run_with, runtime_banks, Trace};
 use lda_synth::design::design;
@@ -20,22 +19,7 @@ mod frozen {
 }
 
 fn generated(s: &Scenario) -> Vec<Box<dyn ObserverBank>> {
-    let dt = 1.0 / s.sample_rate;
-    s.variants
-        .iter()
-        .map(|v| match v {
-            Variant::Exact => Box::new(lda_runtime::generated_bank!(
-                exact::servo,
-                Variant::Exact,
-                dt
-            )) as Box<dyn ObserverBank>,
-            Variant::Frozen => Box::new(lda_runtime::generated_bank!(
-                frozen::servo,
-                Variant::Frozen,
-                dt
-            )),
-        })
-        .collect()
+    lda_runtime::generated_banks!(exact::servo, frozen::servo, s)
 }
 
 fn traces(name: &str) -> (Trace, Trace) {

@@ -127,3 +127,29 @@ macro_rules! generated_bank {
         )
     }};
 }
+
+/// The generated banks for every variant of `scenario`: `$exact` and `$frozen` are modules
+/// emitted by `observers!` with and without the Φ̇x correction.
+#[macro_export]
+macro_rules! generated_banks {
+    ($exact:path, $frozen:path, $scenario:expr) => {{
+        let s: &$crate::scenario::Scenario = $scenario;
+        let dt = 1.0 / s.sample_rate;
+        s.variants
+            .iter()
+            .map(|v| match v {
+                $crate::observer::Variant::Exact => Box::new($crate::generated_bank!(
+                    $exact,
+                    $crate::observer::Variant::Exact,
+                    dt
+                ))
+                    as Box<dyn $crate::bank::ObserverBank>,
+                $crate::observer::Variant::Frozen => Box::new($crate::generated_bank!(
+                    $frozen,
+                    $crate::observer::Variant::Frozen,
+                    dt
+                )),
+            })
+            .collect::<Vec<Box<dyn $crate::bank::ObserverBank>>>()
+    }};
+}

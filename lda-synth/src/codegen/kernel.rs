@@ -319,26 +319,14 @@ pub fn rk4<F: FnMut(Real, &[Real], &mut [Real])>(
     substeps: usize,
     mut f: F,
 ) {
-    let len = s.len();
-    let (k1, rest) = work.split_at_mut(len);
-    let (k2, rest) = rest.split_at_mut(len);
-    let (k3, rest) = rest.split_at_mut(len);
-    let (k4, tmp) = rest.split_at_mut(len);
-    let tmp = &mut tmp[..len];
-    let h = (t1 - t0) / substeps as Real;
-    for step in 0..substeps {
-        let t = t0 + step as Real * h;
-        f(t, s, k1);
-        axpy(s, k1, h / 2.0, tmp);
-        f(t + h / 2.0, tmp, k2);
-        axpy(s, k2, h / 2.0, tmp);
-        f(t + h / 2.0, tmp, k3);
-        axpy(s, k3, h, tmp);
-        f(t + h, tmp, k4);
-        for j in 0..len {
-            s[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
-        }
-    }
+    rk4_shared(
+        s,
+        work,
+        (t0, t1, substeps),
+        None,
+        |t| t,
+        |t: &Real, st: &[Real], out: &mut [Real]| f(*t, st, out),
+    );
 }
 
 /// [`rk4`] with the inputs of the right-hand side computed once per distinct time:
