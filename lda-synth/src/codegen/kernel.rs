@@ -202,20 +202,6 @@ fn split(ts: &[Real], vs: &[Real], i: usize, inner: Real) -> Option<Piece> {
     })
 }
 
-/// One channel at `tau` by its piece, without a [`Basis`] (the divisions at each call).
-#[inline]
-pub fn interpolate(p: Piece, ts: &[Real], vs: &[Real], tau: Real) -> Real {
-    let (start, len) = match p {
-        Piece::Poly { start, len } => (start, len),
-        Piece::Split {
-            left,
-            right,
-            tau: k,
-        } => (if tau < k { left } else { right }, 4),
-    };
-    lagrange(&ts[start..start + len], &vs[start..start + len], tau)
-}
-
 /// The Lagrange denominators of every 4-sample stencil of a window, for one interval:
 /// $w_a(\tau) = \prod_{b \ne a}(\tau - t_b) \cdot \big(\prod_{b \ne a}(t_a - t_b)\big)^{-1}$, so
 /// that a value at a new τ costs products, not divisions, and is shared by all channels.
