@@ -14,12 +14,12 @@
 //! 1e-9 relative, the runtime's to 1e-12.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use lda_runtime::bank::{array as arr, ObserverBank};
-use lda_runtime::observer::{Estimate as RtEstimate, RuntimeObserver, Sample, Variant};
+use lda_kernel::{Estimate, ObserverBank, Shape, ShapeError};
+use lda_runtime::bank::VariantBank;
+use lda_runtime::observer::{RuntimeBank, Variant};
 use lda_runtime::scenario::Scenario;
 use lda_runtime::simulate::run_with;
-use lda_synth::design::design;
-use lda_synth::Model;
+use lda_synth::{Analysis, Design, Model};
 use std::cell::RefCell;
 use std::hint::black_box;
 use std::path::Path;
@@ -52,7 +52,11 @@ use gen::servo;
 /// - the three observers integrated as one 15-state system by one `kernel::rk4` call (RK4
 ///   acts component-wise, so this is the same arithmetic as three calls).
 mod hand {
-    use lda_synth::kernel::{self, Estimator, Piece};
+    use lda_kernel::law::{additive, gate};
+    use lda_kernel::math::sign;
+    use lda_kernel::window::{interval, piece, Basis};
+    use lda_kernel::{Piece, WINDOW};
+    type Estimator = lda_kernel::Estimator<f64>;
     // (kernel::Basis: the Lagrange cubics of the window's stencils, as the generated code.)
 
     // --- Model parameters (models/servo.json, section 5) -------------------------------
@@ -119,7 +123,7 @@ mod hand {
     const T4: f64 = 100.0;
 
     /// Samples kept (three before the interval, its two ends, three after).
-    const W: usize = kernel::WINDOW;
+    const W: usize = WINDOW;
     /// Channels kept: a_g, ȧ_m, I (the outputs y), q̇1, q3, q̇3, q̈3 (the signals but q1).
     const CH: usize = 7;
     /// Length of the joint state: O1 [x*₁, x*₂, x*₃, z, ψ_f, ψ_f', ψ_f''], O2 [x*₁, x*₂, z,
@@ -210,9 +214,9 @@ mod hand {
                 o1_corr2: phi21_dot * a_g,
                 o1_m3: C * I_G / h_big * a_m_dot,
                 neg_hdot_h: -h_big_dot / h_big,
-                o2_row1: -M_CFM0 * kernel::sign(a_m_dot) / J
+                o2_row1: -M_CFM0 * sign(a_m_dot) / J
                     + (C * I_G / J * a_g + -K_VM / J * a_m_dot + K_M / J * i),
-                psi2: -kernel::sign(a_m_dot) / J,
+                psi2: -sign(a_m_dot) / J,
                 o3_row1: -K_W / L * a_m_dot + -R / L * i,
             }
         }
@@ -227,7 +231,7 @@ mod hand {
         // through [Φ; C]: the logic-dynamic argument of sign() in B*.
         let r1 = e.a_g - s[0];
         let a_g_dot = s[1] - e.phi21 * e.a_g;
-        let sg = kernel::sign(a_g_dot);
+        let sg = sign(a_g_dot);
         out[0] = a_g_dot + T1 / T01 * r1;
         out[1] = s[2]
             + ((e.neg_m_e - M_CFG0 * sg) / e.h_big + e.o1_m2)
@@ -334,11 +338,11 @@ mod hand {
             s[0] = x0[0];
             s[1] = node.phi21 * x0[0] + x0[1];
             s[2] = C * I_G / node.h_big * x0[2];
-            s[4] = -kernel::sign(s[1] - node.phi21 * x0[0]) / node.h_big;
+            s[4] = -sign(s[1] - node.phi21 * x0[0]) / node.h_big;
             // O2: Φ (eq. 10) on x0.
             s[7] = x0[3];
             s[8] = -C / J * x0[2];
-            s[10] = -kernel::sign(x0[3]) / J;
+            s[10] = -sign(x0[3]) / J;
             // O3: Φ = [0 0 0 0 1].
             s[12] = x0[4];
             s[14] = -x0[4] / L;
@@ -367,7 +371,7 @@ mod hand {
             w.count += 1;
             let t = w.base + w.count as f64 * dt;
             w.put(t, y, u[0], rho);
-            let out = match kernel::interval(w.n) {
+            let out = match interval(w.n) {
                 None => self.estimate(0),
                 Some(i) => {
                     let w = &self.win;
@@ -376,9 +380,9 @@ mod hand {
                     // RK4's stage times, as kernel::rk4 computes them (one step).
                     let h = t1 - t0;
                     let mid = t0 + h / 2.0;
-                    let pieces: [Piece; CH] =
-                        core::array::from_fn(|c| kernel::piece(ts, &w.v[c][..w.n], i));
-                    let basis = kernel::Basis::new(ts, i);
+                    let pieces: [Piece<f64>; CH] =
+                        core::array::from_fn(|c| piece(ts, &w.v[c][..w.n], i));
+                    let basis = Basis::new(ts, i);
                     let at = |tau: f64| {
                         let x = basis.nodes(tau);
                         Exo::at(&core::array::from_fn(|c| {
@@ -392,7 +396,7 @@ mod hand {
                     let u_i = w.u[i];
                     let mut work = [0.0; 5 * N];
                     let mut stage = 0usize;
-                    kernel::rk4(&mut self.s, &mut work, t0, t1, 1, |_tau, s, out| {
+                    lda_kernel::rk4::rk4(&mut self.s, &mut work, t0, t1, 1, |_tau, s, out| {
                         // Stages at t0, t0 + h/2, t0 + h/2, t1.
                         let e = &stages[stage.div_ceil(2).min(2)];
                         stage += 1;
@@ -414,20 +418,20 @@ mod hand {
             // O1: d̂₁ = ∫r/(f_v T01) (eq. 21), ΔM_cfg0 = d̂₁/ψ₁ (eq. 25, read as the gear's:
             // −H sign(ȧ_g) d̂₁), ψ₁ by its lag-matched filter.
             let r1 = e.a_g - s[0];
-            let d1 = kernel::additive(true, T01, 1.0, r1, s[3]);
+            let d1 = additive(true, T01, 1.0, r1, s[3]);
             let a_g_dot = s[1] - e.phi21 * e.a_g;
-            let psi1 = -kernel::sign(a_g_dot) / e.h_big;
-            let exc1 = kernel::gate(a_g_dot, psi1, s[4]);
+            let psi1 = -sign(a_g_dot) / e.h_big;
+            let exc1 = gate(a_g_dot, psi1, s[4]);
             let (size1, ok1) = self.est[0].update(t, d1, s[4], exc1);
             // O2: d̂₂ = ∫r/(f_v T02), ΔM_cfm0 = −J sign(ȧ_m) d̂₂.
             let r2 = e.a_m_dot - s[7];
-            let d2 = kernel::additive(true, T02, 1.0, r2, s[9]);
-            let exc2 = kernel::gate(e.a_m_dot, e.psi2, s[10]);
+            let d2 = additive(true, T02, 1.0, r2, s[9]);
+            let exc2 = gate(e.a_m_dot, e.psi2, s[10]);
             let (size2, ok2) = self.est[1].update(t, d2, s[10], exc2);
             // O3: d̂₃ = T4 r, ΔR = −L T4 r/I (eq. 25).
             let r3 = e.i - s[12];
-            let d3 = kernel::additive(false, T4, 1.0, r3, s[13]);
-            let exc3 = kernel::gate(e.i, -e.i / L, s[14]);
+            let d3 = additive(false, T4, 1.0, r3, s[13]);
+            let exc3 = gate(e.i, -e.i / L, s[14]);
             let (size3, ok3) = self.est[2].update(t, d3, s[14], exc3);
             [
                 Est {
@@ -457,33 +461,62 @@ mod hand {
 #[derive(Default)]
 struct Recording {
     x0: Vec<f64>,
-    samples: Vec<Sample>,
+    samples: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)>,
 }
 
 /// A bank that only records what the run loop gives it.
-struct Recorder(Rc<RefCell<Recording>>);
+struct Recorder(Rc<RefCell<Recording>>, Shape);
 
 impl ObserverBank for Recorder {
-    fn labels(&self) -> Vec<(String, Variant)> {
-        Vec::new()
+    type Real = f64;
+
+    fn shape(&self) -> Shape {
+        self.1
     }
 
-    fn init(&mut self, first: &Sample, x0: &[f64]) {
+    fn fault(&self, _: usize) -> Option<&str> {
+        None
+    }
+
+    fn restart(
+        &mut self,
+        _t0: f64,
+        y: &[f64],
+        u: &[f64],
+        rho: &[f64],
+        x0: &[f64],
+    ) -> Result<(), ShapeError> {
         let mut r = self.0.borrow_mut();
         r.x0 = x0.to_vec();
-        r.samples = vec![first.clone()];
+        r.samples = vec![(y.to_vec(), u.to_vec(), rho.to_vec())];
+        Ok(())
     }
 
-    fn step(&mut self, sample: &Sample, _out: &mut [RtEstimate]) {
-        self.0.borrow_mut().samples.push(sample.clone());
+    fn step(
+        &mut self,
+        y: &[f64],
+        u: &[f64],
+        rho: &[f64],
+        _dt: f64,
+        _out: &mut [Estimate<f64>],
+    ) -> Result<(), ShapeError> {
+        self.0
+            .borrow_mut()
+            .samples
+            .push((y.to_vec(), u.to_vec(), rho.to_vec()));
+        Ok(())
     }
 }
 
-/// The recorded samples, also as the arrays of generated code.
+/// The first `N` values of `v`.
+fn arr<const N: usize>(v: &[f64]) -> [f64; N] {
+    core::array::from_fn(|i| v.get(i).copied().unwrap_or(f64::NAN))
+}
+
+/// The recorded samples as the arrays of generated code (times t = k·dt from 0).
 struct Data {
     dt: f64,
     x0: [f64; servo::NX],
-    samples: Vec<Sample>,
     y: Vec<[f64; servo::NY]>,
     u: Vec<[f64; servo::NU]>,
     rho: Vec<[f64; servo::NR]>,
@@ -491,29 +524,23 @@ struct Data {
 
 impl Data {
     fn len(&self) -> usize {
-        self.samples.len()
-    }
-    fn t0(&self) -> f64 {
-        self.samples[0].t
+        self.y.len()
     }
     fn generated(&self) -> servo::Bank {
-        servo::Bank::with_state(self.t0(), &self.y[0], &self.u[0], &self.rho[0], &self.x0)
+        servo::Bank::with_state(0.0, &self.y[0], &self.u[0], &self.rho[0], &self.x0)
     }
     fn handwritten(&self) -> hand::Bank {
-        hand::Bank::new(self.t0(), &self.y[0], &self.u[0], &self.rho[0], &self.x0)
+        hand::Bank::new(0.0, &self.y[0], &self.u[0], &self.rho[0], &self.x0)
     }
-    fn runtime(&self, d: &lda_synth::design::Design) -> Vec<RuntimeObserver> {
-        (0..3)
-            .map(|i| {
-                let mut o = RuntimeObserver::new(d, i, Variant::Exact, 1).expect("observer");
-                o.init(&self.samples[0], &self.x0);
-                o
-            })
-            .collect()
+    fn runtime(&self, d: &Design) -> RuntimeBank {
+        let mut b = RuntimeBank::new(d, Variant::Exact, 1).expect("observers");
+        b.restart(0.0, &self.y[0], &self.u[0], &self.rho[0], &self.x0)
+            .expect("restart");
+        b
     }
 }
 
-fn record(root: &Path) -> (Data, lda_synth::design::Design) {
+fn record(root: &Path) -> (Data, Design) {
     let mut s =
         Scenario::from_file(&root.join("models/scenarios/paper-constant.json")).expect("scenario");
     s.duration = 1.0;
@@ -524,19 +551,28 @@ fn record(root: &Path) -> (Data, lda_synth::design::Design) {
         f.end = 2.0;
     }
     let model = Model::from_file(&s.model).expect("model");
-    let d = design(&model, &model.default_point(), &[]).expect("design");
+    let d = Design::new(&Analysis::of(&model).expect("analysis")).expect("design");
     let rec = Rc::new(RefCell::new(Recording::default()));
-    let mut banks: Vec<Box<dyn ObserverBank>> = vec![Box::new(Recorder(rec.clone()))];
+    let shape = Shape {
+        outputs: model.p(),
+        inputs: model.inputs.len(),
+        signals: model.signals.len(),
+        states: model.n(),
+        observers: 0,
+    };
+    let mut banks = vec![VariantBank::new(
+        Variant::Exact,
+        Recorder(rec.clone(), shape),
+    )];
     run_with(&s, &model, &mut banks, &mut |_| {}).expect("run");
     drop(banks);
     let Recording { x0, samples } = Rc::try_unwrap(rec).ok().expect("recorder").into_inner();
     let data = Data {
         dt: 1.0 / s.sample_rate,
         x0: arr(&x0),
-        y: samples.iter().map(|p| arr(&p.y)).collect(),
-        u: samples.iter().map(|p| arr(&p.u)).collect(),
-        rho: samples.iter().map(|p| arr(&p.signals)).collect(),
-        samples,
+        y: samples.iter().map(|p| arr(&p.0)).collect(),
+        u: samples.iter().map(|p| arr(&p.1)).collect(),
+        rho: samples.iter().map(|p| arr(&p.2)).collect(),
     };
     (data, d)
 }
@@ -587,13 +623,13 @@ fn run_bank<F: FnMut(usize) -> [(f64, bool); 3]>(n: usize, mut step: F) -> Run {
 /// must agree to 1e-12 relative. The hand-written bank computes the same observers with its
 /// own arithmetic (the sine identities, its own grouping of the exogenous terms): its sizes
 /// must agree to 1e-9 relative where |size| > 1e-6.
-fn check(data: &Data, d: &lda_synth::design::Design) {
+fn check(data: &Data, d: &Design) {
     let n = data.len();
     let (y, u, rho, dt) = (&data.y, &data.u, &data.rho, data.dt);
     let mut g = data.generated();
     let generated = run_bank(n, |k| {
         g.step(&y[k], &u[k], &rho[k], dt)
-            .map(|e| (e.size, e.unexcited))
+            .map(|e| (e.size, !e.excited))
     });
     let mut h = data.handwritten();
     let hand = run_bank(n, |k| {
@@ -602,10 +638,9 @@ fn check(data: &Data, d: &lda_synth::design::Design) {
     });
     let mut r = data.runtime(d);
     let runtime = run_bank(n, |k| {
-        core::array::from_fn(|o| {
-            let e = r[o].step(&data.samples[k]).expect("estimate");
-            (e.size, !e.excited)
-        })
+        let mut e = [Estimate::default(); 3];
+        r.step(&y[k], &u[k], &rho[k], dt, &mut e).expect("estimate");
+        e.map(|e| (e.size, !e.excited))
     });
     eprintln!("bank_step: agreement over {n} samples (1 s at 20 kHz, faults from 0.2/0.4/0.6 s):");
     for (o, fault) in servo::FAULTS.iter().enumerate() {
@@ -675,10 +710,16 @@ fn bench(c: &mut Criterion) {
                 if k == n {
                     (bank, k) = (data.runtime(&d), 1);
                 }
-                let sample = black_box(&data.samples[k]);
-                let e: [Option<RtEstimate>; 3] = core::array::from_fn(|o| bank[o].step(sample));
+                let mut e = [Estimate::default(); 3];
+                let ok = bank.step(
+                    black_box(&data.y[k]),
+                    black_box(&data.u[k]),
+                    black_box(&data.rho[k]),
+                    black_box(data.dt),
+                    &mut e,
+                );
                 k += 1;
-                black_box(e)
+                black_box((ok, e))
             })
         });
     }
@@ -710,9 +751,9 @@ fn bench(c: &mut Criterion) {
 /// for the difference between the generated and the hand-written step (not part of the
 /// default run).
 fn parts(c: &mut Criterion, data: &Data) {
-    use lda_synth::kernel;
+    use lda_kernel::window::{piece, Basis};
     let k = data.len() / 2;
-    let ts: [f64; 8] = core::array::from_fn(|j| data.samples[k + j].t);
+    let ts: [f64; 8] = core::array::from_fn(|j| (k + j) as f64 * data.dt);
     let vs: [f64; 8] = core::array::from_fn(|j| data.y[k + j][1]);
     let mid = 0.5 * (ts[3] + ts[4]);
     let mut win = servo::Window::new(ts[0], &data.y[k], &data.u[k], &data.rho[k]);
@@ -724,13 +765,11 @@ fn parts(c: &mut Criterion, data: &Data) {
     group.bench_function("libm_sin", |b| b.iter(|| libm::sin(black_box(x))));
     group.bench_function("libm_sincos", |b| b.iter(|| libm::sincos(black_box(x))));
     group.bench_function("piece", |b| {
-        b.iter(|| kernel::piece(black_box(&ts), black_box(&vs), 3))
+        b.iter(|| piece(black_box(&ts), black_box(&vs), 3))
     });
-    let p = kernel::piece(&ts, &vs, 3);
-    group.bench_function("basis_new", |b| {
-        b.iter(|| kernel::Basis::new(black_box(&ts), 3))
-    });
-    let basis = kernel::Basis::new(&ts, 3);
+    let p = piece(&ts, &vs, 3);
+    group.bench_function("basis_new", |b| b.iter(|| Basis::new(black_box(&ts), 3)));
+    let basis = Basis::new(&ts, 3);
     group.bench_function("basis_value", |b| {
         b.iter(|| {
             let x = basis.nodes(black_box(mid));
@@ -738,7 +777,7 @@ fn parts(c: &mut Criterion, data: &Data) {
         })
     });
     group.bench_function("generated_pieces_8ch", |b| {
-        b.iter(|| black_box(&win).pieces(black_box(3)))
+        b.iter(|| black_box(&win).pieces::<[lda_kernel::Piece<f64>; 8]>(black_box(3), &[true; 8]))
     });
     group.finish();
 }

@@ -4,8 +4,7 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use lda_runtime::scenario::Scenario;
 use lda_runtime::simulate::{run, Mode};
-use lda_synth::design::design;
-use lda_synth::Model;
+use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
 
 fn bench(c: &mut Criterion) {
@@ -13,7 +12,7 @@ fn bench(c: &mut Criterion) {
     let s =
         Scenario::from_file(&root.join("models/scenarios/paper-constant.json")).expect("scenario");
     let model = Model::from_file(&s.model).expect("model");
-    let d = design(&model, &model.default_point(), &[]).expect("design");
+    let d = Design::new(&Analysis::of(&model).expect("analysis")).expect("design");
     let mut g = c.benchmark_group("scenario");
     g.sample_size(10);
     g.bench_function("full", |b| {

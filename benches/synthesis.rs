@@ -7,7 +7,7 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use lda_synth::symbolic::closed::closed_forms;
 use lda_synth::symbolic::SymSystem;
-use lda_synth::{synthesize_all, Model};
+use lda_synth::{synthesize_all, Model, Tolerances};
 use std::hint::black_box;
 use std::path::Path;
 
@@ -23,13 +23,13 @@ fn synthesis(c: &mut Criterion) {
         .unwrap_or_else(|e| panic!("{e}"));
     let mut group = c.benchmark_group("synthesis");
     group.bench_function("numeric", |b| {
-        b.iter(|| synthesize_all(black_box(&model), black_box(&ev)))
+        b.iter(|| synthesize_all(black_box(&model), black_box(&ev), &Tolerances::default()))
     });
     group.bench_function("symbolic", |b| {
         b.iter(|| {
             let mut sys = SymSystem::of(black_box(&model))
                 .unwrap_or_else(|| panic!("servo has closed forms"));
-            closed_forms(&model, &mut sys)
+            closed_forms(&model, &mut sys, &Tolerances::default())
         })
     });
     group.finish();

@@ -3,11 +3,10 @@
 use crate::text;
 use clap::{Parser, Subcommand, ValueEnum};
 use lda_synth::check::{self, Reference};
-use lda_synth::design::{design, GainsReport, Override};
-use lda_synth::feedback;
+use lda_synth::feedback::{self, FeedbackSpec};
 use lda_synth::model::Symbol;
-use lda_synth::report::DeriveReport;
-use lda_synth::{synthesize_all, Model, Point};
+use lda_synth::report::{DeriveReport, GainsReport};
+use lda_synth::{Analysis, Design, Model, Options, Point};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -216,13 +215,9 @@ fn derive(path: &Path, set: &[String], format: Format, symbolic: bool) -> Result
     for arg in set {
         parse_set(&model, &mut point, arg)?;
     }
-    let ev = model.evaluate(&point).map_err(|e| e.to_string())?;
-    let results = synthesize_all(&model, &ev);
-    let mut report = DeriveReport::new(&model, &ev, &results);
-    report.design = Some(design(&model, &point, &[]).map_err(|e| format!("{}: {e}", model.file))?);
-    if symbolic {
-        report.add_symbolic(&model);
-    }
+    let analysis = Analysis::new(&model, point, Options::default()).map_err(|e| e.to_string())?;
+    let design = Design::new(&analysis).map_err(|e| e.to_string())?;
+    let report = DeriveReport::new(&analysis, Some(design), symbolic);
     match format {
         Format::Json => println!("{}", json(&report)?),
         Format::Text => print!("{}", text::derive(&model, &report)),
@@ -231,7 +226,7 @@ fn derive(path: &Path, set: &[String], format: Format, symbolic: bool) -> Result
 }
 
 /// `FAULT=list` options as feedback overrides.
-fn overrides(poles: &[String], gains: &[String]) -> Result<Vec<(String, Override)>, String> {
+fn overrides(poles: &[String], gains: &[String]) -> Result<Vec<(String, FeedbackSpec)>, String> {
     let split = |opt: &str, arg: &str| -> Result<(String, String), String> {
         match arg.split_once('=') {
             Some((f, list)) if !f.trim().is_empty() => Ok((f.trim().to_string(), list.to_string())),
@@ -244,12 +239,12 @@ fn overrides(poles: &[String], gains: &[String]) -> Result<Vec<(String, Override
     for arg in poles {
         let (f, list) = split("--poles", arg)?;
         let p = feedback::parse_poles(&list).map_err(|e| format!("--poles {arg}: {e}"))?;
-        out.push((f, Override::Poles(p)));
+        out.push((f, FeedbackSpec::Poles(p)));
     }
     for arg in gains {
         let (f, list) = split("--from-gains", arg)?;
         let g = feedback::parse_gains(&list).map_err(|e| format!("--from-gains {arg}: {e}"))?;
-        out.push((f, Override::Gains(g)));
+        out.push((f, FeedbackSpec::Gains(g)));
     }
     Ok(out)
 }
@@ -261,9 +256,13 @@ fn gains(
     format: Format,
 ) -> Result<ExitCode, String> {
     let model = Model::from_file(path).map_err(|e| e.to_string())?;
-    let ov = overrides(poles, from)?;
-    let d =
-        design(&model, &model.default_point(), &ov).map_err(|e| format!("{}: {e}", model.file))?;
+    let options = Options {
+        feedback: overrides(poles, from)?,
+        ..Default::default()
+    };
+    let analysis =
+        Analysis::new(&model, model.default_point(), options).map_err(|e| e.to_string())?;
+    let d = Design::new(&analysis).map_err(|e| e.to_string())?;
     let report = GainsReport::new(&d);
     match format {
         Format::Json => println!("{}", json(&report)?),

@@ -1,10 +1,10 @@
 //! The servo observers compiled into this binary by `lda_macros::observers!` from
 //! `models/servo.json` (both variants), as banks for the run loop.
 
-use lda_runtime::bank::ObserverBank;
+use lda_runtime::bank::{generated, VariantBank};
+use lda_runtime::observer::Variant;
 use lda_runtime::scenario::Scenario;
-use lda_synth::design::{design, Design};
-use lda_synth::Model;
+use lda_synth::{Analysis, Design, Model};
 
 mod exact {
     lda_macros::observers!("models/servo.json", module = servo);
@@ -18,18 +18,14 @@ mod frozen {
 fn compiled_design() -> Result<Design, String> {
     let text = String::from_utf8_lossy(exact::servo::MODEL_SOURCE);
     let model = Model::from_json_str(&text, exact::servo::MODEL_FILE).map_err(|e| e.to_string())?;
-    design(&model, &model.default_point(), &[]).map_err(|e| e.to_string())
-}
-
-fn same(a: &Design, b: &Design) -> bool {
-    serde_json::to_value(a).ok() == serde_json::to_value(b).ok()
+    let analysis = Analysis::of(&model).map_err(|e| e.to_string())?;
+    Design::new(&analysis).map_err(|e| e.to_string())
 }
 
 /// The generated banks for the scenario's variants, if the scenario's model designs the
 /// same observers as the model compiled in and its discretisation matches.
-pub fn banks(s: &Scenario, runtime: &Design) -> Result<Vec<Box<dyn ObserverBank>>, String> {
-    let compiled = compiled_design()?;
-    if !same(&compiled, runtime) {
+pub fn banks(s: &Scenario, runtime: &Design) -> Result<Vec<VariantBank>, String> {
+    if compiled_design()? != *runtime {
         return Err(format!(
             "--observers generated: this binary's observers were compiled from {}, and the \
              observers of {} differ from them; use --observers runtime (or rebuild after \
@@ -47,9 +43,11 @@ pub fn banks(s: &Scenario, runtime: &Design) -> Result<Vec<Box<dyn ObserverBank>
             exact::servo::SUBSTEPS
         ));
     }
-    Ok(lda_runtime::generated_banks!(
-        exact::servo,
-        frozen::servo,
-        s
-    ))
+    Ok(s.variants
+        .iter()
+        .map(|&v| match v {
+            Variant::Exact => generated::<exact::servo::Cores>(v),
+            Variant::Frozen => generated::<frozen::servo::Cores>(v),
+        })
+        .collect())
 }

@@ -1,10 +1,13 @@
 //! `report.md` of `lda paper`: observers, errata, gains, accuracy, plant peaks, run time.
 
+use lda_runtime::observer::Variant;
 use lda_runtime::scenario::Scenario;
 use lda_runtime::simulate::Outcome;
 use lda_synth::check::{self, Reference};
-use lda_synth::design::{design, Design, GainsReport};
-use lda_synth::Model;
+use lda_synth::correction::CorrectionStatus;
+use lda_synth::expr::Expr;
+use lda_synth::report::GainsReport;
+use lda_synth::{Design, Model};
 use std::fmt::Write;
 use std::path::Path;
 use std::time::Instant;
@@ -22,12 +25,12 @@ pub struct Run {
 /// The whole report.
 pub fn paper(
     model: &Model,
+    d: &Design,
     reference: &Path,
     runs: &[Run],
     sweep: &[(f64, Outcome)],
     started: Instant,
 ) -> Result<String, String> {
-    let d = design(model, &model.default_point(), &[]).map_err(|e| e.to_string())?;
     let reference = Reference::from_file(reference, model).map_err(|e| e.to_string())?;
     let checked = check::run(model, &reference).map_err(|e| e.to_string())?;
     let mut out = String::new();
@@ -41,9 +44,9 @@ pub fn paper(
          Figures: one folder per scenario (SVG and PNG).\n",
         model.file
     );
-    observers(&mut out, &d);
+    observers(&mut out, d);
     errata(&mut out, &checked);
-    gains(&mut out, &d);
+    gains(&mut out, d);
     for r in runs {
         accuracy(&mut out, &r.scenario, &r.runtime);
     }
@@ -133,8 +136,15 @@ fn generated(out: &mut String, runs: &[Run]) {
     );
 }
 
-fn matrix(out: &mut String, name: &str, rows: &[Vec<String>]) {
-    let body: Vec<String> = rows.iter().map(|r| format!("[{}]", r.join(", "))).collect();
+fn list(row: &[Expr]) -> String {
+    row.iter()
+        .map(Expr::to_string)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn matrix(out: &mut String, name: &str, rows: &[Vec<Expr>]) {
+    let body: Vec<String> = rows.iter().map(|r| format!("[{}]", list(r))).collect();
     let _ = writeln!(out, "- {name} = [{}]", body.join("; "));
 }
 
@@ -149,30 +159,37 @@ fn observers(out: &mut String, d: &Design) {
         let _ = writeln!(
             out,
             "### {} — order {}, fault in row v = {}\n",
-            o.fault, o.order, o.entry_row
+            o.fault,
+            o.order,
+            o.entry_row + 1
         );
-        let _ = writeln!(out, "- N = [{}]", o.N.join(", "));
-        matrix(out, "Φ", &o.Phi);
-        matrix(out, "M*", &o.Mstar);
-        matrix(out, "G*", &o.Gstar);
-        let _ = writeln!(out, "- B* = [{}]", o.Bstar.join(", "));
+        let _ = writeln!(out, "- N = [{}]", list(&o.n));
+        matrix(out, "Φ", &o.phi);
+        matrix(out, "M*", &o.mstar);
+        matrix(out, "G*", &o.gstar);
+        let _ = writeln!(out, "- B* = [{}]", list(&o.bstar));
         for (s, e) in &o.reconstruction {
             let _ = writeln!(out, "- {s} = {e}");
         }
-        match o.correction.status.as_str() {
-            "exact" => {
+        match o.correction.status {
+            CorrectionStatus::Exact => {
                 matrix(out, "P_x", &o.correction.px);
                 matrix(out, "P_y", &o.correction.py);
             }
             other => {
-                let _ = writeln!(out, "- Φ̇ correction: {other}");
+                let _ = writeln!(out, "- Φ̇ correction: {}", other.as_str());
             }
         }
         let l = &o.identification;
         let _ = writeln!(
             out,
             "- identification: {} = d̂ / ({}), d̂ from the {}; held while |{}| < {} and {} s after\n",
-            l.size, l.regressor, l.from, l.excitation, l.min_excitation, l.hold_s
+            l.size,
+            l.regressor,
+            l.from.as_str(),
+            l.excitation,
+            l.min_excitation,
+            l.hold_s
         );
     }
     if !d.rates.is_empty() {
@@ -226,20 +243,29 @@ fn gains(out: &mut String, d: &Design) {
         "| observer | scheme | T | poles | open-loop rows |\n|---|---|---|---|---|"
     );
     for o in &g.observers {
-        let t: Vec<String> = o.feedback.T.iter().map(|x| format!("{x:.4e}")).collect();
+        let t: Vec<String> = o
+            .feedback
+            .gains
+            .iter()
+            .map(|x| format!("{x:.4e}"))
+            .collect();
         let p: Vec<String> = o
             .feedback
             .poles
             .iter()
             .map(|p| {
-                if p[1] == 0.0 {
-                    format!("{:.2}", p[0])
+                if p.im == 0.0 {
+                    format!("{:.2}", p.re)
                 } else {
-                    format!("{:.2}{:+.2}i", p[0], p[1])
+                    format!("{:.2}{:+.2}i", p.re, p.im)
                 }
             })
             .collect();
-        let rows: Vec<String> = o.open_loop_rows.iter().map(usize::to_string).collect();
+        let rows: Vec<String> = o
+            .open_loop_rows
+            .iter()
+            .map(|r| (r + 1).to_string())
+            .collect();
         let _ = writeln!(
             out,
             "| {} | {} | {} | {} | {} |",
@@ -319,7 +345,7 @@ fn rates(out: &mut String, s: &Scenario, o: &Outcome, sweep: &[(f64, Outcome)]) 
     let faults: Vec<String> = o
         .metrics
         .variants
-        .get("exact")
+        .get(Variant::Exact.name())
         .map(|f| f.keys().cloned().collect())
         .unwrap_or_default();
     let mut head = String::from("| sample rate |");
@@ -336,7 +362,12 @@ fn rates(out: &mut String, s: &Scenario, o: &Outcome, sweep: &[(f64, Outcome)]) 
     for (rate, o) in all {
         let mut line = format!("| {} Hz |", rate);
         for f in &faults {
-            match o.metrics.variants.get("exact").and_then(|m| m.get(f)) {
+            match o
+                .metrics
+                .variants
+                .get(Variant::Exact.name())
+                .and_then(|m| m.get(f))
+            {
                 Some(m) => {
                     let _ = write!(line, " {} | {} |", pct(m.rms_rel), pct(m.crosstalk));
                 }

@@ -2,11 +2,11 @@
 
 use crate::report;
 use indicatif::{ProgressBar, ProgressStyle};
+use lda_runtime::observer::Variant;
 use lda_runtime::output;
 use lda_runtime::scenario::Scenario;
 use lda_runtime::simulate::{run_with, runtime_banks, Outcome};
-use lda_synth::design::design;
-use lda_synth::Model;
+use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -20,24 +20,41 @@ pub enum Observers {
     Generated,
 }
 
+/// A model with its observers designed at its operating point.
+pub struct Designed {
+    /// The model.
+    pub model: Model,
+    /// Its observers.
+    pub design: Design,
+}
+
+impl Designed {
+    /// Read `path` and design its observers.
+    pub fn load(path: &Path) -> Result<Designed, String> {
+        let model = Model::from_file(path).map_err(|e| e.to_string())?;
+        let design = Analysis::of(&model)
+            .and_then(|a| Design::new(&a))
+            .map_err(|e| e.to_string())?;
+        Ok(Designed { model, design })
+    }
+}
+
 /// Run `scenario` and write its files into `out`.
 pub fn simulate(scenario: &Path, out: &Path, observers: Observers) -> Result<ExitCode, String> {
     let s = Scenario::from_file(scenario).map_err(|e| e.to_string())?;
-    let outcome = run_one(&s, observers)?;
-    write(&s, &outcome, out)?;
+    let m = Designed::load(&s.model)?;
+    let outcome = run_one(&s, &m, observers)?;
+    output::write(&outcome, out, &m.model).map_err(|e| e.to_string())?;
     println!("{}", summary(&outcome));
     println!("wrote {}", out.display());
     Ok(ExitCode::SUCCESS)
 }
 
-/// Load the model of a scenario, design its observers and run it with `observers`.
-pub fn run_one(s: &Scenario, observers: Observers) -> Result<Outcome, String> {
-    let model = Model::from_file(&s.model).map_err(|e| e.to_string())?;
-    let d =
-        design(&model, &model.default_point(), &[]).map_err(|e| format!("{}: {e}", model.file))?;
+/// Run `s` on its designed model with `observers`.
+pub fn run_one(s: &Scenario, m: &Designed, observers: Observers) -> Result<Outcome, String> {
     let mut banks = match observers {
-        Observers::Runtime => runtime_banks(s, &d).map_err(|e| e.to_string())?,
-        Observers::Generated => crate::generated::banks(s, &d)?,
+        Observers::Runtime => runtime_banks(s, &m.design).map_err(|e| e.to_string())?,
+        Observers::Generated => crate::generated::banks(s, &m.design)?,
     };
     let started = Instant::now();
     let mut bar: Option<ProgressBar> = None;
@@ -56,22 +73,11 @@ pub fn run_one(s: &Scenario, observers: Observers) -> Result<Outcome, String> {
             b.set_position((f * 1000.0) as u64);
         }
     };
-    let outcome = run_with(s, &model, &mut banks, &mut progress).map_err(|e| e.to_string())?;
+    let outcome = run_with(s, &m.model, &mut banks, &mut progress).map_err(|e| e.to_string())?;
     if let Some(b) = bar {
         b.finish_and_clear();
     }
     Ok(outcome)
-}
-
-/// Write the files of a run (the model gives the units of the fault sizes).
-pub fn write(s: &Scenario, outcome: &Outcome, out: &Path) -> Result<(), String> {
-    let model = Model::from_file(&s.model).map_err(|e| e.to_string())?;
-    let units: Vec<(String, String)> = model
-        .faults
-        .iter()
-        .map(|f| (f.size.clone(), f.unit.clone()))
-        .collect();
-    output::write(outcome, out, &units).map_err(|e| e.to_string())
 }
 
 /// One line per variant and fault: rms_rel, max_rel, crosstalk.
@@ -99,36 +105,53 @@ pub fn summary(o: &Outcome) -> String {
     lines.join("\n")
 }
 
+/// Whether `a` and `b` name the same file.
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => a == b,
+    }
+}
+
 /// `lda paper`: everything of section 5 into `out`.
 pub fn paper(models: &Path, out: &Path) -> Result<ExitCode, String> {
     let started = Instant::now();
     let model_path = models.join("servo.json");
-    let model = Model::from_file(&model_path)
+    let servo = Designed::load(&model_path)
         .map_err(|e| format!("{e} (run from the repository root, or give --models DIR)"))?;
     let mut runs = Vec::new();
     for name in ["paper-constant", "paper-variable"] {
         let path = models.join("scenarios").join(format!("{name}.json"));
         let s = Scenario::from_file(&path).map_err(|e| e.to_string())?;
-        let outcome = run_one(&s, Observers::Runtime)?;
-        write(&s, &outcome, &out.join(&s.name))?;
+        let other;
+        let m = if same_file(&s.model, &model_path) {
+            &servo
+        } else {
+            other = Designed::load(&s.model)?;
+            &other
+        };
+        let outcome = run_one(&s, m, Observers::Runtime)?;
+        output::write(&outcome, &out.join(&s.name), &m.model).map_err(|e| e.to_string())?;
         println!("{}", summary(&outcome));
-        let generated = run_one(&s, Observers::Generated)?;
+        let generated = run_one(&s, m, Observers::Generated)?;
         let g = out.join(format!("{}-generated", s.name));
-        write(&s, &generated, &g)?;
+        output::write(&generated, &g, &m.model).map_err(|e| e.to_string())?;
         println!("{}", summary(&generated));
-        runs.push((s, outcome, generated));
-    }
-    let sweep = sample_rate_sweep(&runs[0].0)?;
-    let runs: Vec<report::Run> = runs
-        .into_iter()
-        .map(|(scenario, runtime, generated)| report::Run {
-            scenario,
-            runtime,
+        runs.push(report::Run {
+            scenario: s,
+            runtime: outcome,
             generated,
-        })
-        .collect();
+        });
+    }
+    let first = &runs[0].scenario;
+    let sweep = if same_file(&first.model, &model_path) {
+        sample_rate_sweep(first, &servo)?
+    } else {
+        sample_rate_sweep(first, &Designed::load(&first.model)?)?
+    };
     let text = report::paper(
-        &model,
+        &servo.model,
+        &servo.design,
         &models.join("servo.paper.json"),
         &runs,
         &sweep,
@@ -142,7 +165,7 @@ pub fn paper(models: &Path, out: &Path) -> Result<ExitCode, String> {
 }
 
 /// The exact observers of a scenario at lower sample rates (plant step unchanged).
-fn sample_rate_sweep(base: &Scenario) -> Result<Vec<(f64, Outcome)>, String> {
+fn sample_rate_sweep(base: &Scenario, m: &Designed) -> Result<Vec<(f64, Outcome)>, String> {
     let mut out = Vec::new();
     for rate in [1000.0, 2000.0, 4000.0, 10000.0] {
         if rate >= base.sample_rate {
@@ -151,8 +174,8 @@ fn sample_rate_sweep(base: &Scenario) -> Result<Vec<(f64, Outcome)>, String> {
         let mut s = base.clone();
         s.sample_rate = rate;
         s.plant_step = base.plant_step.max(1.0 / rate).min(1e-4);
-        s.variants = vec![lda_runtime::observer::Variant::Exact];
-        out.push((rate, run_one(&s, Observers::Runtime)?));
+        s.variants = vec![Variant::Exact];
+        out.push((rate, run_one(&s, m, Observers::Runtime)?));
     }
     Ok(out)
 }

@@ -1,8 +1,12 @@
 //! Text output for people: the same content as the JSON reports, laid out for reading.
 
 use lda_synth::check::CheckOutcome;
-use lda_synth::design::{GainsReport, ObserverDesign};
-use lda_synth::report::{DeriveReport, ObserverJson, Rows, SymbolicJson};
+use lda_synth::correction::CorrectionStatus;
+use lda_synth::design::ObserverDesign;
+use lda_synth::expr::Expr;
+use lda_synth::feedback::Complex64;
+use lda_synth::identify::Source;
+use lda_synth::report::{DeriveReport, GainsReport, ObserverJson, Rows, SymbolicJson};
 use lda_synth::Model;
 use std::fmt::Write;
 
@@ -82,8 +86,8 @@ pub fn derive(model: &Model, r: &DeriveReport) -> String {
 /// Feedback, identification law, correction and flags of one observer design.
 fn identification(out: &mut String, d: &ObserverDesign) {
     if let Some(f) = &d.feedback {
-        let poles: Vec<String> = f.poles.iter().filter(|p| p[1] >= 0.0).map(pole).collect();
-        let t: Vec<String> = f.T.iter().map(|x| num(*x)).collect();
+        let poles: Vec<String> = f.poles.iter().filter(|p| p.im >= 0.0).map(pole).collect();
+        let t: Vec<String> = f.gains.iter().map(|x| num(*x)).collect();
         let _ = writeln!(
             out,
             "  feedback ({}): poles {}, T = [{}]",
@@ -93,7 +97,7 @@ fn identification(out: &mut String, d: &ObserverDesign) {
         );
     }
     let l = &d.identification;
-    let law = if l.from == "integral" {
+    let law = if l.from == Source::Integral {
         "∫r/(f_v T0)"
     } else {
         "T r/f_v"
@@ -108,20 +112,21 @@ fn identification(out: &mut String, d: &ObserverDesign) {
         num(l.hold_s)
     );
     let c = &d.correction;
-    match c.status.as_str() {
-        "exact" => {
+    match c.status {
+        CorrectionStatus::Exact => {
             let _ = writeln!(out, "  Φ̇x correction: P_x x* + P_y y");
-            string_matrix(out, "    ", "P_x", &c.px);
-            string_matrix(out, "    ", "P_y", &c.py);
+            string_matrix(out, "    ", "P_x", &strings(&c.px));
+            string_matrix(out, "    ", "P_y", &strings(&c.py));
         }
-        "none_needed" => {
+        CorrectionStatus::NoneNeeded => {
             let _ = writeln!(out, "  Φ̇x correction: none needed (Φ is constant)");
         }
-        _ => {
+        CorrectionStatus::Unavailable => {
+            let reason = c.reason.as_ref().map(ToString::to_string);
             let _ = writeln!(
                 out,
                 "  Φ̇x correction: unavailable ({})",
-                c.reason.as_deref().unwrap_or("")
+                reason.unwrap_or_default()
             );
         }
     }
@@ -142,40 +147,34 @@ fn observer(out: &mut String, model: &Model, o: &ObserverJson) {
     } else {
         format!(" ({desc})")
     };
-    let Some(order) = o.order else {
+    let (Some(order), Some(n)) = (o.order, &o.numeric) else {
         let _ = writeln!(out, "fault {}{desc}: NO OBSERVER", o.fault);
-        let _ = writeln!(out, "  {}", o.reason.as_deref().unwrap_or(""));
+        let reason = o.reason.as_ref().map(ToString::to_string);
+        let _ = writeln!(out, "  {}", reason.unwrap_or_default());
         return;
     };
     let _ = writeln!(out, "fault {}{desc}: observer of order {order}", o.fault);
-    let pairs: [(&str, &Option<Rows>); 4] = [
-        ("Phi", &o.Phi),
-        ("Fstar", &o.Fstar),
-        ("Mstar", &o.Mstar),
-        ("Gstar", &o.Gstar),
+    let pairs: [(&str, &Rows); 4] = [
+        ("Phi", &n.Phi),
+        ("Fstar", &n.Fstar),
+        ("Mstar", &n.Mstar),
+        ("Gstar", &n.Gstar),
     ];
-    if let Some(n) = &o.N {
-        matrix(out, "N", &vec![n.clone()]);
-    }
+    matrix(out, "N", &vec![n.N.clone()]);
     for (name, m) in pairs {
-        if let Some(m) = m {
-            matrix(out, name, m);
-        }
+        matrix(out, name, m);
     }
-    if let Some(b) = &o.Bstar {
-        for (i, e) in b.iter().enumerate() {
-            let label = if i == 0 { "Bstar =" } else { "" };
-            let _ = writeln!(out, "  {label:<9}[ {e} ]");
-        }
+    for (i, e) in n.Bstar.iter().enumerate() {
+        let label = if i == 0 { "Bstar =" } else { "" };
+        let _ = writeln!(out, "  {label:<9}[ {e} ]");
     }
-    if let (Some(v), Some(fv)) = (o.entry_row, o.fv) {
-        let _ = writeln!(
-            out,
-            "  the fault enters chain row v = {v} with f_v = {}",
-            num(fv)
-        );
-    }
-    for t in o.nonlinear.iter().flatten() {
+    let _ = writeln!(
+        out,
+        "  the fault enters chain row v = {} with f_v = {}",
+        n.entry_row + 1,
+        num(n.fv)
+    );
+    for t in &n.nonlinear {
         let missing = if t.missing.is_empty() {
             String::new()
         } else {
@@ -190,7 +189,7 @@ fn observer(out: &mut String, model: &Model, o: &ObserverJson) {
             join_or_none(&t.depends_on)
         );
     }
-    for rc in o.reconstruction.iter().flatten() {
+    for rc in &n.reconstruction {
         let _ = writeln!(
             out,
             "  reconstruction: {} = {}  (xs_i = x*_i, y_j = output j)",
@@ -198,23 +197,21 @@ fn observer(out: &mut String, model: &Model, o: &ObserverJson) {
             combination(&rc.xstar, &rc.y)
         );
     }
-    if let Some(e) = &o.eq8_residual {
-        let _ = writeln!(
-            out,
-            "  eq. 8 residual (relative): output {:.1e}, dynamics {:.1e}, input {:.1e}",
-            e.output, e.dynamics, e.input
-        );
-    }
+    let e = &n.eq8_residual;
+    let _ = writeln!(
+        out,
+        "  eq. 8 residual (relative): output {:.1e}, dynamics {:.1e}, input {:.1e}",
+        e.output, e.dynamics, e.input
+    );
     if let Some(sym) = &o.symbolic {
         symbolic(out, sym);
     }
-    if let Some(c) = &o.choice {
-        let _ = writeln!(
-            out,
-            "  solution space: dimension {} ({}); rank margin {:.1e} kept / {:.1e} dropped",
-            c.feasible_dim, c.note, c.smallest_kept_sv, c.largest_dropped_sv
-        );
-    }
+    let c = &n.choice;
+    let _ = writeln!(
+        out,
+        "  solution space: dimension {} ({}); rank margin {:.1e} kept / {:.1e} dropped",
+        c.feasible_dim, c.note, c.smallest_kept_sv, c.largest_dropped_sv
+    );
 }
 
 /// `xs2 - 0.205945*y1`, coefficients rounded for reading.
@@ -271,7 +268,7 @@ fn symbolic(out: &mut String, s: &SymbolicJson) {
     }
     let _ = writeln!(out, "  closed forms:");
     if let Some(n) = &s.N_sym {
-        string_matrix(out, "    ", "N", std::slice::from_ref(n));
+        string_matrix(out, "    ", "N", &strings(std::slice::from_ref(n)));
     }
     let mats = [
         ("Phi", &s.Phi_sym),
@@ -281,7 +278,7 @@ fn symbolic(out: &mut String, s: &SymbolicJson) {
     ];
     for (name, m) in mats {
         if let Some(m) = m {
-            string_matrix(out, "    ", name, m);
+            string_matrix(out, "    ", name, &strings(m));
         }
     }
     if let Some(b) = &s.Bstar_sym {
@@ -289,12 +286,19 @@ fn symbolic(out: &mut String, s: &SymbolicJson) {
             out,
             "    ",
             "Bstar",
-            &b.iter().map(|e| vec![e.clone()]).collect::<Vec<_>>(),
+            &b.iter().map(|e| vec![e.to_string()]).collect::<Vec<_>>(),
         );
     }
     for r in s.reconstruction_sym.iter().flatten() {
         let _ = writeln!(out, "    where {r}");
     }
+}
+
+/// Expressions as the cells of a matrix.
+fn strings(rows: &[Vec<Expr>]) -> Vec<Vec<String>> {
+    rows.iter()
+        .map(|r| r.iter().map(Expr::to_string).collect())
+        .collect()
 }
 
 /// A labelled matrix of right-aligned cells, indented by `indent`.
@@ -423,11 +427,11 @@ pub fn check(c: &CheckOutcome) -> String {
 }
 
 /// A pole as `-90` or `-50 ± 20i` (the conjugate printed once).
-fn pole(p: &[f64; 2]) -> String {
-    if p[1] == 0.0 {
-        num(p[0])
+fn pole(p: &Complex64) -> String {
+    if p.im == 0.0 {
+        num(p.re)
     } else {
-        format!("{} ± {}i", num(p[0]), num(p[1].abs()))
+        format!("{} ± {}i", num(p.re), num(p.im.abs()))
     }
 }
 
@@ -439,16 +443,16 @@ pub fn gains(r: &GainsReport) -> String {
             .feedback
             .poles
             .iter()
-            .filter(|p| p[1] >= 0.0)
+            .filter(|p| p.im >= 0.0)
             .map(pole)
             .collect();
-        let t: Vec<String> = o.feedback.T.iter().map(|x| num(*x)).collect();
+        let t: Vec<String> = o.feedback.gains.iter().map(|x| num(*x)).collect();
         let _ = writeln!(
             out,
             "\n{}: order {}, fault in row v = {}, {} scheme{}",
             o.fault,
             o.order,
-            o.entry_row,
+            o.entry_row + 1,
             o.feedback.scheme,
             if o.feedback.stable {
                 ""
@@ -459,17 +463,22 @@ pub fn gains(r: &GainsReport) -> String {
         let _ = writeln!(out, "  poles: {}", poles.join(", "));
         let _ = writeln!(out, "  T: [{}]", t.join(", "));
         let _ = writeln!(out, "  feedback w = k_p r + k_i ∫r:");
-        for (i, row) in o.feedback.feedback.iter().enumerate() {
+        let fb = &o.feedback.feedback;
+        for (i, (kp, ki)) in fb.kp.iter().zip(&fb.ki).enumerate() {
             let _ = writeln!(
                 out,
                 "    row {}: k_p = {}, k_i = {}",
                 i + 1,
-                num(row[0]),
-                num(row[1])
+                num(*kp),
+                num(*ki)
             );
         }
         if !o.open_loop_rows.is_empty() {
-            let rows: Vec<String> = o.open_loop_rows.iter().map(usize::to_string).collect();
+            let rows: Vec<String> = o
+                .open_loop_rows
+                .iter()
+                .map(|r| (r + 1).to_string())
+                .collect();
             let _ = writeln!(out, "  open loop: row {} (no feedback)", rows.join(", "));
         }
     }

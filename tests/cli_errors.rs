@@ -1251,15 +1251,26 @@ fn derive_emit_rust_prints_the_generated_module() {
     assert_eq!(run.status, Some(0), "{}", run.stderr);
     for want in [
         "pub mod servo",
-        "pub struct Bank",
-        "pub struct D1",
+        "use ::lda_kernel as kernel;",
+        "pub type Bank = kernel::Bank<Real, Cores>;",
+        "pub type D1 = kernel::Bank<Real, d1::Core>;",
+        "impl kernel::Observers<Real> for Cores",
+        "impl kernel::Frame<Real> for Frame",
         "include_bytes!",
-        "pub fn step(",
     ] {
         assert!(run.stdout.contains(want), "missing `{want}`");
     }
-    // Formatted: no line of the token dump's length.
+    // The stepping, the window, RK4 and the law are the kernel's, not copies.
+    for copied in ["fn rk4", "fn lagrange", "fn piece", "struct Estimator"] {
+        assert!(
+            !run.stdout.contains(copied),
+            "the module defines `{copied}`"
+        );
+    }
+    // Formatted: no line of the token dump's length; and short enough to review.
     assert!(run.stdout.lines().all(|l| l.chars().count() <= 120));
+    let lines = run.stdout.lines().count();
+    assert!(lines <= 700, "{lines} lines");
     let bad = lda(&[
         "derive",
         "lda-macros/tests/models/undetectable.json",

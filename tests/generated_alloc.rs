@@ -74,11 +74,12 @@ fn steps_do_not_allocate() {
     for k in 1..=20_000 {
         let (y, u, r) = sample(k as f64 * dt);
         let e = bank.step(&y, &u, &r, dt);
-        let single = [
+        let ([e1], [e2], [e3]) = (
             d1.step(&y, &u, &r, dt),
             d2.step(&y, &u, &r, dt),
             d3.step(&y, &u, &r, dt),
-        ];
+        );
+        let single = [e1, e2, e3];
         finite += e
             .iter()
             .chain(&single)
@@ -90,7 +91,8 @@ fn steps_do_not_allocate() {
     let during = allocations() - before;
     assert_eq!(during, 0, "{during} allocations in 20 000 steps");
     assert_eq!(finite, 6 * 20_000, "every estimate is finite");
-    assert_eq!(bank.d1.state(), d1.state());
+    assert_eq!(bank.state(0), d1.state(0));
+    assert_eq!((bank.integral(2), bank.state(3)), (d3.integral(0), &[][..]));
     // The counter does count.
     let v = std::hint::black_box(vec![1u8; 16]);
     assert_eq!(allocations() - before, 1, "{}", v.len());

@@ -1,14 +1,16 @@
 //! The generated observers (`lda_macros::observers!`) and the generic runtime give the same
 //! estimates at every sample of both section-5 scenarios, exact and frozen variants.
 //!
-//! They share the kernel (lda-synth `codegen/kernel.rs`) and the evaluation order of every
-//! expression, so in f64 they agree to round-off; the test allows 1e-12 relative.
+//! They share the kernel (`lda-kernel`: the window, RK4, the identification law) and the
+//! evaluation order of every expression, so in f64 they agree to round-off; the test allows
+//! 1e-12 relative.
 
-use lda_runtime::bank::ObserverBank;
+use lda_runtime::bank::{generated, VariantBank};
+use lda_runtime::observer::Variant;
 use lda_runtime::scenario::Scenario;
-use lda_runtime::simulate::{run_with, runtime_banks, Trace};
-use lda_synth::design::design;
-use lda_synth::Model;
+use lda_runtime::simulate::{run_with, runtime_banks};
+use lda_runtime::trace::Trace;
+use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
 
 mod exact {
@@ -18,18 +20,27 @@ mod frozen {
     lda_macros::observers!("models/servo.json", correction = false, module = servo);
 }
 
-fn generated(s: &Scenario) -> Vec<Box<dyn ObserverBank>> {
-    lda_runtime::generated_banks!(exact::servo, frozen::servo, s)
+fn generated_banks(s: &Scenario) -> Vec<VariantBank> {
+    s.variants
+        .iter()
+        .map(|&v| match v {
+            Variant::Exact => generated::<exact::servo::Cores>(v),
+            Variant::Frozen => generated::<frozen::servo::Cores>(v),
+        })
+        .collect()
 }
 
 fn traces(name: &str) -> (Trace, Trace) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("models/scenarios/{name}.json"));
     let s = Scenario::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
     let model = Model::from_file(&s.model).unwrap_or_else(|e| panic!("{e}"));
-    let d = design(&model, &model.default_point(), &[]).unwrap_or_else(|e| panic!("{e}"));
+    let d = Analysis::of(&model)
+        .and_then(|a| Design::new(&a))
+        .unwrap_or_else(|e| panic!("{e}"));
     let mut rt = runtime_banks(&s, &d).unwrap_or_else(|e| panic!("{e}"));
     let a = run_with(&s, &model, &mut rt, &mut |_| {}).unwrap_or_else(|e| panic!("{e}"));
-    let b = run_with(&s, &model, &mut generated(&s), &mut |_| {}).unwrap_or_else(|e| panic!("{e}"));
+    let mut gen = generated_banks(&s);
+    let b = run_with(&s, &model, &mut gen, &mut |_| {}).unwrap_or_else(|e| panic!("{e}"));
     (a.trace, b.trace)
 }
 

@@ -1,22 +1,34 @@
 //! The section-5 experiment: accuracy of the exact observers, and metrics that do not depend
 //! on the discretisation (plant step halved and sample rate doubled together).
+//!
+//! The observers are the ones `observers!` generates from `models/servo.json`: the generic
+//! runtime computes the same estimates to the last bit (`generated_equivalence.rs` checks it
+//! on both scenarios), in a fraction of the time.
 
+use lda_runtime::bank::generated;
 use lda_runtime::metrics::FaultMetrics;
+use lda_runtime::observer::Variant;
 use lda_runtime::scenario::Scenario;
-use lda_runtime::simulate::{run, Mode, ScenarioMetrics};
-use lda_synth::design::design;
+use lda_runtime::simulate::{run_with, ScenarioMetrics};
 use lda_synth::Model;
 use std::path::Path;
+
+mod exact {
+    lda_macros::observers!("models/servo.json", module = servo);
+}
 
 fn scenario(name: &str) -> Scenario {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("models/scenarios/{name}.json"));
     Scenario::from_file(&path).unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// The metrics of the exact observers on `s`.
 fn metrics(s: &Scenario) -> ScenarioMetrics {
     let model = Model::from_file(&s.model).unwrap_or_else(|e| panic!("{e}"));
-    let d = design(&model, &model.default_point(), &[]).unwrap_or_else(|e| panic!("{e}"));
-    run(s, &model, &d, Mode::Full, &mut |_| {})
+    let mut s = s.clone();
+    s.variants = vec![Variant::Exact];
+    let mut banks = vec![generated::<exact::servo::Cores>(Variant::Exact)];
+    run_with(&s, &model, &mut banks, &mut |_| {})
         .unwrap_or_else(|e| panic!("{e}"))
         .metrics
 }
@@ -67,8 +79,6 @@ fn section5_accuracy_and_independence_of_the_discretisation() {
         let mut fine = base.clone();
         fine.plant_step /= 2.0;
         fine.sample_rate *= 2.0;
-        fine.variants
-            .retain(|v| *v == lda_runtime::observer::Variant::Exact);
         let (a, b) = (metrics(&base), metrics(&fine));
         assert_accuracy(name, &a);
         for (fault, mb) in &b.variants["exact"] {

@@ -1,8 +1,7 @@
 //! The arguments of `observers!`: a path literal, then `name = value` or `name(...)` options.
 
 use lda_synth::codegen::{Float, Options};
-use lda_synth::design::Override;
-use lda_synth::feedback::{parse_gains, parse_poles};
+use lda_synth::feedback::{parse_gains, parse_poles, FeedbackSpec};
 use syn::ext::IdentExt;
 use syn::parse::{Parse, ParseStream};
 use syn::punctuated::Punctuated;
@@ -77,13 +76,13 @@ impl Parse for Args {
                         let list = item.list.value();
                         let prefix = format!("{key} {fault}={list}");
                         let ov = if key == "poles" {
-                            parse_poles(&list).map(Override::Poles)
+                            parse_poles(&list).map(FeedbackSpec::Poles)
                         } else {
-                            parse_gains(&list).map(Override::Gains)
+                            parse_gains(&list).map(FeedbackSpec::Gains)
                         }
                         .map_err(|e| syn::Error::new(item.list.span(), format!("{prefix}: {e}")))?;
                         faults.push(fault.clone());
-                        options.overrides.push((fault, ov));
+                        options.feedback.push((fault, ov));
                     }
                 }
                 "float" => {

@@ -1,10 +1,23 @@
 //! # lda-macros
 //!
 //! `observers!` turns a model file into its LDA fault-identification observers at compile
-//! time: one specialised, allocation-free type per fault observer and a bank that runs them
-//! all, using `core` and the `libm` crate only (so it builds for `no_std` targets). The
-//! macro is a thin shell over [`lda_synth::codegen::generate`]; `lda derive --emit rust`
-//! prints the same code.
+//! time: one specialised, allocation-free observer type per fault and a bank that runs them
+//! all. The emitted code is the model's arithmetic (straight-line closed forms, parameters
+//! folded); the stepping, the sample window, RK4 and the identification law come from the
+//! `no_std` crate `lda-kernel`, so it builds for `no_std` targets. The macro is a thin shell
+//! over [`lda_synth::codegen::generate`]; `lda derive --emit rust` prints the same code.
+//!
+//! The calling crate adds the kernel to its dependencies:
+//!
+//! ```toml
+//! [dependencies]
+//! lda-macros = { path = "…/lda-macros" }
+//! lda-kernel = { path = "…/lda-runtime/kernel" }
+//! ```
+//!
+//! Every generated bank (`servo::Bank`, and `servo::D1` … for one observer each) is an
+//! `lda_kernel::Bank`, so it also implements `lda_kernel::ObserverBank`, the interface the
+//! generic runtime implements too.
 //!
 //! ```ignore
 //! // The observers of models/servo.json, with the model file's poles and gains.

@@ -1,70 +1,40 @@
-//! The servo loop the paper leaves out: the joint must follow q₂ = sin 0.5t, and u is the
-//! amplifier input (k_u = 800), so a position controller is needed.
-//!
-//! A digital cascade at the sensor rate, from measured outputs (a_g, ȧ_m, I) and the known
-//! signals only, with zero-order hold:
-//! - **position (computed torque)**: the desired joint acceleration
-//!   $a^* = \ddot q_r + k_d(\dot q_r - \dot a_m/i_g) + k_p(q_r - a_g)$ — damping from the
-//!   motor speed, which is collocated with the torque and so does not excite the torsional
-//!   mode — gives the link torque $H a^* + (k_{vg} + h)\dot a_m/i_g + M_E$ and the motor
-//!   torque $\tau = (\ldots)/i_g + J i_g a^* + k_{vm}\dot a_m$, so $I_r = \tau / k_m$;
-//! - **current**: $u = (R I_r + k_w \dot a_m + k_c R (I_r - I))/k_u$, feed-forward of the
-//!   armature equation plus a proportional correction; with the 1 ms sample and the
-//!   L/R = 1 ms electrical time constant the discrete current loop has its pole at
-//!   $e^{-1} - (1 - e^{-1})k_c$, stable for $k_c < 2.16$.
+//! The controllers a scenario configures: what computes u from the sampled outputs. The
+//! run loop knows only [`Controller`]; each kind of controller is its own module
+//! ([`crate::servo`]: the joint servo of the paper's section 5).
 
-use crate::eval::{compile, Program, Slots};
-use lda_synth::expr::Expr;
+use crate::servo::{Servo, ServoGains};
+use crate::trace::Trace;
 use lda_synth::Model;
-use serde::Deserialize;
+use serde::Serialize;
 
-/// Gains and reference of the servo controller, as written in a scenario file.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ServoGains {
-    /// Reference joint angle q_r(t).
-    pub reference: String,
-    /// Its derivative.
-    pub reference_dot: String,
-    /// Its second derivative.
-    pub reference_ddot: String,
-    /// Position gain k_p (1/s²).
-    pub kp: f64,
-    /// Speed gain k_d (1/s).
-    pub kd: f64,
-    /// Current-loop gain k_c (1).
-    pub kc: f64,
+/// A digital controller at the sample rate, with zero-order hold.
+pub trait Controller {
+    /// u at time `t` from the measured outputs `y` and the signals (model order).
+    fn control(&mut self, t: f64, y: &[f64], signals: &[f64], u: &mut [f64]);
+    /// What the trace says of the closed loop, for the run's metrics.
+    fn summary(&self, trace: &Trace) -> PlantSummary;
 }
 
-impl ServoGains {
-    /// The gains are finite, k_p, k_d ≥ 0 and 0 ≤ k_c < 2.16; (field, message) otherwise.
-    pub fn validate(&self) -> Result<(), (&'static str, String)> {
-        for (f, v) in [("kp", self.kp), ("kd", self.kd), ("kc", self.kc)] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err((f, format!("must be a finite number ≥ 0, got {v}")));
-            }
-        }
-        if self.kc >= 2.16 {
-            return Err((
-                "kc",
-                format!(
-                    "{} makes the 1 ms current loop unstable (k_c < 2.16)",
-                    self.kc
-                ),
-            ));
-        }
-        for (f, s) in [
-            ("reference", &self.reference),
-            ("reference_dot", &self.reference_dot),
-            ("reference_ddot", &self.reference_ddot),
-        ] {
-            let e = Expr::parse(s).map_err(|e| (f, e.message))?;
-            if let Some(n) = e.names().into_iter().find(|n| n != "t") {
-                return Err((f, format!("`{n}`: the reference may use only `t`")));
-            }
-        }
-        Ok(())
-    }
+/// Peak values of the plant and the tracking of the closed loop, for plausibility.
+#[derive(Debug, Clone, Serialize)]
+pub struct PlantSummary {
+    /// max |I| (A).
+    pub peak_current: f64,
+    /// max |k_u·u| (V), the amplifier output.
+    pub peak_voltage: f64,
+    /// max |u| (V), the amplifier input.
+    pub peak_u: f64,
+    /// RMS of q₂_ref − a_g after the first second (rad).
+    pub tracking_rms: f64,
+    /// max |q₂_ref − a_g| after the first second (rad).
+    pub tracking_max: f64,
+}
+
+/// The controller of a scenario, as configured.
+#[derive(Debug, Clone)]
+pub enum ControllerSpec {
+    /// The cascade servo of section 5 (`controller` without a `kind`).
+    Servo(ServoGains),
 }
 
 /// Why a controller cannot be built for a model.
@@ -75,129 +45,14 @@ pub enum ControllerError {
     Missing(String),
 }
 
-/// The compiled controller.
-#[derive(Debug, Clone)]
-pub struct Servo {
-    gains: ServoGains,
-    refs: [Program; 3],
-    slots: Slots,
-    values: Vec<f64>,
-    derived: Vec<(usize, Program)>,
-    signals: usize,
-    outputs: usize,
-    at: Names,
-}
-
-#[derive(Debug, Clone, Copy)]
-struct Names {
-    a_g: usize,
-    a_m_dot: usize,
-    current: usize,
-    h_big: usize,
-    h_small: usize,
-    m_e: usize,
-    i_g: usize,
-    j: usize,
-    k_m: usize,
-    k_w: usize,
-    k_vg: usize,
-    k_vm: usize,
-    r: usize,
-    k_u: usize,
-}
-
-impl Servo {
-    /// Build the controller for `model` (parameters, signals, outputs, named expressions).
-    pub fn new(model: &Model, gains: &ServoGains) -> Result<Servo, ControllerError> {
-        let mut slots = Slots::new();
-        slots.add("t");
-        let mut values = vec![0.0];
-        for q in &model.parameters {
-            slots.add(&q.name);
-            values.push(q.value);
+impl ControllerSpec {
+    /// The controller for `model`.
+    ///
+    /// # Errors
+    /// The model lacks what the controller reads.
+    pub fn build(&self, model: &Model) -> Result<Box<dyn Controller>, ControllerError> {
+        match self {
+            ControllerSpec::Servo(g) => Ok(Box::new(Servo::new(model, g)?)),
         }
-        let signals = slots.len();
-        for q in &model.signals {
-            slots.add(&q.name);
-        }
-        let outputs = slots.len();
-        for o in &model.outputs {
-            slots.add(o);
-        }
-        for e in &model.expressions {
-            slots.add(&e.name);
-        }
-        values.resize(slots.len(), 0.0);
-        let derived = model
-            .expressions
-            .iter()
-            .filter_map(|e| Some((slots.get(&e.name)?, compile(&e.entry.expr, &slots).ok()?)))
-            .collect();
-        let get = |n: &str| {
-            slots
-                .get(n)
-                .ok_or_else(|| ControllerError::Missing(n.into()))
-        };
-        let at = Names {
-            a_g: get("a_g")?,
-            a_m_dot: get("a_m_dot")?,
-            current: get("I")?,
-            h_big: get("H")?,
-            h_small: get("h")?,
-            m_e: get("M_E")?,
-            i_g: get("i_g")?,
-            j: get("J")?,
-            k_m: get("k_m")?,
-            k_w: get("k_w")?,
-            k_vg: get("k_vg")?,
-            k_vm: get("k_vm")?,
-            r: get("R")?,
-            k_u: get("k_u")?,
-        };
-        let program = |s: &str| -> Result<Program, ControllerError> {
-            let e = Expr::parse(s).map_err(|_| ControllerError::Missing(s.into()))?;
-            compile(&e, &slots).map_err(|u| ControllerError::Missing(u.name))
-        };
-        let refs = [
-            program(&gains.reference)?,
-            program(&gains.reference_dot)?,
-            program(&gains.reference_ddot)?,
-        ];
-        Ok(Servo {
-            gains: gains.clone(),
-            refs,
-            slots,
-            values,
-            derived,
-            signals,
-            outputs,
-            at,
-        })
-    }
-
-    /// u at time t from the measured outputs and the signals (model order).
-    pub fn control(&mut self, t: f64, y: &[f64], signals: &[f64]) -> f64 {
-        self.values[0] = t;
-        self.values[self.signals..self.signals + signals.len()].copy_from_slice(signals);
-        self.values[self.outputs..self.outputs + y.len()].copy_from_slice(y);
-        for (slot, p) in &self.derived {
-            self.values[*slot] = p.eval(&self.values);
-        }
-        let v = |i: usize| self.values[i];
-        let a = self.at;
-        let [q, qd, qdd] = [0, 1, 2].map(|i| self.refs[i].eval(&self.values));
-        let (i_g, speed) = (v(a.i_g), v(a.a_m_dot));
-        let g = &self.gains;
-        let acc = qdd + g.kd * (qd - speed / i_g) + g.kp * (q - v(a.a_g));
-        let link = v(a.h_big) * acc + (v(a.k_vg) + v(a.h_small)) * speed / i_g + v(a.m_e);
-        let torque = link / i_g + v(a.j) * i_g * acc + v(a.k_vm) * speed;
-        let i_ref = torque / v(a.k_m);
-        let r = v(a.r);
-        (r * i_ref + v(a.k_w) * speed + g.kc * r * (i_ref - v(a.current))) / v(a.k_u)
-    }
-
-    /// The names the controller reads, for reports.
-    pub fn slots(&self) -> &Slots {
-        &self.slots
     }
 }

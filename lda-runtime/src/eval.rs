@@ -3,7 +3,7 @@
 //!
 //! Every name is resolved once, at [`compile`], to an index into a [`Slots`] table; the
 //! program then reads `values[index]`. The semantics are exactly those of [`Expr::eval`]:
-//! `+ - * /` are the IEEE operations, `a^b` is [`lda_synth::kernel::powr`], and every function call goes through
+//! `+ - * /` are the IEEE operations, `a^b` is [`lda_kernel::math::powr`], and every function call goes through
 //! [`Func::apply`] with its arguments in their written order, so results agree bit for bit.
 //! Two rewrites keep that identity:
 //!
@@ -89,6 +89,53 @@ impl Slots {
     pub fn names(&self) -> &[String] {
         &self.names
     }
+
+    /// The slots of `names`, added where new (a name already present keeps its slot).
+    pub fn add_all<'a>(&mut self, names: impl IntoIterator<Item = &'a str>) -> Vec<usize> {
+        names.into_iter().map(|n| self.add(n)).collect()
+    }
+}
+
+/// Writes `values` into the `slots` of a value table.
+#[inline]
+pub fn load(table: &mut [f64], slots: &[usize], values: &[f64]) {
+    for (&s, v) in slots.iter().zip(values) {
+        table[s] = *v;
+    }
+}
+
+/// Named expressions, each compiled into its own slot and evaluated in order (each may use
+/// the ones before it).
+#[derive(Debug, Clone, Default)]
+pub struct Derived {
+    items: Vec<(usize, Program)>,
+}
+
+impl Derived {
+    /// Add a slot for every name of `exprs` and compile each one; those that use a name the
+    /// table lacks (an unmeasured state) are left out.
+    pub fn new<'a>(
+        exprs: impl IntoIterator<Item = (&'a str, &'a Expr)>,
+        slots: &mut Slots,
+    ) -> Self {
+        let exprs: Vec<(&str, &Expr)> = exprs.into_iter().collect();
+        for (n, _) in &exprs {
+            slots.add(n);
+        }
+        let items = exprs
+            .into_iter()
+            .filter_map(|(n, e)| Some((slots.get(n)?, compile(e, slots).ok()?)))
+            .collect();
+        Derived { items }
+    }
+
+    /// Evaluate every expression into its slot, in order.
+    #[inline]
+    pub fn refresh(&self, values: &mut [f64]) {
+        for (slot, p) in &self.items {
+            values[*slot] = p.eval(values);
+        }
+    }
 }
 
 /// A two-operand operation: arithmetic, or a function called with two arguments.
@@ -107,7 +154,7 @@ impl Op2 {
             Op2::Arith(BinOp::Sub) => a - b,
             Op2::Arith(BinOp::Mul) => a * b,
             Op2::Arith(BinOp::Div) => a / b,
-            Op2::Arith(BinOp::Pow) => lda_synth::kernel::powr(a, b),
+            Op2::Arith(BinOp::Pow) => lda_kernel::math::powr(a, b),
             Op2::Call(f) => f.apply(&[a, b]),
         }
     }

@@ -1,10 +1,13 @@
 //! # lda-runtime
 //!
 //! Runs identification observers designed by `lda-synth` against a simulated actuator:
-//! compiled expressions ([`eval`]), the plant ([`plant`]), the servo controller
-//! ([`controller`]), sampled sensors ([`sensors`]), the generic observer ([`observer`]), observer banks, generic or generated ([`bank`]),
-//! scenario files ([`scenario`]), the run loop ([`simulate`]), accuracy metrics
-//! ([`metrics`]), figures ([`plot`]) and the files of a run ([`output`]).
+//! compiled expressions ([`eval`]), the plant ([`plant`]), controllers ([`controller`], the
+//! joint servo of section 5 in [`servo`]), sampled sensors ([`sensors`]), the generic
+//! observers ([`observer`]) beside any bank `lda-macros` generates ([`bank`]: both implement
+//! `lda_kernel::ObserverBank`), scenario files ([`scenario`]), the run loop ([`simulate`])
+//! and what it records ([`trace`]), accuracy metrics ([`metrics`]), and the files of a run
+//! ([`output`]) with their figures (`plot`, feature `plot`, on by default). With the feature
+//! `nalgebra`, banks take and give `DVector`s (`vectors`).
 #![deny(missing_docs)]
 
 pub mod bank;
@@ -14,7 +17,12 @@ pub mod metrics;
 pub mod observer;
 pub mod output;
 pub mod plant;
+#[cfg(feature = "plot")]
 pub mod plot;
 pub mod scenario;
 pub mod sensors;
+pub mod servo;
 pub mod simulate;
+pub mod trace;
+#[cfg(feature = "nalgebra")]
+pub mod vectors;

@@ -1,8 +1,12 @@
 //! Files of a run: `trace.csv`, `metrics.json`, and the figures (as Figures 2–7 of the paper:
 //! per fault the true size and its estimates over time; plus one overview).
 
+use crate::observer::Variant;
+#[cfg(feature = "plot")]
 use crate::plot::{chart, overview, Dash, Panel, PlotError, Series};
-use crate::simulate::{Outcome, Trace};
+use crate::simulate::Outcome;
+use crate::trace::Trace;
+use lda_synth::Model;
 use std::io::Write;
 use std::path::Path;
 
@@ -18,6 +22,7 @@ pub enum OutputError {
         source: std::io::Error,
     },
     /// A figure could not be drawn.
+    #[cfg(feature = "plot")]
     #[error(transparent)]
     Plot(#[from] PlotError),
     /// JSON could not be written.
@@ -32,14 +37,19 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> OutputError + '_ {
     }
 }
 
-/// Write `trace.csv`, `metrics.json` and the figures into `dir` (created if needed).
-pub fn write(outcome: &Outcome, dir: &Path, units: &[(String, String)]) -> Result<(), OutputError> {
+/// Write `trace.csv`, `metrics.json` and (with the `plot` feature) the figures of a run of
+/// `model` into `dir` (created if needed).
+pub fn write(outcome: &Outcome, dir: &Path, model: &Model) -> Result<(), OutputError> {
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     write_csv(&outcome.trace, &dir.join("trace.csv"))?;
     let path = dir.join("metrics.json");
     let text = serde_json::to_string_pretty(&outcome.metrics)?;
     std::fs::write(&path, text + "\n").map_err(io(&path))?;
-    figures(outcome, dir, units)
+    #[cfg(feature = "plot")]
+    figures(outcome, dir, model)?;
+    #[cfg(not(feature = "plot"))]
+    let _ = model;
+    Ok(())
 }
 
 /// One row per sample: t, states, measured outputs, u, true sizes, then per observer run
@@ -50,7 +60,7 @@ pub fn write_csv(tr: &Trace, path: &Path) -> Result<(), OutputError> {
     let mut head: Vec<String> = vec!["t".into()];
     head.extend(tr.states.iter().cloned());
     head.extend(tr.outputs.iter().map(|o| format!("y_{o}")));
-    head.push("u".into());
+    head.extend(tr.inputs.iter().cloned());
     head.extend(tr.faults.iter().map(|f| format!("true_{f}")));
     for o in &tr.observers {
         for what in ["size", "d", "r", "excited"] {
@@ -62,7 +72,7 @@ pub fn write_csv(tr: &Trace, path: &Path) -> Result<(), OutputError> {
         let mut row: Vec<String> = vec![format!("{}", tr.t[k])];
         row.extend(tr.x[k].iter().map(|v| format!("{v:e}")));
         row.extend(tr.y[k].iter().map(|v| format!("{v:e}")));
-        row.push(format!("{:e}", tr.u[k]));
+        row.extend(tr.u[k].iter().map(|v| format!("{v:e}")));
         row.extend(tr.truth.iter().map(|s| format!("{:e}", s[k])));
         for o in &tr.observers {
             row.push(format!("{:e}", o.size[k]));
@@ -76,7 +86,8 @@ pub fn write_csv(tr: &Trace, path: &Path) -> Result<(), OutputError> {
 }
 
 /// The panel of one fault: each chosen variant's estimate, then the true size on top.
-fn fault_panel<'a>(tr: &'a Trace, j: usize, unit: &str, variants: &[&str]) -> Panel<'a> {
+#[cfg(feature = "plot")]
+fn fault_panel<'a>(tr: &'a Trace, j: usize, unit: &str, variants: &[Variant]) -> Panel<'a> {
     let fault = &tr.faults[j];
     let mut series = Vec::new();
     for (i, o) in tr
@@ -85,7 +96,7 @@ fn fault_panel<'a>(tr: &'a Trace, j: usize, unit: &str, variants: &[&str]) -> Pa
         .filter(|o| &o.fault == fault)
         .enumerate()
     {
-        if !variants.contains(&o.variant.as_str()) {
+        if !variants.contains(&o.variant) {
             continue;
         }
         series.push(Series {
@@ -93,7 +104,7 @@ fn fault_panel<'a>(tr: &'a Trace, j: usize, unit: &str, variants: &[&str]) -> Pa
             t: &tr.t,
             y: &o.size,
             color: i + 1,
-            dash: if o.variant == "frozen" {
+            dash: if o.variant == Variant::Frozen {
                 Dash::Dashed
             } else {
                 Dash::Solid
@@ -110,7 +121,14 @@ fn fault_panel<'a>(tr: &'a Trace, j: usize, unit: &str, variants: &[&str]) -> Pa
         width: 1,
     });
     Panel {
-        title: format!("fault {fault}: {}", variants.join(" and ")),
+        title: format!(
+            "fault {fault}: {}",
+            variants
+                .iter()
+                .map(|v| v.name())
+                .collect::<Vec<_>>()
+                .join(" and ")
+        ),
         x_label: "time t, s".into(),
         y_label: format!("size of {fault}, {unit}"),
         series,
@@ -120,11 +138,12 @@ fn fault_panel<'a>(tr: &'a Trace, j: usize, unit: &str, variants: &[&str]) -> Pa
 
 /// Whether the frozen estimate of fault j stays within 5 times the fault's size, so that it
 /// can share the axes with the true size without flattening it.
+#[cfg(feature = "plot")]
 fn frozen_on_scale(tr: &Trace, j: usize) -> bool {
     let size = tr.truth[j].iter().fold(0.0f64, |a, v| a.max(v.abs()));
     tr.observers
         .iter()
-        .filter(|o| o.fault == tr.faults[j] && o.variant == "frozen")
+        .filter(|o| o.fault == tr.faults[j] && o.variant == Variant::Frozen)
         .all(|o| {
             o.size
                 .iter()
@@ -132,25 +151,27 @@ fn frozen_on_scale(tr: &Trace, j: usize) -> bool {
         })
 }
 
-fn figures(outcome: &Outcome, dir: &Path, units: &[(String, String)]) -> Result<(), OutputError> {
+#[cfg(feature = "plot")]
+fn figures(outcome: &Outcome, dir: &Path, model: &Model) -> Result<(), OutputError> {
     let tr = &outcome.trace;
     let unit = |j: usize| {
-        units
+        model
+            .faults
             .get(j)
-            .map(|(size, unit)| format!("{unit} ({size})"))
+            .map(|f| format!("{} ({})", f.unit, f.size))
             .unwrap_or_default()
     };
     let mut panels = Vec::new();
-    let has_frozen = tr.observers.iter().any(|o| o.variant == "frozen");
+    let has_frozen = tr.observers.iter().any(|o| o.variant == Variant::Frozen);
     for j in 0..tr.faults.len() {
         let stem = dir.join(format!("fault_{}", tr.faults[j]));
         if has_frozen && !frozen_on_scale(tr, j) {
-            chart(&stem, &fault_panel(tr, j, &unit(j), &["exact"]))?;
+            chart(&stem, &fault_panel(tr, j, &unit(j), &[Variant::Exact]))?;
             let frozen = dir.join(format!("fault_{}_frozen", tr.faults[j]));
-            chart(&frozen, &fault_panel(tr, j, &unit(j), &["frozen"]))?;
-            panels.push(fault_panel(tr, j, &unit(j), &["exact"]));
+            chart(&frozen, &fault_panel(tr, j, &unit(j), &[Variant::Frozen]))?;
+            panels.push(fault_panel(tr, j, &unit(j), &[Variant::Exact]));
         } else {
-            let panel = fault_panel(tr, j, &unit(j), &["exact", "frozen"]);
+            let panel = fault_panel(tr, j, &unit(j), &[Variant::Exact, Variant::Frozen]);
             chart(&stem, &panel)?;
             panels.push(panel);
         }

@@ -5,8 +5,9 @@
 //! expression language with `t` (seconds) as the only free name; paths are relative to the
 //! scenario file. Errors name the file and the JSON path.
 
-use crate::controller::ServoGains;
+use crate::controller::ControllerSpec;
 use crate::observer::Variant;
+use crate::servo::ServoGains;
 use indexmap::IndexMap;
 use lda_synth::error::{read_json, InputError, InputErrorKind as K};
 use lda_synth::expr::Expr;
@@ -110,8 +111,8 @@ pub struct Scenario {
     pub initial_state: IndexMap<String, f64>,
     /// Every signal as an expression of t.
     pub signals: Vec<(String, Expr)>,
-    /// The servo controller.
-    pub controller: ServoGains,
+    /// The controller.
+    pub controller: ControllerSpec,
     /// Fault schedule.
     pub faults: Vec<FaultSchedule>,
     /// Sensor imperfections per output.
@@ -209,7 +210,7 @@ impl Scenario {
             observer_substeps: raw.observer_substeps.unwrap_or(1).max(1),
             initial_state: raw.initial_state,
             signals,
-            controller: raw.controller,
+            controller: ControllerSpec::Servo(raw.controller),
             faults,
             sensors: raw.sensors,
             variants: raw

@@ -5,14 +5,16 @@
 //! plant integrates to $t_{k+1}$ by RK4 with the scenario's plant step (rounded so that a
 //! whole number of steps fills the sample interval).
 
-use crate::bank::ObserverBank;
-use crate::controller::{ControllerError, Servo};
+use crate::bank::VariantBank;
+use crate::controller::{ControllerError, PlantSummary};
 use crate::metrics::{fault_metrics, FaultMetrics, FaultTrace, MetricOptions, Window};
-use crate::observer::{Estimate, ObserverError, RuntimeObserver, Sample, Variant};
+use crate::observer::{ObserverError, RuntimeBank};
 use crate::plant::{FaultInjection, Plant, PlantError};
 use crate::scenario::Scenario;
 use crate::sensors::Sensors;
+use crate::trace::{ObserverTrace, Trace};
 use indexmap::IndexMap;
+use lda_kernel::{Estimate, ShapeError};
 use lda_synth::design::Design;
 use lda_synth::Model;
 use serde::Serialize;
@@ -40,6 +42,14 @@ pub enum RunError {
         /// Cause.
         source: ControllerError,
     },
+    /// An observer bank does not fit the model's samples.
+    #[error("{file}: observer bank: {source}")]
+    Bank {
+        /// Scenario file.
+        file: String,
+        /// Cause.
+        source: ShapeError,
+    },
     /// A name in the scenario is not in the model.
     #[error("{file}: {path}: {message}")]
     Name {
@@ -50,61 +60,6 @@ pub enum RunError {
         /// What is wrong.
         message: String,
     },
-}
-
-/// The estimates of one observer over a run.
-#[derive(Debug, Clone, Default)]
-pub struct ObserverTrace {
-    /// Fault name.
-    pub fault: String,
-    /// Variant.
-    pub variant: String,
-    /// Physical size estimate.
-    pub size: Vec<f64>,
-    /// Additive estimate d̂.
-    pub additive: Vec<f64>,
-    /// Residual.
-    pub residual: Vec<f64>,
-    /// Excited flag.
-    pub excited: Vec<bool>,
-}
-
-/// Everything recorded at the samples.
-#[derive(Debug, Clone, Default)]
-pub struct Trace {
-    /// Sample times.
-    pub t: Vec<f64>,
-    /// State names.
-    pub states: Vec<String>,
-    /// States, one row per sample.
-    pub x: Vec<Vec<f64>>,
-    /// Output names.
-    pub outputs: Vec<String>,
-    /// Measured outputs, one row per sample.
-    pub y: Vec<Vec<f64>>,
-    /// Controller output u.
-    pub u: Vec<f64>,
-    /// Fault names (model order).
-    pub faults: Vec<String>,
-    /// True physical size of each fault, one row per fault.
-    pub truth: Vec<Vec<f64>>,
-    /// One trace per observer run.
-    pub observers: Vec<ObserverTrace>,
-}
-
-/// Peak values of the plant, for plausibility.
-#[derive(Debug, Clone, Serialize)]
-pub struct PlantSummary {
-    /// max |I| (A).
-    pub peak_current: f64,
-    /// max |k_u·u| (V), the amplifier output.
-    pub peak_voltage: f64,
-    /// max |u| (V), the amplifier input.
-    pub peak_u: f64,
-    /// RMS of q₂_ref − a_g after the first second (rad).
-    pub tracking_rms: f64,
-    /// max |q₂_ref − a_g| after the first second (rad).
-    pub tracking_max: f64,
 }
 
 /// `metrics.json`.
@@ -161,37 +116,44 @@ pub fn run(
     run_with(scenario, model, &mut banks, progress)
 }
 
-/// The generic runtime observers of `design` for the scenario's variants, one bank each.
-pub fn runtime_banks(
-    scenario: &Scenario,
-    design: &Design,
-) -> Result<Vec<Box<dyn ObserverBank>>, RunError> {
-    Ok(build_observers(scenario, design)?
-        .into_iter()
-        .map(|o| Box::new(o) as Box<dyn ObserverBank>)
-        .collect())
+/// The generic runtime observers of `design`, one bank per variant of the scenario.
+pub fn runtime_banks(scenario: &Scenario, design: &Design) -> Result<Vec<VariantBank>, RunError> {
+    scenario
+        .variants
+        .iter()
+        .map(|&v| {
+            let bank = RuntimeBank::new(design, v, scenario.observer_substeps)?;
+            Ok(VariantBank::new(v, bank))
+        })
+        .collect()
 }
 
 /// Run `scenario` on `model` with the observer `banks` (none: plant and controller only).
 pub fn run_with(
     scenario: &Scenario,
     model: &Model,
-    banks: &mut [Box<dyn ObserverBank>],
+    banks: &mut [VariantBank],
     progress: &mut dyn FnMut(f64),
 ) -> Result<Outcome, RunError> {
     let started = Instant::now();
     let file = scenario.file.clone();
     let plant = build_plant(scenario, model)?;
-    let mut servo =
-        Servo::new(model, &scenario.controller).map_err(|source| RunError::Controller {
-            file: file.clone(),
-            source,
-        })?;
+    let mut controller =
+        scenario
+            .controller
+            .build(model)
+            .map_err(|source| RunError::Controller {
+                file: file.clone(),
+                source,
+            })?;
     let mut sensors = build_sensors(scenario, model)?;
-    let labels: Vec<Vec<(String, Variant)>> = banks.iter().map(|b| b.labels()).collect();
-    let mut estimates: Vec<Vec<Estimate>> = labels
+    let bank_error = |source| RunError::Bank {
+        file: file.clone(),
+        source,
+    };
+    let mut estimates: Vec<Vec<Estimate<f64>>> = banks
         .iter()
-        .map(|l| vec![Estimate::default(); l.len()])
+        .map(|b| vec![Estimate::default(); b.bank.shape().observers])
         .collect();
     let mut observer_time = std::time::Duration::ZERO;
     let dt = 1.0 / scenario.sample_rate;
@@ -199,50 +161,45 @@ pub fn run_with(
     let h = dt / sub as f64;
     let samples = (scenario.duration * scenario.sample_rate).round() as usize;
     let mut x = initial_state(scenario, model)?;
-    let (p, nf) = (model.p(), model.faults.len());
+    let (p, m, nf) = (model.p(), model.inputs.len(), model.faults.len());
     let mut trace = Trace {
         states: model.states.iter().map(|s| s.name.clone()).collect(),
         outputs: model.outputs.clone(),
+        inputs: model.inputs.iter().map(|s| s.name.clone()).collect(),
         faults: model.faults.iter().map(|f| f.name.clone()).collect(),
         truth: vec![Vec::with_capacity(samples + 1); nf],
-        observers: labels
+        observers: banks
             .iter()
-            .flatten()
-            .map(|(fault, v)| ObserverTrace {
-                fault: fault.clone(),
-                variant: variant_name(*v).into(),
-                ..Default::default()
+            .flat_map(|b| {
+                (0..b.bank.shape().observers)
+                    .map(|i| ObserverTrace::new(b.bank.fault(i).unwrap_or(""), b.variant))
             })
             .collect(),
         ..Default::default()
     };
     let (mut y, mut rho, mut sizes) = (vec![0.0; p], vec![0.0; model.signals.len()], vec![0.0; nf]);
+    let mut u = vec![0.0; m];
     for k in 0..=samples {
         let t = k as f64 * dt;
         plant.outputs(&x, &mut y);
         sensors.measure(&mut y);
         plant.signals_at(t, &mut rho);
-        let u = servo.control(t, &y, &rho);
-        let sample = Sample {
-            t,
-            y: y.clone(),
-            u: vec![u],
-            signals: rho.clone(),
-        };
-        // Each row holds what the observer has *available* at t_k: after init its initial
-        // state, later the estimate of t_{k-1}, which the interpolation needs y(t_k) for.
+        controller.control(t, &y, &rho, &mut u);
+        // Each row holds what the observer has *available* at t_k: after the start its
+        // initial state, later the estimate of t_{k-3}, which the interpolation needs y(t_k)
+        // for.
         let clock = Instant::now();
         for (b, out) in banks.iter_mut().zip(&mut estimates) {
             if k == 0 {
-                b.init(&sample, &x);
+                b.bank.restart(t, &y, &u, &rho, &x).map_err(bank_error)?;
                 out.fill(Estimate::default());
             } else {
-                b.step(&sample, out);
+                b.bank.step(&y, &u, &rho, dt, out).map_err(bank_error)?;
             }
         }
         observer_time += clock.elapsed();
         for (tr, e) in trace.observers.iter_mut().zip(estimates.iter().flatten()) {
-            record(tr, e);
+            tr.record(e);
         }
         plant.fault_sizes(t, &mut sizes);
         for (row, s) in trace.truth.iter_mut().zip(&sizes) {
@@ -251,21 +208,20 @@ pub fn run_with(
         trace.t.push(t);
         trace.x.push(x.clone());
         trace.y.push(y.clone());
-        trace.u.push(u);
+        trace.u.push(u.clone());
         if k < samples {
             for i in 0..sub {
-                plant.rk4_step(t + i as f64 * h, &mut x, &[u], h);
+                plant.rk4_step(t + i as f64 * h, &mut x, &u, h);
             }
         }
         if k % 1000 == 0 {
             progress(k as f64 / samples.max(1) as f64);
         }
     }
-    let summary = plant_summary(scenario, model, &trace);
     let metrics = ScenarioMetrics {
         scenario: scenario.name.clone(),
         variants: metrics_of(scenario, &trace),
-        plant: summary,
+        plant: controller.summary(&trace),
         run_time_s: started.elapsed().as_secs_f64(),
         observer_time_s: observer_time.as_secs_f64(),
         plant_step: h,
@@ -273,22 +229,6 @@ pub fn run_with(
     };
     progress(1.0);
     Ok(Outcome { trace, metrics })
-}
-
-/// Append one estimate.
-fn record(tr: &mut ObserverTrace, e: &Estimate) {
-    tr.size.push(e.size);
-    tr.additive.push(e.additive);
-    tr.residual.push(e.residual);
-    tr.excited.push(e.excited);
-}
-
-/// The name of a variant in files.
-pub fn variant_name(v: Variant) -> &'static str {
-    match v {
-        Variant::Exact => "exact",
-        Variant::Frozen => "frozen",
-    }
 }
 
 fn name_error(s: &Scenario, path: String, message: String) -> RunError {
@@ -344,16 +284,6 @@ fn build_sensors(s: &Scenario, model: &Model) -> Result<Sensors, RunError> {
     Ok(Sensors::new(each, 1))
 }
 
-fn build_observers(s: &Scenario, design: &Design) -> Result<Vec<RuntimeObserver>, RunError> {
-    let mut out = Vec::new();
-    for &v in &s.variants {
-        for i in 0..design.observers.len() {
-            out.push(RuntimeObserver::new(design, i, v, s.observer_substeps)?);
-        }
-    }
-    Ok(out)
-}
-
 fn initial_state(s: &Scenario, model: &Model) -> Result<Vec<f64>, RunError> {
     let mut x: Vec<f64> = model.states.iter().map(|v| v.value).collect();
     for (name, v) in &s.initial_state {
@@ -369,39 +299,6 @@ fn initial_state(s: &Scenario, model: &Model) -> Result<Vec<f64>, RunError> {
     Ok(x)
 }
 
-fn plant_summary(s: &Scenario, model: &Model, tr: &Trace) -> PlantSummary {
-    let idx = |n: &str| model.states.iter().position(|st| st.name == n);
-    let k_u = model
-        .parameters
-        .iter()
-        .find(|q| q.name == "k_u")
-        .map_or(1.0, |q| q.value);
-    let peak =
-        |f: &dyn Fn(usize) -> f64| (0..tr.t.len()).map(f).fold(0.0f64, |a, v| a.max(v.abs()));
-    let current = idx("I").map_or(f64::NAN, |i| peak(&|k| tr.x[k][i]));
-    let peak_u = peak(&|k| tr.u[k]);
-    let reference = lda_synth::expr::Expr::parse(&s.controller.reference).ok();
-    let errs: Vec<f64> = match (reference, idx("a_g")) {
-        (Some(r), Some(i)) => (0..tr.t.len())
-            .filter(|&k| tr.t[k] >= 1.0)
-            .map(|k| {
-                r.eval(&|n| (n == "t").then_some(tr.t[k]))
-                    .unwrap_or(f64::NAN)
-                    - tr.x[k][i]
-            })
-            .collect(),
-        _ => Vec::new(),
-    };
-    let rms = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len().max(1) as f64).sqrt();
-    PlantSummary {
-        peak_current: current,
-        peak_voltage: peak_u * k_u,
-        peak_u,
-        tracking_rms: rms,
-        tracking_max: errs.iter().fold(0.0f64, |a, e| a.max(e.abs())),
-    }
-}
-
 fn metrics_of(s: &Scenario, tr: &Trace) -> IndexMap<String, IndexMap<String, FaultMetrics>> {
     let windows = |name: &str| -> Vec<Window> {
         s.faults
@@ -415,9 +312,8 @@ fn metrics_of(s: &Scenario, tr: &Trace) -> IndexMap<String, IndexMap<String, Fau
     };
     let mut out = IndexMap::new();
     for &v in &s.variants {
-        let vname = variant_name(v);
-        let runs: Vec<&ObserverTrace> =
-            tr.observers.iter().filter(|o| o.variant == vname).collect();
+        let vname = v.name();
+        let runs: Vec<&ObserverTrace> = tr.observers.iter().filter(|o| o.variant == v).collect();
         let traces: Vec<FaultTrace> = runs
             .iter()
             .filter_map(|o| {

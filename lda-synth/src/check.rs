@@ -11,11 +11,11 @@
 use crate::error::{read_json, InputError, InputErrorKind as K};
 use crate::expr::{name_column, Expr};
 use crate::model::{Model, RawEntry};
-use crate::report::bstar;
-use crate::symbolic::closed::{closed_forms, ClosedForm};
+use crate::nullspace::rows;
+use crate::symbolic::closed::{ClosedForm, ClosedForms};
 use crate::symbolic::ratfun::RatFun;
 use crate::symbolic::SymSystem;
-use crate::synth::{eq8_residuals, synthesize_all, Observer};
+use crate::synth::{bstar, eq8_residuals, synthesize_all, Observer, Tolerances};
 use faer::Mat;
 use indexmap::IndexMap;
 use serde::{Deserialize, Serialize};
@@ -512,7 +512,6 @@ fn to_mat(rows: &[Vec<f64>]) -> Mat<f64> {
 }
 
 fn derived_values(model: &Model, o: &Observer, values: &IndexMap<String, f64>) -> Values {
-    let rows = crate::report::rows;
     let b: Vec<Vec<f64>> = bstar(model, &o.phi)
         .iter()
         .map(|e| vec![eval(e, values)])
@@ -592,7 +591,7 @@ pub fn run(model: &Model, reference: &Reference) -> Result<CheckOutcome, InputEr
         .collect();
     for &t in &reference.times {
         let ev = point_at(model, reference, t)?;
-        let derived = synthesize_all(model, &ev);
+        let derived = synthesize_all(model, &ev, &Tolerances::default());
         for (oi, ro) in reference.observers.iter().enumerate() {
             let printed = reference_values(reference, ro, &ev.values, t)?;
             let (corrected, erratum_printed) = apply_errata(reference, ro, &printed, &ev.values);
@@ -822,19 +821,15 @@ struct Comparison {
 
 impl Symbolic {
     fn new(model: &Model) -> Self {
-        let Some(mut sys) = SymSystem::of(model) else {
-            return Symbolic {
+        match ClosedForms::of(model, &Tolerances::default()) {
+            Some(c) => Symbolic {
+                sys: Some(c.sys),
+                forms: c.forms.into_iter().map(Result::ok).collect(),
+            },
+            None => Symbolic {
                 sys: None,
                 forms: Vec::new(),
-            };
-        };
-        let forms = closed_forms(model, &mut sys)
-            .into_iter()
-            .map(Result::ok)
-            .collect();
-        Symbolic {
-            sys: Some(sys),
-            forms,
+            },
         }
     }
 

@@ -22,10 +22,14 @@ use crate::symbolic::closed::ClosedForm;
 use crate::symbolic::ratfun::RatFun;
 use crate::symbolic::solve::{solve, SolveError};
 use crate::symbolic::SymSystem;
+use serde::Serialize;
 
 /// Why the correction term could not be derived.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CorrectionError {
+    /// The observer has no closed form, so neither has Φ̇.
+    #[error("no closed form")]
+    NoClosedForm,
     /// Φ depends on a signal whose time derivative the model does not declare.
     #[error("Φ depends on the signal `{0}`, whose derivative is not declared (`\"derivative\"` in $.signals.{0})")]
     MissingRate(String),
@@ -63,6 +67,99 @@ impl Correction {
     /// Whether Φ is constant along trajectories (no correction needed).
     pub fn is_zero(&self) -> bool {
         self.phi_dot.iter().flatten().all(RatFun::is_zero)
+    }
+}
+
+/// Whether an observer carries the Φ̇x correction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CorrectionStatus {
+    /// Φ moves and $P_x x^* + P_y y$ is computable: the observer is exact along trajectories.
+    Exact,
+    /// Φ is constant: nothing to correct.
+    NoneNeeded,
+    /// Φ moves and the term is not computable: exact only for frozen coefficients.
+    Unavailable,
+}
+
+impl CorrectionStatus {
+    /// The name in the design JSON: `exact`, `none_needed`, `unavailable`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            CorrectionStatus::Exact => "exact",
+            CorrectionStatus::NoneNeeded => "none_needed",
+            CorrectionStatus::Unavailable => "unavailable",
+        }
+    }
+}
+
+/// The Φ̇x correction of one observer as expressions: $P_x x^* + P_y y$.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CorrectionDesign {
+    /// Exact, not needed, or unavailable.
+    pub status: CorrectionStatus,
+    /// Why unavailable.
+    #[serde(serialize_with = "crate::wire::display_opt")]
+    pub reason: Option<CorrectionError>,
+    /// Φ̇ (k × n); empty where unavailable.
+    pub phi_dot: Vec<Vec<Expr>>,
+    /// P_x (k × k); empty where unavailable.
+    pub px: Vec<Vec<Expr>>,
+    /// P_y (k × p); empty where unavailable.
+    pub py: Vec<Vec<Expr>>,
+}
+
+impl CorrectionDesign {
+    /// The design of a derived correction, or of the reason there is none.
+    pub fn new(c: &Result<Correction, CorrectionError>, sys: &SymSystem) -> CorrectionDesign {
+        let Ok(c) = c else {
+            return CorrectionDesign::unavailable(c.as_ref().err().cloned());
+        };
+        let show = |rows: &[Vec<RatFun>]| -> Vec<Vec<Expr>> {
+            rows.iter()
+                .map(|r| r.iter().map(|x| sys.atoms.expr(x)).collect())
+                .collect()
+        };
+        CorrectionDesign {
+            status: if c.is_zero() {
+                CorrectionStatus::NoneNeeded
+            } else {
+                CorrectionStatus::Exact
+            },
+            reason: None,
+            phi_dot: show(&c.phi_dot),
+            px: show(&c.px),
+            py: show(&c.py),
+        }
+    }
+
+    /// No correction, for `reason`.
+    pub fn unavailable(reason: Option<CorrectionError>) -> CorrectionDesign {
+        CorrectionDesign {
+            status: CorrectionStatus::Unavailable,
+            reason,
+            phi_dot: Vec::new(),
+            px: Vec::new(),
+            py: Vec::new(),
+        }
+    }
+
+    /// $P_x$ and $P_y$ of an observer of order `k` with `p` outputs, if `apply` and the
+    /// correction exists; zeros otherwise (the paper's frozen observer).
+    pub fn terms(&self, apply: bool, k: usize, p: usize) -> (Vec<Vec<Expr>>, Vec<Vec<Expr>>) {
+        if apply && !self.px.is_empty() {
+            (self.px.clone(), self.py.clone())
+        } else {
+            (
+                vec![vec![Expr::Num(0.0); k]; k],
+                vec![vec![Expr::Num(0.0); p]; k],
+            )
+        }
+    }
+
+    /// Whether P_x feeds x* into the rows `..rows` (the closed-loop rows 1…v).
+    pub fn couples(&self, rows: usize) -> bool {
+        self.px.iter().take(rows).flatten().any(|e| !e.is_zero())
     }
 }
 

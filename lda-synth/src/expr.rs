@@ -29,6 +29,7 @@
 //! parentheses; re-parsing the output gives an expression that evaluates to
 //! bit-identical results.
 
+use lda_kernel::math;
 use std::collections::BTreeSet;
 use std::fmt;
 
@@ -70,7 +71,7 @@ impl BinOp {
             BinOp::Sub => a - b,
             BinOp::Mul => a * b,
             BinOp::Div => a / b,
-            BinOp::Pow => crate::kernel::powr(a, b),
+            BinOp::Pow => math::powr(a, b),
         }
     }
 
@@ -178,17 +179,17 @@ impl Func {
     pub fn apply(self, args: &[f64]) -> f64 {
         let x = args.first().copied().unwrap_or(f64::NAN);
         match self {
-            Func::Sin => libm::sin(x),
-            Func::Cos => libm::cos(x),
-            Func::Tan => libm::tan(x),
-            Func::Exp => libm::exp(x),
-            Func::Ln => libm::log(x),
-            Func::Sqrt => libm::sqrt(x),
+            Func::Sin => math::sin(x),
+            Func::Cos => math::cos(x),
+            Func::Tan => math::tan(x),
+            Func::Exp => math::exp(x),
+            Func::Ln => math::ln(x),
+            Func::Sqrt => math::sqrt(x),
             Func::Abs => x.abs(),
-            Func::Sign => crate::kernel::sign(x),
+            Func::Sign => math::sign(x),
             Func::Min => extremum(args, f64::min),
             Func::Max => extremum(args, f64::max),
-            Func::Sat => crate::kernel::sat(x, args.get(1).copied().unwrap_or(1.0)),
+            Func::Sat => math::sat(x, args.get(1).copied().unwrap_or(1.0)),
         }
     }
 
@@ -338,6 +339,40 @@ impl Expr {
             Expr::Call(func, args) => {
                 Expr::Call(*func, args.iter().map(|a| a.substitute(map)).collect())
             }
+        }
+    }
+
+    /// The integer `k` if this is the literal exponent of a power that closed forms expand
+    /// as a product: an integer with |k| ≤ 64, possibly negated (`x^2`, `H^-1`).
+    #[must_use]
+    pub fn small_integer(&self) -> Option<i32> {
+        let v = match self {
+            Expr::Num(x) => *x,
+            Expr::Neg(a) => match a.as_ref() {
+                Expr::Num(x) => -x,
+                _ => return None,
+            },
+            _ => return None,
+        };
+        (v.fract() == 0.0 && v.abs() <= 64.0).then_some(v as i32)
+    }
+
+    /// The degree of this expression as a rational function of its names and opaque
+    /// subterms (function calls, powers that are not [`Expr::small_integer`]): the sum of
+    /// numerator and denominator degrees, saturating. Closed forms bound it
+    /// ([`MAX_DEGREE`]).
+    #[must_use]
+    pub fn degree(&self) -> u64 {
+        match self {
+            Expr::Num(_) => 0,
+            Expr::Name(_) | Expr::Call(..) => 1,
+            Expr::Neg(a) => a.degree(),
+            Expr::Bin(BinOp::Add | BinOp::Sub, a, b) => a.degree().max(b.degree()),
+            Expr::Bin(BinOp::Mul | BinOp::Div, a, b) => a.degree().saturating_add(b.degree()),
+            Expr::Bin(BinOp::Pow, a, b) => match b.small_integer() {
+                Some(k) => a.degree().saturating_mul(u64::from(k.unsigned_abs())),
+                None => 1,
+            },
         }
     }
 
@@ -773,6 +808,32 @@ impl Parser {
         let depth = tree_depth(col, depth + 1)?;
         Ok((Expr::Call(func, args), depth))
     }
+}
+
+/// The largest [`Expr::degree`] a model expression may have: closed forms multiply entries,
+/// and polynomials of unbounded degree would exhaust time and memory.
+pub const MAX_DEGREE: u64 = 1024;
+
+impl serde::Serialize for Expr {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Expr {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Expr, D::Error> {
+        let text = String::deserialize(d)?;
+        Expr::parse(&text).map_err(serde::de::Error::custom)
+    }
+}
+
+/// Σ coefficient · term over the nonzero coefficients (0 when there are none): unit
+/// coefficients are left out and negative ones subtracted.
+pub fn linear_combination(terms: impl IntoIterator<Item = (f64, Expr)>) -> Expr {
+    signed_sum(terms.into_iter().filter(|(c, _)| *c != 0.0).map(|(c, e)| {
+        let mag = c.abs();
+        (c < 0.0, (mag != 1.0).then_some(Expr::Num(mag)), e)
+    }))
 }
 
 /// Σ ± cᵢ·eᵢ as one expression: each item is (negative, coefficient or `None` for 1, term);

@@ -213,18 +213,17 @@ fn zero_gain_message(scheme: Scheme) -> &'static str {
     }
 }
 
-/// The scheme the paper uses for an observer of the given order.
-///
-/// # Parameters
-/// - `order`: observer order $k$.
+/// The scheme of the paper for an observer of order `order` given `count` poles or gains.
 ///
 /// # Returns
-/// [`Scheme::Proportional`] for $k = 1$, [`Scheme::Integral`] otherwise.
+/// [`Scheme::Proportional`] for a first-order observer given one pole or gain (eq. 24),
+/// [`Scheme::Integral`] otherwise (eq. 19–22; a first-order observer given two poles places
+/// the integral scheme with v = 1).
 ///
 /// # References
 /// Section 4, the remark after eq. 14 and eq. 24.
-pub fn default_scheme(order: usize) -> Scheme {
-    if order == 1 {
+pub fn scheme_for(order: usize, count: usize) -> Scheme {
+    if order == 1 && count == 1 {
         Scheme::Proportional
     } else {
         Scheme::Integral
@@ -315,15 +314,17 @@ pub fn poles(g: &Gains) -> Result<Vec<Complex64>, FeedbackError> {
     Ok(roots)
 }
 
-/// Coefficients of the closed-loop characteristic polynomial, highest degree first.
+/// Coefficients of the closed-loop characteristic polynomial P(s), highest degree first,
+/// normalised to the constant term 1 (the reverse of [`lda_kernel::law::closed_loop_polynomial`],
+/// which the observers' regressor filter uses).
 ///
 /// Integral: $[T_0, T_1, \dots, T_v, 1]$ for $T_0 s^{v+1} + \dots + T_v s + 1$ (eq. 20).
-/// Proportional: the monic $[1, T]$ for $s + T$ (eq. 24). The gains are not validated.
+/// Proportional: $[1/T, 1]$ for $1 + s/T$ (eq. 24). The gains are not validated.
 pub fn characteristic(g: &Gains) -> Vec<f64> {
-    match g.scheme {
-        Scheme::Integral => g.t.iter().copied().chain([1.0]).collect(),
-        Scheme::Proportional => [1.0].into_iter().chain(g.t.iter().copied()).collect(),
-    }
+    let mut c: Vec<f64> =
+        lda_kernel::law::closed_loop_polynomial(g.scheme == Scheme::Integral, &g.t).collect();
+    c.reverse();
+    c
 }
 
 /// The feedback vectors $w = k_p r + k_i z$ realising the gains in an observer.
@@ -414,20 +415,118 @@ pub fn open_loop_rows(order: usize, fb: &Feedback) -> Vec<usize> {
     (first..order).collect()
 }
 
+/// How the feedback of one observer is given: closed-loop poles, or the gains themselves.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FeedbackSpec {
+    /// Closed-loop poles (real or in conjugate pairs).
+    Poles(Vec<Complex64>),
+    /// Gains T₀ … T_v, or the single T of the proportional scheme.
+    Gains(Vec<f64>),
+}
+
+impl FeedbackSpec {
+    /// The number of poles or gains.
+    pub fn len(&self) -> usize {
+        match self {
+            FeedbackSpec::Poles(p) => p.len(),
+            FeedbackSpec::Gains(g) => g.len(),
+        }
+    }
+
+    /// Whether no pole or gain is given.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// The residual feedback of one observer: $w = k_p r + k_i z$, $z = \int r\,dt$, with the
+/// poles and gains it realises.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FeedbackDesign {
+    /// Integral (eq. 22–23) or proportional (eq. 24).
+    pub scheme: Scheme,
+    /// The closed-loop poles, sorted by (re, im).
+    pub poles: Vec<Complex64>,
+    /// The gains T₀ … T_v, or [T].
+    pub gains: Vec<f64>,
+    /// k_p and k_i per observer row, and the row of the integral.
+    pub feedback: Feedback,
+    /// Whether every pole has a negative real part.
+    pub stable: bool,
+}
+
+impl FeedbackDesign {
+    /// The feedback `spec` realises in an observer of order `order` whose fault enters
+    /// chain row `entry_row` (0-based); the scheme follows [`scheme_for`].
+    ///
+    /// # Errors
+    /// Poles or gains that do not fit the observer ([`place`], [`poles`], [`feedback`]).
+    pub fn new(spec: &FeedbackSpec, order: usize, entry_row: usize) -> Result<Self, FeedbackError> {
+        let v = entry_row + 1;
+        let scheme = scheme_for(order, spec.len());
+        let (gains, poles) = match spec {
+            FeedbackSpec::Poles(p) => (place(p, order, v, scheme)?, p.clone()),
+            FeedbackSpec::Gains(t) => {
+                let g = Gains {
+                    scheme,
+                    t: t.clone(),
+                };
+                let p = poles(&g)?;
+                (g, p)
+            }
+        };
+        let fb = feedback(&gains, order, v)?;
+        Ok(FeedbackDesign {
+            scheme,
+            stable: is_stable(&poles),
+            poles,
+            gains: gains.t,
+            feedback: fb,
+        })
+    }
+
+    /// P(s) of the closed loop, constant term first (the regressor filter of the observer).
+    pub fn polynomial(&self) -> Vec<f64> {
+        lda_kernel::law::closed_loop_polynomial(self.scheme == Scheme::Integral, &self.gains)
+            .collect()
+    }
+}
+
+impl Serialize for FeedbackDesign {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let fb = &self.feedback;
+        let rows: Vec<[f64; 2]> = fb.kp.iter().zip(&fb.ki).map(|(a, b)| [*a, *b]).collect();
+        let poles: Vec<[f64; 2]> = self.poles.iter().map(|p| [p.re, p.im]).collect();
+        let mut st = s.serialize_struct("FeedbackDesign", 6)?;
+        st.serialize_field("scheme", &self.scheme)?;
+        st.serialize_field("poles", &poles)?;
+        st.serialize_field("T", &self.gains)?;
+        st.serialize_field("feedback", &rows)?;
+        st.serialize_field("integral_row", &fb.integral_row.map(|r| r + 1))?;
+        st.serialize_field("stable", &self.stable)?;
+        st.end()
+    }
+}
+
 /// Parses comma-separated poles: reals (`-90`, `-9e1`) or complex numbers (`-50+20i`,
 /// `-50 - 20j`, `-3i`, `-i`); whitespace is allowed around items and signs.
 pub fn parse_poles(s: &str) -> Result<Vec<Complex64>, FeedbackError> {
     split_items(s)?
         .into_iter()
         .enumerate()
-        .map(|(i, item)| {
-            parse_complex(item).map_err(|reason| FeedbackError::Parse {
-                position: i + 1,
-                item: item.to_string(),
-                reason,
-            })
-        })
+        .map(|(i, item)| parse_pole(i, item))
         .collect()
+}
+
+/// Parses pole number `index` (0-based) of a list: a real or complex number as in
+/// [`parse_poles`].
+pub fn parse_pole(index: usize, item: &str) -> Result<Complex64, FeedbackError> {
+    parse_complex(item.trim()).map_err(|reason| FeedbackError::Parse {
+        position: index + 1,
+        item: item.trim().to_string(),
+        reason,
+    })
 }
 
 /// Parses comma-separated real gains (`1.372e-6, 3.704e-4, 0.033`).

@@ -1,16 +1,53 @@
 //! # lda-synth
 //!
-//! Model files, an expression language, and the numeric synthesis of diagnostic observers
-//! by the logic-dynamic approach (LDA) of Filaretov, Zuev, Zhirabok and Protsenko (2017).
+//! Model files, an expression language, and the synthesis of diagnostic observers by the
+//! logic-dynamic approach (LDA) of Filaretov, Zuev, Zhirabok and Protsenko (2017): for every
+//! fault of a nonlinear actuator model, the least-order observer
+//! $$\dot x^* = F^* x^* + G^* u + B^*(x^*, y, \rho) + M^* y, \qquad r = N y - x^*_1,$$
+//! with $C^*\Phi = NC$, $\Phi F = F^*\Phi + M^*C$, $G^* = \Phi G$, $B^* = \Phi B$ (eq. 8), found
+//! by rank and null-space computations, and the same matrices as closed forms in the model's
+//! own symbols; then the residual feedback that makes each observer measure the size of its
+//! fault (section 4).
 //!
-//! The high-level entry points are [`Model::from_file`], [`Model::evaluate`] and
-//! [`synth::synthesize_all`]; [`check`] compares derived observers with reference ones.
-//! The lower-level pieces ([`chain`], [`nullspace`]) are public for users who want to
-//! set up their own problems.
+//! Values flow one way:
+//! [`Model`] (a validated file) → [`Analysis`] (evaluated at a point, every fault's
+//! [`Observer`], the closed forms) → [`Design`] (expression trees, feedback, identification
+//! law, Φ̇x correction) → views: [`report`] (JSON), [`check`] (reference observers),
+//! `codegen` (Rust, with the `codegen` feature).
+//!
+//! ```
+//! use lda_synth::prelude::*;
+//!
+//! let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/servo.json");
+//! let model = Model::from_file(path.as_ref())?;
+//! let analysis = Analysis::of(&model)?;
+//! let design = Design::new(&analysis)?;
+//!
+//! // O1 of eq. 9: order 3, the fault in chain row 2 (index 1).
+//! let o1 = design.observer("d1").ok_or("no observer of d1")?;
+//! assert_eq!((o1.order, o1.entry_row), (3, 1));
+//!
+//! // Φ₂₁ as a closed form in the model's symbols, and as a number at the operating point.
+//! assert_eq!(o1.phi[1][0].to_string(), "(k_vg + h)/H");
+//! let numeric = match analysis.observer("d1") {
+//!     Some(Ok(o)) => o.phi[(1, 0)],
+//!     _ => return Err("no numeric observer of d1".into()),
+//! };
+//! let values = &analysis.evaluated.values;
+//! let closed = o1.phi[1][0].eval(&|n| values.get(n).copied())?;
+//! assert!((closed - numeric).abs() <= 1e-12 * numeric.abs());
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! Rows and faults are 0-based in Rust; only printed text and JSON number rows from 1, as the
+//! paper does. The lower-level pieces ([`chain`], [`nullspace`], [`symbolic`]) are public for
+//! users who set up their own problems.
 #![deny(missing_docs)]
 
+pub mod analysis;
 pub mod chain;
 pub mod check;
+#[cfg(feature = "codegen")]
 pub mod codegen;
 pub mod correction;
 pub mod design;
@@ -19,25 +56,26 @@ pub mod error;
 pub mod expr;
 pub mod feedback;
 pub mod identify;
-/// The observer kernel shared with generated code (`codegen/kernel.rs`, here with
-/// `Real = f64`): integer powers, `sign`, `sat`, the ENO interpolation of samples, RK4, the
-/// identification law and the guarded division. One implementation for the expression
-/// evaluator, the generic runtime and the code `lda-macros` emits, so they agree bit for bit.
-pub mod kernel {
-    /// The floating-point type of this instance of the kernel.
-    pub type Real = f64;
-    #[inline]
-    fn m_pow(a: Real, b: Real) -> Real {
-        libm::pow(a, b)
-    }
-    include!("codegen/kernel.rs");
-}
 pub mod model;
 pub mod nullspace;
 pub mod report;
 pub mod symbolic;
 pub mod synth;
+mod wire;
 
+pub use analysis::{Analysis, DesignError, Options};
+pub use design::{Design, ObserverDesign};
 pub use error::{InputError, InputErrorKind, Location};
 pub use model::{Evaluated, Model, Point};
-pub use synth::{synthesize, synthesize_all, NoObserver, Observer, TermStatus};
+pub use synth::{synthesize, synthesize_all, NoObserver, Observer, TermStatus, Tolerances};
+
+/// The types of a typical use: read a model, analyse it, design its observers.
+pub mod prelude {
+    pub use crate::analysis::{Analysis, DesignError, Options};
+    pub use crate::design::{Design, ObserverDesign};
+    pub use crate::expr::Expr;
+    pub use crate::feedback::{FeedbackDesign, FeedbackSpec, Scheme};
+    pub use crate::model::{Model, Point};
+    pub use crate::synth::{NoObserver, Observer, Tolerances};
+    pub use crate::{InputError, InputErrorKind};
+}

@@ -7,7 +7,8 @@
 //! and, inside an expression, the column.
 
 use crate::error::{parse_json, read_json, InputError, InputErrorKind as K};
-use crate::expr::{name_column, Expr};
+use crate::expr::{name_column, Expr, MAX_DEGREE};
+use crate::feedback::FeedbackSpec;
 use faer::Mat;
 use indexmap::IndexMap;
 use std::collections::{BTreeSet, HashMap};
@@ -227,15 +228,6 @@ pub struct Fault {
     pub hold_s: f64,
 }
 
-/// The default feedback design of a fault, as written in the model file.
-#[derive(Debug, Clone, PartialEq)]
-pub enum FeedbackSpec {
-    /// Closed-loop poles (real or complex, `-50+20i`), with the JSON path.
-    Poles(Vec<crate::feedback::Complex64>, String),
-    /// Gains T₀ … T_v (or T for a proportional first-order observer), with the JSON path.
-    Gains(Vec<f64>, String),
-}
-
 /// An unknown input that every observer must be decoupled from.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Disturbance {
@@ -348,6 +340,30 @@ impl Model {
     /// Number of outputs p.
     pub fn p(&self) -> usize {
         self.outputs.len()
+    }
+
+    /// The index of the fault named `name`.
+    pub fn fault_index(&self, name: &str) -> Option<usize> {
+        self.faults.iter().position(|f| f.name == name)
+    }
+
+    /// The fault named `name`.
+    pub fn fault(&self, name: &str) -> Option<&Fault> {
+        self.faults.iter().find(|f| f.name == name)
+    }
+
+    /// The index of the state named `name`.
+    pub fn state_index(&self, name: &str) -> Option<usize> {
+        self.states.iter().position(|s| s.name == name)
+    }
+
+    /// Where the model file gives the feedback of fault `i`: `$.faults[i].poles` or `.gains`.
+    pub fn feedback_place(&self, i: usize) -> String {
+        let key = match self.faults.get(i).and_then(|f| f.feedback.as_ref()) {
+            Some(FeedbackSpec::Gains(_)) => "gains",
+            _ => "poles",
+        };
+        format!("$.faults[{i}].{key}")
     }
 
     /// Every name an expression of this model may use.
@@ -676,6 +692,15 @@ impl Builder {
         let expr = Expr::parse(&src).map_err(|e| {
             InputError::at(&self.file, &path, K::Parse(e.message.clone())).with_column(e.column)
         })?;
+        let degree = expr.degree();
+        if degree > MAX_DEGREE {
+            return Err(self.err(
+                &path,
+                K::Invalid(format!(
+                    "the expression has degree {degree} (integer powers multiply degrees); at most {MAX_DEGREE} is supported"
+                )),
+            ));
+        }
         for name in expr.names() {
             let column = name_column(&src, &name).unwrap_or(1);
             let at = |kind| InputError::at(&self.file, &path, kind).with_column(column);
@@ -1081,16 +1106,27 @@ impl Builder {
                 format!("{path}.gains"),
                 K::Invalid("give `poles` or `gains`, not both".into()),
             )),
+            (Some(p), None) if p.is_empty() => Err(self.err(
+                format!("{path}.poles"),
+                K::Invalid(
+                    crate::feedback::FeedbackError::Parse {
+                        position: 1,
+                        item: String::new(),
+                        reason: "no values given".into(),
+                    }
+                    .to_string(),
+                ),
+            )),
             (Some(p), None) => {
-                let text: Vec<&str> = p.iter().map(|e| e.0.as_str()).collect();
-                let poles = crate::feedback::parse_poles(&text.join(","))
+                let poles = p
+                    .iter()
+                    .enumerate()
+                    .map(|(i, e)| crate::feedback::parse_pole(i, &e.0))
+                    .collect::<Result<_, _>>()
                     .map_err(|e| self.err(format!("{path}.poles"), K::Invalid(e.to_string())))?;
-                Ok(Some(FeedbackSpec::Poles(poles, format!("{path}.poles"))))
+                Ok(Some(FeedbackSpec::Poles(poles)))
             }
-            (None, Some(g)) => Ok(Some(FeedbackSpec::Gains(
-                g.clone(),
-                format!("{path}.gains"),
-            ))),
+            (None, Some(g)) => Ok(Some(FeedbackSpec::Gains(g.clone()))),
             (None, None) => Ok(None),
         }
     }

@@ -172,6 +172,13 @@ pub fn pinv(a: &Mat<f64>, rtol: f64) -> Mat<f64> {
     })
 }
 
+/// The rows of a matrix as vectors.
+pub fn rows(m: &Mat<f64>) -> Vec<Vec<f64>> {
+    (0..m.nrows())
+        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+        .collect()
+}
+
 /// Euclidean norm of a slice.
 pub fn norm(x: &[f64]) -> f64 {
     x.iter().map(|v| v * v).sum::<f64>().sqrt()

@@ -1,22 +1,22 @@
-//! Serialisable reports of a synthesis, for `lda derive --format json` and any program that
-//! reads it. Indices are 1-based here, as in the paper.
+//! The reports of an analysis, for `lda derive` and `lda gains` (as JSON for programs, and
+//! the values the command line lays out as text). Rows are 1-based here, as in the paper.
 
-use crate::expr::{signed_sum, Expr};
-use crate::model::{Evaluated, Model};
-use crate::synth::{NoObserver, Observer, Reconstruction};
-use faer::Mat;
+use crate::analysis::Analysis;
+use crate::design::{Design, Missing, MissingReason};
+use crate::expr::Expr;
+use crate::feedback::{open_loop_rows, FeedbackDesign};
+use crate::model::Model;
+use crate::nullspace::rows;
+use crate::symbolic::closed::{ClosedForm, ClosedFormError};
+use crate::symbolic::ratfun::RatFun;
+use crate::symbolic::Atoms;
+use crate::synth::{NoObserver, Observer, TermStatus};
+use crate::wire::one_based;
 use indexmap::IndexMap;
 use serde::Serialize;
 
 /// A matrix as a list of rows.
 pub type Rows = Vec<Vec<f64>>;
-
-/// Rows of a faer matrix.
-pub fn rows(m: &Mat<f64>) -> Rows {
-    (0..m.nrows())
-        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
-        .collect()
-}
 
 /// The numeric system matrices at the point.
 #[derive(Debug, Clone, Serialize)]
@@ -53,7 +53,7 @@ pub struct TermJson {
     /// The state whose equation it is in.
     pub state: String,
     /// annihilated, admissible or blocking.
-    pub status: &'static str,
+    pub status: TermStatus,
     /// States it depends on.
     pub depends_on: Vec<String>,
     /// States it needs that the observer cannot compute.
@@ -91,86 +91,86 @@ pub struct ChoiceJson {
     pub note: String,
 }
 
-/// One observer, or the reason there is none.
+/// One observer as numbers at the point.
 #[derive(Debug, Clone, Serialize)]
 #[allow(non_snake_case)]
+pub struct NumericJson {
+    /// N.
+    pub N: Vec<f64>,
+    /// Φ.
+    pub Phi: Rows,
+    /// F*.
+    pub Fstar: Rows,
+    /// M*.
+    pub Mstar: Rows,
+    /// G*.
+    pub Gstar: Rows,
+    /// B* = ΦB, one expression per observer row, in the model's symbols.
+    pub Bstar: Vec<Expr>,
+    /// The states B* needs, computed from (x*, y).
+    pub reconstruction: Vec<ReconstructionJson>,
+    /// First chain row (1-based) where the fault enters: v of section 4.
+    #[serde(serialize_with = "one_based")]
+    pub entry_row: usize,
+    /// f_v.
+    pub fv: f64,
+    /// ΦE of the own fault.
+    pub fault_image: Vec<f64>,
+    /// eq. 8 residuals.
+    pub eq8_residual: Eq8Json,
+    /// Every nonlinear row of B.
+    pub nonlinear: Vec<TermJson>,
+    /// How the solution was chosen.
+    pub choice: ChoiceJson,
+}
+
+/// One observer, or the reason there is none.
+#[derive(Debug, Clone, Serialize)]
 pub struct ObserverJson {
     /// Fault name.
     pub fault: String,
     /// Order k, `null` where none exists up to order n.
     pub order: Option<usize>,
     /// Why there is no observer (one entry per order tried).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub reason: Option<String>,
-    /// N.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub N: Option<Vec<f64>>,
-    /// Φ.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub Phi: Option<Rows>,
-    /// F*.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub Fstar: Option<Rows>,
-    /// M*.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub Mstar: Option<Rows>,
-    /// G*.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub Gstar: Option<Rows>,
-    /// B* = ΦB, one expression per observer row, in the model's symbols.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub Bstar: Option<Vec<String>>,
-    /// The states B* needs, computed from (x*, y).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub reconstruction: Option<Vec<ReconstructionJson>>,
-    /// First chain row (1-based) where the fault enters: v of section 4.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub entry_row: Option<usize>,
-    /// f_v.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub fv: Option<f64>,
-    /// ΦE of the own fault.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub fault_image: Option<Vec<f64>>,
-    /// eq. 8 residuals.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub eq8_residual: Option<Eq8Json>,
-    /// Every nonlinear row of B.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub nonlinear: Option<Vec<TermJson>>,
-    /// How the solution was chosen.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub choice: Option<ChoiceJson>,
+    #[serde(skip_serializing_if = "Option::is_none", serialize_with = "reason")]
+    pub reason: Option<NoObserver>,
+    /// The matrices at the point.
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub numeric: Option<NumericJson>,
     /// Closed forms (with `--symbolic`).
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
     pub symbolic: Option<SymbolicJson>,
 }
 
-/// The closed forms of one observer, as strings of the expression language.
+fn reason<S: serde::Serializer>(r: &Option<NoObserver>, s: S) -> Result<S::Ok, S::Error> {
+    crate::wire::display_opt(r, s)
+}
+
+/// The closed forms of one observer.
 #[derive(Debug, Clone, Serialize, Default)]
 #[allow(non_snake_case)]
 pub struct SymbolicJson {
     /// N.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub N_sym: Option<Vec<String>>,
+    pub N_sym: Option<Vec<Expr>>,
     /// Φ.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub Phi_sym: Option<Vec<Vec<String>>>,
+    pub Phi_sym: Option<Vec<Vec<Expr>>>,
     /// F*.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub Fstar_sym: Option<Vec<Vec<String>>>,
+    pub Fstar_sym: Option<Vec<Vec<Expr>>>,
     /// M*.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub Mstar_sym: Option<Vec<Vec<String>>>,
+    pub Mstar_sym: Option<Vec<Vec<Expr>>>,
     /// G*.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub Gstar_sym: Option<Vec<Vec<String>>>,
+    pub Gstar_sym: Option<Vec<Vec<Expr>>>,
     /// B* as a function of (x*, y, ρ): `xs_i` = x*_i, output names = measurements.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub Bstar_sym: Option<Vec<String>>,
+    pub Bstar_sym: Option<Vec<Expr>>,
     /// B* = ΦB in the states.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub Bstar_x_sym: Option<Vec<String>>,
+    pub Bstar_x_sym: Option<Vec<Expr>>,
     /// `state = expression of (x*, y)` for each state B* needs that is not measured.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reconstruction_sym: Option<Vec<String>>,
@@ -181,33 +181,24 @@ pub struct SymbolicJson {
 
 impl SymbolicJson {
     /// The closed form of one observer, or the reason there is none.
-    pub fn new(
-        model: &Model,
-        atoms: &crate::symbolic::Atoms,
-        cf: &Result<crate::symbolic::closed::ClosedForm, crate::symbolic::closed::ClosedFormError>,
-    ) -> Self {
+    pub fn new(model: &Model, atoms: &Atoms, cf: &Result<ClosedForm, ClosedFormError>) -> Self {
         let cf = match cf {
             Ok(cf) => cf,
-            Err(e) => {
-                return SymbolicJson {
-                    symbolic_error: Some(e.to_string()),
-                    ..Default::default()
-                }
-            }
+            Err(e) => return SymbolicJson::error(e.to_string()),
         };
-        let show = |rows: &[Vec<crate::symbolic::ratfun::RatFun>]| -> Vec<Vec<String>> {
-            rows.iter()
-                .map(|r| r.iter().map(|x| atoms.show(x)).collect())
+        let rows = |m: &[Vec<RatFun>]| -> Vec<Vec<Expr>> {
+            m.iter()
+                .map(|r| r.iter().map(|x| atoms.expr(x)).collect())
                 .collect()
         };
         SymbolicJson {
-            N_sym: Some(cf.n.iter().map(|x| atoms.show(x)).collect()),
-            Phi_sym: Some(show(&cf.phi)),
-            Fstar_sym: Some(show(&cf.fstar)),
-            Mstar_sym: Some(show(&cf.mstar)),
-            Gstar_sym: Some(show(&cf.gstar)),
-            Bstar_sym: Some(cf.bstar.iter().map(|e| e.to_string()).collect()),
-            Bstar_x_sym: Some(cf.bstar_x.iter().map(|e| e.to_string()).collect()),
+            N_sym: Some(cf.n.iter().map(|x| atoms.expr(x)).collect()),
+            Phi_sym: Some(rows(&cf.phi)),
+            Fstar_sym: Some(rows(&cf.fstar)),
+            Mstar_sym: Some(rows(&cf.mstar)),
+            Gstar_sym: Some(rows(&cf.gstar)),
+            Bstar_sym: Some(cf.bstar.clone()),
+            Bstar_x_sym: Some(cf.bstar_x.clone()),
             reconstruction_sym: Some(
                 cf.reconstruction
                     .iter()
@@ -215,6 +206,13 @@ impl SymbolicJson {
                     .collect(),
             ),
             symbolic_error: None,
+        }
+    }
+
+    fn error(message: String) -> Self {
+        SymbolicJson {
+            symbolic_error: Some(message),
+            ..Default::default()
         }
     }
 }
@@ -238,30 +236,25 @@ pub struct DeriveReport {
     pub observers: Vec<ObserverJson>,
     /// Everything a runtime needs: feedback, identification law, Φ̇ correction.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub design: Option<crate::design::Design>,
+    pub design: Option<Design>,
 }
 
 impl DeriveReport {
-    /// Add the closed form of every observer (`lda derive --symbolic`).
-    pub fn add_symbolic(&mut self, model: &Model) {
-        let Some(mut sys) = crate::symbolic::SymSystem::of(model) else {
-            for o in &mut self.observers {
-                o.symbolic = Some(SymbolicJson {
-                    symbolic_error: Some("an entry divides by zero".into()),
-                    ..Default::default()
-                });
-            }
-            return;
-        };
-        let forms = crate::symbolic::closed::closed_forms(model, &mut sys);
-        for (o, cf) in self.observers.iter_mut().zip(&forms) {
-            o.symbolic = Some(SymbolicJson::new(model, &sys.atoms, cf));
-        }
-    }
-
-    /// Build the report of a synthesis.
-    pub fn new(model: &Model, ev: &Evaluated, results: &[Result<Observer, NoObserver>]) -> Self {
+    /// The report of an analysis with its design; with `symbolic`, every observer's closed
+    /// form as well.
+    pub fn new(analysis: &Analysis, design: Option<Design>, symbolic: bool) -> Self {
+        let model = analysis.model();
+        let ev = &analysis.evaluated;
         let names = |v: &[crate::model::Variable]| v.iter().map(|s| s.name.clone()).collect();
+        let closed = |i: usize| match &analysis.symbolic {
+            _ if !symbolic => None,
+            None => Some(SymbolicJson::error("an entry divides by zero".into())),
+            Some(s) => Some(SymbolicJson::new(
+                model,
+                &s.closed.sys.atoms,
+                &s.closed.forms[i],
+            )),
+        };
         DeriveReport {
             model: model.name.clone(),
             states: names(&model.states),
@@ -275,81 +268,63 @@ impl DeriveReport {
                 E: rows(&ev.e),
                 W: rows(&ev.w),
             },
-            observers: results.iter().map(|r| observer_json(model, r)).collect(),
-            design: None,
+            observers: analysis
+                .observers
+                .iter()
+                .enumerate()
+                .map(|(i, r)| ObserverJson {
+                    fault: model.faults[i].name.clone(),
+                    order: r.as_ref().ok().map(|o| o.order),
+                    reason: r.as_ref().err().cloned(),
+                    numeric: r.as_ref().ok().map(|o| numeric_json(model, o)),
+                    symbolic: closed(i),
+                })
+                .collect(),
+            design,
         }
     }
 }
 
-fn observer_json(model: &Model, r: &Result<Observer, NoObserver>) -> ObserverJson {
-    let o = match r {
-        Ok(o) => o,
-        Err(e) => {
-            return ObserverJson {
-                fault: model.faults[e.fault].name.clone(),
-                order: None,
-                reason: Some(e.to_string()),
-                N: None,
-                Phi: None,
-                Fstar: None,
-                Mstar: None,
-                Gstar: None,
-                Bstar: None,
-                reconstruction: None,
-                entry_row: None,
-                fv: None,
-                fault_image: None,
-                eq8_residual: None,
-                nonlinear: None,
-                choice: None,
-                symbolic: None,
-            }
-        }
-    };
+fn numeric_json(model: &Model, o: &Observer) -> NumericJson {
     let state = |s: usize| model.states[s].name.clone();
-    ObserverJson {
-        fault: model.faults[o.fault].name.clone(),
-        order: Some(o.order),
-        reason: None,
-        N: Some(o.n.clone()),
-        Phi: Some(rows(&o.phi)),
-        Fstar: Some(rows(&o.fstar)),
-        Mstar: Some(rows(&o.mstar)),
-        Gstar: Some(rows(&o.gstar)),
-        Bstar: Some(bstar(model, &o.phi).iter().map(|e| e.to_string()).collect()),
-        reconstruction: Some(
-            o.reconstruction
-                .iter()
-                .map(|r| ReconstructionJson {
-                    state: state(r.state),
-                    expr: format!("{} = {}", state(r.state), reconstruction_expr(r)),
-                    xstar: r.xstar.clone(),
-                    y: r.y.clone(),
-                })
-                .collect(),
-        ),
-        entry_row: Some(o.entry_row + 1),
-        fv: Some(o.fv),
-        fault_image: Some(o.fault_image.clone()),
-        eq8_residual: Some(Eq8Json {
+    let y: Vec<String> = (1..=model.p()).map(|j| format!("y{j}")).collect();
+    NumericJson {
+        N: o.n.clone(),
+        Phi: rows(&o.phi),
+        Fstar: rows(&o.fstar),
+        Mstar: rows(&o.mstar),
+        Gstar: rows(&o.gstar),
+        Bstar: o.bstar(model),
+        reconstruction: o
+            .reconstruction
+            .iter()
+            .map(|r| ReconstructionJson {
+                state: state(r.state),
+                expr: format!("{} = {}", state(r.state), r.expr(&y)),
+                xstar: r.xstar.clone(),
+                y: r.y.clone(),
+            })
+            .collect(),
+        entry_row: o.entry_row,
+        fv: o.fv,
+        fault_image: o.fault_image.clone(),
+        eq8_residual: Eq8Json {
             output: o.eq8.output,
             dynamics: o.eq8.dynamics,
             input: o.eq8.input,
-        }),
-        nonlinear: Some(
-            o.nonlinear
-                .iter()
-                .map(|t| TermJson {
-                    row: t.row + 1,
-                    state: state(t.row),
-                    status: t.status.as_str(),
-                    depends_on: t.depends_on.iter().map(|&s| state(s)).collect(),
-                    missing: t.missing.iter().map(|&s| state(s)).collect(),
-                })
-                .collect(),
-        ),
-        choice: Some(choice_json(o)),
-        symbolic: None,
+        },
+        nonlinear: o
+            .nonlinear
+            .iter()
+            .map(|t| TermJson {
+                row: t.row + 1,
+                state: state(t.row),
+                status: t.status,
+                depends_on: t.depends_on.iter().map(|&s| state(s)).collect(),
+                missing: t.missing.iter().map(|&s| state(s)).collect(),
+            })
+            .collect(),
+        choice: choice_json(o),
     }
 }
 
@@ -372,63 +347,64 @@ fn choice_json(o: &Observer) -> ChoiceJson {
     }
 }
 
-/// Σ coefficient · term over nonzero coefficients, as an expression (0 when empty).
-pub fn linear_combination(terms: impl IntoIterator<Item = (f64, Expr)>) -> Expr {
-    signed_sum(terms.into_iter().filter(|(c, _)| *c != 0.0).map(|(c, e)| {
-        let mag = c.abs();
-        (c < 0.0, (mag != 1.0).then_some(Expr::Num(mag)), e)
-    }))
+/// The gains of one observer, as `lda gains` reports them.
+#[derive(Debug, Clone, Serialize)]
+pub struct GainsEntry {
+    /// Fault name.
+    pub fault: String,
+    /// Order k.
+    pub order: usize,
+    /// Row v − 1 (0-based) where the fault enters.
+    #[serde(serialize_with = "one_based")]
+    pub entry_row: usize,
+    /// Scheme, poles, gains, feedback rows, integral row, stability.
+    #[serde(flatten)]
+    pub feedback: FeedbackDesign,
+    /// Rows without feedback (0-based).
+    #[serde(serialize_with = "one_based_all")]
+    pub open_loop_rows: Vec<usize>,
 }
 
-/// B* = ΦB, row by row, as expressions of the model's symbols with Φ's numbers.
-pub fn bstar(model: &Model, phi: &Mat<f64>) -> Vec<Expr> {
-    (0..phi.nrows())
-        .map(|i| {
-            linear_combination(
-                model
-                    .b
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, b)| !b.expr.is_zero())
-                    .map(|(r, b)| (phi[(i, r)], b.expr.clone())),
-            )
-        })
-        .collect()
+fn one_based_all<S: serde::Serializer>(v: &[usize], s: S) -> Result<S::Ok, S::Error> {
+    s.collect_seq(v.iter().map(|r| r + 1))
 }
 
-/// `xs2 - 5.05*y1`: a reconstruction in the names `xs_i` (x*_i) and `y_j`.
-pub fn reconstruction_expr(r: &Reconstruction) -> Expr {
-    let names: Vec<String> = (1..=r.y.len()).map(|j| format!("y{j}")).collect();
-    reconstruction_in(r, &names)
+/// The report of `lda gains`.
+#[derive(Debug, Clone, Serialize)]
+pub struct GainsReport {
+    /// Model name.
+    pub model: String,
+    /// One entry per observer with a feedback design.
+    pub observers: Vec<GainsEntry>,
+    /// Faults without an observer or without poles/gains, with the reason.
+    pub missing: Vec<Missing>,
 }
 
-/// A reconstruction in the names `xs_i` (x*_i) and the given output names.
-pub fn reconstruction_in(r: &Reconstruction, outputs: &[String]) -> Expr {
-    let xs = r
-        .xstar
-        .iter()
-        .enumerate()
-        .map(|(i, c)| (*c, Expr::Name(format!("xs{}", i + 1))));
-    let ys =
-        r.y.iter()
-            .zip(outputs)
-            .map(|(c, n)| (*c, Expr::Name(n.clone())));
-    let scale = r
-        .xstar
-        .iter()
-        .chain(&r.y)
-        .fold(0.0f64, |a, c| a.max(c.abs()));
-    linear_combination(xs.chain(ys).map(|(c, e)| (clean(c, scale), e)))
-}
-
-/// Round away floating dust for display: |c| below 1e-12 of the largest coefficient becomes 0,
-/// and c within 1e-12 of ±1 becomes ±1.
-fn clean(c: f64, scale: f64) -> f64 {
-    if c.abs() < 1e-12 * scale {
-        0.0
-    } else if (c.abs() - 1.0).abs() < 1e-12 {
-        c.signum()
-    } else {
-        c
+impl GainsReport {
+    /// The gains part of a design.
+    pub fn new(d: &Design) -> GainsReport {
+        let mut missing = d.missing.clone();
+        let mut observers = Vec::new();
+        for o in &d.observers {
+            let Some(f) = &o.feedback else {
+                missing.push(Missing {
+                    fault: o.fault.clone(),
+                    reason: MissingReason::NoFeedback,
+                });
+                continue;
+            };
+            observers.push(GainsEntry {
+                fault: o.fault.clone(),
+                order: o.order,
+                entry_row: o.entry_row,
+                feedback: f.clone(),
+                open_loop_rows: open_loop_rows(o.order, &f.feedback),
+            });
+        }
+        GainsReport {
+            model: d.model.clone(),
+            observers,
+            missing,
+        }
     }
 }

@@ -18,16 +18,38 @@
 //! entry is 1.
 
 use crate::chain::{shift_matrix, Chain};
+use crate::expr::{linear_combination, Expr};
 use crate::model::{Evaluated, Model};
 use crate::nullspace::{null_space_equilibrated, pinv, NullSpace, RANK_RTOL};
 use faer::Mat;
+use std::fmt;
 
 /// Relative tolerance below which a computed quantity (a column of Φ, the fault's image
 /// ΦE, a reconstruction residual) counts as zero.
 pub const ZERO_RTOL: f64 = 1e-9;
 
+/// The tolerances of the synthesis, relative and so independent of the units of the states.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tolerances {
+    /// Rank decisions on equilibrated matrices: a singular value below `rank · s_max` is zero.
+    pub rank: f64,
+    /// A computed entry (of Φ, ΦE, a reconstruction residual) below `zero` times the size of
+    /// its terms is zero.
+    pub zero: f64,
+}
+
+impl Default for Tolerances {
+    fn default() -> Self {
+        Tolerances {
+            rank: RANK_RTOL,
+            zero: ZERO_RTOL,
+        }
+    }
+}
+
 /// How a nonlinear row of B enters an observer.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum TermStatus {
     /// $\Phi_{:,r} = 0$: the term does not enter the observer.
     Annihilated,
@@ -35,6 +57,12 @@ pub enum TermStatus {
     Admissible,
     /// The term enters and depends on a state the observer cannot compute.
     Blocking,
+}
+
+impl fmt::Display for TermStatus {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
 }
 
 impl TermStatus {
@@ -131,44 +159,199 @@ pub struct Observer {
     pub rank_gap: (f64, f64),
 }
 
-/// Why a fault has no observer: one line per order tried.
-#[derive(Debug, Clone, PartialEq)]
-pub struct NoObserver {
-    /// Index of the fault.
-    pub fault: usize,
-    /// What failed at each order 1…n.
-    pub attempts: Vec<String>,
+/// Why no observer of some order exists.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Why {
+    /// The chain end and the decoupling conditions admit only v = 0.
+    ZeroSolution,
+    /// Annihilating these rows of B (0-based) leaves only v = 0.
+    NothingLeft(Vec<usize>),
+    /// Every solution has N = 0: a lower-order observer shifted down the chain.
+    OnlyShifted,
+    /// Every solution is blind to the fault (ΦE_i = 0).
+    Blind,
+    /// Annihilating these rows of B (0-based) makes the fault unseen.
+    BlindAfter(Vec<usize>),
+    /// Row `row` of B (0-based) enters the observer and needs states it cannot compute.
+    Blocking {
+        /// The row of B.
+        row: usize,
+        /// The states it needs that are not computable from (x*, y).
+        states: Vec<String>,
+    },
 }
 
-impl std::fmt::Display for NoObserver {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "no observer up to order {}: {}",
-            self.attempts.len(),
-            self.attempts.join("; ")
-        )
+impl fmt::Display for Why {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Why::ZeroSolution => {
+                f.write_str("the chain and decoupling equations have only the zero solution")
+            }
+            Why::NothingLeft(rows) => write!(
+                f,
+                "annihilating rows {} of B leaves no solution",
+                rows_1based(rows)
+            ),
+            Why::OnlyShifted => {
+                f.write_str("only N = 0 solutions (a lower-order observer shifted down the chain)")
+            }
+            Why::Blind => f.write_str("every solution is blind to the fault"),
+            Why::BlindAfter(rows) => write!(
+                f,
+                "annihilating rows {} of B leaves the fault unseen",
+                rows_1based(rows)
+            ),
+            Why::Blocking { row, states } => write!(
+                f,
+                "row {} of B is blocking ({} cannot be computed from x* and y)",
+                row + 1,
+                states.join(", ")
+            ),
+        }
     }
 }
 
+/// What failed at one observer order: one reason per choice of annihilated rows tried.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Attempt {
+    /// The order k.
+    pub order: usize,
+    /// Why each choice failed (consecutive repeats merged).
+    pub reasons: Vec<Why>,
+}
+
+/// Why a fault has no observer: what failed at each order 1…n.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NoObserver {
+    /// Index of the fault in the model.
+    pub fault: usize,
+    /// One entry per order tried.
+    pub attempts: Vec<Attempt>,
+}
+
+impl fmt::Display for Attempt {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "order {}: ", self.order)?;
+        for (j, why) in self.reasons.iter().enumerate() {
+            if j > 0 {
+                f.write_str(", ")?;
+            }
+            write!(f, "{why}")?;
+        }
+        Ok(())
+    }
+}
+
+impl fmt::Display for NoObserver {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "no observer up to order {}: ", self.attempts.len())?;
+        for (i, a) in self.attempts.iter().enumerate() {
+            if i > 0 {
+                f.write_str("; ")?;
+            }
+            write!(f, "{a}")?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for NoObserver {}
+
 /// The observer of every fault of `model` at the evaluated point.
-pub fn synthesize_all(model: &Model, ev: &Evaluated) -> Vec<Result<Observer, NoObserver>> {
+pub fn synthesize_all(
+    model: &Model,
+    ev: &Evaluated,
+    tol: &Tolerances,
+) -> Vec<Result<Observer, NoObserver>> {
     (0..model.faults.len())
-        .map(|i| synthesize(model, ev, i))
+        .map(|i| synthesize(model, ev, i, tol))
         .collect()
 }
 
 /// The least-order observer of fault `fault`, or the reasons why there is none up to order n.
-pub fn synthesize(model: &Model, ev: &Evaluated, fault: usize) -> Result<Observer, NoObserver> {
-    let problem = Problem::new(model, ev, fault);
+pub fn synthesize(
+    model: &Model,
+    ev: &Evaluated,
+    fault: usize,
+    tol: &Tolerances,
+) -> Result<Observer, NoObserver> {
+    let problem = Problem::new(model, ev, fault, *tol);
     let mut attempts = Vec::new();
     for k in 1..=model.n() {
         match problem.at_order(k) {
             Ok(obs) => return Ok(obs),
-            Err(why) => attempts.push(format!("order {k}: {why}")),
+            Err(reasons) => attempts.push(Attempt { order: k, reasons }),
         }
     }
     Err(NoObserver { fault, attempts })
+}
+
+/// B* = ΦB, row by row, as expressions of the model's symbols with Φ's numbers.
+pub fn bstar(model: &Model, phi: &Mat<f64>) -> Vec<Expr> {
+    (0..phi.nrows())
+        .map(|i| {
+            linear_combination(
+                model
+                    .b
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, b)| !b.expr.is_zero())
+                    .map(|(r, b)| (phi[(i, r)], b.expr.clone())),
+            )
+        })
+        .collect()
+}
+
+impl Observer {
+    /// B* = ΦB as expressions of the states ([`bstar`]).
+    pub fn bstar(&self, model: &Model) -> Vec<Expr> {
+        bstar(model, &self.phi)
+    }
+
+    /// The reconstructions of the states that are not outputs themselves, as expressions of
+    /// `xs1 … xsk` and the output names.
+    pub fn reconstructions(&self, model: &Model) -> Vec<(usize, Expr)> {
+        self.reconstruction
+            .iter()
+            .filter(|r| !model.outputs.contains(&model.states[r.state].name))
+            .map(|r| (r.state, r.expr(&model.outputs)))
+            .collect()
+    }
+}
+
+impl Reconstruction {
+    /// $\alpha x^* + \beta y$ in the names `xs_i` (x*_i) and `outputs` (y), coefficients
+    /// within 1e-12 of 0 or ±1 rounded to them.
+    pub fn expr(&self, outputs: &[String]) -> Expr {
+        let xs = self
+            .xstar
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (*c, Expr::Name(format!("xs{}", i + 1))));
+        let ys = self
+            .y
+            .iter()
+            .zip(outputs)
+            .map(|(c, n)| (*c, Expr::Name(n.clone())));
+        let scale = self
+            .xstar
+            .iter()
+            .chain(&self.y)
+            .fold(0.0f64, |a, c| a.max(c.abs()));
+        linear_combination(xs.chain(ys).map(|(c, e)| (clean(c, scale), e)))
+    }
+}
+
+/// Round away floating dust for display: |c| below 1e-12 of the largest coefficient becomes 0,
+/// and c within 1e-12 of ±1 becomes ±1.
+fn clean(c: f64, scale: f64) -> f64 {
+    if c.abs() < 1e-12 * scale {
+        0.0
+    } else if (c.abs() - 1.0).abs() < 1e-12 {
+        c.signum()
+    } else {
+        c
+    }
 }
 
 /// The data of one fault's synthesis.
@@ -183,6 +366,7 @@ struct Problem<'a> {
     /// States of the own fault's regressor and excitation.
     law_states: Vec<usize>,
     state_names: Vec<String>,
+    tol: Tolerances,
 }
 
 fn column(m: &Mat<f64>, j: usize) -> Vec<f64> {
@@ -228,7 +412,7 @@ fn leading_right_vector(m: &Mat<f64>) -> Vec<f64> {
 }
 
 impl<'a> Problem<'a> {
-    fn new(model: &'a Model, ev: &'a Evaluated, fault: usize) -> Self {
+    fn new(model: &'a Model, ev: &'a Evaluated, fault: usize, tol: Tolerances) -> Self {
         let others = (0..ev.e.ncols())
             .filter(|&j| j != fault)
             .map(|j| column(&ev.e, j))
@@ -252,6 +436,7 @@ impl<'a> Problem<'a> {
             own: column(&ev.e, fault),
             terms,
             state_names: model.states.iter().map(|s| s.name.clone()).collect(),
+            tol,
         }
     }
 
@@ -275,16 +460,16 @@ impl<'a> Problem<'a> {
             .collect()
     }
 
-    fn at_order(&self, k: usize) -> Result<Observer, String> {
+    fn at_order(&self, k: usize) -> Result<Observer, Vec<Why>> {
         let chain = Chain::new(&self.ev.f, &self.ev.c, k);
         let nv = chain.unknowns();
         let decoupling: Vec<Mat<f64>> = self.others.iter().map(|w| chain.column_rows(w)).collect();
         let mut blocks: Vec<&Mat<f64>> = vec![chain.end_rows()];
         blocks.extend(decoupling.iter());
         let base = stack(&blocks, nv);
-        let base_ns = null_space_equilibrated(&base, RANK_RTOL);
+        let base_ns = null_space_equilibrated(&base, self.tol.rank);
         if base_ns.basis.ncols() == 0 {
-            return Err("the chain and decoupling equations have only the zero solution".into());
+            return Err(vec![Why::ZeroSolution]);
         }
         let sens = chain.column_rows(&self.own);
         let mut reasons = Vec::new();
@@ -299,7 +484,7 @@ impl<'a> Problem<'a> {
             } else {
                 let mut all = blocks.clone();
                 all.extend(ann.iter());
-                null_space_equilibrated(&stack(&all, nv), RANK_RTOL)
+                null_space_equilibrated(&stack(&all, nv), self.tol.rank)
             };
             match self.candidate(&chain, &ns, &sens, base_ns.basis.ncols(), &subset) {
                 Ok(obs) => return Ok(obs),
@@ -307,7 +492,7 @@ impl<'a> Problem<'a> {
             }
         }
         reasons.dedup();
-        Err(reasons.join(", "))
+        Err(reasons)
     }
 
     /// Pick the observer in the null space `ns` and check it.
@@ -318,12 +503,9 @@ impl<'a> Problem<'a> {
         sens: &Mat<f64>,
         null_dim: usize,
         forced: &[usize],
-    ) -> Result<Observer, String> {
+    ) -> Result<Observer, Why> {
         if ns.basis.ncols() == 0 {
-            return Err(format!(
-                "annihilating rows {} of B leaves no solution",
-                rows_1based(forced)
-            ));
+            return Err(Why::NothingLeft(forced.to_vec()));
         }
         // The direction of greatest sensitivity, in equilibrated (unit-free) coordinates.
         let sens_z = Mat::from_fn(sens.nrows(), sens.ncols(), |i, j| {
@@ -334,12 +516,11 @@ impl<'a> Problem<'a> {
             &(0..ns.z_basis.nrows())
                 .map(|i| (0..dir.len()).map(|j| ns.z_basis[(i, j)] * dir[j]).sum())
                 .collect::<Vec<f64>>(),
+            self.tol.zero,
         );
         let mut v: Vec<f64> = z.iter().zip(&ns.col_scale).map(|(z, c)| z * c).collect();
         let Some(first) = v[..chain.p].iter().position(|x| *x != 0.0) else {
-            return Err(
-                "only N = 0 solutions (a lower-order observer shifted down the chain)".into(),
-            );
+            return Err(Why::OnlyShifted);
         };
         let s = v[first];
         v.iter_mut().for_each(|x| *x /= s);
@@ -353,37 +534,33 @@ impl<'a> Problem<'a> {
         ns: &NullSpace,
         null_dim: usize,
         forced: &[usize],
-    ) -> Result<Observer, String> {
-        let phi = snap(&chain.phi(v), &chain.phi_magnitude(v));
-        let mstar = mstar_from_phi(&phi, &self.ev.f, &self.ev.c);
+    ) -> Result<Observer, Why> {
+        let zero = self.tol.zero;
+        let phi = snap(&chain.phi(v), &chain.phi_magnitude(v), zero);
+        let mstar = mstar_from_phi(&phi, &self.ev.f, &self.ev.c, &self.tol);
         let n_vec = chain.n_vec(v);
-        let fault_image = image(&phi, &self.own);
+        let fault_image = image(&phi, &self.own, zero);
         let Some(entry_row) = fault_image.iter().position(|x| *x != 0.0) else {
             return Err(if forced.is_empty() {
-                "every solution is blind to the fault".to_string()
+                Why::Blind
             } else {
-                format!(
-                    "annihilating rows {} of B leaves the fault unseen",
-                    rows_1based(forced)
-                )
+                Why::BlindAfter(forced.to_vec())
             });
         };
         let nonlinear = self.terms(&phi);
         if let Some(t) = nonlinear.iter().find(|t| t.status == TermStatus::Blocking) {
-            let names: Vec<&str> = t
-                .missing
-                .iter()
-                .map(|&s| self.state_names[s].as_str())
-                .collect();
-            return Err(format!(
-                "row {} of B is blocking ({} cannot be computed from x* and y)",
-                t.row + 1,
-                names.join(", ")
-            ));
+            return Err(Why::Blocking {
+                row: t.row,
+                states: t
+                    .missing
+                    .iter()
+                    .map(|&s| self.state_names[s].clone())
+                    .collect(),
+            });
         }
         let reconstruction = self.reconstructions(&phi, &nonlinear);
         let fstar = shift_matrix(chain.k);
-        let gstar = snap(&(&phi * &self.ev.g), &abs_product(&phi, &self.ev.g));
+        let gstar = snap(&(&phi * &self.ev.g), &abs_product(&phi, &self.ev.g), zero);
         let eq8 = eq8_residuals(&phi, &n_vec, &fstar, &mstar, &gstar, self.ev);
         Ok(Observer {
             fault: self.fault,
@@ -417,7 +594,7 @@ impl<'a> Problem<'a> {
                 } else {
                     deps.iter()
                         .copied()
-                        .filter(|&s| reconstruct(phi, &self.ev.c, s).is_none())
+                        .filter(|&s| reconstruct(phi, &self.ev.c, s, &self.tol).is_none())
                         .collect()
                 };
                 let status = match (annihilated, missing.is_empty()) {
@@ -448,7 +625,7 @@ impl<'a> Problem<'a> {
         states
             .into_iter()
             .filter_map(|s| {
-                reconstruct(phi, &self.ev.c, s).map(|(xstar, y)| Reconstruction {
+                reconstruct(phi, &self.ev.c, s, &self.tol).map(|(xstar, y)| Reconstruction {
                     state: s,
                     xstar,
                     y,
@@ -470,20 +647,20 @@ fn rows_1based(rows: &[usize]) -> String {
 /// The null vector carries the blocks $m_i$ with an error relative to the whole vector, whose
 /// N block enters through $F^k$ and may be orders of magnitude larger; Φ itself (its zeros
 /// snapped) is accurate, so solving eq. 8 for M* brings its residual down to rounding level.
-fn mstar_from_phi(phi: &Mat<f64>, f: &Mat<f64>, c: &Mat<f64>) -> Mat<f64> {
+fn mstar_from_phi(phi: &Mat<f64>, f: &Mat<f64>, c: &Mat<f64>, tol: &Tolerances) -> Mat<f64> {
     let fstar = shift_matrix(phi.nrows());
     let lhs = phi * f - &fstar * phi;
     let size = abs_product(phi, f) + abs_product(&fstar, phi);
-    let c_pinv = pinv(c, RANK_RTOL);
-    snap(&(&lhs * &c_pinv), &abs_product(&size, &c_pinv))
+    let c_pinv = pinv(c, tol.rank);
+    snap(&(&lhs * &c_pinv), &abs_product(&size, &c_pinv), tol.zero)
 }
 
-/// Set to zero the entries of `m` that are rounding dust: |m_ij| ≤ ZERO_RTOL · size_ij, where
+/// Set to zero the entries of `m` that are rounding dust: |m_ij| ≤ zero · size_ij, where
 /// `size` holds the magnitudes of the terms summed into each entry. Both scale alike with
 /// the units of the states, so the decision does not depend on them.
-fn snap(m: &Mat<f64>, size: &Mat<f64>) -> Mat<f64> {
+fn snap(m: &Mat<f64>, size: &Mat<f64>, zero: f64) -> Mat<f64> {
     Mat::from_fn(m.nrows(), m.ncols(), |i, j| {
-        if m[(i, j)].abs() <= ZERO_RTOL * size[(i, j)] {
+        if m[(i, j)].abs() <= zero * size[(i, j)] {
             0.0
         } else {
             m[(i, j)]
@@ -491,18 +668,18 @@ fn snap(m: &Mat<f64>, size: &Mat<f64>) -> Mat<f64> {
     })
 }
 
-/// Set to zero the entries of x below ZERO_RTOL of its largest entry.
-fn snap_relative(x: &[f64]) -> Vec<f64> {
+/// Set to zero the entries of x below `zero` times its largest entry.
+fn snap_relative(x: &[f64], zero: f64) -> Vec<f64> {
     let max = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     x.iter()
-        .map(|v| if v.abs() <= ZERO_RTOL * max { 0.0 } else { *v })
+        .map(|v| if v.abs() <= zero * max { 0.0 } else { *v })
         .collect()
 }
 
 /// Φw with dust removed.
-fn image(phi: &Mat<f64>, w: &[f64]) -> Vec<f64> {
+fn image(phi: &Mat<f64>, w: &[f64], zero: f64) -> Vec<f64> {
     let wm = Mat::from_fn(w.len(), 1, |i, _| w[i]);
-    let out = snap(&(phi * &wm), &abs_product(phi, &wm));
+    let out = snap(&(phi * &wm), &abs_product(phi, &wm), zero);
     column(&out, 0)
 }
 
@@ -526,7 +703,12 @@ fn subsets_largest_first(items: &[usize]) -> Vec<Vec<usize>> {
 /// Columns are equilibrated first (so the decision does not depend on units). Among the many
 /// solutions where $[\Phi; C]$ has dependent rows, measurements are preferred: α is the
 /// least-norm solution on the part of the state space that C does not see, and β takes the rest.
-pub fn reconstruct(phi: &Mat<f64>, c: &Mat<f64>, s: usize) -> Option<(Vec<f64>, Vec<f64>)> {
+pub fn reconstruct(
+    phi: &Mat<f64>,
+    c: &Mat<f64>,
+    s: usize,
+    tol: &Tolerances,
+) -> Option<(Vec<f64>, Vec<f64>)> {
     let n = c.ncols();
     let w: Vec<f64> = (0..n)
         .map(|j| {
@@ -542,12 +724,12 @@ pub fn reconstruct(phi: &Mat<f64>, c: &Mat<f64>, s: usize) -> Option<(Vec<f64>, 
     let phiw = Mat::from_fn(phi.nrows(), n, |i, j| phi[(i, j)] * w[j]);
     let cw = Mat::from_fn(c.nrows(), n, |i, j| c[(i, j)] * w[j]);
     let t = Mat::from_fn(1, n, |_, j| if j == s { w[j] } else { 0.0 });
-    let cw_pinv = pinv(&cw, RANK_RTOL);
+    let cw_pinv = pinv(&cw, tol.rank);
     let proj = Mat::<f64>::identity(n, n) - &cw_pinv * &cw;
-    let alpha = &(&t * &proj) * &pinv(&(&phiw * &proj), RANK_RTOL);
+    let alpha = &(&t * &proj) * &pinv(&(&phiw * &proj), tol.rank);
     let beta = &(&t - &alpha * &phiw) * &cw_pinv;
     let resid = &t - &alpha * &phiw - &beta * &cw;
-    if frob(&resid) > ZERO_RTOL * frob(&t) {
+    if frob(&resid) > tol.zero * frob(&t) {
         return None;
     }
     Some((
@@ -635,7 +817,7 @@ mod tests {
         // Order 1 only has N = [1, −1] (Φ = 0), blind to d. The direction of greatest
         // sensitivity is symmetric in the twin sensors: N = [1, 1], m1 = 0, m2 = [−1, −1].
         let (m, ev) = model(TWIN_SENSORS);
-        let o = synthesize(&m, &ev, 0).unwrap_or_else(|e| panic!("{e}"));
+        let o = synthesize(&m, &ev, 0, &Tolerances::default()).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!((o.order, o.null_dim, o.feasible_dim), (2, 4, 4));
         let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
         assert!(close(o.n[0], 1.0) && close(o.n[1], 1.0), "N = {:?}", o.n);
@@ -671,14 +853,11 @@ mod tests {
         }"#;
         let (m, ev) = model(json);
         for fault in 0..2 {
-            let err = synthesize(&m, &ev, fault)
+            let err = synthesize(&m, &ev, fault, &Tolerances::default())
                 .err()
                 .unwrap_or_else(|| panic!("fault {fault} has an observer"));
             assert_eq!(err.attempts.len(), 2);
-            assert!(
-                err.attempts[0].starts_with("order 1: ")
-                    && err.attempts[1].starts_with("order 2: ")
-            );
+            assert_eq!((err.attempts[0].order, err.attempts[1].order), (1, 2));
         }
     }
 
@@ -695,7 +874,7 @@ mod tests {
             "faults": [{"name": "d", "enters": "x1", "size": "s", "regressor": "1"}]
         }"#;
         let (m, ev) = model(json);
-        let o = synthesize(&m, &ev, 0).unwrap_or_else(|e| panic!("{e}"));
+        let o = synthesize(&m, &ev, 0, &Tolerances::default()).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(o.order, 3);
         assert_eq!(o.nonlinear[0].status, TermStatus::Admissible);
         let want_phi = [[1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 1.0]];
@@ -735,14 +914,16 @@ mod tests {
             "faults": [{"name": "d", "enters": "x1", "size": "s", "regressor": "1"}]
         }"#;
         let (m, ev) = model(json);
-        let err = synthesize(&m, &ev, 0)
+        let err = synthesize(&m, &ev, 0, &Tolerances::default())
             .err()
             .unwrap_or_else(|| panic!("an observer was found"));
         assert_eq!(err.attempts.len(), 3);
         assert!(
-            err.attempts[2].contains("row 2 of B is blocking (x3"),
-            "{}",
             err.attempts[2]
+                .reasons
+                .iter()
+                .any(|w| w.to_string().contains("row 2 of B is blocking (x3")),
+            "{err}"
         );
     }
 }

@@ -1,8 +1,7 @@
 //! The code generator on the servo model: what it emits, checked on the rendered source.
 
 use lda_synth::codegen::{generate, render, CodegenError, Float, Options};
-use lda_synth::design::Override;
-use lda_synth::feedback::parse_poles;
+use lda_synth::feedback::{parse_poles, FeedbackSpec};
 
 const SERVO: &str = include_str!("../../models/servo.json");
 
@@ -20,12 +19,12 @@ fn zero_entries_emit_nothing() {
     }
     // O3 (first order): x*' = G* u + M* y + T r with M* = [0, -k_w/L, -R/L], G* = k_u/L,
     // T = 100; G* u and M* y do not depend on the state, so they are computed with the
-    // inputs (`Inputs::at`) and the rate adds them.
+    // inputs (`Inputs::new`) and the rate adds them.
     let d3 = &c[c.find("pub mod d3").unwrap_or(0)..];
     let rate = &d3[d3.find("__out[0] =").unwrap_or(0)..];
     let rate = &rate[..rate.find(';').unwrap_or(0)];
     assert_eq!(rate, "__out[0] = ((__d3_1 + __d3_2) + (100.0 * __r))");
-    let at = &c[c.find("pub fn at(").unwrap_or(0)..];
+    let at = &c[c.find("pub fn new(").unwrap_or(0)..];
     assert!(at.contains("let __d3_1: Real = (1600000.0 * u);"));
     assert!(at.contains("let __d3_2: Real = (((-80.0) * a_m_dot) + ((-1000.0) * I));"));
 }
@@ -36,7 +35,7 @@ fn poles_override_the_model_file() {
     // T2 = 3/50; O1's fault enters row 2: k_p = (T1/T0, T2/T0) = (150, 7500), k_i = 1/T0.
     let poles = parse_poles("-50,-50,-50").unwrap_or_default();
     let c = code(&Options {
-        overrides: vec![("d1".into(), Override::Poles(poles))],
+        feedback: vec![("d1".into(), FeedbackSpec::Poles(poles))],
         ..Default::default()
     });
     let d1 = &c[c.find("pub mod d1").unwrap_or(0)..c.find("pub mod d2").unwrap_or(0)];
@@ -66,7 +65,8 @@ fn options_reach_the_code() {
     });
     assert!(c.contains("pub mod servo_f32"));
     assert!(c.contains("pub type Real = f32;"));
-    assert!(c.contains("::libm::sinf(") && !c.contains("::libm::sin("));
+    // The kernel's libm functions, generic over `Real`: sinf for f32.
+    assert!(c.contains("kernel::math::sin(") && !c.contains("f64"));
     assert!(c.contains("pub const SUBSTEPS: usize = 3;"));
     assert!(c.contains("include_bytes!(\"/abs/models/servo.json\")"));
     assert!(!code(&Options::default()).contains("include_bytes!"));
@@ -101,7 +101,7 @@ fn errors_name_the_file_and_the_fault() {
         SERVO,
         "models/servo.json",
         &Options {
-            overrides: vec![("d9".into(), Override::Poles(poles))],
+            feedback: vec![("d9".into(), FeedbackSpec::Poles(poles))],
             ..Default::default()
         },
     )

@@ -1,36 +1,27 @@
 //! The Φ̇x correction makes the fault-free error dynamics exact along the section-5 trajectory.
 //!
 //! A plain RK4 integrates the servo plant (from the model file, through `Model::evaluate`)
-//! together with the three observers (from the design's expression strings, seeing only y, u
-//! and the signals). With e(0) = 0 and no faults, the exact observers must keep r at the
+//! together with the three observers (from the design's expressions, seeing only y, u and
+//! the signals). With e(0) = 0 and no faults, the exact observers must keep r at the
 //! integration-error level (and shrink like h⁴ when the step is halved); the frozen-coefficient
 //! observer of the paper (no Φ̇x term) drifts, and its residual is reported beside it.
 
 mod common;
 
-use lda_synth::design::{design, Design, ObserverDesign};
+use lda_synth::correction::CorrectionStatus;
+use lda_synth::design::{Design, ObserverDesign};
 use lda_synth::expr::Expr;
-use lda_synth::Model;
+use lda_synth::{Analysis, Model};
 use std::collections::HashMap;
 
 type Values = HashMap<String, f64>;
-
-fn parse(s: &str) -> Expr {
-    Expr::parse(s).unwrap_or_else(|e| panic!("design expression `{s}`: {}", e.message))
-}
-
-fn parse_rows(rows: &[Vec<String>]) -> Vec<Vec<Expr>> {
-    rows.iter()
-        .map(|r| r.iter().map(|s| parse(s)).collect())
-        .collect()
-}
 
 fn eval(e: &Expr, v: &Values) -> f64 {
     e.eval(&|n| v.get(n).copied())
         .unwrap_or_else(|err| panic!("evaluating `{e}`: {err}"))
 }
 
-/// One observer of the design, parsed.
+/// One observer of the design.
 struct Obs {
     n: Vec<Expr>,
     phi: Vec<Vec<Expr>>,
@@ -44,13 +35,13 @@ struct Obs {
 impl Obs {
     fn new(d: &ObserverDesign) -> Obs {
         Obs {
-            n: d.N.iter().map(|s| parse(s)).collect(),
-            phi: parse_rows(&d.Phi),
-            mstar: parse_rows(&d.Mstar),
-            gstar: parse_rows(&d.Gstar),
-            bstar: d.Bstar.iter().map(|s| parse(s)).collect(),
-            px: parse_rows(&d.correction.px),
-            py: parse_rows(&d.correction.py),
+            n: d.n.clone(),
+            phi: d.phi.clone(),
+            mstar: d.mstar.clone(),
+            gstar: d.gstar.clone(),
+            bstar: d.bstar.clone(),
+            px: d.correction.px.clone(),
+            py: d.correction.py.clone(),
         }
     }
 
@@ -88,7 +79,7 @@ fn signals(t: f64) -> [(&'static str, f64); 5] {
     ]
 }
 
-/// The symbols of a design, parsed once.
+/// The symbols of a design.
 struct Symbols<'a> {
     d: &'a Design,
     derived: Vec<(String, Expr)>,
@@ -100,7 +91,7 @@ impl<'a> Symbols<'a> {
             .expressions
             .iter()
             .chain(&d.rates)
-            .map(|(n, e)| (n.clone(), parse(e)))
+            .map(|(n, e)| (n.clone(), e.clone()))
             .collect();
         Symbols { d, derived }
     }
@@ -248,9 +239,9 @@ fn simulate(model: &Model, d: &Design, h: f64, t_end: f64, exact: bool) -> Run {
 #[test]
 fn correction_makes_fault_free_residuals_exact() {
     let model = common::servo();
-    let d = design(&model, &model.default_point(), &[]).expect("design");
+    let d = Design::new(&Analysis::of(&model).expect("analysis")).expect("design");
     assert_eq!(d.observers.len(), 3);
-    assert_eq!(d.observers[0].correction.status, "exact");
+    assert_eq!(d.observers[0].correction.status, CorrectionStatus::Exact);
     let (t_end, h) = (4.0, 2e-4);
     let exact = simulate(&model, &d, h, t_end, true);
     let exact_half = simulate(&model, &d, h / 2.0, t_end, true);

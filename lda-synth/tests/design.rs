@@ -1,22 +1,27 @@
-//! The design value: open-loop rows and what closing them would cost, and the JSON round trip.
+//! The design value: open-loop rows and what closing them would cost, and its JSON.
 
 mod common;
 
 use faer::Mat;
-use lda_synth::design::{design, Design};
+use lda_synth::expr::Expr;
 use lda_synth::feedback::{closed_loop, Feedback};
+use lda_synth::{Analysis, Design};
+
+fn servo_design() -> Design {
+    let model = common::servo();
+    Design::new(&Analysis::of(&model).expect("analysis")).expect("design")
+}
 
 #[test]
 fn servo_open_loop_rows_integrate_the_motor_speed() {
-    let model = common::servo();
-    let d = design(&model, &model.default_point(), &[]).expect("design");
+    let d = servo_design();
     let rows: Vec<(usize, Vec<String>, bool)> = d
         .observers
         .iter()
         .flat_map(|o| {
             o.open_loop
                 .iter()
-                .map(|r| (r.row, r.integrates.clone(), r.reset.is_some()))
+                .map(|r| (r.row + 1, r.integrates.clone(), r.reset.is_some()))
         })
         .collect();
     // O1 row 3 (c·i_g/H·a_m) and O2 row 2 integrate the motor speed; the motor angle is not
@@ -55,12 +60,45 @@ fn feedback_into_open_loop_rows_cannot_separate_a_constant_fault() {
     }
 }
 
+/// The JSON is the typed design written at the edge: rows 1-based, every expression a string
+/// that parses back to the same tree.
 #[test]
-fn design_json_round_trips() {
-    let model = common::servo();
-    let d = design(&model, &model.default_point(), &[]).expect("design");
-    let text = serde_json::to_string(&d).expect("serialise");
-    let back: Design = serde_json::from_str(&text).expect("deserialise");
-    assert_eq!(serde_json::to_string(&back).expect("again"), text);
-    assert_eq!(back.rates.len(), 2, "H_dot and h_dot");
+fn design_json_writes_the_typed_values() {
+    let d = servo_design();
+    let json = serde_json::to_value(&d).expect("serialise");
+    assert_eq!(
+        json["rates"].as_object().map(|r| r.len()),
+        Some(2),
+        "H_dot and h_dot"
+    );
+    for (o, j) in d
+        .observers
+        .iter()
+        .zip(json["observers"].as_array().into_iter().flatten())
+    {
+        assert_eq!(j["entry_row"].as_u64(), Some(o.entry_row as u64 + 1));
+        let back = |v: &serde_json::Value| Expr::parse(v.as_str().unwrap_or("?")).ok();
+        for (row, jrow) in o.phi.iter().zip(j["Phi"].as_array().into_iter().flatten()) {
+            for (e, je) in row.iter().zip(jrow.as_array().into_iter().flatten()) {
+                assert_eq!(back(je).as_ref(), Some(e), "{}: Φ entry {je}", o.fault);
+            }
+        }
+        for (e, je) in o
+            .bstar
+            .iter()
+            .zip(j["Bstar"].as_array().into_iter().flatten())
+        {
+            assert_eq!(back(je).as_ref(), Some(e), "{}: B* entry {je}", o.fault);
+        }
+        let regressor = &j["identification"]["regressor"];
+        assert_eq!(back(regressor).as_ref(), Some(&o.identification.regressor));
+        let rows: Vec<u64> = j["open_loop"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|r| r["row"].as_u64())
+            .collect();
+        let want: Vec<u64> = o.open_loop.iter().map(|r| r.row as u64 + 1).collect();
+        assert_eq!(rows, want);
+    }
 }

@@ -8,8 +8,8 @@
 use faer::linalg::solvers::Solve;
 use faer::Mat;
 use lda_synth::feedback::{
-    characteristic, closed_loop, default_scheme, feedback, is_stable, open_loop_rows, parse_gains,
-    parse_poles, place, poles, Complex64, FeedbackError, Gains, Scheme,
+    characteristic, closed_loop, feedback, is_stable, open_loop_rows, parse_gains, parse_poles,
+    place, poles, scheme_for, Complex64, FeedbackError, Gains, Scheme,
 };
 use proptest::prelude::*;
 
@@ -154,7 +154,10 @@ fn paper_o3_proportional_gain() {
         t: vec![100.0],
     };
     assert_eq!(poles(&g).unwrap(), vec![c(-100.0, 0.0)]);
-    assert_eq!(characteristic(&g), vec![1.0, 100.0]);
+    // P(s) = 1 + s/T, normalised like the integral polynomial: its root is the pole −T.
+    let p = characteristic(&g);
+    assert_eq!(p, vec![0.01, 1.0]);
+    assert_eq!(p[0] * -100.0 + p[1], 0.0);
     let placed = place(&real(&[-100.0]), 1, 1, Scheme::Proportional).unwrap();
     assert_eq!(placed, g);
     let fb = feedback(&g, 1, 1).unwrap();
@@ -162,9 +165,13 @@ fn paper_o3_proportional_gain() {
         (fb.kp, fb.ki, fb.integral_row),
         (vec![100.0], vec![0.0], None)
     );
-    assert_eq!(default_scheme(1), Scheme::Proportional);
-    assert_eq!(default_scheme(2), Scheme::Integral);
-    assert_eq!(default_scheme(3), Scheme::Integral);
+    // One pole or gain for a first-order observer: eq. 24; two: the integral scheme, v = 1.
+    assert_eq!(scheme_for(1, 1), Scheme::Proportional);
+    assert_eq!(scheme_for(1, 2), Scheme::Integral);
+    assert_eq!(scheme_for(2, 3), Scheme::Integral);
+    assert_eq!(scheme_for(3, 3), Scheme::Integral);
+    let two = place(&real(&[-10.0, -20.0]), 1, 1, scheme_for(1, 2)).unwrap();
+    assert_eq!(two.t.len(), 2);
 }
 
 #[test]

@@ -24,7 +24,7 @@ mod common;
 use common::{abs_prod, column_relative, dynamics_residual, shift, to_rows, Lcg};
 use faer::Mat;
 use lda_synth::synth::TermStatus;
-use lda_synth::{synthesize, Model};
+use lda_synth::{synthesize, Model, Tolerances};
 use serde_json::{json, Value};
 
 /// Relative tolerance for eq. 8, the decoupling and the planted matrices.
@@ -259,7 +259,8 @@ fn synthesis_finds_the_planted_observer() {
         let model =
             Model::from_json_str(&model_json(p, false), "planted.json").expect("valid model");
         let ev = model.evaluate(&model.default_point()).expect("evaluates");
-        let o = synthesize(&model, &ev, 0).unwrap_or_else(|e| panic!("{tag}: no observer: {e}"));
+        let o = synthesize(&model, &ev, 0, &Tolerances::default())
+            .unwrap_or_else(|e| panic!("{tag}: no observer: {e}"));
         assert_eq!(o.order, p.k, "{tag}: order");
         assert_eq!(o.entry_row, p.v - 1, "{tag}: entry row");
         assert!(
@@ -373,7 +374,7 @@ fn no_observer_when_both_faults_enter_the_same_row() {
             Model::from_json_str(&model_json(&p, true), "same-row.json").expect("valid model");
         let ev = model.evaluate(&model.default_point()).expect("evaluates");
         for fault in 0..2 {
-            let err = match synthesize(&model, &ev, fault) {
+            let err = match synthesize(&model, &ev, fault, &Tolerances::default()) {
                 Ok(o) => panic!(
                     "n = {n}: fault {fault} got an observer of order {} with ΦE = {:?}",
                     o.order, o.fault_image
@@ -387,10 +388,10 @@ fn no_observer_when_both_faults_enter_the_same_row() {
                 "n = {n}: attempts {:?}",
                 err.attempts
             );
-            for (i, line) in err.attempts.iter().enumerate() {
+            for (i, attempt) in err.attempts.iter().enumerate() {
                 assert!(
-                    line.starts_with(&format!("order {}:", i + 1)),
-                    "n = {n}: attempt {i}: {line}"
+                    attempt.order == i + 1 && !attempt.reasons.is_empty(),
+                    "n = {n}: attempt {i}: {attempt}"
                 );
             }
         }

@@ -4,7 +4,7 @@
 mod common;
 
 use common::{servo_path, Lcg};
-use lda_synth::{synthesize_all, Model};
+use lda_synth::{synthesize_all, Model, Tolerances};
 use serde_json::Value;
 
 /// Replacements for one value of the file: wrong types, bad expressions, extreme numbers.
@@ -77,7 +77,10 @@ fn random_mutations_give_errors_or_observers_never_panics() {
                 }
                 Ok(ev) => {
                     loaded += 1;
-                    assert_eq!(synthesize_all(&model, &ev).len(), model.faults.len());
+                    assert_eq!(
+                        synthesize_all(&model, &ev, &Tolerances::default()).len(),
+                        model.faults.len()
+                    );
                 }
             },
         }

@@ -13,14 +13,14 @@ use lda_synth::expr::Expr;
 use lda_synth::symbolic::closed::{closed_forms, ClosedForm};
 use lda_synth::symbolic::ratfun::RatFun;
 use lda_synth::symbolic::SymSystem;
-use lda_synth::{synthesize, Model, Observer, Point};
+use lda_synth::{synthesize, Model, Observer, Point, Tolerances};
 
 /// Relative agreement of closed forms and numeric synthesis.
 const RTOL: f64 = 1e-10;
 
 fn forms(model: &Model) -> (SymSystem, Vec<Option<ClosedForm>>) {
     let mut sys = SymSystem::of(model).expect("closed forms of the model entries");
-    let f = closed_forms(model, &mut sys)
+    let f = closed_forms(model, &mut sys, &Tolerances::default())
         .into_iter()
         .map(Result::ok)
         .collect();
@@ -173,7 +173,7 @@ fn servo_closed_forms_agree_with_numeric_synthesis_at_100_random_points() {
         let vals = values(&sys, &ev.values);
         for (i, cf) in f.iter().enumerate() {
             let cf = cf.as_ref().expect("closed form");
-            let obs = synthesize(&model, &ev, i).expect("numeric observer");
+            let obs = synthesize(&model, &ev, i, &Tolerances::default()).expect("numeric observer");
             agree(cf, &obs, &vals);
         }
     }
@@ -245,7 +245,7 @@ fn random_rational_models_agree_with_numeric_synthesis_at_100_random_points() {
                 let Ok(ev) = model.evaluate(&point) else {
                     continue;
                 };
-                let Ok(obs) = synthesize(&model, &ev, i) else {
+                let Ok(obs) = synthesize(&model, &ev, i, &Tolerances::default()) else {
                     continue;
                 };
                 if obs.order != cf.order || obs.feasible_dim != 1 {

@@ -1,12 +1,12 @@
 //! Expressions as Rust tokens, operation for operation as [`Expr::eval`] evaluates them.
 //!
 //! Every `Bin` becomes one parenthesised IEEE operation in the same operand order, `^` the
-//! kernel's `powr`, and every function the kernel's or libm's; Rust neither reassociates nor
+//! kernel's `powr`, and every function the kernel's (`lda_kernel::math`, which is libm); Rust
+//! neither reassociates nor
 //! contracts floating-point arithmetic, so the emitted code computes the same bits as the
 //! generic runtime. Subtrees of numbers and parameters only are evaluated here, by
 //! [`Expr::eval`] itself, and emitted as literals: the same values the runtime computes.
 
-use crate::codegen::Float;
 use crate::expr::{BinOp, Expr, Func};
 use indexmap::IndexMap;
 use proc_macro2::{Ident, Span, TokenStream};
@@ -15,13 +15,12 @@ use std::collections::BTreeSet;
 
 /// Turns expressions into tokens, given the parameter values.
 ///
-/// Calls of libm functions are bound once per scope (`let __sin1 = ::libm::sin(q3);`) and
+/// Calls of libm functions are bound once per scope (`let __sin1 = kernel::math::sin(q3);`) and
 /// reused: the compiler cannot merge calls of a function in another crate, and the same
 /// call on the same value gives the same bits. The `let`s wait in `pending` until the caller
 /// places them before the statement that needs them ([`Emitter::flush`]).
 pub(crate) struct Emitter<'a> {
     pub params: &'a IndexMap<String, f64>,
-    pub float: Float,
     memo: std::cell::RefCell<Memo>,
 }
 
@@ -78,10 +77,9 @@ pub(crate) fn literal(v: f64) -> TokenStream {
 
 impl<'a> Emitter<'a> {
     /// An emitter with these parameter values.
-    pub fn new(params: &'a IndexMap<String, f64>, float: Float) -> Self {
+    pub fn new(params: &'a IndexMap<String, f64>) -> Self {
         Emitter {
             params,
-            float,
             memo: Default::default(),
         }
     }
@@ -180,7 +178,7 @@ impl<'a> Emitter<'a> {
                     BinOp::Sub => quote!((#l - #r)),
                     BinOp::Mul => quote!((#l * #r)),
                     BinOp::Div => quote!((#l / #r)),
-                    BinOp::Pow => quote!(kernel::powr(#l, #r)),
+                    BinOp::Pow => quote!(kernel::math::powr(#l, #r)),
                 }
             }
             Expr::Call(f, args) => self.call(*f, args)?,
@@ -193,35 +191,28 @@ impl<'a> Emitter<'a> {
             .map(|x| self.expr(x))
             .collect::<Result<_, _>>()?;
         let x = a.first().cloned().unwrap_or_else(|| quote!(Real::NAN));
-        let libm = |f64_name: &str, f32_name: &str| {
-            let n = Ident::new(
-                if self.float == Float::F64 {
-                    f64_name
-                } else {
-                    f32_name
-                },
-                Span::call_site(),
-            );
-            self.bound(f64_name, quote!(::libm::#n(#x)))
+        let libm = |name: &str| {
+            let n = Ident::new(name, Span::call_site());
+            self.bound(name, quote!(kernel::math::#n(#x)))
         };
         Ok(match f {
-            Func::Sin => libm("sin", "sinf"),
-            Func::Cos => libm("cos", "cosf"),
-            Func::Tan => libm("tan", "tanf"),
-            Func::Exp => libm("exp", "expf"),
-            Func::Ln => libm("log", "logf"),
-            Func::Sqrt => libm("sqrt", "sqrtf"),
+            Func::Sin => libm("sin"),
+            Func::Cos => libm("cos"),
+            Func::Tan => libm("tan"),
+            Func::Exp => libm("exp"),
+            Func::Ln => libm("ln"),
+            Func::Sqrt => libm("sqrt"),
             Func::Abs => quote!(#x.abs()),
-            Func::Sign => quote!(kernel::sign(#x)),
+            Func::Sign => quote!(kernel::math::sign(#x)),
             Func::Sat => {
                 let limit = a.get(1).cloned().unwrap_or_else(|| literal(1.0));
-                quote!(kernel::sat(#x, #limit))
+                quote!(kernel::math::sat(#x, #limit))
             }
             Func::Min | Func::Max => {
                 let pick = if f == Func::Min {
-                    quote!(kernel::min2)
+                    quote!(kernel::math::min2)
                 } else {
-                    quote!(kernel::max2)
+                    quote!(kernel::math::max2)
                 };
                 let mut it = a.into_iter();
                 let first = it.next().unwrap_or_else(|| quote!(Real::NAN));

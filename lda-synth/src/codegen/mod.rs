@@ -1,11 +1,16 @@
 //! Code generation: a model's observers as specialised, allocation-free Rust.
 //!
-//! [`generate`] reads a model file, designs its observers ([`crate::design::design`]) and
-//! emits a module with one type per fault observer and a bank that runs them all. The
-//! emitted code uses `core` and the `libm` crate only. `lda-macros` is a thin shell over
-//! [`generate`]; `lda derive --emit rust` prints [`render`] of the same tokens.
+//! [`generate`] reads a model file, designs its observers ([`Design`]) and emits a module
+//! with the model's arithmetic: one observer type per fault and a bank that runs them all,
+//! both `lda_kernel::Bank`s, so that the stepping, the sample window, RK4 and the
+//! identification law are the kernel's. The emitted code needs `core` and the `lda-kernel`
+//! crate only. `lda-macros` is a thin shell over [`generate`]; `lda derive --emit rust` prints
+//! [`render`] of the same tokens.
 
-use crate::design::{design, Design, DesignError, Override};
+use crate::analysis::{Analysis, DesignError, Options as AnalysisOptions};
+use crate::design::Design;
+use crate::feedback::FeedbackSpec;
+use crate::synth::NoObserver;
 use crate::{InputError, Model};
 use proc_macro2::TokenStream;
 
@@ -27,7 +32,7 @@ pub enum Float {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Options {
     /// Poles or gains per fault, overriding the model file.
-    pub overrides: Vec<(String, Override)>,
+    pub feedback: Vec<(String, FeedbackSpec)>,
     /// Floating-point type.
     pub float: Float,
     /// RK4 steps per sample interval (≥ 1).
@@ -44,7 +49,7 @@ pub struct Options {
 impl Default for Options {
     fn default() -> Self {
         Options {
-            overrides: Vec::new(),
+            feedback: Vec::new(),
             float: Float::F64,
             substeps: 1,
             correction: true,
@@ -61,13 +66,8 @@ pub enum CodegenError {
     #[error(transparent)]
     Input(#[from] InputError),
     /// The design failed (bad poles or gains, unknown fault).
-    #[error("{file}: {source}")]
-    Design {
-        /// Model file.
-        file: String,
-        /// Cause.
-        source: DesignError,
-    },
+    #[error(transparent)]
+    Design(#[from] DesignError),
     /// A fault has no observer.
     #[error("{file}: fault `{fault}` has no observer: {reason}")]
     NoObserver {
@@ -76,7 +76,7 @@ pub enum CodegenError {
         /// Fault name.
         fault: String,
         /// Why (from the synthesis).
-        reason: String,
+        reason: NoObserver,
     },
     /// An observer has no closed form, so no straight-line code.
     #[error("{file}: the observer of fault `{fault}` has no closed form, so it cannot be emitted as code: {reason}")]
@@ -134,18 +134,23 @@ pub fn generate_model(model: &Model, options: &Options) -> Result<TokenStream, C
 /// The design, with every fault given a closed-form observer with feedback.
 fn checked_design(model: &Model, options: &Options) -> Result<Design, CodegenError> {
     let file = model.file.clone();
-    let d = design(model, &model.default_point(), &options.overrides).map_err(|source| {
-        CodegenError::Design {
-            file: file.clone(),
-            source,
+    let analysis = Analysis::new(
+        model,
+        model.default_point(),
+        AnalysisOptions {
+            feedback: options.feedback.clone(),
+            ..Default::default()
+        },
+    )?;
+    let d = Design::new(&analysis)?;
+    for (i, r) in analysis.observers.iter().enumerate() {
+        if let Err(reason) = r {
+            return Err(CodegenError::NoObserver {
+                file,
+                fault: model.faults[i].name.clone(),
+                reason: reason.clone(),
+            });
         }
-    })?;
-    if let Some(m) = d.missing.first() {
-        return Err(CodegenError::NoObserver {
-            file,
-            fault: m.fault.clone(),
-            reason: m.reason.clone(),
-        });
     }
     for o in &d.observers {
         if !o.closed_form {

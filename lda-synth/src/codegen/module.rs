@@ -1,16 +1,20 @@
-//! The emitted module: header, kernel, window, one type per observer and the bank.
+//! The emitted module: constants, the model's `Frame` and `Inputs`, one `Core` per observer,
+//! their composite, and the bank types of `lda_kernel`.
 
-use super::expr::{ident, Emitter};
-use super::observer::{bind, input_sources, ix, Lifted, ObserverCode, Parsed};
+use super::expr::{free_names, ident, Emitter};
+use super::observer::{ix, Lifted, ObserverCode};
 use super::{Float, Options};
 use crate::design::Design;
 use crate::expr::Expr;
 use crate::Model;
 use proc_macro2::{Ident, Span, TokenStream};
-use quote::{format_ident, quote};
+use quote::quote;
+use std::collections::BTreeSet;
 
 /// Items the generated module defines itself, which observer types must not shadow.
-const RESERVED: [&str; 6] = ["Bank", "Window", "Pieces", "Estimate", "Real", "Core"];
+const RESERVED: [&str; 10] = [
+    "Bank", "Window", "Pieces", "Estimate", "Real", "Core", "Cores", "Frame", "Inputs", "Slot",
+];
 
 /// `d1` → `D1`, `motor_friction` → `MotorFriction`.
 fn camel(name: &str) -> String {
@@ -25,67 +29,73 @@ fn camel(name: &str) -> String {
         .collect()
 }
 
-/// The tokens of a template file of this directory.
-fn template(src: &str, what: &str) -> Result<TokenStream, String> {
-    src.parse()
-        .map_err(|e| format!("internal error: the {what} template does not parse: {e}"))
-}
-
-/// Named expressions and rates the observers may use: as in the runtime, those that do not
-/// need an unmeasured state.
-fn derived(d: &Design) -> Result<Vec<(String, Expr)>, String> {
-    let unmeasured: Vec<&String> = d.states.iter().filter(|s| !d.outputs.contains(s)).collect();
-    let mut out = Vec::new();
-    for (name, src) in d.expressions.iter().chain(&d.rates) {
-        let e = Expr::parse(src).map_err(|e| {
-            format!(
-                "expression `{name}` = `{src}` does not parse: {}",
-                e.message
-            )
-        })?;
-        if !e.names().iter().any(|n| unmeasured.contains(&n)) {
-            out.push((name.clone(), e));
-        }
-    }
-    Ok(out)
-}
-
-fn is_xs(name: &str) -> bool {
-    name.strip_prefix("xs")
-        .is_some_and(|n| !n.is_empty() && n.chars().all(|c| c.is_ascii_digit()))
-}
-
-/// `Inputs`: every value the observers take from the samples at one time (outputs,
-/// signals, inputs, and the named expressions and rates of them), computed once per time
-/// for all observers.
-/// The `Inputs` items and the names they hold.
+/// The values the observers read at one time, and how `Inputs::new` computes them.
 struct InputsCode {
     tokens: TokenStream,
     names: Vec<String>,
 }
 
+/// `let` bindings of the `need`ed names from the raw channels `y`, `u`, `rho`, then the
+/// derived ones, in order; the names bound, or the name nothing binds.
+fn bind(
+    em: &Emitter,
+    d: &Design,
+    need: &BTreeSet<String>,
+) -> Result<(TokenStream, Vec<String>), String> {
+    let derived = d.derived();
+    let mut need = need.clone();
+    for (name, e) in derived.iter().rev() {
+        if need.contains(*name) {
+            free_names(e, em.params, &mut need);
+        }
+    }
+    let mut out = TokenStream::new();
+    let mut bound = Vec::new();
+    let raw = [
+        (&d.outputs, quote!(y)),
+        (&d.inputs, quote!(u)),
+        (&d.signals, quote!(rho)),
+    ];
+    for (names, arr) in raw {
+        for (c, n) in names.iter().enumerate() {
+            if need.contains(n) && !bound.contains(n) {
+                let (i, c) = (ident(n)?, ix(c));
+                out.extend(quote!(let #i: Real = #arr[#c];));
+                bound.push(n.clone());
+            }
+        }
+    }
+    for (name, e) in &derived {
+        if need.contains(*name) && !bound.iter().any(|b| b == name) {
+            let i = ident(name)?;
+            let v = em.expr(e)?;
+            out.extend(em.flush());
+            out.extend(quote!(let #i: Real = #v;));
+            bound.push(name.to_string());
+        }
+    }
+    match need.iter().find(|n| !bound.contains(*n)) {
+        Some(missing) => Err(format!(
+            "the observers use `{missing}`, which no sample gives"
+        )),
+        None => Ok((out, bound)),
+    }
+}
+
 fn inputs(
     em: &Emitter,
-    derived: &[(String, Expr)],
     d: &Design,
-    need: &std::collections::BTreeSet<String>,
-    lifted: &[(Ident, Expr)],
+    need: &BTreeSet<String>,
+    lifted: &Lifted,
 ) -> Result<InputsCode, String> {
-    let missing = |n: String| format!("the observers use `{n}`, which no sample gives");
-    let body = |at_sample: bool| -> Result<(TokenStream, Vec<String>), String> {
-        em.reset();
-        let (mut code, names) =
-            bind(em, derived, need, &input_sources(d, at_sample)).map_err(missing)?;
-        for (id, e) in lifted {
-            let v = em.expr(e)?;
-            code.extend(em.flush());
-            code.extend(quote!(let #id: Real = #v;));
-        }
-        Ok((code, names))
-    };
-    let (at, mut names) = body(false)?;
-    let (sample, _) = body(true)?;
-    let with_u = with_inputs(em, derived, d, &names, lifted)?;
+    em.reset();
+    let (mut body, mut names) = bind(em, d, need)?;
+    for (id, e) in lifted {
+        let v = em.expr(e)?;
+        body.extend(em.flush());
+        body.extend(quote!(let #id: Real = #v;));
+    }
+    let with_u = with_inputs(em, d, &names, lifted)?;
     let mut fields: Vec<Ident> = names.iter().map(|n| ident(n)).collect::<Result<_, _>>()?;
     fields.extend(lifted.iter().map(|(i, _)| i.clone()));
     names.extend(lifted.iter().map(|(i, _)| i.to_string()));
@@ -97,77 +107,76 @@ fn inputs(
         })
         .collect();
     let tokens = quote! {
-        /// The values the observers take from the samples at one time.
+        /// The values the observers read at one time.
         #[derive(Debug, Clone, Copy, PartialEq)]
         pub struct Inputs {
             #( #[doc = #docs] pub #fields: Real, )*
         }
 
         impl Inputs {
-            /// At `tau` inside window interval `i`: y and ρ by their pieces, u held from sample `i`.
+            /// From the outputs, inputs and signals at one time.
             #[inline]
-            pub fn at(win: &Window, p: &Pieces, tau: Real, i: usize) -> Inputs {
-                let __x = p.nodes(tau);
-                #at
+            pub fn new(y: [Real; NY], u: [Real; NU], rho: [Real; NR]) -> Inputs {
+                #body
                 Inputs { #(#fields),* }
             }
 
-            /// At window sample `j`.
+            /// These inputs with u, and what depends on it, from window sample `j`.
             #[inline]
-            pub fn sample(win: &Window, j: usize) -> Inputs {
-                #sample
-                Inputs { #(#fields),* }
-            }
-
-            /// These inputs with u (and what depends on it) from window sample `j`: the
-            /// inputs at the end of an interval, where u is held from its start, become
-            /// those of the sample there.
-            #[inline]
-            pub fn with_u(self, win: &Window, j: usize) -> Inputs {
-                let Inputs { #(#fields),* } = self;
+            fn with_u(mut self, win: &Window, j: usize) -> Inputs {
                 #with_u
-                Inputs { #(#fields),* }
+                self
             }
         }
     };
     Ok(InputsCode { tokens, names })
 }
 
-/// The `let`s that recompute u and everything depending on it from window sample `j`.
+/// The assignments that recompute u and everything depending on it from window sample `j`.
 fn with_inputs(
     em: &Emitter,
-    derived: &[(String, Expr)],
     d: &Design,
     names: &[String],
-    lifted: &[(Ident, Expr)],
+    lifted: &Lifted,
 ) -> Result<TokenStream, String> {
-    let mut dep: std::collections::BTreeSet<String> = d.inputs.iter().cloned().collect();
-    let uses = |e: &Expr, dep: &std::collections::BTreeSet<String>| {
-        e.names().iter().any(|n| dep.contains(n))
-    };
+    let mut dep: BTreeSet<String> = d.inputs.iter().cloned().collect();
+    let uses = |e: &Expr, dep: &BTreeSet<String>| e.names().iter().any(|n| dep.contains(n));
     em.reset();
     let mut out = TokenStream::new();
+    // The expressions read the names as locals: bind the fields they need first.
+    let mut body = TokenStream::new();
+    let mut read = BTreeSet::new();
     for (c, n) in d.inputs.iter().enumerate() {
         if names.contains(n) {
             let (i, c) = (ident(n)?, ix(c));
-            out.extend(quote!(let #i: Real = win.u(#c, j);));
+            body.extend(quote!(let #i: Real = win.u(#c, j); self.#i = #i;));
         }
     }
-    for (n, e) in derived {
-        if names.contains(n) && uses(e, &dep) {
-            dep.insert(n.clone());
-            let (i, v) = (ident(n)?, em.expr(e)?);
-            out.extend(em.flush());
-            out.extend(quote!(let #i: Real = #v;));
+    let assign =
+        |id: TokenStream, e: &Expr, body: &mut TokenStream, read: &mut BTreeSet<String>| {
+            free_names(e, em.params, read);
+            let v = em.expr(e)?;
+            body.extend(em.flush());
+            body.extend(quote!(let #id: Real = #v; self.#id = #id;));
+            Ok::<(), String>(())
+        };
+    for (n, e) in d.derived() {
+        if names.iter().any(|x| x == n) && uses(e, &dep) {
+            dep.insert(n.to_string());
+            let i = ident(n)?;
+            assign(quote!(#i), e, &mut body, &mut read)?;
         }
     }
     for (i, e) in lifted {
         if uses(e, &dep) {
-            let v = em.expr(e)?;
-            out.extend(em.flush());
-            out.extend(quote!(let #i: Real = #v;));
+            assign(quote!(#i), e, &mut body, &mut read)?;
         }
     }
+    for n in read.iter().filter(|n| !dep.contains(*n)) {
+        let i = ident(n)?;
+        out.extend(quote!(let #i: Real = self.#i;));
+    }
+    out.extend(body);
     Ok(out)
 }
 
@@ -188,39 +197,26 @@ pub(crate) fn module(d: &Design, model: &Model, o: &Options) -> Result<TokenStre
     let modname = syn::parse_str::<Ident>(&name).map_err(|_| {
         format!("the model name `{name}` is not a Rust identifier; give `module = NAME`")
     })?;
-    let (real, pow) = match o.float {
-        Float::F64 => (quote!(f64), quote!(::libm::pow)),
-        Float::F32 => (quote!(f32), quote!(::libm::powf)),
+    let real = match o.float {
+        Float::F64 => quote!(f64),
+        Float::F32 => quote!(f32),
     };
-    let kernel = template(include_str!("kernel.rs"), "kernel")?;
-    let window = template(include_str!("window.rs"), "window")?;
-    let em = Emitter::new(&d.parameters, o.float);
-    let derived = derived(d)?;
-    let mut observers = Vec::new();
-    for od in &d.observers {
-        let p = Parsed::of(od, d, o.correction)?;
-        observers.push(ObserverCode {
-            design: d,
-            od,
-            p,
-            em: &em,
-            derived: &derived,
-        });
-    }
+    let em = Emitter::new(&d.parameters);
     let mut items = TokenStream::new();
-    let mut types = Vec::new();
-    let mut mods = Vec::new();
-    let mut lens = Vec::new();
-    let mut need = std::collections::BTreeSet::new();
+    let mut need = BTreeSet::new();
     let mut lifted = Vec::new();
-    for oc in &observers {
-        let (m, t, used, l) = observer_items(oc)?;
-        items.extend(m);
-        types.push(t);
-        mods.push(ident(&oc.od.fault)?);
-        lens.push(oc.len());
-        need.extend(used.into_iter().filter(|n| !is_xs(n)));
+    let mut cores = Vec::new();
+    for od in &d.observers {
+        let fb = od
+            .feedback
+            .as_ref()
+            .ok_or_else(|| format!("fault `{}` has no feedback design", od.fault))?;
+        let oc = ObserverCode::new(d, od, fb, &em, o.correction);
+        let (tokens, used, l) = observer_items(&oc)?;
+        items.extend(tokens);
+        need.extend(used);
         lifted.extend(l);
+        cores.push((ident(&od.fault)?, oc.len(), od.order));
     }
     for (id, e) in &lifted {
         need.remove(&id.to_string());
@@ -230,19 +226,10 @@ pub(crate) fn module(d: &Design, model: &Model, o: &Options) -> Result<TokenStre
                 .filter(|n| !d.parameters.contains_key(n)),
         );
     }
-    let inputs_code = inputs(&em, &derived, d, &need, &lifted)?;
+    let inputs_code = inputs(&em, d, &need, &lifted)?;
     items.extend(inputs_code.tokens);
-    let used_y: Vec<bool> = d
-        .outputs
-        .iter()
-        .map(|n| inputs_code.names.contains(n))
-        .collect();
-    let used_rho: Vec<bool> = d
-        .signals
-        .iter()
-        .map(|n| inputs_code.names.contains(n))
-        .collect();
-    items.extend(bank(&mods, &types, &lens));
+    items.extend(frame(d, &inputs_code.names));
+    items.extend(composite(&cores));
     let (ny, nu, nr, nx, nf) = (
         ix(d.outputs.len()),
         ix(d.inputs.len()),
@@ -271,17 +258,6 @@ pub(crate) fn module(d: &Design, model: &Model, o: &Options) -> Result<TokenStre
         },
         None => TokenStream::new(),
     };
-    let measured: Vec<TokenStream> = d
-        .states
-        .iter()
-        .map(|s| match d.outputs.iter().position(|y| y == s) {
-            Some(c) => {
-                let c = ix(c);
-                quote!(y[#c])
-            }
-            None => quote!(0.0),
-        })
-        .collect();
     let variant = if o.correction {
         "with the Φ̇x correction"
     } else {
@@ -290,17 +266,20 @@ pub(crate) fn module(d: &Design, model: &Model, o: &Options) -> Result<TokenStre
     let doc = docs(&format!(
         "The fault-identification observers of model `{}`, generated by `lda-macros` from\n\
          `{file}` ({variant}, {} RK4 step(s) per sample interval).\n\n\
-         Each observer type, and [`Bank`] for all of them, is started on the first sample and\n\
-         then stepped once per sample; an estimate comes three samples late, when the samples\n\
-         around its interval are known (the discretisation of `lda-runtime`'s observer).\n\
-         Core and `libm` only: no heap, no solver at run time.",
+         [`Bank`] runs them all, `D1`, `D2`, … one each: start on the first sample, then step\n\
+         once per sample; an estimate comes three samples late, when the samples around its\n\
+         interval are known. The stepping is `lda_kernel`'s; this module holds the model's\n\
+         arithmetic. No heap, no solver at run time.",
         d.model,
         o.substeps.max(1)
     ));
+    let channels = ix(d.outputs.len() + d.signals.len() + d.inputs.len());
+    let measured = ix(d.outputs.len() + d.signals.len());
     Ok(quote! {
         #doc
         #[allow(non_snake_case, non_upper_case_globals, unused_variables, unused_parens, clippy::all)]
         pub mod #modname {
+            use ::lda_kernel as kernel;
             /// The floating-point type of this module.
             pub type Real = #real;
             /// The model file the code was generated from.
@@ -328,59 +307,165 @@ pub(crate) fn module(d: &Design, model: &Model, o: &Options) -> Result<TokenStre
             pub const NF: usize = #nf;
             /// RK4 steps per sample interval.
             pub const SUBSTEPS: usize = #substeps;
-            /// The outputs some observer reads between samples (the others are not interpolated).
-            pub const USED_Y: [bool; NY] = [#(#used_y),*];
-            /// The signals some observer reads between samples.
-            pub const USED_SIGNALS: [bool; NR] = [#(#used_rho),*];
-
-            /// The observer kernel shared with `lda-runtime` (lda-synth `codegen/kernel.rs`).
-            pub mod kernel {
-                use super::Real;
-                #[inline]
-                fn m_pow(a: Real, b: Real) -> Real {
-                    #pow(a, b)
-                }
-                #kernel
-            }
-
-            #window
-
             /// One observer's output at one sample.
-            #[derive(Debug, Clone, Copy, PartialEq, Default)]
-            pub struct Estimate {
-                /// The additive fault estimate d̂.
-                pub additive: Real,
-                /// The physical size d̂/ψ (held while unexcited).
-                pub size: Real,
-                /// The residual r = N y − x*₁.
-                pub residual: Real,
-                /// The size was held, not computed, at this sample.
-                pub unexcited: bool,
-            }
-
-            /// The state estimate from a measurement: measured states from `y`, the others 0.
-            pub fn measured_state(y: &[Real; NY]) -> [Real; NX] {
-                [#(#measured),*]
-            }
+            pub type Estimate = kernel::Estimate<Real>;
+            /// The last samples of every channel (outputs, signals, inputs).
+            pub type Window = kernel::Window<Real, [[Real; kernel::WINDOW]; #channels]>;
+            /// The interpolation of the outputs and signals on one interval.
+            pub type Pieces = kernel::Pieces<Real, [kernel::Piece<Real>; #measured]>;
+            /// Every observer of the model on one window, integrated as one system.
+            pub type Bank = kernel::Bank<Real, Cores>;
 
             #items
         }
     })
 }
 
-/// The module `fault` with its `Core`, the public observer type, and the input names the
-/// observer uses.
-fn observer_items(
-    oc: &ObserverCode,
-) -> Result<
-    (
-        TokenStream,
-        Ident,
-        std::collections::BTreeSet<String>,
-        Lifted,
-    ),
-    String,
-> {
+/// The model's `Frame`: channels, interpolation, and the inputs at a time.
+fn frame(d: &Design, names: &[String]) -> TokenStream {
+    let used = |n: &String| names.contains(n);
+    let interpolated: Vec<bool> = d.outputs.iter().chain(&d.signals).map(used).collect();
+    let at = |names: &[String], f: TokenStream| -> Vec<TokenStream> {
+        (0..names.len())
+            .map(|c| {
+                let c = ix(c);
+                quote!(win.#f(p, &__x, #c, tau))
+            })
+            .collect()
+    };
+    let sample = |n: usize, f: TokenStream| -> Vec<TokenStream> {
+        (0..n)
+            .map(|c| {
+                let c = ix(c);
+                quote!(win.#f(#c, j))
+            })
+            .collect()
+    };
+    let (y_at, rho_at) = (at(&d.outputs, quote!(y_at)), at(&d.signals, quote!(rho_at)));
+    let u_i: Vec<TokenStream> = (0..d.inputs.len())
+        .map(|c| {
+            let c = ix(c);
+            quote!(win.u(#c, i))
+        })
+        .collect();
+    let (y_j, u_j, rho_j) = (
+        sample(d.outputs.len(), quote!(y)),
+        sample(d.inputs.len(), quote!(u)),
+        sample(d.signals.len(), quote!(rho)),
+    );
+    let measured: Vec<TokenStream> = d
+        .states
+        .iter()
+        .map(|s| match d.outputs.iter().position(|y| y == s) {
+            Some(c) => {
+                let c = ix(c);
+                quote!(y[#c])
+            }
+            None => quote!(0.0),
+        })
+        .collect();
+    // Channels no observer reads between samples are not interpolated.
+    let y_at: Vec<TokenStream> = y_at
+        .into_iter()
+        .zip(&interpolated)
+        .map(|(t, u)| if *u { t } else { quote!(0.0) })
+        .collect();
+    let rho_at: Vec<TokenStream> = rho_at
+        .into_iter()
+        .zip(&interpolated[d.outputs.len()..])
+        .map(|(t, u)| if *u { t } else { quote!(0.0) })
+        .collect();
+    quote! {
+        /// The model's channels and the inputs of its observers at one time.
+        #[derive(Debug, Clone, Copy)]
+        pub struct Frame;
+
+        impl kernel::Frame<Real> for Frame {
+            type Inputs = Inputs;
+            type Channels = [[Real; kernel::WINDOW]; NY + NR + NU];
+            type Pieces = [kernel::Piece<Real>; NY + NR];
+            type Outputs = [Real; NY];
+            type Controls = [Real; NU];
+            type Signals = [Real; NR];
+            type States = [Real; NX];
+            const INTERPOLATED: &'static [bool] = &[#(#interpolated),*];
+            const SUBSTEPS: usize = SUBSTEPS;
+
+            #[inline]
+            fn at(win: &Window, p: &Pieces, tau: Real, i: usize) -> Inputs {
+                let __x = p.nodes(tau);
+                Inputs::new([#(#y_at),*], [#(#u_i),*], [#(#rho_at),*])
+            }
+
+            #[inline]
+            fn sample(win: &Window, j: usize) -> Inputs {
+                Inputs::new([#(#y_j),*], [#(#u_j),*], [#(#rho_j),*])
+            }
+
+            #[inline]
+            fn with_u(x: Inputs, win: &Window, j: usize) -> Inputs {
+                x.with_u(win, j)
+            }
+
+            fn measured(y: &[Real; NY]) -> [Real; NX] {
+                [#(#measured),*]
+            }
+        }
+    }
+}
+
+/// `Cores`, every observer one after the other in one state.
+fn composite(cores: &[(Ident, usize, usize)]) -> TokenStream {
+    let mut at = 0;
+    let mut parts = Vec::new();
+    for (m, len, order) in cores {
+        parts.push((m, ix(at), ix(at + len), ix(*order)));
+        at += len;
+    }
+    let fields: Vec<&Ident> = parts.iter().map(|p| p.0).collect();
+    let docs: Vec<String> = fields
+        .iter()
+        .map(|f| format!(" The observer of fault `{f}`."))
+        .collect();
+    let (from, to): (Vec<_>, Vec<_>) = parts.iter().map(|p| (p.1.clone(), p.2.clone())).unzip();
+    let orders: Vec<_> = parts.iter().map(|p| p.3.clone()).collect();
+    let nth: Vec<_> = (0..parts.len()).map(ix).collect();
+    let next: Vec<_> = (1..=parts.len()).map(ix).collect();
+    let (total, work) = (ix(at), ix(5 * at));
+    quote! {
+        /// Every observer of the model, one after the other in one state.
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub struct Cores {
+            #( #[doc = #docs] pub #fields: #fields::Core, )*
+        }
+
+        impl kernel::Observers<Real> for Cores {
+            type Frame = Frame;
+            type State = [Real; #total];
+            type Work = [Real; #work];
+            type Estimates = [Estimate; NF];
+            const FAULTS: &'static [&'static str] = &FAULTS;
+            const SLOTS: &'static [kernel::Slot] = &[#(kernel::Slot { offset: #from, order: #orders }),*];
+
+            fn start(win: &Window, x0: &[Real], s: &mut [Real]) -> Cores {
+                Cores { #( #fields: kernel::Observers::start(win, x0, &mut s[#from..#to]), )* }
+            }
+
+            #[inline]
+            fn rate(x: &Inputs, s: &[Real], out: &mut [Real]) {
+                #( <#fields::Core as kernel::Observers<Real>>::rate(x, &s[#from..#to], &mut out[#from..#to]); )*
+            }
+
+            fn estimate(&mut self, x: &Inputs, s: &[Real], t: Real, out: &mut [Estimate]) {
+                #( kernel::Observers::estimate(&mut self.#fields, x, &s[#from..#to], t, &mut out[#nth..#next]); )*
+            }
+        }
+    }
+}
+
+/// The module of one observer with its `Core`, the observer type, and the input names
+/// and lifted subexpressions it uses.
+fn observer_items(oc: &ObserverCode) -> Result<(TokenStream, BTreeSet<String>, Lifted), String> {
     let od = oc.od;
     let m = ident(&od.fault)?;
     let tname = camel(&od.fault);
@@ -391,18 +476,25 @@ fn observer_items(
         ));
     }
     let t = Ident::new(&tname, Span::call_site());
-    let start = oc.start()?;
-    let (rate, mut used, lifted) = oc.rate()?;
+    let (start, mut used) = oc.start()?;
+    let (rate, needs) = oc.rate()?;
     let (estimate, est_used) = oc.estimate()?;
+    used.extend(needs.names);
     used.extend(est_used);
     let (len, k) = (ix(oc.len()), ix(od.order));
     let law = &od.identification;
     let fault = &od.fault;
-    let (size, unit) = (&law.size, &law.unit);
+    let from = match law.from {
+        crate::identify::Source::Integral => "the integral of the residual",
+        crate::identify::Source::Residual => "the residual",
+    };
     let doc = docs(&format!(
-        "Observer of fault `{fault}` (order {}): identifies `{size}` ({unit}) from the\n\
-         {} of the residual; the fault enters chain row {}.",
-        od.order, law.from, od.entry_row
+        "The observer of fault `{fault}` (order {}): identifies `{}` ({}) from {from};\n\
+         the fault enters chain row {}.",
+        od.order,
+        law.size,
+        law.unit,
+        od.entry_row + 1
     ));
     let modoc = format!(" Internals of the observer of fault `{fault}`.");
     let items = quote! {
@@ -411,197 +503,29 @@ fn observer_items(
             use super::*;
             /// Length of the state: x* (order), z, and the regressor filter.
             pub const LEN: usize = #len;
-            /// Observer order k.
-            pub const ORDER: usize = #k;
 
-            /// The observer's state without its window.
+            #doc
             #[derive(Debug, Clone, Copy, PartialEq)]
             pub struct Core {
-                pub(super) s: [Real; LEN],
-                est: kernel::Estimator,
+                est: kernel::Estimator<Real>,
             }
 
-            impl Core {
+            impl kernel::Observers<Real> for Core {
+                type Frame = Frame;
+                type State = [Real; LEN];
+                type Work = [Real; 5 * LEN];
+                type Estimates = [Estimate; 1];
+                const FAULTS: &'static [&'static str] = &[#fault];
+                const SLOTS: &'static [kernel::Slot] = &[kernel::Slot { offset: 0, order: #k }];
                 #start
+                #[inline]
                 #rate
                 #estimate
-
-                /// Integrate window interval `i` (RK4, [`SUBSTEPS`] steps), y and ρ by their
-                /// pieces, u held from sample `i`.
-                ///
-                /// `first` is [`Inputs::sample`] of sample `i`: the inputs at the interval's start.
-                /// Returns the inputs of the last stage if it is at sample `i + 1`.
-                pub fn advance(&mut self, win: &Window, p: &Pieces, i: usize, first: Inputs) -> Option<Inputs> {
-                    let mut work = [0.0; 5 * LEN];
-                    let end = kernel::rk4_shared(
-                        &mut self.s, &mut work, (win.t(i), win.t(i + 1), SUBSTEPS), Some(first),
-                        |tau| Inputs::at(win, p, tau, i),
-                        Core::rate,
-                    );
-                    end.filter(|(_, t)| *t == win.t(i + 1)).map(|(x, _)| x)
-                }
-
-                /// The observer state x*.
-                pub fn state(&self) -> &[Real] {
-                    &self.s[..ORDER]
-                }
-
-                /// The integral z = ∫r.
-                pub fn integral(&self) -> Real {
-                    self.s[ORDER]
-                }
             }
         }
 
         #doc
-        #[derive(Debug, Clone, Copy)]
-        pub struct #t {
-            win: Window,
-            core: #m::Core,
-            /// The inputs of the last estimate's sample, where the next interval starts.
-            last: Inputs,
-        }
-
-        impl #t {
-            /// Fault name.
-            pub const FAULT: &'static str = #fault;
-            /// The physical size it identifies.
-            pub const SIZE: &'static str = #size;
-            /// Its unit.
-            pub const UNIT: &'static str = #unit;
-
-            /// Start on the first measurement at time `t0`; the states no output measures
-            /// start at 0 (see [`measured_state`]). A wrong start of a state that an
-            /// open-loop row integrates stays as an offset of the estimate: where the true
-            /// state is known, use [`Self::with_state`].
-            pub fn new(t0: Real, y: &[Real; NY], u: &[Real; NU], signals: &[Real; NR]) -> Self {
-                Self::with_state(t0, y, u, signals, &measured_state(y))
-            }
-
-            /// Start with x* = Φ(ρ₀)x₀ from the state estimate `x0` (the matched initial
-            /// values of the paper), z = 0 and the regressor filter at rest.
-            pub fn with_state(t0: Real, y: &[Real; NY], u: &[Real; NU], signals: &[Real; NR], x0: &[Real; NX]) -> Self {
-                let win = Window::new(t0, y, u, signals);
-                let core = #m::Core::start(&win, x0);
-                let last = Inputs::sample(&win, 0);
-                Self { win, core, last }
-            }
-
-            /// Take the next sample, `dt` after the last; returns the latest estimate
-            /// available (that of three samples before).
-            pub fn step(&mut self, y: &[Real; NY], u: &[Real; NU], signals: &[Real; NR], dt: Real) -> Estimate {
-                self.win.push(y, u, signals, dt);
-                let (j, end) = match kernel::interval(self.win.len()) {
-                    None => (0, None),
-                    Some(i) => {
-                        let p = self.win.pieces(i);
-                        (i + 1, self.core.advance(&self.win, &p, i, self.last))
-                    }
-                };
-                self.last = match end {
-                    Some(x) => x.with_u(&self.win, j),
-                    None => Inputs::sample(&self.win, j),
-                };
-                let e = self.core.estimate(&self.last, self.win.t(j));
-                self.win.settle();
-                e
-            }
-
-            /// The observer state x*.
-            pub fn state(&self) -> &[Real] {
-                self.core.state()
-            }
-
-            /// The integral z = ∫r.
-            pub fn integral(&self) -> Real {
-                self.core.integral()
-            }
-        }
+        pub type #t = kernel::Bank<Real, #m::Core>;
     };
-    Ok((items, t, used, lifted))
-}
-
-/// The bank: one window, every observer, integrated together so that the inputs at each
-/// time are computed once for all.
-fn bank(mods: &[Ident], types: &[Ident], lens: &[usize]) -> TokenStream {
-    let fields: Vec<Ident> = mods.iter().map(|m| format_ident!("{}", m)).collect();
-    let total: usize = lens.iter().sum();
-    let mut offsets = Vec::new();
-    let mut at = 0;
-    for l in lens {
-        offsets.push((ix(at), ix(at + l)));
-        at += l;
-    }
-    let (from, to): (Vec<_>, Vec<_>) = offsets.into_iter().unzip();
-    let (total, work) = (ix(total), ix(5 * total));
-    quote! {
-        /// Every observer of the model on one shared window: one step advances them all.
-        #[derive(Debug, Clone, Copy)]
-        pub struct Bank {
-            win: Window,
-            /// The inputs of the last estimate's sample, where the next interval starts.
-            last: Inputs,
-            #(
-                #[doc = concat!("The observer of fault `", stringify!(#fields), "` (see [`", stringify!(#types), "`]).")]
-                pub #fields: #mods::Core,
-            )*
-        }
-
-        impl Bank {
-            /// Start on the first measurement; unmeasured states start at 0 (see the
-            /// observer types' `new`).
-            pub fn new(t0: Real, y: &[Real; NY], u: &[Real; NU], signals: &[Real; NR]) -> Self {
-                Self::with_state(t0, y, u, signals, &measured_state(y))
-            }
-
-            /// Start with the state estimate `x0`.
-            pub fn with_state(t0: Real, y: &[Real; NY], u: &[Real; NU], signals: &[Real; NR], x0: &[Real; NX]) -> Self {
-                let win = Window::new(t0, y, u, signals);
-                Self {
-                    #( #fields: #mods::Core::start(&win, x0), )*
-                    last: Inputs::sample(&win, 0),
-                    win,
-                }
-            }
-
-            /// Take the next sample, `dt` after the last; one estimate per fault, in the
-            /// order of [`FAULTS`] (each that of three samples before).
-            pub fn step(&mut self, y: &[Real; NY], u: &[Real; NU], signals: &[Real; NR], dt: Real) -> [Estimate; NF] {
-                self.win.push(y, u, signals, dt);
-                let (j, end) = match kernel::interval(self.win.len()) {
-                    None => (0, None),
-                    Some(i) => (i + 1, self.advance(i)),
-                };
-                let x = match end {
-                    Some(x) => x.with_u(&self.win, j),
-                    None => Inputs::sample(&self.win, j),
-                };
-                self.last = x;
-                let t = self.win.t(j);
-                let out = [ #( self.#fields.estimate(&x, t) ),* ];
-                self.win.settle();
-                out
-            }
-
-            /// All observers over window interval `i` as one RK4 system (the same
-            /// operations per observer as alone); the inputs of the last stage if it is at
-            /// sample `i + 1`.
-            fn advance(&mut self, i: usize) -> Option<Inputs> {
-                let win = &self.win;
-                let p = win.pieces(i);
-                let mut s = [0.0; #total];
-                #( s[#from..#to].copy_from_slice(&self.#fields.s); )*
-                let mut work = [0.0; #work];
-                let end = kernel::rk4_shared(
-                    &mut s, &mut work, (win.t(i), win.t(i + 1), SUBSTEPS), Some(self.last),
-                    |tau| Inputs::at(win, &p, tau, i),
-                    |x, st, out| {
-                        #( #mods::Core::rate(x, &st[#from..#to], &mut out[#from..#to]); )*
-                    },
-                );
-                #( self.#fields.s.copy_from_slice(&s[#from..#to]); )*
-                end.filter(|(_, t)| *t == win.t(i + 1)).map(|(x, _)| x)
-            }
-        }
-    }
+    Ok((items, used, needs.lifted))
 }

@@ -1,132 +1,79 @@
-//! One observer as straight-line code: its rate, its estimate and its start.
+//! One observer as straight-line code: its start, its right-hand side and its estimate, the
+//! `lda_kernel::Observers` implementation of its `Core`.
 //!
-//! The rows follow the generic runtime's `rate` term for term (lda-runtime `observer.rs`):
+//! The rows follow the generic runtime's right-hand side term for term (lda-runtime
+//! `observer.rs`):
 //! $$\dot x^*_i = \big(x^*_{i+1} + ((G^*u)_i + B^*_i + (M^*y)_i)\big) + ((P_x x^*)_i + (P_y y)_i)
-//!   + k_{p,i} r + k_{i,i} z,\qquad \dot z = r,$$
+//!   \mathbin{+} k_{p,i} r + k_{i,i} z,\qquad \dot z = r,$$
 //!
-//! then the lag-matched regressor filter $\psi_f = \psi/P(s)$ in controllable form. Entries
-//! that are literal zeros emit nothing.
+//! then the lag-matched regressor filter $\psi_f = \psi/P(s)$ of the kernel. Entries that are
+//! literal zeros emit nothing.
 
 use super::expr::{free_names, ident, literal, sum, Emitter};
 use crate::design::{Design, ObserverDesign};
 use crate::expr::Expr;
-use indexmap::IndexMap;
+use crate::feedback::FeedbackDesign;
+use crate::identify::Source;
 use proc_macro2::{Ident, TokenStream};
 use quote::{format_ident, quote};
+use std::collections::BTreeSet;
 
 /// An index literal without suffix.
 pub(crate) fn ix(i: usize) -> proc_macro2::Literal {
     proc_macro2::Literal::usize_unsuffixed(i)
 }
-use std::collections::BTreeSet;
-
-/// Where the observer's base names come from in one function.
-pub(crate) type Sources = IndexMap<String, TokenStream>;
 
 /// State-free subexpressions lifted into the shared inputs: field and expression.
 pub(crate) type Lifted = Vec<(Ident, Expr)>;
 
-/// An observer's expressions, parsed.
-pub(crate) struct Parsed {
-    n: Vec<Expr>,
-    phi: Vec<Vec<Expr>>,
-    mstar: Vec<Vec<Expr>>,
-    gstar: Vec<Vec<Expr>>,
-    bstar: Vec<Expr>,
-    px: Vec<Vec<Expr>>,
-    py: Vec<Vec<Expr>>,
-    fv: Expr,
-    regressor: Expr,
-    excitation: Expr,
-}
-
-fn parse(fault: &str, s: &str) -> Result<Expr, String> {
-    Expr::parse(s).map_err(|e| format!("observer {fault}: `{s}` does not parse: {}", e.message))
-}
-
-fn parse_rows(fault: &str, rows: &[Vec<String>]) -> Result<Vec<Vec<Expr>>, String> {
-    rows.iter()
-        .map(|r| r.iter().map(|s| parse(fault, s)).collect())
-        .collect()
-}
-
-impl Parsed {
-    pub fn of(od: &ObserverDesign, design: &Design, correction: bool) -> Result<Parsed, String> {
-        let f = od.fault.as_str();
-        let zeros = |k: usize, m: usize| vec![vec![Expr::Num(0.0); m]; k];
-        let (px, py) = if correction && !od.correction.px.is_empty() {
-            (
-                parse_rows(f, &od.correction.px)?,
-                parse_rows(f, &od.correction.py)?,
-            )
-        } else {
-            (
-                zeros(od.order, od.order),
-                zeros(od.order, design.outputs.len()),
-            )
-        };
-        let law = &od.identification;
-        Ok(Parsed {
-            n: od.N.iter().map(|s| parse(f, s)).collect::<Result<_, _>>()?,
-            phi: parse_rows(f, &od.Phi)?,
-            mstar: parse_rows(f, &od.Mstar)?,
-            gstar: parse_rows(f, &od.Gstar)?,
-            bstar: od
-                .Bstar
-                .iter()
-                .map(|s| parse(f, s))
-                .collect::<Result<_, _>>()?,
-            px,
-            py,
-            fv: parse(f, &od.fv)?,
-            regressor: parse(f, &law.regressor)?,
-            excitation: parse(f, &law.excitation)?,
-        })
-    }
-}
-
-/// The code of one observer: the items of its module.
+/// The code of one observer.
 pub(crate) struct ObserverCode<'a> {
     pub design: &'a Design,
     pub od: &'a ObserverDesign,
-    pub p: Parsed,
+    pub fb: &'a FeedbackDesign,
     pub em: &'a Emitter<'a>,
-    /// Named expressions and rates the observer may use, in order (those without
-    /// unmeasured states, as the runtime's).
-    pub derived: &'a [(String, Expr)],
+    px: Vec<Vec<Expr>>,
+    py: Vec<Vec<Expr>>,
 }
 
-impl ObserverCode<'_> {
+/// What an observer's code reads from the shared inputs, and the subexpressions it lifts
+/// into them.
+pub(crate) struct Needs {
+    pub names: BTreeSet<String>,
+    pub lifted: Lifted,
+}
+
+impl<'a> ObserverCode<'a> {
+    pub fn new(
+        design: &'a Design,
+        od: &'a ObserverDesign,
+        fb: &'a FeedbackDesign,
+        em: &'a Emitter<'a>,
+        correction: bool,
+    ) -> Self {
+        let (px, py) = od
+            .correction
+            .terms(correction, od.order, design.outputs.len());
+        ObserverCode {
+            design,
+            od,
+            fb,
+            em,
+            px,
+            py,
+        }
+    }
+
     fn k(&self) -> usize {
         self.od.order
     }
 
-    fn feedback(&self) -> &crate::design::FeedbackDesign {
-        // Checked by the caller.
-        self.od
-            .feedback
-            .as_ref()
-            .expect("feedback checked by generate_model")
-    }
-
-    /// Coefficients of P(s), constant term first.
-    fn poly(&self) -> Vec<f64> {
-        let fb = self.feedback();
-        if fb.scheme == "integral" {
-            std::iter::once(1.0)
-                .chain(fb.T.iter().rev().copied())
-                .collect()
-        } else {
-            vec![1.0, 1.0 / fb.T.first().copied().unwrap_or(f64::NAN)]
-        }
-    }
-
     /// Length of the state: x*, z, and the regressor filter.
     pub fn len(&self) -> usize {
-        self.k() + self.poly().len()
+        self.k() + self.fb.polynomial().len()
     }
 
-    fn names(&self, names: &[String]) -> Vec<TokenStream> {
+    fn names(names: &[String]) -> Vec<TokenStream> {
         names
             .iter()
             .map(|n| ident(n).map(|i| quote!(#i)).unwrap_or_default())
@@ -142,154 +89,32 @@ impl ObserverCode<'_> {
             .collect()
     }
 
-    fn bind(&self, used: &BTreeSet<String>, src: &Sources) -> Result<TokenStream, String> {
-        bind(self.em, self.derived, used, src)
-            .map(|(t, _)| t)
-            .map_err(|n| {
-                format!(
-                    "observer {}: uses `{n}`, which the observer does not have",
-                    self.od.fault
-                )
-            })
+    fn is_xs(&self, name: &str) -> bool {
+        (1..=self.k()).any(|i| name == format!("xs{i}"))
     }
 
-    fn used(&self, exprs: &[&Expr]) -> BTreeSet<String> {
+    /// The input names `exprs` use, and those that `rows` multiply by nonzero entries.
+    fn used(&self, exprs: &[&Expr], rows: &[(&[Expr], &[String])]) -> BTreeSet<String> {
         let mut s = BTreeSet::new();
         for e in exprs {
             free_names(e, self.em.params, &mut s);
         }
+        for (row, w) in rows {
+            for (e, name) in row.iter().zip(*w) {
+                free_names(e, self.em.params, &mut s);
+                if self.em.constant(e) != Some(0.0) {
+                    s.insert(name.clone());
+                }
+            }
+        }
+        s.retain(|n| !self.is_xs(n));
         s
     }
 
-    /// r = N y − x*₁ over `y`.
-    fn residual(&self, y: &[TokenStream]) -> Result<TokenStream, String> {
-        Ok(match self.em.dot(&self.p.n, y)? {
-            Some(ny) => quote!((#ny - xs1)),
-            None => quote!((-xs1)),
-        })
-    }
-
-    /// The right-hand side, writing `__out` from `__s` and the bound names.
-    fn rate_body(&self) -> Result<(TokenStream, BTreeSet<String>), String> {
-        let (k, em, p) = (self.k(), self.em, &self.p);
-        let y = self.names(&self.design.outputs);
-        let xs = self.xs();
-        let fb = self.feedback();
-        let mut body = TokenStream::new();
-        let mut used: Vec<&Expr> = vec![&p.regressor];
-        used.extend(p.n.iter());
-        for i in 0..k {
-            used.extend(p.gstar[i].iter());
-            used.push(&p.bstar[i]);
-            used.extend(p.mstar[i].iter());
-            used.extend(p.px[i].iter());
-            used.extend(p.py[i].iter());
-        }
-        let mut names = self.used(&used);
-        // Output names the dot products read (entries may be constants).
-        for (row, w) in [(&p.n, &self.design.outputs)] {
-            for (e, name) in row.iter().zip(w) {
-                if em.constant(e) != Some(0.0) {
-                    names.insert(name.clone());
-                }
-            }
-        }
-        for blocks in [
-            (&p.mstar, &self.design.outputs),
-            (&p.py, &self.design.outputs),
-            (&p.gstar, &self.design.inputs),
-        ] {
-            for row in blocks.0 {
-                for (e, name) in row.iter().zip(blocks.1) {
-                    if em.constant(e) != Some(0.0) {
-                        names.insert(name.clone());
-                    }
-                }
-            }
-        }
-        for i in 1..=k {
-            names.insert(format!("xs{i}"));
-        }
-        let r = self.residual(&y)?;
-        let kk = ix(k);
-        body.extend(em.flush());
-        body.extend(quote!(let __r: Real = #r; let __z: Real = __s[#kk];));
-        for i in 0..k {
-            let shift = (i + 1 < k).then(|| xs[i + 1].clone());
-            let b = (em.constant(&p.bstar[i]) != Some(0.0))
-                .then(|| em.expr(&p.bstar[i]))
-                .transpose()?;
-            let (ins, outs) = (&self.design.inputs, &self.design.outputs);
-            let parts: Vec<TokenStream> = [
-                em.dot_inputs(&p.gstar[i], ins)?,
-                b,
-                em.dot_inputs(&p.mstar[i], outs)?,
-            ]
-            .into_iter()
-            .flatten()
-            .collect();
-            let d = sum([shift, sum(parts)].into_iter().flatten().collect());
-            let corr = sum([em.dot(&p.px[i], &xs)?, em.dot_inputs(&p.py[i], outs)?]
-                .into_iter()
-                .flatten()
-                .collect());
-            let d = sum([d, corr].into_iter().flatten().collect());
-            let (kp, ki) = (fb.feedback[i][0], fb.feedback[i][1]);
-            let mut terms: Vec<TokenStream> = d.into_iter().collect();
-            if kp != 0.0 {
-                let g = literal(kp);
-                terms.push(quote!((#g * __r)));
-            }
-            if ki != 0.0 {
-                let g = literal(ki);
-                terms.push(quote!((#g * __z)));
-            }
-            let v = sum(terms).unwrap_or_else(|| literal(0.0));
-            let i = ix(i);
-            body.extend(em.flush());
-            body.extend(quote!(__out[#i] = #v;));
-        }
-        body.extend(quote!(__out[#kk] = __r;));
-        body.extend(self.filter_rows()?);
-        Ok((body, names))
-    }
-
-    /// ψ_f = ψ/P(s): q' = shift, q_m' = (ψ − Σ c_j q_j)/c_m.
-    fn filter_rows(&self) -> Result<TokenStream, String> {
-        let k = self.k();
-        let c = self.poly();
-        let m = c.len() - 1;
-        let mut out = TokenStream::new();
-        for j in 0..m - 1 {
-            let (to, from) = (ix(k + 1 + j), ix(k + 2 + j));
-            out.extend(quote!(__out[#to] = __s[#from];));
-        }
-        let lower: Vec<TokenStream> = (0..m)
-            .map(|j| {
-                let q = ix(k + 1 + j);
-                if c[j] == 1.0 {
-                    quote!(__s[#q])
-                } else {
-                    let cj = literal(c[j]);
-                    quote!((#cj * __s[#q]))
-                }
-            })
-            .collect();
-        let lower = sum(lower).unwrap_or_else(|| literal(0.0));
-        let psi = self.em.expr(&self.p.regressor)?;
-        let cm = literal(c[m]);
-        let last = ix(k + m);
-        out.extend(self.em.flush());
-        out.extend(quote!(__out[#last] = ((#psi - #lower) / #cm);));
-        Ok(out)
-    }
-
-    /// `let Inputs { a, b, .. } = *x;` and the observer states from `state`.
+    /// `let Inputs { a, b, .. } = *x;` and the observer states x* from `state`.
     fn unpack(&self, used: &BTreeSet<String>, state: TokenStream) -> TokenStream {
-        let xs: Vec<String> = (1..=self.k()).map(|i| format!("xs{i}")).collect();
         let fields: Vec<TokenStream> = used
             .iter()
-            .filter(|n| !xs.contains(n))
             .filter_map(|n| {
                 // Lifted fields carry the reserved `__` prefix.
                 if n.starts_with("__") {
@@ -301,219 +126,214 @@ impl ObserverCode<'_> {
             .map(|i| quote!(#i))
             .collect();
         let mut out = quote!(let Inputs { #(#fields,)* .. } = *x;);
-        for (i, name) in xs.iter().enumerate() {
-            if used.contains(name) {
-                let (id, q) = (format_ident!("{}", name), ix(i));
-                out.extend(quote!(let #id: Real = #state[#q];));
-            }
+        for (i, x) in self.xs().iter().enumerate() {
+            let q = ix(i);
+            out.extend(quote!(let #x: Real = #state[#q];));
         }
         out
     }
 
-    /// `fn rate`, the names it takes from the shared inputs, and the state-free
-    /// subexpressions it lifts into them.
-    pub fn rate(&self) -> Result<(TokenStream, BTreeSet<String>, Lifted), String> {
+    /// r = N y − x*₁ over `y`.
+    fn residual(&self, y: &[TokenStream]) -> Result<TokenStream, String> {
+        Ok(match self.em.dot(&self.od.n, y)? {
+            Some(ny) => quote!((#ny - xs1)),
+            None => quote!((-xs1)),
+        })
+    }
+
+    /// The right-hand side rows, writing `__out` from `__s` and the unpacked names.
+    fn rate_body(&self) -> Result<TokenStream, String> {
+        let (k, em, od) = (self.k(), self.em, self.od);
+        let (ins, outs) = (&self.design.inputs, &self.design.outputs);
+        let xs = self.xs();
+        let r = self.residual(&Self::names(outs))?;
+        let kk = ix(k);
+        let mut body = em.flush();
+        body.extend(quote!(let __r: Real = #r; let __z: Real = __s[#kk];));
+        for i in 0..k {
+            let shift = (i + 1 < k).then(|| xs[i + 1].clone());
+            let b = (em.constant(&od.bstar[i]) != Some(0.0))
+                .then(|| em.expr(&od.bstar[i]))
+                .transpose()?;
+            let parts: Vec<TokenStream> = [
+                em.dot_inputs(&od.gstar[i], ins)?,
+                b,
+                em.dot_inputs(&od.mstar[i], outs)?,
+            ]
+            .into_iter()
+            .flatten()
+            .collect();
+            let d = sum([shift, sum(parts)].into_iter().flatten().collect());
+            let corr = sum(
+                [em.dot(&self.px[i], &xs)?, em.dot_inputs(&self.py[i], outs)?]
+                    .into_iter()
+                    .flatten()
+                    .collect(),
+            );
+            let mut terms: Vec<TokenStream> = sum([d, corr].into_iter().flatten().collect())
+                .into_iter()
+                .collect();
+            let fb = &self.fb.feedback;
+            if fb.kp[i] != 0.0 {
+                let g = literal(fb.kp[i]);
+                terms.push(quote!((#g * __r)));
+            }
+            if fb.ki[i] != 0.0 {
+                let g = literal(fb.ki[i]);
+                terms.push(quote!((#g * __z)));
+            }
+            let v = sum(terms).unwrap_or_else(|| literal(0.0));
+            let i = ix(i);
+            body.extend(em.flush());
+            body.extend(quote!(__out[#i] = #v;));
+        }
+        let psi = em.expr(&od.identification.regressor)?;
+        let c: Vec<TokenStream> = self.fb.polynomial().into_iter().map(literal).collect();
+        let q = ix(k + 1);
+        body.extend(em.flush());
+        body.extend(quote! {
+            __out[#kk] = __r;
+            kernel::law::filter_rate(&[#(#c),*], &__s[#q..], #psi, &mut __out[#q..]);
+        });
+        Ok(body)
+    }
+
+    /// `fn rate`, with the subexpressions free of the state lifted into the shared inputs.
+    pub fn rate(&self) -> Result<(TokenStream, Needs), String> {
         self.em.reset();
         let state: BTreeSet<String> = (1..=self.k()).map(|i| format!("xs{i}")).collect();
         self.em.begin_hoist(&format!("{}_", self.od.fault), state);
         let body = self.rate_body();
         let lifted = self.em.end_hoist();
-        let (body, mut used) = body?;
-        used.insert("xs1".into());
-        used.extend(lifted.iter().map(|(i, _)| i.to_string()));
-        // Only what the body still reads after lifting.
+        let body = body?;
+        let od = self.od;
+        // Every name the rows could read; only those the body still reads after lifting stay.
+        let mut names = BTreeSet::new();
+        let rows = od
+            .gstar
+            .iter()
+            .chain(&od.mstar)
+            .chain(&self.px)
+            .chain(&self.py);
+        for e in rows.flatten().chain(&od.n).chain(&od.bstar) {
+            free_names(e, self.em.params, &mut names);
+        }
+        free_names(&od.identification.regressor, self.em.params, &mut names);
+        names.extend(
+            self.design
+                .outputs
+                .iter()
+                .chain(&self.design.inputs)
+                .cloned(),
+        );
+        names.extend(lifted.iter().map(|(i, _)| i.to_string()));
         let mut idents = BTreeSet::new();
         idents_of(&body, &mut idents);
-        used.retain(|n| idents.contains(n.trim_start_matches("r#")));
-        let unpack = self.unpack(&used, quote!(__s));
-        let doc = format!(
-            " The right-hand side of the observer of fault `{}` (x*, z, ψ_f) from the inputs `x` at one time.",
-            self.od.fault
-        );
+        names.retain(|n| !self.is_xs(n) && idents.contains(n.trim_start_matches("r#")));
+        let unpack = self.unpack(&names, quote!(__s));
         Ok((
             quote! {
-                #[doc = #doc]
-                pub fn rate(x: &Inputs, __s: &[Real], __out: &mut [Real]) {
+                fn rate(x: &Inputs, __s: &[Real], __out: &mut [Real]) {
                     #unpack
                     #body
                 }
             },
-            used,
-            lifted,
+            Needs { names, lifted },
         ))
     }
 
-    /// `fn estimate`: the estimate with the current state and the inputs of its sample.
+    /// `fn estimate`: the estimate with the state `__s` and the inputs of its sample.
     pub fn estimate(&self) -> Result<(TokenStream, BTreeSet<String>), String> {
-        let p = &self.p;
-        let k = self.k();
-        let y = self.names(&self.design.outputs);
-        let mut used = self.used(&[&p.fv, &p.regressor, &p.excitation]);
-        used.extend(self.used(&p.n.iter().collect::<Vec<_>>()));
-        used.insert("xs1".into());
-        for (e, name) in p.n.iter().zip(&self.design.outputs) {
-            if self.em.constant(e) != Some(0.0) {
-                used.insert(name.clone());
-            }
-        }
+        let od = self.od;
+        let law = &od.identification;
+        let used = self.used(
+            &[&od.fv, &law.regressor, &law.excitation],
+            &[(od.n.as_slice(), self.design.outputs.as_slice())],
+        );
         self.em.reset();
-        let unpack = self.unpack(&used, quote!(self.s));
-        let r = self.residual(&y)?;
+        let unpack = self.unpack(&used, quote!(__s));
+        let r = self.residual(&Self::names(&self.design.outputs))?;
         let (fv, psi, exc) = (
-            self.em.expr(&p.fv)?,
-            self.em.expr(&p.regressor)?,
-            self.em.expr(&p.excitation)?,
+            self.em.expr(&od.fv)?,
+            self.em.expr(&law.regressor)?,
+            self.em.expr(&law.excitation)?,
         );
         let pending = self.em.flush();
-        let fb = self.feedback();
-        let integral = fb.scheme == "integral";
-        let t0 = literal(fb.T.first().copied().unwrap_or(f64::NAN));
-        let (q, k) = (ix(k + 1), ix(k));
+        let integral = law.from == Source::Integral;
+        let t0 = literal(self.fb.gains.first().copied().unwrap_or(f64::NAN));
+        let (q, k) = (ix(self.k() + 1), ix(self.k()));
         Ok((
             quote! {
-                /// The estimate with the current state and the inputs `x` of its sample at `t`.
-                pub fn estimate(&mut self, x: &Inputs, t: Real) -> Estimate {
+                fn estimate(&mut self, x: &Inputs, __s: &[Real], t: Real, out: &mut [Estimate]) {
                     #unpack
                     #pending
                     let __r: Real = #r;
                     let __fv: Real = #fv;
-                    let additive = kernel::additive(#integral, #t0, __fv, __r, self.s[#k]);
+                    let additive = kernel::law::additive(#integral, #t0, __fv, __r, __s[#k]);
                     let __psi: Real = #psi;
-                    let __psi_f = self.s[#q];
-                    let __exc = kernel::gate(#exc, __psi, __psi_f);
+                    let __psi_f = __s[#q];
+                    let __exc = kernel::law::gate(#exc, __psi, __psi_f);
                     let (size, excited) = self.est.update(t, additive, __psi_f, __exc);
-                    Estimate { additive, size, residual: __r, unexcited: !excited }
+                    if let Some(o) = out.first_mut() {
+                        *o = Estimate { additive, size, residual: __r, excited };
+                    }
                 }
             },
             used,
         ))
     }
 
-    /// `fn start`: x* = Φ(ρ₀)x₀, z = 0, the regressor filter at rest on ψ(0).
-    pub fn start(&self) -> Result<TokenStream, String> {
-        let p = &self.p;
-        let k = self.k();
-        let d = self.design;
-        let mut src = input_sources(d, true);
-        for (j, n) in d.states.iter().enumerate() {
-            let j = ix(j);
-            src.insert(n.clone(), quote!(x0[#j]));
-        }
-        let x0: Vec<TokenStream> = (0..d.states.len())
+    /// `fn start`: x* = Φ(ρ₀)x₀, z = 0, the regressor filter at rest on ψ(0), from the
+    /// inputs at the window's first sample.
+    pub fn start(&self) -> Result<(TokenStream, BTreeSet<String>), String> {
+        let od = self.od;
+        let law = &od.identification;
+        let phi: Vec<&Expr> = od.phi.iter().flatten().collect();
+        let mut used = self.used(&phi, &[]);
+        used.extend(self.used(&[&law.regressor], &[]));
+        let fields: Vec<Ident> = used.iter().map(|n| ident(n)).collect::<Result<_, _>>()?;
+        let x0: Vec<TokenStream> = (0..self.design.states.len())
             .map(|j| {
                 let j = ix(j);
                 quote!(x0[#j])
             })
             .collect();
-        let phi_used: Vec<&Expr> = p.phi.iter().flatten().collect();
         self.em.reset();
-        let binds = self.bind(&self.used(&phi_used), &src)?;
         let mut rows = TokenStream::new();
-        for (i, row) in p.phi.iter().enumerate() {
+        for (i, row) in od.phi.iter().enumerate() {
             let v = self.em.dot(row, &x0)?.unwrap_or_else(|| literal(0.0));
             let i = ix(i);
             rows.extend(self.em.flush());
             rows.extend(quote!(s[#i] = #v;));
         }
-        // ψ(0) with x* known.
-        let mut src2 = src.clone();
-        for i in 0..k {
-            let q = ix(i);
-            src2.insert(format!("xs{}", i + 1), quote!(s[#q]));
-        }
+        let xs: Vec<TokenStream> = self
+            .xs()
+            .iter()
+            .enumerate()
+            .map(|(i, x)| {
+                let q = ix(i);
+                quote!(let #x: Real = s[#q];)
+            })
+            .collect();
         self.em.reset();
-        let binds2 = self.bind(&self.used(&[&p.regressor]), &src2)?;
-        let psi = self.em.expr(&p.regressor)?;
+        let psi = self.em.expr(&law.regressor)?;
         let pending = self.em.flush();
-        let (len, q) = (ix(self.len()), ix(k + 1));
-        let law = &self.od.identification;
+        let q = ix(self.k() + 1);
         let (eps, hold) = (literal(law.min_excitation), literal(law.hold_s));
-        Ok(quote! {
-            /// Start on the window's first sample with the state estimate `x0`.
-            pub fn start(win: &Window, x0: &[Real; NX]) -> Core {
-                let j = 0;
-                let mut s: [Real; #len] = [0.0; #len];
-                {
-                    #binds
+        Ok((
+            quote! {
+                fn start(win: &Window, x0: &[Real], s: &mut [Real]) -> Core {
+                    let Inputs { #(#fields,)* .. } = <Frame as kernel::Frame<Real>>::sample(win, 0);
                     #rows
-                }
-                {
-                    #binds2
+                    #(#xs)*
                     #pending
                     s[#q] = #psi;
+                    Core { est: kernel::Estimator::new(#eps, #hold) }
                 }
-                Core { s, est: kernel::Estimator::new(#eps, #hold) }
-            }
-        })
+            },
+            used,
+        ))
     }
-}
-
-/// `let` bindings of the `used` names: those in `src` from their sources, then the derived
-/// ones needed, in order; returns them and the names bound, or the name nothing binds.
-pub(crate) fn bind(
-    em: &Emitter,
-    derived: &[(String, Expr)],
-    used: &BTreeSet<String>,
-    src: &Sources,
-) -> Result<(TokenStream, Vec<String>), String> {
-    let mut need = used.clone();
-    for (name, e) in derived.iter().rev() {
-        if need.contains(name) && !src.contains_key(name) {
-            free_names(e, em.params, &mut need);
-        }
-    }
-    let mut out = TokenStream::new();
-    let mut bound = Vec::new();
-    for (name, s) in src {
-        if need.contains(name) {
-            let i = ident(name)?;
-            out.extend(quote!(let #i: Real = #s;));
-            bound.push(name.clone());
-        }
-    }
-    for (name, e) in derived {
-        if need.contains(name) && !bound.contains(name) {
-            let i = ident(name)?;
-            let v = em.expr(e)?;
-            out.extend(em.flush());
-            out.extend(quote!(let #i: Real = #v;));
-            bound.push(name.clone());
-        }
-    }
-    match need.iter().find(|n| !bound.contains(*n)) {
-        Some(missing) => Err(missing.clone()),
-        None => Ok((out, bound)),
-    }
-}
-
-/// Where the shared inputs come from: window sample `j`, or the interpolation at τ with u
-/// held from sample `i`.
-pub(crate) fn input_sources(d: &Design, at_sample: bool) -> Sources {
-    let mut src = Sources::new();
-    for (c, n) in d.outputs.iter().enumerate() {
-        let c = ix(c);
-        let v = if at_sample {
-            quote!(win.y(#c, j))
-        } else {
-            quote!(win.y_at(p, &__x, #c, tau))
-        };
-        src.insert(n.clone(), v);
-    }
-    for (c, n) in d.signals.iter().enumerate() {
-        let c = ix(c);
-        let v = if at_sample {
-            quote!(win.rho(#c, j))
-        } else {
-            quote!(win.rho_at(p, &__x, #c, tau))
-        };
-        src.insert(n.clone(), v);
-    }
-    for (c, n) in d.inputs.iter().enumerate() {
-        let c = ix(c);
-        let j = if at_sample { quote!(j) } else { quote!(i) };
-        src.insert(n.clone(), quote!(win.u(#c, #j)));
-    }
-    src
 }
 
 /// Every identifier in `t`.

@@ -14,7 +14,7 @@ use super::solve::{solve, SolveError};
 use super::SymSystem;
 use crate::expr::{signed_sum, Expr};
 use crate::model::{Model, Point, Symbol};
-use crate::synth::{synthesize, Observer};
+use crate::synth::{synthesize, NoObserver, Observer, Tolerances};
 use std::collections::BTreeSet;
 
 /// Why a closed form could not be derived.
@@ -22,7 +22,10 @@ use std::collections::BTreeSet;
 pub enum ClosedFormError {
     /// The numeric synthesis found no observer at the generic point.
     #[error("no observer at the generic point: {0}")]
-    NoObserver(String),
+    NoObserver(NoObserver),
+    /// The model could not be evaluated at the generic point or its operating point.
+    #[error("the model cannot be evaluated at the generic point: {0}")]
+    Evaluation(String),
     /// The solutions form a space of more than one dimension; the numeric choice in it is
     /// not a rational function of the symbols.
     #[error(
@@ -88,10 +91,30 @@ pub fn generic_point(model: &Model) -> Point {
     point
 }
 
+/// The closed forms of a model: its symbolic system and every fault's observer.
+#[derive(Debug, Clone)]
+pub struct ClosedForms {
+    /// The model's matrices over the atoms (which gain the opaque atoms of B).
+    pub sys: SymSystem,
+    /// One closed form per fault, or why there is none.
+    pub forms: Vec<Result<ClosedForm, ClosedFormError>>,
+}
+
+impl ClosedForms {
+    /// The closed form of every fault's observer; `None` if an entry of the model divides
+    /// by zero.
+    pub fn of(model: &Model, tol: &Tolerances) -> Option<ClosedForms> {
+        let mut sys = SymSystem::of(model)?;
+        let forms = closed_forms(model, &mut sys, tol);
+        Some(ClosedForms { sys, forms })
+    }
+}
+
 /// The closed form of every fault's observer; `sys` gains the opaque atoms of B.
 pub fn closed_forms(
     model: &Model,
     sys: &mut SymSystem,
+    tol: &Tolerances,
 ) -> Vec<Result<ClosedForm, ClosedFormError>> {
     let point = generic_point(model);
     let ev = match model
@@ -103,14 +126,14 @@ pub fn closed_forms(
             return model
                 .faults
                 .iter()
-                .map(|_| Err(ClosedFormError::NoObserver(e.to_string())))
+                .map(|_| Err(ClosedFormError::Evaluation(e.to_string())))
                 .collect()
         }
     };
     (0..model.faults.len())
-        .map(|i| match synthesize(model, &ev, i) {
+        .map(|i| match synthesize(model, &ev, i, tol) {
             Ok(obs) => closed_form(model, sys, &obs),
-            Err(e) => Err(ClosedFormError::NoObserver(e.to_string())),
+            Err(e) => Err(ClosedFormError::NoObserver(e)),
         })
         .collect()
 }

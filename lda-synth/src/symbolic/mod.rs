@@ -11,7 +11,7 @@ pub mod poly;
 pub mod ratfun;
 pub mod solve;
 
-use crate::expr::{BinOp, Expr};
+use crate::expr::{BinOp, Expr, MAX_DEGREE};
 use crate::model::Model;
 use num_bigint::BigInt;
 use num_rational::BigRational;
@@ -87,26 +87,34 @@ impl Atoms {
             .collect()
     }
 
-    /// `e` as a rational function of the atoms; `None` where it divides by zero.
+    /// `e` as a rational function of the atoms; `None` where it divides by zero or its
+    /// degree exceeds [`MAX_DEGREE`] (model files are refused before that).
     pub fn ratfun(&mut self, e: &Expr) -> Option<RatFun> {
+        if e.degree() > MAX_DEGREE {
+            return None;
+        }
+        self.ratfun_of(e)
+    }
+
+    fn ratfun_of(&mut self, e: &Expr) -> Option<RatFun> {
         Some(match e {
             Expr::Num(x) => RatFun::constant(decimal(*x)?),
             Expr::Name(n) => RatFun::var(self.var(n)),
-            Expr::Neg(a) => self.ratfun(a)?.neg(),
+            Expr::Neg(a) => self.ratfun_of(a)?.neg(),
             Expr::Bin(op, a, b) => {
-                if let (BinOp::Pow, Some(k)) = (op, small_integer(b)) {
-                    return self.ratfun(a)?.pow(k);
+                if let (BinOp::Pow, Some(k)) = (op, b.small_integer()) {
+                    return self.ratfun_of(a)?.pow(k);
                 }
                 if *op == BinOp::Pow {
                     return Some(self.opaque(e));
                 }
-                let (x, y) = (self.ratfun(a)?, self.ratfun(b)?);
+                let (x, y) = (self.ratfun_of(a)?, self.ratfun_of(b)?);
                 match op {
                     BinOp::Add => x.add(&y),
                     BinOp::Sub => x.sub(&y),
                     BinOp::Mul => x.mul(&y),
                     BinOp::Div => x.div(&y)?,
-                    BinOp::Pow => unreachable!("handled above"),
+                    BinOp::Pow => return Some(self.opaque(e)),
                 }
             }
             Expr::Call(..) => self.opaque(e),
@@ -117,28 +125,23 @@ impl Atoms {
         RatFun::var(self.intern(e.to_string(), Some(e.clone())))
     }
 
-    /// Print a rational function in the expression language.
-    pub fn show(&self, r: &RatFun) -> String {
-        r.display(&self.names)
+    /// Atom `a` as an expression: its name, or the subexpression an opaque atom stands for.
+    fn atom(&self, a: usize) -> Expr {
+        match self.opaque.get(a) {
+            Some(Some(e)) => e.clone(),
+            _ => poly::name_atom(&self.names, a),
+        }
     }
 
-    /// A rational function as an expression tree (by printing and parsing back).
+    /// A rational function as an expression of the model's symbols.
     pub fn expr(&self, r: &RatFun) -> Expr {
-        Expr::parse(&self.show(r)).unwrap_or(Expr::Num(f64::NAN))
+        r.to_expr(&|a| self.atom(a))
     }
-}
 
-/// An integer exponent of at most 64 in magnitude, if `e` is one.
-fn small_integer(e: &Expr) -> Option<i32> {
-    let v = match e {
-        Expr::Num(x) => *x,
-        Expr::Neg(a) => match a.as_ref() {
-            Expr::Num(x) => -x,
-            _ => return None,
-        },
-        _ => return None,
-    };
-    (v.fract() == 0.0 && v.abs() <= 64.0).then_some(v as i32)
+    /// A rational function printed in the expression language.
+    pub fn show(&self, r: &RatFun) -> String {
+        self.expr(r).to_string()
+    }
 }
 
 /// The decimal number that `x` prints as, exactly: 0.1 is 1/10, not the binary double.

@@ -41,24 +41,21 @@ use num_integer::Integer;
 use num_rational::BigRational;
 use num_traits::{One, Signed, ToPrimitive, Zero};
 
+use crate::expr::{BinOp, Expr};
+
 /// One term of a polynomial: its monomial and its (nonzero) coefficient.
 type Term = (Monomial, BigRational);
 
-/// Adds two exponents. Exponents must fit in `u32` (a documented precondition of every operation
-/// that multiplies monomials); overflowing it panics.
+/// Adds two exponents, saturating at `u32::MAX`. Callers bound degrees far below that
+/// ([`crate::expr::MAX_DEGREE`] for model entries, the term and work limits of the
+/// elimination), so a saturated exponent is never a result, and no input panics.
 fn add_exp(a: u32, b: u32) -> u32 {
-    match a.checked_add(b) {
-        Some(s) => s,
-        None => panic!("monomial exponent overflows u32"),
-    }
+    a.saturating_add(b)
 }
 
-/// Multiplies an exponent by a power; same precondition as [`add_exp`].
+/// Multiplies an exponent by a power, saturating like [`add_exp`].
 fn mul_exp(a: u32, e: u32) -> u32 {
-    match a.checked_mul(e) {
-        Some(s) => s,
-        None => panic!("monomial exponent overflows u32"),
-    }
+    a.saturating_mul(e)
 }
 
 /// `a * b`, skipping the gcd normalisation when both are integers.
@@ -154,8 +151,7 @@ impl Monomial {
     }
 
     /// Builds a monomial from arbitrary (variable, exponent) pairs: sorts them, adds the
-    /// exponents of repeated variables and drops zero exponents. Precondition: the sums fit in
-    /// `u32` (overflow panics).
+    /// exponents of repeated variables (saturating) and drops zero exponents.
     pub fn from_pairs(pairs: impl IntoIterator<Item = (usize, u32)>) -> Self {
         let mut v: Vec<(usize, u32)> = pairs.into_iter().filter(|&(_, e)| e > 0).collect();
         v.sort_unstable_by_key(|&(var, _)| var);
@@ -193,8 +189,7 @@ impl Monomial {
         self.0.iter().fold(0u32, |s, &(_, e)| s.saturating_add(e))
     }
 
-    /// Product of two monomials. Precondition: the exponents of the product fit in `u32`
-    /// (overflow panics).
+    /// Product of two monomials (exponents saturating at `u32::MAX`).
     pub fn mul(&self, o: &Self) -> Self {
         if o.0.is_empty() {
             return self.clone();
@@ -326,9 +321,8 @@ impl Monomial {
 /// Terms are kept sorted by [`Monomial`] order (the leading term first) with distinct monomials,
 /// so structural equality is equality of polynomials.
 ///
-/// Precondition of every operation that multiplies monomials (`mul`, `pow`, `mul_monomial`,
-/// `from_terms` with repeated variables, …): the resulting exponents fit in `u32`; an overflow
-/// panics. Apart from that, no public method panics.
+/// Exponents saturate at `u32::MAX` instead of overflowing; callers keep degrees far below
+/// that ([`crate::expr::MAX_DEGREE`]). No public method panics.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub struct Poly {
     /// Strictly increasing monomials, nonzero coefficients.
@@ -795,27 +789,31 @@ impl Poly {
         s
     }
 
-    /// Prints the polynomial, terms in [`Monomial`] order joined by ` + ` / ` - `. A coefficient
-    /// `p/q` times monomial `M` prints as `M`, `-M`, `3*M`, `M/2`, `3*M/2`, `-3*M/2`; constants as
-    /// `3`, `-1/2`; powers as `i_g^2`; zero as `0`. Variable `i` prints as `names[i]`, or `x{i}`
-    /// if `names` is too short. The output re-parses with standard precedence
-    /// (`^` > unary minus > `*` `/` left-associative > `+` `-`), e.g. by sympy.
-    pub fn display(&self, names: &[String]) -> String {
-        if self.terms.is_empty() {
-            return "0".to_string();
-        }
-        let mut s = String::new();
-        for (k, (m, c)) in self.terms.iter().enumerate() {
-            let neg = c.is_negative();
-            s.push_str(match (k == 0, neg) {
-                (true, false) => "",
-                (true, true) => "-",
-                (false, false) => " + ",
-                (false, true) => " - ",
+    /// The polynomial as an expression tree, terms in [`Monomial`] order: a coefficient `p/q`
+    /// times monomial `M` is `M`, `-M`, `3*M`, `M/2`, `3*M/2`, `-3*M/2`; constants `3`,
+    /// `-1/2`; powers `i_g^2`; zero `0`. Variable `i` is `atom(i)`. The tree is the one the
+    /// expression parser builds from its printed form (a leading minus negates the first
+    /// factor), so printing and parsing it again gives it back.
+    pub fn to_expr(&self, atom: &dyn Fn(usize) -> Expr) -> Expr {
+        let mut out: Option<Expr> = None;
+        for (m, c) in &self.terms {
+            let negative = c.is_negative();
+            let term = |negate| product(term_factors(m, &c.numer().abs(), atom), negate, c.denom());
+            out = Some(match out {
+                None => term(negative),
+                Some(acc) => {
+                    let op = if negative { BinOp::Sub } else { BinOp::Add };
+                    Expr::Bin(op, Box::new(acc), Box::new(term(false)))
+                }
             });
-            push_term(&mut s, m, c.numer().abs(), c.denom(), names);
         }
-        s
+        out.unwrap_or(Expr::Num(0.0))
+    }
+
+    /// [`Poly::to_expr`] printed in the expression language; variable `i` is `names[i]`, or
+    /// `x{i}` past the end of `names`.
+    pub fn display(&self, names: &[String]) -> String {
+        self.to_expr(&|i| name_atom(names, i)).to_string()
     }
 
     /// The polynomial as univariate in `x`: coefficient of `x^i` (free of `x`) at index `i`.
@@ -881,45 +879,49 @@ fn powu(x: f64, e: u32) -> f64 {
     }
 }
 
-/// Appends the name of variable `i`.
-fn push_name(s: &mut String, names: &[String], i: usize) {
-    match names.get(i) {
-        Some(n) => s.push_str(n),
-        None => {
-            s.push('x');
-            s.push_str(&i.to_string());
-        }
-    }
+/// Variable `i` as the name `names[i]`, or `x{i}` past the end of `names`.
+pub(crate) fn name_atom(names: &[String], i: usize) -> Expr {
+    Expr::Name(names.get(i).cloned().unwrap_or_else(|| format!("x{i}")))
 }
 
-/// Appends `M` as `a*b^2*c` (nothing for 1).
-fn push_monomial(s: &mut String, m: &Monomial, names: &[String]) {
-    for (k, &(v, e)) in m.0.iter().enumerate() {
-        if k > 0 {
-            s.push('*');
-        }
-        push_name(s, names, v);
-        if e != 1 {
-            s.push('^');
-            s.push_str(&e.to_string());
-        }
-    }
+/// An integer as the number the parser reads from its digits.
+pub(crate) fn integer(n: &BigInt) -> Expr {
+    Expr::Num(n.to_string().parse().unwrap_or(f64::NAN))
 }
 
-/// Appends the term `(p/q) * m` with `p > 0`, `q > 0`.
-fn push_term(s: &mut String, m: &Monomial, p: BigInt, q: &BigInt, names: &[String]) {
-    if m.is_one() {
-        s.push_str(&p.to_string());
+/// The factors of `p · M` (p > 0): `p` unless it is 1, then each variable, as a power where
+/// its exponent is not 1.
+pub(crate) fn term_factors(m: &Monomial, p: &BigInt, atom: &dyn Fn(usize) -> Expr) -> Vec<Expr> {
+    let coefficient = (m.is_one() || !p.is_one()).then(|| integer(p));
+    coefficient
+        .into_iter()
+        .chain(m.0.iter().map(|&(v, e)| match e {
+            1 => atom(v),
+            _ => Expr::Bin(
+                BinOp::Pow,
+                Box::new(atom(v)),
+                Box::new(Expr::Num(f64::from(e))),
+            ),
+        }))
+        .collect()
+}
+
+/// `f1*f2*…/q`, left to right as the parser groups it, the first factor negated if asked.
+pub(crate) fn product(factors: Vec<Expr>, negate_first: bool, q: &BigInt) -> Expr {
+    let mut it = factors.into_iter();
+    let first = it.next().unwrap_or(Expr::Num(1.0));
+    let first = if negate_first {
+        Expr::Neg(Box::new(first))
     } else {
-        if !p.is_one() {
-            s.push_str(&p.to_string());
-            s.push('*');
-        }
-        push_monomial(s, m, names);
-    }
-    if !q.is_one() {
-        s.push('/');
-        s.push_str(&q.to_string());
+        first
+    };
+    let acc = it.fold(first, |acc, f| {
+        Expr::Bin(BinOp::Mul, Box::new(acc), Box::new(f))
+    });
+    if q.is_one() {
+        acc
+    } else {
+        Expr::Bin(BinOp::Div, Box::new(acc), Box::new(integer(q)))
     }
 }
 

@@ -18,7 +18,8 @@ use num_integer::Integer;
 use num_rational::BigRational;
 use num_traits::{One, Signed};
 
-use super::poly::{Monomial, Poly};
+use super::poly::{integer, name_atom, product, term_factors, Poly};
+use crate::expr::{BinOp, Expr};
 
 /// A rational function num/den in lowest terms.
 ///
@@ -233,69 +234,56 @@ impl RatFun {
         self.num.mul(&o.den) == o.num.mul(&self.den)
     }
 
-    /// Prints so it reads like a paper and re-parses with standard precedence
-    /// (`^` > unary minus > `*` `/` left-associative > `+` `-`), e.g. `(k_vg + h)/H`,
+    /// The rational function as an expression tree that reads like a paper: `(k_vg + h)/H`,
     /// `-(k_vg + h)/H`, `-c*i_g^2/H`, `c*i_g/J`, `0`, `1`, `x + 1`, `(a + b)/(c + d)`,
-    /// `a/(b*c)`, `-a/(b*c)`, `3*a/(2*b)`.
+    /// `a/(b*c)`, `-a/(b*c)`, `3*a/(2*b)`; variable `i` is `atom(i)`. It is the tree the
+    /// expression parser builds from its printed form.
     ///
-    /// Rules: a denominator 1 prints the numerator alone ([`Poly::display`]). Otherwise the
+    /// Rules: a denominator 1 gives the numerator alone ([`Poly::to_expr`]). Otherwise the
     /// numerator's coefficient denominators are moved to the denominator (`3*a/(2*b)` rather than
-    /// `3*a/2/b`); a numerator whose coefficients are all negative prints as `-` followed by its
-    /// negation; a numerator of several terms is parenthesised; a denominator prints bare only if
-    /// it is one variable to some power with coefficient 1 (`a/x^2` means `a/(x^2)`), otherwise in
-    /// parentheses, an integer factor as `(2*b)` or `(6*(c + d))`.
-    pub fn display(&self, names: &[String]) -> String {
+    /// `3*a/2/b`); a numerator whose coefficients are all negative is the negation of its
+    /// negation; a denominator is bare only if it is one variable to some power with
+    /// coefficient 1 (`a/x^2`), an integer factor multiplies it (`(2*b)`, `(6*(c + d))`).
+    pub fn to_expr(&self, atom: &dyn Fn(usize) -> Expr) -> Expr {
         if self.den.is_one() {
-            return self.num.display(names);
+            return self.num.to_expr(atom);
         }
         // Common denominator of the numerator's coefficients.
         let q = self
             .num
             .terms()
             .fold(BigInt::one(), |l, (_, c)| l.lcm(c.denom()));
-        let qr = BigRational::from_integer(q.clone());
-        let n = self.num.scale(&qr);
+        let n = self.num.scale(&BigRational::from_integer(q.clone()));
         let negative = n.terms().all(|(_, c)| c.is_negative());
         let n = if negative { n.neg() } else { n };
-        let mut s = String::new();
-        if negative {
-            s.push('-');
-        }
-        if n.len() > 1 {
-            s.push('(');
-            s.push_str(&n.display(names));
-            s.push(')');
-        } else {
-            s.push_str(&n.display(names));
-        }
-        s.push('/');
-        let bare_den = matches!(
-            self.den.as_monomial(),
-            Some((c, Monomial(ref v))) if c.is_one() && v.len() == 1
-        );
-        if q.is_one() {
-            if bare_den {
-                s.push_str(&self.den.display(names));
-            } else {
-                s.push('(');
-                s.push_str(&self.den.display(names));
-                s.push(')');
+        let num = match n.as_monomial() {
+            // One term: a leading minus negates its first factor.
+            Some((c, m)) => product(term_factors(&m, c.numer(), atom), negative, c.denom()),
+            None if negative => Expr::Neg(Box::new(n.to_expr(atom))),
+            None => n.to_expr(atom),
+        };
+        let den = match self.den.as_monomial() {
+            // Primitive: a single-term denominator has coefficient 1.
+            Some((_, m)) => {
+                let mut factors = term_factors(&m, &BigInt::one(), atom);
+                if !q.is_one() {
+                    factors.insert(0, integer(&q));
+                }
+                product(factors, false, &BigInt::one())
             }
-        } else {
-            s.push('(');
-            s.push_str(&q.to_string());
-            s.push('*');
-            if self.den.len() == 1 {
-                // A primitive single-term denominator has coefficient 1.
-                s.push_str(&self.den.display(names));
-            } else {
-                s.push('(');
-                s.push_str(&self.den.display(names));
-                s.push(')');
-            }
-            s.push(')');
-        }
-        s
+            None if q.is_one() => self.den.to_expr(atom),
+            None => Expr::Bin(
+                BinOp::Mul,
+                Box::new(integer(&q)),
+                Box::new(self.den.to_expr(atom)),
+            ),
+        };
+        Expr::Bin(BinOp::Div, Box::new(num), Box::new(den))
+    }
+
+    /// [`RatFun::to_expr`] printed in the expression language (variable `i` is `names[i]`).
+    pub fn display(&self, names: &[String]) -> String {
+        self.to_expr(&|i| name_atom(names, i)).to_string()
     }
 
     /// The partial derivative with respect to variable `var` by the quotient rule,
@@ -316,6 +304,7 @@ impl RatFun {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::symbolic::poly::Monomial;
     use num_bigint::BigInt;
     use proptest::prelude::*;
 

@@ -5,7 +5,7 @@
 #![allow(dead_code)]
 
 use faer::Mat;
-use lda_synth::{synthesize_all, Evaluated, Model, Observer, Point};
+use lda_synth::{synthesize_all, Evaluated, Model, Observer, Point, Tolerances};
 use std::path::{Path, PathBuf};
 
 /// The servo model file of the workspace.
@@ -95,7 +95,7 @@ pub fn trajectory_point(model: &Model, t: f64) -> Point {
 /// The evaluated point and the observer of every fault (panics if one has none).
 pub fn observers_at(model: &Model, point: &Point) -> (Evaluated, Vec<Observer>) {
     let ev = model.evaluate(point).expect("the point evaluates");
-    let obs = synthesize_all(model, &ev)
+    let obs = synthesize_all(model, &ev, &Tolerances::default())
         .into_iter()
         .enumerate()
         .map(|(i, r)| {

@@ -1,0 +1,114 @@
+//! Classical fourth-order Runge–Kutta over one sample interval, in `substeps` steps:
+//! $$k_1 = f(t, s),\ k_2 = f(t + \tfrac h2, s + \tfrac h2 k_1),\ k_3 = f(t + \tfrac h2, s + \tfrac h2 k_2),
+//!   \ k_4 = f(t + h, s + h k_3),\qquad s \leftarrow s + \tfrac h6 (k_1 + 2k_2 + 2k_3 + k_4).$$
+
+use crate::Real;
+
+/// [`rk4_shared`] with the right-hand side `f(t, state, rate)` computed afresh at each stage.
+///
+/// `work` holds five vectors of `s.len()` (a shorter one does nothing).
+#[inline]
+pub fn rk4<R: Real, F: FnMut(R, &[R], &mut [R])>(
+    s: &mut [R],
+    work: &mut [R],
+    t0: R,
+    t1: R,
+    substeps: usize,
+    mut f: F,
+) {
+    rk4_shared(
+        s,
+        work,
+        (t0, t1, substeps),
+        None,
+        |t| t,
+        |t: &R, st: &[R], out: &mut [R]| f(*t, st, out),
+    );
+}
+
+/// RK4 of `s` over `[t0, t1]` in `substeps` steps, with the inputs of the right-hand side
+/// computed once per distinct time: `inputs(t)` at t, t + h/2 (shared by stages 2 and 3) and
+/// t + h, then `rate(inputs, state, out)` at each stage; `first`, where given, is
+/// `inputs(t0)` known already. Returns the inputs of the last stage with its time.
+///
+/// `work` holds five vectors of `s.len()`; with a shorter one nothing is integrated.
+#[inline]
+pub fn rk4_shared<R, I, FI, FR>(
+    s: &mut [R],
+    work: &mut [R],
+    (t0, t1, substeps): (R, R, usize),
+    mut first: Option<I>,
+    mut inputs: FI,
+    mut rate: FR,
+) -> Option<(I, R)>
+where
+    R: Real,
+    FI: FnMut(R) -> I,
+    FR: FnMut(&I, &[R], &mut [R]),
+{
+    let len = s.len();
+    if work.len() < 5 * len {
+        return None;
+    }
+    let (k1, rest) = work.split_at_mut(len);
+    let (k2, rest) = rest.split_at_mut(len);
+    let (k3, rest) = rest.split_at_mut(len);
+    let (k4, tmp) = rest.split_at_mut(len);
+    let tmp = &mut tmp[..len];
+    let h = (t1 - t0) / R::from_u64(substeps as u64);
+    let (two, half, sixth) = (R::from_f64(2.0), h / R::from_f64(2.0), h / R::from_f64(6.0));
+    let mut last = None;
+    for step in 0..substeps {
+        let t = t0 + R::from_u64(step as u64) * h;
+        let a = match first.take() {
+            Some(a) => a,
+            None => inputs(t),
+        };
+        rate(&a, s, k1);
+        axpy(s, k1, half, tmp);
+        let b = inputs(t + half);
+        rate(&b, tmp, k2);
+        axpy(s, k2, half, tmp);
+        rate(&b, tmp, k3);
+        axpy(s, k3, h, tmp);
+        let c = inputs(t + h);
+        rate(&c, tmp, k4);
+        for j in 0..len {
+            s[j] += sixth * (k1[j] + two * k2[j] + two * k3[j] + k4[j]);
+        }
+        last = Some((c, t + h));
+    }
+    last
+}
+
+#[inline]
+fn axpy<R: Real>(x: &[R], d: &[R], h: R, out: &mut [R]) {
+    for ((o, a), b) in out.iter_mut().zip(x).zip(d) {
+        *o = *a + h * *b;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exact_for_a_quartic_in_time_and_fourth_order_for_a_decay() {
+        // s' = 4t³ integrates exactly: RK4 is Simpson's rule for a time-only right-hand side.
+        let mut s = [0.0f64];
+        let mut work = [0.0; 5];
+        rk4(&mut s, &mut work, 0.0, 2.0, 1, |t, _, out| {
+            out[0] = 4.0 * t * t * t
+        });
+        assert!((s[0] - 16.0).abs() < 1e-12);
+        // s' = −s: the errors of 4 and of 8 substeps differ by about 2⁴.
+        let mut err = |n: usize| {
+            let mut s = [1.0f64];
+            rk4(&mut s, &mut work, 0.0, 1.0, n, |_, st, out| out[0] = -st[0]);
+            (s[0] - libm::exp(-1.0)).abs()
+        };
+        let (e1, e2) = (err(4), err(8));
+        let ratio = e1 / e2;
+        assert!((14.0..18.0).contains(&ratio), "{ratio}");
+    }
+}

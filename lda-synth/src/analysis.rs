@@ -1,0 +1,150 @@
+//! One analysis of a model, built once and handed on: the model evaluated at a point, the
+//! least-order observer of every fault there, and the closed forms with their Φ̇x
+//! corrections. The [`Design`](crate::design::Design) and every report are views of it.
+
+use crate::correction::{correction, Correction, CorrectionError};
+use crate::error::InputError;
+use crate::feedback::{FeedbackError, FeedbackSpec};
+use crate::model::{suggestion, Evaluated, Model, Point};
+use crate::symbolic::closed::{ClosedForm, ClosedForms};
+use crate::synth::{synthesize_all, NoObserver, Observer, Tolerances};
+
+/// What an analysis may be told beyond the model file.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Options {
+    /// The tolerances of the synthesis.
+    pub tolerances: Tolerances,
+    /// Poles or gains per fault (by name), replacing the model file's; a later entry for the
+    /// same fault wins.
+    pub feedback: Vec<(String, FeedbackSpec)>,
+}
+
+/// Why a model could not be analysed or designed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DesignError {
+    /// The model could not be evaluated at the point.
+    #[error(transparent)]
+    Input(#[from] InputError),
+    /// A feedback option names a fault the model does not have.
+    #[error("{file}: unknown fault `{fault}`{hint}")]
+    UnknownFault {
+        /// The model file.
+        file: String,
+        /// The name given.
+        fault: String,
+        /// A suggestion, starting with `; `.
+        hint: String,
+    },
+    /// Poles or gains do not fit an observer (`place`: the JSON path in the model file, or
+    /// `fault NAME` for an option).
+    #[error("{file}: {place}: {source}")]
+    Feedback {
+        /// The model file.
+        file: String,
+        /// Where the poles or gains were given.
+        place: String,
+        /// What is wrong.
+        source: FeedbackError,
+    },
+}
+
+/// The closed forms of a model with each observer's Φ̇x correction.
+#[derive(Debug, Clone)]
+pub struct Symbolic {
+    /// The closed forms (and the model's symbolic system).
+    pub closed: ClosedForms,
+    /// The correction of each fault's closed form.
+    pub corrections: Vec<Result<Correction, CorrectionError>>,
+}
+
+/// A model analysed at one point.
+#[derive(Debug, Clone)]
+pub struct Analysis<'m> {
+    model: &'m Model,
+    point: Point,
+    options: Options,
+    /// The model's matrices at the point.
+    pub evaluated: Evaluated,
+    /// The least-order observer of every fault at the point, or why there is none.
+    pub observers: Vec<Result<Observer, NoObserver>>,
+    /// Closed forms and corrections; `None` where an entry of the model divides by zero.
+    pub symbolic: Option<Symbolic>,
+}
+
+impl<'m> Analysis<'m> {
+    /// Evaluate `model` at `point`, synthesise every fault's observer, derive the closed forms
+    /// and their corrections.
+    ///
+    /// # Errors
+    /// A feedback option for a fault the model does not have; a value of the model that is
+    /// not finite at the point.
+    pub fn new(model: &'m Model, point: Point, options: Options) -> Result<Self, DesignError> {
+        for (f, _) in &options.feedback {
+            if model.fault_index(f).is_none() {
+                return Err(DesignError::UnknownFault {
+                    file: model.file.clone(),
+                    fault: f.clone(),
+                    hint: suggestion(f, model.faults.iter().map(|x| x.name.as_str())),
+                });
+            }
+        }
+        let evaluated = model.evaluate(&point)?;
+        let observers = synthesize_all(model, &evaluated, &options.tolerances);
+        let symbolic = ClosedForms::of(model, &options.tolerances).map(|mut closed| {
+            let ClosedForms { sys, forms } = &mut closed;
+            let corrections = forms
+                .iter()
+                .map(|f| match f {
+                    Ok(cf) => correction(model, sys, cf),
+                    Err(_) => Err(CorrectionError::NoClosedForm),
+                })
+                .collect();
+            Symbolic {
+                closed,
+                corrections,
+            }
+        });
+        Ok(Analysis {
+            model,
+            point,
+            options,
+            evaluated,
+            observers,
+            symbolic,
+        })
+    }
+
+    /// The model at its own operating point, with the model file's feedback.
+    ///
+    /// # Errors
+    /// As [`Analysis::new`].
+    pub fn of(model: &'m Model) -> Result<Self, DesignError> {
+        Analysis::new(model, model.default_point(), Options::default())
+    }
+
+    /// The model analysed.
+    pub fn model(&self) -> &'m Model {
+        self.model
+    }
+
+    /// The point of the analysis.
+    pub fn point(&self) -> &Point {
+        &self.point
+    }
+
+    /// The options of the analysis.
+    pub fn options(&self) -> &Options {
+        &self.options
+    }
+
+    /// The observer of the fault named `fault` at the point, or why there is none (`None`
+    /// for a fault the model does not have).
+    pub fn observer(&self, fault: &str) -> Option<&Result<Observer, NoObserver>> {
+        self.observers.get(self.model.fault_index(fault)?)
+    }
+
+    /// The closed form of fault `i` (0-based), if it has one.
+    pub fn closed_form(&self, i: usize) -> Option<&ClosedForm> {
+        self.symbolic.as_ref()?.closed.forms.get(i)?.as_ref().ok()
+    }
+}
