@@ -156,6 +156,9 @@ impl RuntimeBank {
     /// # Errors
     /// An observer without feedback, or an expression the observer cannot evaluate.
     pub fn new(design: &Design, variant: Variant, substeps: usize) -> Result<Self, ObserverError> {
+        // The form generated code evaluates too (trigonometry of sums expanded).
+        let evaluated = design.for_evaluation();
+        let design = &evaluated;
         let mut slots = Slots::new();
         for n in design.parameters.keys() {
             slots.add(n);

@@ -266,6 +266,48 @@ impl Design {
         })
     }
 
+    /// The design as the runtime and generated code evaluate it: every expression with its
+    /// sines and cosines of sums and doubles expanded where that saves evaluations
+    /// ([`crate::trig::expand`]). Both evaluate this same form, so they agree bit for bit.
+    pub fn for_evaluation(&self) -> Design {
+        self.map_exprs(&crate::trig::expand)
+    }
+
+    /// Every expression of the design replaced by `f` of it.
+    pub fn map_exprs(&self, f: &dyn Fn(&Expr) -> Expr) -> Design {
+        let map = |m: &IndexMap<String, Expr>| m.iter().map(|(n, e)| (n.clone(), f(e))).collect();
+        let row = |r: &[Expr]| r.iter().map(f).collect::<Vec<_>>();
+        let rows = |m: &[Vec<Expr>]| m.iter().map(|r| row(r)).collect::<Vec<_>>();
+        Design {
+            expressions: map(&self.expressions),
+            rates: map(&self.rates),
+            observers: self
+                .observers
+                .iter()
+                .map(|o| {
+                    let mut o = o.clone();
+                    o.n = row(&o.n);
+                    o.phi = rows(&o.phi);
+                    o.mstar = rows(&o.mstar);
+                    o.gstar = rows(&o.gstar);
+                    o.bstar = row(&o.bstar);
+                    o.fv = f(&o.fv);
+                    o.reconstruction = map(&o.reconstruction);
+                    o.identification.regressor = f(&o.identification.regressor);
+                    o.identification.excitation = f(&o.identification.excitation);
+                    o.correction.phi_dot = rows(&o.correction.phi_dot);
+                    o.correction.px = rows(&o.correction.px);
+                    o.correction.py = rows(&o.correction.py);
+                    for r in &mut o.open_loop {
+                        r.reset = r.reset.as_ref().map(f);
+                    }
+                    o
+                })
+                .collect(),
+            ..self.clone()
+        }
+    }
+
     /// The observer design of the fault named `fault`.
     pub fn observer(&self, fault: &str) -> Option<&ObserverDesign> {
         self.observers.iter().find(|o| o.fault == fault)

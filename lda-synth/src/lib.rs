@@ -61,6 +61,7 @@ pub mod nullspace;
 pub mod report;
 pub mod symbolic;
 pub mod synth;
+pub mod trig;
 mod wire;
 
 pub use analysis::{Analysis, DesignError, Options};

@@ -65,8 +65,9 @@ fn options_reach_the_code() {
     });
     assert!(c.contains("pub mod servo_f32"));
     assert!(c.contains("pub type Real = f32;"));
-    // The kernel's libm functions, generic over `Real`: sinf for f32.
-    assert!(c.contains("kernel::math::sin(") && !c.contains("f64"));
+    // The kernel's libm functions, generic over `Real` (sinf/cosf for f32); the sine and
+    // cosine of one angle computed together.
+    assert!(c.contains("kernel::math::sincos(") && !c.contains("f64"));
     assert!(c.contains("pub const SUBSTEPS: usize = 3;"));
     assert!(c.contains("include_bytes!(\"/abs/models/servo.json\")"));
     assert!(!code(&Options::default()).contains("include_bytes!"));

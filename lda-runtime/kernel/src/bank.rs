@@ -143,7 +143,7 @@ pub trait Frame<R: Real> {
     /// The window's channels: `[[R; WINDOW]; NY + NR + NU]`.
     type Channels: Buffer<[R; WINDOW]> + Copy + fmt::Debug;
     /// One piece per measured channel: `[Piece<R>; NY + NR]`.
-    type Pieces: Buffer<Piece<R>>;
+    type Pieces: Buffer<Piece<R>> + Copy + fmt::Debug;
     /// y: `[R; NY]`.
     type Outputs: Buffer<R>;
     /// u: `[R; NU]`.
@@ -216,6 +216,8 @@ type F<R, O> = <O as Observers<R>>::Frame;
 #[derive(Debug, Clone, Copy)]
 pub struct Bank<R: Real, O: Observers<R>> {
     win: Window<R, Channels<R, O>>,
+    /// The interpolation of the current interval (kept to be filled in place).
+    pieces: Pieces<R, <F<R, O> as Frame<R>>::Pieces>,
     /// The inputs of the last estimate's sample, where the next interval starts.
     last: Inputs<R, O>,
     s: O::State,
@@ -252,7 +254,14 @@ impl<R: Real, O: Observers<R>> Bank<R, O> {
         let mut s = O::State::filled(R::ZERO, 0);
         let obs = O::start(&win, x0, s.as_mut());
         let last = F::<R, O>::sample(&win, 0);
-        Bank { win, last, s, obs }
+        let pieces = win.pieces(0, F::<R, O>::INTERPOLATED);
+        Bank {
+            win,
+            pieces,
+            last,
+            s,
+            obs,
+        }
     }
 
     /// Take the next sample, `dt` after the last; one estimate per fault, in the order of
@@ -283,21 +292,31 @@ impl<R: Real, O: Observers<R>> Bank<R, O> {
         self.obs.estimate(&x, self.s.as_ref(), self.win.t(j), out);
     }
 
-    /// Every observer over window interval `i` as one RK4 system; the inputs of the last
-    /// stage if it is at sample `i + 1`.
+    /// Every observer over window interval `i` as one RK4 system; the inputs of its last
+    /// stage, at sample `i + 1` (`None` only for a zero-substep frame).
+    ///
+    /// At the interval's end the pieces give the samples themselves, so the inputs there are
+    /// those of sample `i + 1` with u held from sample `i` (the same values, without the
+    /// interpolation).
     fn integrate(&mut self, i: usize) -> Option<Inputs<R, O>> {
         let win = &self.win;
-        let p: Pieces<R, <F<R, O> as Frame<R>>::Pieces> = win.pieces(i, F::<R, O>::INTERPOLATED);
+        win.fill_pieces(i, F::<R, O>::INTERPOLATED, &mut self.pieces);
+        let p = &self.pieces;
         let mut work = O::Work::filled(R::ZERO, 0);
-        let end = rk4_shared(
+        rk4_shared(
             self.s.as_mut(),
             work.as_mut(),
             (win.t(i), win.t(i + 1), F::<R, O>::SUBSTEPS),
             Some(self.last),
-            |tau| F::<R, O>::at(win, &p, tau, i),
+            |tau, end| {
+                if end {
+                    F::<R, O>::with_u(F::<R, O>::sample(win, i + 1), win, i)
+                } else {
+                    F::<R, O>::at(win, p, tau, i)
+                }
+            },
             O::rate,
-        );
-        end.filter(|(_, t)| *t == win.t(i + 1)).map(|(x, _)| x)
+        )
     }
 
     /// Observer `i`'s state x*.

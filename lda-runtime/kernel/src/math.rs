@@ -87,6 +87,12 @@ pub fn sin<R: Real>(x: R) -> R {
     x.sin()
 }
 
+/// (sin x, cos x), bit for bit [`sin`] and [`cos`], in one argument reduction.
+#[inline]
+pub fn sincos<R: Real>(x: R) -> (R, R) {
+    x.sincos()
+}
+
 /// cos x.
 #[inline]
 pub fn cos<R: Real>(x: R) -> R {
@@ -132,6 +138,30 @@ mod tests {
         // 1.1^3 by the product (1.1·1.1)·1.1's squaring order: acc = x, base = x², acc·base.
         let x = 1.1f64;
         assert_eq!(powr(x, 3.0).to_bits(), (x * (x * x)).to_bits());
+    }
+
+    #[test]
+    fn sincos_is_sin_and_cos_bit_for_bit() {
+        // libm shares the argument reduction and the kernels; sampled over many scales.
+        let mut x = 1e-9f64;
+        while x < 1e9 {
+            for v in [x, -x, x * 1.37, -x * 0.61] {
+                let (s, c) = sincos(v);
+                assert_eq!(
+                    (s.to_bits(), c.to_bits()),
+                    (sin(v).to_bits(), cos(v).to_bits()),
+                    "{v}"
+                );
+                let f = v as f32;
+                let (sf, cf) = sincos(f);
+                assert_eq!(
+                    (sf.to_bits(), cf.to_bits()),
+                    (sin(f).to_bits(), cos(f).to_bits()),
+                    "{f}"
+                );
+            }
+            x *= 1.01;
+        }
     }
 
     #[test]

@@ -59,6 +59,9 @@ pub trait Real:
     fn pow(self, y: Self) -> Self;
     /// sin x (libm).
     fn sin(self) -> Self;
+    /// (sin x, cos x) in one argument reduction (libm; the same bits as [`Real::sin`] and
+    /// [`Real::cos`]).
+    fn sincos(self) -> (Self, Self);
     /// cos x (libm).
     fn cos(self) -> Self;
     /// tan x (libm).
@@ -72,7 +75,7 @@ pub trait Real:
 }
 
 macro_rules! real {
-    ($t:ident, $pow:ident, $sin:ident, $cos:ident, $tan:ident, $exp:ident, $log:ident, $sqrt:ident) => {
+    ($t:ident, $pow:ident, $sin:ident, $sincos:ident, $cos:ident, $tan:ident, $exp:ident, $log:ident, $sqrt:ident) => {
         impl Real for $t {
             const ZERO: Self = 0.0;
             const ONE: Self = 1.0;
@@ -125,6 +128,10 @@ macro_rules! real {
                 libm::$sin(self)
             }
             #[inline]
+            fn sincos(self) -> (Self, Self) {
+                libm::$sincos(self)
+            }
+            #[inline]
             fn cos(self) -> Self {
                 libm::$cos(self)
             }
@@ -148,5 +155,5 @@ macro_rules! real {
     };
 }
 
-real!(f64, pow, sin, cos, tan, exp, log, sqrt);
-real!(f32, powf, sinf, cosf, tanf, expf, logf, sqrtf);
+real!(f64, pow, sin, sincos, cos, tan, exp, log, sqrt);
+real!(f32, powf, sinf, sincosf, cosf, tanf, expf, logf, sqrtf);

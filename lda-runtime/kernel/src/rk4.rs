@@ -21,15 +21,17 @@ pub fn rk4<R: Real, F: FnMut(R, &[R], &mut [R])>(
         work,
         (t0, t1, substeps),
         None,
-        |t| t,
+        |t, _| t,
         |t: &R, st: &[R], out: &mut [R]| f(*t, st, out),
     );
 }
 
 /// RK4 of `s` over `[t0, t1]` in `substeps` steps, with the inputs of the right-hand side
-/// computed once per distinct time: `inputs(t)` at t, t + h/2 (shared by stages 2 and 3) and
-/// t + h, then `rate(inputs, state, out)` at each stage; `first`, where given, is
-/// `inputs(t0)` known already. Returns the inputs of the last stage with its time.
+/// computed once per distinct time: `inputs(t, end)` at t, t + h/2 (shared by stages 2 and 3)
+/// and t + h, then `rate(inputs, state, out)` at each stage; `first`, where given, is
+/// `inputs(t0, false)` known already. The last stage is at `t1` itself (not `t0 + substeps·h`,
+/// which may differ in the last bit) and is the one called with `end` true. Returns the inputs
+/// of the last stage.
 ///
 /// `work` holds five vectors of `s.len()`; with a shorter one nothing is integrated.
 #[inline]
@@ -40,10 +42,10 @@ pub fn rk4_shared<R, I, FI, FR>(
     mut first: Option<I>,
     mut inputs: FI,
     mut rate: FR,
-) -> Option<(I, R)>
+) -> Option<I>
 where
     R: Real,
-    FI: FnMut(R) -> I,
+    FI: FnMut(R, bool) -> I,
     FR: FnMut(&I, &[R], &mut [R]),
 {
     let len = s.len();
@@ -62,21 +64,26 @@ where
         let t = t0 + R::from_u64(step as u64) * h;
         let a = match first.take() {
             Some(a) => a,
-            None => inputs(t),
+            None => inputs(t, false),
         };
         rate(&a, s, k1);
         axpy(s, k1, half, tmp);
-        let b = inputs(t + half);
+        let b = inputs(t + half, false);
         rate(&b, tmp, k2);
         axpy(s, k2, half, tmp);
         rate(&b, tmp, k3);
         axpy(s, k3, h, tmp);
-        let c = inputs(t + h);
+        let end = step + 1 == substeps;
+        let c = if end {
+            inputs(t1, true)
+        } else {
+            inputs(t + h, false)
+        };
         rate(&c, tmp, k4);
         for j in 0..len {
             s[j] += sixth * (k1[j] + two * k2[j] + two * k3[j] + k4[j]);
         }
-        last = Some((c, t + h));
+        last = Some(c);
     }
     last
 }

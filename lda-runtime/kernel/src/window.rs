@@ -79,32 +79,48 @@ pub fn piece<R: Real>(ts: &[R], vs: &[R], i: usize) -> Piece<R> {
     if n < 4 {
         return Piece(Kind::Poly { start: 0, len: n });
     }
-    let mut best: Option<usize> = None;
-    for s in i.saturating_sub(2)..=i {
-        if s + 3 < n && best.is_none_or(|b| third(vs, s).total_cmp(&third(vs, b)).is_lt()) {
-            best = Some(s);
+    // The third difference of every stencil, once: the choice and the kink test share them.
+    let mut d3 = [R::ZERO; WINDOW];
+    for (s, d) in d3.iter_mut().enumerate().take(n - 3) {
+        *d = third(vs, s);
+    }
+    // The first smallest among the stencils that contain the interval (and fit the window).
+    let (lo, hi) = (i.saturating_sub(2), i.min(n - 4));
+    let mut best = if lo <= hi { lo } else { n - 4 };
+    for s in lo + 1..=hi {
+        if d3[s].total_cmp(&d3[best]).is_lt() {
+            best = s;
         }
     }
-    let best = best.unwrap_or(n - 4);
-    split(ts, vs, i, third(vs, best)).unwrap_or(Piece(Kind::Poly {
+    split(ts, vs, i, &d3, d3[best]).unwrap_or(Piece(Kind::Poly {
         start: best,
         len: 4,
     }))
 }
 
-/// A kink inside interval `i`, if the stencils around it say so and it can be located.
-fn split<R: Real>(ts: &[R], vs: &[R], i: usize, inner: R) -> Option<Piece<R>> {
+/// `a > b`, false where either is NaN.
+#[inline(always)]
+fn exceeds<R: Real>(a: R, b: R) -> bool {
+    a.partial_cmp(&b) == Some(core::cmp::Ordering::Greater)
+}
+
+/// A kink inside interval `i`, if the stencils around it (third differences `d3`) say so and
+/// it can be located.
+fn split<R: Real>(ts: &[R], vs: &[R], i: usize, d3: &[R; WINDOW], inner: R) -> Option<Piece<R>> {
     let n = ts.len().min(vs.len()).min(WINDOW);
     if i < 3 || i + 4 >= n {
         return None;
     }
     let (left, right) = (i - 3, i + 1);
-    let outer = third(vs, left).max(third(vs, right));
+    // (NaN compares as no kink.)
+    if !exceeds(inner, R::from_f64(8.0) * d3[left].max(d3[right])) {
+        return None;
+    }
     let mut scale = R::ZERO;
     for v in &vs[left..right + 4] {
         scale = scale.max(v.abs());
     }
-    if !(inner > R::from_f64(8.0) * outer && inner > R::from_f64(1e-12) * scale) {
+    if !exceeds(inner, R::from_f64(1e-12) * scale) {
         return None;
     }
     let gap = |tau: R| {
@@ -152,14 +168,24 @@ pub struct Nodes<R> {
 impl<R: Real> Basis<R> {
     /// The stencils of the window times `ts` (at most [`WINDOW`] of them) for interval `i`.
     pub fn new(ts: &[R], i: usize) -> Basis<R> {
-        let n = ts.len().min(WINDOW);
         let mut b = Basis {
             ts: [R::ZERO; WINDOW],
-            n,
+            n: 0,
             i,
             inv: [[R::ZERO; 4]; WINDOW],
         };
-        b.ts[..n].copy_from_slice(&ts[..n]);
+        b.fill(ts, i);
+        b
+    }
+
+    /// Make this the basis of `ts` for interval `i`, in place.
+    #[inline]
+    pub fn fill(&mut self, ts: &[R], i: usize) {
+        let n = ts.len().min(WINDOW);
+        (self.n, self.i) = (n, i);
+        for (bt, t) in self.ts.iter_mut().zip(ts) {
+            *bt = *t;
+        }
         for s in 0..n.saturating_sub(3) {
             for a in 0..4 {
                 let mut den = R::ONE;
@@ -168,14 +194,13 @@ impl<R: Real> Basis<R> {
                         den *= ts[s + a] - ts[s + c];
                     }
                 }
-                b.inv[s][a] = R::ONE / den;
+                self.inv[s][a] = R::ONE / den;
             }
         }
-        b
     }
 
     /// The differences τ − t_j.
-    #[inline]
+    #[inline(always)]
     pub fn nodes(&self, tau: R) -> Nodes<R> {
         let mut d = [R::ZERO; WINDOW];
         for (dj, tj) in d.iter_mut().zip(&self.ts[..self.n]) {
@@ -186,7 +211,7 @@ impl<R: Real> Basis<R> {
 
     /// One channel (its window values `vs`) at the nodes' τ by its piece; at the interval's
     /// ends the samples themselves, whatever the piece (not their round-off).
-    #[inline]
+    #[inline(always)]
     pub fn value(&self, p: Piece<R>, x: &Nodes<R>, tau: R, vs: &[R]) -> R {
         let (i, n) = (self.i, self.n.min(vs.len()));
         if i + 1 < n {
@@ -286,11 +311,14 @@ impl<R: Real, C: Buffer<[R; WINDOW]>> Window<R, C> {
         let (j, ny, nr) = (self.n, self.ny, self.nr);
         self.t[j] = t;
         let value = |s: &[R], c: usize| s.get(c).copied().unwrap_or(R::NAN);
-        let groups = [(y, 0..ny), (signals, ny..ny + nr), (u, ny + nr..ny + nr + self.nu)];
-        for (vals, range) in groups {
-            for (c, v) in self.ch.as_mut()[range].iter_mut().enumerate() {
-                v[j] = value(vals, c);
-            }
+        for (c, v) in self.ch.as_mut().iter_mut().enumerate() {
+            v[j] = if c < ny {
+                value(y, c)
+            } else if c < ny + nr {
+                value(signals, c - ny)
+            } else {
+                value(u, c - ny - nr)
+            };
         }
         self.n += 1;
     }
@@ -299,9 +327,14 @@ impl<R: Real, C: Buffer<[R; WINDOW]>> Window<R, C> {
     /// A slice shorter than its channel count gives NaN in the missing channels.
     pub fn push(&mut self, y: &[R], u: &[R], signals: &[R], dt: R) {
         if self.n == WINDOW {
-            self.t.copy_within(1.., 0);
+            // Element by element: a handful of values per channel, not worth a memmove each.
+            for j in 0..WINDOW - 1 {
+                self.t[j] = self.t[j + 1];
+            }
             for v in self.ch.as_mut() {
-                v.copy_within(1.., 0);
+                for j in 0..WINDOW - 1 {
+                    v[j] = v[j + 1];
+                }
             }
             self.n -= 1;
         }
@@ -338,22 +371,31 @@ impl<R: Real, C: Buffer<[R; WINDOW]>> Window<R, C> {
     /// The interpolation of the measured channels on interval `i`: those where `used` (one
     /// flag per output, then per signal) is true; the others are not interpolated.
     pub fn pieces<P: Buffer<Piece<R>>>(&self, i: usize, used: &[bool]) -> Pieces<R, P> {
+        let mut p = Pieces {
+            p: P::filled(Piece::default(), self.ny + self.nr),
+            basis: Basis::new(&[], i),
+        };
+        self.fill_pieces(i, used, &mut p);
+        p
+    }
+
+    /// [`Window::pieces`] into `p`, in place.
+    #[inline]
+    pub fn fill_pieces<P: Buffer<Piece<R>>>(&self, i: usize, used: &[bool], p: &mut Pieces<R, P>) {
         let ts = &self.t[..self.n];
         let measured = self.ny + self.nr;
-        let mut p = P::filled(Piece::default(), measured);
-        for (c, (out, v)) in p.as_mut().iter_mut().zip(self.ch.as_ref()).enumerate() {
+        for (c, (out, v)) in p.p.as_mut().iter_mut().zip(self.ch.as_ref()).enumerate() {
             if c < measured && used.get(c).copied().unwrap_or(true) {
                 *out = piece(ts, &v[..self.n], i);
             }
         }
-        Pieces {
-            p,
-            basis: Basis::new(ts, i),
-        }
+        p.basis.fill(ts, i);
     }
 
-    #[inline]
-    fn at<P: Buffer<Piece<R>>>(&self, p: &Pieces<R, P>, x: &Nodes<R>, c: usize, tau: R) -> R {
+    /// Measured channel `c` (the outputs, then the signals) at `tau`, with its nodes `x`, by
+    /// its piece.
+    #[inline(always)]
+    pub fn at<P: Buffer<Piece<R>>>(&self, p: &Pieces<R, P>, x: &Nodes<R>, c: usize, tau: R) -> R {
         match (p.p.as_ref().get(c), self.ch.as_ref().get(c)) {
             (Some(pc), Some(v)) => p.basis.value(*pc, x, tau, &v[..self.n]),
             _ => R::NAN,
@@ -392,8 +434,9 @@ impl<R: Real, C: Buffer<[R; WINDOW]>> Window<R, C> {
         self.t.get(j).copied().unwrap_or(R::NAN)
     }
 
-    #[inline]
-    fn sample(&self, c: usize, j: usize) -> R {
+    /// Channel `c` (the outputs, then the signals, then the inputs) at sample `j`.
+    #[inline(always)]
+    pub fn get(&self, c: usize, j: usize) -> R {
         match self.ch.as_ref().get(c) {
             Some(v) if j < self.n => v[j],
             _ => R::NAN,
@@ -404,7 +447,7 @@ impl<R: Real, C: Buffer<[R; WINDOW]>> Window<R, C> {
     #[inline]
     pub fn y(&self, c: usize, j: usize) -> R {
         if c < self.ny {
-            self.sample(c, j)
+            self.get(c, j)
         } else {
             R::NAN
         }
@@ -414,7 +457,7 @@ impl<R: Real, C: Buffer<[R; WINDOW]>> Window<R, C> {
     #[inline]
     pub fn rho(&self, c: usize, j: usize) -> R {
         if c < self.nr {
-            self.sample(self.ny + c, j)
+            self.get(self.ny + c, j)
         } else {
             R::NAN
         }
@@ -424,7 +467,7 @@ impl<R: Real, C: Buffer<[R; WINDOW]>> Window<R, C> {
     #[inline]
     pub fn u(&self, c: usize, j: usize) -> R {
         if c < self.nu {
-            self.sample(self.ny + self.nr + c, j)
+            self.get(self.ny + self.nr + c, j)
         } else {
             R::NAN
         }

@@ -29,6 +29,8 @@ struct Memo {
     calls: Vec<(String, Ident)>,
     pending: TokenStream,
     hoist: Option<Hoist>,
+    /// Arguments (as printed) of which this scope needs both sin and cos: one `sincos`.
+    paired: BTreeSet<String>,
 }
 
 /// Subexpressions that do not depend on the observer's state, lifted out of the
@@ -89,6 +91,18 @@ impl<'a> Emitter<'a> {
         let mut m = self.memo.borrow_mut();
         m.calls.clear();
         m.pending = TokenStream::new();
+        m.paired.clear();
+    }
+
+    /// Start a new scope that will emit `exprs`: where they take both sin and cos of one
+    /// argument, the two come from one `sincos` (the same bits, one argument reduction).
+    pub fn reset_for<'e>(&self, exprs: impl IntoIterator<Item = &'e Expr>) {
+        self.reset();
+        let (mut sin, mut cos) = (BTreeSet::new(), BTreeSet::new());
+        for e in exprs {
+            trig_args(e, &mut sin, &mut cos);
+        }
+        self.memo.borrow_mut().paired = sin.intersection(&cos).cloned().collect();
     }
 
     /// From now on, lift subexpressions free of the `state` names into fields `__{prefix}N`.
@@ -146,6 +160,27 @@ impl<'a> Emitter<'a> {
         quote!(#id)
     }
 
+    /// sin or cos of `x` from one `let (__sinN, __cosN) = kernel::math::sincos(x);` per scope.
+    fn sincos(&self, x: &TokenStream, sin: bool) -> TokenStream {
+        let (ks, kc) = (format!("sin {x}"), format!("cos {x}"));
+        let mut m = self.memo.borrow_mut();
+        let find = |m: &Memo, k: &str| m.calls.iter().find(|(c, _)| c == k).map(|(_, i)| i.clone());
+        if let (Some(s), Some(c)) = (find(&m, &ks), find(&m, &kc)) {
+            return if sin { quote!(#s) } else { quote!(#c) };
+        }
+        let n = m.calls.len() + 1;
+        let (s, c) = (format_ident!("__sin{}", n), format_ident!("__cos{}", n));
+        m.pending
+            .extend(quote!(let (#s, #c): (Real, Real) = kernel::math::sincos(#x);));
+        m.calls.push((ks, s.clone()));
+        m.calls.push((kc, c.clone()));
+        if sin {
+            quote!(#s)
+        } else {
+            quote!(#c)
+        }
+    }
+
     /// The value of `e` if it uses numbers and parameters only.
     pub fn constant(&self, e: &Expr) -> Option<f64> {
         let mut only = true;
@@ -195,7 +230,11 @@ impl<'a> Emitter<'a> {
             let n = Ident::new(name, Span::call_site());
             self.bound(name, quote!(kernel::math::#n(#x)))
         };
+        let paired = args
+            .first()
+            .is_some_and(|e| self.memo.borrow().paired.contains(&e.to_string()));
         Ok(match f {
+            Func::Sin | Func::Cos if paired => self.sincos(&x, f == Func::Sin),
             Func::Sin => libm("sin"),
             Func::Cos => libm("cos"),
             Func::Tan => libm("tan"),
@@ -274,4 +313,28 @@ pub(crate) fn free_names(e: &Expr, params: &IndexMap<String, f64>, out: &mut BTr
             out.insert(n.to_string());
         }
     });
+}
+
+/// The arguments (as printed) of the sin and cos calls in `e`.
+fn trig_args(e: &Expr, sin: &mut BTreeSet<String>, cos: &mut BTreeSet<String>) {
+    match e {
+        Expr::Num(_) | Expr::Name(_) => {}
+        Expr::Neg(a) => trig_args(a, sin, cos),
+        Expr::Bin(_, a, b) => {
+            trig_args(a, sin, cos);
+            trig_args(b, sin, cos);
+        }
+        Expr::Call(f, args) => {
+            match (f, args.first()) {
+                (Func::Sin, Some(a)) => {
+                    sin.insert(a.to_string());
+                }
+                (Func::Cos, Some(a)) => {
+                    cos.insert(a.to_string());
+                }
+                _ => {}
+            }
+            args.iter().for_each(|a| trig_args(a, sin, cos));
+        }
+    }
 }

@@ -88,7 +88,13 @@ fn inputs(
     need: &BTreeSet<String>,
     lifted: &Lifted,
 ) -> Result<InputsCode, String> {
-    em.reset();
+    let derived = d.derived();
+    em.reset_for(
+        derived
+            .iter()
+            .map(|(_, e)| *e)
+            .chain(lifted.iter().map(|(_, e)| e)),
+    );
     let (mut body, mut names) = bind(em, d, need)?;
     for (id, e) in lifted {
         let v = em.expr(e)?;
@@ -146,10 +152,11 @@ fn with_inputs(
     // The expressions read the names as locals: bind the fields they need first.
     let mut body = TokenStream::new();
     let mut read = BTreeSet::new();
+    let first = d.outputs.len() + d.signals.len();
     for (c, n) in d.inputs.iter().enumerate() {
         if names.contains(n) {
-            let (i, c) = (ident(n)?, ix(c));
-            body.extend(quote!(let #i: Real = win.u(#c, j); self.#i = #i;));
+            let (i, c) = (ident(n)?, ix(first + c));
+            body.extend(quote!(let #i: Real = win.get(#c, j); self.#i = #i;));
         }
     }
     let assign =
@@ -192,7 +199,9 @@ fn docs(text: &str) -> TokenStream {
 }
 
 /// The whole module.
-pub(crate) fn module(d: &Design, model: &Model, o: &Options) -> Result<TokenStream, String> {
+pub(crate) fn module(design: &Design, model: &Model, o: &Options) -> Result<TokenStream, String> {
+    let evaluated = design.for_evaluation();
+    let d = &evaluated;
     let name = o.module.clone().unwrap_or_else(|| model.name.clone());
     let modname = syn::parse_str::<Ident>(&name).map_err(|_| {
         format!("the model name `{name}` is not a Rust identifier; give `module = NAME`")
@@ -325,33 +334,30 @@ pub(crate) fn module(d: &Design, model: &Model, o: &Options) -> Result<TokenStre
 fn frame(d: &Design, names: &[String]) -> TokenStream {
     let used = |n: &String| names.contains(n);
     let interpolated: Vec<bool> = d.outputs.iter().chain(&d.signals).map(used).collect();
-    let at = |names: &[String], f: TokenStream| -> Vec<TokenStream> {
-        (0..names.len())
+    let (ny, nr) = (d.outputs.len(), d.signals.len());
+    // Channels by their index in the window: the outputs, the signals, the inputs.
+    let at = |from: usize, n: usize| -> Vec<TokenStream> {
+        (from..from + n)
             .map(|c| {
                 let c = ix(c);
-                quote!(win.#f(p, &__x, #c, tau))
+                quote!(win.at(p, &__x, #c, tau))
             })
             .collect()
     };
-    let sample = |n: usize, f: TokenStream| -> Vec<TokenStream> {
-        (0..n)
+    let get = |from: usize, n: usize, j: TokenStream| -> Vec<TokenStream> {
+        (from..from + n)
             .map(|c| {
                 let c = ix(c);
-                quote!(win.#f(#c, j))
+                quote!(win.get(#c, #j))
             })
             .collect()
     };
-    let (y_at, rho_at) = (at(&d.outputs, quote!(y_at)), at(&d.signals, quote!(rho_at)));
-    let u_i: Vec<TokenStream> = (0..d.inputs.len())
-        .map(|c| {
-            let c = ix(c);
-            quote!(win.u(#c, i))
-        })
-        .collect();
+    let (y_at, rho_at) = (at(0, ny), at(ny, nr));
+    let u_i = get(ny + nr, d.inputs.len(), quote!(i));
     let (y_j, u_j, rho_j) = (
-        sample(d.outputs.len(), quote!(y)),
-        sample(d.inputs.len(), quote!(u)),
-        sample(d.signals.len(), quote!(rho)),
+        get(0, ny, quote!(j)),
+        get(ny + nr, d.inputs.len(), quote!(j)),
+        get(ny, nr, quote!(j)),
     );
     let measured: Vec<TokenStream> = d
         .states

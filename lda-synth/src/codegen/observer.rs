@@ -200,13 +200,24 @@ impl<'a> ObserverCode<'a> {
 
     /// `fn rate`, with the subexpressions free of the state lifted into the shared inputs.
     pub fn rate(&self) -> Result<(TokenStream, Needs), String> {
-        self.em.reset();
+        let od = self.od;
+        let rows = od
+            .gstar
+            .iter()
+            .chain(&od.mstar)
+            .chain(&self.px)
+            .chain(&self.py);
+        self.em.reset_for(
+            rows.flatten()
+                .chain(&od.n)
+                .chain(&od.bstar)
+                .chain([&od.identification.regressor]),
+        );
         let state: BTreeSet<String> = (1..=self.k()).map(|i| format!("xs{i}")).collect();
         self.em.begin_hoist(&format!("{}_", self.od.fault), state);
         let body = self.rate_body();
         let lifted = self.em.end_hoist();
         let body = body?;
-        let od = self.od;
         // Every name the rows could read; only those the body still reads after lifting stay.
         let mut names = BTreeSet::new();
         let rows = od
@@ -250,7 +261,8 @@ impl<'a> ObserverCode<'a> {
             &[&od.fv, &law.regressor, &law.excitation],
             &[(od.n.as_slice(), self.design.outputs.as_slice())],
         );
-        self.em.reset();
+        self.em
+            .reset_for(od.n.iter().chain([&od.fv, &law.regressor, &law.excitation]));
         let unpack = self.unpack(&used, quote!(__s));
         let r = self.residual(&Self::names(&self.design.outputs))?;
         let (fv, psi, exc) = (
@@ -298,7 +310,7 @@ impl<'a> ObserverCode<'a> {
                 quote!(x0[#j])
             })
             .collect();
-        self.em.reset();
+        self.em.reset_for(od.phi.iter().flatten());
         let mut rows = TokenStream::new();
         for (i, row) in od.phi.iter().enumerate() {
             let v = self.em.dot(row, &x0)?.unwrap_or_else(|| literal(0.0));
