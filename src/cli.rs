@@ -74,7 +74,7 @@ enum Command {
     /// and per observer the size estimate, d̂, the residual and the excited flag),
     /// metrics.json (per variant and fault: rms/max error, relative errors, excluded
     /// fraction, crosstalk, settling time, fault-free maximum; plant peaks, run time) and
-    /// the figures fault_<name>.svg/.png and overview.svg/.png.
+    /// the figures `fault_<name>.svg`/`.png` and `overview.svg`/`.png`.
     Simulate {
         /// Scenario file (JSON), e.g. models/scenarios/paper-constant.json.
         scenario: PathBuf,

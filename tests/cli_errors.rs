@@ -720,6 +720,31 @@ fn state_in_f_must_move_to_b() {
     );
 }
 
+/// An entry of degree 64⁶ = 2³⁶ (its exponent overflows a 32-bit monomial exponent): an input
+/// error naming the entry, in every command that reads F, not a panic of the symbolic algebra.
+#[test]
+fn exponent_overflow_is_an_input_error() {
+    let src = "((((((a^64)^64)^64)^64)^64)^64)";
+    let (_t, path) = write_changed(servo(), "model.json", |m| {
+        m["expressions"]["a"] = json!({ "expr": "c" });
+        m["F"][1][0] = json!(src);
+    });
+    for args in [
+        &["derive"][..],
+        &["derive", "--symbolic"],
+        &["derive", "--emit", "rust"],
+        &["gains"],
+    ] {
+        let mut all: Vec<&str> = args.to_vec();
+        all.push(&path);
+        let line = input_error(&lda(&all));
+        has(
+            &line,
+            &[&path, "$.F[1][0]", "degree 68719476736", "at most 1024"],
+        );
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // 8. Values that are not finite at the point
 // ---------------------------------------------------------------------------------------------

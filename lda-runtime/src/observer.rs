@@ -2,14 +2,14 @@
 //! and run on samples.
 //!
 //! Between samples $t_i$ and $t_{i+1}$ each observer with residual feedback (eq. 15)
-//! $$\dot x^* = F^*x^* + G^*u + B^*(x^*, y, \rho) + M^*y + P_x x^* + P_y y + k_p r + k_i z,
-//! \qquad \dot z = r, \qquad r = N y - x^*_1$$
+//! $$\dot x^{\ast} = F^{\ast}x^{\ast} + G^{\ast}u + B^{\ast}(x^{\ast}, y, \rho) + M^{\ast}y + P_x x^{\ast} + P_y y + k_p r + k_i z,
+//! \qquad \dot z = r, \qquad r = N y - x^{\ast}_1$$
 //! is integrated by classical RK4 with `substeps` steps per sample interval, u held from
 //! $t_i$, y and ρ interpolated by the kernel's ENO cubics ([`lda_kernel::window`]): the
 //! estimate comes three samples late, and the integration error is $O(\Delta t^4)$. That
-//! matters: O1 multiplies the joint angle by $c\,i_g^2/H \approx 7\cdot 10^3$ and integrates
+//! matters: O1 multiplies the joint angle by $c\ i_g^2/H \approx 7\cdot 10^3$ and integrates
 //! it twice, and first-order hold at 1 kHz leaves a bias of about 5 % of the gear-friction
-//! fault. The [`Variant::Frozen`] observers drop $P_x x^* + P_y y$: the paper's observer, with
+//! fault. The [`Variant::Frozen`] observers drop $P_x x^{\ast} + P_y y$: the paper's observer, with
 //! the coefficients treated as constant at each instant.
 //!
 //! The identification law is the kernel's ([`lda_kernel::law`]): the regressor passes through

@@ -4,10 +4,10 @@
 //! A digital cascade at the sensor rate, from measured outputs (a_g, ȧ_m, I) and the known
 //! signals only, with zero-order hold:
 //! - **position (computed torque)**: the desired joint acceleration
-//!   $a^* = \ddot q_r + k_d(\dot q_r - \dot a_m/i_g) + k_p(q_r - a_g)$ — damping from the
+//!   $a^{\ast} = \ddot q_r + k_d(\dot q_r - \dot a_m/i_g) + k_p(q_r - a_g)$ — damping from the
 //!   motor speed, which is collocated with the torque and so does not excite the torsional
-//!   mode — gives the link torque $H a^* + (k_{vg} + h)\dot a_m/i_g + M_E$ and the motor
-//!   torque $\tau = (\ldots)/i_g + J i_g a^* + k_{vm}\dot a_m$, so $I_r = \tau / k_m$;
+//!   mode — gives the link torque $H a^{\ast} + (k_{vg} + h)\dot a_m/i_g + M_E$ and the motor
+//!   torque $\tau = (\ldots)/i_g + J i_g a^{\ast} + k_{vm}\dot a_m$, so $I_r = \tau / k_m$;
 //! - **current**: $u = (R I_r + k_w \dot a_m + k_c R (I_r - I))/k_u$, feed-forward of the
 //!   armature equation plus a proportional correction; with the 1 ms sample and the
 //!   L/R = 1 ms electrical time constant the discrete current loop has its pole at

@@ -1,13 +1,13 @@
-//! The correction term for time-varying coefficients: $\dot\Phi x$ from $(x^*, y)$.
+//! The correction term for time-varying coefficients: $\dot\Phi x$ from $(x^{\ast}, y)$.
 //!
-//! Eq. 8 makes $\Phi\dot x = F^*\Phi x + M^* y + \Phi G u + \Phi B$ exact at every instant, but
+//! Eq. 8 makes $\Phi\dot x = F^{\ast}\Phi x + M^{\ast} y + \Phi G u + \Phi B$ exact at every instant, but
 //! along a trajectory Φ(ρ(t)) moves, and
 //! $$\frac{d}{dt}(\Phi x) = \Phi\dot x + \dot\Phi x .$$
 //! An observer built on frozen coefficients drops $\dot\Phi x$. Where every row of
-//! $\dot\Phi = \sum_a \frac{\partial \Phi}{\partial a}\,\dot a$ lies in the row space of
+//! $\dot\Phi = \sum_a \frac{\partial \Phi}{\partial a}\ \dot a$ lies in the row space of
 //! $[\Phi; C]$, that is $\dot\Phi = P_x \Phi + P_y C$, the term equals
-//! $P_x x^* + P_y y$ up to $P_x e$, and adding it to the observer makes the fault-free error
-//! dynamics exactly $\dot e = (F^* + P_x)e - w(r)$: zero error stays zero along any trajectory.
+//! $P_x x^{\ast} + P_y y$ up to $P_x e$, and adding it to the observer makes the fault-free error
+//! dynamics exactly $\dot e = (F^{\ast} + P_x)e - w(r)$: zero error stays zero along any trajectory.
 //!
 //! Both Φ̇ and $P_x, P_y$ are derived in closed form: the atoms of Φ are differentiated in
 //! time (a signal by its declared derivative, a named expression by the chain rule through
@@ -74,7 +74,7 @@ impl Correction {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum CorrectionStatus {
-    /// Φ moves and $P_x x^* + P_y y$ is computable: the observer is exact along trajectories.
+    /// Φ moves and $P_x x^{\ast} + P_y y$ is computable: the observer is exact along trajectories.
     Exact,
     /// Φ is constant: nothing to correct.
     NoneNeeded,
@@ -93,7 +93,7 @@ impl CorrectionStatus {
     }
 }
 
-/// The Φ̇x correction of one observer as expressions: $P_x x^* + P_y y$.
+/// The Φ̇x correction of one observer as expressions: $P_x x^{\ast} + P_y y$.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CorrectionDesign {
     /// Exact, not needed, or unavailable.

@@ -84,7 +84,7 @@ impl fmt::Display for MissingReason {
     }
 }
 
-/// One identification observer: $\dot x^* = F^*x^* + G^*u + B^* + M^*y + P_x x^* + P_y y + w(r)$.
+/// One identification observer: $\dot x^{\ast} = F^{\ast}x^{\ast} + G^{\ast}u + B^{\ast} + M^{\ast}y + P_x x^{\ast} + P_y y + w(r)$.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ObserverDesign {
     /// Fault name.

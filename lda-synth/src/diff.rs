@@ -4,24 +4,24 @@
 //!
 //! - sums, products and quotients: $(a \pm b)' = a' \pm b'$, $(ab)' = a'b + ab'$,
 //!   $(a/b)' = a'/b - a b'/b^2$;
-//! - powers: $(a^b)' = b\,a^{b-1} a'$ when $b$ does not depend on $x$, otherwise
-//!   $(a^b)' = a^b\,(b' \ln a + b\,a'/a)$;
+//! - powers: $(a^b)' = b\ a^{b-1} a'$ when $b$ does not depend on $x$, otherwise
+//!   $(a^b)' = a^b\ (b' \ln a + b\ a'/a)$;
 //! - $\sin' = \cos$, $\cos' = -\sin$, $\tan'(a) = 1/\cos^2 a$, $\exp' = \exp$,
-//!   $\ln'(a) = 1/a$, $\sqrt{a}\,' = 1/(2\sqrt a)$, times $a'$ (chain rule).
+//!   $\ln'(a) = 1/a$, $\sqrt{a}\ ' = 1/(2\sqrt a)$, times $a'$ (chain rule).
 //!
 //! The non-smooth functions are differentiated almost everywhere, away from their kinks,
 //! without comparisons (the language has none) but with selectors that are exactly 0 or 1:
 //!
-//! - $\operatorname{sign}' = 0$ and $|a|' = \operatorname{sign}(a)\,a'$;
-//! - $\min(a, b)' = a'\,(1 + s)/2 + b'\,(1 - s)/2$ with $s = \operatorname{sign}(b - a)$, so
+//! - $\operatorname{sign}' = 0$ and $|a|' = \operatorname{sign}(a)\ a'$;
+//! - $\min(a, b)' = a'\ (1 + s)/2 + b'\ (1 - s)/2$ with $s = \operatorname{sign}(b - a)$, so
 //!   the derivative of the smaller argument (the mean of both at a tie); $\max$ likewise with
 //!   $s = \operatorname{sign}(a - b)$, and more arguments fold from the left;
 //! - $\operatorname{sat}(x, a)' = x'$ inside $|x| < |a|$ and
-//!   $\operatorname{sign}(x)\operatorname{sign}(a)\,a'$ outside (the derivative of $\pm|a|$),
+//!   $\operatorname{sign}(x)\operatorname{sign}(a)\ a'$ outside (the derivative of $\pm|a|$),
 //!   selected by $s = \operatorname{sign}(|a| - |x|)$; $\operatorname{sat}(x)$ has $a = 1$.
 //!
 //! [`time_derivative`] is the chain rule along a trajectory:
-//! $$\frac{d}{dt} e = \sum_s \frac{\partial e}{\partial s}\,\dot s .$$
+//! $$\frac{d}{dt} e = \sum_s \frac{\partial e}{\partial s}\ \dot s .$$
 //!
 //! Results are built with the rules of [`simplify`], so `d/dq3` of
 //! `2*l2*(m3*l3s + m_g*l3)*cos(q3)` prints as `-2*l2*(m3*l3s + m_g*l3)*sin(q3)`.

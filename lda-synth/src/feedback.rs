@@ -5,19 +5,19 @@
 //! Let $e \in \mathbb{R}^k$ be the mismatch between the actuator and an observer of order
 //! $k$, with residual $r = e_1$. With a residual feedback $w(r)$ (eq. 15–18) the mismatch obeys
 //!
-//! $$\dot e = F_* e + f_v\, d\, \delta_v - w(r), \qquad r = C_* e, \quad C_* = [1\ 0\ \cdots\ 0],$$
+//! $$\dot e = F_{\ast} e + f_v\  d\  \delta_v - w(r), \qquad r = C_{\ast} e, \quad C_{\ast} = [1\ 0\ \cdots\ 0],$$
 //!
-//! where $F_*$ is the $k \times k$ upper shift ($\dot e_n = e_{n+1}$), the fault $d$ enters
+//! where $F_{\ast}$ is the $k \times k$ upper shift ($\dot e_n = e_{n+1}$), the fault $d$ enters
 //! row $v$ ($1 \le v \le k$, 1-based) with coefficient $f_v$, and $\delta_v$ is the $v$-th
 //! unit vector.
 //!
 //! # Integral scheme (eq. 19–22)
 //!
 //! The feedback is proportional to the residual in rows $1 \dots v-1$, adds the integral
-//! $z = \int r\,dt$ in row $v$ and leaves rows $v+1 \dots k$ alone:
+//! $z = \int r\ dt$ in row $v$ and leaves rows $v+1 \dots k$ alone:
 //!
-//! $$w_n = \frac{T_n}{T_0}\, r \quad (n < v), \qquad
-//!   w_v = \frac{T_v}{T_0}\, r + \frac{1}{T_0}\, z, \qquad w_n = 0 \quad (n > v).$$
+//! $$w_n = \frac{T_n}{T_0}\  r \quad (n < v), \qquad
+//!   w_v = \frac{T_v}{T_0}\  r + \frac{1}{T_0}\  z, \qquad w_n = 0 \quad (n > v).$$
 //!
 //! Rows past $v$ then stay at zero (eq. 18 → 19), and eliminating $e_2 \dots e_v$ gives the
 //! closed-loop characteristic polynomial of $(e_1, \dots, e_v, z)$ (eq. 20):
@@ -43,8 +43,8 @@
 //! [`closed_loop`] builds the error-system matrix. For the integral scheme it acts on
 //! $(e, z)$ and for the proportional one on $e$ alone:
 //!
-//! $$A = \begin{bmatrix} F_* - k_p C_* & -k_i \\ C_* & 0 \end{bmatrix}, \qquad
-//!   A = F_* - k_p C_*,$$
+//! $$A = \begin{bmatrix} F_{\ast} - k_p C_{\ast} & -k_i \cr  C_{\ast} & 0 \end{bmatrix}, \qquad
+//!   A = F_{\ast} - k_p C_{\ast},$$
 //!
 //! with the feedback $w = k_p r + k_i z$ of [`feedback`]. Its eigenvalues are the placed poles
 //! plus $k - v$ zeros from the rows that get no feedback ([`open_loop_rows`]).
@@ -380,8 +380,8 @@ pub fn feedback(g: &Gains, order: usize, v: usize) -> Result<Feedback, FeedbackE
 /// The error-system matrix with the feedback closed.
 ///
 /// Integral scheme (`fb.integral_row` set): $(k+1) \times (k+1)$ on $(e, z)$,
-/// $\begin{bmatrix} F_* - k_p C_* & -k_i \\ C_* & 0 \end{bmatrix}$; proportional:
-/// $k \times k$, $F_* - k_p C_*$. Entries of `kp`, `ki` beyond their length count as zero.
+/// $\begin{bmatrix} F_{\ast} - k_p C_{\ast} & -k_i \cr  C_{\ast} & 0 \end{bmatrix}$; proportional:
+/// $k \times k$, $F_{\ast} - k_p C_{\ast}$. Entries of `kp`, `ki` beyond their length count as zero.
 ///
 /// # References
 /// Eq. 17–18 with eq. 22–24.
@@ -439,7 +439,7 @@ impl FeedbackSpec {
     }
 }
 
-/// The residual feedback of one observer: $w = k_p r + k_i z$, $z = \int r\,dt$, with the
+/// The residual feedback of one observer: $w = k_p r + k_i z$, $z = \int r\ dt$, with the
 /// poles and gains it realises.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FeedbackDesign {
@@ -447,7 +447,7 @@ pub struct FeedbackDesign {
     pub scheme: Scheme,
     /// The closed-loop poles, sorted by (re, im).
     pub poles: Vec<Complex64>,
-    /// The gains T₀ … T_v, or [T].
+    /// The gains T₀ … T_v, or the one gain T of a proportional scheme.
     pub gains: Vec<f64>,
     /// k_p and k_i per observer row, and the row of the integral.
     pub feedback: Feedback,

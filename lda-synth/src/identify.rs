@@ -1,13 +1,13 @@
 //! The identification law of one observer: from the residual feedback to the size of the
 //! fault (eq. 21, 25).
 //!
-//! With the integral scheme the residual settles at zero and $z = \int r\,dt$ carries the
+//! With the integral scheme the residual settles at zero and $z = \int r\ dt$ carries the
 //! fault, $\hat d = z/(f_v T_0)$ (eq. 21); with the proportional scheme of a first-order
 //! observer the residual itself does, $\hat d = T r/f_v$. The fault is a known regressor times
-//! an unknown change, $d = \psi(x, \rho)\,\Delta$ (eq. 3), so $\hat\Delta = \hat d/\psi$, with ψ
+//! an unknown change, $d = \psi(x, \rho)\ \Delta$ (eq. 3), so $\hat\Delta = \hat d/\psi$, with ψ
 //! passed through the closed loop's own lag and the division guarded where the excitation
 //! vanishes. The law itself runs in [`lda_kernel::law`]; here it is designed: ψ and the
-//! excitation in the observer's variables $(x^*, y, \rho)$, and the guard.
+//! excitation in the observer's variables $(x^{\ast}, y, \rho)$, and the guard.
 
 use crate::expr::Expr;
 use crate::feedback::{FeedbackDesign, Scheme};

@@ -3,8 +3,8 @@
 //! Model files, an expression language, and the synthesis of diagnostic observers by the
 //! logic-dynamic approach (LDA) of Filaretov, Zuev, Zhirabok and Protsenko (2017): for every
 //! fault of a nonlinear actuator model, the least-order observer
-//! $$\dot x^* = F^* x^* + G^* u + B^*(x^*, y, \rho) + M^* y, \qquad r = N y - x^*_1,$$
-//! with $C^*\Phi = NC$, $\Phi F = F^*\Phi + M^*C$, $G^* = \Phi G$, $B^* = \Phi B$ (eq. 8), found
+//! $$\dot x^{\ast} = F^{\ast} x^{\ast} + G^{\ast} u + B^{\ast}(x^{\ast}, y, \rho) + M^{\ast} y, \qquad r = N y - x^{\ast}_1,$$
+//! with $C^{\ast}\Phi = NC$, $\Phi F = F^{\ast}\Phi + M^{\ast}C$, $G^{\ast} = \Phi G$, $B^{\ast} = \Phi B$ (eq. 8), found
 //! by rank and null-space computations, and the same matrices as closed forms in the model's
 //! own symbols; then the residual feedback that makes each observer measure the size of its
 //! fault (section 4).

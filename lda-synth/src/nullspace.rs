@@ -1,7 +1,7 @@
 //! Rank, null spaces and pseudo-inverses by the singular value decomposition.
 //!
 //! For $A \in \mathbb{R}^{m \times n}$ with $A = U S V^T$, the numerical rank is the
-//! number of singular values $s_i > \tau\, s_1$ and the null space is spanned by the last
+//! number of singular values $s_i > \tau\  s_1$ and the null space is spanned by the last
 //! $n - \operatorname{rank}$ columns of $V$.
 //!
 //! The LDA matrices mix scales (R/L = 1000 beside 1, c·i_g²/H ≈ 7·10³), and the units of

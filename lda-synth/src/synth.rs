@@ -6,7 +6,7 @@
 //! equilibrated system so that rank decisions do not depend on units, holds every linear
 //! observer of order k. The logic-dynamic condition then decides each nonlinear row $b_r$ of B:
 //! it is *annihilated* when $\Phi_{:,r} = 0$, *admissible* when every state it depends on
-//! lies in the row space of $[\Phi; C]$ (so $B^* = \Phi B$ is a function of $(x^*, y, \rho)$),
+//! lies in the row space of $[\Phi; C]$ (so $B^{\ast} = \Phi B$ is a function of $(x^{\ast}, y, \rho)$),
 //! and *blocking* otherwise. The least k with a solution that sees its own fault
 //! ($\Phi E_i \ne 0$) and has no blocking term is the observer's order.
 //!
@@ -53,7 +53,7 @@ impl Default for Tolerances {
 pub enum TermStatus {
     /// $\Phi_{:,r} = 0$: the term does not enter the observer.
     Annihilated,
-    /// The term enters, and every state it depends on is computable from $(x^*, y)$.
+    /// The term enters, and every state it depends on is computable from $(x^{\ast}, y)$.
     Admissible,
     /// The term enters and depends on a state the observer cannot compute.
     Blocking,
@@ -89,12 +89,12 @@ pub struct Term {
     pub missing: Vec<usize>,
 }
 
-/// A state computed from the observer: $x_s = \alpha x^* + \beta y$.
+/// A state computed from the observer: $x_s = \alpha x^{\ast} + \beta y$.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Reconstruction {
     /// The state (0-based).
     pub state: usize,
-    /// Coefficients of $x^*$ (length k).
+    /// Coefficients of $x^{\ast}$ (length k).
     pub xstar: Vec<f64>,
     /// Coefficients of y (length p).
     pub y: Vec<f64>,
@@ -104,11 +104,11 @@ pub struct Reconstruction {
 /// they do not depend on the units of the states).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Eq8Residual {
-    /// $C^*\Phi - NC$.
+    /// $C^{\ast}\Phi - NC$.
     pub output: f64,
-    /// $\Phi F - F^*\Phi - M^*C$.
+    /// $\Phi F - F^{\ast}\Phi - M^{\ast}C$.
     pub dynamics: f64,
-    /// $G^* - \Phi G$.
+    /// $G^{\ast} - \Phi G$.
     pub input: f64,
 }
 
@@ -144,7 +144,7 @@ pub struct Observer {
     pub fv: f64,
     /// Every nonlinear row of B.
     pub nonlinear: Vec<Term>,
-    /// The states that admissible terms need, computed from $(x^*, y)$.
+    /// The states that admissible terms need, computed from $(x^{\ast}, y)$.
     pub reconstruction: Vec<Reconstruction>,
     /// Residuals of eq. 8.
     pub eq8: Eq8Residual,
@@ -320,7 +320,7 @@ impl Observer {
 }
 
 impl Reconstruction {
-    /// $\alpha x^* + \beta y$ in the names `xs_i` (x*_i) and `outputs` (y), coefficients
+    /// $\alpha x^{\ast} + \beta y$ in the names `xs_i` (x*_i) and `outputs` (y), coefficients
     /// within 1e-12 of 0 or ±1 rounded to them.
     pub fn expr(&self, outputs: &[String]) -> Expr {
         let xs = self
@@ -642,7 +642,7 @@ fn rows_1based(rows: &[usize]) -> String {
         .join(", ")
 }
 
-/// M* from Φ by eq. 8, $M^* = (\Phi F - F^*\Phi)\,C^+$, entries of rounding size set to zero.
+/// M* from Φ by eq. 8, $M^{\ast} = (\Phi F - F^{\ast}\Phi)\ C^+$, entries of rounding size set to zero.
 ///
 /// The null vector carries the blocks $m_i$ with an error relative to the whole vector, whose
 /// N block enters through $F^k$ and may be orders of magnitude larger; Φ itself (its zeros
@@ -698,7 +698,7 @@ fn subsets_largest_first(items: &[usize]) -> Vec<Vec<usize>> {
     all
 }
 
-/// Express state s as $x_s = \alpha x^* + \beta y$ from $x^* = \Phi x$, $y = Cx$, or `None`.
+/// Express state s as $x_s = \alpha x^{\ast} + \beta y$ from $x^{\ast} = \Phi x$, $y = Cx$, or `None`.
 ///
 /// Columns are equilibrated first (so the decision does not depend on units). Among the many
 /// solutions where $[\Phi; C]$ has dependent rows, measurements are preferred: α is the

@@ -13,7 +13,6 @@
 //! their JSON keep the expressions as the model writes them.
 
 use crate::expr::{BinOp, Expr, Func};
-use std::collections::BTreeSet;
 
 /// Arguments with more leaves than this are not expanded (the expansion doubles per sum).
 const MAX_LEAVES: usize = 4;
@@ -34,14 +33,14 @@ pub fn expand(e: &Expr) -> Expr {
     }
 }
 
-/// The distinct arguments (as printed) of the `sin` and `cos` calls in `e`.
-fn arguments(e: &Expr) -> BTreeSet<String> {
-    let mut out = BTreeSet::new();
+/// The distinct arguments of the `sin` and `cos` calls in `e` (few: a linear search).
+fn arguments(e: &Expr) -> Vec<Expr> {
+    let mut out = Vec::new();
     collect(e, &mut out);
     out
 }
 
-fn collect(e: &Expr, out: &mut BTreeSet<String>) {
+fn collect(e: &Expr, out: &mut Vec<Expr>) {
     match e {
         Expr::Num(_) | Expr::Name(_) => {}
         Expr::Neg(a) => collect(a, out),
@@ -51,7 +50,9 @@ fn collect(e: &Expr, out: &mut BTreeSet<String>) {
         }
         Expr::Call(f, args) => {
             if let (Func::Sin | Func::Cos, Some(a)) = (f, args.first()) {
-                out.insert(a.to_string());
+                if !out.contains(a) {
+                    out.push(a.clone());
+                }
             }
             args.iter().for_each(|a| collect(a, out));
         }
@@ -151,10 +152,7 @@ mod tests {
         let e = parse(src);
         let x = expand(&e);
         assert_eq!(arguments(&e).len(), 7);
-        assert_eq!(
-            arguments(&x).into_iter().collect::<Vec<_>>(),
-            vec!["a".to_string(), "b".to_string()]
-        );
+        assert_eq!(arguments(&x), vec![parse("a"), parse("b")]);
         let mut worst = 0.0f64;
         for i in 0..200 {
             let (a, b) = (0.37 * i as f64 - 31.0, 1.9 - 0.23 * i as f64);

@@ -1,12 +1,12 @@
 //! The identification law: from the residual feedback to the size of the fault (eq. 20, 21,
 //! 24, 25 of Filaretov et al. 2017).
 //!
-//! With the integral scheme the residual settles at zero and $z = \int r\,dt$ carries the
+//! With the integral scheme the residual settles at zero and $z = \int r\ dt$ carries the
 //! fault, $\hat d = z/(f_v T_0)$ (eq. 21); with the proportional scheme of a first-order
 //! observer the residual itself does, $\hat d = T r/f_v$. Either way $\hat d$ is the fault seen
 //! through the closed loop, $\hat d = d/P(s)$, with
 //! $$P(s) = T_0 s^{v+1} + T_1 s^v + \dots + T_v s + 1 \quad\text{or}\quad P(s) = 1 + s/T.$$
-//! The fault is a known regressor times the unknown change, $d = \psi\,\Delta$ (eq. 3). The
+//! The fault is a known regressor times the unknown change, $d = \psi\ \Delta$ (eq. 3). The
 //! paper divides $\hat d$ by ψ itself, which is wrong wherever ψ moves faster than the loop (a
 //! current through zero, a speed reversal under `sign`); here ψ passes through the same
 //! $1/P(s)$, $\psi_f = \psi/P(s)$ ([`filter_rate`]), and $\hat\Delta = \hat d/\psi_f$ is exact for a

@@ -12,7 +12,7 @@
 //! (subcell resolution, [`Piece`]). The integration error is then $O(\Delta t^4)$, not the
 //! $O(\Delta t^2)$ of first-order hold.
 //!
-//! Sample times are $t = t_b + j\,\Delta t$ ([`Window::push`]): the base moves when Δt changes,
+//! Sample times are $t = t_b + j\ \Delta t$ ([`Window::push`]): the base moves when Δt changes,
 //! and is never accumulated, so the clock does not drift by round-off (which matters in f32).
 
 use crate::{Buffer, Real};

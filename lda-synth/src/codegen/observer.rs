@@ -3,7 +3,7 @@
 //!
 //! The rows follow the generic runtime's right-hand side term for term (lda-runtime
 //! `observer.rs`):
-//! $$\dot x^*_i = \big(x^*_{i+1} + ((G^*u)_i + B^*_i + (M^*y)_i)\big) + ((P_x x^*)_i + (P_y y)_i)
+//! $$\dot x^{\ast}_i = \big(x^{\ast}_{i+1} + ((G^{\ast}u)_i + B^{\ast}_i + (M^{\ast}y)_i)\big) + ((P_x x^{\ast})_i + (P_y y)_i)
 //!   \mathbin{+} k_{p,i} r + k_{i,i} z,\qquad \dot z = r,$$
 //!
 //! then the lag-matched regressor filter $\psi_f = \psi/P(s)$ of the kernel. Entries that are

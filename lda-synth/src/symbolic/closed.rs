@@ -7,7 +7,7 @@
 //! and solved exactly ([`super::solve`]) with the normalising entry of N equal to 1; Φ follows
 //! from the chain $\varphi_1 = NC$, $\varphi_{i+1} = \varphi_i F - m_i C$, and the chain end is
 //! verified to vanish identically. B* = ΦB is formed with B's expressions, and the states it
-//! needs that are not measured are replaced by their reconstruction from $(x^*, y)$.
+//! needs that are not measured are replaced by their reconstruction from $(x^{\ast}, y)$.
 
 use super::ratfun::RatFun;
 use super::solve::{solve, SolveError};

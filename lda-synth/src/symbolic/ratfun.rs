@@ -4,7 +4,7 @@
 //! [`Poly`]. Since Q\[x_0, …\] is a unique factorisation domain, a fraction has a representation
 //! with gcd(num, den) = 1 that is unique up to a common nonzero rational factor; we fix that
 //! factor by requiring den to have coprime integer coefficients and a positive leading
-//! coefficient (in [`Monomial`] order). Zero is 0/1. Hence equal rational
+//! coefficient (in [`Monomial`](super::poly::Monomial) order). Zero is 0/1. Hence equal rational
 //! functions have identical representations (and print identically), and derived `==` is
 //! mathematical equality; [`RatFun::equals`] checks num·den' = num'·den directly.
 //!

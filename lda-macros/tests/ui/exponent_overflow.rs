@@ -1,0 +1,3 @@
+lda_macros::observers!("lda-macros/tests/models/exponent_overflow.json");
+
+fn main() {}
