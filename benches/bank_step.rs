@@ -135,12 +135,12 @@ mod hand {
     pub struct Est {
         /// d̂ (eq. 21 or T4 r).
         pub additive: f64,
-        /// The physical size (eq. 25), held while unexcited.
+        /// The physical size (eq. 25), held while not excited.
         pub size: f64,
         /// r = N y − x*₁.
         pub residual: f64,
-        /// Whether the size was held.
-        pub unexcited: bool,
+        /// Whether the excitation sufficed (the size was not held).
+        pub excited: bool,
     }
 
     /// Everything of the three right-hand sides that does not depend on the observer
@@ -438,19 +438,19 @@ mod hand {
                     additive: d1,
                     size: size1,
                     residual: r1,
-                    unexcited: !ok1,
+                    excited: ok1,
                 },
                 Est {
                     additive: d2,
                     size: size2,
                     residual: r2,
-                    unexcited: !ok2,
+                    excited: ok2,
                 },
                 Est {
                     additive: d3,
                     size: size3,
                     residual: r3,
-                    unexcited: !ok3,
+                    excited: ok3,
                 },
             ]
         }
@@ -609,9 +609,9 @@ type Run = (Vec<Vec<f64>>, Vec<Vec<bool>>);
 fn run_bank<F: FnMut(usize) -> [(f64, bool); 3]>(n: usize, mut step: F) -> Run {
     let (mut sizes, mut flags) = (vec![vec![0.0; n]; 3], vec![vec![false; n]; 3]);
     for k in 1..n {
-        for (o, (size, unexcited)) in step(k).into_iter().enumerate() {
+        for (o, (size, excited)) in step(k).into_iter().enumerate() {
             sizes[o][k] = size;
-            flags[o][k] = unexcited;
+            flags[o][k] = excited;
         }
     }
     (sizes, flags)
@@ -629,18 +629,18 @@ fn check(data: &Data, d: &Design) {
     let mut g = data.generated();
     let generated = run_bank(n, |k| {
         g.step(&y[k], &u[k], &rho[k], dt)
-            .map(|e| (e.size, !e.excited))
+            .map(|e| (e.size, e.excited))
     });
     let mut h = data.handwritten();
     let hand = run_bank(n, |k| {
         h.step(&y[k], &u[k], &rho[k], dt)
-            .map(|e| (e.size, e.unexcited))
+            .map(|e| (e.size, e.excited))
     });
     let mut r = data.runtime(d);
     let runtime = run_bank(n, |k| {
         let mut e = [Estimate::default(); 3];
         r.step(&y[k], &u[k], &rho[k], dt, &mut e).expect("estimate");
-        e.map(|e| (e.size, !e.excited))
+        e.map(|e| (e.size, e.excited))
     });
     eprintln!("bank_step: agreement over {n} samples (1 s at 20 kHz, faults from 0.2/0.4/0.6 s):");
     for (o, fault) in servo::FAULTS.iter().enumerate() {

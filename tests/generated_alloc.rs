@@ -36,29 +36,12 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-mod gen {
-    lda_macros::observers!("models/servo.json", module = servo);
-}
-use gen::servo;
+#[path = "common/servo.rs"]
+mod servo_gen;
+use servo_gen::{sample, servo};
 
 fn allocations() -> usize {
     ALLOCATIONS.with(|c| c.get())
-}
-
-/// A smooth trajectory with speed reversals (the friction switches), on the stack.
-fn sample(t: f64) -> ([f64; servo::NY], [f64; servo::NU], [f64; servo::NR]) {
-    let (a, w) = ((0.5 * t).sin(), 0.5 * (0.5 * t).cos());
-    (
-        [a, 100.0 * w, 6.8 * (3.0 * t).cos()],
-        [0.3 * (2.0 * t).sin()],
-        [
-            (0.2 * t).sin(),
-            0.2 * (0.2 * t).cos(),
-            t.sin(),
-            t.cos(),
-            -t.sin(),
-        ],
-    )
 }
 
 #[test]

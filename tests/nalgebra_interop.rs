@@ -9,26 +9,9 @@ use lda_runtime::vectors::DVectorBank;
 use lda_synth::{Analysis, Design, Model};
 use nalgebra::{DVector, SVector};
 
-mod gen {
-    lda_macros::observers!("models/servo.json", module = servo);
-}
-use gen::servo;
-
-/// A smooth trajectory with speed reversals (the friction switches).
-fn sample(t: f64) -> ([f64; servo::NY], [f64; servo::NU], [f64; servo::NR]) {
-    let (a, w) = ((0.5 * t).sin(), 0.5 * (0.5 * t).cos());
-    (
-        [a, 100.0 * w, 6.8 * (3.0 * t).cos()],
-        [0.3 * (2.0 * t).sin()],
-        [
-            (0.2 * t).sin(),
-            0.2 * (0.2 * t).cos(),
-            t.sin(),
-            t.cos(),
-            -t.sin(),
-        ],
-    )
-}
+#[path = "common/servo.rs"]
+mod servo_gen;
+use servo_gen::{sample, servo};
 
 fn runtime() -> RuntimeBank {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/models/servo.json");

@@ -1,10 +1,8 @@
-//! The controllers a scenario configures: what computes u from the sampled outputs. The
-//! run loop knows only [`Controller`]; each kind of controller is its own module
-//! ([`crate::servo`]: the joint servo of the paper's section 5).
+//! What computes u from the sampled outputs. The run loop knows only [`Controller`]; each
+//! kind of controller is its own module ([`crate::servo`]: the joint servo of the paper's
+//! section 5), and a scenario names the one it runs ([`crate::scenario::ControllerSpec`]).
 
-use crate::servo::{Servo, ServoGains};
 use crate::trace::Trace;
-use lda_synth::Model;
 use serde::Serialize;
 
 /// A digital controller at the sample rate, with zero-order hold.
@@ -30,29 +28,10 @@ pub struct PlantSummary {
     pub tracking_max: f64,
 }
 
-/// The controller of a scenario, as configured.
-#[derive(Debug, Clone)]
-pub enum ControllerSpec {
-    /// The cascade servo of section 5 (`controller` without a `kind`).
-    Servo(ServoGains),
-}
-
 /// Why a controller cannot be built for a model.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ControllerError {
     /// The model lacks a name the servo controller uses.
     #[error("the servo controller needs `{0}` in the model (a joint servo with a_g, a_m_dot, I, H, h, M_E, …)")]
     Missing(String),
-}
-
-impl ControllerSpec {
-    /// The controller for `model`.
-    ///
-    /// # Errors
-    /// The model lacks what the controller reads.
-    pub fn build(&self, model: &Model) -> Result<Box<dyn Controller>, ControllerError> {
-        match self {
-            ControllerSpec::Servo(g) => Ok(Box::new(Servo::new(model, g)?)),
-        }
-    }
 }

@@ -74,7 +74,7 @@ pub struct Panel<'a> {
     /// The traces.
     pub series: Vec<Series<'a>>,
     /// Time intervals `(start, end)` to shade lightly, e.g. where a fault is active or
-    /// the estimate is flagged unexcited. May be empty.
+    /// the estimate is flagged not excited. May be empty.
     pub shade: Vec<(f64, f64)>,
 }
 

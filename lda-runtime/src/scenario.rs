@@ -5,13 +5,14 @@
 //! expression language with `t` (seconds) as the only free name; paths are relative to the
 //! scenario file. Errors name the file and the JSON path.
 
-use crate::controller::ControllerSpec;
+use crate::controller::{Controller, ControllerError};
 use crate::observer::Variant;
-use crate::servo::ServoGains;
+use crate::servo::{Servo, ServoGains};
 use indexmap::IndexMap;
 use lda_synth::error::{read_json, InputError, InputErrorKind as K};
 use lda_synth::expr::Expr;
 use lda_synth::model::RawEntry;
+use lda_synth::Model;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -218,5 +219,24 @@ impl Scenario {
                 .unwrap_or_else(|| vec![Variant::Exact, Variant::Frozen]),
             notes: raw.notes,
         })
+    }
+}
+
+/// The controller of a scenario, as configured.
+#[derive(Debug, Clone)]
+pub enum ControllerSpec {
+    /// The cascade servo of section 5 (`controller` without a `kind`).
+    Servo(ServoGains),
+}
+
+impl ControllerSpec {
+    /// The controller for `model`.
+    ///
+    /// # Errors
+    /// The model lacks what the controller reads.
+    pub fn build(&self, model: &Model) -> Result<Box<dyn Controller>, ControllerError> {
+        match self {
+            ControllerSpec::Servo(g) => Ok(Box::new(Servo::new(model, g)?)),
+        }
     }
 }

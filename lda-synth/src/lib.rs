@@ -23,9 +23,12 @@
 //! let analysis = Analysis::of(&model)?;
 //! let design = Design::new(&analysis)?;
 //!
-//! // O1 of eq. 9: order 3, the fault in chain row 2 (index 1).
+//! // O1–O3 of eq. 9–11: orders 3, 2, 1, the faults in chain rows 2, 1, 1 (0-based 1, 0, 0).
+//! for (fault, order, row) in [("d1", 3, 1), ("d2", 2, 0), ("d3", 1, 0)] {
+//!     let o = design.observer(fault).ok_or("no observer")?;
+//!     assert_eq!((o.order, o.entry_row), (order, row), "{fault}");
+//! }
 //! let o1 = design.observer("d1").ok_or("no observer of d1")?;
-//! assert_eq!((o1.order, o1.entry_row), (3, 1));
 //!
 //! // Φ₂₁ as a closed form in the model's symbols, and as a number at the operating point.
 //! assert_eq!(o1.phi[1][0].to_string(), "(k_vg + h)/H");

@@ -198,17 +198,22 @@ impl<'a> ObserverCode<'a> {
         Ok(body)
     }
 
-    /// `fn rate`, with the subexpressions free of the state lifted into the shared inputs.
-    pub fn rate(&self) -> Result<(TokenStream, Needs), String> {
+    /// The rows of G*, M*, P_x and P_y: what the right-hand side multiplies.
+    fn matrix_rows(&self) -> impl Iterator<Item = &Vec<Expr>> {
         let od = self.od;
-        let rows = od
-            .gstar
+        od.gstar
             .iter()
             .chain(&od.mstar)
             .chain(&self.px)
-            .chain(&self.py);
+            .chain(&self.py)
+    }
+
+    /// `fn rate`, with the subexpressions free of the state lifted into the shared inputs.
+    pub fn rate(&self) -> Result<(TokenStream, Needs), String> {
+        let od = self.od;
         self.em.reset_for(
-            rows.flatten()
+            self.matrix_rows()
+                .flatten()
                 .chain(&od.n)
                 .chain(&od.bstar)
                 .chain([&od.identification.regressor]),
@@ -220,13 +225,7 @@ impl<'a> ObserverCode<'a> {
         let body = body?;
         // Every name the rows could read; only those the body still reads after lifting stay.
         let mut names = BTreeSet::new();
-        let rows = od
-            .gstar
-            .iter()
-            .chain(&od.mstar)
-            .chain(&self.px)
-            .chain(&self.py);
-        for e in rows.flatten().chain(&od.n).chain(&od.bstar) {
+        for e in self.matrix_rows().flatten().chain(&od.n).chain(&od.bstar) {
             free_names(e, self.em.params, &mut names);
         }
         free_names(&od.identification.regressor, self.em.params, &mut names);
