@@ -434,13 +434,7 @@ impl ObserverBank for RuntimeBank {
         x0: &[f64],
     ) -> Result<(), ShapeError> {
         self.shape.check(y.len(), u.len(), signals.len())?;
-        if x0.len() != self.shape.states {
-            return Err(ShapeError {
-                what: "x0",
-                expected: self.shape.states,
-                found: x0.len(),
-            });
-        }
+        self.shape.check_states(x0.len())?;
         self.win = Window::new(t0, y, u, signals);
         for o in &mut self.observers {
             o.est = Estimator::new(o.est.min_excitation, o.est.hold_s);
@@ -458,13 +452,7 @@ impl ObserverBank for RuntimeBank {
         out: &mut [Estimate<f64>],
     ) -> Result<(), ShapeError> {
         self.shape.check(y.len(), u.len(), signals.len())?;
-        if out.len() != self.shape.observers {
-            return Err(ShapeError {
-                what: "estimates",
-                expected: self.shape.observers,
-                found: out.len(),
-            });
-        }
+        self.shape.check_estimates(out.len())?;
         self.win.push(y, u, signals, dt);
         let j = match interval(self.win.len()) {
             None => 0,

@@ -65,20 +65,19 @@ impl core::error::Error for ShapeError {}
 impl Shape {
     /// `Ok` if the lengths of a sample match.
     pub fn check(&self, y: usize, u: usize, signals: usize) -> Result<(), ShapeError> {
-        for (what, expected, found) in [
-            ("y", self.outputs, y),
-            ("u", self.inputs, u),
-            ("signals", self.signals, signals),
-        ] {
-            if expected != found {
-                return Err(ShapeError {
-                    what,
-                    expected,
-                    found,
-                });
-            }
-        }
-        Ok(())
+        Self::check_len("y", self.outputs, y)?;
+        Self::check_len("u", self.inputs, u)?;
+        Self::check_len("signals", self.signals, signals)
+    }
+
+    /// `Ok` if a state estimate x₀ has `states` entries.
+    pub fn check_states(&self, x0: usize) -> Result<(), ShapeError> {
+        Self::check_len("x0", self.states, x0)
+    }
+
+    /// `Ok` if an estimate buffer has one entry per observer.
+    pub fn check_estimates(&self, out: usize) -> Result<(), ShapeError> {
+        Self::check_len("estimates", self.observers, out)
     }
 
     fn check_len(what: &'static str, expected: usize, found: usize) -> Result<(), ShapeError> {
@@ -374,7 +373,7 @@ impl<R: Real, O: Observers<R>> ObserverBank for Bank<R, O> {
     ) -> Result<(), ShapeError> {
         let shape = self.shape();
         shape.check(y.len(), u.len(), signals.len())?;
-        Shape::check_len("x0", shape.states, x0.len())?;
+        shape.check_states(x0.len())?;
         *self = Self::start(t0, y, u, signals, x0);
         Ok(())
     }
@@ -389,7 +388,7 @@ impl<R: Real, O: Observers<R>> ObserverBank for Bank<R, O> {
     ) -> Result<(), ShapeError> {
         let shape = self.shape();
         shape.check(y.len(), u.len(), signals.len())?;
-        Shape::check_len("estimates", shape.observers, out.len())?;
+        shape.check_estimates(out.len())?;
         self.advance(y, u, signals, dt, out);
         Ok(())
     }
