@@ -1,5 +1,6 @@
 //! Command-line arguments and the commands they run.
 
+use crate::failure::Failure;
 use crate::text;
 use clap::{Parser, Subcommand, ValueEnum};
 use lda_synth::check::{self, Reference};
@@ -16,11 +17,18 @@ use std::process::ExitCode;
 /// least-order diagnostic observer of Filaretov, Zuev, Zhirabok and Protsenko (2017), and
 /// checks observers against reference (e.g. the paper's printed) observers.
 #[derive(Parser, Debug)]
-#[command(name = "lda", version, about, long_about)]
+#[command(name = "lda", version, about, long_about, after_help = EXIT_STATUS)]
 pub struct Cli {
     #[command(subcommand)]
     command: Command,
 }
+
+/// The exit statuses, for `--help`.
+const EXIT_STATUS: &str = "\
+Exit status: 0 success; 1 `lda check` found a difference that is not a recorded erratum; \
+2 bad input (a file, an option, a scenario beyond the limits); 3 an output could not be \
+written; 4 a numerical failure (a value of a run stopped being finite); 130 interrupted \
+(SIGINT/SIGTERM: the output folder is left as it was).";
 
 #[derive(Subcommand, Debug)]
 enum Command {
@@ -70,6 +78,12 @@ enum Command {
     },
     /// Run one scenario: plant, sampled sensors, servo controller and every observer.
     ///
+    /// Before it starts, the run's samples, RK4 steps and memory are checked against the
+    /// limits (--max-samples, --max-steps, --max-memory). It stops with status 4 at the first
+    /// value that is not finite, naming it and the time. DIR is replaced whole when every
+    /// file is written (an earlier output of lda, or an empty or new folder; else --force),
+    /// and left as it was if the run fails or is interrupted.
+    ///
     /// Writes into DIR: trace.csv (time, states, measured outputs, u, true fault sizes,
     /// and per observer the size estimate, d̂, the residual and the excited flag),
     /// metrics.json (per variant and fault: rms/max error, relative errors, excluded
@@ -86,9 +100,13 @@ enum Command {
         /// design the same observers).
         #[arg(long, value_enum, default_value_t = crate::run::Observers::Runtime)]
         observers: crate::run::Observers,
+        #[command(flatten)]
+        run: crate::run::RunArgs,
     },
     /// The paper end to end: derive O1–O3, check them against the printed ones (errata),
     /// place the gains, run both section-5 scenarios, write figures and DIR/report.md.
+    ///
+    /// DIR is replaced whole at the end, as by `lda simulate`.
     Paper {
         /// Output folder (one sub-folder per scenario, plus report.md).
         #[arg(long, value_name = "DIR", default_value = "paper-out")]
@@ -96,6 +114,8 @@ enum Command {
         /// Folder holding servo.json, servo.paper.json and scenarios/.
         #[arg(long, value_name = "DIR", default_value = "models")]
         models: PathBuf,
+        #[command(flatten)]
+        run: crate::run::RunArgs,
     },
     /// Compare derived observers with reference observers written as expressions.
     ///
@@ -128,38 +148,39 @@ enum Format {
     Json,
 }
 
-/// Run the parsed command; `Err` is a message for the user (exit status 2).
-pub fn run(cli: Cli) -> Result<ExitCode, String> {
+/// Run the parsed command; `Err` is a message for the user and its exit status.
+pub fn run(cli: Cli) -> Result<ExitCode, Failure> {
     match cli.command {
         Command::Derive {
             model,
             emit: Some(Emit::Rust),
             ..
-        } => emit_rust(&model),
+        } => Ok(emit_rust(&model)?),
         Command::Derive {
             model,
             set,
             format,
             symbolic,
             emit: None,
-        } => derive(&model, &set, format, symbolic),
+        } => Ok(derive(&model, &set, format, symbolic)?),
         Command::Check {
             model,
             reference,
             format,
-        } => check_cmd(&model, &reference, format),
+        } => Ok(check_cmd(&model, &reference, format)?),
         Command::Gains {
             model,
             poles,
             from_gains,
             format,
-        } => gains(&model, &poles, &from_gains, format),
+        } => Ok(gains(&model, &poles, &from_gains, format)?),
         Command::Simulate {
             scenario,
             out,
             observers,
-        } => crate::run::simulate(&scenario, &out, observers),
-        Command::Paper { out, models } => crate::run::paper(&models, &out),
+            run,
+        } => crate::run::simulate(&scenario, &out, observers, &run),
+        Command::Paper { out, models, run } => crate::run::paper(&models, &out, &run),
     }
 }
 
@@ -235,14 +256,26 @@ fn overrides(poles: &[String], gains: &[String]) -> Result<Vec<(String, Feedback
             )),
         }
     };
-    let mut out = Vec::new();
+    let mut out: Vec<(String, FeedbackSpec)> = Vec::new();
+    let mut given: Vec<(String, String)> = Vec::new();
+    let mut once = |f: &str, what: String| match given.iter().find(|(g, _)| g == f) {
+        Some((_, first)) => Err(format!(
+            "{first} and {what}: two feedbacks for fault {f}; give one"
+        )),
+        None => {
+            given.push((f.to_string(), what));
+            Ok(())
+        }
+    };
     for arg in poles {
         let (f, list) = split("--poles", arg)?;
+        once(&f, format!("--poles {arg}"))?;
         let p = feedback::parse_poles(&list).map_err(|e| format!("--poles {arg}: {e}"))?;
         out.push((f, FeedbackSpec::Poles(p)));
     }
     for arg in gains {
         let (f, list) = split("--from-gains", arg)?;
+        once(&f, format!("--from-gains {arg}"))?;
         let g = feedback::parse_gains(&list).map_err(|e| format!("--from-gains {arg}: {e}"))?;
         out.push((f, FeedbackSpec::Gains(g)));
     }

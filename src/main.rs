@@ -1,7 +1,9 @@
 //! `lda`: derive, check and run diagnostic observers of actuator models by the
-//! logic-dynamic approach. Errors print as one line and exit with status 2.
+//! logic-dynamic approach. Errors print as one line; the exit status says what failed
+//! (see [`failure`]).
 
 mod cli;
+mod failure;
 mod generated;
 mod report;
 mod run;
@@ -12,11 +14,12 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let args = cli::Cli::parse();
+    failure::handle_signals();
     match cli::run(args) {
         Ok(code) => code,
-        Err(msg) => {
-            eprintln!("lda: {msg}");
-            ExitCode::from(2)
+        Err(failure) => {
+            eprintln!("lda: {failure}");
+            ExitCode::from(failure.status())
         }
     }
 }

@@ -1,15 +1,54 @@
-//! `lda simulate` and `lda paper`: runs of scenarios, with a progress bar on long runs.
+//! `lda simulate` and `lda paper`: runs of scenarios, with a progress bar on long runs,
+//! into output folders that are replaced whole when everything is written
+//! ([`lda_runtime::staging`]) and left as they were otherwise.
 
+use crate::failure::{checkpoint, stop_requested, Failure};
 use crate::report;
 use indicatif::{ProgressBar, ProgressStyle};
+use lda_runtime::budget::Limits;
 use lda_runtime::observer::Variant;
-use lda_runtime::output;
+use lda_runtime::output::{self, CsvRecorder};
 use lda_runtime::scenario::Scenario;
-use lda_runtime::simulate::{run_with, runtime_banks, Outcome};
+use lda_runtime::simulate::{run_recorded, runtime_banks, Outcome, RunOptions};
+use lda_runtime::staging::Staging;
 use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
+
+/// Options of every run: limits checked before it starts, recording, the output folder.
+#[derive(clap::Args, Debug, Clone)]
+pub struct RunArgs {
+    /// Replace the output folder even if it holds files lda did not write (they are deleted).
+    #[arg(long)]
+    pub force: bool,
+    /// Refuse a run of more samples (duration × sample_rate) than this.
+    #[arg(long, value_name = "N", default_value_t = Limits::default().max_samples)]
+    pub max_samples: f64,
+    /// Refuse a run of more RK4 steps (plant and observers together) than this.
+    #[arg(long, value_name = "N", default_value_t = Limits::default().max_steps)]
+    pub max_steps: f64,
+    /// Refuse a run whose recorded trace would take more memory than this many MiB (the
+    /// states, outputs and inputs stream to trace.csv and are not held).
+    #[arg(long, value_name = "MIB", default_value_t = Limits::default().max_memory / MIB)]
+    pub max_memory: f64,
+    /// Record every N-th sample only (trace.csv, metrics, figures); observers still run at
+    /// every sample.
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    pub decimate: u32,
+}
+
+const MIB: f64 = 1024.0 * 1024.0;
+
+impl RunArgs {
+    fn limits(&self) -> Limits {
+        Limits {
+            max_samples: self.max_samples,
+            max_steps: self.max_steps,
+            max_memory: self.max_memory * MIB,
+        }
+    }
+}
 
 /// Which observers a run steps.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -40,18 +79,54 @@ impl Designed {
 }
 
 /// Run `scenario` and write its files into `out`.
-pub fn simulate(scenario: &Path, out: &Path, observers: Observers) -> Result<ExitCode, String> {
+pub fn simulate(
+    scenario: &Path,
+    out: &Path,
+    observers: Observers,
+    args: &RunArgs,
+) -> Result<ExitCode, Failure> {
     let s = Scenario::from_file(scenario).map_err(|e| e.to_string())?;
     let m = Designed::load(&s.model)?;
-    let outcome = run_one(&s, &m, observers)?;
-    output::write(&outcome, out, &m.model).map_err(|e| e.to_string())?;
+    let staging = Staging::begin(out, args.force).map_err(staging_failure)?;
+    let outcome = run_into(&s, &m, observers, staging.path(), args)?;
+    checkpoint()?;
+    staging.commit(&format!("lda simulate {}", scenario.display())).map_err(staging_failure)?;
     println!("{}", summary(&outcome));
     println!("wrote {}", out.display());
     Ok(ExitCode::SUCCESS)
 }
 
-/// Run `s` on its designed model with `observers`.
-pub fn run_one(s: &Scenario, m: &Designed, observers: Observers) -> Result<Outcome, String> {
+fn staging_failure(e: lda_runtime::staging::StagingError) -> Failure {
+    match e {
+        lda_runtime::staging::StagingError::Io { .. } => Failure::Io(e.to_string()),
+        _ => Failure::Input(e.to_string()),
+    }
+}
+
+/// Run `s` with `observers` into `dir`: trace.csv as it runs, then metrics and figures.
+fn run_into(
+    s: &Scenario,
+    m: &Designed,
+    observers: Observers,
+    dir: &Path,
+    args: &RunArgs,
+) -> Result<Outcome, Failure> {
+    std::fs::create_dir_all(dir).map_err(|e| Failure::Io(format!("{}: {e}", dir.display())))?;
+    let mut csv = CsvRecorder::create(&dir.join("trace.csv")).map_err(|e| Failure::Io(e.to_string()))?;
+    let outcome = run_one(s, m, observers, Some(&mut csv), args)?;
+    checkpoint()?;
+    output::write(&outcome, dir, &m.model).map_err(|e| Failure::Io(e.to_string()))?;
+    Ok(outcome)
+}
+
+/// Run `s` on its designed model with `observers`, every sample to `recorder`.
+pub fn run_one(
+    s: &Scenario,
+    m: &Designed,
+    observers: Observers,
+    recorder: Option<&mut CsvRecorder>,
+    args: &RunArgs,
+) -> Result<Outcome, Failure> {
     let mut banks = match observers {
         Observers::Runtime => runtime_banks(s, &m.design).map_err(|e| e.to_string())?,
         Observers::Generated => crate::generated::banks(s, &m.design)?,
@@ -72,12 +147,19 @@ pub fn run_one(s: &Scenario, m: &Designed, observers: Observers) -> Result<Outco
         if let Some(b) = &bar {
             b.set_position((f * 1000.0) as u64);
         }
+        !stop_requested()
     };
-    let outcome = run_with(s, &m.model, &mut banks, &mut progress).map_err(|e| e.to_string())?;
+    let options = RunOptions {
+        limits: args.limits(),
+        decimate: args.decimate as usize,
+        recorder: recorder.map(|r| r as &mut dyn lda_runtime::trace::Recorder),
+        progress: &mut progress,
+    };
+    let outcome = run_recorded(s, &m.model, &mut banks, options);
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    Ok(outcome)
+    Ok(outcome?)
 }
 
 /// One line per variant and fault: rms_rel, max_rel, crosstalk.
@@ -114,11 +196,13 @@ fn same_file(a: &Path, b: &Path) -> bool {
 }
 
 /// `lda paper`: everything of section 5 into `out`.
-pub fn paper(models: &Path, out: &Path) -> Result<ExitCode, String> {
+pub fn paper(models: &Path, out: &Path, args: &RunArgs) -> Result<ExitCode, Failure> {
     let started = Instant::now();
     let model_path = models.join("servo.json");
     let servo = Designed::load(&model_path)
         .map_err(|e| format!("{e} (run from the repository root, or give --models DIR)"))?;
+    let staging = Staging::begin(out, args.force).map_err(staging_failure)?;
+    let dir = staging.path();
     let mut runs = Vec::new();
     for name in ["paper-constant", "paper-variable"] {
         let path = models.join("scenarios").join(format!("{name}.json"));
@@ -130,12 +214,10 @@ pub fn paper(models: &Path, out: &Path) -> Result<ExitCode, String> {
             other = Designed::load(&s.model)?;
             &other
         };
-        let outcome = run_one(&s, m, Observers::Runtime)?;
-        output::write(&outcome, &out.join(&s.name), &m.model).map_err(|e| e.to_string())?;
+        let outcome = run_into(&s, m, Observers::Runtime, &dir.join(&s.name), args)?;
         println!("{}", summary(&outcome));
-        let generated = run_one(&s, m, Observers::Generated)?;
-        let g = out.join(format!("{}-generated", s.name));
-        output::write(&generated, &g, &m.model).map_err(|e| e.to_string())?;
+        let g = dir.join(format!("{}-generated", s.name));
+        let generated = run_into(&s, m, Observers::Generated, &g, args)?;
         println!("{}", summary(&generated));
         runs.push(report::Run {
             scenario: s,
@@ -145,9 +227,9 @@ pub fn paper(models: &Path, out: &Path) -> Result<ExitCode, String> {
     }
     let first = &runs[0].scenario;
     let sweep = if same_file(&first.model, &model_path) {
-        sample_rate_sweep(first, &servo)?
+        sample_rate_sweep(first, &servo, args)?
     } else {
-        sample_rate_sweep(first, &Designed::load(&first.model)?)?
+        sample_rate_sweep(first, &Designed::load(&first.model)?, args)?
     };
     let text = report::paper(
         &servo.model,
@@ -157,15 +239,20 @@ pub fn paper(models: &Path, out: &Path) -> Result<ExitCode, String> {
         &sweep,
         started,
     )?;
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    let path = out.join("report.md");
-    std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
-    println!("wrote {}", path.display());
+    let path = dir.join("report.md");
+    std::fs::write(&path, text).map_err(|e| Failure::Io(format!("{}: {e}", path.display())))?;
+    checkpoint()?;
+    staging.commit("lda paper").map_err(staging_failure)?;
+    println!("wrote {}", out.join("report.md").display());
     Ok(ExitCode::SUCCESS)
 }
 
 /// The exact observers of a scenario at lower sample rates (plant step unchanged).
-fn sample_rate_sweep(base: &Scenario, m: &Designed) -> Result<Vec<(f64, Outcome)>, String> {
+fn sample_rate_sweep(
+    base: &Scenario,
+    m: &Designed,
+    args: &RunArgs,
+) -> Result<Vec<(f64, Outcome)>, Failure> {
     let mut out = Vec::new();
     for rate in [1000.0, 2000.0, 4000.0, 10000.0] {
         if rate >= base.sample_rate {
@@ -175,7 +262,7 @@ fn sample_rate_sweep(base: &Scenario, m: &Designed) -> Result<Vec<(f64, Outcome)
         s.sample_rate = rate;
         s.plant_step = base.plant_step.max(1.0 / rate).min(1e-4);
         s.variants = vec![Variant::Exact];
-        out.push((rate, run_one(&s, m, Observers::Runtime)?));
+        out.push((rate, run_one(&s, m, Observers::Runtime, None, args)?));
     }
     Ok(out)
 }

@@ -2,15 +2,16 @@
 //! kind of controller is its own module ([`crate::servo`]: the joint servo of the paper's
 //! section 5), and a scenario names the one it runs ([`crate::scenario::ControllerSpec`]).
 
-use crate::trace::Trace;
 use serde::Serialize;
 
 /// A digital controller at the sample rate, with zero-order hold.
 pub trait Controller {
     /// u at time `t` from the measured outputs `y` and the signals (model order).
     fn control(&mut self, t: f64, y: &[f64], signals: &[f64], u: &mut [f64]);
-    /// What the trace says of the closed loop, for the run's metrics.
-    fn summary(&self, trace: &Trace) -> PlantSummary;
+    /// Take note of the plant at one sample (states `x`, controls `u`), for the summary.
+    fn observe(&mut self, t: f64, x: &[f64], u: &[f64]);
+    /// What the observed samples say of the closed loop, for the run's metrics.
+    fn summary(&self) -> PlantSummary;
 }
 
 /// Peak values of the plant and the tracking of the closed loop, for plausibility.

@@ -11,6 +11,7 @@
 #![deny(missing_docs)]
 
 pub mod bank;
+pub mod budget;
 pub mod controller;
 pub mod eval;
 pub mod metrics;
@@ -23,6 +24,7 @@ pub mod scenario;
 pub mod sensors;
 pub mod servo;
 pub mod simulate;
+pub mod staging;
 pub mod trace;
 #[cfg(feature = "nalgebra")]
 pub mod vectors;

@@ -5,7 +5,7 @@ use crate::observer::Variant;
 #[cfg(feature = "plot")]
 use crate::plot::{chart, overview, Dash, Panel, PlotError, Series};
 use crate::simulate::Outcome;
-use crate::trace::Trace;
+use crate::trace::{Recorder, Sample, Trace};
 use lda_synth::Model;
 use std::io::Write;
 use std::path::Path;
@@ -37,11 +37,13 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> OutputError + '_ {
     }
 }
 
-/// Write `trace.csv`, `metrics.json` and (with the `plot` feature) the figures of a run of
-/// `model` into `dir` (created if needed).
+/// Write `metrics.json` and (with the `plot` feature) the figures of a run of `model` into
+/// `dir` (created if needed); `trace.csv` is written during the run by a [`CsvRecorder`].
+///
+/// # Errors
+/// A file cannot be written or a figure drawn.
 pub fn write(outcome: &Outcome, dir: &Path, model: &Model) -> Result<(), OutputError> {
     std::fs::create_dir_all(dir).map_err(io(dir))?;
-    write_csv(&outcome.trace, &dir.join("trace.csv"))?;
     let path = dir.join("metrics.json");
     let text = serde_json::to_string_pretty(&outcome.metrics)?;
     std::fs::write(&path, text + "\n").map_err(io(&path))?;
@@ -52,37 +54,70 @@ pub fn write(outcome: &Outcome, dir: &Path, model: &Model) -> Result<(), OutputE
     Ok(())
 }
 
-/// One row per sample: t, states, measured outputs, u, true sizes, then per observer run
-/// the size estimate, d̂, the residual and the excited flag (1/0).
-pub fn write_csv(tr: &Trace, path: &Path) -> Result<(), OutputError> {
-    let file = std::fs::File::create(path).map_err(io(path))?;
-    let mut w = std::io::BufWriter::new(file);
-    let mut head: Vec<String> = vec!["t".into()];
-    head.extend(tr.states.iter().cloned());
-    head.extend(tr.outputs.iter().map(|o| format!("y_{o}")));
-    head.extend(tr.inputs.iter().cloned());
-    head.extend(tr.faults.iter().map(|f| format!("true_{f}")));
-    for o in &tr.observers {
-        for what in ["size", "d", "r", "excited"] {
-            head.push(format!("{what}_{}_{}", o.variant, o.fault));
-        }
+/// `trace.csv`, one row per recorded sample: t, states, measured outputs, u, true sizes,
+/// then per observer run the size estimate, d̂, the residual and the excited flag (1/0).
+pub struct CsvRecorder {
+    path: std::path::PathBuf,
+    w: std::io::BufWriter<std::fs::File>,
+    row: String,
+}
+
+impl CsvRecorder {
+    /// Create (or truncate) the file at `path`.
+    ///
+    /// # Errors
+    /// The file cannot be created.
+    pub fn create(path: &Path) -> Result<CsvRecorder, OutputError> {
+        let file = std::fs::File::create(path).map_err(io(path))?;
+        Ok(CsvRecorder {
+            path: path.to_path_buf(),
+            w: std::io::BufWriter::with_capacity(1 << 20, file),
+            row: String::new(),
+        })
     }
-    writeln!(w, "{}", head.join(",")).map_err(io(path))?;
-    for k in 0..tr.t.len() {
-        let mut row: Vec<String> = vec![format!("{}", tr.t[k])];
-        row.extend(tr.x[k].iter().map(|v| format!("{v:e}")));
-        row.extend(tr.y[k].iter().map(|v| format!("{v:e}")));
-        row.extend(tr.u[k].iter().map(|v| format!("{v:e}")));
-        row.extend(tr.truth.iter().map(|s| format!("{:e}", s[k])));
+
+    /// An I/O error that names the file.
+    fn named(&self, e: std::io::Error) -> std::io::Error {
+        std::io::Error::new(e.kind(), format!("{}: {e}", self.path.display()))
+    }
+}
+
+impl Recorder for CsvRecorder {
+    fn start(&mut self, tr: &Trace) -> std::io::Result<()> {
+        let mut head: Vec<String> = vec!["t".into()];
+        head.extend(tr.states.iter().cloned());
+        head.extend(tr.outputs.iter().map(|o| format!("y_{o}")));
+        head.extend(tr.inputs.iter().cloned());
+        head.extend(tr.faults.iter().map(|f| format!("true_{f}")));
         for o in &tr.observers {
-            row.push(format!("{:e}", o.size[k]));
-            row.push(format!("{:e}", o.additive[k]));
-            row.push(format!("{:e}", o.residual[k]));
-            row.push(if o.excited[k] { "1" } else { "0" }.into());
+            for what in ["size", "d", "r", "excited"] {
+                head.push(format!("{what}_{}_{}", o.variant, o.fault));
+            }
         }
-        writeln!(w, "{}", row.join(",")).map_err(io(path))?;
+        writeln!(self.w, "{}", head.join(",")).map_err(|e| self.named(e))
     }
-    w.flush().map_err(io(path))
+
+    fn sample(&mut self, s: &Sample<'_>) -> std::io::Result<()> {
+        use std::fmt::Write as _;
+        let row = &mut self.row;
+        row.clear();
+        let _ = write!(row, "{}", s.t);
+        for v in s.x.iter().chain(s.y).chain(s.u).chain(s.truth) {
+            let _ = write!(row, ",{v:e}");
+        }
+        for e in s.estimates {
+            let flag = if e.excited { 1 } else { 0 };
+            let _ = write!(row, ",{:e},{:e},{:e},{flag}", e.size, e.additive, e.residual);
+        }
+        row.push('\n');
+        let result = self.w.write_all(row.as_bytes());
+        result.map_err(|e| self.named(e))
+    }
+
+    fn finish(&mut self) -> std::io::Result<()> {
+        let result = self.w.flush().and_then(|()| self.w.get_ref().sync_all());
+        result.map_err(|e| self.named(e))
+    }
 }
 
 /// The panel of one fault: each chosen variant's estimate, then the true size on top.

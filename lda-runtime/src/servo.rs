@@ -15,7 +15,6 @@
 
 use crate::controller::{Controller, ControllerError, PlantSummary};
 use crate::eval::{compile, load, Derived, Program, Slots};
-use crate::trace::Trace;
 use lda_synth::expr::Expr;
 use lda_synth::Model;
 use serde::Deserialize;
@@ -82,6 +81,17 @@ pub struct Servo {
     at: Names,
     /// The states a_g and I, and the amplifier gain k_u, for the plant summary.
     summary: (usize, usize, f64),
+    peaks: Peaks,
+}
+
+/// Running maxima and sums of [`Servo::observe`].
+#[derive(Debug, Clone, Copy, Default)]
+struct Peaks {
+    u: f64,
+    current: f64,
+    error_sq: f64,
+    error_max: f64,
+    errors: usize,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -172,6 +182,7 @@ impl Servo {
             outputs,
             at,
             summary,
+            peaks: Peaks::default(),
         })
     }
 
@@ -208,29 +219,31 @@ impl Controller for Servo {
         }
     }
 
-    /// Peak current, amplifier voltage and input, and the tracking error of the joint angle
-    /// after the first second.
-    fn summary(&self, tr: &Trace) -> PlantSummary {
-        let (a_g, current, k_u) = self.summary;
-        let peak =
-            |f: &dyn Fn(usize) -> f64| (0..tr.t.len()).fold(0.0f64, |a, k| a.max(f(k).abs()));
-        let peak_u = peak(&|k| tr.u[k].first().copied().unwrap_or(f64::NAN));
-        let reference = &self.refs[0];
-        let mut values = vec![0.0; self.values.len()];
-        let errs: Vec<f64> = (0..tr.t.len())
-            .filter(|&k| tr.t[k] >= 1.0)
-            .map(|k| {
-                values[0] = tr.t[k];
-                reference.eval(&values) - tr.x[k][a_g]
-            })
-            .collect();
-        let rms = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len().max(1) as f64).sqrt();
+    /// Peak current and amplifier input; the tracking error of the joint angle after the
+    /// first second.
+    fn observe(&mut self, t: f64, x: &[f64], u: &[f64]) {
+        let (a_g, current, _) = self.summary;
+        let p = &mut self.peaks;
+        let peak = |a: f64, v: f64| a.max(v.abs());
+        p.u = peak(p.u, u.first().copied().unwrap_or(f64::NAN));
+        p.current = peak(p.current, x.get(current).copied().unwrap_or(f64::NAN));
+        if t >= 1.0 {
+            self.values[0] = t;
+            let e = self.refs[0].eval(&self.values) - x.get(a_g).copied().unwrap_or(f64::NAN);
+            p.error_sq += e * e;
+            p.error_max = peak(p.error_max, e);
+            p.errors += 1;
+        }
+    }
+
+    fn summary(&self) -> PlantSummary {
+        let p = &self.peaks;
         PlantSummary {
-            peak_current: peak(&|k| tr.x[k][current]),
-            peak_voltage: peak_u * k_u,
-            peak_u,
-            tracking_rms: rms,
-            tracking_max: errs.iter().fold(0.0f64, |a, e| a.max(e.abs())),
+            peak_current: p.current,
+            peak_voltage: p.u * self.summary.2,
+            peak_u: p.u,
+            tracking_rms: (p.error_sq / p.errors.max(1) as f64).sqrt(),
+            tracking_max: p.error_max,
         }
     }
 }

@@ -6,13 +6,14 @@
 //! whole number of steps fills the sample interval).
 
 use crate::bank::VariantBank;
+use crate::budget::{BudgetError, Cost, Limits};
 use crate::controller::{ControllerError, PlantSummary};
 use crate::metrics::{fault_metrics, FaultMetrics, FaultTrace, MetricOptions, Window};
 use crate::observer::{ObserverError, RuntimeBank};
 use crate::plant::{FaultInjection, Plant, PlantError};
 use crate::scenario::Scenario;
 use crate::sensors::Sensors;
-use crate::trace::{ObserverTrace, Trace};
+use crate::trace::{ObserverTrace, Recorder, Sample, Trace};
 use indexmap::IndexMap;
 use lda_kernel::{Estimate, ShapeError};
 use lda_synth::design::Design;
@@ -60,6 +61,57 @@ pub enum RunError {
         /// What is wrong.
         message: String,
     },
+    /// The run would cost more than the limits allow.
+    #[error("{file}: {source}")]
+    Budget {
+        /// Scenario file.
+        file: String,
+        /// The limit exceeded.
+        source: BudgetError,
+    },
+    /// A value of the run is not finite: the run stops there.
+    #[error("{file}: at t = {t} s {what} is {value}; the run stops (nothing after it would mean anything)")]
+    NonFinite {
+        /// Scenario file.
+        file: String,
+        /// Time of the sample.
+        t: f64,
+        /// The variable, e.g. `signal q3` or `the exact d1 observer's size estimate`.
+        what: String,
+        /// Its value.
+        value: f64,
+    },
+    /// The recorder (the trace file) failed.
+    #[error("cannot write the trace: {0}")]
+    Record(#[source] std::io::Error),
+    /// The caller stopped the run (e.g. on SIGINT).
+    #[error("the run was interrupted")]
+    Stopped,
+}
+
+/// What kind of failure a [`RunError`] is, for exit statuses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ErrorClass {
+    /// The scenario or model is wrong or too costly.
+    Input,
+    /// Writing failed.
+    Io,
+    /// The numbers of the run stopped meaning anything.
+    Numerical,
+    /// The caller stopped the run.
+    Stopped,
+}
+
+impl RunError {
+    /// The kind of failure.
+    pub fn class(&self) -> ErrorClass {
+        match self {
+            RunError::Record(_) => ErrorClass::Io,
+            RunError::NonFinite { .. } => ErrorClass::Numerical,
+            RunError::Stopped => ErrorClass::Stopped,
+            _ => ErrorClass::Input,
+        }
+    }
 }
 
 /// `metrics.json`.
@@ -79,6 +131,8 @@ pub struct ScenarioMetrics {
     pub plant_step: f64,
     /// Sample rate (Hz).
     pub sample_rate: f64,
+    /// Every how many samples one was recorded (1: all).
+    pub decimate: usize,
 }
 
 /// A finished run.
@@ -128,15 +182,75 @@ pub fn runtime_banks(scenario: &Scenario, design: &Design) -> Result<Vec<Variant
         .collect()
 }
 
-/// Run `scenario` on `model` with the observer `banks` (none: plant and controller only).
+/// How a run goes besides its scenario: its limits, what records it, who may stop it.
+pub struct RunOptions<'a> {
+    /// Limits checked before the run starts.
+    pub limits: Limits,
+    /// Record every `decimate`-th sample (1: all); the observers run at every sample.
+    pub decimate: usize,
+    /// Gets every recorded sample as it is made (e.g. the CSV trace).
+    pub recorder: Option<&'a mut dyn Recorder>,
+    /// Told the fraction done every 1000 samples; returning `false` stops the run
+    /// ([`RunError::Stopped`]).
+    pub progress: &'a mut dyn FnMut(f64) -> bool,
+}
+
+/// Run `scenario` on `model` with the observer `banks` (none: plant and controller only),
+/// within the default [`Limits`], every sample kept, nothing streamed.
+///
+/// # Errors
+/// As [`run_recorded`].
 pub fn run_with(
     scenario: &Scenario,
     model: &Model,
     banks: &mut [VariantBank],
     progress: &mut dyn FnMut(f64),
 ) -> Result<Outcome, RunError> {
+    let mut go_on = |f: f64| {
+        progress(f);
+        true
+    };
+    let options = RunOptions {
+        limits: Limits::default(),
+        decimate: 1,
+        recorder: None,
+        progress: &mut go_on,
+    };
+    run_recorded(scenario, model, banks, options)
+}
+
+/// The state of one run between samples.
+struct Run<'a> {
+    scenario: &'a Scenario,
+    trace: Trace,
+    estimates: Vec<Vec<Estimate<f64>>>,
+    /// The estimates of every bank in one row, for the recorder.
+    flat: Vec<Estimate<f64>>,
+    observer_time: std::time::Duration,
+}
+
+/// Run `scenario` on `model` with the observer `banks`, as `options` say.
+///
+/// # Errors
+/// The scenario does not fit the model or exceeds the limits; a value of the run is not
+/// finite ([`RunError::NonFinite`], naming it and the time); the recorder fails; the
+/// progress callback stops the run.
+pub fn run_recorded(
+    scenario: &Scenario,
+    model: &Model,
+    banks: &mut [VariantBank],
+    options: RunOptions<'_>,
+) -> Result<Outcome, RunError> {
     let started = Instant::now();
     let file = scenario.file.clone();
+    let observers: usize = banks.iter().map(|b| b.bank.shape().observers).sum();
+    let decimate = options.decimate.max(1);
+    Cost::of(scenario, model.faults.len(), observers, decimate)
+        .check(&options.limits)
+        .map_err(|source| RunError::Budget {
+            file: file.clone(),
+            source,
+        })?;
     let plant = build_plant(scenario, model)?;
     let mut controller =
         scenario
@@ -151,45 +265,35 @@ pub fn run_with(
         file: file.clone(),
         source,
     };
-    let mut estimates: Vec<Vec<Estimate<f64>>> = banks
-        .iter()
-        .map(|b| vec![Estimate::default(); b.bank.shape().observers])
-        .collect();
-    let mut observer_time = std::time::Duration::ZERO;
     let dt = 1.0 / scenario.sample_rate;
     let sub = ((dt / scenario.plant_step).round() as usize).max(1);
     let h = dt / sub as f64;
     let samples = (scenario.duration * scenario.sample_rate).round() as usize;
     let mut x = initial_state(scenario, model)?;
+    let mut run = Run::new(scenario, model, banks, samples / decimate + 1);
+    let mut recorder = options.recorder;
+    if let Some(r) = recorder.as_mut() {
+        r.start(&run.trace).map_err(RunError::Record)?;
+    }
     let (p, m, nf) = (model.p(), model.inputs.len(), model.faults.len());
-    let mut trace = Trace {
-        states: model.states.iter().map(|s| s.name.clone()).collect(),
-        outputs: model.outputs.clone(),
-        inputs: model.inputs.iter().map(|s| s.name.clone()).collect(),
-        faults: model.faults.iter().map(|f| f.name.clone()).collect(),
-        truth: vec![Vec::with_capacity(samples + 1); nf],
-        observers: banks
-            .iter()
-            .flat_map(|b| {
-                (0..b.bank.shape().observers)
-                    .map(|i| ObserverTrace::new(b.bank.fault(i).unwrap_or(""), b.variant))
-            })
-            .collect(),
-        ..Default::default()
-    };
     let (mut y, mut rho, mut sizes) = (vec![0.0; p], vec![0.0; model.signals.len()], vec![0.0; nf]);
     let mut u = vec![0.0; m];
     for k in 0..=samples {
         let t = k as f64 * dt;
+        run.finite(t, &x, |i| format!("state {}", model.states[i].name))?;
         plant.outputs(&x, &mut y);
         sensors.measure(&mut y);
+        run.finite(t, &y, |i| format!("output {}", model.outputs[i]))?;
         plant.signals_at(t, &mut rho);
+        run.finite(t, &rho, |i| format!("signal {}", model.signals[i].name))?;
         controller.control(t, &y, &rho, &mut u);
+        run.finite(t, &u, |i| format!("input {}", model.inputs[i].name))?;
+        controller.observe(t, &x, &u);
         // Each row holds what the observer has *available* at t_k: after the start its
         // initial state, later the estimate of t_{k-3}, which the interpolation needs y(t_k)
         // for.
         let clock = Instant::now();
-        for (b, out) in banks.iter_mut().zip(&mut estimates) {
+        for (b, out) in banks.iter_mut().zip(&mut run.estimates) {
             if k == 0 {
                 b.bank.restart(t, &y, &u, &rho, &x).map_err(bank_error)?;
                 out.fill(Estimate::default());
@@ -197,38 +301,118 @@ pub fn run_with(
                 b.bank.step(&y, &u, &rho, dt, out).map_err(bank_error)?;
             }
         }
-        observer_time += clock.elapsed();
-        for (tr, e) in trace.observers.iter_mut().zip(estimates.iter().flatten()) {
-            tr.record(e);
-        }
+        run.observer_time += clock.elapsed();
+        run.estimates_finite(t)?;
         plant.fault_sizes(t, &mut sizes);
-        for (row, s) in trace.truth.iter_mut().zip(&sizes) {
-            row.push(*s);
+        run.finite(t, &sizes, |i| format!("the true size of {}", model.faults[i].name))?;
+        if k % decimate == 0 {
+            run.keep(t, &sizes);
+            if let Some(r) = recorder.as_mut() {
+                run.flat.clear();
+                run.flat.extend(run.estimates.iter().flatten());
+                let sample = Sample {
+                    t,
+                    x: &x,
+                    y: &y,
+                    u: &u,
+                    truth: &sizes,
+                    estimates: &run.flat,
+                };
+                r.sample(&sample).map_err(RunError::Record)?;
+            }
         }
-        trace.t.push(t);
-        trace.x.push(x.clone());
-        trace.y.push(y.clone());
-        trace.u.push(u.clone());
         if k < samples {
             for i in 0..sub {
                 plant.rk4_step(t + i as f64 * h, &mut x, &u, h);
             }
         }
-        if k % 1000 == 0 {
-            progress(k as f64 / samples.max(1) as f64);
+        if k % 1000 == 0 && !(options.progress)(k as f64 / samples.max(1) as f64) {
+            return Err(RunError::Stopped);
         }
+    }
+    if let Some(r) = recorder.as_mut() {
+        r.finish().map_err(RunError::Record)?;
     }
     let metrics = ScenarioMetrics {
         scenario: scenario.name.clone(),
-        variants: metrics_of(scenario, &trace),
-        plant: controller.summary(&trace),
+        variants: metrics_of(scenario, &run.trace),
+        plant: controller.summary(),
         run_time_s: started.elapsed().as_secs_f64(),
-        observer_time_s: observer_time.as_secs_f64(),
+        observer_time_s: run.observer_time.as_secs_f64(),
         plant_step: h,
         sample_rate: scenario.sample_rate,
+        decimate,
     };
-    progress(1.0);
-    Ok(Outcome { trace, metrics })
+    (options.progress)(1.0);
+    Ok(Outcome {
+        trace: run.trace,
+        metrics,
+    })
+}
+
+impl<'a> Run<'a> {
+    fn new(scenario: &'a Scenario, model: &Model, banks: &[VariantBank], kept: usize) -> Self {
+        let trace = Trace {
+            states: model.states.iter().map(|s| s.name.clone()).collect(),
+            outputs: model.outputs.clone(),
+            inputs: model.inputs.iter().map(|s| s.name.clone()).collect(),
+            faults: model.faults.iter().map(|f| f.name.clone()).collect(),
+            truth: vec![Vec::with_capacity(kept); model.faults.len()],
+            t: Vec::with_capacity(kept),
+            observers: banks
+                .iter()
+                .flat_map(|b| {
+                    (0..b.bank.shape().observers)
+                        .map(|i| ObserverTrace::new(b.bank.fault(i).unwrap_or(""), b.variant))
+                })
+                .collect(),
+        };
+        Run {
+            scenario,
+            flat: Vec::with_capacity(trace.observers.len()),
+            trace,
+            estimates: banks
+                .iter()
+                .map(|b| vec![Estimate::default(); b.bank.shape().observers])
+                .collect(),
+            observer_time: std::time::Duration::ZERO,
+        }
+    }
+
+    /// Every value of `values` is finite; else the error naming `name(i)` and `t`.
+    fn finite(&self, t: f64, values: &[f64], name: impl Fn(usize) -> String) -> Result<(), RunError> {
+        match values.iter().position(|v| !v.is_finite()) {
+            None => Ok(()),
+            Some(i) => Err(RunError::NonFinite {
+                file: self.scenario.file.clone(),
+                t,
+                what: name(i),
+                value: values[i],
+            }),
+        }
+    }
+
+    fn estimates_finite(&self, t: f64) -> Result<(), RunError> {
+        let all = self.estimates.iter().flatten().zip(&self.trace.observers);
+        for (e, o) in all {
+            let values = [e.size, e.additive, e.residual];
+            self.finite(t, &values, |i| {
+                let what = ["size estimate", "additive estimate d̂", "residual"][i];
+                format!("the {} {} observer's {what}", o.variant, o.fault)
+            })?;
+        }
+        Ok(())
+    }
+
+    fn keep(&mut self, t: f64, sizes: &[f64]) {
+        for (tr, e) in self.trace.observers.iter_mut().zip(self.estimates.iter().flatten()) {
+            tr.record(e);
+        }
+        for (row, s) in self.trace.truth.iter_mut().zip(sizes) {
+            row.push(*s);
+        }
+        self.trace.t.push(t);
+    }
 }
 
 fn name_error(s: &Scenario, path: String, message: String) -> RunError {

@@ -1,7 +1,10 @@
-//! What a run records at every sample: the plant, the measurements, the controls, the true
-//! fault sizes and every observer's estimates.
+//! What a run records at every sample. The true fault sizes and every observer's estimates
+//! stay in memory ([`Trace`], for the metrics and figures); the whole sample, with the
+//! plant's states, the measurements and the controls, goes to a [`Recorder`] (the trace
+//! file) as it is made, so that a long run does not hold it.
 
 use crate::observer::Variant;
+use lda_kernel::Estimate;
 
 /// The estimates of one observer over a run.
 #[derive(Debug, Clone)]
@@ -42,27 +45,57 @@ impl ObserverTrace {
     }
 }
 
-/// Everything recorded at the samples.
+/// What the run keeps of the recorded samples.
 #[derive(Debug, Clone, Default)]
 pub struct Trace {
     /// Sample times.
     pub t: Vec<f64>,
     /// State names.
     pub states: Vec<String>,
-    /// States, one row per sample.
-    pub x: Vec<Vec<f64>>,
     /// Output names.
     pub outputs: Vec<String>,
-    /// Measured outputs, one row per sample.
-    pub y: Vec<Vec<f64>>,
     /// Input names.
     pub inputs: Vec<String>,
-    /// The controls u, one row per sample.
-    pub u: Vec<Vec<f64>>,
     /// Fault names (model order).
     pub faults: Vec<String>,
     /// True physical size of each fault, one row per fault.
     pub truth: Vec<Vec<f64>>,
     /// One trace per observer run.
     pub observers: Vec<ObserverTrace>,
+}
+
+/// One sample of a run, as the run loop has it.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample<'a> {
+    /// Time.
+    pub t: f64,
+    /// The plant's states.
+    pub x: &'a [f64],
+    /// The measured outputs.
+    pub y: &'a [f64],
+    /// The controls.
+    pub u: &'a [f64],
+    /// The true physical size of each fault.
+    pub truth: &'a [f64],
+    /// Every observer's estimate, in the order of [`Trace::observers`].
+    pub estimates: &'a [Estimate<f64>],
+}
+
+/// Where every recorded sample goes as it is made (e.g. the CSV trace file).
+pub trait Recorder {
+    /// Before the first sample: the names of the columns.
+    ///
+    /// # Errors
+    /// The recorder's own (e.g. a failed write).
+    fn start(&mut self, trace: &Trace) -> std::io::Result<()>;
+    /// One sample.
+    ///
+    /// # Errors
+    /// As [`Recorder::start`].
+    fn sample(&mut self, sample: &Sample<'_>) -> std::io::Result<()>;
+    /// After the last sample.
+    ///
+    /// # Errors
+    /// As [`Recorder::start`].
+    fn finish(&mut self) -> std::io::Result<()>;
 }

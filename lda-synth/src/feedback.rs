@@ -194,7 +194,30 @@ pub enum FeedbackError {
     /// The eigenvalue iteration on the companion matrix did not converge.
     #[error("the eigenvalue iteration on the companion matrix did not converge")]
     NoConvergence,
+    /// Gains whose closed loop has a pole with $\operatorname{Re} p \ge 0$.
+    #[error(
+        "these gains place the pole {pole} with Re ≥ 0 ({}); the error would not decay",
+        stability_word(*pole)
+    )]
+    UnstableGains {
+        /// The first such pole.
+        pole: Complex64,
+    },
+    /// The roots found do not rebuild the characteristic polynomial to working accuracy.
+    #[error(
+        "the poles of these gains cannot be computed reliably (the polynomial rebuilt from \
+         them is off by {error:.1e}, relative, above {ROOT_TOLERANCE:.0e}): the gains span too \
+         many orders of magnitude"
+    )]
+    InaccuratePoles {
+        /// The largest relative error of a coefficient rebuilt from the poles.
+        error: f64,
+    },
 }
+
+/// The largest relative error of the characteristic polynomial rebuilt from its computed
+/// poles (each coefficient against the size rounding gives it).
+pub const ROOT_TOLERANCE: f64 = 1e-8;
 
 fn stability_word(p: Complex64) -> &'static str {
     if p.re > 0.0 {
@@ -472,6 +495,10 @@ impl FeedbackDesign {
                     t: t.clone(),
                 };
                 let p = poles(&g)?;
+                // Refused as unstable poles are: an observer that diverges measures nothing.
+                if let Some(pole) = p.iter().find(|p| !is_stable(std::slice::from_ref(*p))) {
+                    return Err(FeedbackError::UnstableGains { pole: *pole });
+                }
                 (g, p)
             }
         };
@@ -683,7 +710,34 @@ fn poly_roots(c: &[f64]) -> Result<Vec<Complex64>, FeedbackError> {
     let eig = companion
         .eigenvalues()
         .map_err(|_| FeedbackError::NoConvergence)?;
-    Ok(eig.into_iter().map(|x| polish(c, x * sigma)).collect())
+    let roots: Vec<Complex64> = eig.into_iter().map(|x| polish(c, x * sigma)).collect();
+    let error = rebuild_error(c, &roots);
+    if error <= ROOT_TOLERANCE {
+        Ok(roots)
+    } else {
+        Err(FeedbackError::InaccuratePoles { error })
+    }
+}
+
+/// How far $c_0 \prod (s - z_i)$ is from the polynomial `c` (highest degree first), each
+/// coefficient relative to $|c_i| + |c_0| e_i(|z|)$, the size rounding gives it: a root
+/// missed or repeated shows here even where every root found solves $P(z) = 0$.
+fn rebuild_error(c: &[f64], roots: &[Complex64]) -> f64 {
+    let mut rebuilt = vec![Complex64::new(c[0], 0.0)];
+    let mut bound = vec![c[0].abs()];
+    for z in roots {
+        rebuilt.push(Complex64::new(0.0, 0.0));
+        bound.push(0.0);
+        for i in (1..rebuilt.len()).rev() {
+            let prev = rebuilt[i - 1];
+            rebuilt[i] -= prev * z;
+            bound[i] += bound[i - 1] * z.norm();
+        }
+    }
+    c.iter()
+        .zip(rebuilt.iter().zip(&bound))
+        .map(|(ci, (ri, bi))| (ri - ci).norm() / (ci.abs() + bi))
+        .fold(0.0f64, |a, e| if e.is_nan() { f64::INFINITY } else { a.max(e) })
 }
 
 /// Newton's method on the polynomial, keeping only steps that reduce |p|.

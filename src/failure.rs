@@ -1,0 +1,98 @@
+//! How a command fails, and the exit status each kind gives (documented in `lda --help`).
+
+use lda_runtime::simulate::{ErrorClass, RunError};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Exit status of bad input: a file, an option or a scenario that cannot be used.
+pub const INPUT: u8 = 2;
+/// Exit status of an I/O failure: an output that cannot be written.
+pub const IO: u8 = 3;
+/// Exit status of a numerical failure: values that stopped being finite.
+pub const NUMERICAL: u8 = 4;
+/// Exit status of a run stopped by SIGINT or SIGTERM (128 + 2, as shells report).
+pub const INTERRUPTED: u8 = 130;
+
+/// A failed command: its message and kind.
+#[derive(Debug)]
+pub enum Failure {
+    /// Bad input (status 2).
+    Input(String),
+    /// An output could not be written (status 3).
+    Io(String),
+    /// The numbers of a run stopped meaning anything (status 4).
+    Numerical(String),
+    /// Stopped by a signal (status 130); nothing was written.
+    Interrupted,
+}
+
+impl Failure {
+    /// The exit status.
+    pub fn status(&self) -> u8 {
+        match self {
+            Failure::Input(_) => INPUT,
+            Failure::Io(_) => IO,
+            Failure::Numerical(_) => NUMERICAL,
+            Failure::Interrupted => INTERRUPTED,
+        }
+    }
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Failure::Input(m) | Failure::Io(m) | Failure::Numerical(m) => f.write_str(m),
+            Failure::Interrupted => {
+                f.write_str("interrupted; the output folder was left as it was")
+            }
+        }
+    }
+}
+
+impl From<String> for Failure {
+    fn from(message: String) -> Self {
+        Failure::Input(message)
+    }
+}
+
+impl From<RunError> for Failure {
+    fn from(e: RunError) -> Self {
+        match e.class() {
+            ErrorClass::Input => Failure::Input(e.to_string()),
+            ErrorClass::Io => Failure::Io(e.to_string()),
+            ErrorClass::Numerical => Failure::Numerical(e.to_string()),
+            ErrorClass::Stopped => Failure::Interrupted,
+        }
+    }
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// On SIGINT or SIGTERM, ask the command to stop at its next check (it then removes what
+/// it has staged); a second signal exits at once. A closed stdout (`lda derive … | head`)
+/// ends the process quietly, as it does other Unix tools, instead of a panic in `print!`.
+pub fn handle_signals() {
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread is started.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+    let _ = ctrlc::set_handler(|| {
+        if STOP.swap(true, Ordering::SeqCst) {
+            std::process::exit(i32::from(INTERRUPTED));
+        }
+    });
+}
+
+/// Whether a stop was asked for.
+pub fn stop_requested() -> bool {
+    STOP.load(Ordering::SeqCst)
+}
+
+/// `Err(Interrupted)` once a stop was asked for: called between the pieces of work.
+pub fn checkpoint() -> Result<(), Failure> {
+    if stop_requested() {
+        Err(Failure::Interrupted)
+    } else {
+        Ok(())
+    }
+}
