@@ -4,9 +4,10 @@
 //! compiled expressions ([`eval`]), the plant ([`plant`]), controllers ([`controller`], the
 //! joint servo of section 5 in [`servo`]), sampled sensors ([`sensors`]), the generic
 //! observers ([`observer`]) beside any bank `lda-macros` generates ([`bank`]: both implement
-//! `lda_kernel::ObserverBank`), scenario files ([`scenario`]), the run loop ([`simulate`])
-//! and what it records ([`trace`]), accuracy metrics ([`metrics`]), and the files of a run
-//! ([`output`]) with their figures (`plot`, feature `plot`, on by default). With the feature
+//! `lda_kernel::ObserverBank`), scenario files ([`scenario`]), what a run may cost
+//! ([`budget`]), the run loop ([`simulate`]) and what it records ([`trace`]), accuracy
+//! metrics ([`metrics`]), and the files of a run ([`output`]) with their figures (`plot`,
+//! feature `plot`, on by default), in folders replaced whole or not at all ([`staging`]). With the feature
 //! `nalgebra`, banks take and give `DVector`s (`vectors`).
 #![deny(missing_docs)]
 

@@ -24,6 +24,9 @@ pub enum StagingError {
          choose another --out, or give --force to replace it and everything in it"
     )]
     Foreign(String),
+    /// The target holds the current directory, which no run may replace.
+    #[error("{0}: holds the current directory; choose an output folder inside it")]
+    HoldsCurrentDir(String),
     /// A file operation failed.
     #[error("{path}: {source}")]
     Io {
@@ -127,6 +130,12 @@ fn check_target(target: &Path, force: bool) -> Result<(), StagingError> {
     };
     if !meta.is_dir() {
         return Err(StagingError::NotAFolder(shown()));
+    }
+    let (here, there) = (std::env::current_dir(), std::fs::canonicalize(target));
+    if let (Ok(here), Ok(there)) = (here, there) {
+        if here.starts_with(&there) {
+            return Err(StagingError::HoldsCurrentDir(shown()));
+        }
     }
     let mut entries = std::fs::read_dir(target).map_err(io(target))?;
     let empty = entries.next().is_none();
@@ -267,5 +276,12 @@ mod tests {
             Staging::begin(&file, true),
             Err(StagingError::NotAFolder(_))
         ));
+        // Not even --force replaces the folder a user stands in, or one above it.
+        for here in [".", ".."] {
+            assert!(matches!(
+                Staging::begin(Path::new(here), true),
+                Err(StagingError::HoldsCurrentDir(_))
+            ));
+        }
     }
 }
