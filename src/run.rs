@@ -90,7 +90,9 @@ pub fn simulate(
     let staging = Staging::begin(out, args.force).map_err(staging_failure)?;
     let outcome = run_into(&s, &m, observers, staging.path(), args)?;
     checkpoint()?;
-    staging.commit(&format!("lda simulate {}", scenario.display())).map_err(staging_failure)?;
+    staging
+        .commit(&format!("lda simulate {}", scenario.display()))
+        .map_err(staging_failure)?;
     println!("{}", summary(&outcome));
     println!("wrote {}", out.display());
     Ok(ExitCode::SUCCESS)
@@ -112,7 +114,8 @@ fn run_into(
     args: &RunArgs,
 ) -> Result<Outcome, Failure> {
     std::fs::create_dir_all(dir).map_err(|e| Failure::Io(format!("{}: {e}", dir.display())))?;
-    let mut csv = CsvRecorder::create(&dir.join("trace.csv")).map_err(|e| Failure::Io(e.to_string()))?;
+    let mut csv =
+        CsvRecorder::create(&dir.join("trace.csv")).map_err(|e| Failure::Io(e.to_string()))?;
     let outcome = run_one(s, m, observers, Some(&mut csv), args)?;
     checkpoint()?;
     output::write(&outcome, dir, &m.model).map_err(|e| Failure::Io(e.to_string()))?;

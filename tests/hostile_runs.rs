@@ -114,7 +114,11 @@ fn runs_beyond_the_limits_are_refused_before_they_start() {
         ("plant_step", json!(1e-9), "--max-steps"),
         ("plant_step", json!(1e-300), "--max-steps"),
         ("observer_substeps", json!(1_000_000u64), "--max-steps"),
-        ("observer_substeps", json!(1_000_000_000_000_000_000u64), "--max-steps"),
+        (
+            "observer_substeps",
+            json!(1_000_000_000_000_000_000u64),
+            "--max-steps",
+        ),
     ];
     for (field, value, limit) in cases {
         let mut s = short_scenario(2.0);
@@ -157,7 +161,10 @@ fn values_that_stop_being_finite_stop_the_run_with_status_4() {
     // 1/(t-t) is infinite where the fault switches on, at t = 0.2 s.
     let mut f = short_scenario(1.0);
     f["faults"][0]["size"] = json!("1/(t-t)");
-    for (scenario, what, when) in cases.into_iter().chain([(f, "true size of d1", "t = 0.2 s")]) {
+    for (scenario, what, when) in cases
+        .into_iter()
+        .chain([(f, "true size of d1", "t = 0.2 s")])
+    {
         let path = write(tmp.path(), "s.json", &scenario);
         let out = tmp.path().join("out");
         let r = lda(&[
@@ -167,7 +174,11 @@ fn values_that_stop_being_finite_stop_the_run_with_status_4() {
             out.as_os_str(),
         ]);
         assert_eq!(r.status, Some(4), "{what}: {}", r.stderr);
-        assert!(r.stderr.contains(what) && r.stderr.contains(when), "{}", r.stderr);
+        assert!(
+            r.stderr.contains(what) && r.stderr.contains(when),
+            "{}",
+            r.stderr
+        );
         assert!(!r.stdout.contains("rms_rel"), "{}", r.stdout);
         assert!(!out.exists() && staging_left(tmp.path()).is_empty());
     }
@@ -180,8 +191,12 @@ fn output_folders_are_replaced_whole_and_only_when_they_are_lda_s() {
     let path = write(tmp.path(), "s.json", &s);
     let out = tmp.path().join("out");
     let args = |extra: &[&str]| {
-        let mut a: Vec<std::ffi::OsString> =
-            vec!["simulate".into(), path.clone().into(), "--out".into(), out.clone().into()];
+        let mut a: Vec<std::ffi::OsString> = vec![
+            "simulate".into(),
+            path.clone().into(),
+            "--out".into(),
+            out.clone().into(),
+        ];
         a.extend(extra.iter().map(|e| e.into()));
         a
     };
@@ -191,7 +206,12 @@ fn output_folders_are_replaced_whole_and_only_when_they_are_lda_s() {
     let r = lda(&args(&[]));
     assert_eq!(r.status, Some(2), "{}", r.stderr);
     assert!(r.stderr.contains("--force"), "{}", r.stderr);
-    assert_eq!(std::fs::read_to_string(out.join("thesis.tex")).ok().as_deref(), Some("mine"));
+    assert_eq!(
+        std::fs::read_to_string(out.join("thesis.tex"))
+            .ok()
+            .as_deref(),
+        Some("mine")
+    );
     // --force replaces it whole.
     let r = lda(&args(&["--force"]));
     assert_eq!(r.status, Some(0), "{}", r.stderr);
@@ -203,7 +223,10 @@ fn output_folders_are_replaced_whole_and_only_when_they_are_lda_s() {
     let r = lda(&args(&[]));
     assert_eq!(r.status, Some(0), "{}", r.stderr);
     assert!(out.join("fault_d1.svg").exists());
-    assert!(!out.join("fault_d1_frozen.svg").exists(), "a stale file survived");
+    assert!(
+        !out.join("fault_d1_frozen.svg").exists(),
+        "a stale file survived"
+    );
     let metrics = read_json(&out.join("metrics.json"));
     assert!(metrics["variants"].get("frozen").is_none());
     assert!(staging_left(tmp.path()).is_empty());
@@ -219,7 +242,10 @@ fn lda_with_file_limit(blocks: u64, args: &[&Path]) -> Run {
         env!("CARGO_BIN_EXE_lda"),
         quoted.join(" ")
     ));
-    let out = cmd.current_dir(ROOT).output().unwrap_or_else(|e| panic!("{e}"));
+    let out = cmd
+        .current_dir(ROOT)
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
     Run {
         status: out.status.code(),
         stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
@@ -232,7 +258,12 @@ fn a_failed_write_exits_3_and_leaves_the_earlier_output() {
     let tmp = scratch();
     let path = write(tmp.path(), "s.json", &short_scenario(0.5));
     let out = tmp.path().join("out");
-    let r = lda(&["simulate".as_ref(), path.as_os_str(), "--out".as_ref(), out.as_os_str()]);
+    let r = lda(&[
+        "simulate".as_ref(),
+        path.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ]);
     assert_eq!(r.status, Some(0), "{}", r.stderr);
     let before = snapshot(&out);
     // 0.5 s at 2 kHz writes a trace of far more than 64 kB.
@@ -246,8 +277,19 @@ fn a_failed_write_exits_3_and_leaves_the_earlier_output() {
 #[test]
 fn conflicting_or_unstable_feedback_options_are_refused() {
     let cases: [(&[&str], &str); 4] = [
-        (&["--poles", "d1=-90,-90,-90", "--from-gains", "d1=1e-6,3e-4,0.03"], "two feedbacks for fault d1"),
-        (&["--poles", "d2=-50,-50", "--poles", "d2=-60,-60"], "two feedbacks for fault d2"),
+        (
+            &[
+                "--poles",
+                "d1=-90,-90,-90",
+                "--from-gains",
+                "d1=1e-6,3e-4,0.03",
+            ],
+            "two feedbacks for fault d1",
+        ),
+        (
+            &["--poles", "d2=-50,-50", "--poles", "d2=-60,-60"],
+            "two feedbacks for fault d2",
+        ),
         // 1 − 100·s... : T = −100 puts the pole of s + T at +100.
         (&["--from-gains", "d3=-100"], "Re ≥ 0"),
         // T_0 s³ + T_1 s² + T_2 s + 1 with T_1 T_2 < T_0 fails Routh–Hurwitz.
@@ -268,7 +310,14 @@ fn poles_of_extreme_gains_are_right_or_refused() {
     // (s + 1)²(T s + 1) = T s³ + (2T + 1) s² + (T + 2) s + 1, poles −1, −1, −1/T.
     for t in [1e-8f64, 1e6] {
         let gains = format!("d1={t:e},{:e},{:e}", 2.0 * t + 1.0, t + 2.0);
-        let r = lda(&["gains", "models/servo.json", "--from-gains", &gains, "--format", "json"]);
+        let r = lda(&[
+            "gains",
+            "models/servo.json",
+            "--from-gains",
+            &gains,
+            "--format",
+            "json",
+        ]);
         assert_eq!(r.status, Some(0), "{gains}: {}", r.stderr);
         let v: Value = serde_json::from_str(&r.stdout).unwrap_or_else(|e| panic!("{e}"));
         let poles = v["observers"]
@@ -282,14 +331,21 @@ fn poles_of_extreme_gains_are_right_or_refused() {
         want.sort_by(f64::total_cmp);
         for (a, b) in re.iter().zip(&want) {
             // A double root is sensitive: sqrt(ε) relative.
-            assert!((a - b).abs() <= 1e-6 * b.abs(), "{gains}: {re:?} vs {want:?}");
+            assert!(
+                (a - b).abs() <= 1e-6 * b.abs(),
+                "{gains}: {re:?} vs {want:?}"
+            );
         }
     }
     // All gains 1e50 or 1e300: roots spanning 100 or more orders of magnitude are refused.
     for g in ["d1=1e50,1e50,1e50", "d1=1e300,1e300,1e300"] {
         let r = lda(&["gains", "models/servo.json", "--from-gains", g]);
         assert_eq!(r.status, Some(2), "{g}: {}", r.stdout);
-        assert!(r.stderr.contains("cannot be computed reliably"), "{g}: {}", r.stderr);
+        assert!(
+            r.stderr.contains("cannot be computed reliably"),
+            "{g}: {}",
+            r.stderr
+        );
     }
 }
 
@@ -321,19 +377,28 @@ fn interrupting_lda_paper_at_any_moment_leaves_the_folder_as_it_was() {
     let out = tmp.path().join("paper-out");
     let paper = || {
         let mut c = Command::new(env!("CARGO_BIN_EXE_lda"));
-        c.args(["paper", "--models"]).arg(&models).arg("--out").arg(&out);
+        c.args(["paper", "--models"])
+            .arg(&models)
+            .arg("--out")
+            .arg(&out);
         c.stdout(Stdio::null()).stderr(Stdio::piped());
         c
     };
     let started = Instant::now();
     let first = paper().output().unwrap_or_else(|e| panic!("{e}"));
-    assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
     let whole = started.elapsed();
     eprintln!("lda paper on the short scenarios: {whole:?}");
     let mut before = snapshot(&out);
     assert!(before.contains_key(Path::new("report.md")));
     let mut interrupted = 0;
-    for fraction in [0.01, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.97] {
+    for fraction in [
+        0.01, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.97,
+    ] {
         let mut child = paper().spawn().unwrap_or_else(|e| panic!("{e}"));
         std::thread::sleep(whole.mul_f64(fraction));
         let _ = Command::new("kill")
@@ -345,7 +410,11 @@ fn interrupting_lda_paper_at_any_moment_leaves_the_folder_as_it_was() {
             // handler, and the default action ended it.
             Some(130) | None => {
                 interrupted += 1;
-                assert!(snapshot(&out) == before, "SIGINT at {fraction} of the run changed {}", out.display());
+                assert!(
+                    snapshot(&out) == before,
+                    "SIGINT at {fraction} of the run changed {}",
+                    out.display()
+                );
             }
             // Finished before the signal: a complete new output.
             Some(0) => {
@@ -355,8 +424,14 @@ fn interrupting_lda_paper_at_any_moment_leaves_the_folder_as_it_was() {
             }
             other => panic!("SIGINT at {fraction}: status {other:?}"),
         }
-        assert!(staging_left(tmp.path()).is_empty(), "SIGINT at {fraction} left a staging folder");
+        assert!(
+            staging_left(tmp.path()).is_empty(),
+            "SIGINT at {fraction} left a staging folder"
+        );
     }
     // Most signals land inside the run (the timing of the last ones may miss it).
-    assert!(interrupted >= 6, "only {interrupted} of 12 signals interrupted the run");
+    assert!(
+        interrupted >= 6,
+        "only {interrupted} of 12 signals interrupted the run"
+    );
 }

@@ -75,8 +75,9 @@ impl Cost {
     /// # Errors
     /// The first limit exceeded, with what the run would need.
     pub fn check(&self, limits: &Limits) -> Result<(), BudgetError> {
+        // NaN and ∞ are over every limit.
         let over = |resource, needed: f64, limit: f64| {
-            (!(needed <= limit)).then_some(BudgetError {
+            (needed.is_nan() || needed > limit).then_some(BudgetError {
                 resource,
                 needed,
                 limit,
@@ -201,6 +202,9 @@ mod tests {
             .err()
             .map(|e| e.to_string())
             .unwrap_or_default();
-        assert!(e.contains("2.000e13 samples") && e.contains("--max-samples"), "{e}");
+        assert!(
+            e.contains("2.000e13 samples") && e.contains("--max-samples"),
+            "{e}"
+        );
     }
 }

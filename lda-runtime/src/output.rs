@@ -107,7 +107,11 @@ impl Recorder for CsvRecorder {
         }
         for e in s.estimates {
             let flag = if e.excited { 1 } else { 0 };
-            let _ = write!(row, ",{:e},{:e},{:e},{flag}", e.size, e.additive, e.residual);
+            let _ = write!(
+                row,
+                ",{:e},{:e},{:e},{flag}",
+                e.size, e.additive, e.residual
+            );
         }
         row.push('\n');
         let result = self.w.write_all(row.as_bytes());

@@ -304,7 +304,9 @@ pub fn run_recorded(
         run.observer_time += clock.elapsed();
         run.estimates_finite(t)?;
         plant.fault_sizes(t, &mut sizes);
-        run.finite(t, &sizes, |i| format!("the true size of {}", model.faults[i].name))?;
+        run.finite(t, &sizes, |i| {
+            format!("the true size of {}", model.faults[i].name)
+        })?;
         if k % decimate == 0 {
             run.keep(t, &sizes);
             if let Some(r) = recorder.as_mut() {
@@ -380,7 +382,12 @@ impl<'a> Run<'a> {
     }
 
     /// Every value of `values` is finite; else the error naming `name(i)` and `t`.
-    fn finite(&self, t: f64, values: &[f64], name: impl Fn(usize) -> String) -> Result<(), RunError> {
+    fn finite(
+        &self,
+        t: f64,
+        values: &[f64],
+        name: impl Fn(usize) -> String,
+    ) -> Result<(), RunError> {
         match values.iter().position(|v| !v.is_finite()) {
             None => Ok(()),
             Some(i) => Err(RunError::NonFinite {
@@ -405,7 +412,12 @@ impl<'a> Run<'a> {
     }
 
     fn keep(&mut self, t: f64, sizes: &[f64]) {
-        for (tr, e) in self.trace.observers.iter_mut().zip(self.estimates.iter().flatten()) {
+        for (tr, e) in self
+            .trace
+            .observers
+            .iter_mut()
+            .zip(self.estimates.iter().flatten())
+        {
             tr.record(e);
         }
         for (row, s) in self.trace.truth.iter_mut().zip(sizes) {

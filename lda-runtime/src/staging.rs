@@ -251,14 +251,20 @@ mod tests {
         std::fs::write(second.path().join("new.txt"), "new").unwrap_or_else(|e| panic!("{e}"));
         drop(second);
         assert_eq!(files(&target), before);
-        assert_eq!(std::fs::read_dir(root.path()).map(|r| r.count()).ok(), Some(1));
+        assert_eq!(
+            std::fs::read_dir(root.path()).map(|r| r.count()).ok(),
+            Some(1)
+        );
         // A committed one replaces everything: the stale file is gone.
         let third = Staging::begin(&target, false).unwrap_or_else(|e| panic!("{e}"));
         std::fs::write(third.path().join("new.txt"), "new").unwrap_or_else(|e| panic!("{e}"));
         third.commit("test 3").unwrap_or_else(|e| panic!("{e}"));
         let names: Vec<String> = files(&target).into_iter().map(|(n, _)| n).collect();
         assert_eq!(names, vec![MARKER.to_string(), "new.txt".to_string()]);
-        assert_eq!(std::fs::read_dir(root.path()).map(|r| r.count()).ok(), Some(1));
+        assert_eq!(
+            std::fs::read_dir(root.path()).map(|r| r.count()).ok(),
+            Some(1)
+        );
     }
 
     #[test]

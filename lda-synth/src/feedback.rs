@@ -737,7 +737,10 @@ fn rebuild_error(c: &[f64], roots: &[Complex64]) -> f64 {
     c.iter()
         .zip(rebuilt.iter().zip(&bound))
         .map(|(ci, (ri, bi))| (ri - ci).norm() / (ci.abs() + bi))
-        .fold(0.0f64, |a, e| if e.is_nan() { f64::INFINITY } else { a.max(e) })
+        .fold(
+            0.0f64,
+            |a, e| if e.is_nan() { f64::INFINITY } else { a.max(e) },
+        )
 }
 
 /// Newton's method on the polynomial, keeping only steps that reduce |p|.
