@@ -16,25 +16,9 @@ use tempfile::TempDir;
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
-/// What one run of the binary did.
-struct Run {
-    status: Option<i32>,
-    stdout: String,
-    stderr: String,
-}
-
-fn lda<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Run {
-    let out = Command::new(env!("CARGO_BIN_EXE_lda"))
-        .args(args)
-        .current_dir(ROOT)
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run lda: {e}"));
-    Run {
-        status: out.status.code(),
-        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-    }
-}
+#[path = "common/cli.rs"]
+mod cli;
+use cli::{command, lda, Run};
 
 fn read_json(path: &Path) -> Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -63,6 +47,14 @@ fn write(dir: &Path, name: &str, v: &Value) -> PathBuf {
     let text = serde_json::to_string_pretty(v).unwrap_or_else(|e| panic!("{e}"));
     std::fs::write(&path, text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     path
+}
+
+/// `lda simulate SCENARIO --out OUT` with `extra` options.
+fn simulate(scenario: &Path, out: &Path, extra: &[&str]) -> Run {
+    let mut args: Vec<&std::ffi::OsStr> = vec!["simulate".as_ref(), scenario.as_os_str()];
+    args.extend(["--out".as_ref(), out.as_os_str()]);
+    args.extend(extra.iter().map(|e| std::ffi::OsStr::new(e)));
+    lda(&args)
 }
 
 fn scratch() -> TempDir {
@@ -125,12 +117,7 @@ fn runs_beyond_the_limits_are_refused_before_they_start() {
         s[field] = value.clone();
         let path = write(tmp.path(), "s.json", &s);
         let out = tmp.path().join("out");
-        let r = lda(&[
-            "simulate".as_ref(),
-            path.as_os_str(),
-            "--out".as_ref(),
-            out.as_os_str(),
-        ]);
+        let r = simulate(&path, &out, &[]);
         assert_eq!(r.status, Some(2), "{field} = {value}: {}", r.stderr);
         assert!(r.stderr.contains(limit), "{field} = {value}: {}", r.stderr);
         assert!(r.stdout.is_empty() && !out.exists(), "{field} = {value}");
@@ -138,15 +125,7 @@ fn runs_beyond_the_limits_are_refused_before_they_start() {
     }
     // A limit is raised (or lowered) by its option: 2 s at 2 kHz is 4001 samples.
     let path = write(tmp.path(), "s.json", &short_scenario(2.0));
-    let out = tmp.path().join("out");
-    let r = lda(&[
-        "simulate".as_ref(),
-        path.as_os_str(),
-        "--out".as_ref(),
-        out.as_os_str(),
-        "--max-samples".as_ref(),
-        "4000".as_ref(),
-    ]);
+    let r = simulate(&path, &tmp.path().join("out"), &["--max-samples", "4000"]);
     assert_eq!(r.status, Some(2), "{}", r.stderr);
     assert!(r.stderr.contains("4001 samples"), "{}", r.stderr);
 }
@@ -167,12 +146,7 @@ fn values_that_stop_being_finite_stop_the_run_with_status_4() {
     {
         let path = write(tmp.path(), "s.json", &scenario);
         let out = tmp.path().join("out");
-        let r = lda(&[
-            "simulate".as_ref(),
-            path.as_os_str(),
-            "--out".as_ref(),
-            out.as_os_str(),
-        ]);
+        let r = simulate(&path, &out, &[]);
         assert_eq!(r.status, Some(4), "{what}: {}", r.stderr);
         assert!(
             r.stderr.contains(what) && r.stderr.contains(when),
@@ -190,20 +164,10 @@ fn output_folders_are_replaced_whole_and_only_when_they_are_lda_s() {
     let mut s = short_scenario(0.5);
     let path = write(tmp.path(), "s.json", &s);
     let out = tmp.path().join("out");
-    let args = |extra: &[&str]| {
-        let mut a: Vec<std::ffi::OsString> = vec![
-            "simulate".into(),
-            path.clone().into(),
-            "--out".into(),
-            out.clone().into(),
-        ];
-        a.extend(extra.iter().map(|e| e.into()));
-        a
-    };
     // A folder of someone else's files is refused and left alone.
     std::fs::create_dir(&out).unwrap_or_else(|e| panic!("{e}"));
     std::fs::write(out.join("thesis.tex"), "mine").unwrap_or_else(|e| panic!("{e}"));
-    let r = lda(&args(&[]));
+    let r = simulate(&path, &out, &[]);
     assert_eq!(r.status, Some(2), "{}", r.stderr);
     assert!(r.stderr.contains("--force"), "{}", r.stderr);
     assert_eq!(
@@ -213,14 +177,14 @@ fn output_folders_are_replaced_whole_and_only_when_they_are_lda_s() {
         Some("mine")
     );
     // --force replaces it whole.
-    let r = lda(&args(&["--force"]));
+    let r = simulate(&path, &out, &["--force"]);
     assert_eq!(r.status, Some(0), "{}", r.stderr);
     assert!(!out.join("thesis.tex").exists());
     assert!(out.join("fault_d1_frozen.svg").exists() && out.join(".lda-output").exists());
     // A second run without the frozen variant leaves no frozen figure of the first.
     s["variants"] = json!(["exact"]);
     write(tmp.path(), "s.json", &s);
-    let r = lda(&args(&[]));
+    let r = simulate(&path, &out, &[]);
     assert_eq!(r.status, Some(0), "{}", r.stderr);
     assert!(out.join("fault_d1.svg").exists());
     assert!(
@@ -376,7 +340,7 @@ fn interrupting_lda_paper_at_any_moment_leaves_the_folder_as_it_was() {
     let models = short_models(tmp.path(), 0.6);
     let out = tmp.path().join("paper-out");
     let paper = || {
-        let mut c = Command::new(env!("CARGO_BIN_EXE_lda"));
+        let mut c = command();
         c.args(["paper", "--models"])
             .arg(&models)
             .arg("--out")
