@@ -53,7 +53,7 @@ fn write(dir: &Path, name: &str, v: &Value) -> PathBuf {
 fn simulate(scenario: &Path, out: &Path, extra: &[&str]) -> Run {
     let mut args: Vec<&std::ffi::OsStr> = vec!["simulate".as_ref(), scenario.as_os_str()];
     args.extend(["--out".as_ref(), out.as_os_str()]);
-    args.extend(extra.iter().map(|e| std::ffi::OsStr::new(e)));
+    args.extend(extra.iter().map(std::ffi::OsStr::new));
     lda(&args)
 }
 
