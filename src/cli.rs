@@ -31,7 +31,7 @@ enum Command {
     /// every nonlinear term (annihilated / admissible / blocking) and the eq. 8 residuals.
     /// A fault without an observer up to order n gets the reason at each order.
     Derive {
-        /// Model file (JSON), e.g. models/servo.json.
+        /// Model file (JSON), e.g. models/servo.json; `-` reads standard input.
         model: PathBuf,
         /// Override a parameter, signal or state value at the operating point (repeatable).
         #[arg(long = "set", value_name = "NAME=VALUE")]
@@ -56,7 +56,7 @@ enum Command {
     /// from the `poles` or `gains` of each fault in the model file. Prints poles, gains, the
     /// feedback rows [k_p, k_i] and the rows left open loop.
     Gains {
-        /// Model file (JSON).
+        /// Model file (JSON); `-` reads standard input.
         model: PathBuf,
         /// Closed-loop poles for a fault, e.g. `d1=-90,-90,-90` or `d2=-50+20i,-50-20i` (repeatable).
         #[arg(long = "poles", value_name = "FAULT=P1,P2,…")]
@@ -76,7 +76,8 @@ enum Command {
     /// fraction, crosstalk, settling time, fault-free maximum; plant peaks, run time) and
     /// the figures `fault_<name>.svg`/`.png` and `overview.svg`/`.png`.
     Simulate {
-        /// Scenario file (JSON), e.g. models/scenarios/paper-constant.json.
+        /// Scenario file (JSON), e.g. models/scenarios/paper-constant.json; `-` reads standard
+        /// input (its `model` is then relative to the current directory).
         scenario: PathBuf,
         /// Output folder.
         #[arg(long, value_name = "DIR", default_value = "out")]
@@ -104,9 +105,9 @@ enum Command {
     /// own, and lists every entry that differs. Exit status 0 when every difference is a
     /// recorded erratum (and the corrected reference satisfies eq. 8), 1 otherwise, 2 on bad input.
     Check {
-        /// Model file (JSON).
+        /// Model file (JSON); `-` reads standard input.
         model: PathBuf,
-        /// Reference observers (JSON), e.g. models/servo.paper.json.
+        /// Reference observers (JSON), e.g. models/servo.paper.json; `-` reads standard input.
         #[arg(long, value_name = "FILE")]
         reference: PathBuf,
         /// Output format: text for people, json for programs.
@@ -198,10 +199,16 @@ fn json<T: serde::Serialize>(value: &T) -> Result<String, String> {
 /// `lda derive MODEL --emit rust`: the macro's expansion, formatted.
 fn emit_rust(path: &Path) -> Result<ExitCode, String> {
     let model = Model::from_file(path).map_err(|e| e.to_string())?;
-    // As the macro: the model file's bytes are included, so that editing it rebuilds.
-    let full = std::fs::canonicalize(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    // As the macro: the model file's bytes are included, so that editing it rebuilds (there
+    // is no file to include for standard input).
+    let include_path = if lda_synth::input::is_stdin(path) {
+        None
+    } else {
+        let full = std::fs::canonicalize(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        Some(full.display().to_string())
+    };
     let options = lda_synth::codegen::Options {
-        include_path: Some(full.display().to_string()),
+        include_path,
         ..Default::default()
     };
     let tokens = lda_synth::codegen::generate_model(&model, &options).map_err(|e| e.to_string())?;
@@ -272,6 +279,11 @@ fn gains(
 }
 
 fn check_cmd(model: &Path, reference: &Path, format: Format) -> Result<ExitCode, String> {
+    if lda_synth::input::is_stdin(model) && lda_synth::input::is_stdin(reference) {
+        return Err(
+            "the model and the --reference file cannot both be `-` (standard input)".into(),
+        );
+    }
     let model = Model::from_file(model).map_err(|e| e.to_string())?;
     let reference = Reference::from_file(reference, &model).map_err(|e| e.to_string())?;
     let outcome = check::run(&model, &reference).map_err(|e| e.to_string())?;

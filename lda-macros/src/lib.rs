@@ -72,9 +72,13 @@ pub fn observers(input: TokenStream) -> TokenStream {
     let args::Args { path, mut options } = syn::parse_macro_input!(input as args::Args);
     let file = path.value();
     let full = resolve(&file);
-    let text = match std::fs::read_to_string(&full) {
+    // Read as `lda derive` reads (regular files only, size limit), named as written.
+    let text = match lda_synth::input::read_text(&full, lda_synth::InputLimits::default()) {
         Ok(text) => text,
-        Err(e) => return error(&path, read_error(&file, &e)),
+        Err(mut e) => {
+            e.location.file = file;
+            return error(&path, e);
+        }
     };
     let full = std::fs::canonicalize(&full).unwrap_or(full);
     options.include_path = Some(full.display().to_string());
@@ -91,17 +95,6 @@ fn resolve(file: &str) -> PathBuf {
         .map(PathBuf::from)
         .unwrap_or_default();
     base.join(Path::new(file))
-}
-
-/// The error `lda derive` reports for a file it cannot read (as `lda_synth::error::read_json`).
-fn read_error(file: &str, e: &std::io::Error) -> lda_synth::InputError {
-    lda_synth::InputError {
-        location: Box::new(lda_synth::Location {
-            file: file.to_string(),
-            ..Default::default()
-        }),
-        kind: lda_synth::InputErrorKind::Read(e.to_string()),
-    }
 }
 
 fn error(path: &syn::LitStr, msg: impl std::fmt::Display) -> TokenStream {

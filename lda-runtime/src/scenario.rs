@@ -9,8 +9,9 @@ use crate::controller::{Controller, ControllerError};
 use crate::observer::Variant;
 use crate::servo::{Servo, ServoGains};
 use indexmap::IndexMap;
-use lda_synth::error::{read_json, InputError, InputErrorKind as K};
+use lda_synth::error::{InputError, InputErrorKind as K};
 use lda_synth::expr::Expr;
+use lda_synth::input::{self, InputLimits};
 use lda_synth::model::RawEntry;
 use lda_synth::Model;
 use serde::Deserialize;
@@ -125,10 +126,16 @@ pub struct Scenario {
 }
 
 impl Scenario {
-    /// Read and validate a scenario file (the model's names are checked when the run starts).
+    /// Read and validate a scenario file (`-`: standard input) within the default
+    /// [`InputLimits`]; the model's names are checked when the run starts.
     pub fn from_file(path: &Path) -> Result<Scenario, InputError> {
-        let raw: raw::Scenario = read_json(path)?;
-        let file = path.display().to_string();
+        Scenario::from_file_with(path, InputLimits::default())
+    }
+
+    /// Read and validate a scenario file (`-`: standard input) within `limits`.
+    pub fn from_file_with(path: &Path, limits: InputLimits) -> Result<Scenario, InputError> {
+        let raw: raw::Scenario = input::read_json_with(path, limits)?;
+        let file = input::display_name(path);
         let err = |p: &str, m: String| InputError::at(&file, p, K::Invalid(m));
         let positive = |v: f64, p: &str| -> Result<f64, InputError> {
             if v.is_finite() && v > 0.0 {
@@ -199,12 +206,12 @@ impl Scenario {
         raw.controller
             .validate()
             .map_err(|(field, m)| err(&format!("$.controller.{field}"), m))?;
-        let base = path.parent().unwrap_or(Path::new("."));
+        let model = model_path(path, &raw.model).map_err(|m| err("$.model", m))?;
         Ok(Scenario {
             file: file.clone(),
             name: raw.name,
             description: raw.description,
-            model: base.join(&raw.model),
+            model,
             duration,
             plant_step,
             sample_rate,
@@ -220,6 +227,20 @@ impl Scenario {
             notes: raw.notes,
         })
     }
+}
+
+/// The scenario's `model` against the scenario file's folder; for a scenario read from
+/// standard input, against the current directory.
+fn model_path(scenario: &Path, model: &str) -> Result<PathBuf, String> {
+    if input::is_stdin(Path::new(model)) {
+        // Standard input holds at most one file: the scenario, or the model given on the
+        // command line.
+        return Err("the model must be a file; `-` (standard input) is not allowed here".into());
+    }
+    if input::is_stdin(scenario) {
+        return Ok(PathBuf::from(model));
+    }
+    Ok(scenario.parent().unwrap_or(Path::new(".")).join(model))
 }
 
 /// The controller of a scenario, as configured.
@@ -238,5 +259,69 @@ impl ControllerSpec {
         match self {
             ControllerSpec::Servo(g) => Ok(Box::new(Servo::new(model, g)?)),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenario_text() -> String {
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/scenarios/paper-constant.json");
+        std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    #[test]
+    fn the_model_is_found_from_the_scenario_or_from_the_current_directory() {
+        let file = Path::new("models/scenarios/x.json");
+        assert_eq!(
+            model_path(file, "../servo.json"),
+            Ok(PathBuf::from("models/scenarios/../servo.json"))
+        );
+        // Read from standard input: against the current directory, as written.
+        assert_eq!(
+            model_path(Path::new("-"), "models/servo.json"),
+            Ok(PathBuf::from("models/servo.json"))
+        );
+        assert_eq!(
+            model_path(Path::new("-"), "/abs/m.json"),
+            Ok(PathBuf::from("/abs/m.json"))
+        );
+        // Standard input holds one file.
+        assert!(model_path(file, "-").is_err());
+        assert!(model_path(Path::new("-"), "-").is_err());
+    }
+
+    #[test]
+    fn a_repeated_key_in_a_scenario_file_is_refused() {
+        let dir = tempfile::TempDir::new().unwrap_or_else(|e| panic!("{e}"));
+        let text = scenario_text().replacen(
+            "\"duration\": 30.0,",
+            "\"duration\": 30.0, \"duration\": 1.0,",
+            1,
+        );
+        assert_ne!(text, scenario_text(), "the duration was planted");
+        let path = dir.path().join("s.json");
+        std::fs::write(&path, text).unwrap_or_else(|e| panic!("{e}"));
+        let e = Scenario::from_file(&path)
+            .err()
+            .unwrap_or_else(|| panic!("accepted"));
+        assert_eq!(e.kind, K::DuplicateKey("duration".into()));
+        assert_eq!(e.location.path.as_deref(), Some("$.duration"));
+        assert_eq!(e.location.line, Some(5));
+    }
+
+    #[test]
+    fn a_scenario_file_is_read_within_the_limits_given() {
+        let dir = tempfile::TempDir::new().unwrap_or_else(|e| panic!("{e}"));
+        let path = dir.path().join("s.json");
+        std::fs::write(&path, scenario_text()).unwrap_or_else(|e| panic!("{e}"));
+        assert!(Scenario::from_file(&path).is_ok());
+        let small = InputLimits { max_bytes: 100 };
+        let e = Scenario::from_file_with(&path, small)
+            .err()
+            .unwrap_or_else(|| panic!("read"));
+        assert!(matches!(e.kind, K::TooLarge { limit: 100, .. }), "{e}");
     }
 }

@@ -8,8 +8,9 @@
 //! corrected value, reason) are checked too: the corrected value must equal the derived one
 //! and the corrected reference must satisfy eq. 8.
 
-use crate::error::{read_json, InputError, InputErrorKind as K};
+use crate::error::{InputError, InputErrorKind as K};
 use crate::expr::{name_column, Expr};
+use crate::input::{self, InputLimits};
 use crate::model::{Model, RawEntry};
 use crate::nullspace::rows;
 use crate::symbolic::closed::{ClosedForm, ClosedForms};
@@ -128,10 +129,21 @@ pub struct Reference {
 pub const MATRICES: [&str; 6] = ["N", "Phi", "Fstar", "Mstar", "Gstar", "Bstar"];
 
 impl Reference {
-    /// Read and validate a reference file against `model`.
+    /// Read and validate a reference file (`-`: standard input) against `model`, within the
+    /// default [`InputLimits`].
     pub fn from_file(path: &Path, model: &Model) -> Result<Reference, InputError> {
-        let file = path.display().to_string();
-        let raw: raw::Reference = read_json(path)?;
+        Reference::from_file_with(path, model, InputLimits::default())
+    }
+
+    /// Read and validate a reference file (`-`: standard input) against `model` within
+    /// `limits`.
+    pub fn from_file_with(
+        path: &Path,
+        model: &Model,
+        limits: InputLimits,
+    ) -> Result<Reference, InputError> {
+        let file = input::display_name(path);
+        let raw: raw::Reference = input::read_json_with(path, limits)?;
         RefBuilder {
             file: &file,
             model,
@@ -626,8 +638,9 @@ pub fn run(model: &Model, reference: &Reference) -> Result<CheckOutcome, InputEr
     }
     let mut sym = Symbolic::new(model);
     let mut differences: Vec<Difference> = Vec::new();
-    for (&(oi, mi, i, j), tr) in &tracks {
+    for (&(oi, mi, i, j), tr) in &mut tracks {
         let comparison = sym.compare(reference, oi, mi, i, j);
+        comparison.zero_out(tr);
         let numeric_differs =
             (0..tr.printed.len()).any(|l| !equal(tr.printed[l], tr.derived[l], tr.colscale[l]));
         if numeric_differs || comparison.equal == Some(false) {
@@ -817,6 +830,25 @@ struct Comparison {
     derived: Option<String>,
     equal: Option<bool>,
     corrected_equal: Option<bool>,
+    /// Which of (derived, printed, corrected) are zero in closed form.
+    zero: [bool; 3],
+}
+
+impl Comparison {
+    /// Entries that are zero in closed form are compared as exact zeros: the numeric
+    /// synthesis leaves rounding (1e-12 where Φ is 0) that no relative tolerance accepts.
+    fn zero_out(&self, tr: &mut Track) {
+        let [derived, printed, corrected] = self.zero;
+        for (zero, values) in [
+            (derived, &mut tr.derived),
+            (printed, &mut tr.printed),
+            (corrected, &mut tr.corrected),
+        ] {
+            if zero {
+                values.iter_mut().for_each(|v| *v = 0.0);
+            }
+        }
+    }
 }
 
 impl Symbolic {
@@ -866,6 +898,7 @@ impl Symbolic {
                 derived: None,
                 equal: None,
                 corrected_equal: None,
+                zero: [false; 3],
             };
         };
         let printed = sys.atoms.ratfun(&rows[i][j].expr);
@@ -880,9 +913,11 @@ impl Symbolic {
             (Some(a), Some(d)) => Some(a.equals(d)),
             _ => None,
         };
+        let zero = |r: &Option<RatFun>| r.as_ref().is_some_and(RatFun::is_zero);
         Comparison {
             equal: eq(&printed),
             corrected_equal: eq(&corrected),
+            zero: [zero(&derived), zero(&printed), zero(&corrected)],
             derived: derived.as_ref().map(|d| sys.atoms.show(d)),
         }
     }

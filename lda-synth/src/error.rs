@@ -1,5 +1,6 @@
-//! Errors of model and reference files: every error names the file, the JSON path of the
-//! offending value and, for expressions, the column.
+//! Errors of model, reference and scenario files: every error names the file, the JSON path
+//! of the offending value and, for expressions, the column. Reading the files is
+//! [`crate::input`]'s.
 
 use std::fmt;
 
@@ -56,6 +57,26 @@ pub enum InputErrorKind {
     /// The file could not be read.
     #[error("cannot read the file: {0}")]
     Read(String),
+    /// The file is larger than the limit ([`crate::input::InputLimits`]).
+    #[error("{}", too_large(*.size, *.limit))]
+    TooLarge {
+        /// Its size in bytes, where known before reading (not for standard input).
+        size: Option<u64>,
+        /// The limit in bytes.
+        limit: u64,
+    },
+    /// The path names a directory, a device, a FIFO or a socket.
+    #[error("cannot read {0}: only regular files are read, or `-` for standard input")]
+    NotRegular(&'static str),
+    /// The file is not UTF-8 text.
+    #[error("not UTF-8 text: invalid byte at offset {offset}")]
+    NotUtf8 {
+        /// 0-based byte offset of the first invalid byte.
+        offset: usize,
+    },
+    /// A JSON object gives the same key twice (a JSON parser would silently keep one).
+    #[error("duplicate key `{0}`: each key of a JSON object may appear only once")]
+    DuplicateKey(String),
     /// The file is not valid JSON.
     #[error("malformed JSON: {0}")]
     Json(String),
@@ -95,6 +116,32 @@ pub enum InputErrorKind {
     /// Named expressions refer to each other in a cycle.
     #[error("named expressions form a cycle: {0}")]
     Cycle(String),
+    /// A named expression nests too deep through the named expressions it uses (code that
+    /// follows named expressions, such as the Φ̇x correction, recurses that deep).
+    #[error("this expression nests {found} levels deep through the named expressions it uses (operations and uses of named expressions), more than the limit of {limit}")]
+    NestingTooDeep {
+        /// Its depth (saturating).
+        found: usize,
+        /// The limit.
+        limit: usize,
+    },
+    /// A named expression written out with the named expressions it uses is too large (the
+    /// Φ̇x correction writes them out).
+    #[error("written out with the named expressions it uses, this expression has {found} operations, more than the limit of {limit}")]
+    WrittenOutTooLarge {
+        /// Its size (saturating).
+        found: usize,
+        /// The limit.
+        limit: usize,
+    },
+    /// Signals are declared as derivatives of each other in a cycle.
+    #[error("signal derivatives form a cycle: {0}; the last derivative of a chain must be a signal without `derivative`")]
+    DerivativeCycle(String),
+    /// A fault's regressor is identically zero, so its size cannot be identified.
+    #[error(
+        "the regressor is identically zero ({0}); the fault size d/regressor cannot be identified"
+    )]
+    ZeroRegressor(String),
     /// A value is NaN or infinite at the point.
     #[error("value is not finite ({value}) at the point{detail}")]
     NonFinite {
@@ -119,6 +166,17 @@ pub struct InputError {
 }
 
 impl InputError {
+    /// An error about `file` as a whole (no path inside it).
+    pub fn in_file(file: &str, kind: InputErrorKind) -> Self {
+        InputError {
+            location: Box::new(Location {
+                file: file.to_string(),
+                ..Default::default()
+            }),
+            kind,
+        }
+    }
+
     /// An error at a JSON path of `file`.
     pub fn at(file: &str, path: impl Into<String>, kind: InputErrorKind) -> Self {
         InputError {
@@ -134,60 +192,39 @@ impl InputError {
     }
 }
 
-/// Read a JSON file into `T`, reporting syntax errors with line and column and schema errors
-/// with the JSON path.
-pub fn read_json<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> Result<T, InputError> {
-    let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| InputError {
-        location: Box::new(Location {
-            file: file.clone(),
-            ..Default::default()
-        }),
-        kind: InputErrorKind::Read(e.to_string()),
-    })?;
-    parse_json(&text, &file)
-}
-
-/// Parse JSON text (from `file`) into `T`; see [`read_json`].
-pub fn parse_json<T: serde::de::DeserializeOwned>(text: &str, file: &str) -> Result<T, InputError> {
-    // Syntax first, so that a syntax error is reported as such and not as a schema error.
-    let value: serde_json::Value = serde_json::from_str(text).map_err(|e| InputError {
-        location: Box::new(Location {
-            file: file.to_string(),
-            line: Some(e.line()),
-            column: Some(char_column(text, e.line(), e.column())),
-            path: None,
-        }),
-        kind: InputErrorKind::Json(strip_position(&e.to_string())),
-    })?;
-    serde_path_to_error::deserialize(value).map_err(|e| {
-        let path = json_path(&e.path().to_string());
-        InputError::at(file, path, InputErrorKind::Schema(e.inner().to_string()))
-    })
-}
-
-/// serde_json counts columns in bytes (0 before the first); count characters from 1.
-fn char_column(text: &str, line: usize, byte_col: usize) -> usize {
-    let line_text = text.lines().nth(line.saturating_sub(1)).unwrap_or("");
-    let chars = line_text
-        .char_indices()
-        .take_while(|(b, _)| *b < byte_col)
-        .count();
-    chars.max(1)
-}
-
-fn strip_position(msg: &str) -> String {
-    match msg.find(" at line ") {
-        Some(i) => msg[..i].to_string(),
-        None => msg.to_string(),
+/// The message of [`InputErrorKind::TooLarge`].
+fn too_large(size: Option<u64>, limit: u64) -> String {
+    let limit = bytes(limit);
+    match size {
+        Some(size) => {
+            format!("too large: {size} bytes, more than the limit of {limit} on input files")
+        }
+        None => format!("too large: more than the limit of {limit} on input files"),
     }
 }
 
-/// `faults[0].row` → `$.faults[0].row`; `.` (the root) → `$`.
-fn json_path(p: &str) -> String {
-    if p == "." || p.is_empty() {
-        "$".to_string()
+/// `4194304 bytes (4 MiB)`; the unit only where it divides exactly.
+fn bytes(n: u64) -> String {
+    // A whole number of MiB (2^20) or KiB (2^10).
+    if n > 0 && n.trailing_zeros() >= 20 {
+        format!("{n} bytes ({} MiB)", n >> 20)
+    } else if n > 0 && n.trailing_zeros() >= 10 {
+        format!("{n} bytes ({} KiB)", n >> 10)
     } else {
-        format!("$.{p}")
+        format!("{n} bytes")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_print_in_bytes_with_a_whole_unit() {
+        assert_eq!(bytes(4 << 20), "4194304 bytes (4 MiB)");
+        assert_eq!(bytes(3 << 10), "3072 bytes (3 KiB)");
+        assert_eq!(bytes((4 << 20) + 1), "4194305 bytes");
+        assert_eq!(bytes(0), "0 bytes");
+        assert_eq!(bytes(100), "100 bytes");
     }
 }

@@ -39,8 +39,9 @@ const MAX_NESTING: usize = 128;
 
 /// The deepest expression tree accepted by [`Expr::parse`] (long chains such
 /// as `a + b + c + ...` are deep trees); this bounds the recursion of
-/// evaluating, printing and dropping.
-const MAX_DEPTH: usize = 1000;
+/// evaluating, printing and dropping. Model files hold named expressions to it
+/// with the named expressions they use written out.
+pub const MAX_DEPTH: usize = 1000;
 
 /// Binary operators.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -322,6 +323,54 @@ impl Expr {
     #[must_use]
     pub fn is_zero(&self) -> bool {
         matches!(self, Expr::Num(v) if *v == 0.0)
+    }
+
+    /// True where this expression is 0 for every value of its names (where it is defined),
+    /// the names for which `zero_name` is true counting as 0. The test is sound, not complete:
+    /// it follows `0*x`, `0/x`, `x^2` of a zero, `-0`, `x - x`, `x + -x`, `sin`, `tan`, `sqrt`,
+    /// `abs`, `sign` and `sat` of a zero, `min`/`max` of zeros, but does not expand products
+    /// (`x*y - y*x` is not found).
+    #[must_use]
+    pub fn is_identically_zero(&self, zero_name: &dyn Fn(&str) -> bool) -> bool {
+        let zero = |e: &Expr| e.is_identically_zero(zero_name);
+        match self {
+            Expr::Num(v) => *v == 0.0,
+            Expr::Name(n) => zero_name(n),
+            Expr::Neg(a) => zero(a),
+            Expr::Bin(BinOp::Add, a, b) => {
+                (zero(a) && zero(b)) || **a == Expr::Neg(b.clone()) || Expr::Neg(a.clone()) == **b
+            }
+            Expr::Bin(BinOp::Sub, a, b) => a == b || (zero(a) && zero(b)),
+            Expr::Bin(BinOp::Mul, a, b) => zero(a) || zero(b),
+            Expr::Bin(BinOp::Div, a, _) => zero(a),
+            Expr::Bin(BinOp::Pow, a, b) => zero(a) && matches!(**b, Expr::Num(k) if k > 0.0),
+            Expr::Call(Func::Min | Func::Max, args) => args.iter().all(zero),
+            Expr::Call(Func::Sat, args) => args.iter().any(zero),
+            Expr::Call(Func::Sin | Func::Tan | Func::Sqrt | Func::Abs | Func::Sign, args) => {
+                args.iter().all(zero)
+            }
+            Expr::Call(..) => false,
+        }
+    }
+
+    /// The depth and the number of nodes of this tree once names are written out:
+    /// `name(n)` gives the (depth, size) of the tree that stands for `n`, `None` for a
+    /// leaf (1, 1). Sizes saturate; depths are those [`Expr::parse`] counts.
+    #[must_use]
+    pub fn extent(&self, name: &dyn Fn(&str) -> Option<(usize, usize)>) -> (usize, usize) {
+        let node = |children: &mut dyn Iterator<Item = &Expr>| {
+            children.fold((1, 1), |(d, s): (usize, usize), c| {
+                let (cd, cs) = c.extent(name);
+                (d.max(cd + 1), s.saturating_add(cs))
+            })
+        };
+        match self {
+            Expr::Num(_) => (1, 1),
+            Expr::Name(n) => name(n).unwrap_or((1, 1)),
+            Expr::Neg(a) => node(&mut std::iter::once(&**a)),
+            Expr::Bin(_, a, b) => node(&mut [&**a, &**b].into_iter()),
+            Expr::Call(_, args) => node(&mut args.iter()),
+        }
     }
 
     /// Replaces names by expressions (names for which `map` gives `None` stay).
@@ -1071,6 +1120,69 @@ mod tests {
         assert!(!Expr::parse("0*x").unwrap().is_zero());
         assert!(!Expr::parse("1e-300").unwrap().is_zero());
         assert!(!Expr::Name("0".to_string()).is_zero());
+    }
+
+    #[test]
+    fn extent_writes_names_out() {
+        let e = Expr::parse("a + sin(b)*2").unwrap();
+        assert_eq!(e.extent(&|_| None), (4, 6));
+        // `b` standing for a tree of depth 4 and 7 nodes: sin(b) is 5 deep, the sum 7.
+        let named = |n: &str| (n == "b").then_some((4, 7));
+        assert_eq!(e.extent(&named), (7, 12));
+        // The parser's depth: the deepest tree it accepts is MAX_DEPTH deep.
+        let src = vec!["x"; MAX_DEPTH].join(" + ");
+        assert_eq!(Expr::parse(&src).unwrap().extent(&|_| None).0, MAX_DEPTH);
+        assert!(Expr::parse(&(src + " + x")).is_err());
+        // Sizes saturate.
+        assert_eq!(
+            Expr::parse("a*a")
+                .unwrap()
+                .extent(&|_| Some((1, usize::MAX)))
+                .1,
+            usize::MAX
+        );
+    }
+
+    #[test]
+    fn identically_zero() {
+        let zero = |src: &str| Expr::parse(src).unwrap().is_identically_zero(&|n| n == "Z");
+        for src in [
+            "0",
+            "-0",
+            "0*x",
+            "x*0.0",
+            "0/x",
+            "x - x",
+            "sign(a_g_dot)/H - sign(a_g_dot)/H",
+            "x + -x",
+            "-x + x",
+            "(0)^2",
+            "sin(0) + sqrt(x - x)",
+            "sat(x, 0)",
+            "max(0, -0)",
+            "Z",
+            "2*Z",
+            "Z - Z*3",
+        ] {
+            assert!(zero(src), "{src} is identically zero");
+        }
+        for src in [
+            "1e-300",
+            "x",
+            "x - y",
+            "0^0",
+            "0^-1",
+            "cos(0)",
+            "exp(0)",
+            "max(x, 0)",
+            "1 - Z",
+            "x - x + 1",
+            "Y",
+        ] {
+            assert!(!zero(src), "{src} is not identically zero");
+        }
+        // Sound, not complete: products are not expanded.
+        assert!(!zero("x*y - y*x"));
     }
 
     #[test]

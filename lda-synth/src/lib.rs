@@ -59,6 +59,7 @@ pub mod error;
 pub mod expr;
 pub mod feedback;
 pub mod identify;
+pub mod input;
 pub mod model;
 pub mod nullspace;
 pub mod report;
@@ -70,6 +71,7 @@ mod wire;
 pub use analysis::{Analysis, DesignError, Options};
 pub use design::{Design, ObserverDesign};
 pub use error::{InputError, InputErrorKind, Location};
+pub use input::InputLimits;
 pub use model::{Evaluated, Model, Point};
 pub use synth::{synthesize, synthesize_all, NoObserver, Observer, TermStatus, Tolerances};
 

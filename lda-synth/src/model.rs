@@ -6,12 +6,14 @@
 //! down to the states they depend on, and reports every problem with the file, the JSON path
 //! and, inside an expression, the column.
 
-use crate::error::{parse_json, read_json, InputError, InputErrorKind as K};
-use crate::expr::{name_column, Expr, MAX_DEGREE};
+use crate::error::{InputError, InputErrorKind as K};
+use crate::expr::{name_column, Expr, MAX_DEGREE, MAX_DEPTH};
 use crate::feedback::FeedbackSpec;
+use crate::input::{self, parse_json, InputLimits};
 use faer::Mat;
 use indexmap::IndexMap;
-use std::collections::{BTreeSet, HashMap};
+use std::cmp::Reverse;
+use std::collections::{BTreeSet, BinaryHeap, HashMap, HashSet};
 use std::path::Path;
 
 mod raw {
@@ -296,6 +298,10 @@ pub struct Model {
     expr_states: Vec<BTreeSet<usize>>,
 }
 
+/// The most nodes (numbers, names, operations, calls) a named expression may have with the
+/// named expressions it uses written out. The servo model's largest, `M_E`, has fewer than 100.
+pub const MAX_WRITTEN_OUT: usize = 10_000;
+
 /// Values of the base symbols (parameters, signals, states) at which a model is evaluated.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Point {
@@ -320,10 +326,16 @@ pub struct Evaluated {
 }
 
 impl Model {
-    /// Read and validate a model file.
+    /// Read and validate a model file (`-`: standard input) within the default
+    /// [`InputLimits`].
     pub fn from_file(path: &Path) -> Result<Model, InputError> {
-        let raw: raw::Model = read_json(path)?;
-        Builder::new(&path.display().to_string()).build(raw)
+        Model::from_file_with(path, InputLimits::default())
+    }
+
+    /// Read and validate a model file (`-`: standard input) within `limits`.
+    pub fn from_file_with(path: &Path, limits: InputLimits) -> Result<Model, InputError> {
+        let raw: raw::Model = input::read_json_with(path, limits)?;
+        Builder::new(&input::display_name(path)).build(raw)
     }
 
     /// Validate a model given as JSON text; `file` names it in errors.
@@ -637,6 +649,7 @@ impl Builder {
             None => (0..n).map(|i| zero_entry(format!("$.B[{i}]"))).collect(),
         };
         let faults = self.faults(&raw, &expr_states)?;
+        self.nonzero_regressors(&faults, &expressions)?;
         let unknown_inputs = raw
             .unknown_inputs
             .iter()
@@ -782,6 +795,7 @@ impl Builder {
             self.symbols
                 .insert(parsed[i].name.clone(), Symbol::Expression(pos));
         }
+        self.written_out_extents(&parsed, &order)?;
         for &i in &order {
             let mut deps = BTreeSet::new();
             for name in parsed[i].entry.expr.names() {
@@ -799,7 +813,38 @@ impl Builder {
         Ok((ordered, states))
     }
 
-    /// Kahn's algorithm over the references between named expressions.
+    /// Every named expression within [`MAX_DEPTH`] levels, a use of a named expression
+    /// counting as one, and within [`MAX_WRITTEN_OUT`] nodes written out: code that follows
+    /// named expressions (the Φ̇x correction) then recurses no deeper than through one
+    /// parsed expression, and a chain of expressions each using the previous one twice
+    /// cannot grow exponentially.
+    fn written_out_extents(&self, parsed: &[NamedExpr], order: &[usize]) -> Result<(), InputError> {
+        let mut extents: HashMap<&str, (usize, usize)> = HashMap::new();
+        for &i in order {
+            let e = &parsed[i];
+            let used = |n: &str| extents.get(n).map(|&(d, s)| (d.saturating_add(1), s));
+            let (depth, size) = e.entry.expr.extent(&used);
+            if depth > MAX_DEPTH {
+                let kind = K::NestingTooDeep {
+                    found: depth,
+                    limit: MAX_DEPTH,
+                };
+                return Err(self.err(&e.entry.path, kind));
+            }
+            if size > MAX_WRITTEN_OUT {
+                let kind = K::WrittenOutTooLarge {
+                    found: size,
+                    limit: MAX_WRITTEN_OUT,
+                };
+                return Err(self.err(&e.entry.path, kind));
+            }
+            extents.insert(&e.name, (depth, size));
+        }
+        Ok(())
+    }
+
+    /// The named expressions in evaluation order: each after those it uses, otherwise in file
+    /// order ([`kahn`], O(e log e) for e references).
     fn topological_order(&self, parsed: &[NamedExpr]) -> Result<Vec<usize>, InputError> {
         let index: HashMap<&str, usize> = parsed
             .iter()
@@ -817,28 +862,17 @@ impl Builder {
                     .collect()
             })
             .collect();
-        let mut done = vec![false; parsed.len()];
-        let mut order = Vec::with_capacity(parsed.len());
-        while order.len() < parsed.len() {
-            let ready = (0..parsed.len()).find(|&i| !done[i] && uses[i].iter().all(|&j| done[j]));
-            match ready {
-                Some(i) => {
-                    done[i] = true;
-                    order.push(i);
-                }
-                None => {
-                    let left: Vec<&str> = (0..parsed.len())
-                        .filter(|&i| !done[i])
-                        .map(|i| parsed[i].name.as_str())
-                        .collect();
-                    let first = left.first().copied().unwrap_or_default();
-                    return Err(
-                        self.err(format!("$.expressions.{first}"), K::Cycle(left.join(" → ")))
-                    );
-                }
-            }
+        let (order, waiting) = kahn(&uses);
+        if order.len() == parsed.len() {
+            return Ok(order);
         }
-        Ok(order)
+        let cycle = expression_cycle(&uses, &waiting);
+        let names: Vec<&str> = cycle.iter().map(|&i| parsed[i].name.as_str()).collect();
+        let first = names.first().copied().unwrap_or_default();
+        Err(self.err(
+            format!("$.expressions.{first}"),
+            K::Cycle(names.join(" → ")),
+        ))
     }
 
     fn outputs(&self, raw: &raw::Model, n: usize) -> Result<(Vec<String>, Mat<f64>), InputError> {
@@ -847,6 +881,13 @@ impl Builder {
             return Err(self.err(
                 "$.outputs",
                 K::Invalid("a model needs at least one output".into()),
+            ));
+        }
+        let mut seen = HashSet::new();
+        if let Some(i) = raw.outputs.iter().position(|name| !seen.insert(name)) {
+            return Err(self.err(
+                format!("$.outputs[{i}]"),
+                K::Duplicate(raw.outputs[i].clone()),
             ));
         }
         let Some(rows) = &raw.c else {
@@ -1092,7 +1133,35 @@ impl Builder {
                 }
             }
         }
+        if let Some(cycle) = derivative_cycle(&m) {
+            return Err(self.err(
+                format!("$.signals.{}.derivative", cycle[0]),
+                K::DerivativeCycle(cycle.join(" → ")),
+            ));
+        }
         Ok(quantities(m))
+    }
+
+    /// No regressor is identically zero: the size estimate d̂/regressor would divide by 0.
+    fn nonzero_regressors(
+        &self,
+        faults: &[Fault],
+        expressions: &[NamedExpr],
+    ) -> Result<(), InputError> {
+        // In evaluation order, each named expression sees the zero ones before it.
+        let mut zero: HashSet<&str> = HashSet::new();
+        for ne in expressions {
+            if ne.entry.expr.is_identically_zero(&|n| zero.contains(n)) {
+                zero.insert(&ne.name);
+            }
+        }
+        for f in faults {
+            let r = &f.regressor;
+            if r.expr.is_identically_zero(&|n| zero.contains(n)) {
+                return Err(self.err(&r.path, K::ZeroRegressor(format!("`{}`", r.src))));
+            }
+        }
+        Ok(())
     }
 
     /// A fault's `poles` or `gains`, at most one of them.
@@ -1148,6 +1217,88 @@ impl Builder {
     }
 }
 
+/// Kahn's algorithm on `uses[i]` (the nodes node `i` needs first), the smallest ready index
+/// first: the order, and for each node how many of its uses were never done (> 0 on a cycle
+/// or after one).
+fn kahn(uses: &[Vec<usize>]) -> (Vec<usize>, Vec<usize>) {
+    let mut used_by: Vec<Vec<usize>> = vec![Vec::new(); uses.len()];
+    for (i, u) in uses.iter().enumerate() {
+        for &j in u {
+            used_by[j].push(i);
+        }
+    }
+    let mut waiting: Vec<usize> = uses.iter().map(Vec::len).collect();
+    let mut ready: BinaryHeap<Reverse<usize>> = (0..uses.len())
+        .filter(|&i| waiting[i] == 0)
+        .map(Reverse)
+        .collect();
+    let mut order = Vec::with_capacity(uses.len());
+    while let Some(Reverse(i)) = ready.pop() {
+        order.push(i);
+        for &k in &used_by[i] {
+            waiting[k] -= 1;
+            if waiting[k] == 0 {
+                ready.push(Reverse(k));
+            }
+        }
+    }
+    (order, waiting)
+}
+
+/// A cycle among the expressions left over by Kahn's algorithm (`waiting[i] > 0`): each of them
+/// uses another left-over one, so following those uses from any of them closes a cycle.
+/// The first index is repeated at the end.
+fn expression_cycle(uses: &[Vec<usize>], waiting: &[usize]) -> Vec<usize> {
+    let left = |i: usize| waiting[i] > 0;
+    let Some(start) = (0..waiting.len()).find(|&i| left(i)) else {
+        return Vec::new();
+    };
+    let mut walk = vec![start];
+    let mut seen = vec![usize::MAX; waiting.len()];
+    seen[start] = 0;
+    let mut at = start;
+    while let Some(&next) = uses[at].iter().find(|&&j| left(j)) {
+        if seen[next] != usize::MAX {
+            let mut cycle = walk.split_off(seen[next]);
+            cycle.push(next);
+            return cycle;
+        }
+        seen[next] = walk.len();
+        walk.push(next);
+        at = next;
+    }
+    walk
+}
+
+/// A cycle of declared signal derivatives (`a` → its derivative `b` → … → `a`), by name,
+/// the first name repeated at the end. Each signal has at most one derivative, so following
+/// them from every signal once finds any cycle in linear time.
+fn derivative_cycle(m: &IndexMap<String, raw::Quantity>) -> Option<Vec<String>> {
+    let next = |i: usize| m[i].derivative.as_ref().and_then(|d| m.get_index_of(d));
+    // 0: not visited, 1: on the current walk, 2: leads to no cycle.
+    let mut state = vec![0u8; m.len()];
+    for start in 0..m.len() {
+        let mut walk = Vec::new();
+        let mut at = Some(start);
+        while let Some(i) = at.filter(|&i| state[i] == 0) {
+            state[i] = 1;
+            walk.push(i);
+            at = next(i);
+        }
+        if let Some(i) = at.filter(|&i| state[i] == 1) {
+            let from = walk.iter().position(|&w| w == i).unwrap_or(0);
+            let names = walk[from..].iter().chain([&i]);
+            return Some(
+                names
+                    .map(|&w| m.get_index(w).map_or_else(String::new, |(k, _)| k.clone()))
+                    .collect(),
+            );
+        }
+        walk.iter().for_each(|&w| state[w] = 2);
+    }
+    None
+}
+
 fn zero_entry(path: String) -> Entry {
     Entry {
         src: "0".into(),
@@ -1198,6 +1349,177 @@ mod tests {
             Ok(m) => m,
             Err(e) => panic!("servo model: {e}"),
         }
+    }
+
+    /// The servo model changed by `change`, validated.
+    fn changed(change: impl FnOnce(&mut serde_json::Value)) -> Result<Model, InputError> {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/servo.json");
+        let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{e}"));
+        let mut v: serde_json::Value =
+            serde_json::from_str(&text).unwrap_or_else(|e| panic!("{e}"));
+        change(&mut v);
+        Model::from_json_str(&v.to_string(), "m.json")
+    }
+
+    /// The error of the servo model changed by `change`: (path, kind).
+    fn refused(change: impl FnOnce(&mut serde_json::Value)) -> (Option<String>, K) {
+        match changed(change) {
+            Ok(_) => panic!("accepted"),
+            Err(e) => (e.location.path.clone(), e.kind),
+        }
+    }
+
+    #[test]
+    fn the_size_limit_can_be_raised_by_the_caller() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/servo.json");
+        let small = InputLimits { max_bytes: 1000 };
+        let e = Model::from_file_with(&path, small)
+            .err()
+            .unwrap_or_else(|| panic!("read"));
+        assert!(matches!(e.kind, K::TooLarge { limit: 1000, .. }), "{e}");
+        let large = InputLimits { max_bytes: 1 << 30 };
+        assert!(Model::from_file_with(&path, large).is_ok());
+    }
+
+    #[test]
+    fn an_output_named_twice_is_refused() {
+        let (path, kind) = refused(|m| m["outputs"] = serde_json::json!(["a_g", "I", "a_g"]));
+        assert_eq!(path.as_deref(), Some("$.outputs[2]"));
+        assert_eq!(kind, K::Duplicate("a_g".into()));
+        // With C, outputs are free names, still one each.
+        let (path, _) = refused(|m| {
+            m["outputs"] = serde_json::json!(["y", "y"]);
+            m["C"] = serde_json::json!([[1, 0, 0, 0, 0], [0, 0, 0, 0, 1]]);
+        });
+        assert_eq!(path.as_deref(), Some("$.outputs[1]"));
+    }
+
+    #[test]
+    fn a_regressor_identically_zero_is_refused() {
+        for (i, r) in [
+            (0, "0"),
+            (1, "a_m_dot - a_m_dot"),
+            (2, "0*I/L"),
+            (0, "sign(a_g_dot)*Z"),
+        ] {
+            let (path, kind) = refused(|m| {
+                m["expressions"]["Z"] = serde_json::json!({ "expr": "H - H" });
+                m["faults"][i]["regressor"] = serde_json::json!(r);
+            });
+            assert_eq!(path, Some(format!("$.faults[{i}].regressor")), "{r}");
+            assert_eq!(kind, K::ZeroRegressor(format!("`{r}`")), "{r}");
+        }
+        // Zero at the operating point is not zero identically.
+        assert!(changed(|m| m["faults"][0]["regressor"] = serde_json::json!("a_g - q2")).is_ok());
+    }
+
+    #[test]
+    fn a_cycle_of_signal_derivatives_is_refused_and_named() {
+        let (path, kind) =
+            refused(|m| m["signals"]["q3_ddot"]["derivative"] = serde_json::json!("q3"));
+        assert_eq!(path.as_deref(), Some("$.signals.q3.derivative"));
+        assert_eq!(
+            kind,
+            K::DerivativeCycle("q3 → q3_dot → q3_ddot → q3".into())
+        );
+        let (_, kind) = refused(|m| m["signals"]["q1_dot"]["derivative"] = serde_json::json!("q1"));
+        assert_eq!(kind, K::DerivativeCycle("q1 → q1_dot → q1".into()));
+        // A chain that ends is fine.
+        let m = changed(|m| m["signals"]["q1_dot"]["derivative"] = serde_json::json!("q3"));
+        assert!(m.is_ok());
+    }
+
+    /// Named expressions `e1 … en`, `e1` = `first`, `ek` = `step` with `{}` for `e(k-1)`.
+    fn chain(n: usize, first: &str, step: &str, reversed: bool) -> serde_json::Value {
+        let mut items: Vec<(String, serde_json::Value)> = (1..=n)
+            .map(|k| {
+                let expr = if k == 1 {
+                    first.to_string()
+                } else {
+                    step.replace("{}", &format!("e{}", k - 1))
+                };
+                (format!("e{k}"), serde_json::json!({ "expr": expr }))
+            })
+            .collect();
+        if reversed {
+            items.reverse();
+        }
+        serde_json::Value::Object(items.into_iter().collect())
+    }
+
+    #[test]
+    fn named_expressions_are_ordered_in_file_order_where_free() {
+        let m = changed(|m| {
+            m["expressions"] = chain(200, "q1", "2*{}", true);
+            m["expressions"]["H"] = serde_json::json!({ "expr": "1 + q3" });
+            m["expressions"]["h"] = serde_json::json!({ "expr": "q3_dot" });
+            m["expressions"]["M_E"] = serde_json::json!({ "expr": "e200*a_g" });
+        });
+        let m = m.unwrap_or_else(|e| panic!("{e}"));
+        let names: Vec<&str> = m.expressions.iter().map(|e| e.name.as_str()).collect();
+        assert_eq!(&names[..3], ["e1", "e2", "e3"]);
+        assert_eq!(&names[199..], ["e200", "H", "h", "M_E"]);
+    }
+
+    #[test]
+    fn a_cycle_of_named_expressions_is_named_by_its_members() {
+        let (path, kind) = refused(|m| {
+            m["expressions"] = chain(50, "e50 + q1", "{}", false);
+            m["expressions"]["H"] = serde_json::json!({ "expr": "1 + q3" });
+            m["expressions"]["h"] = serde_json::json!({ "expr": "q3_dot" });
+            m["expressions"]["M_E"] = serde_json::json!({ "expr": "a_g + e7" });
+        });
+        assert_eq!(path.as_deref(), Some("$.expressions.e1"));
+        let K::Cycle(cycle) = kind else {
+            panic!("not a cycle: {kind}")
+        };
+        // e1 uses e50, which uses e49, …, e2 uses e1; H, h and M_E are not part of it.
+        let want: Vec<String> = std::iter::once(1)
+            .chain((2..=50).rev())
+            .chain([1])
+            .map(|k| format!("e{k}"))
+            .collect();
+        assert_eq!(cycle, want.join(" → "));
+    }
+
+    #[test]
+    fn named_expressions_nest_at_most_max_depth_levels() {
+        let model = |n: usize, step: &str| {
+            changed(|m| {
+                m["expressions"] = chain(n, "q3", step, false);
+                m["expressions"]["H"] = serde_json::json!({ "expr": "5 + q3" });
+                m["expressions"]["h"] = serde_json::json!({ "expr": "q3_dot" });
+                m["expressions"]["M_E"] = serde_json::json!({ "expr": "a_g" });
+            })
+        };
+        // e1 = q3 is 1 deep, each use one more: e1000 is 1000 deep, e1001 too deep.
+        assert!(model(MAX_DEPTH, "{}").is_ok());
+        let e = model(MAX_DEPTH + 1, "{}")
+            .err()
+            .unwrap_or_else(|| panic!("accepted"));
+        assert_eq!(e.location.path.as_deref(), Some("$.expressions.e1001.expr"));
+        assert_eq!(
+            e.kind,
+            K::NestingTooDeep {
+                found: 1001,
+                limit: MAX_DEPTH
+            }
+        );
+        // Each using the previous one twice: e_k has 2^k - 1 nodes written out, e14 16383.
+        let e = model(20, "{}*{}")
+            .err()
+            .unwrap_or_else(|| panic!("accepted"));
+        assert!(
+            matches!(
+                e.kind,
+                K::WrittenOutTooLarge {
+                    limit: MAX_WRITTEN_OUT,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert_eq!(e.location.path.as_deref(), Some("$.expressions.e14.expr"));
     }
 
     #[test]
