@@ -1,13 +1,20 @@
 //! One analysis of a model, built once and handed on: the model evaluated at a point, the
 //! least-order observer of every fault there, and the closed forms with their Φ̇x
 //! corrections. The [`Design`](crate::design::Design) and every report are views of it.
+//!
+//! The numeric part is computed by [`Analysis::new`]; the closed forms only when first asked
+//! for ([`Analysis::symbolic`]: `lda derive --symbolic`, the design of the corrected observer,
+//! code generation), each fault's exact work within [`Options::exact`], so that a model too
+//! large for exact elimination still gets its numeric observers at once.
 
-use crate::correction::{correction, Correction, CorrectionError};
+use crate::correction::{correction_within, Correction, CorrectionError};
 use crate::error::InputError;
 use crate::feedback::{FeedbackError, FeedbackSpec};
 use crate::model::{suggestion, Evaluated, Model, Point};
-use crate::symbolic::closed::{ClosedForm, ClosedForms};
+use crate::symbolic::budget::Budget;
+use crate::symbolic::closed::{ClosedForm, ClosedFormError, ClosedForms};
 use crate::synth::{synthesize_all, NoObserver, Observer, Tolerances};
+use std::sync::OnceLock;
 
 /// What an analysis may be told beyond the model file.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -17,6 +24,10 @@ pub struct Options {
     /// Poles or gains per fault (by name), replacing the model file's; a later entry for the
     /// same fault wins.
     pub feedback: Vec<(String, FeedbackSpec)>,
+    /// The exact work each fault's closed form and its correction may take together; past it
+    /// the closed form is [`ClosedFormError::Budget`] (or the correction
+    /// [`CorrectionError::Budget`]) and the design uses the numeric observer.
+    pub exact: Budget,
 }
 
 /// Why a model could not be analysed or designed.
@@ -67,13 +78,14 @@ pub struct Analysis<'m> {
     pub evaluated: Evaluated,
     /// The least-order observer of every fault at the point, or why there is none.
     pub observers: Vec<Result<Observer, NoObserver>>,
-    /// Closed forms and corrections; `None` where an entry of the model divides by zero.
-    pub symbolic: Option<Symbolic>,
+    /// Closed forms and corrections, derived on first use; `None` where an entry of the
+    /// model divides by zero.
+    symbolic: OnceLock<Option<Symbolic>>,
 }
 
 impl<'m> Analysis<'m> {
-    /// Evaluate `model` at `point`, synthesise every fault's observer, derive the closed forms
-    /// and their corrections.
+    /// Evaluate `model` at `point` and synthesise every fault's observer (the closed forms
+    /// follow on demand, [`Analysis::symbolic`]).
     ///
     /// # Errors
     /// A feedback option for a fault the model does not have; a value of the model that is
@@ -90,28 +102,22 @@ impl<'m> Analysis<'m> {
         }
         let evaluated = model.evaluate(&point)?;
         let observers = synthesize_all(model, &evaluated, &options.tolerances);
-        let symbolic = ClosedForms::of(model, &options.tolerances).map(|mut closed| {
-            let ClosedForms { sys, forms } = &mut closed;
-            let corrections = forms
-                .iter()
-                .map(|f| match f {
-                    Ok(cf) => correction(model, sys, cf),
-                    Err(_) => Err(CorrectionError::NoClosedForm),
-                })
-                .collect();
-            Symbolic {
-                closed,
-                corrections,
-            }
-        });
         Ok(Analysis {
             model,
             point,
             options,
             evaluated,
             observers,
-            symbolic,
+            symbolic: OnceLock::new(),
         })
+    }
+
+    /// The closed forms and their corrections, derived on the first call (each fault within
+    /// [`Options::exact`]); `None` where an entry of the model divides by zero.
+    pub fn symbolic(&self) -> Option<&Symbolic> {
+        self.symbolic
+            .get_or_init(|| Symbolic::of(self.model, &self.options))
+            .as_ref()
     }
 
     /// The model at its own operating point, with the model file's feedback.
@@ -145,6 +151,36 @@ impl<'m> Analysis<'m> {
 
     /// The closed form of fault `i` (0-based), if it has one.
     pub fn closed_form(&self, i: usize) -> Option<&ClosedForm> {
-        self.symbolic.as_ref()?.closed.forms.get(i)?.as_ref().ok()
+        self.symbolic()?.closed.forms.get(i)?.as_ref().ok()
+    }
+}
+
+impl Symbolic {
+    /// The closed forms of `model` and their corrections, each within `options.exact`.
+    fn of(model: &Model, options: &Options) -> Option<Symbolic> {
+        let mut closed = ClosedForms::within(model, &options.tolerances, &options.exact)?;
+        let ClosedForms { sys, forms } = &mut closed;
+        let corrections = forms
+            .iter()
+            .map(|f| match f {
+                // The correction spends what the closed form left of the budget.
+                Ok(cf) => {
+                    let left = Budget {
+                        work: options.exact.work.saturating_sub(cf.work),
+                    };
+                    correction_within(model, sys, cf, &mut left.meter())
+                }
+                Err(e) => Err(CorrectionError::Closed(e.clone())),
+            })
+            .collect();
+        Some(Symbolic {
+            closed,
+            corrections,
+        })
+    }
+
+    /// Why fault `i` has no closed form, if it has none.
+    pub fn why_not(&self, i: usize) -> Option<&ClosedFormError> {
+        self.closed.forms.get(i)?.as_ref().err()
     }
 }

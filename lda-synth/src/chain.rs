@@ -6,8 +6,56 @@
 //! $v = [N, m_1, \dots, m_k] \in \mathbb{R}^{p(k+1)}$: $\varphi_i^T = P_i v$ with
 //! $P_1 = C^T S_0$ and $P_{i+1} = F^T P_i - C^T S_i$, $S_i$ selecting block i of v.
 //! The chain end and any condition $\varphi_i w = 0$ are then rows of one homogeneous system.
+//!
+//! By induction on the recursion, block b of $P_i$ is $K_{i-1}$ for b = 0, $-K_{i-1-b}$ for
+//! 1 ≤ b < i and zero beyond, with the Krylov blocks $K_j = (F^T)^j C^T$ (n × p); the chain end
+//! is $[K_k, -K_{k-1}, \dots, -K_0]$. The blocks do not depend on k, so [`Krylov`] computes them
+//! once for every order, and a [`Chain`] of any order is assembled from them without a matrix
+//! product (the maps $P_i$ themselves, k of n × p(k+1), are never formed).
 
 use faer::Mat;
+
+/// The Krylov blocks $K_j = (F^T)^j C^T$ of a pair (F, C), j = 0 … the largest order asked.
+#[derive(Debug, Clone)]
+pub struct Krylov {
+    ft: Mat<f64>,
+    blocks: Vec<Mat<f64>>,
+}
+
+impl Krylov {
+    /// The blocks of (F, C) up to $K_k$.
+    pub fn new(f: &Mat<f64>, c: &Mat<f64>, k: usize) -> Krylov {
+        let mut kr = Krylov {
+            ft: f.transpose().to_owned(),
+            blocks: vec![c.transpose().to_owned()],
+        };
+        kr.extend_to(k);
+        kr
+    }
+
+    /// Compute the blocks up to $K_k$ (nothing if they exist).
+    pub fn extend_to(&mut self, k: usize) {
+        while self.blocks.len() <= k {
+            let next = &self.ft * &self.blocks[self.blocks.len() - 1];
+            self.blocks.push(next);
+        }
+    }
+
+    /// $K_j$ (n × p); j must not exceed the largest order computed.
+    pub fn block(&self, j: usize) -> &Mat<f64> {
+        &self.blocks[j]
+    }
+
+    /// The largest j with $K_j$ computed.
+    pub fn len(&self) -> usize {
+        self.blocks.len() - 1
+    }
+
+    /// Whether only $K_0$ exists.
+    pub fn is_empty(&self) -> bool {
+        self.blocks.len() == 1
+    }
+}
 
 /// The maps $P_1, \dots, P_k$ of one observer order.
 #[derive(Debug, Clone)]
@@ -16,8 +64,8 @@ pub struct Chain {
     pub k: usize,
     /// Number of outputs p.
     pub p: usize,
-    /// `maps[i]` is $P_{i+1}$ (n × p(k+1)).
-    maps: Vec<Mat<f64>>,
+    /// $K_0, \dots, K_k$.
+    blocks: Vec<Mat<f64>>,
     /// The chain-end rows $F^T P_k - C^T S_k$ (n × p(k+1)).
     end: Mat<f64>,
 }
@@ -25,38 +73,28 @@ pub struct Chain {
 impl Chain {
     /// Build the chain of order `k` for the pair (F, C).
     pub fn new(f: &Mat<f64>, c: &Mat<f64>, k: usize) -> Chain {
-        let (n, p) = (f.nrows(), c.nrows());
-        let nv = p * (k + 1);
-        // C^T S_i: C^T placed at the columns of block i.
-        let ct_block = |i: usize| {
-            Mat::from_fn(
-                n,
-                nv,
-                |r, col| {
-                    if col / p == i {
-                        c[(col % p, r)]
-                    } else {
-                        0.0
-                    }
-                },
-            )
-        };
-        let ft = f.transpose().to_owned();
-        let mut maps = vec![ct_block(0)];
-        for i in 1..=k {
-            let next = &ft * &maps[i - 1] - ct_block(i);
-            if i < k {
-                maps.push(next);
+        Chain::from_krylov(&Krylov::new(f, c, k), k)
+    }
+
+    /// The chain of order `k` from Krylov blocks computed up to at least $K_k$.
+    ///
+    /// # Panics
+    /// If `krylov` holds fewer blocks (a caller's bug, not an input's).
+    pub fn from_krylov(krylov: &Krylov, k: usize) -> Chain {
+        assert!(krylov.len() >= k, "Krylov blocks up to {k} needed");
+        let blocks: Vec<Mat<f64>> = (0..=k).map(|j| krylov.block(j).clone()).collect();
+        let (n, p) = (blocks[0].nrows(), blocks[0].ncols());
+        // Block b of the end is K_k for b = 0 and −K_{k−b} beyond.
+        let end = Mat::from_fn(n, p * (k + 1), |r, col| {
+            let (b, j) = (col / p, col % p);
+            let x = blocks[k - b][(r, j)];
+            if b == 0 {
+                x
             } else {
-                return Chain {
-                    k,
-                    p,
-                    maps,
-                    end: next,
-                };
+                -x
             }
-        }
-        unreachable!("the loop returns at i = k")
+        });
+        Chain { k, p, blocks, end }
     }
 
     /// Number of unknowns p(k+1).
@@ -69,35 +107,54 @@ impl Chain {
         &self.end
     }
 
+    /// The coefficient of unknown `col` in row `r` of $P_{i+1}$ (i 0-based).
+    fn map(&self, i: usize, r: usize, col: usize) -> f64 {
+        let (b, j) = (col / self.p, col % self.p);
+        match b {
+            0 => self.blocks[i][(r, j)],
+            _ if b <= i => -self.blocks[i - b][(r, j)],
+            _ => 0.0,
+        }
+    }
+
     /// The k rows $w^T P_i$, i = 1…k: $\Phi w$ as a linear map of v.
     pub fn column_rows(&self, w: &[f64]) -> Mat<f64> {
+        // h_t = w^T K_t (length p): the Markov parameters of w.
+        let h: Vec<Vec<f64>> = self.blocks[..self.k]
+            .iter()
+            .map(|kt| {
+                (0..self.p)
+                    .map(|j| w.iter().enumerate().map(|(r, wr)| wr * kt[(r, j)]).sum())
+                    .collect()
+            })
+            .collect();
         Mat::from_fn(self.k, self.unknowns(), |i, col| {
-            w.iter()
-                .enumerate()
-                .map(|(r, wr)| wr * self.maps[i][(r, col)])
-                .sum()
+            let (b, j) = (col / self.p, col % self.p);
+            match b {
+                0 => h[i][j],
+                _ if b <= i => -h[i - b][j],
+                _ => 0.0,
+            }
         })
     }
 
     /// Φ (k × n) for the unknowns v.
     pub fn phi(&self, v: &[f64]) -> Mat<f64> {
-        let n = self.maps[0].nrows();
-        Mat::from_fn(self.k, n, |i, r| {
-            v.iter()
-                .enumerate()
-                .map(|(col, x)| self.maps[i][(r, col)] * x)
-                .sum()
-        })
+        self.phi_terms(v, |x| x)
     }
 
     /// |P_i|·|v| entrywise (k × n): the size of the terms summed into each entry of Φ, the
     /// scale against which a computed entry is judged to be zero.
     pub fn phi_magnitude(&self, v: &[f64]) -> Mat<f64> {
-        let n = self.maps[0].nrows();
+        self.phi_terms(v, f64::abs)
+    }
+
+    /// Σ_col g(P_i[r, col]·v_col) for every row i and state r; only blocks b ≤ i contribute.
+    fn phi_terms(&self, v: &[f64], g: impl Fn(f64) -> f64) -> Mat<f64> {
+        let n = self.blocks[0].nrows();
         Mat::from_fn(self.k, n, |i, r| {
-            v.iter()
-                .enumerate()
-                .map(|(col, x)| (self.maps[i][(r, col)] * x).abs())
+            (0..self.p * (i + 1))
+                .map(|col| g(self.map(i, r, col) * v[col]))
                 .sum()
         })
     }
@@ -150,6 +207,14 @@ mod tests {
             let mc: f64 = (0..2).map(|l| m[(2, l)] * c[(l, r)]).sum();
             let got: f64 = (0..ch.unknowns()).map(|col| end[(r, col)] * v[col]).sum();
             assert!((got - (pf - mc)).abs() < 1e-12);
+        }
+        // column_rows(w)·v is Φw, with Φ from the recursion checked above.
+        let w = [0.7, -1.3, 0.4];
+        let rows = ch.column_rows(&w);
+        for i in 0..3 {
+            let want: f64 = (0..3).map(|r| phi[(i, r)] * w[r]).sum();
+            let got: f64 = (0..ch.unknowns()).map(|col| rows[(i, col)] * v[col]).sum();
+            assert!((got - want).abs() < 1e-12, "row {i}: {got} vs {want}");
         }
     }
 }

@@ -18,9 +18,10 @@
 use crate::diff::time_derivative;
 use crate::expr::Expr;
 use crate::model::{Model, Symbol};
-use crate::symbolic::closed::ClosedForm;
+use crate::symbolic::budget::{Budget, Exceeded, Meter, Stage};
+use crate::symbolic::closed::{ClosedForm, ClosedFormError};
 use crate::symbolic::ratfun::RatFun;
-use crate::symbolic::solve::{solve, SolveError};
+use crate::symbolic::solve::{solve_within, SolveError};
 use crate::symbolic::SymSystem;
 use serde::Serialize;
 
@@ -30,6 +31,12 @@ pub enum CorrectionError {
     /// The observer has no closed form, so neither has Φ̇.
     #[error("no closed form")]
     NoClosedForm,
+    /// The observer has no closed form, for this reason.
+    #[error("no closed form: {0}")]
+    Closed(ClosedFormError),
+    /// The exact work passed its budget.
+    #[error("no closed form: {0}")]
+    Budget(Exceeded),
     /// Φ depends on a signal whose time derivative the model does not declare.
     #[error("Φ depends on the signal `{0}`, whose derivative is not declared (`\"derivative\"` in $.signals.{0})")]
     MissingRate(String),
@@ -133,6 +140,15 @@ impl CorrectionDesign {
         }
     }
 
+    /// No correction needed: Φ is constant along every trajectory (the numeric design of a
+    /// model whose F and fault columns do not depend on signals).
+    pub fn none_needed() -> CorrectionDesign {
+        CorrectionDesign {
+            status: CorrectionStatus::NoneNeeded,
+            ..CorrectionDesign::unavailable(None)
+        }
+    }
+
     /// No correction, for `reason`.
     pub fn unavailable(reason: Option<CorrectionError>) -> CorrectionDesign {
         CorrectionDesign {
@@ -163,7 +179,8 @@ impl CorrectionDesign {
     }
 }
 
-/// The correction of the observer `cf`; `sys` gains the rate atoms.
+/// The correction of the observer `cf` within the default [`Budget`]; `sys` gains the rate
+/// atoms.
 ///
 /// Parameters: the model, its symbolic system (shared with the closed forms) and one closed
 /// form. Returns $\dot\Phi$, $P_x$, $P_y$ with the rate definitions, or why there is none.
@@ -171,6 +188,16 @@ pub fn correction(
     model: &Model,
     sys: &mut SymSystem,
     cf: &ClosedForm,
+) -> Result<Correction, CorrectionError> {
+    correction_within(model, sys, cf, &mut Budget::default().meter())
+}
+
+/// As [`correction`], the exact work counted on `meter`.
+pub fn correction_within(
+    model: &Model,
+    sys: &mut SymSystem,
+    cf: &ClosedForm,
+    meter: &mut Meter,
 ) -> Result<Correction, CorrectionError> {
     let mut rates = Vec::new();
     let mut atom_rates: Vec<(usize, RatFun)> = Vec::new();
@@ -188,9 +215,10 @@ pub fn correction(
     let phi_dot: Vec<Vec<RatFun>> = cf
         .phi
         .iter()
-        .map(|row| row.iter().map(|r| total(r, &atom_rates)).collect())
-        .collect();
-    let (px, py) = row_space(sys, &cf.phi, &phi_dot)?;
+        .map(|row| row.iter().map(|r| total(r, &atom_rates, meter)).collect())
+        .collect::<Result<_, _>>()
+        .map_err(CorrectionError::Budget)?;
+    let (px, py) = row_space(sys, &cf.phi, &phi_dot, meter)?;
     Ok(Correction {
         phi_dot,
         px,
@@ -200,15 +228,24 @@ pub fn correction(
 }
 
 /// d/dt of one entry: Σ_a ∂r/∂a · ȧ.
-fn total(r: &RatFun, atom_rates: &[(usize, RatFun)]) -> RatFun {
-    atom_rates.iter().fold(RatFun::zero(), |acc, (a, rate)| {
+fn total(
+    r: &RatFun,
+    atom_rates: &[(usize, RatFun)],
+    meter: &mut Meter,
+) -> Result<RatFun, Exceeded> {
+    let mut acc = RatFun::zero();
+    for (a, rate) in atom_rates {
+        // The quotient rule multiplies numerator and denominator crosswise.
+        meter.ratfun_product(r, r, Stage::Correction)?;
         let d = r.derivative(*a);
-        if d.is_zero() {
-            acc
-        } else {
-            acc.add(&d.mul(rate))
+        if !d.is_zero() {
+            meter.ratfun_product(&d, rate, Stage::Correction)?;
+            let t = d.mul(rate);
+            meter.ratfun_product(&acc, &t, Stage::Correction)?;
+            acc = acc.add(&t);
         }
-    })
+    }
+    Ok(acc)
 }
 
 /// The time derivative of atom `a` as a rational function of atoms, `None` for constants.
@@ -293,6 +330,7 @@ fn row_space(
     sys: &SymSystem,
     phi: &[Vec<RatFun>],
     phi_dot: &[Vec<RatFun>],
+    meter: &mut Meter,
 ) -> Result<(Vec<Vec<RatFun>>, Vec<Vec<RatFun>>), CorrectionError> {
     let (k, p) = (phi.len(), sys.c.len());
     let n = sys.f.len();
@@ -314,8 +352,9 @@ fn row_space(
             py.push(vec![RatFun::zero(); p]);
             continue;
         }
-        let sol = solve(&a, row).map_err(|e| match e {
+        let sol = solve_within(&a, row, meter).map_err(|e| match e {
             SolveError::Inconsistent => CorrectionError::NotInRowSpace { row: i + 1 },
+            SolveError::Budget(b) => CorrectionError::Budget(b),
             other => CorrectionError::Solve(other),
         })?;
         py.push(sol.x[..p].to_vec());

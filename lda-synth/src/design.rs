@@ -14,13 +14,13 @@
 //! 1-based in the JSON, as the paper numbers them.
 
 use crate::analysis::{Analysis, DesignError, Symbolic};
-use crate::correction::{CorrectionDesign, CorrectionStatus};
+use crate::correction::{CorrectionDesign, CorrectionError, CorrectionStatus};
 use crate::expr::{linear_combination, Expr};
 use crate::feedback::{open_loop_rows, FeedbackDesign, FeedbackSpec};
 use crate::identify::IdentificationDesign;
-use crate::model::Model;
+use crate::model::{Model, Symbol};
 use crate::nullspace::pinv;
-use crate::symbolic::closed::{substitute_states, ClosedForm};
+use crate::symbolic::closed::{substitute_states, ClosedForm, ClosedFormError};
 use crate::symbolic::ratfun::RatFun;
 use crate::synth::{bstar, NoObserver, Observer, Tolerances};
 use crate::wire::{display, display_all, one_based};
@@ -132,7 +132,14 @@ pub struct ObserverDesign {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Flag {
     /// No closed form: the matrices are numbers at the operating point.
-    NoClosedForm,
+    NoClosedForm {
+        /// Why there is none (a [`ClosedFormError`](crate::symbolic::closed::ClosedFormError),
+        /// the budget of exact work among them).
+        reason: String,
+        /// Whether Φ depends on time-varying coefficients, so that the numbers are exact only
+        /// at the operating point (else they are exact along every trajectory).
+        frozen: bool,
+    },
     /// Φ moves along trajectories and Φ̇x cannot be computed.
     CorrectionUnavailable(String),
     /// The regressor or the excitation needs a state the observer cannot reconstruct.
@@ -153,8 +160,19 @@ pub enum Flag {
 impl fmt::Display for Flag {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Flag::NoClosedForm => f.write_str(
-                "no closed form: matrices are frozen at the operating point, no Φ̇ correction",
+            Flag::NoClosedForm {
+                reason,
+                frozen: true,
+            } => write!(
+                f,
+                "no closed form ({reason}): matrices are frozen at the operating point, no Φ̇ correction"
+            ),
+            Flag::NoClosedForm {
+                reason,
+                frozen: false,
+            } => write!(
+                f,
+                "no closed form ({reason}): matrices are numbers at the operating point, exact along trajectories since F and the fault columns are constant"
             ),
             Flag::CorrectionUnavailable(reason) => write!(
                 f,
@@ -350,26 +368,26 @@ fn observer_design(
     let model = analysis.model();
     let fault = &model.faults[i];
     let mut flags = Vec::new();
-    let symbolic = analysis.symbolic.as_ref();
-    let closed = symbolic.and_then(|s| Some((s, s.closed.forms[i].as_ref().ok()?)));
-    let (forms, correction) = match closed {
-        Some((s, cf)) => {
+    let (forms, correction, closed) = match closed_for(analysis, i, obs) {
+        Ok((s, cf)) => {
             let c = &s.corrections[i];
             if let Ok(c) = c {
                 rates.extend(c.rates.iter().cloned());
             }
-            (
-                closed_forms(s, cf, obs),
-                CorrectionDesign::new(c, &s.closed.sys),
-            )
+            let correction = CorrectionDesign::new(c, &s.closed.sys);
+            (closed_forms(s, cf, obs), correction, true)
         }
-        None => {
-            flags.push(Flag::NoClosedForm);
-            let none = crate::correction::CorrectionError::NoClosedForm;
-            (
-                numeric_forms(model, obs),
-                CorrectionDesign::unavailable(Some(none)),
-            )
+        Err(reason) => {
+            let frozen = phi_varies(model);
+            let correction = if frozen {
+                let none = CorrectionError::Closed(reason.clone());
+                CorrectionDesign::unavailable(Some(none))
+            } else {
+                CorrectionDesign::none_needed()
+            };
+            let reason = reason.to_string();
+            flags.push(Flag::NoClosedForm { reason, frozen });
+            (numeric_forms(model, obs), correction, false)
         }
     };
     if correction.status == CorrectionStatus::Unavailable {
@@ -407,7 +425,7 @@ fn observer_design(
         fault: fault.name.clone(),
         order: obs.order,
         entry_row: obs.entry_row,
-        closed_form: closed.is_some(),
+        closed_form: closed,
         reconstruction: forms
             .reconstruction
             .iter()
@@ -425,6 +443,44 @@ fn observer_design(
         open_loop,
         flags,
     })
+}
+
+/// The closed form of observer `i` where it is the observer at the point, else why not.
+fn closed_for<'s>(
+    analysis: &'s Analysis,
+    i: usize,
+    obs: &Observer,
+) -> Result<(&'s Symbolic, &'s ClosedForm), ClosedFormError> {
+    let s = analysis.symbolic().ok_or(ClosedFormError::DivisionByZero)?;
+    let cf = s.closed.forms[i].as_ref().map_err(Clone::clone)?;
+    if cf.order != obs.order {
+        return Err(ClosedFormError::OtherOrder {
+            generic: cf.order,
+            here: obs.order,
+        });
+    }
+    Ok((s, cf))
+}
+
+/// Whether Φ may move along trajectories: F or a fault or unknown-input column depends on a
+/// signal (directly or through named expressions).
+fn phi_varies(model: &Model) -> bool {
+    let columns = model.faults.iter().map(|f| &f.column);
+    let columns = columns.chain(model.unknown_inputs.iter().map(|d| &d.column));
+    model
+        .f
+        .iter()
+        .chain(columns)
+        .flatten()
+        .any(|e| time_varying(model, &e.expr))
+}
+
+/// Whether `e` depends on a signal.
+fn time_varying(model: &Model, e: &Expr) -> bool {
+    model
+        .dependencies(e)
+        .iter()
+        .any(|n| matches!(model.symbol(n), Some(Symbol::Signal(_))))
 }
 
 fn closed_forms(s: &Symbolic, cf: &ClosedForm, obs: &Observer) -> Forms {
@@ -465,11 +521,30 @@ fn numeric_forms(model: &Model, obs: &Observer) -> Forms {
         n: obs.n.iter().map(|x| Expr::Num(*x)).collect(),
         phi: numbers(&obs.phi),
         mstar: numbers(&obs.mstar),
-        gstar: numbers(&obs.gstar),
+        gstar: numeric_gstar(model, obs),
         bstar,
         fv: Expr::Num(obs.fv),
         reconstruction,
     }
+}
+
+/// G* = ΦG with Φ's numbers: a number where the entries of G it combines are constant, else
+/// the combination of G's expressions, which moves with the signals as G does.
+fn numeric_gstar(model: &Model, obs: &Observer) -> Vec<Vec<Expr>> {
+    let (k, m) = (obs.gstar.nrows(), obs.gstar.ncols());
+    let entry = |i: usize, j: usize| {
+        let used = (0..model.n()).filter(|&l| obs.phi[(i, l)] != 0.0);
+        if !used
+            .clone()
+            .any(|l| time_varying(model, &model.g[l][j].expr))
+        {
+            return Expr::Num(obs.gstar[(i, j)]);
+        }
+        linear_combination(used.map(|l| (obs.phi[(i, l)], model.g[l][j].expr.clone())))
+    };
+    (0..k)
+        .map(|i| (0..m).map(|j| entry(i, j)).collect())
+        .collect()
 }
 
 /// The feedback of observer `i` from the analysis options or the model file.

@@ -90,13 +90,6 @@ pub fn rank(a: &Mat<f64>, rtol: f64) -> usize {
     null_space(a, rtol).rank
 }
 
-fn row_norm(a: &Mat<f64>, i: usize) -> f64 {
-    (0..a.ncols())
-        .map(|j| a[(i, j)].powi(2))
-        .sum::<f64>()
-        .sqrt()
-}
-
 /// Number of Ruiz sweeps in [`equilibrate`].
 const RUIZ_SWEEPS: usize = 40;
 
@@ -105,37 +98,72 @@ const RUIZ_SWEEPS: usize = 40;
 /// until all are near 1); zero columns keep scale 1. Any prior scaling of the rows of `a` is
 /// undone exactly by the first step, so the result does not depend on it.
 ///
+/// The sweeps run over the columns, which faer stores contiguously.
+///
 /// References: D. Ruiz, "A scaling algorithm to equilibrate both rows and columns norms in
 /// matrices", RAL-TR-2001-034 (2001).
 pub fn equilibrate(a: &Mat<f64>) -> Equilibrated {
-    let rows: Vec<(usize, f64)> = (0..a.nrows())
-        .map(|i| (i, row_norm(a, i)))
-        .filter(|&(_, r)| r > 0.0)
+    let (m, n) = (a.nrows(), a.ncols());
+    let mut norm2 = vec![0.0f64; m];
+    for j in 0..n {
+        for (s, x) in norm2.iter_mut().zip(a.col_as_slice(j)) {
+            *s += x * x;
+        }
+    }
+    let rows: Vec<(usize, f64)> = norm2
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| **s > 0.0)
+        .map(|(i, s)| (i, s.sqrt()))
         .collect();
-    let mut scaled = Mat::from_fn(rows.len(), a.ncols(), |i, j| a[(rows[i].0, j)] / rows[i].1);
-    let mut col = vec![1.0; a.ncols()];
+    let mut scaled = Mat::from_fn(rows.len(), n, |i, j| a[(rows[i].0, j)] / rows[i].1);
+    let mut col = vec![1.0; n];
+    let mut row_max = vec![0.0f64; rows.len()];
     for _ in 0..RUIZ_SWEEPS {
-        for i in 0..scaled.nrows() {
-            let m = (0..scaled.ncols())
-                .map(|j| scaled[(i, j)].abs())
-                .fold(0.0, f64::max);
-            if m > 0.0 {
-                let s = 1.0 / m.sqrt();
-                (0..scaled.ncols()).for_each(|j| scaled[(i, j)] *= s);
+        row_max.iter_mut().for_each(|x| *x = 0.0);
+        for j in 0..n {
+            for (r, x) in row_max.iter_mut().zip(scaled.col_as_slice(j)) {
+                *r = r.max(x.abs());
             }
         }
+        let row_scale: Vec<f64> = row_max
+            .iter()
+            .map(|&r| if r > 0.0 { 1.0 / r.sqrt() } else { 1.0 })
+            .collect();
         for (j, cj) in col.iter_mut().enumerate() {
-            let m = (0..scaled.nrows())
-                .map(|i| scaled[(i, j)].abs())
-                .fold(0.0, f64::max);
+            let c = scaled.col_as_slice_mut(j);
+            c.iter_mut().zip(&row_scale).for_each(|(x, s)| *x *= s);
+            let m = c.iter().fold(0.0f64, |acc, x| acc.max(x.abs()));
             if m > 0.0 {
                 let s = 1.0 / m.sqrt();
-                (0..scaled.nrows()).for_each(|i| scaled[(i, j)] *= s);
+                c.iter_mut().for_each(|x| *x *= s);
                 *cj *= s;
             }
         }
     }
     Equilibrated { scaled, col }
+}
+
+/// Numerical rank of `a` decided on its equilibrated form, from its singular values only
+/// (cheaper than [`null_space_equilibrated`], whose rank it equals).
+pub fn rank_equilibrated(a: &Mat<f64>, rtol: f64) -> usize {
+    let eq = equilibrate(a);
+    let (m, n) = (eq.scaled.nrows(), eq.scaled.ncols());
+    if m == 0 || n == 0 {
+        return 0;
+    }
+    match eq.scaled.singular_values() {
+        Ok(s) => {
+            let s_max = s.first().copied().unwrap_or(0.0);
+            if s_max > 0.0 {
+                s.iter().filter(|&&x| x > rtol * s_max).count()
+            } else {
+                0
+            }
+        }
+        // As in `null_space`: non-finite input claims nothing exists.
+        Err(_) => n.min(m),
+    }
 }
 
 /// Null space of `a` decided on its equilibrated form, mapped back to the unknowns of `a`

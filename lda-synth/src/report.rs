@@ -246,10 +246,12 @@ impl DeriveReport {
         let model = analysis.model();
         let ev = &analysis.evaluated;
         let names = |v: &[crate::model::Variable]| v.iter().map(|s| s.name.clone()).collect();
-        let closed = |i: usize| match &analysis.symbolic {
-            _ if !symbolic => None,
-            None => Some(SymbolicJson::error("an entry divides by zero".into())),
-            Some(s) => Some(SymbolicJson::new(
+        // Only with `symbolic` are the closed forms asked for (and derived, if the design
+        // has not needed them).
+        let closed = |i: usize| match symbolic.then(|| analysis.symbolic()) {
+            None => None,
+            Some(None) => Some(SymbolicJson::error("an entry divides by zero".into())),
+            Some(Some(s)) => Some(SymbolicJson::new(
                 model,
                 &s.closed.sys.atoms,
                 &s.closed.forms[i],

@@ -17,16 +17,23 @@
 //! vector of $v \mapsto \Phi E_i$ on the null space. N is scaled so that its first nonzero
 //! entry is 1.
 
-use crate::chain::{shift_matrix, Chain};
+use crate::chain::{shift_matrix, Chain, Krylov};
 use crate::expr::{linear_combination, Expr};
 use crate::model::{Evaluated, Model};
-use crate::nullspace::{null_space_equilibrated, pinv, NullSpace, RANK_RTOL};
+use crate::nullspace::{
+    equilibrate, null_space, null_space_equilibrated, pinv, rank_equilibrated, NullSpace, RANK_RTOL,
+};
 use faer::Mat;
 use std::fmt;
 
 /// Relative tolerance below which a computed quantity (a column of Φ, the fault's image
 /// ΦE, a reconstruction residual) counts as zero.
 pub const ZERO_RTOL: f64 = 1e-9;
+
+/// Largest relative eq. 8 residual ([`Eq8Residual::max`]) of an accepted observer. A correct
+/// observer's residual is rounding (1e-16 … 1e-13 on the servo); a residual of 1e-9 and
+/// more means that the rank or zero decisions were wrong for the scales of the problem.
+pub const EQ8_RTOL: f64 = 1e-9;
 
 /// The tolerances of the synthesis, relative and so independent of the units of the states.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,6 +43,8 @@ pub struct Tolerances {
     /// A computed entry (of Φ, ΦE, a reconstruction residual) below `zero` times the size of
     /// its terms is zero.
     pub zero: f64,
+    /// An observer whose relative eq. 8 residual exceeds `eq8` is not accepted.
+    pub eq8: f64,
 }
 
 impl Default for Tolerances {
@@ -43,6 +52,7 @@ impl Default for Tolerances {
         Tolerances {
             rank: RANK_RTOL,
             zero: ZERO_RTOL,
+            eq8: EQ8_RTOL,
         }
     }
 }
@@ -179,7 +189,41 @@ pub enum Why {
         /// The states it needs that are not computable from (x*, y).
         states: Vec<String>,
     },
+    /// The observer found does not satisfy eq. 8 to the tolerance: the numbers of the
+    /// problem are too badly conditioned for the rank and zero decisions at this order.
+    Residual(Conditioning),
+    /// Every solution is a polynomial multiple of the single one of this lower order, which
+    /// failed for a structural reason: the same reason holds here.
+    MultipleOf(usize),
 }
+
+impl Why {
+    /// Whether the reason is structural (it holds for every multiple of the solution), not
+    /// numerical ([`Why::Residual`]) or a matter of the direction chosen ([`Why::OnlyShifted`]).
+    pub fn is_structural(&self) -> bool {
+        !matches!(
+            self,
+            Why::Residual(_) | Why::OnlyShifted | Why::ZeroSolution
+        )
+    }
+}
+
+/// The numbers behind a rejected observer: its eq. 8 residual and why it may be large.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Conditioning {
+    /// The relative eq. 8 residual ([`Eq8Residual::max`]).
+    pub residual: f64,
+    /// The tolerance it exceeds ([`Tolerances::eq8`]).
+    pub tolerance: f64,
+    /// Condition number of the equilibrated chain and decoupling equations on the rows kept
+    /// (the inverse of the smallest singular value kept, relative to the largest).
+    pub condition: f64,
+    /// Largest over smallest magnitude of the nonzero entries of F at the point.
+    pub spread: f64,
+}
+
+// `Why` is compared for merging repeated reasons; the numbers of a `Residual` are finite.
+impl Eq for Conditioning {}
 
 impl fmt::Display for Why {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -207,7 +251,24 @@ impl fmt::Display for Why {
                 row + 1,
                 states.join(", ")
             ),
+            Why::Residual(c) => write!(f, "{c}"),
+            Why::MultipleOf(k) => write!(
+                f,
+                "every solution is a multiple of the single one of order {k}, so the reasons there hold"
+            ),
         }
+    }
+}
+
+impl fmt::Display for Conditioning {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "the observer found violates eq. 8 (relative residual {:.1e} > tolerance {:.0e}; \
+             condition number {:.1e} of the equilibrated equations, entries of F spanning \
+             {:.1e}): the scales of the model defeat the rank decisions at this order",
+            self.residual, self.tolerance, self.condition, self.spread
+        )
     }
 }
 
@@ -269,6 +330,11 @@ pub fn synthesize_all(
 }
 
 /// The least-order observer of fault `fault`, or the reasons why there is none up to order n.
+///
+/// Every solution of order k is one of order k + 1 (shifted down the chain with N = 0), so
+/// the orders with only the zero solution come first: the least order with a solution is
+/// found by a doubling and bisection search on the rank alone, and only from there on is
+/// every order examined in full.
 pub fn synthesize(
     model: &Model,
     ev: &Evaluated,
@@ -276,11 +342,32 @@ pub fn synthesize(
     tol: &Tolerances,
 ) -> Result<Observer, NoObserver> {
     let problem = Problem::new(model, ev, fault, *tol);
-    let mut attempts = Vec::new();
-    for k in 1..=model.n() {
-        match problem.at_order(k) {
+    let n = model.n();
+    let first = problem.least_solvable_order().unwrap_or(n + 1);
+    let mut attempts: Vec<Attempt> = (1..first.min(n + 1))
+        .map(|order| Attempt {
+            order,
+            reasons: vec![Why::ZeroSolution],
+        })
+        .collect();
+    let single = problem.single_generator();
+    for k in first..=n {
+        let (reasons, dim) = match problem.at_order(k) {
             Ok(obs) => return Ok(obs),
-            Err(reasons) => attempts.push(Attempt { order: k, reasons }),
+            Err(failure) => failure,
+        };
+        // With a single generator b of least order, every solution c(s)·b of a higher order
+        // has the rows of Φ(b) combined (a Toeplitz matrix of c of full column rank): the same
+        // row space, annihilated columns and image of the fault, so the same structural
+        // verdict. Numerical failures (a residual) may still go at a higher order.
+        let settled = single && dim == 1 && reasons.iter().all(Why::is_structural);
+        attempts.push(Attempt { order: k, reasons });
+        if settled {
+            attempts.extend((k + 1..=n).map(|order| Attempt {
+                order,
+                reasons: vec![Why::MultipleOf(k)],
+            }));
+            break;
         }
     }
     Err(NoObserver { fault, attempts })
@@ -367,6 +454,10 @@ struct Problem<'a> {
     law_states: Vec<usize>,
     state_names: Vec<String>,
     tol: Tolerances,
+    /// $K_0 \dots K_n$ of (F, C), shared by every order.
+    krylov: Krylov,
+    /// Largest over smallest nonzero magnitude in F, for the report of a rejected observer.
+    spread: f64,
 }
 
 fn column(m: &Mat<f64>, j: usize) -> Vec<f64> {
@@ -390,6 +481,27 @@ fn stack(blocks: &[&Mat<f64>], ncols: usize) -> Mat<f64> {
         at += b.nrows();
     }
     out
+}
+
+/// Largest over smallest magnitude of the nonzero entries of `m` (1 without any).
+fn spread(m: &Mat<f64>) -> f64 {
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    for j in 0..m.ncols() {
+        for x in m
+            .col_as_slice(j)
+            .iter()
+            .map(|x| x.abs())
+            .filter(|x| *x > 0.0)
+        {
+            lo = lo.min(x);
+            hi = hi.max(x);
+        }
+    }
+    if hi > 0.0 {
+        hi / lo
+    } else {
+        1.0
+    }
 }
 
 /// Frobenius norm.
@@ -437,6 +549,8 @@ impl<'a> Problem<'a> {
             terms,
             state_names: model.states.iter().map(|s| s.name.clone()).collect(),
             tol,
+            krylov: Krylov::new(&ev.f, &ev.c, ev.f.nrows()),
+            spread: spread(&ev.f),
         }
     }
 
@@ -460,50 +574,113 @@ impl<'a> Problem<'a> {
             .collect()
     }
 
-    fn at_order(&self, k: usize) -> Result<Observer, Vec<Why>> {
-        let chain = Chain::new(&self.ev.f, &self.ev.c, k);
-        let nv = chain.unknowns();
+    /// The chain of order k with the chain-end and decoupling rows stacked.
+    fn base(&self, k: usize) -> (Chain, Mat<f64>) {
+        let chain = Chain::from_krylov(&self.krylov, k);
         let decoupling: Vec<Mat<f64>> = self.others.iter().map(|w| chain.column_rows(w)).collect();
         let mut blocks: Vec<&Mat<f64>> = vec![chain.end_rows()];
         blocks.extend(decoupling.iter());
-        let base = stack(&blocks, nv);
+        let base = stack(&blocks, chain.unknowns());
+        (chain, base)
+    }
+
+    /// Whether the chain and decoupling equations of order k have a nonzero solution.
+    fn solvable(&self, k: usize) -> bool {
+        let (_, base) = self.base(k);
+        rank_equilibrated(&base, self.tol.rank) < base.ncols()
+    }
+
+    /// The least order in 1…n with a nonzero solution; solutions at order k are solutions at
+    /// k + 1, so doubling finds an order with one and bisection the least.
+    fn least_solvable_order(&self) -> Option<usize> {
+        let n = self.n();
+        let (mut lo, mut hi) = (0, 1);
+        while !self.solvable(hi) {
+            if hi >= n {
+                return None;
+            }
+            lo = hi;
+            hi = (2 * hi).min(n);
+        }
+        while hi - lo > 1 {
+            let mid = lo + (hi - lo) / 2;
+            if self.solvable(mid) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        Some(hi)
+    }
+
+    /// The observer of order k, or why there is none with the dimension of the solutions of
+    /// the chain and decoupling equations.
+    fn at_order(&self, k: usize) -> Result<Observer, (Vec<Why>, usize)> {
+        let (chain, base) = self.base(k);
+        let nv = chain.unknowns();
         let base_ns = null_space_equilibrated(&base, self.tol.rank);
         if base_ns.basis.ncols() == 0 {
-            return Err(vec![Why::ZeroSolution]);
+            return Err((vec![Why::ZeroSolution], 0));
         }
         let sens = chain.column_rows(&self.own);
         let mut reasons = Vec::new();
         for subset in subsets_largest_first(&self.candidates()) {
-            let ann: Vec<Mat<f64>> = subset
-                .iter()
-                .map(|&r| chain.column_rows(&unit(self.n(), r)))
-                .collect();
             // The empty subset adds no rows: its null space is the base one.
-            let ns = if ann.is_empty() {
-                base_ns.clone()
+            let (ns, system) = if subset.is_empty() {
+                (base_ns.clone(), base.clone())
             } else {
-                let mut all = blocks.clone();
+                let ann: Vec<Mat<f64>> = subset
+                    .iter()
+                    .map(|&r| chain.column_rows(&unit(self.n(), r)))
+                    .collect();
+                let mut all: Vec<&Mat<f64>> = vec![&base];
                 all.extend(ann.iter());
-                null_space_equilibrated(&stack(&all, nv), self.tol.rank)
+                let system = stack(&all, nv);
+                (null_space_equilibrated(&system, self.tol.rank), system)
             };
-            match self.candidate(&chain, &ns, &sens, base_ns.basis.ncols(), &subset) {
+            let space = Space {
+                ns: &ns,
+                system: &system,
+            };
+            match self.candidate(&chain, space, &sens, base_ns.basis.ncols(), &subset) {
                 Ok(obs) => return Ok(obs),
                 Err(why) => reasons.push(why),
             }
         }
         reasons.dedup();
-        Err(reasons)
+        Err((reasons, base_ns.basis.ncols()))
     }
 
-    /// Pick the observer in the null space `ns` and check it.
+    /// Whether the solutions of every order are provably the polynomial multiples
+    /// $c(s)\,b(s)$ of a single one: their module over $\mathbb{R}[s]$ has rank
+    /// p − (normal rank of the transfer from the decoupled columns to y), at most p − 1 when
+    /// one of those columns reaches an output (a Markov parameter $C F^t w \ne 0$), so at
+    /// most 1 for one output, or two outputs and a visible decoupled column.
+    fn single_generator(&self) -> bool {
+        let p = self.ev.c.nrows();
+        let visible = self.others.iter().any(|w| {
+            (0..self.n()).any(|t| {
+                let kt = self.krylov.block(t);
+                (0..p).any(|j| {
+                    let terms = w.iter().enumerate().map(|(r, wr)| wr * kt[(r, j)]);
+                    let (h, size) = terms.fold((0.0, 0.0), |(h, s), x| (h + x, s + x.abs()));
+                    h.abs() > self.tol.zero * size
+                })
+            })
+        });
+        p <= 1 || (p == 2 && visible)
+    }
+
+    /// Pick the observer in the null space of `space` and check it.
     fn candidate(
         &self,
         chain: &Chain,
-        ns: &NullSpace,
+        space: Space,
         sens: &Mat<f64>,
         null_dim: usize,
         forced: &[usize],
     ) -> Result<Observer, Why> {
+        let ns = space.ns;
         if ns.basis.ncols() == 0 {
             return Err(Why::NothingLeft(forced.to_vec()));
         }
@@ -512,18 +689,17 @@ impl<'a> Problem<'a> {
             sens[(i, j)] * ns.col_scale[j]
         });
         let dir = leading_right_vector(&(&sens_z * &ns.z_basis));
-        let z = snap_relative(
-            &(0..ns.z_basis.nrows())
-                .map(|i| (0..dir.len()).map(|j| ns.z_basis[(i, j)] * dir[j]).sum())
-                .collect::<Vec<f64>>(),
-            self.tol.zero,
-        );
-        let mut v: Vec<f64> = z.iter().zip(&ns.col_scale).map(|(z, c)| z * c).collect();
+        let z: Vec<f64> = (0..ns.z_basis.nrows())
+            .map(|i| (0..dir.len()).map(|j| ns.z_basis[(i, j)] * dir[j]).sum())
+            .collect();
+        let v: Vec<f64> = z.iter().zip(&ns.col_scale).map(|(z, c)| z * c).collect();
+        let mut v = snap_null_vector(space.system, &z, &v, self.tol.zero);
         let Some(first) = v[..chain.p].iter().position(|x| *x != 0.0) else {
             return Err(Why::OnlyShifted);
         };
         let s = v[first];
         v.iter_mut().for_each(|x| *x /= s);
+        let v = polish(space.system, &v, first, &self.tol).unwrap_or(v);
         self.observer(chain, &v, ns, null_dim, forced)
     }
 
@@ -539,6 +715,19 @@ impl<'a> Problem<'a> {
         let phi = snap(&chain.phi(v), &chain.phi_magnitude(v), zero);
         let mstar = mstar_from_phi(&phi, &self.ev.f, &self.ev.c, &self.tol);
         let n_vec = chain.n_vec(v);
+        let fstar = shift_matrix(chain.k);
+        let gstar = snap(&(&phi * &self.ev.g), &abs_product(&phi, &self.ev.g), zero);
+        let eq8 = eq8_residuals(&phi, &n_vec, &fstar, &mstar, &gstar, self.ev);
+        // First whether it is an observer at all, so that every later verdict is about one.
+        let residual = eq8.max();
+        if !(residual <= self.tol.eq8) {
+            return Err(Why::Residual(Conditioning {
+                residual,
+                tolerance: self.tol.eq8,
+                condition: 1.0 / ns.smallest_kept,
+                spread: self.spread,
+            }));
+        }
         let fault_image = image(&phi, &self.own, zero);
         let Some(entry_row) = fault_image.iter().position(|x| *x != 0.0) else {
             return Err(if forced.is_empty() {
@@ -559,9 +748,6 @@ impl<'a> Problem<'a> {
             });
         }
         let reconstruction = self.reconstructions(&phi, &nonlinear);
-        let fstar = shift_matrix(chain.k);
-        let gstar = snap(&(&phi * &self.ev.g), &abs_product(&phi, &self.ev.g), zero);
-        let eq8 = eq8_residuals(&phi, &n_vec, &fstar, &mstar, &gstar, self.ev);
         Ok(Observer {
             fault: self.fault,
             order: chain.k,
@@ -668,12 +854,113 @@ fn snap(m: &Mat<f64>, size: &Mat<f64>, zero: f64) -> Mat<f64> {
     })
 }
 
-/// Set to zero the entries of x below `zero` times its largest entry.
-fn snap_relative(x: &[f64], zero: f64) -> Vec<f64> {
-    let max = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-    x.iter()
-        .map(|v| if v.abs() <= zero * max { 0.0 } else { *v })
-        .collect()
+/// A null space with the equations it solves.
+#[derive(Clone, Copy)]
+struct Space<'s> {
+    ns: &'s NullSpace,
+    system: &'s Mat<f64>,
+}
+
+/// The null vector `v` of `a` (`z` in equilibrated coordinates) with its rounding dust set
+/// to zero: the entries small against the whole vector (|z_j| ≤ `zero`·max|z|), except those
+/// an equation needs: where zeroing them would leave an equation of the equilibrated system
+/// unsatisfied (a residual above `zero` times the size of its terms and above rounding), the
+/// entries that carry a share of it above `zero` are kept.
+///
+/// Smallness alone is not enough: where the scales of a model spread widely (R/L = 5·10¹¹
+/// beside 1), the equilibrated system keeps entries of 10⁻¹⁰ that carry an equation, and a
+/// coefficient of M* that balances them is small in those coordinates yet not dust. A change
+/// of rounding size (a model built in floating point has such entries where it means zeros)
+/// violates nothing.
+fn snap_null_vector(a: &Mat<f64>, z: &[f64], v: &[f64], zero: f64) -> Vec<f64> {
+    let s = equilibrate(a).scaled;
+    let zmax = z.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let n = s.ncols();
+    let rounding = ROUNDING_ROWS * zmax;
+    let mut keep: Vec<bool> = z.iter().map(|x| x.abs() > zero * zmax).collect();
+    let (resid0, size0) = residuals(&s, z, &vec![true; n]);
+    // Each pass keeps more entries, so at most n passes; one or two in practice.
+    for _ in 0..n {
+        let (resid, _) = residuals(&s, z, &keep);
+        let violated: Vec<usize> = (0..s.nrows())
+            .filter(|&i| resid[i].abs() > zero * size0[i] + resid0[i].abs() + rounding)
+            .collect();
+        let mut changed = false;
+        for j in 0..n {
+            let carries = |i: &usize| (s[(*i, j)] * z[j]).abs() > zero * size0[*i];
+            if !keep[j] && violated.iter().any(carries) {
+                keep[j] = true;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    (0..n).map(|j| if keep[j] { v[j] } else { 0.0 }).collect()
+}
+
+/// Residuals of the equilibrated system (entries ≤ 1) below this, relative to the largest
+/// entry of the null vector, are rounding.
+const ROUNDING_ROWS: f64 = 1e-13;
+
+/// The null vector with the support and normalisation of `v` (`v[pivot]` = 1) solved again
+/// from the equations on that support alone, where they determine it: the SVD of the whole
+/// system carries the small entries of a badly scaled problem with an error relative to the
+/// largest, which the smaller, re-equilibrated least-squares problem does not. `None` where
+/// the support leaves a free direction or the result fits the equations no better.
+fn polish(a: &Mat<f64>, v: &[f64], pivot: usize, tol: &Tolerances) -> Option<Vec<f64>> {
+    let free: Vec<usize> = (0..v.len())
+        .filter(|&j| j != pivot && v[j] != 0.0)
+        .collect();
+    if free.is_empty() {
+        return None;
+    }
+    let sub = Mat::from_fn(a.nrows(), free.len() + 1, |i, c| {
+        if c < free.len() {
+            a[(i, free[c])]
+        } else {
+            a[(i, pivot)]
+        }
+    });
+    // Rows of unit norm, columns scaled by Ruiz; the rank decided there.
+    let eq = equilibrate(&sub);
+    let ns = null_space(&eq.scaled, tol.rank);
+    if ns.basis.ncols() != 1 {
+        return None;
+    }
+    let z: Vec<f64> = (0..=free.len())
+        .map(|c| ns.basis[(c, 0)] * eq.col[c])
+        .collect();
+    if z[free.len()] == 0.0 {
+        return None;
+    }
+    let mut out = vec![0.0; v.len()];
+    out[pivot] = 1.0;
+    for (c, &j) in free.iter().enumerate() {
+        out[j] = z[c] / z[free.len()];
+    }
+    let fit = |x: &[f64]| {
+        let (r, s) = residuals(a, x, &vec![true; x.len()]);
+        r.iter()
+            .zip(&s)
+            .map(|(r, s)| if *s > 0.0 { r.abs() / s } else { 0.0 })
+            .fold(0.0, f64::max)
+    };
+    (fit(&out) < fit(v)).then_some(out)
+}
+
+/// A·v over the kept entries of v, and the sizes Σ|a_ij v_j| of the terms, row by row.
+fn residuals(a: &Mat<f64>, v: &[f64], keep: &[bool]) -> (Vec<f64>, Vec<f64>) {
+    let mut resid = vec![0.0f64; a.nrows()];
+    let mut size = vec![0.0f64; a.nrows()];
+    for (j, vj) in v.iter().enumerate().filter(|(j, _)| keep[*j]) {
+        for (i, aij) in a.col_as_slice(j).iter().enumerate() {
+            resid[i] += aij * vj;
+            size[i] += (aij * vj).abs();
+        }
+    }
+    (resid, size)
 }
 
 /// Φw with dust removed.
@@ -906,7 +1193,11 @@ mod tests {
     #[test]
     fn an_unobservable_state_in_an_unremovable_term_blocks_at_every_order() {
         // As above but x3' = −x3 + x1 and x3 absent from x2': x3 never enters Φ, and sign(x3)
-        // in row 2 cannot be annihilated (φ1 = e1 forces e2 into φ2): no observer.
+        // in row 2 cannot be annihilated (φ1 = e1 forces e2 into φ2): no observer. By hand:
+        // order 1 has no solution (e1F = e2 is not a multiple of C = e1); order 2 has the one
+        // Φ = [e1; e2], M* = [0; −1], blocking. With one output every solution of order 3 is
+        // a multiple c(s)·b of that one (Φ's rows recombined, e2 still among them), so the
+        // search stops there and says so.
         let json = r#"{
             "name": "blocking", "states": [{"name": "x1"}, {"name": "x2"}, {"name": "x3"}],
             "outputs": ["x1"], "F": [[0, 1, 0], [-1, 0, 0], [1, 0, -1]],
@@ -918,12 +1209,14 @@ mod tests {
             .err()
             .unwrap_or_else(|| panic!("an observer was found"));
         assert_eq!(err.attempts.len(), 3);
+        assert_eq!(err.attempts[0].reasons, vec![Why::ZeroSolution]);
         assert!(
-            err.attempts[2]
+            err.attempts[1]
                 .reasons
                 .iter()
                 .any(|w| w.to_string().contains("row 2 of B is blocking (x3")),
             "{err}"
         );
+        assert_eq!(err.attempts[2].reasons, vec![Why::MultipleOf(2)], "{err}");
     }
 }

@@ -8,7 +8,7 @@
 //! [`render`] of the same tokens.
 
 use crate::analysis::{Analysis, DesignError, Options as AnalysisOptions};
-use crate::design::Design;
+use crate::design::{Design, Flag};
 use crate::feedback::FeedbackSpec;
 use crate::synth::NoObserver;
 use crate::{InputError, Model};
@@ -78,8 +78,9 @@ pub enum CodegenError {
         /// Why (from the synthesis).
         reason: NoObserver,
     },
-    /// An observer has no closed form, so no straight-line code.
-    #[error("{file}: the observer of fault `{fault}` has no closed form, so it cannot be emitted as code: {reason}")]
+    /// An observer has no closed form and its Φ moves with the signals, so its frozen numbers
+    /// are not the observer along trajectories.
+    #[error("{file}: the observer of fault `{fault}` has no closed form ({reason}), and its Φ moves with the signals, so it cannot be emitted as code")]
     NoClosedForm {
         /// Model file.
         file: String,
@@ -153,11 +154,19 @@ fn checked_design(model: &Model, options: &Options) -> Result<Design, CodegenErr
         }
     }
     for o in &d.observers {
-        if !o.closed_form {
+        // A numeric design is exact where Φ cannot move; frozen numbers are not the observer.
+        let frozen = o.flags.iter().find_map(|f| match f {
+            Flag::NoClosedForm {
+                reason,
+                frozen: true,
+            } => Some(reason.clone()),
+            _ => None,
+        });
+        if let Some(reason) = frozen {
             return Err(CodegenError::NoClosedForm {
                 file,
                 fault: o.fault.clone(),
-                reason: "the synthesis chose a direction that is not rational in the model's symbols (see `lda derive --symbolic`)".into(),
+                reason,
             });
         }
         if o.feedback.is_none() {

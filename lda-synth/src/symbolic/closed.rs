@@ -9,8 +9,9 @@
 //! verified to vanish identically. B* = ΦB is formed with B's expressions, and the states it
 //! needs that are not measured are replaced by their reconstruction from $(x^{\ast}, y)$.
 
+use super::budget::{Budget, Exceeded, Meter, Stage};
 use super::ratfun::RatFun;
-use super::solve::{solve, SolveError};
+use super::solve::{solve_within, SolveError};
 use super::SymSystem;
 use crate::expr::{signed_sum, Expr};
 use crate::model::{Model, Point, Symbol};
@@ -34,13 +35,34 @@ pub enum ClosedFormError {
     NotUnique(usize),
     /// The exact equations could not be solved with the numeric structure.
     #[error("the exact equations could not be solved: {0}")]
-    Solve(#[from] SolveError),
+    Solve(SolveError),
+    /// The exact work passed its budget ([`Budget`]).
+    #[error("{0}")]
+    Budget(#[from] Exceeded),
     /// The exact solution does not close the chain (the generic point was not generic).
     #[error("the exact solution does not satisfy eq. 8 identically")]
     NotIdentical,
     /// An entry of the model divides by zero symbolically.
     #[error("an entry of F, G or a fault column divides by zero")]
     DivisionByZero,
+    /// The closed form has another order than the observer at the operating point, which is
+    /// then a special point of the model (or too badly scaled for the numeric synthesis).
+    #[error("the closed form, derived at a generic point, has order {generic}; the observer at the operating point has order {here}")]
+    OtherOrder {
+        /// The order at the generic point.
+        generic: usize,
+        /// The order at the operating point.
+        here: usize,
+    },
+}
+
+impl From<SolveError> for ClosedFormError {
+    fn from(e: SolveError) -> Self {
+        match e {
+            SolveError::Budget(b) => ClosedFormError::Budget(b),
+            other => ClosedFormError::Solve(other),
+        }
+    }
 }
 
 /// One observer with every matrix in closed form.
@@ -66,6 +88,8 @@ pub struct ClosedForm {
     pub bstar: Vec<Expr>,
     /// Each state B* needs that is not an output, as an expression of (x*, y).
     pub reconstruction: Vec<(usize, Expr)>,
+    /// The exact work it took, in the units of [`Budget`].
+    pub work: u64,
 }
 
 /// A point of `model` moved off special values: every parameter, signal and state value
@@ -101,20 +125,36 @@ pub struct ClosedForms {
 }
 
 impl ClosedForms {
-    /// The closed form of every fault's observer; `None` if an entry of the model divides
-    /// by zero.
+    /// The closed form of every fault's observer within the default [`Budget`] each; `None`
+    /// if an entry of the model divides by zero.
     pub fn of(model: &Model, tol: &Tolerances) -> Option<ClosedForms> {
+        ClosedForms::within(model, tol, &Budget::default())
+    }
+
+    /// As [`ClosedForms::of`], each fault's exact work within `budget`.
+    pub fn within(model: &Model, tol: &Tolerances, budget: &Budget) -> Option<ClosedForms> {
         let mut sys = SymSystem::of(model)?;
-        let forms = closed_forms(model, &mut sys, tol);
+        let forms = closed_forms_within(model, &mut sys, tol, budget);
         Some(ClosedForms { sys, forms })
     }
 }
 
-/// The closed form of every fault's observer; `sys` gains the opaque atoms of B.
+/// The closed form of every fault's observer, each within the default [`Budget`]; `sys` gains
+/// the opaque atoms of B.
 pub fn closed_forms(
     model: &Model,
     sys: &mut SymSystem,
     tol: &Tolerances,
+) -> Vec<Result<ClosedForm, ClosedFormError>> {
+    closed_forms_within(model, sys, tol, &Budget::default())
+}
+
+/// As [`closed_forms`], each fault's exact work within `budget`.
+pub fn closed_forms_within(
+    model: &Model,
+    sys: &mut SymSystem,
+    tol: &Tolerances,
+    budget: &Budget,
 ) -> Vec<Result<ClosedForm, ClosedFormError>> {
     let point = generic_point(model);
     let ev = match model
@@ -132,24 +172,38 @@ pub fn closed_forms(
     };
     (0..model.faults.len())
         .map(|i| match synthesize(model, &ev, i, tol) {
-            Ok(obs) => closed_form(model, sys, &obs),
+            Ok(obs) => closed_form_within(model, sys, &obs, &mut budget.meter()),
             Err(e) => Err(ClosedFormError::NoObserver(e)),
         })
         .collect()
 }
 
-/// Σ_l a_l b_l, skipping zeros.
-fn dot<'a>(pairs: impl Iterator<Item = (&'a RatFun, &'a RatFun)>) -> RatFun {
-    pairs
-        .filter(|(a, b)| !a.is_zero() && !b.is_zero())
-        .fold(RatFun::zero(), |acc, (a, b)| acc.add(&a.mul(b)))
+/// Σ_l a_l b_l, skipping zeros; each product (and the sum it enters) charged to `meter`.
+fn dot<'a>(
+    pairs: impl Iterator<Item = (&'a RatFun, &'a RatFun)>,
+    meter: &mut Meter,
+    stage: Stage,
+) -> Result<RatFun, Exceeded> {
+    let mut acc = RatFun::zero();
+    for (a, b) in pairs.filter(|(a, b)| !a.is_zero() && !b.is_zero()) {
+        meter.ratfun_product(a, b, stage)?;
+        let t = a.mul(b);
+        meter.ratfun_product(&acc, &t, stage)?;
+        acc = acc.add(&t);
+    }
+    Ok(acc)
 }
 
 /// Row vector times matrix.
-fn row_times(row: &[RatFun], m: &[Vec<RatFun>]) -> Vec<RatFun> {
+fn row_times(
+    row: &[RatFun],
+    m: &[Vec<RatFun>],
+    meter: &mut Meter,
+    stage: Stage,
+) -> Result<Vec<RatFun>, Exceeded> {
     let cols = m.first().map_or(0, Vec::len);
     (0..cols)
-        .map(|j| dot(row.iter().zip(m.iter().map(|r| &r[j]))))
+        .map(|j| dot(row.iter().zip(m.iter().map(|r| &r[j])), meter, stage))
         .collect()
 }
 
@@ -162,7 +216,7 @@ struct SymChain {
 }
 
 impl SymChain {
-    fn new(sys: &SymSystem, k: usize) -> SymChain {
+    fn new(sys: &SymSystem, k: usize, meter: &mut Meter) -> Result<SymChain, Exceeded> {
         let p = sys.c.len();
         let nv = p * (k + 1);
         // Unknown col of block b contributes −C[col % p] to φ_{b+1} (b ≥ 1) and +C to φ_1 (b = 0).
@@ -190,19 +244,16 @@ impl SymChain {
                 .iter()
                 .zip(&add)
                 .map(|(row, extra)| {
-                    row_times(row, &sys.f)
-                        .iter()
-                        .zip(extra)
-                        .map(|(a, b)| a.add(b))
-                        .collect()
+                    let prod = row_times(row, &sys.f, meter, Stage::Chain)?;
+                    Ok(prod.iter().zip(extra).map(|(a, b)| a.add(b)).collect())
                 })
-                .collect();
+                .collect::<Result<_, Exceeded>>()?;
             if i == k {
-                return SymChain {
+                return Ok(SymChain {
                     p,
                     maps,
                     end: transpose(&next),
-                };
+                });
             }
             maps.push(next);
         }
@@ -210,10 +261,14 @@ impl SymChain {
     }
 
     /// The k rows $w^T P_i$: unknown col's contribution to $\varphi_i w$.
-    fn column_rows(&self, w: &[RatFun]) -> Vec<Vec<RatFun>> {
+    fn column_rows(&self, w: &[RatFun], meter: &mut Meter) -> Result<Vec<Vec<RatFun>>, Exceeded> {
         self.maps
             .iter()
-            .map(|m| m.iter().map(|row| dot(row.iter().zip(w))).collect())
+            .map(|m| {
+                m.iter()
+                    .map(|row| dot(row.iter().zip(w), meter, Stage::Chain))
+                    .collect()
+            })
             .collect()
     }
 }
@@ -237,17 +292,28 @@ fn unit(n: usize, r: usize) -> Vec<RatFun> {
         .collect()
 }
 
-/// The closed form of the observer whose numeric form (at a generic point) is `obs`.
+/// The closed form of the observer whose numeric form (at a generic point) is `obs`, within
+/// the default [`Budget`].
 pub fn closed_form(
     model: &Model,
     sys: &mut SymSystem,
     obs: &Observer,
 ) -> Result<ClosedForm, ClosedFormError> {
+    closed_form_within(model, sys, obs, &mut Budget::default().meter())
+}
+
+/// As [`closed_form`], the work counted on `meter`.
+pub fn closed_form_within(
+    model: &Model,
+    sys: &mut SymSystem,
+    obs: &Observer,
+    meter: &mut Meter,
+) -> Result<ClosedForm, ClosedFormError> {
     if obs.feasible_dim > 1 {
         return Err(ClosedFormError::NotUnique(obs.feasible_dim));
     }
     let (k, n) = (obs.order, model.n());
-    let chain = SymChain::new(sys, k);
+    let chain = SymChain::new(sys, k, meter)?;
     let p = chain.p;
     let mut rows: Vec<Vec<RatFun>> = chain.end.clone();
     let others = (0..sys.e.len())
@@ -255,10 +321,10 @@ pub fn closed_form(
         .map(|j| &sys.e[j])
         .chain(&sys.w);
     for w in others {
-        rows.extend(chain.column_rows(w));
+        rows.extend(chain.column_rows(w, meter)?);
     }
     for &r in &obs.annihilated_by_choice {
-        rows.extend(chain.column_rows(&unit(n, r)));
+        rows.extend(chain.column_rows(&unit(n, r), meter)?);
     }
     // The numeric solution's support; the normalising unknown is N's first nonzero entry.
     let numeric: Vec<f64> = obs
@@ -283,7 +349,7 @@ pub fn closed_form(
         .map(|r| unknowns.iter().map(|&c| r[c].clone()).collect())
         .collect();
     let b: Vec<RatFun> = rows.iter().map(|r| r[norm].neg()).collect();
-    let sol = solve(&a, &b)?;
+    let sol = solve_within(&a, &b, meter)?;
     let mut v = vec![RatFun::zero(); p * (k + 1)];
     v[norm] = RatFun::one();
     for (x, &c) in sol.x.into_iter().zip(&unknowns) {
@@ -293,16 +359,19 @@ pub fn closed_form(
     let mstar: Vec<Vec<RatFun>> = (0..k)
         .map(|i| v[(i + 1) * p..(i + 2) * p].to_vec())
         .collect();
-    let phi = phi_of(sys, &n_vec, &mstar);
-    let end: Vec<RatFun> = row_times(&phi[k - 1], &sys.f)
+    let phi = phi_of(sys, &n_vec, &mstar, meter)?;
+    let end: Vec<RatFun> = row_times(&phi[k - 1], &sys.f, meter, Stage::Chain)?
         .iter()
-        .zip(row_times(&mstar[k - 1], &sys.c))
+        .zip(row_times(&mstar[k - 1], &sys.c, meter, Stage::Chain)?)
         .map(|(a, b)| a.sub(&b))
         .collect();
     if end.iter().any(|x| !x.is_zero()) {
         return Err(ClosedFormError::NotIdentical);
     }
-    let gstar: Vec<Vec<RatFun>> = phi.iter().map(|row| row_times(row, &sys.g)).collect();
+    let gstar: Vec<Vec<RatFun>> = phi
+        .iter()
+        .map(|row| row_times(row, &sys.g, meter, Stage::Chain))
+        .collect::<Result<_, _>>()?;
     let fstar = (0..k)
         .map(|i| {
             (0..k)
@@ -321,7 +390,7 @@ pub fn closed_form(
         .map(|row| bstar_row(model, sys, row))
         .collect::<Option<_>>()
         .ok_or(ClosedFormError::DivisionByZero)?;
-    let reconstruction = reconstructions(model, sys, obs, &phi)?;
+    let reconstruction = reconstructions(model, sys, obs, &phi, meter)?;
     let bstar = bstar_x
         .iter()
         .map(|e| substitute_states(model, e, &reconstruction))
@@ -337,22 +406,28 @@ pub fn closed_form(
         bstar_x,
         bstar,
         reconstruction,
+        work: meter.spent(),
     })
 }
 
 /// Φ from N and M* by the chain.
-fn phi_of(sys: &SymSystem, n_vec: &[RatFun], mstar: &[Vec<RatFun>]) -> Vec<Vec<RatFun>> {
-    let mut phi = vec![row_times(n_vec, &sys.c)];
+fn phi_of(
+    sys: &SymSystem,
+    n_vec: &[RatFun],
+    mstar: &[Vec<RatFun>],
+    meter: &mut Meter,
+) -> Result<Vec<Vec<RatFun>>, Exceeded> {
+    let mut phi = vec![row_times(n_vec, &sys.c, meter, Stage::Chain)?];
     for m in &mstar[..mstar.len() - 1] {
         let last = &phi[phi.len() - 1];
-        let next: Vec<RatFun> = row_times(last, &sys.f)
+        let next: Vec<RatFun> = row_times(last, &sys.f, meter, Stage::Chain)?
             .iter()
-            .zip(row_times(m, &sys.c))
+            .zip(row_times(m, &sys.c, meter, Stage::Chain)?)
             .map(|(a, b)| a.sub(&b))
             .collect();
         phi.push(next);
     }
-    phi
+    Ok(phi)
 }
 
 /// Σ_r Φ_r B_r as an expression.
@@ -385,6 +460,7 @@ fn reconstructions(
     sys: &mut SymSystem,
     obs: &Observer,
     phi: &[Vec<RatFun>],
+    meter: &mut Meter,
 ) -> Result<Vec<(usize, Expr)>, ClosedFormError> {
     let mut out = Vec::new();
     for rec in &obs.reconstruction {
@@ -405,7 +481,7 @@ fn reconstructions(
             })
             .collect();
         let b = unit(model.n(), rec.state);
-        let sol = solve(&a, &b)?;
+        let sol = solve_within(&a, &b, meter)?;
         let names = xs
             .iter()
             .map(|i| format!("xs{}", i + 1))

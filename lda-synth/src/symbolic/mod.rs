@@ -6,6 +6,7 @@
 //! $\mathbb{Q}(\text{atoms})$, in which the LDA equations are solved exactly
 //! ([`solve`], [`closed`]); the result prints in the expression language.
 
+pub mod budget;
 pub mod closed;
 pub mod poly;
 pub mod ratfun;

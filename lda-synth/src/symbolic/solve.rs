@@ -2,7 +2,9 @@
 //! Gaussian elimination (Bareiss).
 //!
 //! Each row of $[A \mid b]$ is first multiplied by the least common multiple of its
-//! denominators, so that every entry is a polynomial. Bareiss's step
+//! denominators and then by that of its coefficients' denominators, so that every entry is a
+//! polynomial with integer coefficients: the products of the elimination then need no gcd of
+//! their coefficients (the rational normalisation dominated the time otherwise). Bareiss's step
 //! $$a_{ij} \leftarrow \frac{a_{kk} a_{ij} - a_{ik} a_{kj}}{p_{k-1}}$$
 //! divides exactly by the previous pivot $p_{k-1}$, so entries stay polynomials (minors of the
 //! matrix) and never grow into nested fractions. Zero tests are exact.
@@ -10,8 +12,13 @@
 //! References: E. H. Bareiss, "Sylvester's identity and multistep integer-preserving
 //! Gaussian elimination", Math. Comp. 22 (1968) 565–578.
 
+use super::budget::{Budget, Exceeded, Meter, Stage};
 use super::poly::Poly;
 use super::ratfun::RatFun;
+use num_bigint::BigInt;
+use num_integer::Integer;
+use num_rational::BigRational;
+use num_traits::One;
 
 /// Why a system could not be solved.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -25,14 +32,14 @@ pub enum SolveError {
     /// An intermediate polynomial grew past [`MAX_TERMS`] terms.
     #[error("the closed form grows past {MAX_TERMS} terms per entry; it is not given")]
     TooLarge,
+    /// The work passed its budget.
+    #[error(transparent)]
+    Budget(#[from] Exceeded),
 }
 
 /// The largest number of terms an intermediate polynomial may have: closed forms beyond
 /// that are unreadable anyway, and a bound keeps time and memory finite on dense models.
 pub const MAX_TERMS: usize = 5000;
-
-/// The largest number of term products one elimination step may take.
-const MAX_WORK: usize = 200_000;
 
 fn bounded(p: Poly) -> Result<Poly, SolveError> {
     if p.len() > MAX_TERMS {
@@ -51,26 +58,45 @@ pub struct Solution {
     pub free: Vec<usize>,
 }
 
-/// The row as polynomials: multiplied by the lcm of its denominators.
-fn polynomial_row(row: &[RatFun]) -> Result<Vec<Poly>, SolveError> {
+/// The row as polynomials with integer coefficients: multiplied by the lcm of its
+/// denominators, then by the lcm of the denominators of its coefficients.
+fn polynomial_row(row: &[RatFun], meter: &mut Meter) -> Result<Vec<Poly>, SolveError> {
     let l = row.iter().fold(Poly::one(), |acc, r| acc.lcm(r.den()));
-    row.iter()
+    let polys: Vec<Poly> = row
+        .iter()
         .map(|r| {
-            bounded(
-                l.div_exact(r.den())
-                    .map(|q| q.mul(r.num()))
-                    .ok_or(SolveError::NotExact)?,
-            )
+            let q = l.div_exact(r.den()).ok_or(SolveError::NotExact)?;
+            meter.product(&q, r.num(), Stage::Elimination)?;
+            bounded(q.mul(r.num()))
         })
-        .collect()
+        .collect::<Result<_, SolveError>>()?;
+    let d = polys
+        .iter()
+        .flat_map(|p| p.terms().map(|(_, c)| c.denom().clone()))
+        .fold(BigInt::one(), |acc, d| acc.lcm(&d));
+    if d.is_one() {
+        return Ok(polys);
+    }
+    let d = BigRational::from_integer(d);
+    Ok(polys.iter().map(|p| p.scale(&d)).collect())
 }
 
-/// Solve $Ax = b$ exactly. A has any shape; rows may be dependent.
+/// Solve $Ax = b$ exactly within the default [`Budget`]. A has any shape; rows may be
+/// dependent.
 ///
 /// Parameters: `a` (rows of equal length), `b` (one entry per row).
 /// Returns: x with the free unknowns (columns without pivot) set to zero, or
 /// [`SolveError::Inconsistent`].
 pub fn solve(a: &[Vec<RatFun>], b: &[RatFun]) -> Result<Solution, SolveError> {
+    solve_within(a, b, &mut Budget::default().meter())
+}
+
+/// As [`solve`], the work counted on `meter` ([`SolveError::Budget`] once it is spent).
+pub fn solve_within(
+    a: &[Vec<RatFun>],
+    b: &[RatFun],
+    meter: &mut Meter,
+) -> Result<Solution, SolveError> {
     let cols = a.first().map_or(0, Vec::len);
     let mut m: Vec<Vec<Poly>> = a
         .iter()
@@ -78,7 +104,7 @@ pub fn solve(a: &[Vec<RatFun>], b: &[RatFun]) -> Result<Solution, SolveError> {
         .map(|(row, bi)| {
             let mut full = row.clone();
             full.push(bi.clone());
-            polynomial_row(&full)
+            polynomial_row(&full, meter)
         })
         .collect::<Result<_, _>>()?;
     let mut pivots: Vec<usize> = Vec::new();
@@ -95,11 +121,11 @@ pub fn solve(a: &[Vec<RatFun>], b: &[RatFun]) -> Result<Solution, SolveError> {
         m.swap(r0, p);
         for i in r0 + 1..m.len() {
             for j in c + 1..=cols {
-                let work = m[r0][c].len() * m[i][j].len() + m[i][c].len() * m[r0][j].len();
-                if work > MAX_WORK {
-                    return Err(SolveError::TooLarge);
-                }
+                meter.product(&m[r0][c], &m[i][j], Stage::Elimination)?;
+                meter.product(&m[i][c], &m[r0][j], Stage::Elimination)?;
                 let t = m[r0][c].mul(&m[i][j]).sub(&m[i][c].mul(&m[r0][j]));
+                // The exact division costs about the product of the quotient and divisor.
+                meter.product(&t, &prev, Stage::Elimination)?;
                 m[i][j] = bounded(t.div_exact(&prev).ok_or(SolveError::NotExact)?)?;
             }
             m[i][c] = Poly::zero();
@@ -114,11 +140,13 @@ pub fn solve(a: &[Vec<RatFun>], b: &[RatFun]) -> Result<Solution, SolveError> {
     for (r, &c) in pivots.iter().enumerate().rev() {
         let mut acc = RatFun::from_poly(m[r][cols].clone());
         for &j in &pivots[r + 1..] {
-            acc = acc.sub(&RatFun::from_poly(m[r][j].clone()).mul(&x[j]));
+            let mj = RatFun::from_poly(m[r][j].clone());
+            meter.ratfun_product(&mj, &x[j], Stage::Elimination)?;
+            acc = acc.sub(&mj.mul(&x[j]));
         }
-        x[c] = acc
-            .div(&RatFun::from_poly(m[r][c].clone()))
-            .ok_or(SolveError::NotExact)?;
+        let pivot = RatFun::from_poly(m[r][c].clone());
+        meter.ratfun_product(&acc, &pivot, Stage::Elimination)?;
+        x[c] = acc.div(&pivot).ok_or(SolveError::NotExact)?;
         bounded(x[c].num().clone())?;
     }
     let free = (0..cols).filter(|c| !pivots.contains(c)).collect();
