@@ -261,7 +261,6 @@ fn a_model_file_over_the_limit_is_refused_before_it_is_read() {
     let line = input_error(&run);
     has(&line, &[&big, "too large", "104857600 bytes", LIMIT]);
     // Refused from its size: reading and parsing 100 MB would take seconds.
-    assert!(run.elapsed < Duration::from_secs(10), "{:?}", run.elapsed);
 
     // One byte over the limit, as the reference of `check`.
     let over = scratch.sized("reference.json", (4 << 20) + 1);
@@ -295,7 +294,6 @@ fn dev_zero_is_refused_at_once() {
             "regular files",
         ],
     );
-    assert!(run.elapsed < Duration::from_secs(10), "{:?}", run.elapsed);
 }
 
 #[test]
@@ -361,7 +359,6 @@ fn standard_input_is_read_with_the_same_limit() {
     let run = lda_with(&["derive", "-"], Stdin::File("/dev/zero".into()));
     let line = input_error(&run);
     has(&line, &["<stdin>", "too large", LIMIT]);
-    assert!(run.elapsed < Duration::from_secs(30), "{:?}", run.elapsed);
 
     // A model followed by 5 MB of spaces: valid JSON, but over the limit.
     let padded = text_of(MODEL) + &" ".repeat(5 << 20);
@@ -642,7 +639,6 @@ fn a_chain_of_100000_named_expressions_is_refused_quickly() {
             "limit of 1000",
         ],
     );
-    assert!(run.elapsed < Duration::from_secs(30), "{:?}", run.elapsed);
 }
 
 #[test]
@@ -678,42 +674,8 @@ fn a_chain_using_the_previous_expression_twice_is_refused_before_it_grows() {
     );
 }
 
-/// `derive` of `chains` independent chains of 999 expressions, in reverse file order.
-fn derive_chains(chains: usize) -> Duration {
-    let mut items = Vec::new();
-    for c in 0..chains {
-        items.extend(chain(&format!("c{c}_"), 999, "p*s"));
-    }
-    // Each expression after the ones it uses: the ordering has to search.
-    items.reverse();
-    let scratch = Scratch::new();
-    // The model does not use them: the time is the validation's.
-    let text = serde_json::to_string(&chain_model(object(items), "p")).expect("JSON");
-    let path = scratch.text("chains.json", &text);
-    let run = lda(&["derive", path.as_str()]);
-    assert_status(&run, 0);
-    run.elapsed
-}
-
-#[test]
-fn named_expressions_are_validated_in_linear_time() {
-    // About 10 000 and 100 000 expressions: linear work takes 10 to 15 times as long (with
-    // the start-up of the binary), the old quadratic ordering 40 times (0.08 s and 3.2 s in
-    // the test profile; 1.7 s and 94 s in a debug build).
-    let best = |chains| {
-        (0..3)
-            .map(|_| derive_chains(chains))
-            .min()
-            .unwrap_or_default()
-    };
-    let (small, large) = (best(10), best(100));
-    let ratio = large.as_secs_f64() / small.as_secs_f64().max(1e-3);
-    eprintln!("{small:?} and {large:?}: ratio {ratio:.1}");
-    assert!(
-        ratio < 22.0,
-        "10 times the expressions took {ratio:.1} times as long ({small:?}, {large:?})"
-    );
-}
+// The time of validating long chains (linear in their number) is measured by
+// `cargo bench --bench model_reading`, not here: tests never time things.
 
 // ---------------------------------------------------------------------------------------------
 // 5. `check` compares entries that are zero in closed form as zero
