@@ -13,24 +13,29 @@
 //! accepted; known-invalid ones refused with a message that names the file and, where the
 //! mutation is localised, the JSON path and the column.
 //!
-//! The CI slice runs 512 cases in all (seeded, so every run is the same):
+//! The CI slice runs 512 cases in all, on a fixed seed, so every run is the same (about 1 s
+//! once built):
 //!
 //! ```sh
 //! cargo test --test fuzz_readers
 //! ```
 //!
-//! The campaign runs more, on other seeds, and prints a summary per reader:
+//! A campaign runs more cases, on another seed (`random` prints the one it drew), and prints
+//! per reader what the cases came to and which were slow (20 000 cases: about 25 s):
 //!
 //! ```sh
-//! LDA_FUZZ_CASES=20000 LDA_FUZZ_SEED=random LDA_FUZZ_OUT=fuzz-out cargo test --test fuzz_readers -- --nocapture
+//! LDA_FUZZ_CASES=20000 LDA_FUZZ_SEED=random LDA_FUZZ_OUT=fuzz-out \
+//!     cargo test --test fuzz_readers -- --nocapture
 //! ```
 //!
-//! (the test profile optimises the readers). `LDA_FUZZ_OUT` is a folder where slow and hanging
-//! inputs are saved in full; `LDA_FUZZ_STRICT=1` judges the mutations of `LENIENT` strictly
-//! without editing it; `LDA_FUZZ_MAX_STATES` (default 3), `LDA_FUZZ_DEPTH` (expression
-//! depth, 3) and `LDA_FUZZ_MAX_CHAIN` (named-expression chains, 200) cap the generated models.
-//! A failing
-//! case, minimised by proptest, belongs in the corpus as a regression seed.
+//! (the test profile optimises the readers). `LDA_FUZZ_CASES` is shared out 40 % to models
+//! and 20 % to each other reader. `LDA_FUZZ_OUT` is a folder where slow and hanging inputs
+//! are saved in full, for the ignored `replay` test (`LDA_FUZZ_REPLAY=file`).
+//! `LDA_FUZZ_STRICT=1` judges the mutations of `LENIENT` strictly without editing it.
+//! `LDA_FUZZ_MAX_STATES` (default 3), `LDA_FUZZ_DEPTH` (expression depth, 3),
+//! `LDA_FUZZ_MAX_CHAIN` (named-expression chains, 200) and `LDA_FUZZ_MAX_ALIASES` (reference
+//! alias chains, 12) cap the generated inputs. A failing case, minimised by proptest, belongs
+//! in the corpus (`tests/fuzz/corpus.rs` says how files are named) as a regression seed.
 
 #[path = "fuzz/case.rs"]
 mod case;
@@ -101,16 +106,27 @@ fn env_number<T: std::str::FromStr>(name: &str, default: T) -> T {
     }
 }
 
+/// The seed of the run: `LDA_FUZZ_SEED`, a new one for `LDA_FUZZ_SEED=random` (printed, so
+/// that the run can be repeated), or the CI seed.
+fn seed() -> u64 {
+    static SEED: std::sync::OnceLock<u64> = std::sync::OnceLock::new();
+    *SEED.get_or_init(|| match std::env::var("LDA_FUZZ_SEED").as_deref() {
+        Ok("random") => {
+            let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH);
+            let seed = now.map_or(0, |d| d.as_nanos() as u64);
+            eprintln!("fuzz: LDA_FUZZ_SEED={seed}");
+            seed
+        }
+        _ => env_number("LDA_FUZZ_SEED", CI_SEED),
+    })
+}
+
 /// The runner of one reader's share (in percent) of the cases.
 fn runner(share: u32) -> TestRunner {
     let total: u32 = env_number("LDA_FUZZ_CASES", CI_CASES);
-    let rng_seed = match std::env::var("LDA_FUZZ_SEED").as_deref() {
-        Ok("random") => RngSeed::Random,
-        _ => RngSeed::Fixed(env_number("LDA_FUZZ_SEED", CI_SEED)),
-    };
     TestRunner::new(Config {
         cases: (total * share / 100).max(1),
-        rng_seed,
+        rng_seed: RngSeed::Fixed(seed()),
         // Failing cases are minimised by proptest and belong in the corpus, not in a
         // proptest-regressions file.
         failure_persistence: None,
@@ -382,10 +398,13 @@ fn read(kind: &str, case: &Case, scratch: &Scratch, servo: &Model) -> Result<Rea
 }
 
 /// The slow seeds of the corpus read (and models analysed and designed) within
-/// `harness::SLOW_BOUND`: fails until the budgets and size limits of issue 12 land.
+/// `harness::SLOW_BOUND`, accepted or refused: fails until the budgets, size limits and checks
+/// of issue 12 land.
 #[test]
 #[ignore = "the slow seeds take seconds until the budgets of issue 12 land"]
 fn slow_seeds_within_a_second() {
+    // Timed, not aborted: some of them take longer than the hang bound today.
+    harness::set_hang_bound(std::time::Duration::from_secs(600));
     let (scratch, servo) = (Scratch::new(), servo());
     let mut slow = Vec::new();
     for kind in KINDS {
@@ -395,15 +414,61 @@ fn slow_seeds_within_a_second() {
             }
             let case = corpus::replay(&seed);
             let started = Instant::now();
-            let answer = read(kind, &case, &scratch, &servo).map(|r| r.answer);
+            let read = read(kind, &case, &scratch, &servo);
             let took = started.elapsed();
-            assert_eq!(answer, Ok(Ok(())), "{kind}/{}", seed.name);
+            let tally = Mutex::new(Tally::default());
+            if let Err(e) = check(&case, read, &tally) {
+                panic!("{kind}/{}: {e}", seed.name);
+            }
             if took > harness::SLOW_BOUND {
                 slow.push(format!("{kind}/{}: {took:.1?}", seed.name));
             }
         }
     }
     assert!(slow.is_empty(), "slow: {}", slow.join(", "));
+}
+
+/// The harness turns a panic into an error that carries its message.
+#[test]
+fn harness_reports_a_panic() {
+    let message = "a deliberate panic of the harness test";
+    let caught = harness::guarded("harness test", b"input", || -> () { panic!("{message}") });
+    assert_eq!(caught, Err(message.to_string()));
+    assert_eq!(harness::guarded("harness test", b"input", || 7), Ok(7));
+}
+
+/// The watchdog aborts a case past the hang bound and prints its input: this test runs
+/// [`hang_for_the_watchdog`] in a child process with a bound of 0.5 s.
+#[test]
+fn watchdog_aborts_a_hang() {
+    let exe = std::env::current_exe().unwrap_or_else(|e| panic!("{e}"));
+    let out = std::process::Command::new(exe)
+        .args([
+            "--ignored",
+            "--exact",
+            "hang_for_the_watchdog",
+            "--nocapture",
+        ])
+        .env("LDA_FUZZ_HANG_S", "0.5")
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "the child was not aborted: {stderr}");
+    assert!(
+        stderr.contains("HANG: watchdog test") && stderr.contains("the hanging input"),
+        "{stderr}"
+    );
+}
+
+/// A case that sleeps for 3 s: aborted by the watchdog when `watchdog_aborts_a_hang` runs it
+/// with a short bound, finished otherwise.
+#[test]
+#[ignore = "run by watchdog_aborts_a_hang"]
+fn hang_for_the_watchdog() {
+    let slept = harness::guarded("watchdog test", b"the hanging input", || {
+        std::thread::sleep(std::time::Duration::from_secs(3))
+    });
+    assert!(slept.is_ok());
 }
 
 /// A tool for findings: replays the file `LDA_FUZZ_REPLAY` (a corpus file, or an input saved

@@ -19,6 +19,26 @@ pub enum Gate {
     DerivativeCycle,
 }
 
+impl Gate {
+    /// Every gate.
+    pub const ALL: [Gate; 4] = [
+        Gate::DuplicateKey,
+        Gate::DuplicateOutput,
+        Gate::ZeroRegressor,
+        Gate::DerivativeCycle,
+    ];
+
+    /// Its name in summaries and in the names of corpus files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Gate::DuplicateKey => "duplicate-key",
+            Gate::DuplicateOutput => "duplicate-output",
+            Gate::ZeroRegressor => "zero-regressor",
+            Gate::DerivativeCycle => "derivative-cycle",
+        }
+    }
+}
+
 /// What the reader must do with a case.
 #[derive(Debug, Clone)]
 pub enum Expect {
@@ -43,28 +63,24 @@ pub enum Expect {
 impl Expect {
     /// Known invalid, with the marks its message must contain.
     pub fn invalid(marks: &[&str]) -> Expect {
-        Expect::Invalid {
-            marks: marks.iter().map(|m| m.to_string()).collect(),
-            gate: None,
-            by_analysis: false,
-        }
+        Expect::marked(marks, None, false)
     }
 
     /// Known invalid once `gate`'s check lands.
     pub fn gated(gate: Gate, marks: &[&str]) -> Expect {
-        Expect::Invalid {
-            marks: marks.iter().map(|m| m.to_string()).collect(),
-            gate: Some(gate),
-            by_analysis: false,
-        }
+        Expect::marked(marks, Some(gate), false)
     }
 
     /// A model that `Analysis::of` must refuse, with these marks.
     pub fn invalid_at_point(marks: &[&str]) -> Expect {
+        Expect::marked(marks, None, true)
+    }
+
+    fn marked(marks: &[&str], gate: Option<Gate>, by_analysis: bool) -> Expect {
         Expect::Invalid {
             marks: marks.iter().map(|m| m.to_string()).collect(),
-            gate: None,
-            by_analysis: true,
+            gate,
+            by_analysis,
         }
     }
 }
@@ -113,26 +129,11 @@ pub enum Verdict {
     /// Valid and accepted, or invalid and refused as required.
     Pass,
     /// A gated mutation the readers still accept (allowed while the gate is lenient).
-    GatedAccepted(GateName),
+    GatedAccepted(&'static str),
     /// Unknown validity, accepted.
     UnknownAccepted,
     /// Unknown validity, refused.
     UnknownRefused,
-}
-
-/// A gate's name, for ordering the summary.
-pub type GateName = &'static str;
-
-impl Gate {
-    /// Its name in summaries.
-    pub fn name(self) -> GateName {
-        match self {
-            Gate::DuplicateKey => "duplicate-key",
-            Gate::DuplicateOutput => "duplicate-output",
-            Gate::ZeroRegressor => "zero-regressor",
-            Gate::DerivativeCycle => "derivative-cycle",
-        }
-    }
 }
 
 /// Judge `answer` (the reader's, for the file named `file`) against the case; `lenient`

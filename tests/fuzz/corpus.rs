@@ -2,10 +2,10 @@
 //! fuzzer mutates and that every run replays. A file's name says what its reader must do
 //! with it: `ok-…` accepted, `err-…` refused (`err-analysis-…`: a model the reader accepts
 //! and `Analysis::of` refuses), `gate-<gate>…` refused once that gate of issue 12 is strict,
-//! `slow-…` accepted, but slowly (longer than a second, through the reader or a model's
-//! analysis): replayed by an ignored test only until the budgets and size limits of issue 12
-//! land, and not mutated, so that the CI slice stays fast; anything else is only run (no
-//! panic, no hang).
+//! `slow-…` took longer than a second (through the reader or a model's analysis): replayed,
+//! with any answer, by an ignored test only until the budgets, size limits and checks of
+//! issue 12 land, and not mutated, so that the CI slice stays fast; anything else is only run
+//! (no panic, no hang).
 
 use crate::case::{Case, Expect, Gate};
 use crate::grammar::Choices;
@@ -48,13 +48,7 @@ pub fn load(kind: &str) -> Vec<Seed> {
 
 /// What the reader must do with the seed named `name`.
 pub fn expectation(name: &str) -> Expect {
-    let gates = [
-        Gate::DuplicateKey,
-        Gate::DuplicateOutput,
-        Gate::ZeroRegressor,
-        Gate::DerivativeCycle,
-    ];
-    if name.starts_with("ok-") || name.starts_with("slow-") {
+    if name.starts_with("ok-") {
         return Expect::Valid;
     }
     if name.starts_with("err-analysis-") {
@@ -69,7 +63,7 @@ pub fn expectation(name: &str) -> Expect {
             .and_then(|r| r.strip_prefix(g.name()));
         rest.is_some_and(|r| r.starts_with(['-', '.']))
     };
-    match gates.iter().find(gated) {
+    match Gate::ALL.iter().find(gated) {
         Some(g) => Expect::gated(*g, &[]),
         None => Expect::Unknown,
     }

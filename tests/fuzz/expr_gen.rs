@@ -14,7 +14,7 @@ pub fn valid(c: &mut Choices, depth: usize) -> (String, Tokens) {
     let names: Vec<String> = NAMES.iter().map(|s| s.to_string()).collect();
     let vocab = Vocab {
         names: &names,
-        positive: &names,
+        positive: &[],
         full: true,
     };
     let tokens = expression(c, &vocab, depth);

@@ -16,6 +16,31 @@ pub const HANG_BOUND: Duration = Duration::from_secs(10);
 /// A case that runs longer than this is noted as slow in the summary.
 pub const SLOW_BOUND: Duration = Duration::from_secs(1);
 
+/// The hang bound in milliseconds: 0 until first read, then [`HANG_BOUND`] or
+/// `LDA_FUZZ_HANG_S` seconds (the test of the watchdog shortens it), or what
+/// [`set_hang_bound`] set.
+static BOUND_MS: AtomicU64 = AtomicU64::new(0);
+
+/// The bound past which a case counts as hung.
+fn hang_bound() -> Duration {
+    let ms = BOUND_MS.load(Ordering::Relaxed);
+    if ms > 0 {
+        return Duration::from_millis(ms);
+    }
+    let bound = std::env::var("LDA_FUZZ_HANG_S")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .map_or(HANG_BOUND, Duration::from_secs_f64);
+    BOUND_MS.store(bound.as_millis().max(1) as u64, Ordering::Relaxed);
+    bound
+}
+
+/// Let cases run for up to `bound` before the watchdog aborts (for the test that times the
+/// slow seeds, which are slow on purpose).
+pub fn set_hang_bound(bound: Duration) {
+    BOUND_MS.store(bound.as_millis().max(1) as u64, Ordering::Relaxed);
+}
+
 /// One running case, as the watchdog sees it.
 struct Running {
     started: Instant,
@@ -44,15 +69,16 @@ fn running() -> &'static Mutex<HashMap<u64, Running>> {
     })
 }
 
-/// The watchdog thread: every 50 ms, abort if a case has run past [`HANG_BOUND`].
+/// The watchdog thread: every 50 ms, abort if a case has run past the hang bound.
 fn watch() {
     loop {
         std::thread::sleep(Duration::from_millis(50));
+        let bound = hang_bound();
         let table = running().lock().unwrap_or_else(|p| p.into_inner());
-        if let Some(r) = table.values().find(|r| r.started.elapsed() > HANG_BOUND) {
+        if let Some(r) = table.values().find(|r| r.started.elapsed() > bound) {
             let saved = dump("hang", &r.input).map(|p| format!(" (saved in {})", p.display()));
             eprintln!(
-                "fuzz: HANG: {} ran longer than {HANG_BOUND:?}{}; input:\n{}",
+                "fuzz: HANG: {} ran longer than {bound:?}{}; input:\n{}",
                 r.label,
                 saved.unwrap_or_default(),
                 printable(&r.input)

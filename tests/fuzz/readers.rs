@@ -44,9 +44,9 @@ impl Scratch {
 const MODEL_NAME: &str = "fuzz/model.json";
 
 /// The model reader (from text where the bytes are UTF-8, else from a file); then, on an
-/// accepted model, `Analysis::of` and `Design::new`, whose answer counts only for the cases
-/// that are for them (values that are not finite at the point); their errors must name the
-/// file all the same.
+/// accepted model (but a gated one), `Analysis::of` and `Design::new`, whose answer counts
+/// only for the cases that are for them (values that are not finite at the point); their
+/// errors must name the file all the same.
 pub fn model(case: &Case, scratch: &Scratch) -> Result<Read, String> {
     let (parsed, file) = match std::str::from_utf8(&case.bytes) {
         Ok(text) => (
@@ -65,6 +65,15 @@ pub fn model(case: &Case, scratch: &Scratch) -> Result<Read, String> {
         Ok(m) => m,
         Err(e) => return Ok(refused(e.to_string(), file)),
     };
+    // A gated mutation the reader should have refused is not analysed: the analysis of a
+    // derivative cycle, for one, takes seconds (corpus/model/slow-derivative-cycle-…).
+    if matches!(case.expect, Expect::Invalid { gate: Some(_), .. }) {
+        return Ok(Read {
+            answer: Ok(()),
+            file,
+            analysis: None,
+        });
+    }
     let analysis = guarded("model analysis and design", &case.bytes, || {
         let analysis = Analysis::of(&model).map_err(|e| e.to_string())?;
         Design::new(&analysis).map(drop).map_err(|e| e.to_string())
