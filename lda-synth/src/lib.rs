@@ -11,9 +11,10 @@
 //!
 //! Values flow one way:
 //! [`Model`] (a validated file) → [`Analysis`] (evaluated at a point, every fault's
-//! [`Observer`], the closed forms) → [`Design`] (expression trees, feedback, identification
-//! law, Φ̇x correction) → views: [`report`] (JSON), [`check`] (reference observers),
-//! `codegen` (Rust, with the `codegen` feature).
+//! [`Observer`], the closed forms when first asked for, each within a [`Budget`] of exact
+//! work) → [`Design`] (expression trees, feedback, identification law, Φ̇x correction; the
+//! numeric observer where a closed form is refused) → views: [`report`] (JSON), [`check`]
+//! (reference observers), `codegen` (Rust, with the `codegen` feature).
 //!
 //! ```
 //! use lda_synth::prelude::*;
@@ -71,6 +72,7 @@ pub use analysis::{Analysis, DesignError, Options};
 pub use design::{Design, ObserverDesign};
 pub use error::{InputError, InputErrorKind, Location};
 pub use model::{Evaluated, Model, Point};
+pub use symbolic::budget::Budget;
 pub use synth::{synthesize, synthesize_all, NoObserver, Observer, TermStatus, Tolerances};
 
 /// The types of a typical use: read a model, analyse it, design its observers.

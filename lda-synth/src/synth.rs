@@ -16,6 +16,15 @@
 //! direction of greatest sensitivity to the own fault is taken: the leading right singular
 //! vector of $v \mapsto \Phi E_i$ on the null space. N is scaled so that its first nonzero
 //! entry is 1.
+//!
+//! **Checks and bounds.** An observer is accepted only if it satisfies eq. 8 to
+//! [`Tolerances::eq8`] (relative, column by column, to the size of the terms, so independent
+//! of units); otherwise the order fails with [`Why::Residual`], which names the residual and the
+//! conditioning, and the search goes on. The work is bounded at scale: the Krylov blocks of
+//! the chain are computed once ([`crate::chain::Krylov`]); solutions of order k are solutions
+//! of order k + 1, so the least order with any is found by bisection on the rank; and where
+//! every solution is a multiple $c(s)\,b(s)$ of a single one (one output, or two and a
+//! decoupled column that reaches them), a structural failure of b settles every higher order.
 
 use crate::chain::{shift_matrix, Chain, Krylov};
 use crate::expr::{linear_combination, Expr};
@@ -222,7 +231,7 @@ pub struct Conditioning {
     pub spread: f64,
 }
 
-// `Why` is compared for merging repeated reasons; the numbers of a `Residual` are finite.
+// Reasons are compared to merge repeats; a NaN residual (never produced) would stay unmerged.
 impl Eq for Conditioning {}
 
 impl fmt::Display for Why {
@@ -266,7 +275,7 @@ impl fmt::Display for Conditioning {
             f,
             "the observer found violates eq. 8 (relative residual {:.1e} > tolerance {:.0e}; \
              condition number {:.1e} of the equilibrated equations, entries of F spanning \
-             {:.1e}): the scales of the model defeat the rank decisions at this order",
+             {:.1e}): the rank and zero decisions at this order do not hold at these scales",
             self.residual, self.tolerance, self.condition, self.spread
         )
     }
@@ -720,7 +729,7 @@ impl<'a> Problem<'a> {
         let eq8 = eq8_residuals(&phi, &n_vec, &fstar, &mstar, &gstar, self.ev);
         // First whether it is an observer at all, so that every later verdict is about one.
         let residual = eq8.max();
-        if !(residual <= self.tol.eq8) {
+        if residual.is_nan() || residual > self.tol.eq8 {
             return Err(Why::Residual(Conditioning {
                 residual,
                 tolerance: self.tol.eq8,

@@ -2,18 +2,25 @@
 //! scale benchmark (`benches/scale.rs`) and the CLI timings (`examples/sparse_model.rs`
 //! writes them to files), all through `#[path = "…/common/sparse.rs"] mod sparse;`.
 //!
-//! A model has states x1 … xn with sparse linear dynamics: every state decays
-//! (ẋᵢ = −dᵢ xᵢ + …) and is driven by one to three states a few places before it, so that
-//! influence flows mostly from low to high indices, as along a chain of coupled
-//! components; one state in ten also feels one random state anywhere (a feedback path).
-//! Two outputs measure states near the start, two faults enter states there, one input
-//! drives x1, and a few rows carry a non-smooth or nonlinear term (`sign`, `sin`, `sat`
-//! of a state). Coefficients have two decimals, so that their exact values are small
-//! rationals. [`Kind::Symbolic`] adds two parameters and a time-varying signal (with its
-//! derivative) to a few entries of F, which makes Φ move along trajectories.
+//! A model has states x1 … xn with sparse linear dynamics, as a chain of coupled components
+//! with its sensors at the start: every state decays (ẋᵢ = −dᵢ xᵢ + …) and is driven by one
+//! to three of the three states before it; the first [`CORE`] states also feel the next one
+//! and, one row in three, any other core state, while the states after the core are only
+//! driven from behind (one in ten by a random earlier state), never feeding back into it.
+//! Two outputs measure x3 and x6, the faults d1, d2 enter x2 and x5, one input drives x1, and
+//! three rows carry a non-smooth or nonlinear term: `sign(x3)` (a measured state), `sin(x8)`
+//! (an unmeasured core state, to be annihilated or reconstructed) and a `sat` downstream. So
+//! the observers (of order 7–8) live on the core whatever n, while every matrix of the
+//! synthesis has n columns. Coefficients have two decimals, so that their exact values are
+//! small rationals. [`Kind::Symbolic`] puts two parameters and a time-varying signal (with its
+//! derivative) into the core rows of F, which makes Φ move along trajectories.
 //!
 //! The generator is a fixed 64-bit linear congruential sequence: the same (n, seed, kind)
 //! gives the same file on every platform.
+//!
+//! (A fully random sparse graph, with long paths into the measured states, has generic
+//! observer orders near n; its Krylov equations are then too ill-conditioned in floating
+//! point for orders beyond ~20, which the eq. 8 check reports order by order.)
 
 use serde_json::{json, Map, Value};
 

@@ -10,6 +10,7 @@
 use crate::analysis::{Analysis, DesignError, Options as AnalysisOptions};
 use crate::design::{Design, Flag};
 use crate::feedback::FeedbackSpec;
+use crate::symbolic::budget::Budget;
 use crate::synth::NoObserver;
 use crate::{InputError, Model};
 use proc_macro2::TokenStream;
@@ -44,6 +45,10 @@ pub struct Options {
     /// Absolute path of the model file, emitted as `include_bytes!` so that editing the
     /// file rebuilds the caller (`None`: not emitted).
     pub include_path: Option<String>,
+    /// The exact work each observer's closed form may take (see
+    /// [`crate::analysis::Options::exact`]): it bounds the time `observers!` spends at
+    /// compile time on a large model.
+    pub exact: Budget,
 }
 
 impl Default for Options {
@@ -55,6 +60,7 @@ impl Default for Options {
             correction: true,
             module: None,
             include_path: None,
+            exact: Budget::default(),
         }
     }
 }
@@ -140,6 +146,7 @@ fn checked_design(model: &Model, options: &Options) -> Result<Design, CodegenErr
         model.default_point(),
         AnalysisOptions {
             feedback: options.feedback.clone(),
+            exact: options.exact,
             ..Default::default()
         },
     )?;
