@@ -4,8 +4,8 @@
 //! and `Analysis::of` refuses), `gate-<gate>…` refused once that gate of issue 12 is strict,
 //! `slow-…` took longer than a second (through the reader or a model's analysis): replayed,
 //! with any answer, by an ignored test only until the budgets, size limits and checks of
-//! issue 12 land, and not mutated, so that the CI slice stays fast; anything else is only run
-//! (no panic, no hang).
+//! issue 12 land, and not mutated (see `mutation_seeds` in `tests/fuzz_readers.rs`), so that
+//! the CI slice stays fast; anything else is only run (no panic, no hang).
 
 use crate::case::{Case, Expect, Gate};
 use crate::grammar::Choices;
@@ -81,11 +81,7 @@ pub fn replay(seed: &Seed) -> Case {
 /// A mutation of a random seed of `seeds`: the schema-free mutations of a valid (`ok-`) JSON
 /// seed, byte flips of any seed.
 pub fn mutated(c: &mut Choices, seeds: &[Seed]) -> Case {
-    let fast: Vec<&Seed> = seeds
-        .iter()
-        .filter(|s| !s.name.starts_with("slow-"))
-        .collect();
-    let seed = *c.pick(&fast);
+    let seed = c.pick(seeds);
     let origin = format!("seed {}", seed.name);
     let text = String::from_utf8_lossy(&seed.bytes);
     let trimmed = text.trim_end().as_bytes();

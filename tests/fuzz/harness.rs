@@ -2,6 +2,7 @@
 //! a watchdog (a case past [`HANG_BOUND`] prints its input and aborts the process: a hung
 //! thread cannot be unwound), timed (cases past [`SLOW_BOUND`] are noted, not failed).
 
+use std::cell::{Cell, RefCell};
 use std::collections::HashMap;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
@@ -134,12 +135,40 @@ pub fn slow_cases() -> &'static Mutex<Vec<Slow>> {
     SLOW.get_or_init(|| Mutex::new(Vec::new()))
 }
 
-/// Run `f` on a case: `Err` with the panic message if it panics. The watchdog aborts the
-/// process if it hangs; a run longer than [`SLOW_BOUND`] is recorded in [`slow_cases`].
+thread_local! {
+    /// Set while this thread runs a guarded case, whose panics the hook records quietly.
+    static GUARDED: Cell<bool> = const { Cell::new(false) };
+    /// Where the last guarded panic of this thread happened.
+    static PANIC_AT: RefCell<Option<String>> = const { RefCell::new(None) };
+}
+
+/// A panic hook that records where a guarded case panicked (instead of printing it and its
+/// backtrace once per shrinking step) and leaves every other panic to the default hook.
+fn install_hook() {
+    static INSTALLED: OnceLock<()> = OnceLock::new();
+    INSTALLED.get_or_init(|| {
+        let default = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if GUARDED.with(Cell::get) {
+                let at = info.location().map(|l| l.to_string());
+                PANIC_AT.with(|p| *p.borrow_mut() = at);
+            } else {
+                default(info);
+            }
+        }));
+    });
+}
+
+/// Run `f` on a case: `Err` saying where and with what message it panicked, if it does. The
+/// watchdog aborts the process if it hangs; a run longer than [`SLOW_BOUND`] is recorded in
+/// [`slow_cases`].
 pub fn guarded<T>(label: &str, input: &[u8], f: impl FnOnce() -> T) -> Result<T, String> {
+    install_hook();
     let ticket = Ticket::new(label, input);
     let started = Instant::now();
+    GUARDED.with(|g| g.set(true));
     let result = catch_unwind(AssertUnwindSafe(f));
+    GUARDED.with(|g| g.set(false));
     let took = started.elapsed();
     drop(ticket);
     if took > SLOW_BOUND {
@@ -155,7 +184,13 @@ pub fn guarded<T>(label: &str, input: &[u8], f: impl FnOnce() -> T) -> Result<T,
             .unwrap_or_else(|p| p.into_inner())
             .push(slow);
     }
-    result.map_err(|payload| panic_message(payload.as_ref()))
+    result.map_err(|payload| {
+        let at = PANIC_AT.with(|p| p.borrow_mut().take()).unwrap_or_default();
+        format!(
+            "{label} panicked at {at}: {}",
+            panic_message(payload.as_ref())
+        )
+    })
 }
 
 /// The message of a panic payload (`panic!` gives a `&str` or a `String`).
