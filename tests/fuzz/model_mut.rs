@@ -5,6 +5,7 @@ use crate::case::{Case, Expect, Gate};
 use crate::grammar::Choices;
 use crate::json::{self, Path};
 use crate::model_gen::{Generated, Slot};
+use crate::mutate::edited;
 use serde_json::{json, Value};
 
 /// Where a mutation applies and what it puts there.
@@ -42,30 +43,12 @@ const MUTATIONS: [(&str, Mutation); 25] = [
 /// One known-validity mutation of `g` (falls back to a truncation where the drawn one does not
 /// apply to this model).
 pub fn known(c: &mut Choices, g: &Generated) -> Case {
-    let (name, mutation) = MUTATIONS[c.below(MUTATIONS.len())];
-    match mutation(c, g) {
-        Some(mut case) => {
-            case.label = format!("model {name}: {}", case.label);
-            case
-        }
-        None => crate::mutate::truncated(c, json::text(&g.doc).as_bytes(), "model"),
-    }
+    crate::mutate::known(c, g, &g.doc, "model", &MUTATIONS)
 }
 
-/// `g`'s document with `edit` applied, as a case.
-fn edited(g: &Generated, label: String, expect: Expect, edit: impl FnOnce(&mut Value)) -> Case {
-    let mut doc = g.doc.clone();
-    edit(&mut doc);
-    Case::text(label, json::text(&doc), expect)
-}
-
-/// The source text of the entry at `slot` (numbers as the reader prints them).
+/// The source text of the entry at `slot`.
 fn source(g: &Generated, slot: &Slot) -> String {
-    match json::get(&g.doc, &slot.path) {
-        Some(Value::String(s)) => s.clone(),
-        Some(other) => other.to_string(),
-        None => "0".to_string(),
-    }
+    crate::mutate::source(&g.doc, &slot.path)
 }
 
 /// A random expression entry and its text.
@@ -100,7 +83,7 @@ fn appended(
     }
     all.extend_from_slice(marks);
     let label = format!("{text:?} at {path}");
-    Some(edited(g, label, Expect::invalid(&all), |d| {
+    Some(edited(&g.doc, label, Expect::invalid(&all), |d| {
         json::set(d, &s.path, json!(text))
     }))
 }
@@ -115,23 +98,15 @@ fn missing_field(c: &mut Choices, g: &Generated) -> Option<Case> {
     for key in ["name", "size", "regressor"] {
         required.push(root.field("faults").index(0).field(key));
     }
-    for (map, key, names) in [
-        ("parameters", "value", &g.names.parameters),
-        ("signals", "value", &g.names.signals),
+    for (map, names) in [
+        ("parameters", &g.names.parameters),
+        ("signals", &g.names.signals),
     ] {
         if let Some(name) = names.first() {
-            required.push(root.field(map).field(name).field(key));
+            required.push(root.field(map).field(name).field("value"));
         }
     }
-    let at = required[c.below(required.len())].clone();
-    let Some(json::Key::Field(key)) = at.last().cloned() else {
-        return None;
-    };
-    let marks = [format!("missing field `{key}`"), at.parent().to_string()];
-    let marks: Vec<&str> = marks.iter().map(String::as_str).collect();
-    Some(edited(g, format!("{at}"), Expect::invalid(&marks), |d| {
-        json::remove(d, &at);
-    }))
+    crate::mutate::missing_field(c, &g.doc, &required)
 }
 
 fn unknown_field(c: &mut Choices, g: &Generated) -> Option<Case> {
@@ -141,14 +116,7 @@ fn unknown_field(c: &mut Choices, g: &Generated) -> Option<Case> {
     if let Some(p) = g.names.parameters.first() {
         objects.push(root.field("parameters").field(p));
     }
-    let at = objects[c.below(objects.len())].clone();
-    let path = at.to_string();
-    let marks = ["unknown field `zz_extra`", path.as_str()];
-    Some(edited(g, path.clone(), Expect::invalid(&marks), |d| {
-        if let Some(Value::Object(m)) = json::get_mut(d, &at) {
-            m.insert("zz_extra".into(), json!(1));
-        }
-    }))
+    crate::mutate::unknown_field(c, &g.doc, &objects)
 }
 
 fn unknown_name(c: &mut Choices, g: &Generated) -> Option<Case> {
@@ -171,7 +139,7 @@ fn unbalanced_paren(c: &mut Choices, g: &Generated) -> Option<Case> {
     let col = format!("column {column}");
     let marks = [path.as_str(), col.as_str(), what];
     Some(edited(
-        g,
+        &g.doc,
         format!("{text:?} at {path}"),
         Expect::invalid(&marks),
         |d| json::set(d, &s.path, json!(text)),
@@ -194,7 +162,7 @@ fn nesting_too_deep(c: &mut Choices, g: &Generated) -> Option<Case> {
     let path = s.path.to_string();
     let marks = [path.as_str(), "nested too deeply"];
     Some(edited(
-        g,
+        &g.doc,
         format!("depth {depth} at {path}"),
         Expect::invalid(&marks),
         |d| json::set(d, &s.path, json!(text)),
@@ -208,7 +176,7 @@ fn sum_too_deep(c: &mut Choices, g: &Generated) -> Option<Case> {
     let path = s.path.to_string();
     let marks = [path.as_str(), "too deep"];
     Some(edited(
-        g,
+        &g.doc,
         format!("{terms} terms at {path}"),
         Expect::invalid(&marks),
         |d| json::set(d, &s.path, json!(text)),
@@ -253,9 +221,12 @@ fn empty_array(c: &mut Choices, g: &Generated) -> Option<Case> {
     }
     let at = targets[c.below(targets.len())].clone();
     let path = at.to_string();
-    Some(edited(g, path.clone(), Expect::invalid(&[&path]), |d| {
-        json::set(d, &at, json!([]))
-    }))
+    Some(edited(
+        &g.doc,
+        path.clone(),
+        Expect::invalid(&[&path]),
+        |d| json::set(d, &at, json!([])),
+    ))
 }
 
 /// A row of F, G, C or B one entry short or long, or a matrix one row short.
@@ -275,7 +246,7 @@ fn dimension(c: &mut Choices, g: &Generated) -> Option<Case> {
     let grow = c.chance(50);
     let path = at.to_string();
     Some(edited(
-        g,
+        &g.doc,
         format!("{path} {}", if grow { "+1" } else { "-1" }),
         Expect::invalid(&[&path, "wrong dimensions"]),
         |d| {
@@ -295,7 +266,7 @@ fn duplicate_name(c: &mut Choices, g: &Generated) -> Option<Case> {
     let map = *c.pick(&["parameters", "signals"]);
     let path = format!("$.{map}.{x}");
     let marks = [path.as_str(), "defined more than once"];
-    Some(edited(g, path.clone(), Expect::invalid(&marks), |d| {
+    Some(edited(&g.doc, path.clone(), Expect::invalid(&marks), |d| {
         let Value::Object(root) = d else { return };
         let entry = root.entry(map).or_insert_with(|| json!({}));
         if let Value::Object(m) = entry {
@@ -311,7 +282,7 @@ fn bad_identifier(c: &mut Choices, g: &Generated) -> Option<Case> {
     let path = at.to_string();
     let marks = [path.as_str(), "not a valid name"];
     Some(edited(
-        g,
+        &g.doc,
         format!("{bad:?} at {path}"),
         Expect::invalid(&marks),
         |d| json::set(d, &at, json!(bad)),
@@ -328,7 +299,7 @@ fn output_not_a_state(c: &mut Choices, g: &Generated) -> Option<Case> {
     let at = Path::root().field("outputs").index(c.below(outs.len()));
     let path = at.to_string();
     let marks = [path.as_str(), "unknown name `zz_out`"];
-    Some(edited(g, path.clone(), Expect::invalid(&marks), |d| {
+    Some(edited(&g.doc, path.clone(), Expect::invalid(&marks), |d| {
         json::set(d, &at, json!("zz_out"))
     }))
 }
@@ -392,7 +363,7 @@ fn fault_fields(c: &mut Choices, g: &Generated) -> Option<Case> {
     };
     let path = format!("{at}.{field}");
     let marks = [path.as_str(), mark];
-    Some(edited(g, path.clone(), Expect::invalid(&marks), |d| {
+    Some(edited(&g.doc, path.clone(), Expect::invalid(&marks), |d| {
         let f = &mut d["faults"][i];
         if let Some(m) = f.as_object_mut() {
             // Exactly one of the two, unless the mutation is to give both.
@@ -423,7 +394,7 @@ fn signal_derivative(c: &mut Choices, g: &Generated) -> Option<Case> {
     let path = format!("$.{map}.{name}.derivative");
     let marks = [path.as_str()];
     Some(edited(
-        g,
+        &g.doc,
         format!("{path} = {to}"),
         Expect::invalid(&marks),
         |d| d[map][name]["derivative"] = json!(to),
@@ -440,13 +411,9 @@ fn expression_cycle(c: &mut Choices, g: &Generated) -> Option<Case> {
         .collect();
     let e = (*names.get(c.below(names.len()))?).clone();
     let at = Path::root().field("expressions").field(&e).field("expr");
-    let src = match json::get(&g.doc, &at) {
-        Some(Value::String(s)) => s.clone(),
-        Some(v) => v.to_string(),
-        None => return None,
-    };
+    let src = crate::mutate::source(&g.doc, &at);
     Some(edited(
-        g,
+        &g.doc,
         format!("{e} uses itself"),
         Expect::invalid(&["$.expressions.", "cycle"]),
         |d| json::set(d, &at, json!(format!("({src}) + {e}"))),
@@ -461,7 +428,7 @@ fn non_finite_at_point(c: &mut Choices, g: &Generated) -> Option<Case> {
     let marks = [path.as_str(), "not finite"];
     let text = format!("({src}) + {tail}");
     Some(edited(
-        g,
+        &g.doc,
         format!("{text:?} at {path}"),
         Expect::invalid_at_point(&marks),
         |d| json::set(d, &s.path, json!(text)),

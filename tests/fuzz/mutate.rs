@@ -140,3 +140,67 @@ pub fn duplicate_key(c: &mut Choices, doc: &Value, origin: &str) -> Option<Case>
         Expect::gated(Gate::DuplicateKey, &[key]),
     ))
 }
+
+/// The mutations of one schema, by name, over its generated inputs `G`.
+pub type Mutations<G> = [(&'static str, fn(&mut Choices, &G) -> Option<Case>)];
+
+/// One of `mutations` applied to `g` (whose document is `doc`), labelled with `origin` and the
+/// mutation's name; a truncation where the drawn one does not apply to `g`.
+pub fn known<G>(
+    c: &mut Choices,
+    g: &G,
+    doc: &Value,
+    origin: &str,
+    mutations: &Mutations<G>,
+) -> Case {
+    let (name, mutation) = mutations[c.below(mutations.len())];
+    match mutation(c, g) {
+        Some(mut case) => {
+            case.label = format!("{origin} {name}: {}", case.label);
+            case
+        }
+        None => truncated(c, json::text(doc).as_bytes(), origin),
+    }
+}
+
+/// `doc` with `edit` applied, as a case.
+pub fn edited(doc: &Value, label: String, expect: Expect, edit: impl FnOnce(&mut Value)) -> Case {
+    let mut doc = doc.clone();
+    edit(&mut doc);
+    Case::text(label, json::text(&doc), expect)
+}
+
+/// The text of the entry at `at`, numbers as the readers print them ("0" where there is none).
+pub fn source(doc: &Value, at: &Path) -> String {
+    match json::get(doc, at) {
+        Some(Value::String(s)) => s.clone(),
+        Some(other) => other.to_string(),
+        None => "0".to_string(),
+    }
+}
+
+/// `doc` without one of its `required` members: a missing field, named at its parent.
+pub fn missing_field(c: &mut Choices, doc: &Value, required: &[Path]) -> Option<Case> {
+    let at = required.get(c.below(required.len()))?.clone();
+    let Some(json::Key::Field(key)) = at.last().cloned() else {
+        return None;
+    };
+    let marks = [format!("missing field `{key}`"), at.parent().to_string()];
+    let marks: Vec<&str> = marks.iter().map(String::as_str).collect();
+    Some(edited(doc, at.to_string(), Expect::invalid(&marks), |d| {
+        json::remove(d, &at);
+    }))
+}
+
+/// One of the `objects` of `doc` (records of the schema, which deny unknown fields) with a
+/// member the schema does not have.
+pub fn unknown_field(c: &mut Choices, doc: &Value, objects: &[Path]) -> Option<Case> {
+    let at = objects.get(c.below(objects.len()))?.clone();
+    let path = at.to_string();
+    let marks = ["unknown field `zz_extra`", path.as_str()];
+    Some(edited(doc, path.clone(), Expect::invalid(&marks), |d| {
+        if let Some(Value::Object(m)) = json::get_mut(d, &at) {
+            m.insert("zz_extra".into(), serde_json::json!(1));
+        }
+    }))
+}

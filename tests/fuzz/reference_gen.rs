@@ -5,6 +5,7 @@
 use crate::case::{Case, Expect};
 use crate::grammar::{expression, prose, Choices, Vocab};
 use crate::json::{self, Path};
+use crate::mutate::edited;
 use lda_synth::Model;
 use serde_json::{json, Map, Value};
 
@@ -220,20 +221,7 @@ const MUTATIONS: [(&str, Mutation); 10] = [
 
 /// One known-validity mutation of `g`.
 pub fn known(c: &mut Choices, g: &Generated) -> Case {
-    let (name, mutation) = MUTATIONS[c.below(MUTATIONS.len())];
-    match mutation(c, g) {
-        Some(mut case) => {
-            case.label = format!("reference {name}: {}", case.label);
-            case
-        }
-        None => crate::mutate::truncated(c, json::text(&g.doc).as_bytes(), "reference"),
-    }
-}
-
-fn edited(g: &Generated, label: String, expect: Expect, edit: impl FnOnce(&mut Value)) -> Case {
-    let mut doc = g.doc.clone();
-    edit(&mut doc);
-    Case::text(label, json::text(&doc), expect)
+    crate::mutate::known(c, g, &g.doc, "reference", &MUTATIONS)
 }
 
 fn missing_field(c: &mut Choices, g: &Generated) -> Option<Case> {
@@ -261,15 +249,7 @@ fn missing_field(c: &mut Choices, g: &Generated) -> Option<Case> {
             required.push(e.field(key));
         }
     }
-    let at = required[c.below(required.len())].clone();
-    let Some(json::Key::Field(key)) = at.last().cloned() else {
-        return None;
-    };
-    let marks = [format!("missing field `{key}`"), at.parent().to_string()];
-    let marks: Vec<&str> = marks.iter().map(String::as_str).collect();
-    Some(edited(g, at.to_string(), Expect::invalid(&marks), |d| {
-        json::remove(d, &at);
-    }))
+    crate::mutate::missing_field(c, &g.doc, &required)
 }
 
 fn unknown_field(c: &mut Choices, g: &Generated) -> Option<Case> {
@@ -279,30 +259,14 @@ fn unknown_field(c: &mut Choices, g: &Generated) -> Option<Case> {
         root.field("trajectory"),
         root.field("observers").index(0),
     ];
-    let at = objects[c.below(objects.len())].clone();
-    let path = at.to_string();
-    let marks = ["unknown field `zz_extra`", path.as_str()];
-    Some(edited(g, path.clone(), Expect::invalid(&marks), |d| {
-        if let Some(Value::Object(m)) = json::get_mut(d, &at) {
-            m.insert("zz_extra".into(), json!(1));
-        }
-    }))
-}
-
-/// The source of the entry at `at`.
-fn source(g: &Generated, at: &Path) -> String {
-    match json::get(&g.doc, at) {
-        Some(Value::String(s)) => s.clone(),
-        Some(v) => v.to_string(),
-        None => "0".to_string(),
-    }
+    crate::mutate::unknown_field(c, &g.doc, &objects)
 }
 
 /// An entry with an unknown name, an unbalanced parenthesis or a number out of range.
 fn bad_entry(c: &mut Choices, g: &Generated) -> Option<Case> {
     let all: Vec<&Path> = g.slots.iter().chain(&g.trajectory).collect();
     let at = (*all.get(c.below(all.len()))?).clone();
-    let src = source(g, &at);
+    let src = crate::mutate::source(&g.doc, &at);
     let head = format!("({src}) + ");
     let (tail, mark) = *c.pick(&[
         ("zz_nope", "unknown name `zz_nope`"),
@@ -321,7 +285,7 @@ fn bad_entry(c: &mut Choices, g: &Generated) -> Option<Case> {
     let col = format!("column {column}");
     let marks = [path.as_str(), col.as_str(), mark];
     Some(edited(
-        g,
+        &g.doc,
         format!("{text:?} at {path}"),
         Expect::invalid(&marks),
         |d| json::set(d, &at, json!(text)),
@@ -331,11 +295,11 @@ fn bad_entry(c: &mut Choices, g: &Generated) -> Option<Case> {
 /// `t` in an entry outside the trajectory.
 fn t_outside_trajectory(c: &mut Choices, g: &Generated) -> Option<Case> {
     let at = g.slots.get(c.below(g.slots.len()))?.clone();
-    let head = format!("({}) * ", source(g, &at));
+    let head = format!("({}) * ", crate::mutate::source(&g.doc, &at));
     let col = format!("column {}", head.chars().count() + 1);
     let path = at.to_string();
     let marks = [path.as_str(), col.as_str(), "unknown name `t`"];
-    Some(edited(g, path.clone(), Expect::invalid(&marks), |d| {
+    Some(edited(&g.doc, path.clone(), Expect::invalid(&marks), |d| {
         json::set(d, &at, json!(format!("{head}t")))
     }))
 }
@@ -350,9 +314,12 @@ fn empty(c: &mut Choices, g: &Generated) -> Option<Case> {
     ];
     let at = targets[c.below(targets.len())].clone();
     let path = at.to_string();
-    Some(edited(g, path.clone(), Expect::invalid(&[&path]), |d| {
-        json::set(d, &at, json!([]))
-    }))
+    Some(edited(
+        &g.doc,
+        path.clone(),
+        Expect::invalid(&[&path]),
+        |d| json::set(d, &at, json!([])),
+    ))
 }
 
 /// A matrix of observer 0 with a row or an entry more or less than its order requires.
@@ -369,7 +336,7 @@ fn dimension(c: &mut Choices, g: &Generated) -> Option<Case> {
     let grow = c.chance(50);
     let path = matrix.to_string();
     Some(edited(
-        g,
+        &g.doc,
         format!("{at} {}", if grow { "+1" } else { "-1" }),
         Expect::invalid(&[&path, "wrong dimensions"]),
         |d| {
@@ -405,7 +372,7 @@ fn names(c: &mut Choices, g: &Generated) -> Option<Case> {
     };
     let path = at.to_string();
     let marks = [path.as_str(), mark];
-    Some(edited(g, path.clone(), Expect::invalid(&marks), |d| {
+    Some(edited(&g.doc, path.clone(), Expect::invalid(&marks), |d| {
         json::set(d, &at, value)
     }))
 }
@@ -422,7 +389,7 @@ fn erratum_nowhere(c: &mut Choices, g: &Generated) -> Option<Case> {
     };
     let path = at.to_string();
     Some(edited(
-        g,
+        &g.doc,
         format!("{e}.{field}"),
         Expect::invalid(&[&path]),
         |d| d["errata"][0][field] = value,
@@ -469,7 +436,7 @@ fn trajectory_name(c: &mut Choices, g: &Generated) -> Option<Case> {
     let name = *c.pick(&["zz_state", "H", "u", "t"]);
     let path = format!("$.trajectory.values.{name}");
     let marks = [path.as_str(), "unknown name"];
-    Some(edited(g, path.clone(), Expect::invalid(&marks), |d| {
+    Some(edited(&g.doc, path.clone(), Expect::invalid(&marks), |d| {
         d["trajectory"]["values"][name] = json!("1")
     }))
 }

@@ -6,6 +6,7 @@
 use crate::case::{Case, Expect};
 use crate::grammar::{expression, prose, Choices, Vocab};
 use crate::json::{self, Path};
+use crate::mutate::edited;
 use lda_synth::Model;
 use serde_json::{json, Map, Value};
 
@@ -153,20 +154,7 @@ const MUTATIONS: [(&str, Mutation); 7] = [
 
 /// One known-validity mutation of `g`.
 pub fn known(c: &mut Choices, g: &Generated) -> Case {
-    let (name, mutation) = MUTATIONS[c.below(MUTATIONS.len())];
-    match mutation(c, g) {
-        Some(mut case) => {
-            case.label = format!("scenario {name}: {}", case.label);
-            case
-        }
-        None => crate::mutate::truncated(c, json::text(&g.doc).as_bytes(), "scenario"),
-    }
-}
-
-fn edited(g: &Generated, label: String, expect: Expect, edit: impl FnOnce(&mut Value)) -> Case {
-    let mut doc = g.doc.clone();
-    edit(&mut doc);
-    Case::text(label, json::text(&doc), expect)
+    crate::mutate::known(c, g, &g.doc, "scenario", &MUTATIONS)
 }
 
 fn missing_field(c: &mut Choices, g: &Generated) -> Option<Case> {
@@ -190,15 +178,7 @@ fn missing_field(c: &mut Choices, g: &Generated) -> Option<Case> {
             required.push(root.field("faults").index(0).field(key));
         }
     }
-    let at = required[c.below(required.len())].clone();
-    let Some(json::Key::Field(key)) = at.last().cloned() else {
-        return None;
-    };
-    let marks = [format!("missing field `{key}`"), at.parent().to_string()];
-    let marks: Vec<&str> = marks.iter().map(String::as_str).collect();
-    Some(edited(g, at.to_string(), Expect::invalid(&marks), |d| {
-        json::remove(d, &at);
-    }))
+    crate::mutate::missing_field(c, &g.doc, &required)
 }
 
 fn unknown_field(c: &mut Choices, g: &Generated) -> Option<Case> {
@@ -207,14 +187,7 @@ fn unknown_field(c: &mut Choices, g: &Generated) -> Option<Case> {
     if json::get(&g.doc, &root.field("faults").index(0)).is_some() {
         objects.push(root.field("faults").index(0));
     }
-    let at = objects[c.below(objects.len())].clone();
-    let path = at.to_string();
-    let marks = ["unknown field `zz_extra`", path.as_str()];
-    Some(edited(g, path.clone(), Expect::invalid(&marks), |d| {
-        if let Some(Value::Object(m)) = json::get_mut(d, &at) {
-            m.insert("zz_extra".into(), json!(1));
-        }
-    }))
+    crate::mutate::unknown_field(c, &g.doc, &objects)
 }
 
 /// A signal or fault size with a name other than `t` or a parse error, at its column.
@@ -238,7 +211,7 @@ fn bad_expression(c: &mut Choices, g: &Generated) -> Option<Case> {
     let path = at.to_string();
     let marks = [path.as_str(), col.as_str(), mark];
     Some(edited(
-        g,
+        &g.doc,
         format!("{text:?} at {path}"),
         Expect::invalid(&marks),
         |d| json::set(d, &at, json!(text)),
@@ -257,7 +230,7 @@ fn bad_controller(c: &mut Choices, g: &Generated) -> Option<Case> {
     };
     let path = format!("$.controller.{field}");
     let marks = [path.as_str(), mark];
-    Some(edited(g, path.clone(), Expect::invalid(&marks), |d| {
+    Some(edited(&g.doc, path.clone(), Expect::invalid(&marks), |d| {
         d["controller"][field] = value
     }))
 }
@@ -275,7 +248,7 @@ fn bad_number(c: &mut Choices, g: &Generated) -> Option<Case> {
             let y = Path::root().field("sensors").field("a_g");
             let what = *c.pick(&["noise", "quantum"]);
             return Some(edited(
-                g,
+                &g.doc,
                 format!("{y}.{what} < 0"),
                 Expect::invalid(&[&format!("{y}.{what}")]),
                 |d| {
@@ -290,9 +263,12 @@ fn bad_number(c: &mut Choices, g: &Generated) -> Option<Case> {
         }
     };
     let path = at.to_string();
-    Some(edited(g, path.clone(), Expect::invalid(&[&path]), |d| {
-        json::set(d, &at, value)
-    }))
+    Some(edited(
+        &g.doc,
+        path.clone(),
+        Expect::invalid(&[&path]),
+        |d| json::set(d, &at, value),
+    ))
 }
 
 /// A fault schedule that ends before it starts.
@@ -301,7 +277,7 @@ fn fault_window(c: &mut Choices, g: &Generated) -> Option<Case> {
     let start = c.float(0.0, 30.0);
     let end = start - c.float(0.0, 5.0);
     Some(edited(
-        g,
+        &g.doc,
         format!("start {start}, end {end}"),
         Expect::invalid(&["$.faults[0]", "start < end"]),
         |d| {
@@ -314,7 +290,7 @@ fn fault_window(c: &mut Choices, g: &Generated) -> Option<Case> {
 fn bad_variant(c: &mut Choices, g: &Generated) -> Option<Case> {
     let v = *c.pick(&["Exact", "fast", "", "frozen "]);
     Some(edited(
-        g,
+        &g.doc,
         format!("variant {v:?}"),
         Expect::invalid(&["$.variants[0]", "unknown variant"]),
         |d| d["variants"] = json!([v]),
