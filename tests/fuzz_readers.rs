@@ -73,21 +73,16 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-/// The gates whose mutations the readers may still accept: the checks of issue 12 that are
-/// being written on other branches. Once they land, make the fuzzer strict with
-/// `const LENIENT: &[Gate] = &[];`.
-const LENIENT: &[Gate] = &[
-    Gate::DuplicateKey,
-    Gate::DuplicateOutput,
-    Gate::ZeroRegressor,
-    Gate::DerivativeCycle,
-];
+/// The gates whose mutations the readers may still accept. Empty: every check of issue 12
+/// (duplicate keys and outputs, zero regressors, derivative cycles) has landed, so their
+/// mutations must be refused.
+const LENIENT: &[Gate] = &[];
 
 /// Corpus files (`kind/name`) on which a reader still fails: findings of the fuzzer that are
 /// reported and not fixed yet. Their replay prints the failure instead of failing, and they
 /// are not mutated, so that the CI slice passes on today's code; make the replay strict with
 /// `const OPEN_FINDINGS: &[&str] = &[];` once they are fixed (or under `LDA_FUZZ_STRICT=1`).
-const OPEN_FINDINGS: &[&str] = &["model/ok-design-closed-form-order.json"];
+const OPEN_FINDINGS: &[&str] = &[];
 
 /// Cases of one CI run, over all readers.
 const CI_CASES: u32 = 512;

@@ -4,7 +4,7 @@
 //! `cargo run --release --example sparse_model -- 30 /tmp/sparse30.json` and then
 //! `time target/release/lda derive /tmp/sparse30.json`.
 
-#[path = "../tests/common/sparse.rs"]
+#[path = "../common/sparse.rs"]
 mod sparse;
 
 use std::process::ExitCode;
