@@ -21,7 +21,8 @@
 //! ```
 //!
 //! A campaign runs more cases, on another seed (`random` prints the one it drew), and prints
-//! per reader what the cases came to and which were slow (20 000 cases: about 25 s):
+//! per reader what the cases came to and which were slow (20 000 cases: 25–35 s here, two
+//! cores shared):
 //!
 //! ```sh
 //! LDA_FUZZ_CASES=20000 LDA_FUZZ_SEED=random LDA_FUZZ_OUT=fuzz-out \
@@ -95,18 +96,24 @@ const CI_CASES: u32 = 512;
 /// The seed of the CI slice.
 const CI_SEED: u64 = 12;
 
+/// `LDA_FUZZ_STRICT=1` is set.
+fn strict() -> bool {
+    std::env::var("LDA_FUZZ_STRICT").as_deref() == Ok("1")
+}
+
 /// The gates judged leniently: `LENIENT`, or none under `LDA_FUZZ_STRICT=1`.
 fn lenient() -> &'static [Gate] {
-    match std::env::var("LDA_FUZZ_STRICT").as_deref() {
-        Ok("1") => &[],
-        _ => LENIENT,
+    if strict() {
+        &[]
+    } else {
+        LENIENT
     }
 }
 
 /// The corpus files whose failures are tolerated: `OPEN_FINDINGS`, or none under
 /// `LDA_FUZZ_STRICT=1`.
 fn open_findings() -> &'static [&'static str] {
-    if lenient().is_empty() {
+    if strict() {
         &[]
     } else {
         OPEN_FINDINGS
