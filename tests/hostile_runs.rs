@@ -399,3 +399,20 @@ fn interrupting_lda_paper_at_any_moment_leaves_the_folder_as_it_was() {
         "only {interrupted} of 12 signals interrupted the run"
     );
 }
+
+#[test]
+fn controller_expression_errors_name_the_column() {
+    let tmp = scratch();
+    let mut s = short_scenario(0.5);
+    // `cos((t`: the unclosed `(` is the 5th character, the text ends before column 7.
+    s["controller"]["reference_dot"] = json!("cos((t");
+    let path = write(tmp.path(), "s.json", &s);
+    let r = simulate(&path, &tmp.path().join("out"), &[]);
+    assert_eq!(r.status, Some(2), "{}", r.stderr);
+    let want = [
+        "$.controller.reference_dot",
+        "column 7",
+        "opened at column 5",
+    ];
+    assert!(want.iter().all(|w| r.stderr.contains(w)), "{}", r.stderr);
+}

@@ -203,9 +203,13 @@ impl Scenario {
                 }
             }
         }
-        raw.controller
-            .validate()
-            .map_err(|(field, m)| err(&format!("$.controller.{field}"), m))?;
+        raw.controller.validate().map_err(|(field, m, column)| {
+            let e = err(&format!("$.controller.{field}"), m);
+            match column {
+                Some(c) => e.with_column(c),
+                None => e,
+            }
+        })?;
         let model = model_path(path, &raw.model).map_err(|m| err("$.model", m))?;
         Ok(Scenario {
             file: file.clone(),

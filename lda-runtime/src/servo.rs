@@ -38,11 +38,12 @@ pub struct ServoGains {
 }
 
 impl ServoGains {
-    /// The gains are finite, k_p, k_d ≥ 0 and 0 ≤ k_c < 2.16; (field, message) otherwise.
-    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+    /// The gains are finite, k_p, k_d ≥ 0 and 0 ≤ k_c < 2.16, the references parse and use
+    /// only `t`; (field, message, column in the expression) otherwise.
+    pub fn validate(&self) -> Result<(), (&'static str, String, Option<usize>)> {
         for (f, v) in [("kp", self.kp), ("kd", self.kd), ("kc", self.kc)] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err((f, format!("must be a finite number ≥ 0, got {v}")));
+                return Err((f, format!("must be a finite number ≥ 0, got {v}"), None));
             }
         }
         if self.kc >= 2.16 {
@@ -52,6 +53,7 @@ impl ServoGains {
                     "{} makes the 1 ms current loop unstable (k_c < 2.16)",
                     self.kc
                 ),
+                None,
             ));
         }
         for (f, s) in [
@@ -59,9 +61,10 @@ impl ServoGains {
             ("reference_dot", &self.reference_dot),
             ("reference_ddot", &self.reference_ddot),
         ] {
-            let e = Expr::parse(s).map_err(|e| (f, e.message))?;
+            let e = Expr::parse(s).map_err(|e| (f, e.message, Some(e.column)))?;
             if let Some(n) = e.names().into_iter().find(|n| n != "t") {
-                return Err((f, format!("`{n}`: the reference may use only `t`")));
+                let column = lda_synth::expr::name_column(s, &n);
+                return Err((f, format!("`{n}`: the reference may use only `t`"), column));
             }
         }
         Ok(())
