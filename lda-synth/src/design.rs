@@ -133,7 +133,7 @@ pub struct ObserverDesign {
 pub enum Flag {
     /// No closed form: the matrices are numbers at the operating point.
     NoClosedForm {
-        /// Why there is none (a [`ClosedFormError`](crate::symbolic::closed::ClosedFormError),
+        /// Why there is none (a [`ClosedFormError`],
         /// the budget of exact work among them).
         reason: String,
         /// Whether Φ depends on time-varying coefficients, so that the numbers are exact only
