@@ -633,7 +633,14 @@ impl<'a> Problem<'a> {
         }
         let sens = chain.column_rows(&self.own);
         let mut reasons = Vec::new();
-        for subset in subsets_largest_first(&self.candidates()) {
+        // With one solution up to scale, annihilating rows leaves it or nothing: it is the
+        // only candidate (and the 2^m subsets of m candidate rows need no null space each).
+        let subsets = if base_ns.basis.ncols() == 1 {
+            vec![Vec::new()]
+        } else {
+            subsets_largest_first(&self.candidates())
+        };
+        for subset in subsets {
             // The empty subset adds no rows: its null space is the base one.
             let (ns, system) = if subset.is_empty() {
                 (base_ns.clone(), base.clone())
