@@ -16,7 +16,7 @@ const REFERENCE: &str = "models/servo.paper.json";
 
 #[path = "common/cli.rs"]
 mod cli;
-use cli::{lda, Run};
+use cli::{has, input_error, lda, Run};
 
 fn load(rel: &str) -> Value {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(rel);
@@ -84,47 +84,6 @@ fn check_changed(change: impl FnOnce(&mut Value)) -> (Scratch, String, Run) {
     let (scratch, path) = write_changed(paper(), "reference.json", change);
     let run = lda(&["check", MODEL, "--reference", path.as_str()]);
     (scratch, path, run)
-}
-
-/// Asserts the shape of an input error and returns its single stderr line.
-#[track_caller]
-fn input_error(run: &Run) -> String {
-    let all = format!(
-        "status {:?}\nstdout:\n{}\nstderr:\n{}",
-        run.status, run.stdout, run.stderr
-    );
-    assert!(
-        !run.stderr.contains("panicked"),
-        "the program panicked:\n{all}"
-    );
-    assert!(
-        !run.stderr.contains("RUST_BACKTRACE"),
-        "backtrace note on stderr:\n{all}"
-    );
-    assert_eq!(
-        run.status,
-        Some(2),
-        "exit status must be 2 on bad input:\n{all}"
-    );
-    assert!(
-        run.stdout.is_empty(),
-        "nothing may be printed on stdout on bad input:\n{all}"
-    );
-    let lines: Vec<&str> = run.stderr.lines().collect();
-    assert_eq!(lines.len(), 1, "stderr must be exactly one line:\n{all}");
-    assert!(
-        lines[0].starts_with("lda: "),
-        "stderr must start with `lda: `:\n{all}"
-    );
-    lines[0].to_string()
-}
-
-/// Asserts that `line` contains every one of `parts`.
-#[track_caller]
-fn has(line: &str, parts: &[&str]) {
-    for p in parts {
-        assert!(line.contains(p), "expected {p:?} in the message\n  {line}");
-    }
 }
 
 /// `derive` of the model changed by `change` is an input error whose line names the file

@@ -29,23 +29,15 @@ enum Stdin {
     File(PathBuf),
 }
 
-/// What one run of the binary did.
-struct Run {
-    status: Option<i32>,
-    stdout: String,
-    stderr: String,
-    elapsed: Duration,
-}
+#[path = "common/cli.rs"]
+mod cli;
+use cli::{command, cut, describe, has, input_error, Run};
 
 /// Run `lda args` from the package directory, killing it at the deadline.
 fn lda_with<S: AsRef<std::ffi::OsStr>>(args: &[S], stdin: Stdin) -> Run {
     let started = Instant::now();
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_lda"));
-    cmd.args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env_remove("RUST_BACKTRACE")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
+    let mut cmd = command();
+    cmd.args(args).stdout(Stdio::piped()).stderr(Stdio::piped());
     cmd.stdin(match &stdin {
         Stdin::Nothing => Stdio::null(),
         Stdin::Text(_) => Stdio::piped(),
@@ -69,7 +61,6 @@ fn lda_with<S: AsRef<std::ffi::OsStr>>(args: &[S], stdin: Stdin) -> Run {
         status,
         stdout,
         stderr,
-        elapsed: started.elapsed(),
     }
 }
 
@@ -118,56 +109,6 @@ fn wait(child: &mut Child, started: Instant) -> Option<i32> {
             panic!("lda did not finish within {DEADLINE:?}: it blocks");
         }
         std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-fn describe(run: &Run) -> String {
-    format!(
-        "status {:?} after {:?}\nstdout:\n{}\nstderr:\n{}",
-        run.status,
-        run.elapsed,
-        cut(&run.stdout),
-        cut(&run.stderr)
-    )
-}
-
-/// At most 2000 characters of `s`, for messages.
-fn cut(s: &str) -> String {
-    s.chars().take(2000).collect()
-}
-
-/// Asserts the shape of an input error and returns its single stderr line.
-#[track_caller]
-fn input_error(run: &Run) -> String {
-    let all = describe(run);
-    assert!(
-        !run.stderr.contains("panicked"),
-        "the program panicked:\n{all}"
-    );
-    assert!(!run.stderr.contains("overflow"), "stack overflow:\n{all}");
-    assert_eq!(
-        run.status,
-        Some(2),
-        "exit status must be 2 on bad input:\n{all}"
-    );
-    assert!(
-        run.stdout.is_empty(),
-        "nothing on stdout on bad input:\n{all}"
-    );
-    let lines: Vec<&str> = run.stderr.lines().collect();
-    assert_eq!(lines.len(), 1, "stderr must be one line:\n{all}");
-    assert!(
-        lines[0].starts_with("lda: "),
-        "stderr must start with `lda: `:\n{all}"
-    );
-    lines[0].to_string()
-}
-
-/// Asserts that `line` contains every one of `parts`.
-#[track_caller]
-fn has(line: &str, parts: &[&str]) {
-    for p in parts {
-        assert!(line.contains(p), "expected {p:?} in the message\n  {line}");
     }
 }
 

@@ -1,5 +1,7 @@
 //! Running the `lda` binary from a test, from the package directory (so that `models/…`
-//! resolves), with backtraces off so that stderr is what a user sees.
+//! resolves), with backtraces off so that stderr is what a user sees; shared by the tests
+//! that run it (`#[path = "common/cli.rs"] mod cli;`), each of which uses part of it.
+#![allow(dead_code)]
 
 use std::process::Command;
 
@@ -37,4 +39,53 @@ pub fn lda<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Run {
     let out = command().args(args).output();
     out.unwrap_or_else(|e| panic!("cannot run the lda binary: {e}"))
         .into()
+}
+
+/// At most 2000 characters of `s`, for messages.
+pub fn cut(s: &str) -> String {
+    s.chars().take(2000).collect()
+}
+
+/// The status and both streams of `run` (at most 2000 characters each), for messages.
+pub fn describe(run: &Run) -> String {
+    format!(
+        "status {:?}\nstdout:\n{}\nstderr:\n{}",
+        run.status,
+        cut(&run.stdout),
+        cut(&run.stderr)
+    )
+}
+
+/// Asserts the shape of an input error (status 2, nothing on stdout, one line `lda: …` on
+/// stderr, no panic or backtrace note) and returns that line.
+#[track_caller]
+pub fn input_error(run: &Run) -> String {
+    let all = describe(run);
+    for bad in ["panicked", "RUST_BACKTRACE", "overflow"] {
+        assert!(!run.stderr.contains(bad), "`{bad}` on stderr:\n{all}");
+    }
+    assert_eq!(
+        run.status,
+        Some(2),
+        "exit status must be 2 on bad input:\n{all}"
+    );
+    assert!(
+        run.stdout.is_empty(),
+        "nothing on stdout on bad input:\n{all}"
+    );
+    let lines: Vec<&str> = run.stderr.lines().collect();
+    assert_eq!(lines.len(), 1, "stderr must be exactly one line:\n{all}");
+    assert!(
+        lines[0].starts_with("lda: "),
+        "stderr must start with `lda: `:\n{all}"
+    );
+    lines[0].to_string()
+}
+
+/// Asserts that `line` contains every one of `parts`.
+#[track_caller]
+pub fn has(line: &str, parts: &[&str]) {
+    for p in parts {
+        assert!(line.contains(p), "expected {p:?} in the message\n  {line}");
+    }
 }
