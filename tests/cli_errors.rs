@@ -8,15 +8,14 @@
 //! program's output.
 
 use serde_json::{json, Value};
-use std::path::{Path, PathBuf};
-use tempfile::TempDir;
+use std::path::Path;
 
 const MODEL: &str = "models/servo.json";
 const REFERENCE: &str = "models/servo.paper.json";
 
 #[path = "common/cli.rs"]
 mod cli;
-use cli::{has, input_error, lda, Run};
+use cli::{assert_status, has, input_error, lda, Run, Scratch};
 
 fn load(rel: &str) -> Value {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(rel);
@@ -32,29 +31,6 @@ fn paper() -> Value {
     load(REFERENCE)
 }
 
-/// A temporary directory holding the bad files of one test.
-struct Scratch {
-    dir: TempDir,
-}
-
-impl Scratch {
-    fn new() -> Self {
-        Scratch {
-            dir: TempDir::new().expect("cannot create a temporary directory"),
-        }
-    }
-
-    fn text(&self, name: &str, text: &str) -> PathBuf {
-        let path = self.dir.path().join(name);
-        std::fs::write(&path, text).expect("cannot write a temporary file");
-        path
-    }
-
-    fn json(&self, name: &str, value: &Value) -> PathBuf {
-        self.text(name, &serde_json::to_string_pretty(value).unwrap())
-    }
-}
-
 fn s(p: &Path) -> String {
     p.display().to_string()
 }
@@ -68,7 +44,7 @@ fn write_changed(
 ) -> (Scratch, String) {
     let scratch = Scratch::new();
     change(&mut value);
-    let path = s(&scratch.json(name, &value));
+    let path = scratch.json(name, &value);
     (scratch, path)
 }
 
@@ -119,7 +95,7 @@ fn derive_path_error(path: &str) -> String {
 #[track_caller]
 fn derive_text_error(name: &str, text: &str) -> (String, String) {
     let scratch = Scratch::new();
-    let path = s(&scratch.text(name, text));
+    let path = scratch.text(name, text);
     let line = derive_path_error(&path);
     (path, line)
 }
@@ -128,18 +104,6 @@ fn derive_text_error(name: &str, text: &str) -> (String, String) {
 #[track_caller]
 fn set_error(assignment: &str) -> String {
     input_error(&lda(&["derive", MODEL, "--set", assignment]))
-}
-
-/// Asserts the exit status of a run of good input, showing its output otherwise.
-#[track_caller]
-fn assert_status(run: &Run, status: i32) {
-    assert_eq!(
-        run.status,
-        Some(status),
-        "stdout:\n{}\nstderr:\n{}",
-        run.stdout,
-        run.stderr
-    );
 }
 
 /// Asserts that `line` contains none of `parts`.
@@ -335,7 +299,7 @@ fn derive_model_without_inputs_does_not_panic() {
 #[test]
 fn unreadable_model_file() {
     let scratch = Scratch::new();
-    let missing = s(&scratch.dir.path().join("no-such-model.json"));
+    let missing = s(&scratch.path("no-such-model.json"));
     let line = derive_path_error(&missing);
     has(&line, &[&missing, "cannot read"]);
 
@@ -348,7 +312,7 @@ fn unreadable_model_file() {
 #[test]
 fn unreadable_reference_file() {
     let scratch = Scratch::new();
-    let missing = s(&scratch.dir.path().join("no-such-reference.json"));
+    let missing = s(&scratch.path("no-such-reference.json"));
     let line = input_error(&lda(&["check", MODEL, "--reference", missing.as_str()]));
     has(&line, &[&missing, "cannot read"]);
 }
@@ -1170,13 +1134,13 @@ fn generated_observers_refuse_another_model() {
     model["parameters"]["R"]["value"] = json!(0.7);
     let m = scratch.json("other.json", &model);
     let mut sc = load("models/scenarios/paper-constant.json");
-    sc["model"] = json!(s(&m));
+    sc["model"] = json!(m);
     sc["duration"] = json!(0.01);
     let path = scratch.json("s.json", &sc);
-    let out = scratch.dir.path().join("out");
+    let out = scratch.path("out");
     let run = lda(&[
         "simulate",
-        &s(&path),
+        &path,
         "--observers",
         "generated",
         "--out",
@@ -1198,7 +1162,7 @@ fn generated_observers_refuse_another_model() {
     let path = scratch.json("s2.json", &sc);
     let run = lda(&[
         "simulate",
-        &s(&path),
+        &path,
         "--observers",
         "generated",
         "--out",

@@ -12,7 +12,6 @@ use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
-use tempfile::TempDir;
 
 const MODEL: &str = "models/servo.json";
 const REFERENCE: &str = "models/servo.paper.json";
@@ -31,7 +30,7 @@ enum Stdin {
 
 #[path = "common/cli.rs"]
 mod cli;
-use cli::{command, cut, describe, has, input_error, Run};
+use cli::{assert_status, command, cut, describe, has, input_error, Run, Scratch};
 
 /// Run `lda args` from the package directory, killing it at the deadline.
 fn lda_with<S: AsRef<std::ffi::OsStr>>(args: &[S], stdin: Stdin) -> Run {
@@ -109,48 +108,6 @@ fn wait(child: &mut Child, started: Instant) -> Option<i32> {
             panic!("lda did not finish within {DEADLINE:?}: it blocks");
         }
         std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-/// Asserts the exit status of a run of good input.
-#[track_caller]
-fn assert_status(run: &Run, status: i32) {
-    assert_eq!(run.status, Some(status), "{}", describe(run));
-    assert!(!run.stderr.contains("panicked"), "{}", describe(run));
-}
-
-/// A temporary directory for the files of one test.
-struct Scratch {
-    dir: TempDir,
-}
-
-impl Scratch {
-    fn new() -> Self {
-        Scratch {
-            dir: TempDir::new().expect("cannot create a temporary directory"),
-        }
-    }
-
-    fn path(&self, name: &str) -> PathBuf {
-        self.dir.path().join(name)
-    }
-
-    fn text(&self, name: &str, text: &str) -> String {
-        let path = self.path(name);
-        std::fs::write(&path, text).expect("cannot write a temporary file");
-        s(&path)
-    }
-
-    fn json(&self, name: &str, value: &Value) -> String {
-        self.text(name, &serde_json::to_string_pretty(value).expect("JSON"))
-    }
-
-    /// A file of `len` bytes (sparse: no disk space, no time).
-    fn sized(&self, name: &str, len: u64) -> String {
-        let path = self.path(name);
-        let f = std::fs::File::create(&path).expect("cannot create a temporary file");
-        f.set_len(len).expect("cannot size a temporary file");
-        s(&path)
     }
 }
 

@@ -89,3 +89,51 @@ pub fn has(line: &str, parts: &[&str]) {
         assert!(line.contains(p), "expected {p:?} in the message\n  {line}");
     }
 }
+
+/// Asserts the exit status of a run of good input, and that nothing panicked.
+#[track_caller]
+pub fn assert_status(run: &Run, status: i32) {
+    assert_eq!(run.status, Some(status), "{}", describe(run));
+    assert!(!run.stderr.contains("panicked"), "{}", describe(run));
+}
+
+/// A temporary directory for the files of one test; paths come back as the strings the
+/// command line takes.
+pub struct Scratch {
+    /// The directory (removed on drop).
+    pub dir: tempfile::TempDir,
+}
+
+impl Scratch {
+    /// A new empty directory.
+    pub fn new() -> Self {
+        Scratch {
+            dir: tempfile::TempDir::new().expect("cannot create a temporary directory"),
+        }
+    }
+
+    /// The path of `name` inside it.
+    pub fn path(&self, name: &str) -> std::path::PathBuf {
+        self.dir.path().join(name)
+    }
+
+    /// Write `text` as `name`.
+    pub fn text(&self, name: &str, text: &str) -> String {
+        let path = self.path(name);
+        std::fs::write(&path, text).expect("cannot write a temporary file");
+        path.display().to_string()
+    }
+
+    /// Write `value` as pretty JSON into `name`.
+    pub fn json(&self, name: &str, value: &serde_json::Value) -> String {
+        self.text(name, &serde_json::to_string_pretty(value).expect("JSON"))
+    }
+
+    /// A file of `len` bytes (sparse: no disk space, no time).
+    pub fn sized(&self, name: &str, len: u64) -> String {
+        let path = self.path(name);
+        let f = std::fs::File::create(&path).expect("cannot create a temporary file");
+        f.set_len(len).expect("cannot size a temporary file");
+        path.display().to_string()
+    }
+}
