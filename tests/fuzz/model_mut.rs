@@ -219,14 +219,7 @@ fn empty_array(c: &mut Choices, g: &Generated) -> Option<Case> {
             targets.push(root.field(key));
         }
     }
-    let at = targets[c.below(targets.len())].clone();
-    let path = at.to_string();
-    Some(edited(
-        &g.doc,
-        path.clone(),
-        Expect::invalid(&[&path]),
-        |d| json::set(d, &at, json!([])),
-    ))
+    crate::mutate::emptied(c, &g.doc, &targets)
 }
 
 /// A row of F, G, C or B one entry short or long, or a matrix one row short.

@@ -179,6 +179,15 @@ pub fn source(doc: &Value, at: &Path) -> String {
     }
 }
 
+/// One of `targets` (JSON paths in `doc`) emptied to `[]`: invalid, at that path.
+pub fn emptied(c: &mut Choices, doc: &Value, targets: &[Path]) -> Option<Case> {
+    let at = targets.get(c.below(targets.len()))?.clone();
+    let path = at.to_string();
+    Some(edited(doc, path.clone(), Expect::invalid(&[&path]), |d| {
+        json::set(d, &at, Value::Array(Vec::new()))
+    }))
+}
+
 /// `doc` without one of its `required` members: a missing field, named at its parent.
 pub fn missing_field(c: &mut Choices, doc: &Value, required: &[Path]) -> Option<Case> {
     let at = required.get(c.below(required.len()))?.clone();

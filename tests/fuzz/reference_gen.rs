@@ -312,14 +312,7 @@ fn empty(c: &mut Choices, g: &Generated) -> Option<Case> {
         root.field("trajectory").field("times"),
         root.field("observers").index(0).field("Phi"),
     ];
-    let at = targets[c.below(targets.len())].clone();
-    let path = at.to_string();
-    Some(edited(
-        &g.doc,
-        path.clone(),
-        Expect::invalid(&[&path]),
-        |d| json::set(d, &at, json!([])),
-    ))
+    crate::mutate::emptied(c, &g.doc, &targets)
 }
 
 /// A matrix of observer 0 with a row or an entry more or less than its order requires.
