@@ -15,13 +15,7 @@ const REFERENCE: &str = "models/servo.paper.json";
 
 #[path = "common/cli.rs"]
 mod cli;
-use cli::{assert_status, has, input_error, lda, Run, Scratch};
-
-fn load(rel: &str) -> Value {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(rel);
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
+use cli::{assert_status, derive_error, has, input_error, lda, load, s, Run, Scratch};
 
 fn servo() -> Value {
     load(MODEL)
@@ -29,10 +23,6 @@ fn servo() -> Value {
 
 fn paper() -> Value {
     load(REFERENCE)
-}
-
-fn s(p: &Path) -> String {
-    p.display().to_string()
 }
 
 /// `value` changed by `change`, written as `name` into a new temporary directory; returns
@@ -48,29 +38,11 @@ fn write_changed(
     (scratch, path)
 }
 
-/// `derive` of `model` changed by `change`; returns the file written and the run.
-fn derive_changed(change: impl FnOnce(&mut Value)) -> (Scratch, String, Run) {
-    let (scratch, path) = write_changed(servo(), "model.json", change);
-    let run = lda(&["derive", path.as_str()]);
-    (scratch, path, run)
-}
-
 /// `check models/servo.json --reference <paper changed by change>`.
 fn check_changed(change: impl FnOnce(&mut Value)) -> (Scratch, String, Run) {
     let (scratch, path) = write_changed(paper(), "reference.json", change);
     let run = lda(&["check", MODEL, "--reference", path.as_str()]);
     (scratch, path, run)
-}
-
-/// `derive` of the model changed by `change` is an input error whose line names the file
-/// written and contains every one of `parts`; returns the line.
-#[track_caller]
-fn derive_error(change: impl FnOnce(&mut Value), parts: &[&str]) -> String {
-    let (_t, path, run) = derive_changed(change);
-    let line = input_error(&run);
-    has(&line, &[path.as_str()]);
-    has(&line, parts);
-    line
 }
 
 /// `check` against the paper reference changed by `change` is an input error whose line

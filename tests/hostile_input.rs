@@ -30,7 +30,10 @@ enum Stdin {
 
 #[path = "common/cli.rs"]
 mod cli;
-use cli::{assert_status, command, cut, describe, has, input_error, Run, Scratch};
+use cli::{
+    assert_status, command, cut, derive_error, describe, has, input_error, load, s, text_of, Run,
+    Scratch,
+};
 
 /// Run `lda args` from the package directory, killing it at the deadline.
 fn lda_with<S: AsRef<std::ffi::OsStr>>(args: &[S], stdin: Stdin) -> Run {
@@ -109,33 +112,6 @@ fn wait(child: &mut Child, started: Instant) -> Option<i32> {
         }
         std::thread::sleep(Duration::from_millis(20));
     }
-}
-
-fn s(p: &Path) -> String {
-    p.display().to_string()
-}
-
-fn text_of(rel: &str) -> String {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(rel);
-    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-fn load(rel: &str) -> Value {
-    serde_json::from_str(&text_of(rel)).unwrap_or_else(|e| panic!("{rel}: {e}"))
-}
-
-/// `derive` of the servo model changed by `change` is an input error naming the file and
-/// every one of `parts`; returns the line.
-#[track_caller]
-fn derive_error(change: impl FnOnce(&mut Value), parts: &[&str]) -> String {
-    let scratch = Scratch::new();
-    let mut m = load(MODEL);
-    change(&mut m);
-    let path = scratch.json("model.json", &m);
-    let line = input_error(&lda(&["derive", path.as_str()]));
-    has(&line, &[path.as_str()]);
-    has(&line, parts);
-    line
 }
 
 /// `text` with `insert` put right after the first occurrence of `anchor`; returns the new

@@ -137,3 +137,33 @@ impl Scratch {
         path.display().to_string()
     }
 }
+
+/// The text of the repository file `rel`.
+pub fn text_of(rel: &str) -> String {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(rel);
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// The repository JSON file `rel`.
+pub fn load(rel: &str) -> serde_json::Value {
+    serde_json::from_str(&text_of(rel)).unwrap_or_else(|e| panic!("{rel}: {e}"))
+}
+
+/// A path as the command line takes it.
+pub fn s(p: &std::path::Path) -> String {
+    p.display().to_string()
+}
+
+/// `derive` of `models/servo.json` changed by `change` is an input error whose line names
+/// the file written and contains every one of `parts`; returns the line.
+#[track_caller]
+pub fn derive_error(change: impl FnOnce(&mut serde_json::Value), parts: &[&str]) -> String {
+    let scratch = Scratch::new();
+    let mut m = load("models/servo.json");
+    change(&mut m);
+    let path = scratch.json("model.json", &m);
+    let line = input_error(&lda(&["derive", path.as_str()]));
+    has(&line, &[path.as_str()]);
+    has(&line, parts);
+    line
+}
