@@ -22,15 +22,35 @@ pub struct Run {
     pub generated: Outcome,
 }
 
+/// One run of a sensor set at one rate (exact observers, ideal sensors).
+pub struct SensorSetRun {
+    /// The model file of the set.
+    pub model: String,
+    /// Its outputs.
+    pub outputs: Vec<String>,
+    /// The run.
+    pub outcome: Outcome,
+}
+
+/// The runs of `lda paper`.
+pub struct Runs<'a> {
+    /// Both section-5 scenarios.
+    pub scenarios: &'a [Run],
+    /// The first scenario at lower sample rates.
+    pub sweep: &'a [(f64, Outcome)],
+    /// The paper's and the industrial sensor set at 1 and 20 kHz.
+    pub sensor_sets: &'a [SensorSetRun],
+}
+
 /// The whole report.
 pub fn paper(
     model: &Model,
     d: &Design,
     reference: &Path,
-    runs: &[Run],
-    sweep: &[(f64, Outcome)],
+    all: &Runs<'_>,
     started: Instant,
 ) -> Result<String, String> {
+    let (runs, sweep) = (all.scenarios, all.sweep);
     let reference = Reference::from_file(reference, model).map_err(|e| e.to_string())?;
     let checked = check::run(model, &reference).map_err(|e| e.to_string())?;
     let mut out = String::new();
@@ -54,6 +74,7 @@ pub fn paper(
     if let Some(r) = runs.first() {
         rates(&mut out, &r.scenario, &r.runtime, sweep);
     }
+    sensor_sets(&mut out, all.sensor_sets);
     let _ = writeln!(out, "## Run time\n");
     for r in runs {
         let _ = writeln!(
@@ -323,12 +344,59 @@ fn accuracy(out: &mut String, s: &Scenario, o: &Outcome) {
             let _ = writeln!(out, "{line}");
         }
     }
-    let p = &m.plant;
+    if let Some(p) = &m.plant.servo {
+        let _ = writeln!(
+            out,
+            "\nPlant: peak current {:.2} A, peak amplifier output {:.2} V (input {:.4} V), tracking error rms {:.2e} rad, max {:.2e} rad.\n",
+            p.peak_current, p.peak_voltage, p.peak_u, p.tracking_rms, p.tracking_max
+        );
+    }
+}
+
+/// The paper's sensors against the industrial set, by rate.
+fn sensor_sets(out: &mut String, sets: &[SensorSetRun]) {
+    let _ = writeln!(out, "## Sensor sets\n");
     let _ = writeln!(
         out,
-        "\nPlant: peak current {:.2} A, peak amplifier output {:.2} V (input {:.4} V), tracking error rms {:.2e} rad, max {:.2e} rad.\n",
-        p.peak_current, p.peak_voltage, p.peak_u, p.tracking_rms, p.tracking_max
+        "The section-5 trajectory and constant faults, exact observers, ideal sensors, with the \
+         paper's sensors (joint angle, motor speed, current: `a_g, a_m_dot, I`) and with the set \
+         an industrial drive has (joint encoder, motor encoder, current: `a_g, a_m, I`, \
+         `models/servo-encoder.json`, its scenarios in `models/scenarios/`), whose cascade \
+         takes the motor speed from a backward difference of the motor encoder. RMS error of \
+         each estimate relative to the fault size (`rms_rel`) and the largest estimate while \
+         that fault is off (`crosstalk`), relative to its size.\n"
     );
+    let faults: Vec<String> = sets
+        .first()
+        .and_then(|r| r.outcome.metrics.variants.get(Variant::Exact.name()))
+        .map(|f| f.keys().cloned().collect())
+        .unwrap_or_default();
+    let mut head = String::from("| outputs | model | sample rate |");
+    let mut rule = String::from("|---|---|---|");
+    for f in &faults {
+        let _ = write!(head, " {f} rms_rel | {f} crosstalk |");
+        rule.push_str("---|---|");
+    }
+    let _ = writeln!(out, "{head}\n{rule}");
+    for r in sets {
+        let m = &r.outcome.metrics;
+        let mut line = format!(
+            "| `{}` | `{}` | {} Hz |",
+            r.outputs.join(", "),
+            r.model,
+            m.sample_rate
+        );
+        for f in &faults {
+            match m.variants.get(Variant::Exact.name()).and_then(|v| v.get(f)) {
+                Some(x) => {
+                    let _ = write!(line, " {} | {} |", pct(x.rms_rel), pct(x.crosstalk));
+                }
+                None => line.push_str(" — | — |"),
+            }
+        }
+        let _ = writeln!(out, "{line}");
+    }
+    let _ = writeln!(out);
 }
 
 /// Accuracy of the exact observers against the sample rate of the sensors.

@@ -119,6 +119,9 @@ fn run_into(
     let outcome = run_one(s, m, observers, Some(&mut csv), args)?;
     checkpoint()?;
     output::write(&outcome, dir, &m.model).map_err(|e| Failure::Io(e.to_string()))?;
+    let path = dir.join("summary.txt");
+    std::fs::write(&path, summary(&outcome) + "\n")
+        .map_err(|e| Failure::Io(format!("{}: {e}", path.display())))?;
     Ok(outcome)
 }
 
@@ -136,16 +139,16 @@ pub fn run_one(
     };
     let started = Instant::now();
     let mut bar: Option<ProgressBar> = None;
+    let show = progress_shown();
+    let label = format!(
+        "{} ({:?} observers, {} Hz)",
+        s.name, observers, s.sample_rate
+    )
+    .replace("Runtime", "runtime")
+    .replace("Generated", "generated");
     let mut progress = |f: f64| {
-        if bar.is_none() && started.elapsed().as_secs_f64() > 1.0 {
-            let b = ProgressBar::new(1000);
-            if let Ok(style) =
-                ProgressStyle::with_template("{msg} [{bar:40}] {percent}% ({elapsed})")
-            {
-                b.set_style(style);
-            }
-            b.set_message(s.name.clone());
-            bar = Some(b);
+        if show && bar.is_none() && started.elapsed().as_secs_f64() > 0.5 {
+            bar = Some(progress_bar(&label));
         }
         if let Some(b) = &bar {
             b.set_position((f * 1000.0) as u64);
@@ -165,16 +168,59 @@ pub fn run_one(
     Ok(outcome?)
 }
 
+/// Whether progress bars are drawn: on a terminal, not in CI (`CI` set) or with `TERM=dumb`.
+fn progress_shown() -> bool {
+    use std::io::IsTerminal;
+    std::io::stderr().is_terminal()
+        && std::env::var_os("CI").is_none()
+        && std::env::var_os("TERM").is_none_or(|t| t != "dumb")
+}
+
+/// A bar of the fraction done, with the run's label and the time left.
+fn progress_bar(label: &str) -> ProgressBar {
+    let b = ProgressBar::new(1000);
+    if let Ok(style) =
+        ProgressStyle::with_template("{msg} [{bar:40}] {percent}% ({elapsed}, {eta} left)")
+    {
+        b.set_style(style);
+    }
+    b.set_message(label.to_string());
+    b
+}
+
 /// One line per variant and fault: rms_rel, max_rel, crosstalk.
 pub fn summary(o: &Outcome) -> String {
+    let m = &o.metrics;
+    let peaks = match &m.plant.servo {
+        Some(p) => format!(
+            "peak current {:.2} A, peak voltage {:.2} V",
+            p.peak_current, p.peak_voltage
+        ),
+        None => {
+            let each: Vec<String> = m
+                .plant
+                .peak_inputs
+                .iter()
+                .map(|(n, v)| format!("{n} {v:.3}"))
+                .collect();
+            format!("peak |u|: {}", each.join(", "))
+        }
+    };
     let mut lines = vec![format!(
-        "scenario {}: run time {:.2} s (observers {:.2} s), peak current {:.2} A, peak voltage {:.2} V",
-        o.metrics.scenario,
-        o.metrics.run_time_s,
-        o.metrics.observer_time_s,
-        o.metrics.plant.peak_current,
-        o.metrics.plant.peak_voltage
+        "scenario {}: run time {:.2} s (observers {:.2} s), {peaks}",
+        m.scenario, m.run_time_s, m.observer_time_s
     )];
+    if !m.mismatch.is_none() {
+        lines.push(format!("  {}", m.mismatch.describe()));
+    }
+    if !m.sensors.is_empty() {
+        let names: Vec<&str> = m.sensors.keys().map(String::as_str).collect();
+        lines.push(format!(
+            "  sensors not ideal: {} (seed {})",
+            names.join(", "),
+            m.seed
+        ));
+    }
     for (v, faults) in &o.metrics.variants {
         for (f, m) in faults {
             lines.push(format!(
@@ -234,12 +280,17 @@ pub fn paper(models: &Path, out: &Path, args: &RunArgs) -> Result<ExitCode, Fail
     } else {
         sample_rate_sweep(first, &Designed::load(&first.model)?, args)?
     };
+    let sets = sensor_sets(models, &runs[0], &sweep, args)?;
+    let all = report::Runs {
+        scenarios: &runs,
+        sweep: &sweep,
+        sensor_sets: &sets,
+    };
     let text = report::paper(
         &servo.model,
         &servo.design,
         &models.join("servo.paper.json"),
-        &runs,
-        &sweep,
+        &all,
         started,
     )?;
     let path = dir.join("report.md");
@@ -248,6 +299,39 @@ pub fn paper(models: &Path, out: &Path, args: &RunArgs) -> Result<ExitCode, Fail
     staging.commit("lda paper").map_err(staging_failure)?;
     println!("wrote {}", out.join("report.md").display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// The paper's sensor set (from the runs already made) and the industrial one
+/// (`servo-encoder`, run here) at 1 and 20 kHz, exact observers, ideal sensors.
+fn sensor_sets(
+    models: &Path,
+    paper: &report::Run,
+    sweep: &[(f64, Outcome)],
+    args: &RunArgs,
+) -> Result<Vec<report::SensorSetRun>, Failure> {
+    let row = |model: &Model, o: &Outcome| report::SensorSetRun {
+        model: Path::new(&model.file)
+            .file_name()
+            .map_or(model.file.clone(), |f| f.to_string_lossy().into_owned()),
+        outputs: model.outputs.clone(),
+        outcome: o.clone(),
+    };
+    let paper_model = Model::from_file(&paper.scenario.model).map_err(|e| e.to_string())?;
+    let mut rows = Vec::new();
+    if let Some((_, o)) = sweep.iter().find(|(r, _)| *r == 1000.0) {
+        rows.push(row(&paper_model, o));
+    }
+    rows.push(row(&paper_model, &paper.runtime));
+    for name in ["servo-encoder-1khz", "servo-encoder"] {
+        let path = models.join("scenarios").join(format!("{name}.json"));
+        let mut s = Scenario::from_file(&path).map_err(|e| e.to_string())?;
+        s.variants = vec![Variant::Exact];
+        let m = Designed::load(&s.model)?;
+        let o = run_one(&s, &m, Observers::Runtime, None, args)?;
+        println!("{}", summary(&o));
+        rows.push(row(&m.model, &o));
+    }
+    Ok(rows)
 }
 
 /// The exact observers of a scenario at lower sample rates (plant step unchanged).

@@ -65,8 +65,13 @@ fn assert_accuracy(name: &str, m: &ScenarioMetrics) {
         );
     }
     // The loop keeps the plant physical: peaks of 22.6 A and 16.3 V are measured.
+    let servo = m
+        .plant
+        .servo
+        .as_ref()
+        .unwrap_or_else(|| panic!("{name}: no servo summary"));
     assert!(
-        m.plant.peak_current < 30.0 && m.plant.peak_voltage < 24.0,
+        servo.peak_current < 30.0 && servo.peak_voltage < 24.0,
         "{name}: {:?}",
         m.plant
     );

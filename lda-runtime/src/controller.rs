@@ -1,22 +1,46 @@
 //! What computes u from the sampled outputs. The run loop knows only [`Controller`]; each
-//! kind of controller is its own module ([`crate::servo`]: the joint servo of the paper's
-//! section 5), and a scenario names the one it runs ([`crate::scenario::ControllerSpec`]).
+//! kind of controller is its own module, and a scenario's `controller` names the one it runs
+//! ([`ControllerSpec`]):
+//!
+//! - `"kind": "servo"` (or no `kind`): the joint servo of the paper's section 5
+//!   ([`crate::servo`]), for the servo model;
+//! - `"kind": "open_loop"`: u as expressions of t ([`crate::expressions`]);
+//! - `"kind": "expressions"`: u from the sampled outputs, signals, references and controller
+//!   states with their own updates, for any model ([`crate::expressions`]).
 
-use serde::Serialize;
+use crate::expressions::ExpressionsSpec;
+use crate::servo::{Servo, ServoGains};
+use indexmap::IndexMap;
+use lda_synth::Model;
+use serde::{Deserialize, Serialize};
 
 /// A digital controller at the sample rate, with zero-order hold.
-pub trait Controller {
+pub trait Controller: Send {
     /// u at time `t` from the measured outputs `y` and the signals (model order).
     fn control(&mut self, t: f64, y: &[f64], signals: &[f64], u: &mut [f64]);
-    /// Take note of the plant at one sample (states `x`, controls `u`), for the summary.
-    fn observe(&mut self, t: f64, x: &[f64], u: &[f64]);
-    /// What the observed samples say of the closed loop, for the run's metrics.
-    fn summary(&self) -> PlantSummary;
+    /// Take note of the plant at one sample (the model's states `x`, controls `u`).
+    fn observe(&mut self, _t: f64, _x: &[f64], _u: &[f64]) {}
+    /// What the observed samples say of a servo's closed loop, if this is one.
+    fn servo_summary(&self) -> Option<ServoSummary> {
+        None
+    }
 }
 
-/// Peak values of the plant and the tracking of the closed loop, for plausibility.
-#[derive(Debug, Clone, Serialize)]
+/// Peak values of the plant, for plausibility.
+#[derive(Debug, Clone, Serialize, Default)]
 pub struct PlantSummary {
+    /// max |x_i| over the run, per state of the plant.
+    pub peak_states: IndexMap<String, f64>,
+    /// max |u_j| over the run, per input.
+    pub peak_inputs: IndexMap<String, f64>,
+    /// The servo controller's own account (servo scenarios only).
+    #[serde(flatten)]
+    pub servo: Option<ServoSummary>,
+}
+
+/// Peak current and voltage and the tracking of the servo's closed loop.
+#[derive(Debug, Clone, Serialize)]
+pub struct ServoSummary {
     /// max |I| (A).
     pub peak_current: f64,
     /// max |k_u·u| (V), the amplifier output.
@@ -29,10 +53,251 @@ pub struct PlantSummary {
     pub tracking_max: f64,
 }
 
+impl PlantSummary {
+    /// Empty peaks for the named states and inputs.
+    pub fn new<'a>(
+        states: impl IntoIterator<Item = &'a str>,
+        inputs: impl IntoIterator<Item = &'a str>,
+    ) -> Self {
+        let zero = |n: &str| (n.to_string(), 0.0);
+        PlantSummary {
+            peak_states: states.into_iter().map(zero).collect(),
+            peak_inputs: inputs.into_iter().map(zero).collect(),
+            servo: None,
+        }
+    }
+
+    /// Take the peaks of one sample.
+    pub fn observe(&mut self, x: &[f64], u: &[f64]) {
+        for (p, v) in self.peak_states.values_mut().zip(x) {
+            *p = p.max(v.abs());
+        }
+        for (p, v) in self.peak_inputs.values_mut().zip(u) {
+            *p = p.max(v.abs());
+        }
+    }
+}
+
 /// Why a controller cannot be built for a model.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ControllerError {
     /// The model lacks a name the servo controller uses.
-    #[error("the servo controller needs `{0}` in the model (a joint servo with a_g, a_m_dot, I, H, h, M_E, …)")]
+    #[error("$.controller: the servo controller needs `{0}` in the model (it is the cascade of a joint servo with a_g, a_m_dot, I, H, h, M_E, …); for another model write a controller of `\"kind\": \"expressions\"` (models/scenarios/README.md)")]
     Missing(String),
+    /// An expression or name of the controller does not fit the model.
+    #[error("{path}{}: {message}", column.map_or(String::new(), |c| format!(": column {c}")))]
+    Invalid {
+        /// JSON path, e.g. `$.controller.u.u`.
+        path: String,
+        /// Column in the expression, where one is at fault.
+        column: Option<usize>,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// The controller of a scenario, as configured.
+#[derive(Debug, Clone)]
+pub enum ControllerSpec {
+    /// The cascade servo of section 5 (`"kind": "servo"` or no `kind`).
+    Servo(ServoGains),
+    /// `open_loop` or `expressions`.
+    Expressions(ExpressionsSpec),
+}
+
+impl ControllerSpec {
+    /// The controller for `model`, run every `dt` seconds.
+    ///
+    /// # Errors
+    /// The model lacks what the controller reads.
+    pub fn build(
+        &self,
+        model: &Model,
+        dt: f64,
+    ) -> Result<Box<dyn Controller + Send>, ControllerError> {
+        match self {
+            ControllerSpec::Servo(g) => Ok(Box::new(Servo::new(model, g)?)),
+            ControllerSpec::Expressions(s) => Ok(Box::new(s.build(model, dt)?)),
+        }
+    }
+
+    /// The kind, as written in files.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            ControllerSpec::Servo(_) => "servo",
+            ControllerSpec::Expressions(s) if s.open_loop => "open_loop",
+            ControllerSpec::Expressions(_) => "expressions",
+        }
+    }
+}
+
+/// The kinds of controller a scenario may name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Kind {
+    /// The section-5 cascade.
+    Servo,
+    /// u(t).
+    OpenLoop,
+    /// u from expressions of the samples.
+    Expressions,
+}
+
+impl Kind {
+    /// The name in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Servo => "servo",
+            Kind::OpenLoop => "open_loop",
+            Kind::Expressions => "expressions",
+        }
+    }
+}
+
+/// `$.controller` as written: the fields of every kind, checked against the kind given.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawController {
+    /// The kind (default `servo`).
+    #[serde(default)]
+    pub kind: Option<Kind>,
+    /// Servo: q_r(t).
+    #[serde(default)]
+    pub reference: Option<String>,
+    /// Servo: q̇_r(t).
+    #[serde(default)]
+    pub reference_dot: Option<String>,
+    /// Servo: q̈_r(t).
+    #[serde(default)]
+    pub reference_ddot: Option<String>,
+    /// Servo: position gain.
+    #[serde(default)]
+    pub kp: Option<f64>,
+    /// Servo: speed gain.
+    #[serde(default)]
+    pub kd: Option<f64>,
+    /// Servo: current-loop gain.
+    #[serde(default)]
+    pub kc: Option<f64>,
+    /// Named numbers.
+    #[serde(default)]
+    pub constants: IndexMap<String, f64>,
+    /// Named expressions of t, in order.
+    #[serde(default)]
+    pub references: IndexMap<String, String>,
+    /// Controller states: initial value and update.
+    #[serde(default)]
+    pub states: IndexMap<String, RawState>,
+    /// Named intermediate expressions, in order.
+    #[serde(default)]
+    pub values: IndexMap<String, String>,
+    /// One expression per input of the model.
+    #[serde(default)]
+    pub u: IndexMap<String, String>,
+}
+
+/// A controller state as written.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawState {
+    /// Its value at t = 0.
+    #[serde(default)]
+    pub initial: f64,
+    /// Its value at the next sample, from the values at this one.
+    pub update: String,
+}
+
+/// A reading error of `$.controller`: (path below `$.controller`, message, column).
+pub type SpecError = (String, String, Option<usize>);
+
+impl RawController {
+    /// The validated spec: the fields fit the kind, expressions parse.
+    ///
+    /// # Errors
+    /// The path below `$.controller`, the message and, in an expression, the column.
+    pub fn spec(self) -> Result<ControllerSpec, SpecError> {
+        let kind = self.kind.unwrap_or(Kind::Servo);
+        self.only_fields_of(kind)?;
+        match kind {
+            Kind::Servo => {
+                let need = |v: Option<String>, f: &str| {
+                    v.ok_or_else(|| {
+                        (
+                            String::new(),
+                            format!("the servo controller needs `{f}`"),
+                            None,
+                        )
+                    })
+                };
+                let num = |v: Option<f64>, f: &str| {
+                    v.ok_or_else(|| {
+                        (
+                            String::new(),
+                            format!("the servo controller needs `{f}`"),
+                            None,
+                        )
+                    })
+                };
+                let gains = ServoGains {
+                    reference: need(self.reference, "reference")?,
+                    reference_dot: need(self.reference_dot, "reference_dot")?,
+                    reference_ddot: need(self.reference_ddot, "reference_ddot")?,
+                    kp: num(self.kp, "kp")?,
+                    kd: num(self.kd, "kd")?,
+                    kc: num(self.kc, "kc")?,
+                };
+                gains
+                    .validate()
+                    .map_err(|(f, m, c)| (format!(".{f}"), m, c))?;
+                Ok(ControllerSpec::Servo(gains))
+            }
+            Kind::OpenLoop | Kind::Expressions => Ok(ControllerSpec::Expressions(
+                ExpressionsSpec::parse(self, kind == Kind::OpenLoop)?,
+            )),
+        }
+    }
+
+    /// Fields of another kind are refused, naming the kind they belong to.
+    fn only_fields_of(&self, kind: Kind) -> Result<(), SpecError> {
+        use Kind::*;
+        let fields: [(&str, bool, &[Kind]); 11] = [
+            ("reference", self.reference.is_some(), &[Servo]),
+            ("reference_dot", self.reference_dot.is_some(), &[Servo]),
+            ("reference_ddot", self.reference_ddot.is_some(), &[Servo]),
+            ("kp", self.kp.is_some(), &[Servo]),
+            ("kd", self.kd.is_some(), &[Servo]),
+            ("kc", self.kc.is_some(), &[Servo]),
+            (
+                "constants",
+                !self.constants.is_empty(),
+                &[OpenLoop, Expressions],
+            ),
+            (
+                "references",
+                !self.references.is_empty(),
+                &[OpenLoop, Expressions],
+            ),
+            ("u", !self.u.is_empty(), &[OpenLoop, Expressions]),
+            ("states", !self.states.is_empty(), &[Expressions]),
+            ("values", !self.values.is_empty(), &[Expressions]),
+        ];
+        let wrong = fields
+            .iter()
+            .find(|(_, given, owners)| *given && !owners.contains(&kind));
+        match wrong {
+            None => Ok(()),
+            Some((f, _, owners)) => {
+                let names: Vec<&str> = owners.iter().map(|k| k.name()).collect();
+                Err((
+                    format!(".{f}"),
+                    format!(
+                        "is a field of a controller of kind {}, not of kind {}",
+                        names.join(" or "),
+                        kind.name()
+                    ),
+                    None,
+                ))
+            }
+        }
+    }
 }

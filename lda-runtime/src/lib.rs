@@ -1,8 +1,11 @@
 //! # lda-runtime
 //!
 //! Runs identification observers designed by `lda-synth` against a simulated actuator:
-//! compiled expressions ([`eval`]), the plant ([`plant`]), controllers ([`controller`], the
-//! joint servo of section 5 in [`servo`]), sampled sensors ([`sensors`]), the generic
+//! compiled expressions ([`eval`]), the plant ([`plant`]) and its wiring to the observers'
+//! model where the two differ ([`rig`]), controllers ([`controller`]: the joint servo of
+//! section 5 in [`servo`], open-loop and expression controllers for any model in
+//! [`expressions`]), sampled sensors with noise, bias, drift, quantization, delay and
+//! saturation ([`sensors`]), the generic
 //! observers ([`observer`]) beside any bank `lda-macros` generates ([`bank`]: both implement
 //! `lda_kernel::ObserverBank`), scenario files ([`scenario`]), what a run may cost
 //! ([`budget`]), the run loop ([`simulate`]) and what it records ([`trace`]), accuracy
@@ -13,14 +16,17 @@
 
 pub mod bank;
 pub mod budget;
+pub mod closed_loop;
 pub mod controller;
 pub mod eval;
+pub mod expressions;
 pub mod metrics;
 pub mod observer;
 pub mod output;
 pub mod plant;
 #[cfg(feature = "plot")]
 pub mod plot;
+pub mod rig;
 pub mod scenario;
 pub mod sensors;
 pub mod servo;

@@ -5,15 +5,14 @@
 //! expression language with `t` (seconds) as the only free name; paths are relative to the
 //! scenario file. Errors name the file and the JSON path.
 
-use crate::controller::{Controller, ControllerError};
+use crate::controller::{ControllerSpec, RawController};
 use crate::observer::Variant;
-use crate::servo::{Servo, ServoGains};
+pub use crate::sensors::Sensor;
 use indexmap::IndexMap;
 use lda_synth::error::{InputError, InputErrorKind as K};
 use lda_synth::expr::Expr;
 use lda_synth::input::{self, InputLimits};
 use lda_synth::model::RawEntry;
-use lda_synth::Model;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -37,9 +36,13 @@ mod raw {
         #[serde(default)]
         pub initial_state: IndexMap<String, f64>,
         pub signals: IndexMap<String, RawEntry>,
-        pub controller: ServoGains,
+        pub controller: RawController,
+        #[serde(default)]
+        pub plant: Option<Plant>,
         #[serde(default)]
         pub faults: Vec<Fault>,
+        #[serde(default)]
+        pub seed: Option<u64>,
         #[serde(default)]
         pub sensors: IndexMap<String, Sensor>,
         #[serde(default)]
@@ -57,23 +60,25 @@ mod raw {
         pub size: RawEntry,
     }
 
-    /// Imperfections of one sensor.
-    #[derive(Deserialize, Default, Clone, Copy, Debug, PartialEq)]
+    /// The simulated plant, where it is not the model.
+    #[derive(Deserialize)]
     #[serde(deny_unknown_fields)]
-    pub struct Sensor {
-        /// Standard deviation of white Gaussian noise, in the output's unit.
+    pub struct Plant {
         #[serde(default)]
-        pub noise: f64,
-        /// Constant offset.
+        pub model: Option<String>,
         #[serde(default)]
-        pub bias: f64,
-        /// Quantization step (0 = none).
-        #[serde(default)]
-        pub quantum: f64,
+        pub parameters: IndexMap<String, f64>,
     }
 }
 
-pub use raw::Sensor;
+/// The simulated plant, where it differs from the observers' model ([`crate::rig`]).
+#[derive(Debug, Clone, Default)]
+pub struct PlantSpec {
+    /// Another model file, resolved against the scenario's folder.
+    pub model: Option<PathBuf>,
+    /// Parameter values of the plant that replace the model file's.
+    pub parameters: IndexMap<String, f64>,
+}
 
 /// A fault switched on during [start, end) with a size given as an expression of t.
 #[derive(Debug, Clone)]
@@ -115,6 +120,10 @@ pub struct Scenario {
     pub signals: Vec<(String, Expr)>,
     /// The controller.
     pub controller: ControllerSpec,
+    /// The plant, where it is not the model.
+    pub plant: PlantSpec,
+    /// Seed of the sensors' random draws (default 1).
+    pub seed: u64,
     /// Fault schedule.
     pub faults: Vec<FaultSchedule>,
     /// Sensor imperfections per output.
@@ -194,23 +203,18 @@ impl Scenario {
             });
         }
         for (n, s) in &raw.sensors {
-            for (what, v) in [("noise", s.noise), ("bias", s.bias), ("quantum", s.quantum)] {
-                if !v.is_finite() || (what != "bias" && v < 0.0) {
-                    return Err(err(
-                        &format!("$.sensors.{n}.{what}"),
-                        format!("invalid value {v}"),
-                    ));
-                }
-            }
+            s.validate()
+                .map_err(|(f, m)| err(&format!("$.sensors.{n}.{f}"), m))?;
         }
-        raw.controller.validate().map_err(|(field, m, column)| {
-            let e = err(&format!("$.controller.{field}"), m);
+        let controller = raw.controller.spec().map_err(|(field, m, column)| {
+            let e = err(&format!("$.controller{field}"), m);
             match column {
                 Some(c) => e.with_column(c),
                 None => e,
             }
         })?;
         let model = model_path(path, &raw.model).map_err(|m| err("$.model", m))?;
+        let plant = plant_spec(path, raw.plant, &err)?;
         Ok(Scenario {
             file: file.clone(),
             name: raw.name,
@@ -222,7 +226,9 @@ impl Scenario {
             observer_substeps: raw.observer_substeps.unwrap_or(1).max(1),
             initial_state: raw.initial_state,
             signals,
-            controller: ControllerSpec::Servo(raw.controller),
+            controller,
+            plant,
+            seed: raw.seed.unwrap_or(1),
             faults,
             sensors: raw.sensors,
             variants: raw
@@ -247,23 +253,31 @@ fn model_path(scenario: &Path, model: &str) -> Result<PathBuf, String> {
     Ok(scenario.parent().unwrap_or(Path::new(".")).join(model))
 }
 
-/// The controller of a scenario, as configured.
-#[derive(Debug, Clone)]
-pub enum ControllerSpec {
-    /// The cascade servo of section 5 (`controller` without a `kind`).
-    Servo(ServoGains),
-}
-
-impl ControllerSpec {
-    /// The controller for `model`.
-    ///
-    /// # Errors
-    /// The model lacks what the controller reads.
-    pub fn build(&self, model: &Model) -> Result<Box<dyn Controller>, ControllerError> {
-        match self {
-            ControllerSpec::Servo(g) => Ok(Box::new(Servo::new(model, g)?)),
+/// `$.plant`: parameters finite, the model file resolved like the scenario's `model`.
+fn plant_spec(
+    scenario: &Path,
+    raw: Option<raw::Plant>,
+    err: &dyn Fn(&str, String) -> InputError,
+) -> Result<PlantSpec, InputError> {
+    let Some(raw) = raw else {
+        return Ok(PlantSpec::default());
+    };
+    for (n, v) in &raw.parameters {
+        if !v.is_finite() {
+            return Err(err(
+                &format!("$.plant.parameters.{n}"),
+                format!("must be finite, got {v}"),
+            ));
         }
     }
+    let model = raw
+        .model
+        .map(|m| model_path(scenario, &m).map_err(|m| err("$.plant.model", m)))
+        .transpose()?;
+    Ok(PlantSpec {
+        model,
+        parameters: raw.parameters,
+    })
 }
 
 #[cfg(test)]

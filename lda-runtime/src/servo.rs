@@ -13,7 +13,7 @@
 //!   L/R = 1 ms electrical time constant the discrete current loop has its pole at
 //!   $e^{-1} - (1 - e^{-1})k_c$, stable for $k_c < 2.16$.
 
-use crate::controller::{Controller, ControllerError, PlantSummary};
+use crate::controller::{Controller, ControllerError, ServoSummary};
 use crate::eval::{compile, load, Derived, Program, Slots};
 use lda_synth::expr::Expr;
 use lda_synth::Model;
@@ -239,14 +239,14 @@ impl Controller for Servo {
         }
     }
 
-    fn summary(&self) -> PlantSummary {
+    fn servo_summary(&self) -> Option<ServoSummary> {
         let p = &self.peaks;
-        PlantSummary {
+        Some(ServoSummary {
             peak_current: p.current,
             peak_voltage: p.u * self.summary.2,
             peak_u: p.u,
             tracking_rms: (p.error_sq / p.errors.max(1) as f64).sqrt(),
             tracking_max: p.error_max,
-        }
+        })
     }
 }

@@ -7,12 +7,13 @@
 
 use crate::bank::VariantBank;
 use crate::budget::{BudgetError, Cost, Limits};
+use crate::closed_loop::{ClosedLoop, Row, SampleRow};
 use crate::controller::{ControllerError, PlantSummary};
 use crate::metrics::{fault_metrics, FaultMetrics, FaultTrace, MetricOptions, Window};
 use crate::observer::{ObserverError, RuntimeBank};
-use crate::plant::{FaultInjection, Plant, PlantError};
+use crate::rig::{Mismatch, Rig, RigError};
 use crate::scenario::Scenario;
-use crate::sensors::Sensors;
+use crate::sensors::{Sensor, Sensors};
 use crate::trace::{ObserverTrace, Recorder, Sample, Trace};
 use indexmap::IndexMap;
 use lda_kernel::{Estimate, ShapeError};
@@ -24,19 +25,27 @@ use std::time::Instant;
 /// Why a run could not start.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
-    /// The plant could not be built.
+    /// The plant could not be built or wired to the model.
     #[error("{file}: {source}")]
     Plant {
         /// Scenario file.
         file: String,
         /// Cause.
-        source: PlantError,
+        source: RigError,
+    },
+    /// The plant's model file (`$.plant.model`) could not be read.
+    #[error("{scenario}: $.plant.model: {source}")]
+    PlantModel {
+        /// Scenario file.
+        scenario: String,
+        /// Cause.
+        source: lda_synth::error::InputError,
     },
     /// An observer could not be compiled.
     #[error(transparent)]
     Observer(#[from] ObserverError),
     /// The controller does not fit the model.
-    #[error("{file}: $.controller: {source}")]
+    #[error("{file}: {source}")]
     Controller {
         /// Scenario file.
         file: String,
@@ -121,8 +130,17 @@ pub struct ScenarioMetrics {
     pub scenario: String,
     /// variant → fault → metrics.
     pub variants: IndexMap<String, IndexMap<String, FaultMetrics>>,
+    /// Controller kind (`servo`, `open_loop`, `expressions`).
+    pub controller: String,
     /// Plant peaks.
     pub plant: PlantSummary,
+    /// How the simulated plant differs from the observers' model (absent: it does not).
+    #[serde(skip_serializing_if = "Mismatch::is_none")]
+    pub mismatch: Mismatch,
+    /// The sensors that are not ideal, by output.
+    pub sensors: IndexMap<String, Sensor>,
+    /// Seed of the sensors' random draws.
+    pub seed: u64,
     /// Wall-clock time of the run (s).
     pub run_time_s: f64,
     /// Of that, the time spent in the observers (s).
@@ -251,113 +269,176 @@ pub fn run_recorded(
             file: file.clone(),
             source,
         })?;
-    let plant = build_plant(scenario, model)?;
-    let mut controller =
-        scenario
-            .controller
-            .build(model)
-            .map_err(|source| RunError::Controller {
-                file: file.clone(),
-                source,
-            })?;
-    let mut sensors = build_sensors(scenario, model)?;
-    let bank_error = |source| RunError::Bank {
-        file: file.clone(),
-        source,
-    };
     let dt = 1.0 / scenario.sample_rate;
-    let sub = ((dt / scenario.plant_step).round() as usize).max(1);
-    let h = dt / sub as f64;
-    let samples = (scenario.duration * scenario.sample_rate).round() as usize;
-    let mut x = initial_state(scenario, model)?;
-    let mut run = Run::new(scenario, model, banks, samples / decimate + 1);
+    let closed = closed_loop(scenario, model, dt)?;
+    let samples = closed.samples;
+    let h = dt / closed.sub as f64;
+    let row = closed.row;
+    let pm = &closed.rig.plant_model;
+    let mut run = Run::new(scenario, model, pm, banks, samples / decimate + 1);
+    let state_names: Vec<String> = pm.states.iter().map(|s| s.name.clone()).collect();
     let mut recorder = options.recorder;
     if let Some(r) = recorder.as_mut() {
         r.start(&run.trace).map_err(RunError::Record)?;
     }
-    let (p, m, nf) = (model.p(), model.inputs.len(), model.faults.len());
-    let (mut y, mut rho, mut sizes) = (vec![0.0; p], vec![0.0; model.signals.len()], vec![0.0; nf]);
-    let mut u = vec![0.0; m];
-    for k in 0..=samples {
-        let t = k as f64 * dt;
-        run.finite(t, &x, |i| format!("state {}", model.states[i].name))?;
-        plant.outputs(&x, &mut y);
-        sensors.measure(&mut y);
-        run.finite(t, &y, |i| format!("output {}", model.outputs[i]))?;
-        plant.signals_at(t, &mut rho);
-        run.finite(t, &rho, |i| format!("signal {}", model.signals[i].name))?;
-        controller.control(t, &y, &rho, &mut u);
-        run.finite(t, &u, |i| format!("input {}", model.inputs[i].name))?;
-        controller.observe(t, &x, &u);
-        // Each row holds what the observer has *available* at t_k: after the start its
-        // initial state, later the estimate of t_{k-3}, which the interpolation needs y(t_k)
-        // for.
-        let clock = Instant::now();
-        for (b, out) in banks.iter_mut().zip(&mut run.estimates) {
-            if k == 0 {
-                b.bank.restart(t, &y, &u, &rho, &x).map_err(bank_error)?;
-                out.fill(Estimate::default());
-            } else {
-                b.bank.step(&y, &u, &rho, dt, out).map_err(bank_error)?;
+    let bank_error = |source| RunError::Bank {
+        file: file.clone(),
+        source,
+    };
+    let progress = options.progress;
+    let (closed, result) = std::thread::scope(|scope| {
+        let (to, from) = std::sync::mpsc::sync_channel::<Vec<f64>>(4);
+        let producer = scope.spawn(move || closed.run(to));
+        let mut k = 0;
+        let mut result = Ok(());
+        'chunks: for chunk in from.iter() {
+            for data in chunk.chunks_exact(row.len()) {
+                let s = row.unpack(data);
+                let step = run
+                    .sample(k, &s, banks, &state_names, model, dt)
+                    .map_err(|e| match e {
+                        StepError::Run(e) => e,
+                        StepError::Bank(e) => bank_error(e),
+                    });
+                let recorded = step.and_then(|()| {
+                    if k % decimate != 0 {
+                        return Ok(());
+                    }
+                    run.keep(s.t, s.sizes);
+                    match recorder.as_mut() {
+                        Some(r) => run.record(&s, *r),
+                        None => Ok(()),
+                    }
+                });
+                if let Err(e) = recorded {
+                    result = Err(e);
+                    break 'chunks;
+                }
+                if k % 1000 == 0 && !progress(k as f64 / samples.max(1) as f64) {
+                    result = Err(RunError::Stopped);
+                    break 'chunks;
+                }
+                k += 1;
             }
         }
-        run.observer_time += clock.elapsed();
-        run.estimates_finite(t)?;
-        plant.fault_sizes(t, &mut sizes);
-        run.finite(t, &sizes, |i| {
-            format!("the true size of {}", model.faults[i].name)
-        })?;
-        if k % decimate == 0 {
-            run.keep(t, &sizes);
-            if let Some(r) = recorder.as_mut() {
-                run.flat.clear();
-                run.flat.extend(run.estimates.iter().flatten());
-                let sample = Sample {
-                    t,
-                    x: &x,
-                    y: &y,
-                    u: &u,
-                    truth: &sizes,
-                    estimates: &run.flat,
-                };
-                r.sample(&sample).map_err(RunError::Record)?;
-            }
+        drop(from);
+        match producer.join() {
+            Ok(closed) => (closed, result),
+            Err(panic) => std::panic::resume_unwind(panic),
         }
-        if k < samples {
-            for i in 0..sub {
-                plant.rk4_step(t + i as f64 * h, &mut x, &u, h);
-            }
-        }
-        if k % 1000 == 0 && !(options.progress)(k as f64 / samples.max(1) as f64) {
-            return Err(RunError::Stopped);
-        }
-    }
+    });
+    result?;
     if let Some(r) = recorder.as_mut() {
         r.finish().map_err(RunError::Record)?;
     }
+    let (rig, controller, mut peaks) = (closed.rig, closed.controller, closed.peaks);
+    peaks.servo = controller.servo_summary();
     let metrics = ScenarioMetrics {
         scenario: scenario.name.clone(),
         variants: metrics_of(scenario, &run.trace),
-        plant: controller.summary(),
+        controller: scenario.controller.kind().to_string(),
+        plant: peaks,
+        mismatch: rig.mismatch.clone(),
+        sensors: scenario
+            .sensors
+            .iter()
+            .filter(|(_, s)| !s.is_ideal())
+            .map(|(n, s)| (n.clone(), s.clone()))
+            .collect(),
+        seed: scenario.seed,
         run_time_s: started.elapsed().as_secs_f64(),
         observer_time_s: run.observer_time.as_secs_f64(),
         plant_step: h,
         sample_rate: scenario.sample_rate,
         decimate,
     };
-    (options.progress)(1.0);
+    progress(1.0);
     Ok(Outcome {
         trace: run.trace,
         metrics,
     })
 }
 
+/// Why one sample of the observers failed.
+enum StepError {
+    Run(RunError),
+    Bank(ShapeError),
+}
+
+impl From<RunError> for StepError {
+    fn from(e: RunError) -> Self {
+        StepError::Run(e)
+    }
+}
+
 impl<'a> Run<'a> {
-    fn new(scenario: &'a Scenario, model: &Model, banks: &[VariantBank], kept: usize) -> Self {
+    /// Check sample `k`, step the observers on it and check their estimates, in the order
+    /// a value is used: states, outputs, signals, inputs, estimates, true sizes.
+    fn sample(
+        &mut self,
+        k: usize,
+        s: &SampleRow<'_>,
+        banks: &mut [VariantBank],
+        state_names: &[String],
+        model: &Model,
+        dt: f64,
+    ) -> Result<(), StepError> {
+        let t = s.t;
+        self.finite(t, s.x, |i| format!("state {}", state_names[i]))?;
+        self.finite(t, s.y, |i| format!("output {}", model.outputs[i]))?;
+        self.finite(t, s.rho, |i| format!("signal {}", model.signals[i].name))?;
+        self.finite(t, s.u, |i| format!("input {}", model.inputs[i].name))?;
+        // Each row holds what the observer has *available* at t_k: after the start its
+        // initial state, later the estimate of t_{k-3}, which the interpolation needs y(t_k)
+        // for.
+        let clock = Instant::now();
+        for (b, out) in banks.iter_mut().zip(&mut self.estimates) {
+            if k == 0 {
+                b.bank
+                    .restart(t, s.y, s.u, s.rho, s.xm)
+                    .map_err(StepError::Bank)?;
+                out.fill(Estimate::default());
+            } else {
+                b.bank
+                    .step(s.y, s.u, s.rho, dt, out)
+                    .map_err(StepError::Bank)?;
+            }
+        }
+        self.observer_time += clock.elapsed();
+        self.estimates_finite(t)?;
+        self.finite(t, s.sizes, |i| {
+            format!("the true size of {}", model.faults[i].name)
+        })?;
+        Ok(())
+    }
+
+    /// Give sample `s` with the current estimates to `recorder`.
+    fn record(&mut self, s: &SampleRow<'_>, recorder: &mut dyn Recorder) -> Result<(), RunError> {
+        self.flat.clear();
+        self.flat.extend(self.estimates.iter().flatten());
+        let sample = Sample {
+            t: s.t,
+            x: s.x,
+            y: s.y,
+            u: s.up,
+            truth: s.sizes,
+            estimates: &self.flat,
+        };
+        recorder.sample(&sample).map_err(RunError::Record)
+    }
+
+    /// `plant`: the plant's model, whose states and inputs the trace records.
+    fn new(
+        scenario: &'a Scenario,
+        model: &Model,
+        plant: &Model,
+        banks: &[VariantBank],
+        kept: usize,
+    ) -> Self {
         let trace = Trace {
-            states: model.states.iter().map(|s| s.name.clone()).collect(),
+            states: plant.states.iter().map(|s| s.name.clone()).collect(),
             outputs: model.outputs.clone(),
-            inputs: model.inputs.iter().map(|s| s.name.clone()).collect(),
+            inputs: plant.inputs.iter().map(|s| s.name.clone()).collect(),
             faults: model.faults.iter().map(|f| f.name.clone()).collect(),
             truth: vec![Vec::with_capacity(kept); model.faults.len()],
             t: Vec::with_capacity(kept),
@@ -435,64 +516,84 @@ fn name_error(s: &Scenario, path: String, message: String) -> RunError {
     }
 }
 
-fn build_plant(s: &Scenario, model: &Model) -> Result<Plant, RunError> {
-    let mut faults = Vec::new();
-    for (i, f) in s.faults.iter().enumerate() {
-        let Some(idx) = model.faults.iter().position(|m| m.name == f.fault) else {
-            let hint = lda_synth::model::suggestion(
-                &f.fault,
-                model.faults.iter().map(|m| m.name.as_str()),
-            );
-            return Err(name_error(
-                s,
-                format!("$.faults[{i}].fault"),
-                format!("unknown fault `{}`{hint}", f.fault),
-            ));
-        };
-        faults.push(FaultInjection {
-            fault: idx,
-            start: f.start,
-            end: f.end,
-            size: f.size.clone(),
-        });
-    }
-    Plant::new(model, &s.signals, faults).map_err(|source| RunError::Plant {
+/// Plant, sensors and controller of `s`, at their initial state.
+fn closed_loop(s: &Scenario, model: &Model, dt: f64) -> Result<ClosedLoop, RunError> {
+    let rig = build_rig(s, model)?;
+    let controller = s
+        .controller
+        .build(model, dt)
+        .map_err(|source| RunError::Controller {
+            file: s.file.clone(),
+            source,
+        })?;
+    let sensors = build_sensors(s, model, dt)?;
+    let (x, xm) = rig
+        .initial_states(s, model)
+        .map_err(|source| RunError::Plant {
+            file: s.file.clone(),
+            source,
+        })?;
+    let pm = &rig.plant_model;
+    let peaks = PlantSummary::new(
+        pm.states.iter().map(|s| s.name.as_str()),
+        pm.inputs.iter().map(|s| s.name.as_str()),
+    );
+    let row = Row::new(
+        pm.n(),
+        model.p(),
+        model.signals.len(),
+        model.inputs.len(),
+        pm.inputs.len(),
+        model.n(),
+        model.faults.len(),
+    );
+    Ok(ClosedLoop {
+        sub: ((dt / s.plant_step).round() as usize).max(1),
+        samples: (s.duration * s.sample_rate).round() as usize,
+        rig,
+        controller,
+        sensors,
+        peaks,
+        dt,
+        x,
+        xm,
+        row,
+    })
+}
+
+fn build_rig(s: &Scenario, model: &Model) -> Result<Rig, RunError> {
+    let other = match &s.plant.model {
+        None => None,
+        Some(path) => Some(
+            Model::from_file(path).map_err(|source| RunError::PlantModel {
+                scenario: s.file.clone(),
+                source,
+            })?,
+        ),
+    };
+    Rig::new(s, model, other).map_err(|source| RunError::Plant {
         file: s.file.clone(),
         source,
     })
 }
 
-fn build_sensors(s: &Scenario, model: &Model) -> Result<Sensors, RunError> {
+fn build_sensors(s: &Scenario, model: &Model, dt: f64) -> Result<Sensors, RunError> {
     for name in s.sensors.keys() {
         if !model.outputs.contains(name) {
+            let hint = lda_synth::model::suggestion(name, model.outputs.iter().map(String::as_str));
             return Err(name_error(
                 s,
                 format!("$.sensors.{name}"),
-                format!("`{name}` is not an output of the model"),
+                format!("`{name}` is not an output of the model{hint}"),
             ));
         }
     }
-    let each = model
+    let each: Vec<Sensor> = model
         .outputs
         .iter()
-        .map(|o| s.sensors.get(o).copied().unwrap_or_default())
+        .map(|o| s.sensors.get(o).cloned().unwrap_or_default())
         .collect();
-    Ok(Sensors::new(each, 1))
-}
-
-fn initial_state(s: &Scenario, model: &Model) -> Result<Vec<f64>, RunError> {
-    let mut x: Vec<f64> = model.states.iter().map(|v| v.value).collect();
-    for (name, v) in &s.initial_state {
-        let Some(i) = model.states.iter().position(|st| &st.name == name) else {
-            return Err(name_error(
-                s,
-                format!("$.initial_state.{name}"),
-                format!("`{name}` is not a state of the model"),
-            ));
-        };
-        x[i] = *v;
-    }
-    Ok(x)
+    Ok(Sensors::new(&each, dt, s.seed))
 }
 
 fn metrics_of(s: &Scenario, tr: &Trace) -> IndexMap<String, IndexMap<String, FaultMetrics>> {
