@@ -318,16 +318,28 @@ fn short_models(dir: &Path, duration: f64) -> PathBuf {
     let models = dir.join("models");
     let scenarios = models.join("scenarios");
     std::fs::create_dir_all(&scenarios).unwrap_or_else(|e| panic!("{e}"));
-    for f in ["servo.json", "servo.paper.json"] {
+    for f in ["servo.json", "servo.paper.json", "servo-encoder.json"] {
         std::fs::copy(Path::new(ROOT).join("models").join(f), models.join(f))
             .unwrap_or_else(|e| panic!("{f}: {e}"));
     }
-    for name in ["paper-constant", "paper-variable"] {
+    // Every scenario `lda paper` runs, shortened (the encoder's keeps its own rate).
+    let scenarios_read = [
+        "paper-constant",
+        "paper-variable",
+        "servo-encoder",
+        "servo-encoder-1khz",
+    ];
+    for name in scenarios_read {
         let src = Path::new(ROOT).join(format!("models/scenarios/{name}.json"));
         let mut s = read_json(&src);
         let short = short_scenario(duration);
-        for k in ["duration", "sample_rate", "plant_step", "faults"] {
-            s[k] = short[k].clone();
+        let keys: &[&str] = if name.starts_with("paper") {
+            &["duration", "sample_rate", "plant_step", "faults"]
+        } else {
+            &["duration", "faults"]
+        };
+        for k in keys {
+            s[*k] = short[*k].clone();
         }
         write(&scenarios, &format!("{name}.json"), &s);
     }

@@ -84,6 +84,7 @@ fn a_stiffer_plant_moves_the_estimates_and_the_run_says_so() {
     // contain c. The nominal estimates are within 0.1 % (the section-5 accuracy at 20 kHz).
     for f in ["d1", "d2"] {
         let (a, b) = (rms_rel(&m0, f), rms_rel(&m1, f));
+        eprintln!("{f}: rms_rel {a:.3e} with the model's c, {b:.3e} with c + 10 %");
         assert!(a < 1e-3, "{f}: nominal rms_rel {a}");
         assert!(
             b > 10.0 * a && b > 1e-2,
@@ -95,13 +96,14 @@ fn a_stiffer_plant_moves_the_estimates_and_the_run_says_so() {
 #[test]
 fn a_plant_of_another_model_file_is_wired_by_name() {
     // The servo with an extra, unmodelled state: a first-order lag of the amplifier,
-    // k_u u → V with V̇ = (k_u u − V)/T_a, so the armature sees V instead of k_u u.
+    // k_u u → V with V̇ = (k_u u − V)/T_a, so the armature sees V instead of k_u u; T_a =
+    // 0.1 ms, a tenth of the armature's L/R and twice the plant step (RK4 stays stable).
     let dir = Scratch::new();
     let mut plant = load("models/servo.json");
     plant["states"]
         .as_array_mut()
         .map(|s| s.push(json!({ "name": "V", "unit": "V", "value": 3.5 })));
-    plant["parameters"]["T_a"] = json!({ "value": 1e-5 });
+    plant["parameters"]["T_a"] = json!({ "value": 1e-4 });
     let rows = plant["F"].as_array_mut().unwrap_or_else(|| panic!("F"));
     for r in rows.iter_mut() {
         r.as_array_mut().map(|r| r.push(json!(0)));
@@ -126,9 +128,10 @@ fn a_plant_of_another_model_file_is_wired_by_name() {
         "{summary}"
     );
     assert_eq!(m["mismatch"]["unmodelled_states"], json!(["V"]));
-    // A 10 µs lag is far below the 50 µs sample: the observers still identify every fault.
+    // The lag acts on O3 as an input error k_u(u − V)/L ≈ k_u T_a u̇/L, small against the
+    // fault dR·I/L on this trajectory; O1, O2 do not see u. Every fault is still identified.
     for f in ["d1", "d2", "d3"] {
-        assert!(rms_rel(&m, f) < 0.05, "{f}: {}", rms_rel(&m, f));
+        assert!(rms_rel(&m, f) < 1e-2, "{f}: {}", rms_rel(&m, f));
     }
     // A plant without an output of the model is refused, naming it.
     let mut blind = plant.clone();

@@ -220,24 +220,12 @@ impl RawController {
         self.only_fields_of(kind)?;
         match kind {
             Kind::Servo => {
-                let need = |v: Option<String>, f: &str| {
-                    v.ok_or_else(|| {
-                        (
-                            String::new(),
-                            format!("the servo controller needs `{f}`"),
-                            None,
-                        )
-                    })
+                let missing = |f: &str| {
+                    let m = format!("missing field `{f}` (the servo controller needs reference, reference_dot, reference_ddot, kp, kd and kc)");
+                    (String::new(), m, None)
                 };
-                let num = |v: Option<f64>, f: &str| {
-                    v.ok_or_else(|| {
-                        (
-                            String::new(),
-                            format!("the servo controller needs `{f}`"),
-                            None,
-                        )
-                    })
-                };
+                let need = |v: Option<String>, f: &str| v.ok_or_else(|| missing(f));
+                let num = |v: Option<f64>, f: &str| v.ok_or_else(|| missing(f));
                 let gains = ServoGains {
                     reference: need(self.reference, "reference")?,
                     reference_dot: need(self.reference_dot, "reference_dot")?,

@@ -167,5 +167,8 @@ fn the_servo_controller_on_another_model_points_to_the_expressions_kind() {
         ],
     );
     let half = json!({ "kind": "servo", "reference": "sin(t)" });
-    assert_has(&error_of(half), &["$.controller", "needs `reference_dot`"]);
+    assert_has(
+        &error_of(half),
+        &["$.controller", "missing field `reference_dot`"],
+    );
 }

@@ -58,10 +58,14 @@ pub fn scenario(c: &mut Choices, model: &Model) -> Generated {
         }
     }
     g.doc["signals"] = Value::Object(signals);
-    g.doc["controller"] = json!({
-        "reference": of_t(c), "reference_dot": of_t(c), "reference_ddot": of_t(c),
-        "kp": c.float(0.0, 1000.0), "kd": c.float(0.0, 100.0), "kc": c.float(0.0, 2.15),
-    });
+    g.doc["controller"] = controller(c, model);
+    if c.chance(20) {
+        let q = c.pick(&model.parameters);
+        g.doc["plant"] = json!({ "parameters": { q.name.clone(): c.float(-10.0, 10.0) } });
+    }
+    if c.chance(20) {
+        g.doc["seed"] = json!(c.below(1000));
+    }
     faults(c, model, &mut g);
     sensors(c, model, &mut g.doc);
     if c.chance(50) {
@@ -77,6 +81,37 @@ pub fn scenario(c: &mut Choices, model: &Model) -> Generated {
         g.doc["notes"] = json!([prose(c)]);
     }
     g
+}
+
+/// The servo cascade (no `kind` or `"kind": "servo"`), or an open-loop or expressions
+/// controller on the model's inputs and outputs.
+fn controller(c: &mut Choices, model: &Model) -> Value {
+    let u = |c: &mut Choices, e: &dyn Fn(&mut Choices) -> String| -> Value {
+        let map: Map<String, Value> = model
+            .inputs
+            .iter()
+            .map(|i| (i.name.clone(), json!(e(c))))
+            .collect();
+        Value::Object(map)
+    };
+    match c.below(4) {
+        0 => json!({ "kind": "open_loop", "u": u(c, &of_t) }),
+        1 => {
+            let y = c.pick(&model.outputs).clone();
+            let law = move |c: &mut Choices| format!("{} - {y}*({})", of_t(c), of_t(c));
+            json!({ "kind": "expressions", "states": { "z": { "update": "z + dt" } }, "u": u(c, &law) })
+        }
+        k => {
+            let mut v = json!({
+                "reference": of_t(c), "reference_dot": of_t(c), "reference_ddot": of_t(c),
+                "kp": c.float(0.0, 1000.0), "kd": c.float(0.0, 100.0), "kc": c.float(0.0, 2.15),
+            });
+            if k == 3 {
+                v["kind"] = json!("servo");
+            }
+            v
+        }
+    }
 }
 
 /// `sample_rate` and `plant_step` (each optional) such that whole plant steps fit a sample
@@ -128,10 +163,26 @@ fn sensors(c: &mut Choices, model: &Model, doc: &mut Value) {
     let mut map = Map::new();
     for y in &model.outputs {
         let mut s = Map::new();
-        for (key, lo) in [("noise", 0.0), ("bias", -1.0), ("quantum", 0.0)] {
+        for (key, lo) in [
+            ("noise", 0.0),
+            ("bias", -1.0),
+            ("quantum", 0.0),
+            ("drift", 0.0),
+        ] {
             if c.chance(50) {
                 s.insert(key.into(), json!(c.float(lo, 1.0)));
             }
+        }
+        if c.chance(20) {
+            s.insert("delay".into(), json!(c.below(5)));
+        }
+        if c.chance(20) {
+            let lo = c.float(-10.0, 0.0);
+            s.insert("saturation".into(), json!([lo, lo + c.float(0.1, 10.0)]));
+        }
+        if c.chance(20) && !s.contains_key("quantum") {
+            s.insert("bits".into(), json!(c.range(1, 24)));
+            s.insert("range".into(), json!([-1.0, 1.0]));
         }
         map.insert(y.clone(), Value::Object(s));
     }
@@ -157,20 +208,28 @@ pub fn known(c: &mut Choices, g: &Generated) -> Case {
     crate::mutate::known(c, g, &g.doc, "scenario", &MUTATIONS)
 }
 
+/// Whether the generated controller is the servo cascade.
+fn is_servo(g: &Generated) -> bool {
+    g.doc["controller"]["kind"]
+        .as_str()
+        .is_none_or(|k| k == "servo")
+}
+
 fn missing_field(c: &mut Choices, g: &Generated) -> Option<Case> {
     let root = Path::root();
     let mut required: Vec<Path> = ["name", "model", "duration", "signals", "controller"]
         .iter()
         .map(|k| root.field(k))
         .collect();
-    for key in [
+    let servo_keys = [
         "reference",
         "reference_dot",
         "reference_ddot",
         "kp",
         "kd",
         "kc",
-    ] {
+    ];
+    for key in servo_keys.iter().filter(|_| is_servo(g)) {
         required.push(root.field("controller").field(key));
     }
     if json::get(&g.doc, &root.field("faults").index(0)).is_some() {
@@ -221,6 +280,9 @@ fn bad_expression(c: &mut Choices, g: &Generated) -> Option<Case> {
 /// A controller gain out of range or a reference that names something else than `t`. (The
 /// controller's expression errors name the path but, unlike the others, no column.)
 fn bad_controller(c: &mut Choices, g: &Generated) -> Option<Case> {
+    if !is_servo(g) {
+        return None;
+    }
     let (field, value, mark) = match c.below(5) {
         0 => ("kc", json!(2.16 + c.float(0.0, 10.0)), "unstable"),
         1 => ("kp", json!(-c.float(0.001, 10.0)), "≥ 0"),
