@@ -225,3 +225,33 @@ pub fn assert_entries_close(what: &str, got: &[f64], want: &[f64], rtol: f64, fl
         );
     }
 }
+
+/// A model file of the workspace's `models/` folder, e.g. `model_file("dc-motor.json")`.
+pub fn model_file(file: &str) -> Model {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../models")
+        .join(file);
+    Model::from_file(&path).unwrap_or_else(|e| panic!("{file} loads: {e}"))
+}
+
+/// The eq. 8 residuals of `o` computed with the tests' own products: C*Φ − NC, ΦF − F*Φ − M*C
+/// and G* − ΦG, each relative (column by column) to the sum of the magnitudes of its terms.
+pub fn eq8_by_hand(o: &Observer, ev: &Evaluated) -> [(&'static str, f64); 3] {
+    let k = o.order;
+    let fstar = shift(k);
+    let cstar = Mat::from_fn(1, k, |_, j| if j == 0 { 1.0 } else { 0.0 });
+    let nrow = row_mat(&o.n);
+    let out = &cstar * &o.phi - &nrow * &ev.c;
+    let out_size = abs_prod(&cstar, &o.phi) + abs_prod(&nrow, &ev.c);
+    let input = &o.gstar - &o.phi * &ev.g;
+    let in_size =
+        abs_prod(&o.phi, &ev.g) + Mat::from_fn(k, ev.g.ncols(), |i, j| o.gstar[(i, j)].abs());
+    [
+        ("C*Φ − NC", column_relative(&out, &out_size)),
+        (
+            "ΦF − F*Φ − M*C",
+            dynamics_residual(&o.phi, &ev.f, &fstar, &o.mstar, &ev.c),
+        ),
+        ("G* − ΦG", column_relative(&input, &in_size)),
+    ]
+}
