@@ -123,7 +123,13 @@ const CASES: [Case; 4] = [
     Case {
         file: "two-mass.json",
         orders: &[2, 2, 1],
-        states: &[("th_m", 3.0), ("w_m", 20.0), ("th_l", 3.0), ("w_l", 20.0), ("I", 5.0)],
+        states: &[
+            ("th_m", 3.0),
+            ("w_m", 20.0),
+            ("th_l", 3.0),
+            ("w_l", 20.0),
+            ("I", 5.0),
+        ],
         expected: two_mass,
     },
     Case {
@@ -161,7 +167,10 @@ fn servo_encoder(ev: &Evaluated) -> Vec<Expected> {
             ],
         },
         Expected {
-            phi: vec![vec![0.0, 0.0, 1.0, 0.0, 0.0], vec![0.0, 0.0, gamma, 1.0, 0.0]],
+            phi: vec![
+                vec![0.0, 0.0, 1.0, 0.0, 0.0],
+                vec![0.0, 0.0, gamma, 1.0, 0.0],
+            ],
             n: vec![0.0, 1.0, 0.0],
             mstar: vec![vec![0.0, -gamma, 0.0], vec![alpha, -beta, kappa]],
             gstar: vec![vec![0.0], vec![0.0]],
@@ -409,7 +418,11 @@ fn matrices_match_the_closed_forms() {
         let k = w.phi.len();
         assert_eq!(o.order, k, "{what}: order");
         assert_matrix(&format!("{what}: Φ"), &to_rows(&o.phi), &w.phi);
-        assert_matrix(&format!("{what}: F*"), &to_rows(&o.fstar), &to_rows(&shift(k)));
+        assert_matrix(
+            &format!("{what}: F*"),
+            &to_rows(&o.fstar),
+            &to_rows(&shift(k)),
+        );
         assert_matrix(
             &format!("{what}: N"),
             std::slice::from_ref(&o.n),
@@ -447,9 +460,17 @@ fn nonlinear_term_statuses() {
             .iter()
             .map(|t| (t.row, t.status, t.depends_on.clone()))
             .collect();
-        assert_eq!(got, w.terms, "{what}: nonlinear terms (row, status, depends on)");
+        assert_eq!(
+            got, w.terms,
+            "{what}: nonlinear terms (row, status, depends on)"
+        );
         for t in &o.nonlinear {
-            assert!(t.missing.is_empty(), "{what}: row {} missing {:?}", t.row, t.missing);
+            assert!(
+                t.missing.is_empty(),
+                "{what}: row {} missing {:?}",
+                t.row,
+                t.missing
+            );
         }
     });
 }
