@@ -98,20 +98,23 @@ impl Recorder for CsvRecorder {
     }
 
     fn sample(&mut self, s: &Sample<'_>) -> std::io::Result<()> {
-        use std::fmt::Write as _;
+        // The shortest decimals that read back to the same f64 (Żmij; `{:e}` gave the same
+        // digits), several
+        // times faster, which matters at 20 kHz (3·10⁷ numbers per 30 s run).
+        let mut num = zmij::Buffer::new();
         let row = &mut self.row;
         row.clear();
-        let _ = write!(row, "{}", s.t);
+        row.push_str(num.format(s.t));
         for v in s.x.iter().chain(s.y).chain(s.u).chain(s.truth) {
-            let _ = write!(row, ",{v:e}");
+            row.push(',');
+            row.push_str(num.format(*v));
         }
         for e in s.estimates {
-            let flag = if e.excited { 1 } else { 0 };
-            let _ = write!(
-                row,
-                ",{:e},{:e},{:e},{flag}",
-                e.size, e.additive, e.residual
-            );
+            for v in [e.size, e.additive, e.residual] {
+                row.push(',');
+                row.push_str(num.format(v));
+            }
+            row.push_str(if e.excited { ",1" } else { ",0" });
         }
         row.push('\n');
         let result = self.w.write_all(row.as_bytes());

@@ -77,7 +77,13 @@ fn saturation_clamps_to_its_limits() {
     let hits = v.iter().filter(|v| **v > 0.3 || **v < -0.2).count();
     assert!(hits > 100, "the speed leaves the limits: {hits} samples");
     for (v, y) in v.iter().zip(&y) {
-        let limited = if *v > 0.3 { 0.3 } else if *v < -0.2 { -0.2 } else { *v };
+        let limited = if *v > 0.3 {
+            0.3
+        } else if *v < -0.2 {
+            -0.2
+        } else {
+            *v
+        };
         assert_eq!(*y, limited);
     }
 }
