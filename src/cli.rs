@@ -76,7 +76,7 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Format::Text)]
         format: Format,
     },
-    /// Run one scenario: plant, sampled sensors, servo controller and every observer.
+    /// Run one scenario: plant, sampled sensors, controller and every observer.
     ///
     /// Before it starts, the run's samples, RK4 steps and memory are checked against the
     /// limits (--max-samples, --max-steps, --max-memory). It stops with status 4 at the first
@@ -88,7 +88,15 @@ enum Command {
     /// and per observer the size estimate, d̂, the residual and the excited flag),
     /// metrics.json (per variant and fault: rms/max error, relative errors, excluded
     /// fraction, crosstalk, settling time, fault-free maximum; plant peaks, run time) and
-    /// the figures `fault_<name>.svg`/`.png` and `overview.svg`/`.png`.
+    /// the figures `fault_<name>.svg`/`.png` and `overview.svg`/`.png`, and summary.txt
+    /// (what this command prints, with a PLANT–MODEL MISMATCH line where the scenario's
+    /// `plant` differs from its `model`).
+    ///
+    /// The scenario's controller may be the section-5 servo cascade (`"kind": "servo"`),
+    /// `open_loop` (u of t) or `expressions` (u from the measured outputs, for any model);
+    /// its sensors may add noise, bias, drift, quantization, delay and saturation under a
+    /// `seed` (models/scenarios/README.md). A progress bar is drawn on a terminal only (not
+    /// in a pipe, with CI set or TERM=dumb).
     Simulate {
         /// Scenario file (JSON), e.g. models/scenarios/paper-constant.json; `-` reads standard
         /// input (its `model` is then relative to the current directory).
@@ -105,14 +113,15 @@ enum Command {
         run: crate::run::RunArgs,
     },
     /// The paper end to end: derive O1–O3, check them against the printed ones (errata),
-    /// place the gains, run both section-5 scenarios, write figures and DIR/report.md.
+    /// place the gains, run both section-5 scenarios, compare the paper's sensors with an
+    /// industrial set (servo-encoder, 1 and 20 kHz), write figures and DIR/report.md.
     ///
     /// DIR is replaced whole at the end, as by `lda simulate`.
     Paper {
         /// Output folder (one sub-folder per scenario, plus report.md).
         #[arg(long, value_name = "DIR", default_value = "paper-out")]
         out: PathBuf,
-        /// Folder holding servo.json, servo.paper.json and scenarios/.
+        /// Folder holding servo.json, servo.paper.json, servo-encoder.json and scenarios/.
         #[arg(long, value_name = "DIR", default_value = "models")]
         models: PathBuf,
         #[command(flatten)]
