@@ -1,11 +1,33 @@
-//! One whole 30 s section-5 scenario (plant, controller, six observers) beside the plant
-//! and controller alone, in one run: `cargo bench --bench scenario`.
+//! One whole 30 s section-5 scenario (plant, controller, six observers) with the generic
+//! runtime observers and with the generated ones, beside the plant and controller alone, in
+//! one run: `cargo bench --bench scenario`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use lda_runtime::bank::{generated, VariantBank};
+use lda_runtime::observer::Variant;
 use lda_runtime::scenario::Scenario;
-use lda_runtime::simulate::{run, Mode};
+use lda_runtime::simulate::{run, run_with, Mode};
 use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
+
+mod exact {
+    lda_macros::observers!("models/servo.json", module = servo);
+}
+
+mod frozen {
+    lda_macros::observers!("models/servo.json", correction = false, module = servo);
+}
+
+/// The generated banks of the scenario's variants.
+fn generated_banks(s: &Scenario) -> Vec<VariantBank> {
+    s.variants
+        .iter()
+        .map(|&v| match v {
+            Variant::Exact => generated::<exact::servo::Cores>(v),
+            Variant::Frozen => generated::<frozen::servo::Cores>(v),
+        })
+        .collect()
+}
 
 fn bench(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -17,6 +39,12 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10);
     g.bench_function("full", |b| {
         b.iter(|| run(&s, &model, &d, Mode::Full, &mut |_| {}).expect("run"))
+    });
+    g.bench_function("full_generated", |b| {
+        b.iter(|| {
+            let mut banks = generated_banks(&s);
+            run_with(&s, &model, &mut banks, &mut |_| {}).expect("run")
+        })
     });
     g.bench_function("plant_only", |b| {
         b.iter(|| run(&s, &model, &d, Mode::PlantOnly, &mut |_| {}).expect("run"))

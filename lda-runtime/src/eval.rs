@@ -177,6 +177,41 @@ impl Op1 {
     }
 }
 
+/// `a op b` as a node.
+fn arith(g: &mut crate::tape::Graph, op: BinOp, a: u32, b: u32) -> u32 {
+    g.binary(op, a, b)
+}
+
+/// `a op k` (or `k op a` where `left`) as a node.
+fn arith_n(g: &mut crate::tape::Graph, op: BinOp, a: u32, k: f64, left: bool) -> u32 {
+    let k = g.num(k);
+    if left {
+        g.binary(op, k, a)
+    } else {
+        g.binary(op, a, k)
+    }
+}
+
+impl Op2 {
+    /// `a op b` as a node.
+    fn node(self, g: &mut crate::tape::Graph, a: u32, b: u32) -> u32 {
+        match self {
+            Op2::Arith(op) => g.binary(op, a, b),
+            Op2::Call(f) => g.call(f, &[a, b]),
+        }
+    }
+}
+
+impl Op1 {
+    /// `op(a)` as a node.
+    fn node(self, g: &mut crate::tape::Graph, a: u32) -> u32 {
+        match self {
+            Op1::Neg => g.neg(a),
+            Op1::Call(f) => g.call(f, &[a]),
+        }
+    }
+}
+
 /// A leaf operand fused into an instruction.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Leaf {
@@ -504,6 +539,62 @@ impl Program {
     #[must_use]
     pub fn is_empty(&self) -> bool {
         self.code.is_empty()
+    }
+
+    /// The program as nodes of `g`, slot `s` read as node `slot(s)`: every instruction the
+    /// same operation on the same operands, so the node computes the same bits.
+    pub fn to_graph(&self, g: &mut crate::tape::Graph, slot: &mut dyn FnMut(usize) -> u32) -> u32 {
+        let (mut acc, mut stack) = (None::<u32>, Vec::new());
+        for instr in &self.code {
+            let a = acc.unwrap_or_else(|| g.num(0.0));
+            let leaf = |g: &mut crate::tape::Graph, l: Leaf, slot: &mut dyn FnMut(usize) -> u32| {
+                match l {
+                    Leaf::Num(v) => g.num(v),
+                    Leaf::Slot(s) => slot(s),
+                }
+            };
+            let next = match *instr {
+                Instr::Num(v) => {
+                    stack.extend(acc);
+                    g.num(v)
+                }
+                Instr::Slot(s) => {
+                    stack.extend(acc);
+                    slot(s)
+                }
+                Instr::Unary(op) => op.node(g, a),
+                Instr::Binary(op) => {
+                    let b = stack.pop().unwrap_or(a);
+                    op.node(g, b, a)
+                }
+                Instr::BinaryRev(op) => {
+                    let b = stack.pop().unwrap_or(a);
+                    op.node(g, a, b)
+                }
+                Instr::RightLeaf(op, l) => {
+                    let l = leaf(g, l, slot);
+                    op.node(g, a, l)
+                }
+                Instr::LeftLeaf(op, l) => {
+                    let l = leaf(g, l, slot);
+                    op.node(g, l, a)
+                }
+                Instr::AddS(s) => arith(g, BinOp::Add, a, slot(s)),
+                Instr::SubS(s) => arith(g, BinOp::Sub, a, slot(s)),
+                Instr::MulS(s) => arith(g, BinOp::Mul, a, slot(s)),
+                Instr::DivS(s) => arith(g, BinOp::Div, a, slot(s)),
+                Instr::AddN(k) => arith_n(g, BinOp::Add, a, k, false),
+                Instr::SubN(k) => arith_n(g, BinOp::Sub, a, k, false),
+                Instr::MulN(k) => arith_n(g, BinOp::Mul, a, k, false),
+                Instr::DivN(k) => arith_n(g, BinOp::Div, a, k, false),
+                Instr::SSub(s) => arith(g, BinOp::Sub, slot(s), a),
+                Instr::SDiv(s) => arith(g, BinOp::Div, slot(s), a),
+                Instr::NSub(k) => arith_n(g, BinOp::Sub, a, k, true),
+                Instr::NDiv(k) => arith_n(g, BinOp::Div, a, k, true),
+            };
+            acc = Some(next);
+        }
+        acc.unwrap_or_else(|| g.num(0.0))
     }
 
     /// Runs the code with the top of the stack held in `acc`; `stack` has at least

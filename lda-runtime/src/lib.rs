@@ -26,6 +26,7 @@ pub mod sensors;
 pub mod servo;
 pub mod simulate;
 pub mod staging;
+pub mod tape;
 pub mod trace;
 #[cfg(feature = "nalgebra")]
 pub mod vectors;

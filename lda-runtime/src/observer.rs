@@ -12,15 +12,25 @@
 //! fault. The [`Variant::Frozen`] observers drop $P_x x^{\ast} + P_y y$: the paper's observer, with
 //! the coefficients treated as constant at each instant.
 //!
+//! Every expression of the bank is compiled into one graph of shared values
+//! ([`crate::tape`]), term for term as generated code writes it (literal zeros left out, ±1
+//! exact, the same left folds), parameters folded to numbers. Its nodes run in sections:
+//! what is free of the observer states once per distinct time (RK4's stages 2 and 3 share
+//! t + h/2, and the last estimate's sample is the next interval's start, kept), with only
+//! the part that depends on u again at an estimated sample; the rest once per stage.
+//! Nothing is allocated per step.
+//!
 //! The identification law is the kernel's ([`lda_kernel::law`]): the regressor passes through
 //! the closed loop's own $1/P(s)$ before the guarded division, exactly as in generated code,
 //! which evaluates every expression in the same order and so agrees with this runtime bit
 //! for bit.
 
-use crate::eval::{compile, load, Derived, Program, Slots};
+use crate::tape::{Graph, Tape};
 use lda_kernel::law::{additive, filter_rate, gate};
 use lda_kernel::window::interval;
-use lda_kernel::{Estimate, Estimator, ObserverBank, Piece, Shape, ShapeError, Window, WINDOW};
+use lda_kernel::{
+    Estimate, Estimator, ObserverBank, Piece, Pieces, Shape, ShapeError, Window, WINDOW,
+};
 use lda_synth::design::{Design, ObserverDesign};
 use lda_synth::expr::Expr;
 use lda_synth::identify::Source;
@@ -69,82 +79,320 @@ impl std::fmt::Display for Variant {
     }
 }
 
-/// A k-row block of programs.
-type Rows = Vec<Vec<Program>>;
+/// Dependency classes of the graph's nodes: the measured channels (y, ρ), the inputs u,
+/// the observer states, the initial state estimate x₀.
+const MEASURED: u8 = 1;
+const INPUT: u8 = 2;
+const STATE: u8 = 4;
+const X0: u8 = 8;
 
-/// One observer compiled against the bank's slots.
+/// One observer: where its state lies and the nodes of what it computes.
 #[derive(Debug, Clone)]
-struct Compiled {
+struct Obs {
     /// Its first entry in the bank's state (x*, z, ψ_f, …).
     offset: usize,
     k: usize,
-    n: Vec<Program>,
-    phi: Rows,
-    mstar: Rows,
-    gstar: Rows,
-    bstar: Vec<Program>,
-    px: Rows,
-    py: Rows,
-    kp: Vec<f64>,
-    ki: Vec<f64>,
+    /// The rows of ẋ*.
+    rows: Vec<u32>,
+    /// r = N y − x*₁, the regressor ψ, f_v and the excitation.
+    r: u32,
+    psi: u32,
+    fv: u32,
+    exc: u32,
+    /// The rows of Φ x₀.
+    phi: Vec<u32>,
     integral: bool,
     t_gain: f64,
     /// P(s) of the closed loop, constant term first.
     poly: Vec<f64>,
-    fv: Program,
-    regressor: Program,
-    excitation: Program,
     est: Estimator<f64>,
 }
 
-/// Where the groups of names are in the value table.
-#[derive(Debug, Clone)]
-struct Layout {
-    outputs: Vec<usize>,
-    inputs: Vec<usize>,
-    signals: Vec<usize>,
-    xs: Vec<usize>,
+/// The input nodes of the value array.
+#[derive(Debug, Clone, Default)]
+struct Inputs {
+    y: Vec<u32>,
+    u: Vec<u32>,
+    rho: Vec<u32>,
+    x0: Vec<u32>,
+    /// (index in the bank's state, node) of every x*ᵢ and z.
+    state: Vec<(usize, u32)>,
+}
+
+/// The tapes of a bank, by when they run.
+#[derive(Debug, Clone, Default)]
+struct Code {
+    /// What the right-hand sides need free of the state: once per distinct time.
+    time: Tape,
+    /// The part of `time` that depends on u: again at an estimated sample, where u changes.
+    time_u: Tape,
+    /// What only the estimates need free of the state.
+    time_est: Tape,
+    /// What only the start needs free of the state.
+    time_start: Tape,
+    /// The state-dependent rest of the right-hand sides: once per RK4 stage.
+    rate: Tape,
+    /// The state-dependent rest of the estimates.
+    est: Tape,
+    /// Φ x₀.
+    start: Tape,
 }
 
 /// The observers of one design, compiled, on one shared window.
 #[derive(Debug, Clone)]
 pub struct RuntimeBank {
     faults: Vec<String>,
-    exact: bool,
     substeps: usize,
     shape: Shape,
-    at: Layout,
-    derived: Derived,
-    observers: Vec<Compiled>,
+    at: Inputs,
+    code: Code,
+    observers: Vec<Obs>,
+    /// The measured channels (outputs, then signals) some right-hand side reads.
+    used: Vec<bool>,
     win: Window<f64, Vec<[f64; WINDOW]>>,
-    /// Every slot's value: parameters, then what the current time gives.
-    values: Vec<f64>,
+    pieces: Pieces<f64, Vec<Piece<f64>>>,
+    /// Every node's value.
+    v: Vec<f64>,
     /// All observers' states, one after the other.
     s: Vec<f64>,
     /// RK4 scratch: five times the state.
     work: Vec<f64>,
 }
 
-struct Compiler<'a> {
-    fault: &'a str,
-    slots: &'a Slots,
+/// Builds the graph of a design's observers, expression by expression as generated code
+/// writes them.
+struct Builder<'a> {
+    design: &'a Design,
+    g: Graph,
+    at: Inputs,
+    /// The named expressions' nodes (`None`: not computable from the samples).
+    derived: Vec<(String, Option<u32>)>,
 }
 
-impl Compiler<'_> {
-    fn one(&self, e: &Expr) -> Result<Program, ObserverError> {
-        compile(e, self.slots).map_err(|u| ObserverError::Unknown {
-            fault: self.fault.into(),
+impl<'a> Builder<'a> {
+    fn new(design: &'a Design) -> Self {
+        let mut g = Graph::new();
+        let mut inputs = |n: usize, deps: u8| (0..n).map(|_| g.input(deps)).collect();
+        let at = Inputs {
+            y: inputs(design.outputs.len(), MEASURED),
+            u: inputs(design.inputs.len(), INPUT),
+            rho: inputs(design.signals.len(), MEASURED),
+            x0: inputs(design.states.len(), X0),
+            state: Vec::new(),
+        };
+        let mut b = Builder {
+            design,
+            g,
+            at,
+            derived: Vec::new(),
+        };
+        for (name, e) in design.derived() {
+            let node = b.resolve(e, &[]).ok();
+            b.derived.push((name.to_string(), node));
+        }
+        b
+    }
+
+    /// The node of a name, for an observer with the state nodes `xs`: its state, a named
+    /// expression, an output, a signal, an input or a parameter (as a number).
+    fn lookup(&self, g: &mut Graph, n: &str, xs: &[u32]) -> Option<u32> {
+        let d = self.design;
+        let state = n.strip_prefix("xs").and_then(|i| i.parse::<usize>().ok());
+        if let Some(i) = state.filter(|&i| i >= 1 && format!("xs{i}") == n) {
+            if let Some(&x) = xs.get(i - 1) {
+                return Some(x);
+            }
+        }
+        if let Some(node) = self.derived.iter().find(|(m, _)| m == n).and_then(|p| p.1) {
+            return Some(node);
+        }
+        let channel = |names: &[String], nodes: &[u32]| {
+            let c = names.iter().position(|m| m == n)?;
+            nodes.get(c).copied()
+        };
+        channel(&d.outputs, &self.at.y)
+            .or_else(|| channel(&d.signals, &self.at.rho))
+            .or_else(|| channel(&d.inputs, &self.at.u))
+            .or_else(|| d.parameters.get(n).map(|v| g.num(*v)))
+    }
+
+    /// The node of `e`, or the first name it cannot resolve.
+    fn resolve(&mut self, e: &Expr, xs: &[u32]) -> Result<u32, String> {
+        let mut g = std::mem::take(&mut self.g);
+        let node = g.expr(e, &mut |g, n| self.lookup(g, n, xs));
+        self.g = g;
+        node
+    }
+
+    fn node(&mut self, e: &Expr, xs: &[u32], fault: &str) -> Result<u32, ObserverError> {
+        self.resolve(e, xs).map_err(|name| ObserverError::Unknown {
+            fault: fault.into(),
             expr: e.clone(),
-            name: u.name,
+            name,
         })
     }
 
-    fn row(&self, row: &[Expr]) -> Result<Vec<Program>, ObserverError> {
-        row.iter().map(|e| self.one(e)).collect()
+    /// `Σ e_j w_j` as generated code writes it: literal zeros left out, ±1 exact, a left
+    /// fold; `None` where every entry is zero.
+    fn dot(
+        &mut self,
+        row: &[Expr],
+        w: &[u32],
+        xs: &[u32],
+        fault: &str,
+    ) -> Result<Option<u32>, ObserverError> {
+        let mut terms = Vec::new();
+        for (e, &w) in row.iter().zip(w) {
+            let n = self.node(e, xs, fault)?;
+            match self.g.constant(n) {
+                Some(c) if c == 0.0 => {}
+                Some(c) if c == 1.0 => terms.push(w),
+                Some(c) if c == -1.0 => terms.push(self.g.neg(w)),
+                _ => terms.push(self.g.mul(n, w)),
+            }
+        }
+        Ok(self.g.sum(terms))
+    }
+}
+
+/// An observer's rows, with what they share.
+struct RowCtx<'r> {
+    od: &'r ObserverDesign,
+    xs: &'r [u32],
+    px: &'r [Vec<Expr>],
+    py: &'r [Vec<Expr>],
+    r: u32,
+    z: u32,
+    kp: &'r [f64],
+    ki: &'r [f64],
+}
+
+impl Builder<'_> {
+    /// Row i of ẋ* (the term order of generated code):
+    /// (x*ᵢ₊₁ + ((G*u)ᵢ + B*ᵢ + (M*y)ᵢ)) + ((Pₓx*)ᵢ + (P_y y)ᵢ) + k_p,ᵢ r + k_i,ᵢ z.
+    fn row(&mut self, c: &RowCtx, i: usize) -> Result<u32, ObserverError> {
+        let (od, f) = (c.od, c.od.fault.as_str());
+        let (u, y) = (self.at.u.clone(), self.at.y.clone());
+        let none: &[Expr] = &[];
+        let get = |rows: &[Vec<Expr>]| rows.get(i).map_or(none, Vec::as_slice).to_vec();
+        let shift = c.xs.get(i + 1).copied();
+        let b = match od.bstar.get(i) {
+            Some(e) => Some(self.node(e, c.xs, f)?).filter(|&n| self.g.constant(n) != Some(0.0)),
+            None => None,
+        };
+        let gu = self.dot(&get(&od.gstar), &u, c.xs, f)?;
+        let my = self.dot(&get(&od.mstar), &y, c.xs, f)?;
+        let parts = self.g.sum([gu, b, my].into_iter().flatten());
+        let d = self.g.sum([shift, parts].into_iter().flatten());
+        let pxs = self.dot(&get(c.px), c.xs, c.xs, f)?;
+        let pyy = self.dot(&get(c.py), &y, c.xs, f)?;
+        let corr = self.g.sum([pxs, pyy].into_iter().flatten());
+        let mut terms: Vec<u32> = self.g.sum([d, corr].into_iter().flatten()).into_iter().collect();
+        for (gain, w) in [(c.kp.get(i), c.r), (c.ki.get(i), c.z)] {
+            if let Some(&g) = gain.filter(|g| **g != 0.0) {
+                let g = self.g.num(g);
+                terms.push(self.g.mul(g, w));
+            }
+        }
+        Ok(self.g.sum(terms).unwrap_or_else(|| self.g.num(0.0)))
     }
 
-    fn rows(&self, rows: &[Vec<Expr>]) -> Result<Rows, ObserverError> {
-        rows.iter().map(|r| self.row(r)).collect()
+    /// Observer `od` with its state at `offset`.
+    fn observer(
+        &mut self,
+        od: &ObserverDesign,
+        exact: bool,
+        offset: usize,
+    ) -> Result<Obs, ObserverError> {
+        let fb = od
+            .feedback
+            .as_ref()
+            .ok_or_else(|| ObserverError::NoFeedback(od.fault.clone()))?;
+        let (k, f) = (od.order, od.fault.as_str());
+        let xs: Vec<u32> = (0..k).map(|_| self.g.input(STATE)).collect();
+        let z = self.g.input(STATE);
+        self.at.state.extend(xs.iter().enumerate().map(|(i, &x)| (offset + i, x)));
+        self.at.state.push((offset + k, z));
+        let y = self.at.y.clone();
+        let x1 = xs.first().copied().unwrap_or(z);
+        let r = match self.dot(&od.n, &y, &xs, f)? {
+            Some(ny) => self.g.binary(lda_synth::expr::BinOp::Sub, ny, x1),
+            None => self.g.neg(x1),
+        };
+        let (px, py) = od.correction.terms(exact, k, y.len());
+        let ctx = RowCtx {
+            od,
+            xs: &xs,
+            px: &px,
+            py: &py,
+            r,
+            z,
+            kp: &fb.feedback.kp,
+            ki: &fb.feedback.ki,
+        };
+        let rows = (0..k).map(|i| self.row(&ctx, i)).collect::<Result<_, _>>()?;
+        let law = &od.identification;
+        let x0 = self.at.x0.clone();
+        let mut phi = Vec::new();
+        for row in &od.phi {
+            let p = self.dot(row, &x0, &xs, f)?;
+            phi.push(p.unwrap_or_else(|| self.g.num(0.0)));
+        }
+        Ok(Obs {
+            offset,
+            k,
+            rows,
+            r,
+            psi: self.node(&law.regressor, &xs, f)?,
+            fv: self.node(&od.fv, &xs, f)?,
+            exc: self.node(&law.excitation, &xs, f)?,
+            phi,
+            integral: law.from == Source::Integral,
+            t_gain: fb.gains.first().copied().unwrap_or(f64::NAN),
+            poly: fb.polynomial(),
+            est: Estimator::new(law.min_excitation, law.hold_s),
+        })
+    }
+
+    /// The tapes of `observers`, and the measured channels their right-hand sides read.
+    fn code(&self, observers: &[Obs]) -> (Code, Vec<bool>) {
+        let g = &self.g;
+        let rate: Vec<u32> = observers
+            .iter()
+            .flat_map(|o| o.rows.iter().copied().chain([o.r, o.psi]))
+            .collect();
+        let est: Vec<u32> = observers.iter().flat_map(|o| [o.r, o.psi, o.fv, o.exc]).collect();
+        let start: Vec<u32> = observers.iter().flat_map(|o| o.phi.clone()).collect();
+        let (nr, ne, ns) = (g.reach(&rate), g.reach(&est), g.reach(&start));
+        let dep = |i: usize, c: u8| g.deps(i as u32) & c != 0;
+        let free = |i: usize| !dep(i, STATE | X0);
+        let code = Code {
+            time: g.tape(|i| nr[i] && free(i)),
+            time_u: g.tape(|i| nr[i] && free(i) && dep(i, INPUT)),
+            time_est: g.tape(|i| ne[i] && !nr[i] && free(i)),
+            time_start: g.tape(|i| ns[i] && !nr[i] && !ne[i] && free(i)),
+            rate: g.tape(|i| nr[i] && dep(i, STATE)),
+            est: g.tape(|i| ne[i] && dep(i, STATE)),
+            start: g.tape(|i| ns[i] && dep(i, X0)),
+        };
+        let used = self.at.y.iter().chain(&self.at.rho);
+        (code, used.map(|&n| nr[n as usize]).collect())
+    }
+}
+
+/// Writes `values` into the `nodes` of the value array.
+#[inline]
+fn load(v: &mut [f64], nodes: &[u32], values: impl Iterator<Item = f64>) {
+    for (&n, x) in nodes.iter().zip(values) {
+        v[n as usize] = x;
+    }
+}
+
+/// Every observer state x*ᵢ and z from the bank's state `s`.
+#[inline]
+fn load_state(v: &mut [f64], at: &Inputs, s: &[f64]) {
+    for &(i, n) in &at.state {
+        v[n as usize] = s[i];
     }
 }
 
@@ -159,33 +407,16 @@ impl RuntimeBank {
         // The form generated code evaluates too (trigonometry of sums expanded).
         let evaluated = design.for_evaluation();
         let design = &evaluated;
-        let mut slots = Slots::new();
-        for n in design.parameters.keys() {
-            slots.add(n);
-        }
-        let k_max = design.observers.iter().map(|o| o.order).max().unwrap_or(0);
-        let xs: Vec<String> = (1..=k_max).map(|i| format!("xs{i}")).collect();
-        let at = Layout {
-            signals: slots.add_all(design.signals.iter().map(String::as_str)),
-            outputs: slots.add_all(design.outputs.iter().map(String::as_str)),
-            inputs: slots.add_all(design.inputs.iter().map(String::as_str)),
-            xs: slots.add_all(xs.iter().map(String::as_str)),
-        };
-        let derived = Derived::new(design.derived(), &mut slots);
-        let mut values = vec![0.0; slots.len()];
-        for (name, v) in &design.parameters {
-            if let Some(i) = slots.get(name) {
-                values[i] = *v;
-            }
-        }
+        let mut b = Builder::new(design);
         let exact = variant == Variant::Exact;
         let mut offset = 0;
         let mut observers = Vec::new();
         for od in &design.observers {
-            let c = compiled(od, design, &slots, exact, offset)?;
-            offset += c.k + c.poly.len();
-            observers.push(c);
+            let o = b.observer(od, exact, offset)?;
+            offset += o.k + o.poly.len();
+            observers.push(o);
         }
+        let (code, used) = b.code(&observers);
         let shape = Shape {
             outputs: design.outputs.len(),
             inputs: design.inputs.len(),
@@ -194,21 +425,23 @@ impl RuntimeBank {
             observers: observers.len(),
         };
         let zeros = |n: usize| vec![0.0; n];
+        let win = Window::new(
+            0.0,
+            &zeros(shape.outputs),
+            &zeros(shape.inputs),
+            &zeros(shape.signals),
+        );
         let mut bank = RuntimeBank {
             faults: design.observers.iter().map(|o| o.fault.clone()).collect(),
-            exact,
             substeps: substeps.max(1),
-            win: Window::new(
-                0.0,
-                &zeros(shape.outputs),
-                &zeros(shape.inputs),
-                &zeros(shape.signals),
-            ),
+            pieces: win.pieces(0, &used),
+            win,
             shape,
-            at,
-            derived,
+            v: b.g.values(),
+            at: b.at,
+            code,
             observers,
-            values,
+            used,
             s: zeros(offset),
             work: zeros(5 * offset),
         };
@@ -233,177 +466,146 @@ impl RuntimeBank {
             .unwrap_or(f64::NAN)
     }
 
-    /// Load window sample `j` (y, u, ρ) and the named expressions of it.
+    /// Load window sample `j` (y, u, ρ) and evaluate what is free of the state there.
     fn load_sample(&mut self, j: usize) {
-        let (w, at) = (&self.win, &self.at);
-        for (c, &s) in at.outputs.iter().enumerate() {
-            self.values[s] = w.y(c, j);
-        }
-        for (c, &s) in at.inputs.iter().enumerate() {
-            self.values[s] = w.u(c, j);
-        }
-        for (c, &s) in at.signals.iter().enumerate() {
-            self.values[s] = w.rho(c, j);
-        }
-        self.derived.refresh(&mut self.values);
+        let (w, at, v) = (&self.win, &self.at, &mut self.v);
+        load(v, &at.y, (0..at.y.len()).map(|c| w.y(c, j)));
+        load(v, &at.u, (0..at.u.len()).map(|c| w.u(c, j)));
+        load(v, &at.rho, (0..at.rho.len()).map(|c| w.rho(c, j)));
+        self.code.time.run(v);
     }
 
     /// x* = Φ(ρ₀)x₀, z = 0 and the regressor filters at rest on ψ(0), at window sample 0.
     fn start(&mut self, x0: &[f64]) {
         self.load_sample(0);
-        self.s.iter_mut().for_each(|v| *v = 0.0);
-        for o in &mut self.observers {
-            let v = &mut self.values;
-            for i in 0..o.k {
-                self.s[o.offset + i] = o.phi[i].iter().zip(x0).map(|(e, x)| e.eval(v) * x).sum();
+        let (v, code, at) = (&mut self.v, &self.code, &self.at);
+        code.time_est.run(v);
+        code.time_start.run(v);
+        let x0 = (0..at.x0.len()).map(|c| x0.get(c).copied().unwrap_or(f64::NAN));
+        load(v, &at.x0, x0);
+        code.start.run(v);
+        self.s.iter_mut().for_each(|x| *x = 0.0);
+        for o in &self.observers {
+            for (i, &p) in o.phi.iter().enumerate().take(o.k) {
+                self.s[o.offset + i] = v[p as usize];
             }
-            load(v, &self.at.xs, &self.s[o.offset..o.offset + o.k]);
-            self.s[o.offset + o.k + 1] = o.regressor.eval(v);
+        }
+        load_state(v, at, &self.s);
+        code.est.run(v);
+        for o in &self.observers {
+            if let Some(q) = self.s.get_mut(o.offset + o.k + 1) {
+                *q = v[o.psi as usize];
+            }
         }
     }
 
     /// RK4 over window interval [i, i+1]: y and ρ by their pieces, u held from sample i.
+    /// The first stage's time values are in place (those of the last estimate's sample).
     fn integrate(&mut self, i: usize) {
-        let used = vec![true; self.shape.outputs + self.shape.signals];
-        let p = self.win.pieces::<Vec<Piece<f64>>>(i, &used);
-        let (ny, nr) = (self.shape.outputs, self.shape.signals);
-        let (mut y, mut rho) = (vec![0.0; ny], vec![0.0; nr]);
-        let u: Vec<f64> = (0..self.shape.inputs).map(|c| self.win.u(c, i)).collect();
-        let (t0, t1) = (self.win.t(i), self.win.t(i + 1));
-        let (mut s, mut work) = (std::mem::take(&mut self.s), std::mem::take(&mut self.work));
-        let (win, at, derived, exact) = (&self.win, &self.at, &self.derived, self.exact);
-        let values = &mut self.values;
-        let observers = &self.observers;
-        lda_kernel::rk4::rk4(
-            &mut s,
-            &mut work,
-            t0,
-            t1,
-            self.substeps,
-            |tau, state, out| {
-                let x = p.nodes(tau);
-                for (c, v) in y.iter_mut().enumerate() {
-                    *v = win.y_at(&p, &x, c, tau);
+        let RuntimeBank {
+            win,
+            pieces,
+            used,
+            v,
+            at,
+            code,
+            observers,
+            s,
+            work,
+            substeps,
+            ..
+        } = self;
+        win.fill_pieces(i, used, pieces);
+        load(v, &at.u, (0..at.u.len()).map(|c| win.u(c, i)));
+        let (t0, t1) = (win.t(i), win.t(i + 1));
+        let mut loaded = Some(t0);
+        lda_kernel::rk4::rk4_shared(
+            s,
+            work,
+            (t0, t1, *substeps),
+            Some(None),
+            |tau, end| Some((tau, end)),
+            |time: &Option<(f64, bool)>, state: &[f64], out: &mut [f64]| {
+                if let Some((tau, end)) = *time {
+                    if loaded != Some(tau) {
+                        channels_at(win, pieces, used, at, v, (i, tau, end));
+                        code.time.run(v);
+                        loaded = Some(tau);
+                    }
                 }
-                for (c, v) in rho.iter_mut().enumerate() {
-                    *v = win.rho_at(&p, &x, c, tau);
-                }
-                load(values, &at.inputs, &u);
-                load(values, &at.signals, &rho);
-                load(values, &at.outputs, &y);
-                derived.refresh(values);
-                for o in observers {
-                    let range = o.offset..o.offset + o.k + o.poly.len();
-                    load(values, &at.xs, &state[o.offset..o.offset + o.k]);
-                    o.rate(
-                        values,
-                        &state[range.clone()],
-                        &y,
-                        &u,
-                        exact,
-                        &mut out[range],
-                    );
+                load_state(v, at, state);
+                code.rate.run(v);
+                for o in observers.iter() {
+                    o.rate(v, state, out);
                 }
             },
         );
-        self.s = s;
-        self.work = work;
     }
 
-    /// Every observer's estimate with the state at window sample `j`.
-    fn estimate(&mut self, j: usize, out: &mut [Estimate<f64>]) {
-        self.load_sample(j);
+    /// Every observer's estimate with the state at window sample `j`; `integrated`: the
+    /// values of sample j with u from sample j − 1 are in place.
+    fn estimate(&mut self, j: usize, integrated: bool, out: &mut [Estimate<f64>]) {
+        if integrated {
+            let (w, v) = (&self.win, &mut self.v);
+            load(v, &self.at.u, (0..self.at.u.len()).map(|c| w.u(c, j)));
+            self.code.time_u.run(v);
+        } else {
+            self.load_sample(j);
+        }
+        let (v, code) = (&mut self.v, &self.code);
+        code.time_est.run(v);
+        load_state(v, &self.at, &self.s);
+        code.est.run(v);
         let t = self.win.t(j);
-        let y: Vec<f64> = (0..self.shape.outputs).map(|c| self.win.y(c, j)).collect();
         for (o, e) in self.observers.iter_mut().zip(out) {
-            let s = &self.s[o.offset..o.offset + o.k + o.poly.len()];
-            load(&mut self.values, &self.at.xs, &s[..o.k]);
-            *e = o.estimate(&self.values, s, &y, t);
+            *e = o.estimate(v, &self.s, t);
         }
     }
 }
 
-/// Observer `od` compiled against `slots`, its state at `offset`.
-fn compiled(
-    od: &ObserverDesign,
-    design: &Design,
-    slots: &Slots,
-    exact: bool,
-    offset: usize,
-) -> Result<Compiled, ObserverError> {
-    let fb = od
-        .feedback
-        .as_ref()
-        .ok_or_else(|| ObserverError::NoFeedback(od.fault.clone()))?;
-    let c = Compiler {
-        fault: &od.fault,
-        slots,
-    };
-    let (px, py) = od.correction.terms(exact, od.order, design.outputs.len());
-    let law = &od.identification;
-    Ok(Compiled {
-        offset,
-        k: od.order,
-        n: c.row(&od.n)?,
-        phi: c.rows(&od.phi)?,
-        mstar: c.rows(&od.mstar)?,
-        gstar: c.rows(&od.gstar)?,
-        bstar: c.row(&od.bstar)?,
-        px: c.rows(&px)?,
-        py: c.rows(&py)?,
-        kp: fb.feedback.kp.clone(),
-        ki: fb.feedback.ki.clone(),
-        integral: law.from == Source::Integral,
-        t_gain: fb.gains.first().copied().unwrap_or(f64::NAN),
-        poly: fb.polynomial(),
-        fv: c.one(&od.fv)?,
-        regressor: c.one(&law.regressor)?,
-        excitation: c.one(&law.excitation)?,
-        est: Estimator::new(law.min_excitation, law.hold_s),
-    })
+/// The measured channels at `tau` in window interval `i`: at its end (`end`) the samples
+/// themselves, inside it the pieces of the channels in `used`.
+fn channels_at(
+    win: &Window<f64, Vec<[f64; WINDOW]>>,
+    pieces: &Pieces<f64, Vec<Piece<f64>>>,
+    used: &[bool],
+    at: &Inputs,
+    v: &mut [f64],
+    (i, tau, end): (usize, f64, bool),
+) {
+    let measured = at.y.iter().chain(&at.rho).enumerate();
+    if end {
+        for (c, &n) in measured {
+            v[n as usize] = win.get(c, i + 1);
+        }
+        return;
+    }
+    let x = pieces.nodes(tau);
+    for (c, &n) in measured.filter(|(c, _)| used[*c]) {
+        v[n as usize] = win.at(pieces, &x, c, tau);
+    }
 }
 
-impl Compiled {
-    fn residual(&self, v: &[f64], y: &[f64], x1: f64) -> f64 {
-        let ny: f64 = self.n.iter().zip(y).map(|(e, y)| e.eval(v) * y).sum();
-        ny - x1
-    }
-
-    /// d/dt of (x*, z, ψ_f…) with the values of one time loaded (x* among them).
-    fn rate(&self, v: &[f64], state: &[f64], y: &[f64], u: &[f64], exact: bool, out: &mut [f64]) {
-        let k = self.k;
-        let dot = |row: &[Program], w: &[f64]| -> f64 {
-            row.iter().zip(w).map(|(e, w)| e.eval(v) * w).sum()
-        };
-        let xs = &state[..k];
-        let z = state[k];
-        let r = self.residual(v, y, state[0]);
-        for i in 0..k {
-            let mut d = if i + 1 < k { xs[i + 1] } else { 0.0 };
-            d += dot(&self.gstar[i], u) + self.bstar[i].eval(v) + dot(&self.mstar[i], y);
-            if exact {
-                d += dot(&self.px[i], xs) + dot(&self.py[i], y);
-            }
-            out[i] = d + self.kp[i] * r + self.ki[i] * z;
+impl Obs {
+    /// d/dt of (x*, z, ψ_f…) with the rate tape run on `state`.
+    #[inline]
+    fn rate(&self, v: &[f64], state: &[f64], out: &mut [f64]) {
+        let (k, range) = (self.k, self.offset..self.offset + self.k + self.poly.len());
+        let (state, out) = (&state[range.clone()], &mut out[range]);
+        for (o, &n) in out.iter_mut().zip(&self.rows) {
+            *o = v[n as usize];
         }
-        out[k] = r;
-        filter_rate(
-            &self.poly,
-            &state[k + 1..],
-            self.regressor.eval(v),
-            &mut out[k + 1..],
-        );
+        out[k] = v[self.r as usize];
+        filter_rate(&self.poly, &state[k + 1..], v[self.psi as usize], &mut out[k + 1..]);
     }
 
-    /// The estimate with state `s` and the values of its sample at `t` loaded.
-    fn estimate(&mut self, v: &[f64], s: &[f64], y: &[f64], t: f64) -> Estimate<f64> {
-        let k = self.k;
-        let r = self.residual(v, y, s[0]);
-        let fv = self.fv.eval(v);
-        let d = additive(self.integral, self.t_gain, fv, r, s[k]);
-        let psi = self.regressor.eval(v);
-        let psi_f = s[k + 1];
-        let exc = gate(self.excitation.eval(v), psi, psi_f);
+    /// The estimate with the estimate tape run on the bank's state `s` at time `t`.
+    fn estimate(&mut self, v: &[f64], s: &[f64], t: f64) -> Estimate<f64> {
+        let (k, s) = (self.k, &s[self.offset..]);
+        let r = v[self.r as usize];
+        let d = additive(self.integral, self.t_gain, v[self.fv as usize], r, s[k]);
+        let (psi, psi_f) = (v[self.psi as usize], s[k + 1]);
+        let exc = gate(v[self.exc as usize], psi, psi_f);
         let (size, excited) = self.est.update(t, d, psi_f, exc);
         Estimate {
             additive: d,
@@ -454,14 +656,14 @@ impl ObserverBank for RuntimeBank {
         self.shape.check(y.len(), u.len(), signals.len())?;
         self.shape.check_estimates(out.len())?;
         self.win.push(y, u, signals, dt);
-        let j = match interval(self.win.len()) {
-            None => 0,
+        let (j, integrated) = match interval(self.win.len()) {
+            None => (0, false),
             Some(i) => {
                 self.integrate(i);
-                i + 1
+                (i + 1, true)
             }
         };
-        self.estimate(j, out);
+        self.estimate(j, integrated, out);
         Ok(())
     }
 }

@@ -11,17 +11,21 @@
 //!
 //! Every expression is compiled once ([`crate::eval`]) against one slot table
 //! `[t, parameters, signals, states, inputs, named expressions, internal slots]`, with the
-//! parameters substituted as numbers so that parameter-only parts fold to constants.
-//! Evaluation has two phases, with results bit-identical to evaluating each expression
-//! as written:
+//! parameters substituted as numbers so that parameter-only parts fold to constants; the
+//! compiled programs then become one graph of shared values ([`crate::tape`]), a slot read
+//! being the node that computes the slot, so that every distinct operation (`sin q3` in H,
+//! h and M_E, the sin and cos of one argument) is done once per evaluation, as straight-line
+//! code. Evaluation has two phases, with results bit-identical to evaluating each
+//! expression as written:
 //!
 //! - the *time phase*, run only when t changes (twice per RK4 step: stages 2 and 3 share
 //!   t + h/2, and stage 4's t + h is the next step's stage 1): the signals, the named
 //!   expressions that depend on t only (H, h of the servo) and every maximal t-only
 //!   subexpression of the others (the q3 terms of M_E, each distinct one once);
 //! - the *stage phase*, per RK4 stage: the states and inputs, the remaining named
-//!   expressions in their topological order, then the sum of the nonzero entries of F,
-//!   G, B and E (zero entries are skipped).
+//!   expressions in their topological order (in segments between the `sign()`s, whose
+//!   values are set between them: as written, frozen, or forced while sliding), then the
+//!   sum of the nonzero entries of F, G, B and E (zero entries are skipped).
 //!
 //! Neither allocates. The scratch space lives in a `RefCell` inside the plant, so the
 //! methods take `&self`; a plant is `Send`, not `Sync` (clone it for another thread).
@@ -62,6 +66,7 @@
 //! not located. `tests/plant.rs` shows the resulting convergence on the servo.
 
 use crate::eval::{compile, Program, Slots, UnknownName};
+use crate::tape::{Graph, Tape};
 use lda_synth::expr::{Expr, Func};
 use lda_synth::model::Entry;
 use lda_synth::Model;
@@ -163,17 +168,6 @@ enum Coef {
     Num(f64),
     Slot(usize),
     Prog(Program),
-}
-
-impl Coef {
-    #[inline]
-    fn get(&self, vals: &[f64]) -> f64 {
-        match self {
-            Coef::Num(v) => *v,
-            Coef::Slot(s) => vals[*s],
-            Coef::Prog(p) => p.eval(vals),
-        }
-    }
 }
 
 /// A nonzero entry `(row, column, coefficient)`.
@@ -297,16 +291,10 @@ pub struct Plant {
     m: usize,
     slots: Slots,
     layout: Layout,
-    signals: Vec<Program>,
-    /// Time-only expressions and subexpressions, evaluated with the signals.
-    time_items: Vec<(usize, Program)>,
-    items: Vec<Item>,
-    /// Indices into `items` needed to evaluate the `sign()` arguments.
-    arg_items: Vec<usize>,
     n_signs: usize,
     /// For each `sign()`: the state that is its argument, if it is one (it can slide).
     slide_state: Vec<Option<usize>>,
-    rhs: Rhs,
+    code: Code,
     injections: Vec<Injection>,
     /// C, row-major p × n.
     c: Vec<f64>,
@@ -332,6 +320,195 @@ struct Rhs {
     g: Vec<Term>,
     b: Vec<(usize, Coef)>,
     faults: Vec<FaultTerm>,
+}
+
+/// Dependency classes of the graph's nodes: time, the stage (states and inputs), a `sign()`.
+const TIME: u8 = 1;
+const STAGE: u8 = 2;
+const SIGN: u8 = 4;
+
+/// Every expression of the plant as one graph of shared values ([`crate::tape`]): the
+/// same operations as the compiled programs, each distinct one once.
+#[derive(Debug, Clone)]
+struct Code {
+    /// The node of each slot (`None`: a slot nothing computes, e.g. an input).
+    slot: Vec<Option<u32>>,
+    t: u32,
+    states: Vec<u32>,
+    inputs: Vec<u32>,
+    signals: Vec<u32>,
+    /// Per `sign()`: its argument's node and the input node its value is written to.
+    signs: Vec<(u32, u32)>,
+    /// Per injection: its size.
+    sizes: Vec<u32>,
+    /// Everything that depends on t only: when t changes.
+    time: Tape,
+    /// The stage: segment 0, then segment k + 1 once `sign()` number k is set.
+    stage: Vec<Tape>,
+    /// The same, restricted to what the `sign()` arguments need.
+    args: Vec<Tape>,
+    f: Vec<(usize, usize, u32)>,
+    g: Vec<(usize, usize, u32)>,
+    b: Vec<(usize, u32)>,
+    /// Per fault: its column of E and its regressor.
+    faults: Vec<(Vec<(usize, u32)>, u32)>,
+}
+
+/// The parts of a plant the graph is built from.
+struct Parts<'a> {
+    params: &'a [f64],
+    layout: Layout,
+    n: usize,
+    m: usize,
+    n_slots: usize,
+    signals: &'a [Program],
+    time_items: &'a [(usize, Program)],
+    items: &'a [Item],
+    rhs: &'a Rhs,
+    injections: &'a [Injection],
+}
+
+/// Builds the graph: slot reads resolve to the nodes that compute them.
+struct CodeBuilder {
+    g: Graph,
+    slot: Vec<Option<u32>>,
+}
+
+impl CodeBuilder {
+    fn prog(&mut self, p: &Program) -> u32 {
+        let (g, slot) = (&mut self.g, &self.slot);
+        let mut nan = None;
+        let mut read = |s: usize| match slot.get(s).copied().flatten() {
+            Some(n) => n,
+            None => *nan.get_or_insert_with(|| g.num(f64::NAN)),
+        };
+        // (The closure cannot lend `g` twice: read the slots first.)
+        let reads: Vec<(usize, u32)> = p.reads().into_iter().map(|s| (s, read(s))).collect();
+        let g = &mut self.g;
+        p.to_graph(g, &mut |s| {
+            reads
+                .iter()
+                .find(|r| r.0 == s)
+                .map_or(u32::MAX, |r| r.1)
+        })
+    }
+
+    fn coef(&mut self, c: &Coef) -> u32 {
+        match c {
+            Coef::Num(v) => self.g.num(*v),
+            Coef::Slot(s) => match self.slot.get(*s).copied().flatten() {
+                Some(n) => n,
+                None => self.g.num(f64::NAN),
+            },
+            Coef::Prog(p) => self.prog(p),
+        }
+    }
+
+    fn inputs(&mut self, start: usize, n: usize, deps: u8) -> Vec<u32> {
+        let nodes: Vec<u32> = (0..n).map(|_| self.g.input(deps)).collect();
+        for (i, &node) in nodes.iter().enumerate() {
+            self.slot[start + i] = Some(node);
+        }
+        nodes
+    }
+}
+
+impl Code {
+    fn new(p: &Parts<'_>) -> (Code, Vec<f64>) {
+        let mut b = CodeBuilder {
+            g: Graph::new(),
+            slot: vec![None; p.n_slots],
+        };
+        let t = b.g.input(TIME);
+        b.slot[0] = Some(t);
+        for (i, v) in p.params.iter().enumerate() {
+            b.slot[1 + i] = Some(b.g.num(*v));
+        }
+        let signals: Vec<u32> = p.signals.iter().map(|q| b.prog(q)).collect();
+        for (i, &node) in signals.iter().enumerate() {
+            b.slot[p.layout.sig_start + i] = Some(node);
+        }
+        for (slot, prog) in p.time_items {
+            b.slot[*slot] = Some(b.prog(prog));
+        }
+        let states = b.inputs(p.layout.state_start, p.n, STAGE);
+        let inputs = b.inputs(p.layout.input_start, p.m, STAGE);
+        let mut signs = Vec::new();
+        for item in p.items {
+            match item {
+                Item::Expr { slot, prog } => b.slot[*slot] = Some(b.prog(prog)),
+                Item::Sign { k, arg, sign, prog } => {
+                    debug_assert_eq!(*k, signs.len(), "signs are numbered in order");
+                    let a = b.prog(prog);
+                    let s = b.g.input(SIGN);
+                    (b.slot[*arg], b.slot[*sign]) = (Some(a), Some(s));
+                    signs.push((a, s));
+                }
+            }
+        }
+        let sizes = p.injections.iter().map(|j| b.prog(&j.size)).collect();
+        let terms = |b: &mut CodeBuilder, m: &[Term]| -> Vec<(usize, usize, u32)> {
+            m.iter().map(|(i, j, c)| (*i, *j, b.coef(c))).collect()
+        };
+        let column = |b: &mut CodeBuilder, c: &[(usize, Coef)]| -> Vec<(usize, u32)> {
+            c.iter().map(|(i, c)| (*i, b.coef(c))).collect()
+        };
+        let (f, g) = (terms(&mut b, &p.rhs.f), terms(&mut b, &p.rhs.g));
+        let bcol = column(&mut b, &p.rhs.b);
+        let faults = p
+            .rhs
+            .faults
+            .iter()
+            .map(|ft| (column(&mut b, &ft.column), b.prog(&ft.regressor)))
+            .collect();
+        let mut code = Code {
+            slot: b.slot,
+            t,
+            states,
+            inputs,
+            signals,
+            signs,
+            sizes,
+            time: Tape::default(),
+            stage: Vec::new(),
+            args: Vec::new(),
+            f,
+            g,
+            b: bcol,
+            faults,
+        };
+        code.tapes(&b.g);
+        (code, b.g.values())
+    }
+
+    /// The time phase, and the stage in segments between the `sign()`s, of what the slots,
+    /// sizes and the right-hand side need.
+    fn tapes(&mut self, g: &Graph) {
+        let mut roots: Vec<u32> = self.slot.iter().flatten().copied().collect();
+        roots.extend(&self.sizes);
+        roots.extend(self.f.iter().chain(&self.g).map(|t| t.2));
+        roots.extend(self.b.iter().map(|t| t.1));
+        for (column, regressor) in &self.faults {
+            roots.extend(column.iter().map(|t| t.1).chain([*regressor]));
+        }
+        let args: Vec<u32> = self.signs.iter().map(|s| s.0).collect();
+        let (need, need_args) = (g.reach(&roots), g.reach(&args));
+        let mut seed = vec![0; g.len()];
+        for (k, (_, s)) in self.signs.iter().enumerate() {
+            seed[*s as usize] = k as u32 + 1;
+        }
+        let level = g.levels(|i| seed[i]);
+        let staged = |i: usize| g.deps(i as u32) & (STAGE | SIGN) != 0;
+        self.time = g.tape(|i| need[i] && !staged(i));
+        let n_signs = self.signs.len() as u32;
+        let segments = |need: &[bool]| -> Vec<Tape> {
+            (0..=n_signs)
+                .map(|l| g.tape(|i| need[i] && staged(i) && level[i] == l))
+                .collect()
+        };
+        self.stage = segments(&need);
+        self.args = segments(&need_args);
+    }
 }
 
 /// What an expression depends on; the order is that of `max`.
@@ -679,23 +856,6 @@ fn injections(
     faults.into_iter().enumerate().map(one).collect()
 }
 
-/// Indices of the items the `sign()` arguments depend on, in evaluation order.
-fn arg_items(items: &[Item], n_slots: usize) -> Vec<usize> {
-    let mut needed = vec![false; n_slots];
-    let mut out = Vec::new();
-    for (i, item) in items.iter().enumerate().rev() {
-        let prog = match item {
-            Item::Sign { prog, .. } => prog,
-            Item::Expr { slot, prog } if needed[*slot] => prog,
-            Item::Expr { .. } => continue,
-        };
-        prog.reads().into_iter().for_each(|s| needed[s] = true);
-        out.push(i);
-    }
-    out.reverse();
-    out
-}
-
 /// The side (±1) of the mean of the fields `f₊`, `f₋` of a state on its surface.
 fn side(fp: f64, fm: f64) -> f64 {
     if fp + fm >= 0.0 {
@@ -752,23 +912,28 @@ impl Plant {
         let rhs = b.rhs(model)?;
         let (n, m, p) = (model.n(), model.inputs.len(), model.p());
         let c = (0..p * n).map(|k| model.c[(k / n, k % n)]).collect();
-        let mut vals = vec![f64::NAN; b.slots.len()];
-        for (i, q) in model.parameters.iter().enumerate() {
-            vals[1 + i] = q.value;
-        }
+        let params: Vec<f64> = model.parameters.iter().map(|q| q.value).collect();
+        let (code, vals) = Code::new(&Parts {
+            params: &params,
+            layout,
+            n,
+            m,
+            n_slots: b.slots.len(),
+            signals: &signal_progs,
+            time_items: &b.time_items,
+            items: &b.items,
+            rhs: &rhs,
+            injections: &injections,
+        });
         let scratch = Scratch::new(vals, n, m, b.signs.len(), model.faults.len());
         Ok(Plant {
             n,
             m,
-            arg_items: arg_items(&b.items, b.slots.len()),
             n_signs: b.signs.len(),
             slide_state: b.signs.iter().map(|a| state_index(model, a)).collect(),
             slots: b.slots,
             layout,
-            signals: signal_progs,
-            time_items: b.time_items,
-            items: b.items,
-            rhs,
+            code,
             injections,
             c,
             state_names: model.states.iter().map(|v| v.name.clone()).collect(),
@@ -1163,49 +1328,49 @@ impl Plant {
 
     /// Sets t, the time phase (unless t is unchanged), the states and the inputs.
     fn load(&self, work: &mut Work, t: f64, x: &[f64], u: &[f64]) {
+        self.at_time(work, t);
+        let c = &self.code;
+        for (&node, v) in c.states.iter().zip(x).chain(c.inputs.iter().zip(u)) {
+            work.vals[node as usize] = *v;
+        }
+    }
+
+    /// Everything that depends on t only, at `t` (unless it is there already).
+    fn at_time(&self, work: &mut Work, t: f64) {
         if work.sig_t != Some(t) {
-            work.vals[0] = t;
-            for (i, prog) in self.signals.iter().enumerate() {
-                work.vals[self.layout.sig_start + i] = prog.eval(&work.vals);
-            }
-            for (slot, prog) in &self.time_items {
-                work.vals[*slot] = prog.eval(&work.vals);
-            }
+            work.vals[self.code.t as usize] = t;
+            self.code.time.run(&mut work.vals);
             work.sig_t = Some(t);
         }
-        let (xs, us) = (self.layout.state_start, self.layout.input_start);
-        work.vals[xs..xs + self.n].copy_from_slice(x);
-        work.vals[us..us + self.m].copy_from_slice(u);
     }
 
-    /// Runs every stage item; `sign()` frozen to `sigma` if given, `over = (k, v)` sets
-    /// sign number k to v.
+    /// Runs the stage; `sign()` frozen to `sigma` if given, `over = (k, v)` sets sign
+    /// number k to v.
     fn run_items(&self, vals: &mut [f64], sigma: Option<&[f64]>, over: Option<(usize, f64)>) {
-        for item in &self.items {
-            self.run_item(vals, item, sigma, over);
-        }
+        self.run_segments(&self.code.stage, vals, sigma, over);
     }
 
-    /// Evaluates one item into its slots.
+    /// Runs `segments`, setting each `sign()` between them.
     #[inline]
-    fn run_item(
+    fn run_segments(
         &self,
+        segments: &[Tape],
         vals: &mut [f64],
-        item: &Item,
         sigma: Option<&[f64]>,
         over: Option<(usize, f64)>,
     ) {
-        match item {
-            Item::Expr { slot, prog } => vals[*slot] = prog.eval(vals),
-            Item::Sign { k, arg, sign, prog } => {
-                let a = prog.eval(vals);
-                vals[*arg] = a;
-                vals[*sign] = match (over, sigma) {
-                    (Some((j, v)), _) if j == *k => v,
-                    (_, Some(m)) => m[*k],
-                    _ => Func::Sign.apply(&[a]),
-                };
-            }
+        let mut segments = segments.iter();
+        if let Some(first) = segments.next() {
+            first.run(vals);
+        }
+        for (k, (&(arg, sign), seg)) in self.code.signs.iter().zip(segments).enumerate() {
+            let a = vals[arg as usize];
+            vals[sign as usize] = match (over, sigma) {
+                (Some((j, v)), _) if j == k => v,
+                (_, Some(m)) => m[k],
+                _ => Func::Sign.apply(&[a]),
+            };
+            seg.run(vals);
         }
     }
 
@@ -1222,51 +1387,49 @@ impl Plant {
             return;
         }
         self.load(work, t, x, ctx.u);
-        for &i in &self.arg_items {
-            self.run_item(&mut work.vals, &self.items[i], sigma, None);
-        }
+        self.run_segments(&self.code.args, &mut work.vals, sigma, None);
         self.read_signs(&work.vals, None, a);
     }
 
     /// Copies the arguments of `sign()` into `args` and, if given, their signs into `mode`.
     fn read_signs(&self, vals: &[f64], mut mode: Option<&mut [f64]>, args: &mut [f64]) {
-        for item in &self.items {
-            if let Item::Sign { k, arg, sign, .. } = item {
-                if let Some(m) = mode.as_deref_mut() {
-                    m[*k] = vals[*sign];
-                }
-                args[*k] = vals[*arg];
+        for (k, &(arg, sign)) in self.code.signs.iter().enumerate() {
+            if let Some(m) = mode.as_deref_mut() {
+                m[k] = vals[sign as usize];
             }
+            args[k] = vals[arg as usize];
         }
     }
 
     /// Fault sizes with the windows taken at `window` and the sizes at `vals[0]`.
     fn sizes_into(&self, vals: &[f64], window: f64, out: &mut [f64]) {
         out.fill(0.0);
-        for inj in self.injections.iter().filter(|j| j.on(window)) {
-            out[inj.fault] += inj.size.eval(vals);
+        for (inj, &size) in self.injections.iter().zip(&self.code.sizes) {
+            if inj.on(window) {
+                out[inj.fault] += vals[size as usize];
+            }
         }
     }
 
     /// `dx = F x + G u + B + Σ E_j r_j s_j` from evaluated slots and sizes.
     fn assemble(&self, vals: &[f64], sizes: &[f64], dx: &mut [f64]) {
-        let x = &vals[self.layout.state_start..self.layout.state_start + self.n];
-        let u = &vals[self.layout.input_start..self.layout.input_start + self.m];
+        let c = &self.code;
+        let at = |n: u32| vals[n as usize];
         dx.fill(0.0);
-        for (i, j, c) in &self.rhs.f {
-            dx[*i] += c.get(vals) * x[*j];
+        for &(i, j, k) in &c.f {
+            dx[i] += at(k) * at(c.states[j]);
         }
-        for (i, j, c) in &self.rhs.g {
-            dx[*i] += c.get(vals) * u[*j];
+        for &(i, j, k) in &c.g {
+            dx[i] += at(k) * at(c.inputs[j]);
         }
-        for (i, c) in &self.rhs.b {
-            dx[*i] += c.get(vals);
+        for &(i, k) in &c.b {
+            dx[i] += at(k);
         }
-        for (fault, &s) in self.rhs.faults.iter().zip(sizes) {
+        for ((column, regressor), &s) in c.faults.iter().zip(sizes) {
             if s != 0.0 {
-                let d = fault.regressor.eval(vals) * s;
-                for (i, c) in &fault.column {
-                    dx[*i] += c.get(vals) * d;
+                let d = at(*regressor) * s;
+                for &(i, k) in column {
+                    dx[i] += at(k) * d;
                 }
             }
         }
@@ -1287,10 +1450,9 @@ impl Plant {
     pub fn signals_at(&self, t: f64, out: &mut [f64]) {
         let mut guard = self.scratch.borrow_mut();
         let work = &mut guard.work;
-        work.vals[0] = t;
-        work.sig_t = None;
-        for (o, prog) in out.iter_mut().zip(&self.signals) {
-            *o = prog.eval(&work.vals);
+        self.at_time(work, t);
+        for (o, &node) in out.iter_mut().zip(&self.code.signals) {
+            *o = work.vals[node as usize];
         }
     }
 
@@ -1299,8 +1461,7 @@ impl Plant {
     pub fn fault_sizes(&self, t: f64, out: &mut [f64]) {
         let mut guard = self.scratch.borrow_mut();
         let work = &mut guard.work;
-        work.vals[0] = t;
-        work.sig_t = None;
+        self.at_time(work, t);
         self.sizes_into(&work.vals, t, &mut work.sizes);
         for (o, s) in out.iter_mut().zip(&work.sizes) {
             *o = *s;
@@ -1313,11 +1474,11 @@ impl Plant {
         let Scratch { work, ev, .. } = &mut *guard;
         self.eval_all(work, ev, t, x);
         self.sizes_into(&work.vals, t, &mut work.sizes);
-        for ((o, fault), s) in out.iter_mut().zip(&self.rhs.faults).zip(&work.sizes) {
+        for ((o, fault), s) in out.iter_mut().zip(&self.code.faults).zip(&work.sizes) {
             *o = if *s == 0.0 {
                 0.0
             } else {
-                fault.regressor.eval(&work.vals) * s
+                work.vals[fault.1 as usize] * s
             };
         }
     }
@@ -1335,7 +1496,8 @@ impl Plant {
         let mut guard = self.scratch.borrow_mut();
         let Scratch { work, ev, .. } = &mut *guard;
         self.eval_all(work, ev, t, x);
-        Some(work.vals[slot])
+        let node = self.code.slot.get(slot).copied().flatten()?;
+        Some(work.vals[node as usize])
     }
 
     /// Evaluates every slot at `(t, x)` with the inputs NaN.
