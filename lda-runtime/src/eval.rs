@@ -106,9 +106,74 @@ pub fn load(table: &mut [f64], slots: &[usize], values: &[f64]) {
 
 /// Named expressions, each compiled into its own slot and evaluated in order (each may use
 /// the ones before it).
+///
+/// They run as one tape ([`crate::tape`]) where they are small enough for a value array on
+/// the stack ([`DERIVED_NODES`]): a subexpression they share (sin q3 in H, h and M_E) is
+/// computed once, with the same bits.
 #[derive(Debug, Clone, Default)]
 pub struct Derived {
     items: Vec<(usize, Program)>,
+    tape: Option<DerivedTape>,
+}
+
+/// Largest graph of named expressions run as one tape.
+pub const DERIVED_NODES: usize = 256;
+
+/// The tape of [`Derived`]: the slots it reads, its code, the slots it writes.
+#[derive(Debug, Clone)]
+struct DerivedTape {
+    init: Vec<f64>,
+    loads: Vec<(usize, u32)>,
+    code: crate::tape::Tape,
+    stores: Vec<(usize, u32)>,
+}
+
+impl DerivedTape {
+    fn new(items: &[(usize, Program)]) -> Option<DerivedTape> {
+        let mut g = crate::tape::Graph::new();
+        let mut node: HashMap<usize, u32> = HashMap::new();
+        let mut loads = Vec::new();
+        let mut stores = Vec::new();
+        for (slot, p) in items {
+            for s in p.reads() {
+                if let std::collections::hash_map::Entry::Vacant(e) = node.entry(s) {
+                    let n = g.input(0);
+                    e.insert(n);
+                    loads.push((s, n));
+                }
+            }
+            let n = p.to_graph(&mut g, &mut |s| node.get(&s).copied().unwrap_or(u32::MAX));
+            node.insert(*slot, n);
+            stores.push((*slot, n));
+        }
+        if g.len() > DERIVED_NODES {
+            return None;
+        }
+        let roots: Vec<u32> = stores.iter().map(|s| s.1).collect();
+        let need = g.reach(&roots);
+        Some(DerivedTape {
+            init: g.values(),
+            loads,
+            code: g.tape(|i| need[i]),
+            stores,
+        })
+    }
+
+    #[inline]
+    fn run(&self, values: &mut [f64]) {
+        let mut v = [0.0; DERIVED_NODES];
+        let v = &mut v[..self.init.len()];
+        v.copy_from_slice(&self.init);
+        for &(s, n) in &self.loads {
+            v[n as usize] = values.get(s).copied().unwrap_or(f64::NAN);
+        }
+        self.code.run(v);
+        for &(s, n) in &self.stores {
+            if let Some(x) = values.get_mut(s) {
+                *x = v[n as usize];
+            }
+        }
+    }
 }
 
 impl Derived {
@@ -122,16 +187,20 @@ impl Derived {
         for (n, _) in &exprs {
             slots.add(n);
         }
-        let items = exprs
+        let items: Vec<(usize, Program)> = exprs
             .into_iter()
             .filter_map(|(n, e)| Some((slots.get(n)?, compile(e, slots).ok()?)))
             .collect();
-        Derived { items }
+        let tape = DerivedTape::new(&items);
+        Derived { items, tape }
     }
 
     /// Evaluate every expression into its slot, in order.
     #[inline]
     pub fn refresh(&self, values: &mut [f64]) {
+        if let Some(t) = &self.tape {
+            return t.run(values);
+        }
         for (slot, p) in &self.items {
             values[*slot] = p.eval(values);
         }

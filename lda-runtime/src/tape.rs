@@ -67,6 +67,74 @@ struct Ins {
     b: u32,
 }
 
+/// How an instruction runs: the arithmetic with an operand taken from the register that
+/// holds the previous instruction's result (`…A`: the first, `…B`: the second), so that a
+/// chain of operations does not wait for its values to go through memory.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Run {
+    Add,
+    AddA,
+    AddB,
+    Sub,
+    SubA,
+    SubB,
+    Mul,
+    MulA,
+    MulB,
+    Div,
+    DivA,
+    DivB,
+    SinCos,
+    /// A one-operand operation on the register.
+    UnaryA(Op),
+    Other(Op),
+}
+
+/// An instruction as it runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Step {
+    run: Run,
+    dst: u32,
+    a: u32,
+    b: u32,
+}
+
+fn is_unary(op: Op) -> bool {
+    !matches!(
+        op,
+        Op::Add | Op::Sub | Op::Mul | Op::Div | Op::Pow | Op::PowI | Op::Call2(_) | Op::SinCos
+    )
+}
+
+/// The form of `ins` given the destination of the instruction before it.
+fn step(ins: Ins, prev: Option<u32>) -> Step {
+    let (fa, fb) = (prev == Some(ins.a), prev == Some(ins.b));
+    let pick = |m: Run, a: Run, b: Run| {
+        if fa {
+            a
+        } else if fb {
+            b
+        } else {
+            m
+        }
+    };
+    let run = match ins.op {
+        Op::Add => pick(Run::Add, Run::AddA, Run::AddB),
+        Op::Sub => pick(Run::Sub, Run::SubA, Run::SubB),
+        Op::Mul => pick(Run::Mul, Run::MulA, Run::MulB),
+        Op::Div => pick(Run::Div, Run::DivA, Run::DivB),
+        Op::SinCos => Run::SinCos,
+        op if fa && is_unary(op) => Run::UnaryA(op),
+        op => Run::Other(op),
+    };
+    Step {
+        run,
+        dst: ins.dst,
+        a: ins.a,
+        b: ins.b,
+    }
+}
+
 /// A graph of shared values (see the module documentation).
 #[derive(Debug, Clone, Default)]
 pub struct Graph {
@@ -79,7 +147,9 @@ pub struct Graph {
 /// The code of some nodes of a [`Graph`], in order.
 #[derive(Debug, Clone, Default)]
 pub struct Tape {
-    code: Vec<Ins>,
+    code: Vec<Step>,
+    /// One past the largest slot the code touches.
+    needs: usize,
 }
 
 fn func_code(f: Func) -> u8 {
@@ -371,7 +441,21 @@ impl Graph {
                 None => Ins { op, dst, a, b },
             });
         }
-        Tape { code }
+        let mut prev = None;
+        let code: Vec<Step> = code
+            .into_iter()
+            .map(|ins| {
+                let s = step(ins, prev);
+                prev = Some(ins.dst);
+                s
+            })
+            .collect();
+        let needs = code
+            .iter()
+            .map(|s| s.dst.max(s.a).max(s.b) as usize + 1)
+            .max()
+            .unwrap_or(0);
+        Tape { code, needs }
     }
 }
 
@@ -391,26 +475,34 @@ impl Tape {
     /// Runs the code on the value array of its graph (a shorter one is left as it is).
     #[inline]
     pub fn run(&self, v: &mut [f64]) {
-        for ins in &self.code {
-            let (a, b, d) = (ins.a as usize, ins.b as usize, ins.dst as usize);
-            let (Some(&x), Some(&y)) = (v.get(a), v.get(b)) else {
-                return;
-            };
-            let r = match ins.op {
-                Op::Add => x + y,
-                Op::Sub => x - y,
-                Op::Mul => x * y,
-                Op::Div => x / y,
-                Op::SinCos => {
-                    let (s, c) = math::sincos(x);
-                    v[b] = c;
-                    s
+        if v.len() < self.needs {
+            return;
+        }
+        let mut acc = 0.0;
+        for s in &self.code {
+            let (a, b) = (s.a as usize, s.b as usize);
+            acc = match s.run {
+                Run::Add => v[a] + v[b],
+                Run::AddA => acc + v[b],
+                Run::AddB => v[a] + acc,
+                Run::Sub => v[a] - v[b],
+                Run::SubA => acc - v[b],
+                Run::SubB => v[a] - acc,
+                Run::Mul => v[a] * v[b],
+                Run::MulA => acc * v[b],
+                Run::MulB => v[a] * acc,
+                Run::Div => v[a] / v[b],
+                Run::DivA => acc / v[b],
+                Run::DivB => v[a] / acc,
+                Run::SinCos => {
+                    let (sin, cos) = math::sincos(v[a]);
+                    v[b] = cos;
+                    sin
                 }
-                op => apply(op, x, y),
+                Run::UnaryA(op) => apply(op, acc, acc),
+                Run::Other(op) => apply(op, v[a], v[b]),
             };
-            if let Some(o) = v.get_mut(d) {
-                *o = r;
-            }
+            v[s.dst as usize] = acc;
         }
     }
 }
