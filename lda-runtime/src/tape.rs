@@ -21,7 +21,7 @@ use lda_synth::expr::{BinOp, Expr, Func};
 use std::collections::HashMap;
 
 /// An operation of the tape.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 enum Op {
     Add,
     Sub,
@@ -67,72 +67,12 @@ struct Ins {
     b: u32,
 }
 
-/// How an instruction runs: the arithmetic with an operand taken from the register that
-/// holds the previous instruction's result (`…A`: the first, `…B`: the second), so that a
-/// chain of operations does not wait for its values to go through memory.
+/// A run of instructions of one operation, independent of each other.
 #[derive(Debug, Clone, Copy, PartialEq)]
-enum Run {
-    Add,
-    AddA,
-    AddB,
-    Sub,
-    SubA,
-    SubB,
-    Mul,
-    MulA,
-    MulB,
-    Div,
-    DivA,
-    DivB,
-    SinCos,
-    /// A one-operand operation on the register.
-    UnaryA(Op),
-    Other(Op),
-}
-
-/// An instruction as it runs.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Step {
-    run: Run,
-    dst: u32,
-    a: u32,
-    b: u32,
-}
-
-fn is_unary(op: Op) -> bool {
-    !matches!(
-        op,
-        Op::Add | Op::Sub | Op::Mul | Op::Div | Op::Pow | Op::PowI | Op::Call2(_) | Op::SinCos
-    )
-}
-
-/// The form of `ins` given the destination of the instruction before it.
-fn step(ins: Ins, prev: Option<u32>) -> Step {
-    let (fa, fb) = (prev == Some(ins.a), prev == Some(ins.b));
-    let pick = |m: Run, a: Run, b: Run| {
-        if fa {
-            a
-        } else if fb {
-            b
-        } else {
-            m
-        }
-    };
-    let run = match ins.op {
-        Op::Add => pick(Run::Add, Run::AddA, Run::AddB),
-        Op::Sub => pick(Run::Sub, Run::SubA, Run::SubB),
-        Op::Mul => pick(Run::Mul, Run::MulA, Run::MulB),
-        Op::Div => pick(Run::Div, Run::DivA, Run::DivB),
-        Op::SinCos => Run::SinCos,
-        op if fa && is_unary(op) => Run::UnaryA(op),
-        op => Run::Other(op),
-    };
-    Step {
-        run,
-        dst: ins.dst,
-        a: ins.a,
-        b: ins.b,
-    }
+struct Group {
+    op: Op,
+    start: usize,
+    end: usize,
 }
 
 /// A graph of shared values (see the module documentation).
@@ -147,7 +87,8 @@ pub struct Graph {
 /// The code of some nodes of a [`Graph`], in order.
 #[derive(Debug, Clone, Default)]
 pub struct Tape {
-    code: Vec<Step>,
+    code: Vec<Ins>,
+    groups: Vec<Group>,
     /// One past the largest slot the code touches.
     needs: usize,
 }
@@ -441,21 +382,49 @@ impl Graph {
                 None => Ins { op, dst, a, b },
             });
         }
-        let mut prev = None;
-        let code: Vec<Step> = code
-            .into_iter()
-            .map(|ins| {
-                let s = step(ins, prev);
-                prev = Some(ins.dst);
-                s
-            })
-            .collect();
+        Tape::scheduled(code, self.len())
+    }
+}
+
+impl Tape {
+    /// `code` (in an order where operands come first) by dependency level, and within a
+    /// level by operation: instructions of one level are independent, so they may run in
+    /// any order, and a run of one operation is one loop.
+    fn scheduled(mut code: Vec<Ins>, nodes: usize) -> Tape {
+        let mut level = vec![0u32; nodes];
+        let mut of = Vec::with_capacity(code.len());
+        for ins in &code {
+            let l = 1 + level[ins.a as usize].max(level[ins.b as usize]);
+            level[ins.dst as usize] = l;
+            if ins.op == Op::SinCos {
+                level[ins.b as usize] = l;
+            }
+            of.push(l);
+        }
+        let mut order: Vec<usize> = (0..code.len()).collect();
+        order.sort_by_key(|&k| (of[k], code[k].op));
+        code = order.into_iter().map(|k| code[k]).collect();
+        let mut groups: Vec<Group> = Vec::new();
+        for (k, ins) in code.iter().enumerate() {
+            match groups.last_mut() {
+                Some(g) if g.op == ins.op => g.end = k + 1,
+                _ => groups.push(Group {
+                    op: ins.op,
+                    start: k,
+                    end: k + 1,
+                }),
+            }
+        }
         let needs = code
             .iter()
             .map(|s| s.dst.max(s.a).max(s.b) as usize + 1)
             .max()
             .unwrap_or(0);
-        Tape { code, needs }
+        Tape {
+            code,
+            groups,
+            needs,
+        }
     }
 }
 
@@ -478,31 +447,31 @@ impl Tape {
         if v.len() < self.needs {
             return;
         }
-        let mut acc = 0.0;
-        for s in &self.code {
-            let (a, b) = (s.a as usize, s.b as usize);
-            acc = match s.run {
-                Run::Add => v[a] + v[b],
-                Run::AddA => acc + v[b],
-                Run::AddB => v[a] + acc,
-                Run::Sub => v[a] - v[b],
-                Run::SubA => acc - v[b],
-                Run::SubB => v[a] - acc,
-                Run::Mul => v[a] * v[b],
-                Run::MulA => acc * v[b],
-                Run::MulB => v[a] * acc,
-                Run::Div => v[a] / v[b],
-                Run::DivA => acc / v[b],
-                Run::DivB => v[a] / acc,
-                Run::SinCos => {
-                    let (sin, cos) = math::sincos(v[a]);
-                    v[b] = cos;
-                    sin
+        for g in &self.groups {
+            let code = &self.code[g.start..g.end];
+            macro_rules! each {
+                (|$x:ident, $y:ident| $e:expr) => {
+                    for i in code {
+                        let ($x, $y) = (v[i.a as usize], v[i.b as usize]);
+                        v[i.dst as usize] = $e;
+                    }
+                };
+            }
+            match g.op {
+                Op::Add => each!(|x, y| x + y),
+                Op::Sub => each!(|x, y| x - y),
+                Op::Mul => each!(|x, y| x * y),
+                Op::Div => each!(|x, y| x / y),
+                Op::Neg => each!(|x, _y| -x),
+                Op::SinCos => {
+                    for i in code {
+                        let (sin, cos) = math::sincos(v[i.a as usize]);
+                        v[i.b as usize] = cos;
+                        v[i.dst as usize] = sin;
+                    }
                 }
-                Run::UnaryA(op) => apply(op, acc, acc),
-                Run::Other(op) => apply(op, v[a], v[b]),
-            };
-            v[s.dst as usize] = acc;
+                op => each!(|x, y| apply(op, x, y)),
+            }
         }
     }
 }
