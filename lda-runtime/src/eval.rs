@@ -161,8 +161,19 @@ impl DerivedTape {
 
     #[inline]
     fn run(&self, values: &mut [f64]) {
-        let mut v = [0.0; DERIVED_NODES];
-        let v = &mut v[..self.init.len()];
+        // (A value array no larger than needed: it is filled at every call.)
+        match self.init.len() {
+            0..=64 => self.run_in(values, &mut [0.0; 64]),
+            65..=128 => self.run_in(values, &mut [0.0; 128]),
+            _ => self.run_in(values, &mut [0.0; DERIVED_NODES]),
+        }
+    }
+
+    #[inline]
+    fn run_in(&self, values: &mut [f64], v: &mut [f64]) {
+        let Some(v) = v.get_mut(..self.init.len()) else {
+            return;
+        };
         v.copy_from_slice(&self.init);
         for &(s, n) in &self.loads {
             v[n as usize] = values.get(s).copied().unwrap_or(f64::NAN);
@@ -616,12 +627,11 @@ impl Program {
         let (mut acc, mut stack) = (None::<u32>, Vec::new());
         for instr in &self.code {
             let a = acc.unwrap_or_else(|| g.num(0.0));
-            let leaf = |g: &mut crate::tape::Graph, l: Leaf, slot: &mut dyn FnMut(usize) -> u32| {
-                match l {
+            let leaf =
+                |g: &mut crate::tape::Graph, l: Leaf, slot: &mut dyn FnMut(usize) -> u32| match l {
                     Leaf::Num(v) => g.num(v),
                     Leaf::Slot(s) => slot(s),
-                }
-            };
+                };
             let next = match *instr {
                 Instr::Num(v) => {
                     stack.extend(acc);

@@ -245,9 +245,10 @@ impl<'a> Builder<'a> {
         for (e, &w) in row.iter().zip(w) {
             let n = self.node(e, xs, fault)?;
             match self.g.constant(n) {
-                Some(c) if c == 0.0 => {}
-                Some(c) if c == 1.0 => terms.push(w),
-                Some(c) if c == -1.0 => terms.push(self.g.neg(w)),
+                // (As generated code matches: 0.0 also matches -0.0.)
+                Some(0.0) => {}
+                Some(1.0) => terms.push(w),
+                Some(-1.0) => terms.push(self.g.neg(w)),
                 _ => terms.push(self.g.mul(n, w)),
             }
         }
@@ -287,7 +288,11 @@ impl Builder<'_> {
         let pxs = self.dot(&get(c.px), c.xs, c.xs, f)?;
         let pyy = self.dot(&get(c.py), &y, c.xs, f)?;
         let corr = self.g.sum([pxs, pyy].into_iter().flatten());
-        let mut terms: Vec<u32> = self.g.sum([d, corr].into_iter().flatten()).into_iter().collect();
+        let mut terms: Vec<u32> = self
+            .g
+            .sum([d, corr].into_iter().flatten())
+            .into_iter()
+            .collect();
         for (gain, w) in [(c.kp.get(i), c.r), (c.ki.get(i), c.z)] {
             if let Some(&g) = gain.filter(|g| **g != 0.0) {
                 let g = self.g.num(g);
@@ -311,7 +316,9 @@ impl Builder<'_> {
         let (k, f) = (od.order, od.fault.as_str());
         let xs: Vec<u32> = (0..k).map(|_| self.g.input(STATE)).collect();
         let z = self.g.input(STATE);
-        self.at.state.extend(xs.iter().enumerate().map(|(i, &x)| (offset + i, x)));
+        self.at
+            .state
+            .extend(xs.iter().enumerate().map(|(i, &x)| (offset + i, x)));
         self.at.state.push((offset + k, z));
         let y = self.at.y.clone();
         let x1 = xs.first().copied().unwrap_or(z);
@@ -330,7 +337,9 @@ impl Builder<'_> {
             kp: &fb.feedback.kp,
             ki: &fb.feedback.ki,
         };
-        let rows = (0..k).map(|i| self.row(&ctx, i)).collect::<Result<_, _>>()?;
+        let rows = (0..k)
+            .map(|i| self.row(&ctx, i))
+            .collect::<Result<_, _>>()?;
         let law = &od.identification;
         let x0 = self.at.x0.clone();
         let mut phi = Vec::new();
@@ -361,7 +370,10 @@ impl Builder<'_> {
             .iter()
             .flat_map(|o| o.rows.iter().copied().chain([o.r, o.psi]))
             .collect();
-        let est: Vec<u32> = observers.iter().flat_map(|o| [o.r, o.psi, o.fv, o.exc]).collect();
+        let est: Vec<u32> = observers
+            .iter()
+            .flat_map(|o| [o.r, o.psi, o.fv, o.exc])
+            .collect();
         let start: Vec<u32> = observers.iter().flat_map(|o| o.phi.clone()).collect();
         let (nr, ne, ns) = (g.reach(&rate), g.reach(&est), g.reach(&start));
         let dep = |i: usize, c: u8| g.deps(i as u32) & c != 0;
@@ -596,7 +608,12 @@ impl Obs {
             *o = v[n as usize];
         }
         out[k] = v[self.r as usize];
-        filter_rate(&self.poly, &state[k + 1..], v[self.psi as usize], &mut out[k + 1..]);
+        filter_rate(
+            &self.poly,
+            &state[k + 1..],
+            v[self.psi as usize],
+            &mut out[k + 1..],
+        );
     }
 
     /// The estimate with the estimate tape run on the bank's state `s` at time `t`.

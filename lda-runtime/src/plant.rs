@@ -386,10 +386,7 @@ impl CodeBuilder {
         let reads: Vec<(usize, u32)> = p.reads().into_iter().map(|s| (s, read(s))).collect();
         let g = &mut self.g;
         p.to_graph(g, &mut |s| {
-            reads
-                .iter()
-                .find(|r| r.0 == s)
-                .map_or(u32::MAX, |r| r.1)
+            reads.iter().find(|r| r.0 == s).map_or(u32::MAX, |r| r.1)
         })
     }
 
