@@ -347,9 +347,9 @@ struct Code {
     stage: Vec<Tape>,
     /// The same, restricted to what the `sign()` arguments need.
     args: Vec<Tape>,
-    f: Vec<(usize, usize, u32)>,
-    g: Vec<(usize, usize, u32)>,
-    b: Vec<(usize, u32)>,
+    /// Per state: `0 + Σ F x + Σ G u + Σ B` in the order of the entries (row-major, the
+    /// nonzero ones), as the assembly adds them.
+    rows: Vec<u32>,
     /// Per fault: its column of E and its regressor.
     faults: Vec<(Vec<(usize, u32)>, u32)>,
 }
@@ -458,6 +458,16 @@ impl Code {
             .iter()
             .map(|ft| (column(&mut b, &ft.column), b.prog(&ft.regressor)))
             .collect();
+        let mut rows: Vec<u32> = vec![b.g.num(0.0); p.n];
+        let fx = f.iter().map(|&(i, j, k)| (i, k, states[j]));
+        let gu = g.iter().map(|&(i, j, k)| (i, k, inputs[j]));
+        for (i, k, w) in fx.chain(gu) {
+            let term = b.g.mul(k, w);
+            rows[i] = b.g.add(rows[i], term);
+        }
+        for &(i, k) in &bcol {
+            rows[i] = b.g.add(rows[i], k);
+        }
         let mut code = Code {
             slot: b.slot,
             t,
@@ -469,9 +479,7 @@ impl Code {
             time: Tape::default(),
             stage: Vec::new(),
             args: Vec::new(),
-            f,
-            g,
-            b: bcol,
+            rows,
             faults,
         };
         code.tapes(&b.g);
@@ -483,8 +491,7 @@ impl Code {
     fn tapes(&mut self, g: &Graph) {
         let mut roots: Vec<u32> = self.slot.iter().flatten().copied().collect();
         roots.extend(&self.sizes);
-        roots.extend(self.f.iter().chain(&self.g).map(|t| t.2));
-        roots.extend(self.b.iter().map(|t| t.1));
+        roots.extend(&self.rows);
         for (column, regressor) in &self.faults {
             roots.extend(column.iter().map(|t| t.1).chain([*regressor]));
         }
@@ -1412,15 +1419,8 @@ impl Plant {
     fn assemble(&self, vals: &[f64], sizes: &[f64], dx: &mut [f64]) {
         let c = &self.code;
         let at = |n: u32| vals[n as usize];
-        dx.fill(0.0);
-        for &(i, j, k) in &c.f {
-            dx[i] += at(k) * at(c.states[j]);
-        }
-        for &(i, j, k) in &c.g {
-            dx[i] += at(k) * at(c.inputs[j]);
-        }
-        for &(i, k) in &c.b {
-            dx[i] += at(k);
+        for (d, &row) in dx.iter_mut().zip(&c.rows) {
+            *d = at(row);
         }
         for ((column, regressor), &s) in c.faults.iter().zip(sizes) {
             if s != 0.0 {
