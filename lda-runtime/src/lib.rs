@@ -1,7 +1,7 @@
 //! # lda-runtime
 //!
 //! Runs identification observers designed by `lda-synth` against a simulated actuator:
-//! compiled expressions ([`eval`]), the plant ([`plant`]), controllers ([`controller`], the
+//! compiled expressions ([`eval`]) and flat tapes of many at once ([`tape`]), the plant ([`plant`]), controllers ([`controller`], the
 //! joint servo of section 5 in [`servo`]), sampled sensors ([`sensors`]), the generic
 //! observers ([`observer`]) beside any bank `lda-macros` generates ([`bank`]: both implement
 //! `lda_kernel::ObserverBank`), scenario files ([`scenario`]), what a run may cost
