@@ -106,9 +106,85 @@ pub fn load(table: &mut [f64], slots: &[usize], values: &[f64]) {
 
 /// Named expressions, each compiled into its own slot and evaluated in order (each may use
 /// the ones before it).
+///
+/// They run as one tape ([`crate::tape`]) where they are small enough for a value array on
+/// the stack ([`DERIVED_NODES`]): a subexpression they share (sin q3 in H, h and M_E) is
+/// computed once, with the same bits.
 #[derive(Debug, Clone, Default)]
 pub struct Derived {
     items: Vec<(usize, Program)>,
+    tape: Option<DerivedTape>,
+}
+
+/// Largest graph of named expressions run as one tape.
+pub const DERIVED_NODES: usize = 256;
+
+/// The tape of [`Derived`]: the slots it reads, its code, the slots it writes.
+#[derive(Debug, Clone)]
+struct DerivedTape {
+    init: Vec<f64>,
+    loads: Vec<(usize, u32)>,
+    code: crate::tape::Tape,
+    stores: Vec<(usize, u32)>,
+}
+
+impl DerivedTape {
+    fn new(items: &[(usize, Program)]) -> Option<DerivedTape> {
+        let mut g = crate::tape::Graph::new();
+        let mut node: HashMap<usize, u32> = HashMap::new();
+        let mut loads = Vec::new();
+        let mut stores = Vec::new();
+        for (slot, p) in items {
+            for s in p.reads() {
+                if let std::collections::hash_map::Entry::Vacant(e) = node.entry(s) {
+                    let n = g.input(0);
+                    e.insert(n);
+                    loads.push((s, n));
+                }
+            }
+            let n = p.to_graph(&mut g, &mut |s| node.get(&s).copied().unwrap_or(u32::MAX));
+            node.insert(*slot, n);
+            stores.push((*slot, n));
+        }
+        if g.len() > DERIVED_NODES {
+            return None;
+        }
+        let roots: Vec<u32> = stores.iter().map(|s| s.1).collect();
+        let need = g.reach(&roots);
+        Some(DerivedTape {
+            init: g.values(),
+            loads,
+            code: g.tape(|i| need[i]),
+            stores,
+        })
+    }
+
+    #[inline]
+    fn run(&self, values: &mut [f64]) {
+        // (A value array no larger than needed: it is filled at every call.)
+        match self.init.len() {
+            0..=64 => self.run_in(values, &mut [0.0; 64]),
+            65..=128 => self.run_in(values, &mut [0.0; 128]),
+            _ => self.run_in(values, &mut [0.0; DERIVED_NODES]),
+        }
+    }
+
+    #[inline]
+    fn run_in(&self, values: &mut [f64], v: &mut [f64]) {
+        let Some(v) = v.get_mut(..self.init.len()) else {
+            return;
+        };
+        v.copy_from_slice(&self.init);
+        for &(s, n) in &self.loads {
+            v[n as usize] = values.get(s).copied().unwrap_or(f64::NAN);
+        }
+        self.code.run(v);
+        for &(s, n) in &self.stores {
+            if let Some(x) = values.get_mut(s) {
+                *x = v[n as usize];
+            }
+        }
+    }
 }
 
 impl Derived {
@@ -122,16 +198,20 @@ impl Derived {
         for (n, _) in &exprs {
             slots.add(n);
         }
-        let items = exprs
+        let items: Vec<(usize, Program)> = exprs
             .into_iter()
             .filter_map(|(n, e)| Some((slots.get(n)?, compile(e, slots).ok()?)))
             .collect();
-        Derived { items }
+        let tape = DerivedTape::new(&items);
+        Derived { items, tape }
     }
 
     /// Evaluate every expression into its slot, in order.
     #[inline]
     pub fn refresh(&self, values: &mut [f64]) {
+        if let Some(t) = &self.tape {
+            return t.run(values);
+        }
         for (slot, p) in &self.items {
             values[*slot] = p.eval(values);
         }
@@ -173,6 +253,41 @@ impl Op1 {
         match self {
             Op1::Neg => -a,
             Op1::Call(f) => f.apply(&[a]),
+        }
+    }
+}
+
+/// `a op b` as a node.
+fn arith(g: &mut crate::tape::Graph, op: BinOp, a: u32, b: u32) -> u32 {
+    g.binary(op, a, b)
+}
+
+/// `a op k` (or `k op a` where `left`) as a node.
+fn arith_n(g: &mut crate::tape::Graph, op: BinOp, a: u32, k: f64, left: bool) -> u32 {
+    let k = g.num(k);
+    if left {
+        g.binary(op, k, a)
+    } else {
+        g.binary(op, a, k)
+    }
+}
+
+impl Op2 {
+    /// `a op b` as a node.
+    fn node(self, g: &mut crate::tape::Graph, a: u32, b: u32) -> u32 {
+        match self {
+            Op2::Arith(op) => g.binary(op, a, b),
+            Op2::Call(f) => g.call(f, &[a, b]),
+        }
+    }
+}
+
+impl Op1 {
+    /// `op(a)` as a node.
+    fn node(self, g: &mut crate::tape::Graph, a: u32) -> u32 {
+        match self {
+            Op1::Neg => g.neg(a),
+            Op1::Call(f) => g.call(f, &[a]),
         }
     }
 }
@@ -504,6 +619,61 @@ impl Program {
     #[must_use]
     pub fn is_empty(&self) -> bool {
         self.code.is_empty()
+    }
+
+    /// The program as nodes of `g`, slot `s` read as node `slot(s)`: every instruction the
+    /// same operation on the same operands, so the node computes the same bits.
+    pub fn to_graph(&self, g: &mut crate::tape::Graph, slot: &mut dyn FnMut(usize) -> u32) -> u32 {
+        let (mut acc, mut stack) = (None::<u32>, Vec::new());
+        for instr in &self.code {
+            let a = acc.unwrap_or_else(|| g.num(0.0));
+            let leaf =
+                |g: &mut crate::tape::Graph, l: Leaf, slot: &mut dyn FnMut(usize) -> u32| match l {
+                    Leaf::Num(v) => g.num(v),
+                    Leaf::Slot(s) => slot(s),
+                };
+            let next = match *instr {
+                Instr::Num(v) => {
+                    stack.extend(acc);
+                    g.num(v)
+                }
+                Instr::Slot(s) => {
+                    stack.extend(acc);
+                    slot(s)
+                }
+                Instr::Unary(op) => op.node(g, a),
+                Instr::Binary(op) => {
+                    let b = stack.pop().unwrap_or(a);
+                    op.node(g, b, a)
+                }
+                Instr::BinaryRev(op) => {
+                    let b = stack.pop().unwrap_or(a);
+                    op.node(g, a, b)
+                }
+                Instr::RightLeaf(op, l) => {
+                    let l = leaf(g, l, slot);
+                    op.node(g, a, l)
+                }
+                Instr::LeftLeaf(op, l) => {
+                    let l = leaf(g, l, slot);
+                    op.node(g, l, a)
+                }
+                Instr::AddS(s) => arith(g, BinOp::Add, a, slot(s)),
+                Instr::SubS(s) => arith(g, BinOp::Sub, a, slot(s)),
+                Instr::MulS(s) => arith(g, BinOp::Mul, a, slot(s)),
+                Instr::DivS(s) => arith(g, BinOp::Div, a, slot(s)),
+                Instr::AddN(k) => arith_n(g, BinOp::Add, a, k, false),
+                Instr::SubN(k) => arith_n(g, BinOp::Sub, a, k, false),
+                Instr::MulN(k) => arith_n(g, BinOp::Mul, a, k, false),
+                Instr::DivN(k) => arith_n(g, BinOp::Div, a, k, false),
+                Instr::SSub(s) => arith(g, BinOp::Sub, slot(s), a),
+                Instr::SDiv(s) => arith(g, BinOp::Div, slot(s), a),
+                Instr::NSub(k) => arith_n(g, BinOp::Sub, a, k, true),
+                Instr::NDiv(k) => arith_n(g, BinOp::Div, a, k, true),
+            };
+            acc = Some(next);
+        }
+        acc.unwrap_or_else(|| g.num(0.0))
     }
 
     /// Runs the code with the top of the stack held in `acc`; `stack` has at least
