@@ -3,31 +3,14 @@
 //! one run: `cargo bench --bench scenario`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use lda_runtime::bank::{generated, VariantBank};
-use lda_runtime::observer::Variant;
 use lda_runtime::scenario::Scenario;
 use lda_runtime::simulate::{run, run_with, Mode};
 use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
 
-mod exact {
-    lda_macros::observers!("models/servo.json", module = servo);
-}
-
-mod frozen {
-    lda_macros::observers!("models/servo.json", correction = false, module = servo);
-}
-
-/// The generated banks of the scenario's variants.
-fn generated_banks(s: &Scenario) -> Vec<VariantBank> {
-    s.variants
-        .iter()
-        .map(|&v| match v {
-            Variant::Exact => generated::<exact::servo::Cores>(v),
-            Variant::Frozen => generated::<frozen::servo::Cores>(v),
-        })
-        .collect()
-}
+#[path = "../tests/common/servo_banks.rs"]
+mod servo_banks;
+use servo_banks::generated_banks;
 
 fn bench(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));

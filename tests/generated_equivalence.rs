@@ -5,30 +5,15 @@
 //! evaluation order of every expression, so in f64 they agree to round-off; the test allows
 //! 1e-12 relative.
 
-use lda_runtime::bank::{generated, VariantBank};
-use lda_runtime::observer::Variant;
 use lda_runtime::scenario::Scenario;
 use lda_runtime::simulate::{run_with, runtime_banks};
 use lda_runtime::trace::Trace;
 use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
 
-mod exact {
-    lda_macros::observers!("models/servo.json", module = servo);
-}
-mod frozen {
-    lda_macros::observers!("models/servo.json", correction = false, module = servo);
-}
-
-fn generated_banks(s: &Scenario) -> Vec<VariantBank> {
-    s.variants
-        .iter()
-        .map(|&v| match v {
-            Variant::Exact => generated::<exact::servo::Cores>(v),
-            Variant::Frozen => generated::<frozen::servo::Cores>(v),
-        })
-        .collect()
-}
+#[path = "common/servo_banks.rs"]
+mod servo_banks;
+use servo_banks::generated_banks;
 
 fn traces(name: &str) -> (Trace, Trace) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("models/scenarios/{name}.json"));

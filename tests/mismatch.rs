@@ -46,6 +46,10 @@ fn simulate(dir: &Scratch, name: &str, scenario: &Value) -> (Value, String, Stri
     (metrics, text("summary.txt"), run.stdout)
 }
 
+fn array(v: &mut Value) -> &mut Vec<Value> {
+    v.as_array_mut().unwrap_or_else(|| panic!("not an array"))
+}
+
 fn rms_rel(m: &Value, fault: &str) -> f64 {
     m["variants"]["exact"][fault]["rms_rel"]
         .as_f64()
@@ -100,24 +104,17 @@ fn a_plant_of_another_model_file_is_wired_by_name() {
     // 0.1 ms, a tenth of the armature's L/R and twice the plant step (RK4 stays stable).
     let dir = Scratch::new();
     let mut plant = load("models/servo.json");
-    plant["states"]
-        .as_array_mut()
-        .map(|s| s.push(json!({ "name": "V", "unit": "V", "value": 3.5 })));
+    array(&mut plant["states"]).push(json!({ "name": "V", "unit": "V", "value": 5.4 }));
     plant["parameters"]["T_a"] = json!({ "value": 1e-4 });
-    let rows = plant["F"].as_array_mut().unwrap_or_else(|| panic!("F"));
+    let rows = array(&mut plant["F"]);
     for r in rows.iter_mut() {
-        r.as_array_mut().map(|r| r.push(json!(0)));
+        array(r).push(json!(0));
     }
     rows[4][5] = json!("1/L");
     rows.push(json!([0, 0, 0, 0, 0, "-1/T_a"]));
     plant["G"] = json!([[0], [0], [0], [0], [0], ["k_u/T_a"]]);
-    plant["B"].as_array_mut().map(|b| b.push(json!(0)));
-    plant["faults"].as_array_mut().map(|f| {
-        f.iter_mut().for_each(|f| {
-            f["poles"] = json!([-90, -90, -90]);
-            f.as_object_mut().map(|o| o.remove("gains"));
-        })
-    });
+    array(&mut plant["B"]).push(json!(0));
+    // The plant's model is read, not analysed: its faults keep the servo's feedback.
     let plant_file = dir.json("servo-lag.json", &plant);
     let mut sc = short_scenario();
     sc["plant"] = json!({ "model": plant_file });

@@ -71,6 +71,8 @@ fn bits_over_a_range_quantize_at_the_span_over_two_to_the_bits() {
 }
 
 #[test]
+// The limits written out, not by `clamp`, which the sensor itself uses.
+#[allow(clippy::manual_clamp)]
 fn saturation_clamps_to_its_limits() {
     let (_f, k) = with_sensors(json!({ "v": { "saturation": [-0.2, 0.3] } }));
     let (v, y) = (column(&k.x, 1), column(&k.y, 1));
