@@ -338,7 +338,7 @@ pub fn run_recorded(
         variants: metrics_of(scenario, &run.trace),
         controller: scenario.controller.kind().to_string(),
         plant: peaks,
-        mismatch: rig.mismatch.clone(),
+        mismatch: rig.mismatch,
         sensors: scenario
             .sensors
             .iter()
