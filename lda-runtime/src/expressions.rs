@@ -108,10 +108,6 @@ impl ExpressionsSpec {
                 update,
             });
         }
-        if raw.u.is_empty() {
-            let m = "needs `u`: one expression per input of the model".to_string();
-            return Err((String::new(), m, None));
-        }
         Ok(ExpressionsSpec {
             open_loop,
             constants: raw.constants.into_iter().collect(),

@@ -103,8 +103,9 @@ impl Sensor {
             (Some(b), Some([lo, hi])) => {
                 if !(1..=52).contains(&b) {
                     Err(("bits", format!("must be 1 to 52, got {b}")))
-                } else if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                    Err(("range", format!("needs finite lo < hi, got [{lo}, {hi}]")))
+                } else if !(lo < hi && (hi - lo).is_finite()) {
+                    let m = format!("needs lo < hi with a finite span, got [{lo}, {hi}]");
+                    Err(("range", m))
                 } else if self.quantum > 0.0 {
                     Err(("quantum", "give `quantum` or `bits`, not both".into()))
                 } else {
@@ -360,6 +361,12 @@ mod tests {
             ..base()
         };
         assert_eq!(bad(both), Some("quantum"));
+        let huge = Sensor {
+            bits: Some(8),
+            range: Some([-1e308, 1e308]),
+            ..base()
+        };
+        assert_eq!(bad(huge), Some("range"));
         let flat = Some(Saturation::Range([1.0, 1.0]));
         assert_eq!(
             bad(Sensor {

@@ -148,7 +148,10 @@ fn a_controller_that_does_not_fit_the_model_is_refused_where_it_is_wrong() {
     let c = json!({ "kind": "open_loop", "states": { "s": { "update": "s" } }, "u": { "u": "0" } });
     assert_has(&error_of(c), &["$.controller.states", "kind expressions"]);
     let c = json!({ "kind": "expressions" });
-    assert_has(&error_of(c), &["$.controller", "needs `u`"]);
+    assert_has(
+        &error_of(c),
+        &["$.controller.u", "the model's input `u` has no expression"],
+    );
     let c = json!({ "kind": "pid", "u": { "u": "0" } });
     assert_has(&error_of(c), &["$.controller.kind", "open_loop"]);
 }
