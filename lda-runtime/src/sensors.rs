@@ -47,7 +47,7 @@ pub struct Sensor {
 
 /// Limits of a saturating sensor.
 #[derive(Deserialize, Serialize, Clone, Copy, Debug, PartialEq)]
-#[serde(untagged)]
+#[serde(untagged, expecting = "a number s (for [-s, s]) or [lo, hi]")]
 pub enum Saturation {
     /// [−s, s].
     Symmetric(f64),

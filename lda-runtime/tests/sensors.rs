@@ -195,16 +195,36 @@ fn the_same_seed_gives_the_same_trace_byte_for_byte_another_seed_another() {
 
 #[test]
 fn invalid_sensors_are_refused_at_their_json_path() {
-    for (sensor, path) in [
-        (json!({ "x": { "noise": -1.0 } }), "$.sensors.x.noise"),
-        (json!({ "x": { "bits": 12 } }), "$.sensors.x.bits"),
+    for (sensor, path, says) in [
+        (
+            json!({ "x": { "noise": -1.0 } }),
+            "$.sensors.x.noise",
+            "≥ 0",
+        ),
+        (
+            json!({ "x": { "bits": 12 } }),
+            "$.sensors.x.bits",
+            "needs a `range`",
+        ),
         (
             json!({ "x": { "saturation": [1.0, -1.0] } }),
             "$.sensors.x.saturation",
+            "lo < hi",
+        ),
+        (
+            json!({ "x": { "saturation": "high" } }),
+            "$.sensors.x.saturation",
+            "[lo, hi]",
+        ),
+        (
+            json!({ "x": { "bits": 8, "range": [-1e308, 1e308] } }),
+            "$.sensors.x.range",
+            "finite span",
         ),
         (
             json!({ "x": { "quantum": 0.1, "bits": 8, "range": [0, 1] } }),
             "$.sensors.x.quantum",
+            "not both",
         ),
     ] {
         let mut s = scenario(
@@ -217,6 +237,7 @@ fn invalid_sensors_are_refused_at_their_json_path() {
             .err()
             .unwrap_or_else(|| panic!("{path}: accepted"));
         assert_eq!(e.location.path.as_deref(), Some(path), "{e}");
+        assert!(e.to_string().contains(says), "{e}");
     }
     // An output the model does not have: at the start of the run.
     let mut s = scenario(
