@@ -377,6 +377,13 @@ fn sensor_sets(out: &mut String, sets: &[SensorSetRun]) {
         let _ = write!(head, " {f} rms_rel | {f} crosstalk |");
         rule.push_str("---|---|");
     }
+    let first = sets.first().map(|r| r.model.as_str());
+    if sets.iter().all(|r| Some(r.model.as_str()) == first) {
+        let _ = writeln!(
+            out,
+            "The models folder holds no `scenarios/servo-encoder*.json`: only the paper's set ran.\n"
+        );
+    }
     let _ = writeln!(out, "{head}\n{rule}");
     for r in sets {
         let m = &r.outcome.metrics;

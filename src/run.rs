@@ -324,6 +324,14 @@ fn sensor_sets(
     rows.push(row(&paper_model, &paper.runtime));
     for name in ["servo-encoder-1khz", "servo-encoder"] {
         let path = models.join("scenarios").join(format!("{name}.json"));
+        if !path.exists() {
+            // A models folder of the paper's files only: the paper's set alone.
+            println!(
+                "{}: not found; the report compares no other sensor set",
+                path.display()
+            );
+            continue;
+        }
         let mut s = Scenario::from_file(&path).map_err(|e| e.to_string())?;
         s.variants = vec![Variant::Exact];
         let m = Designed::load(&s.model)?;

@@ -347,6 +347,31 @@ fn short_models(dir: &Path, duration: f64) -> PathBuf {
 }
 
 #[test]
+fn lda_paper_on_a_folder_of_the_paper_files_only_compares_no_other_sensor_set() {
+    let tmp = scratch();
+    let models = short_models(tmp.path(), 0.3);
+    for f in ["servo-encoder.json", "servo-encoder-1khz.json"] {
+        std::fs::remove_file(models.join("scenarios").join(f)).unwrap_or_else(|e| panic!("{e}"));
+    }
+    let out = tmp.path().join("paper-out");
+    let run = lda(&[
+        "paper",
+        "--models",
+        &models.display().to_string(),
+        "--out",
+        &out.display().to_string(),
+    ]);
+    assert_eq!(run.status, Some(0), "{}", run.stderr);
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap_or_else(|e| panic!("{e}"));
+    assert!(report.contains("only the paper's set ran"), "{report}");
+    assert!(
+        run.stdout.contains("servo-encoder-1khz.json: not found"),
+        "{}",
+        run.stdout
+    );
+}
+
+#[test]
 fn interrupting_lda_paper_at_any_moment_leaves_the_folder_as_it_was() {
     let tmp = scratch();
     let models = short_models(tmp.path(), 0.6);
