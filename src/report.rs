@@ -366,17 +366,6 @@ fn sensor_sets(out: &mut String, sets: &[SensorSetRun]) {
          each estimate relative to the fault size (`rms_rel`) and the largest estimate while \
          that fault is off (`crosstalk`), relative to its size.\n"
     );
-    let faults: Vec<String> = sets
-        .first()
-        .and_then(|r| r.outcome.metrics.variants.get(Variant::Exact.name()))
-        .map(|f| f.keys().cloned().collect())
-        .unwrap_or_default();
-    let mut head = String::from("| outputs | model | sample rate |");
-    let mut rule = String::from("|---|---|---|");
-    for f in &faults {
-        let _ = write!(head, " {f} rms_rel | {f} crosstalk |");
-        rule.push_str("---|---|");
-    }
     let first = sets.first().map(|r| r.model.as_str());
     if sets.iter().all(|r| Some(r.model.as_str()) == first) {
         let _ = writeln!(
@@ -384,19 +373,45 @@ fn sensor_sets(out: &mut String, sets: &[SensorSetRun]) {
             "The models folder holds no `scenarios/servo-encoder*.json`: only the paper's set ran.\n"
         );
     }
-    let _ = writeln!(out, "{head}\n{rule}");
-    for r in sets {
-        let m = &r.outcome.metrics;
-        let mut line = format!(
-            "| `{}` | `{}` | {} Hz |",
+    let rows = sets.iter().map(|r| {
+        let cells = format!(
+            "`{}` | `{}` | {} Hz",
             r.outputs.join(", "),
             r.model,
-            m.sample_rate
+            r.outcome.metrics.sample_rate
         );
+        (cells, &r.outcome)
+    });
+    exact_table(out, "outputs | model | sample rate", rows);
+}
+
+/// A table of the exact observers' rms_rel and crosstalk per fault (the faults of the first
+/// row), one row per run, after the row's own `cells` under the header `first`.
+fn exact_table<'a>(
+    out: &mut String,
+    first: &str,
+    rows: impl Iterator<Item = (String, &'a Outcome)>,
+) {
+    let exact = |o: &'a Outcome| o.metrics.variants.get(Variant::Exact.name());
+    let mut rows = rows.peekable();
+    let faults: Vec<String> = rows
+        .peek()
+        .and_then(|(_, o)| exact(o))
+        .map(|f| f.keys().cloned().collect())
+        .unwrap_or_default();
+    let mut head = format!("| {first} |");
+    let mut rule = "|---".repeat(first.split('|').count()) + "|";
+    for f in &faults {
+        let _ = write!(head, " {f} rms_rel | {f} crosstalk |");
+        rule.push_str("---|---|");
+    }
+    let _ = writeln!(out, "{head}\n{rule}");
+    for (cells, o) in rows {
+        let mut line = format!("| {cells} |");
         for f in &faults {
-            match m.variants.get(Variant::Exact.name()).and_then(|v| v.get(f)) {
-                Some(x) => {
-                    let _ = write!(line, " {} | {} |", pct(x.rms_rel), pct(x.crosstalk));
+            match exact(o).and_then(|m| m.get(f)) {
+                Some(m) => {
+                    let _ = write!(line, " {} | {} |", pct(m.rms_rel), pct(m.crosstalk));
                 }
                 None => line.push_str(" — | — |"),
             }
@@ -417,39 +432,10 @@ fn rates(out: &mut String, s: &Scenario, o: &Outcome, sweep: &[(f64, Outcome)]) 
          gear-friction offset; the other observers are far less sensitive.\n",
         s.name
     );
-    let faults: Vec<String> = o
-        .metrics
-        .variants
-        .get(Variant::Exact.name())
-        .map(|f| f.keys().cloned().collect())
-        .unwrap_or_default();
-    let mut head = String::from("| sample rate |");
-    let mut rule = String::from("|---|");
-    for f in &faults {
-        let _ = write!(head, " {f} rms_rel | {f} crosstalk |");
-        rule.push_str("---|---|");
-    }
-    let _ = writeln!(out, "{head}\n{rule}");
     let all = sweep
         .iter()
         .map(|(r, o)| (*r, o))
-        .chain([(s.sample_rate, o)]);
-    for (rate, o) in all {
-        let mut line = format!("| {} Hz |", rate);
-        for f in &faults {
-            match o
-                .metrics
-                .variants
-                .get(Variant::Exact.name())
-                .and_then(|m| m.get(f))
-            {
-                Some(m) => {
-                    let _ = write!(line, " {} | {} |", pct(m.rms_rel), pct(m.crosstalk));
-                }
-                None => line.push_str(" — | — |"),
-            }
-        }
-        let _ = writeln!(out, "{line}");
-    }
-    let _ = writeln!(out);
+        .chain([(s.sample_rate, o)])
+        .map(|(rate, o)| (format!("{rate} Hz"), o));
+    exact_table(out, "sample rate", all);
 }
