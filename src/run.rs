@@ -252,35 +252,36 @@ pub fn paper(models: &Path, out: &Path, args: &RunArgs) -> Result<ExitCode, Fail
         .map_err(|e| format!("{e} (run from the repository root, or give --models DIR)"))?;
     let staging = Staging::begin(out, args.force).map_err(staging_failure)?;
     let dir = staging.path();
-    let mut runs = Vec::new();
+    let mut loaded = Vec::new();
     for name in ["paper-constant", "paper-variable"] {
         let path = models.join("scenarios").join(format!("{name}.json"));
         let s = Scenario::from_file(&path).map_err(|e| e.to_string())?;
-        let other;
-        let m = if same_file(&s.model, &model_path) {
-            &servo
+        // The servo model where the scenario names it, else the scenario's own.
+        let other = if same_file(&s.model, &model_path) {
+            None
         } else {
-            other = Designed::load(&s.model)?;
-            &other
+            Some(Designed::load(&s.model)?)
         };
-        let outcome = run_into(&s, m, Observers::Runtime, &dir.join(&s.name), args)?;
+        loaded.push((s, other));
+    }
+    let mut runs = Vec::new();
+    for (s, other) in &loaded {
+        let m = other.as_ref().unwrap_or(&servo);
+        let outcome = run_into(s, m, Observers::Runtime, &dir.join(&s.name), args)?;
         println!("{}", summary(&outcome));
         let g = dir.join(format!("{}-generated", s.name));
-        let generated = run_into(&s, m, Observers::Generated, &g, args)?;
+        let generated = run_into(s, m, Observers::Generated, &g, args)?;
         println!("{}", summary(&generated));
         runs.push(report::Run {
-            scenario: s,
+            scenario: s.clone(),
             runtime: outcome,
             generated,
         });
     }
-    let first = &runs[0].scenario;
-    let sweep = if same_file(&first.model, &model_path) {
-        sample_rate_sweep(first, &servo, args)?
-    } else {
-        sample_rate_sweep(first, &Designed::load(&first.model)?, args)?
-    };
-    let sets = sensor_sets(models, &runs[0], &sweep, args)?;
+    let (first, other) = &loaded[0];
+    let first_model = other.as_ref().unwrap_or(&servo);
+    let sweep = sample_rate_sweep(first, first_model, args)?;
+    let sets = sensor_sets(models, &first_model.model, &runs[0], &sweep, args)?;
     let all = report::Runs {
         scenarios: &runs,
         sweep: &sweep,
@@ -305,6 +306,7 @@ pub fn paper(models: &Path, out: &Path, args: &RunArgs) -> Result<ExitCode, Fail
 /// (`servo-encoder`, run here) at 1 and 20 kHz, exact observers, ideal sensors.
 fn sensor_sets(
     models: &Path,
+    paper_model: &Model,
     paper: &report::Run,
     sweep: &[(f64, Outcome)],
     args: &RunArgs,
@@ -316,12 +318,11 @@ fn sensor_sets(
         outputs: model.outputs.clone(),
         outcome: o.clone(),
     };
-    let paper_model = Model::from_file(&paper.scenario.model).map_err(|e| e.to_string())?;
     let mut rows = Vec::new();
     if let Some((_, o)) = sweep.iter().find(|(r, _)| *r == 1000.0) {
-        rows.push(row(&paper_model, o));
+        rows.push(row(paper_model, o));
     }
-    rows.push(row(&paper_model, &paper.runtime));
+    rows.push(row(paper_model, &paper.runtime));
     for name in ["servo-encoder-1khz", "servo-encoder"] {
         let path = models.join("scenarios").join(format!("{name}.json"));
         if !path.exists() {

@@ -63,13 +63,8 @@ impl Row {
     }
 
     /// Entries per row.
-    pub fn len(&self) -> usize {
+    pub fn width(&self) -> usize {
         1 + self.n + self.p + self.r + self.m + self.mp + self.nm + self.nf
-    }
-
-    /// Whether a row is empty (never: it holds t).
-    pub fn is_empty(&self) -> bool {
-        false
     }
 
     /// Split `row` into its parts.
@@ -160,7 +155,7 @@ impl ClosedLoop {
     /// Make every sample, in chunks sent to `to`; stops early at a sample that is not
     /// finite, or when the receiver is gone. Gives itself back for its summary.
     pub fn run(mut self, to: SyncSender<Vec<f64>>) -> ClosedLoop {
-        let len = self.row.len();
+        let len = self.row.width();
         let mut k = 0;
         while k <= self.samples {
             let rows = CHUNK.min(self.samples + 1 - k);

@@ -120,9 +120,9 @@ pub struct Rig {
     states: Vec<Option<usize>>,
     /// Plant fault index of each model fault (None: not in the plant).
     faults: Vec<Option<usize>>,
-    /// The model's signals, where the plant's are not in the same order.
+    /// The model's signals where the plant is another model (None: the plant is the model,
+    /// its states, inputs and signals in the model's order).
     signals: Option<Vec<Program>>,
-    identity: bool,
     y_plant: Vec<f64>,
     sizes: Vec<f64>,
 }
@@ -201,7 +201,6 @@ impl Rig {
         let plant = build_plant(scenario, model, &pm)?;
         let signals = other.then(|| model_signals(scenario, model)).transpose()?;
         let mismatch = mismatch(scenario, model, &pm, other);
-        let identity = !other;
         Ok(Rig {
             y_plant: vec![0.0; pm.p()],
             sizes: vec![0.0; pm.faults.len()],
@@ -213,13 +212,12 @@ impl Rig {
             states,
             faults,
             signals,
-            identity,
         })
     }
 
     /// The true outputs of the model from the plant's state.
     pub fn outputs(&mut self, x: &[f64], y: &mut [f64]) {
-        if self.identity {
+        if self.is_identity() {
             return self.plant.outputs(x, y);
         }
         self.plant.outputs(x, &mut self.y_plant);
@@ -249,7 +247,7 @@ impl Rig {
 
     /// Whether the plant's inputs, states and signals are the model's, in order.
     pub fn is_identity(&self) -> bool {
-        self.identity
+        self.signals.is_none()
     }
 
     /// The model's states from the plant's; a state the plant lacks keeps its value in `xm`.
@@ -263,7 +261,7 @@ impl Rig {
 
     /// The true fault sizes at `t`, in the model's order (0 for a fault the plant lacks).
     pub fn fault_sizes(&mut self, t: f64, out: &mut [f64]) {
-        if self.identity {
+        if self.is_identity() {
             return self.plant.fault_sizes(t, out);
         }
         self.plant.fault_sizes(t, &mut self.sizes);

@@ -17,11 +17,10 @@ use crate::controller::{Controller, ControllerError, ServoSummary};
 use crate::eval::{compile, load, Derived, Program, Slots};
 use lda_synth::expr::Expr;
 use lda_synth::Model;
-use serde::Deserialize;
 
-/// Gains and reference of the servo controller, as written in a scenario file.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// Gains and reference of the servo controller, as read from a scenario file
+/// ([`crate::controller::RawController`]).
+#[derive(Debug, Clone)]
 pub struct ServoGains {
     /// Reference joint angle q_r(t).
     pub reference: String,

@@ -292,7 +292,7 @@ pub fn run_recorded(
         let mut k = 0;
         let mut result = Ok(());
         'chunks: for chunk in from.iter() {
-            for data in chunk.chunks_exact(row.len()) {
+            for data in chunk.chunks_exact(row.width()) {
                 let s = row.unpack(data);
                 let step = run
                     .sample(k, &s, banks, &state_names, model, dt)
