@@ -64,6 +64,7 @@ pub mod input;
 pub mod model;
 pub mod nullspace;
 pub mod report;
+pub mod robustness;
 pub mod symbolic;
 pub mod synth;
 pub mod trig;
