@@ -127,6 +127,34 @@ enum Command {
         #[command(flatten)]
         run: crate::run::RunArgs,
     },
+    /// What real sensors do to each fault-size estimate, from each observer's linear error
+    /// dynamics at the model's operating point.
+    ///
+    /// Per fault and output: a constant bias gives an offset (its gain) or, through a row
+    /// that integrates the output open loop, a DRIFT (its rate per unit bias, naming the
+    /// row); white noise of σ per sample gives a stationary RMS (ZOH and the discrete
+    /// Lyapunov equation) or a random walk; one sample of delay acts as the bias −ẏ·Δt; and a
+    /// plant parameter 1 % larger than the model's gives an offset or drift. Quantisation of
+    /// step q counts as noise of σ = q/√12. With --sensors, the predicted error of every
+    /// estimate for that spec (JSON with a `sensors` map as in scenario files, e.g.
+    /// models/sensors/servo-realistic.json; outputs not in the spec are ideal).
+    Robustness {
+        /// Model file (JSON); `-` reads standard input.
+        model: PathBuf,
+        /// Sensor spec (JSON with a `sensors` map: noise, bias, drift, quantum or bits+range,
+        /// delay per output).
+        #[arg(long, value_name = "FILE")]
+        sensors: Option<PathBuf>,
+        /// Sample rate of the sensors (Hz).
+        #[arg(long, value_name = "HZ", default_value_t = 20_000.0)]
+        sample_rate: f64,
+        /// Horizon of drifts and random walks (s).
+        #[arg(long, value_name = "S", default_value_t = 30.0)]
+        horizon: f64,
+        /// Output format: text for people, json for programs.
+        #[arg(long, value_enum, default_value_t = Format::Text)]
+        format: Format,
+    },
     /// Compare derived observers with reference observers written as expressions.
     ///
     /// At every time point of the reference file's trajectory, derives the observers,
@@ -191,7 +219,40 @@ pub fn run(cli: Cli) -> Result<ExitCode, Failure> {
             run,
         } => crate::run::simulate(&scenario, &out, observers, &run),
         Command::Paper { out, models, run } => crate::run::paper(&models, &out, &run),
+        Command::Robustness {
+            model,
+            sensors,
+            sample_rate,
+            horizon,
+            format,
+        } => Ok(robustness_cmd(
+            &model,
+            sensors.as_deref(),
+            sample_rate,
+            horizon,
+            format,
+        )?),
     }
+}
+
+fn robustness_cmd(
+    model: &Path,
+    sensors: Option<&Path>,
+    sample_rate: f64,
+    horizon: f64,
+    format: Format,
+) -> Result<ExitCode, String> {
+    for (v, what) in [(sample_rate, "--sample-rate"), (horizon, "--horizon")] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!("{what} {v}: must be a finite number > 0"));
+        }
+    }
+    let opts = lda_synth::robustness::RobustnessOptions {
+        sample_rate,
+        horizon_s: horizon,
+        ..Default::default()
+    };
+    crate::robustness::command(model, sensors, &opts, format == Format::Json)
 }
 
 fn parse_set(model: &Model, point: &mut Point, arg: &str) -> Result<(), String> {

@@ -6,6 +6,7 @@ mod cli;
 mod failure;
 mod generated;
 mod report;
+mod robustness;
 mod run;
 mod text;
 

@@ -27,6 +27,7 @@ pub mod output;
 pub mod plant;
 #[cfg(feature = "plot")]
 pub mod plot;
+pub mod prediction;
 pub mod rig;
 pub mod scenario;
 pub mod sensors;

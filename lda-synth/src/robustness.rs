@@ -206,6 +206,10 @@ pub struct Linearization {
     t0: f64,
     fv: Expr,
     psi: Expr,
+    /// ∂ψ/∂xs_j, ∂ψ/∂y_m and P(s), for the regressor filter ψ_f = ψ/P(s).
+    psi_dx: Vec<Expr>,
+    psi_dy: Vec<Expr>,
+    poly: Vec<f64>,
     phi: Vec<Vec<Expr>>,
     open_loop: Vec<usize>,
 }
@@ -217,8 +221,10 @@ pub struct Local {
     pub a: Mat<f64>,
     /// B, one column per output.
     pub b: Mat<f64>,
-    /// C.
+    /// C (of d̂).
     pub c: Vec<f64>,
+    /// The row that reads the lag-matched regressor ψ_f.
+    pub cq: Vec<f64>,
     /// D.
     pub d: Vec<f64>,
     /// ψ at the point.
@@ -234,7 +240,7 @@ pub struct Local {
 /// iteration on A with B's rows and C's columns): an observer's states span ten orders of
 /// magnitude (z against c·i_g/H·a_m), and the null spaces and the Lyapunov solve need them
 /// comparable. Returns the scale d with $e = \operatorname{diag}(d)\ \hat e$.
-fn balance(a: &mut Mat<f64>, b: &mut Mat<f64>, c: &mut [f64]) -> Vec<f64> {
+fn balance(a: &mut Mat<f64>, b: &mut Mat<f64>, cs: &mut [&mut Vec<f64>]) -> Vec<f64> {
     let n = a.nrows();
     let mut d = vec![1.0; n];
     for _ in 0..100 {
@@ -249,7 +255,7 @@ fn balance(a: &mut Mat<f64>, b: &mut Mat<f64>, c: &mut [f64]) -> Vec<f64> {
                 .filter(|&j| j != i)
                 .map(|j| a[(j, i)].abs())
                 .sum::<f64>()
-                + c[i].abs();
+                + cs.iter().map(|c| c[i].abs()).sum::<f64>();
             if row == 0.0 || col == 0.0 || !(row * col).is_finite() {
                 continue;
             }
@@ -266,7 +272,9 @@ fn balance(a: &mut Mat<f64>, b: &mut Mat<f64>, c: &mut [f64]) -> Vec<f64> {
             for m in 0..b.ncols() {
                 b[(i, m)] /= f;
             }
-            c[i] *= f;
+            for c in cs.iter_mut() {
+                c[i] *= f;
+            }
         }
         if !changed {
             break;
@@ -357,7 +365,11 @@ impl Linearization {
         };
         let jac = |e: &Expr, vars: &[String]| vars.iter().map(|v| d(e, v)).collect();
         let rows: Vec<Expr> = (0..k).map(row).collect();
+        let psi = full(&od.identification.regressor);
         Ok(Linearization {
+            psi_dx: jac(&psi, &xs)?,
+            psi_dy: jac(&psi, &design.outputs)?,
+            poly: fb.polynomial(),
             fault: od.fault.clone(),
             k,
             outputs: design.outputs.clone(),
@@ -373,7 +385,7 @@ impl Linearization {
             integral: od.identification.from == Source::Integral && fb.scheme == Scheme::Integral,
             t0: fb.gains.first().copied().unwrap_or(f64::NAN),
             fv: full(&od.fv),
-            psi: full(&od.identification.regressor),
+            psi,
             phi: od
                 .phi
                 .iter()
@@ -462,17 +474,58 @@ impl Linearization {
             c[..k].iter_mut().zip(&r_dx).for_each(|(c, r)| *c = g * r);
             d.iter_mut().zip(&r_dy).for_each(|(d, r)| *d = g * r);
         }
-        let scale = balance(&mut a, &mut b, &mut c);
+        let (mut a, mut b, mut c, mut cq) = self.with_filter(a, b, c, values)?;
+        let scale = balance(&mut a, &mut b, &mut [&mut c, &mut cq]);
         Ok(Local {
             a,
             b,
             c,
+            cq,
             d,
             psi: ev(&self.psi)?,
             k,
             scale,
             open_loop: self.open_loop.clone(),
         })
+    }
+}
+
+impl Linearization {
+    /// (A, B, C) with the states of the regressor filter ψ_f = ψ/P(s) appended (controllable
+    /// form, as [`lda_kernel::law::filter_rate`]) and the row that reads ψ_f.
+    #[allow(clippy::type_complexity)]
+    fn with_filter(
+        &self,
+        a: Mat<f64>,
+        b: Mat<f64>,
+        c: Vec<f64>,
+        values: &dyn Fn(&str) -> Option<f64>,
+    ) -> Result<(Mat<f64>, Mat<f64>, Vec<f64>, Vec<f64>), RobustnessError> {
+        let (n, p, mq) = (a.nrows(), b.ncols(), self.poly.len().saturating_sub(1));
+        let ev = |e: &Expr| self.eval(e, values);
+        let dx: Vec<f64> = self.psi_dx.iter().map(ev).collect::<Result<_, _>>()?;
+        let dy: Vec<f64> = self.psi_dy.iter().map(ev).collect::<Result<_, _>>()?;
+        let top = self.poly.last().copied().unwrap_or(1.0);
+        let last = n + mq.saturating_sub(1);
+        let a2 = Mat::from_fn(n + mq, n + mq, |i, j| match (i < n, j < n) {
+            (true, true) => a[(i, j)],
+            (true, false) => 0.0,
+            (false, true) if i == last && j < self.k => dx[j] / top,
+            (false, false) if i == last => -self.poly[j - n] / top,
+            (false, false) => f64::from(u8::from(j == i + 1)),
+            _ => 0.0,
+        });
+        let b2 = Mat::from_fn(n + mq, p, |i, m| match i {
+            i if i < n => b[(i, m)],
+            i if i == last => dy[m] / top,
+            _ => 0.0,
+        });
+        let mut c2 = c;
+        c2.resize(n + mq, 0.0);
+        let cq = (0..n + mq)
+            .map(|j| f64::from(u8::from(j == n && mq > 0)))
+            .collect();
+        Ok((a2, b2, c2, cq))
     }
 }
 
@@ -505,13 +558,32 @@ impl Local {
     /// The estimate's response (in d̂ units) to the constant forcing `g` of the state and
     /// `direct` of the output: an offset or a drift.
     pub fn constant(&self, g: &[f64], direct: f64) -> Bias {
+        self.constant_at(g, direct, 0.0)
+    }
+
+    /// The row of the size error times ψ with the fault of size `delta` present:
+    /// $\delta\hat d - \Delta\,\delta\psi_f$.
+    fn row(&self, delta: f64) -> Vec<f64> {
+        self.c
+            .iter()
+            .zip(&self.cq)
+            .map(|(c, q)| c - delta * q)
+            .collect()
+    }
+
+    /// As [`Local::constant`], for the size error times ψ with a fault of size `delta`
+    /// present (the regressor's own error then counts).
+    pub fn constant_at(&self, g: &[f64], direct: f64, delta: f64) -> Bias {
         let s = self.spectrum();
         if !s.stable {
             return Bias::Unbounded;
         }
         let n = self.a.nrows();
-        let g = Mat::from_fn(n, 1, |i, _| g[i] / self.scale[i]);
-        let cm = Mat::from_fn(1, n, |_, j| self.c[j]);
+        let g = Mat::from_fn(n, 1, |i, _| {
+            g.get(i).copied().unwrap_or(0.0) / self.scale[i]
+        });
+        let row = self.row(delta);
+        let cm = Mat::from_fn(1, n, |_, j| row[j]);
         if s.v.ncols() > 0 {
             let wg = transpose(&s.w) * &g;
             let scale = frobenius(&s.w) * frobenius(&g);
@@ -554,40 +626,51 @@ impl Local {
 
     /// The estimate's response (d̂ units) to a constant bias of output `m`.
     pub fn bias(&self, m: usize) -> Bias {
+        self.bias_at(m, 0.0)
+    }
+
+    /// As [`Local::bias`] with a fault of size `delta` present.
+    pub fn bias_at(&self, m: usize, delta: f64) -> Bias {
         let g: Vec<f64> = (0..self.a.nrows())
             .map(|i| self.b[(i, m)] * self.scale[i])
             .collect();
-        self.constant(&g, self.d[m])
+        self.constant_at(&g, self.d[m], delta)
     }
 
     /// The estimate's response (d̂ units) to white noise of unit σ on output `m`, sampled
     /// every `dt` seconds and held.
     pub fn noise(&self, m: usize, dt: f64) -> Noise {
+        self.noise_at(m, dt, 0.0)
+    }
+
+    /// As [`Local::noise`] with a fault of size `delta` present.
+    pub fn noise_at(&self, m: usize, dt: f64, delta: f64) -> Noise {
         let s = self.spectrum();
         if !s.stable {
             return Noise::Unbounded;
         }
         if s.v.ncols() > 0 {
-            return match self.bias(m) {
+            return match self.bias_at(m, delta) {
                 Bias::Drift { rate, .. } => Noise::RandomWalk {
                     rms_per_sqrt_s: rate.abs() * dt.sqrt(),
                 },
                 Bias::Unbounded => Noise::Unbounded,
                 // Not integrated: the stationary part below still holds on the stable modes.
-                Bias::Offset { .. } => self.stationary(m, dt),
+                Bias::Offset { .. } => self.stationary(m, dt, delta),
             };
         }
-        self.stationary(m, dt)
+        self.stationary(m, dt, delta)
     }
 
-    fn stationary(&self, m: usize, dt: f64) -> Noise {
+    fn stationary(&self, m: usize, dt: f64, delta: f64) -> Noise {
         // On range A = ker Wᵀ, invariant and stable, where an input that does not reach the
         // marginal modes keeps the error.
         let (q, a) = restricted(&self.a, &self.spectrum().w);
         let n = q.ncols();
         let bm = Mat::from_fn(self.a.nrows(), 1, |i, _| self.b[(i, m)]);
         let b = transpose(&q) * bm;
-        let cm = Mat::from_fn(1, self.a.nrows(), |_, j| self.c[j]);
+        let row = self.row(delta);
+        let cm = Mat::from_fn(1, self.a.nrows(), |_, j| row[j]);
         let c = cm * &q;
         let aug = Mat::from_fn(n + 1, n + 1, |i, j| match (i < n, j < n) {
             (true, true) => a[(i, j)] * dt,

@@ -1,0 +1,487 @@
+//! What a sensor spec will do to each estimate, from the linear analysis of
+//! [`lda_synth::robustness`]: at one point, and along a scenario's trajectory.
+//!
+//! Imperfections of different outputs are independent and add in the mean square. Per
+//! output j with noise σ_j, quantisation step q_j, bias b_j, bias random walk σ_d,j (per √s)
+//! and a delay of n_j samples:
+//! $$\sigma_{\mathrm{eff}}^2 = \sigma_j^2 + q_j^2/12, \qquad e_{\mathrm{offset}} = g_j\,b_j, \qquad e_{\mathrm{drift}}(t) = \rho_j\,b_j\,t,$$
+//! with g_j the offset gain or ρ_j the drift rate of a unit bias, and the noise's stationary
+//! RMS or random walk per unit σ. A drifting bias b(t) (variance σ_d² t) gives
+//! $g_j^2\sigma_d^2 t$ through an offset path and $\rho_j^2\sigma_d^2 t^3/3$ through an integrator.
+
+use crate::sensors::Sensor;
+use indexmap::IndexMap;
+use lda_synth::robustness::{Bias, FaultRobustness, Noise};
+use serde::Serialize;
+
+/// The predicted error of one fault's size estimate (in the size's unit).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Predicted {
+    /// The constant part: Σ offset gain × bias.
+    pub offset: f64,
+    /// The drift: Σ rate × bias, per second.
+    pub drift_rate: f64,
+    /// The RMS of noise and quantisation, over the horizon.
+    pub noise_rms: f64,
+    /// The RMS of the bias random walks over the horizon.
+    pub bias_walk_rms: f64,
+    /// All of it over `[0, horizon]`: √(offset² + drift²·T²/3 + noise² + walk²).
+    pub rms: f64,
+    /// Horizon (s).
+    pub horizon_s: f64,
+}
+
+/// σ of a sensor's white noise and quantisation together.
+pub fn effective_noise(s: &Sensor) -> f64 {
+    let q = s.step();
+    (s.noise * s.noise + q * q / 12.0).sqrt()
+}
+
+/// The prediction for one fault at one point, for `sensors` by output name (outputs
+/// without an entry are ideal), over `horizon_s` seconds.
+pub fn at_point(
+    f: &FaultRobustness,
+    sensors: &IndexMap<String, Sensor>,
+    horizon_s: f64,
+) -> Predicted {
+    let t = horizon_s;
+    let (mut offset, mut drift_rate, mut noise2, mut walk2) = (0.0, 0.0, 0.0, 0.0);
+    let mut unbounded = false;
+    for (y, e) in &f.outputs {
+        let Some(s) = sensors.get(y) else { continue };
+        let sigma = effective_noise(s);
+        match &e.bias {
+            Bias::Offset { gain } => {
+                offset += gain * s.bias;
+                // b(t) ~ σ_d √t: mean square over [0, T] of g² σ_d² t is g² σ_d² T/2.
+                walk2 += gain * gain * s.drift * s.drift * t / 2.0;
+            }
+            Bias::Drift { rate, .. } => {
+                drift_rate += rate * s.bias;
+                walk2 += rate * rate * s.drift * s.drift * t.powi(3) / 12.0;
+            }
+            Bias::Unbounded => unbounded |= s.bias != 0.0 || s.drift != 0.0,
+        }
+        match e.noise {
+            Noise::Unbounded if sigma > 0.0 => unbounded = true,
+            _ if sigma > 0.0 => noise2 += (e.noise.rms_over(t) * sigma).powi(2),
+            _ => {}
+        }
+    }
+    let drift2 = drift_rate * drift_rate * t * t / 3.0;
+    let rms = if unbounded {
+        f64::INFINITY
+    } else {
+        (offset * offset + drift2 + noise2 + walk2).sqrt()
+    };
+    Predicted {
+        offset,
+        drift_rate,
+        noise_rms: noise2.sqrt(),
+        bias_walk_rms: walk2.sqrt(),
+        rms,
+        horizon_s: t,
+    }
+}
+
+/// A sensor spec file: any JSON object with a `sensors` map from output names to
+/// [`Sensor`]s, e.g. `models/sensors/servo-realistic.json` or a scenario file.
+#[derive(Debug, Clone, serde::Deserialize)]
+struct SpecFile {
+    sensors: IndexMap<String, Sensor>,
+}
+
+/// Read and validate a sensor spec (`-`: standard input); errors name the file and the JSON
+/// path, e.g. `$.sensors.I.noise`.
+///
+/// # Errors
+/// The file cannot be read, is not such an object, or a sensor is invalid.
+pub fn read_sensors(
+    path: &std::path::Path,
+) -> Result<IndexMap<String, Sensor>, lda_synth::error::InputError> {
+    use lda_synth::error::{InputError, InputErrorKind};
+    let spec: SpecFile =
+        lda_synth::input::read_json_with(path, lda_synth::input::InputLimits::default())?;
+    let file = lda_synth::input::display_name(path);
+    for (n, s) in &spec.sensors {
+        s.validate().map_err(|(f, m)| {
+            InputError::at(
+                &file,
+                format!("$.sensors.{n}.{f}"),
+                InputErrorKind::Invalid(m),
+            )
+        })?;
+    }
+    Ok(spec.sensors)
+}
+
+/// One output's linear responses at one point of a trajectory, in d̂ units.
+#[derive(Debug, Clone)]
+struct ChannelAt {
+    bias: Bias,
+    noise: Noise,
+    y_dot: f64,
+}
+
+/// One stored sample of the ideal run, for one observer.
+#[derive(Debug, Clone)]
+struct PointAt {
+    t: f64,
+    psi: f64,
+    /// Active, excited and away from transitions: what `rms_error` counts.
+    counted: bool,
+    /// This fault inactive.
+    fault_free: bool,
+    /// The ideal run's size error and d̂.
+    ideal_error: f64,
+    ideal_dhat: f64,
+    channels: Vec<ChannelAt>,
+}
+
+/// The linear responses of every observer along a scenario's ideal run: what
+/// [`Trajectory::predict`] combines with any sensor spec.
+#[derive(Debug, Clone)]
+pub struct Trajectory {
+    outputs: Vec<String>,
+    dt: f64,
+    faults: IndexMap<String, Vec<PointAt>>,
+}
+
+/// One kept sample: t, the plant's states, the controls, the true sizes, the exact estimates.
+type Kept = (
+    f64,
+    Vec<f64>,
+    Vec<f64>,
+    Vec<f64>,
+    Vec<lda_kernel::Estimate<f64>>,
+);
+
+/// The samples a [`Trajectory`] keeps of the ideal run.
+struct Keep {
+    stride: usize,
+    k: usize,
+    exact: Vec<(String, usize)>,
+    rows: Vec<Kept>,
+}
+
+impl crate::trace::Recorder for Keep {
+    fn start(&mut self, trace: &crate::trace::Trace) -> std::io::Result<()> {
+        self.exact = trace
+            .observers
+            .iter()
+            .enumerate()
+            .filter(|(_, o)| o.variant == crate::observer::Variant::Exact)
+            .map(|(i, o)| (o.fault.clone(), i))
+            .collect();
+        Ok(())
+    }
+
+    fn sample(&mut self, s: &crate::trace::Sample<'_>) -> std::io::Result<()> {
+        if self.k.is_multiple_of(self.stride) {
+            let est = self.exact.iter().map(|(_, i)| s.estimates[*i]).collect();
+            self.rows
+                .push((s.t, s.x.to_vec(), s.u.to_vec(), s.truth.to_vec(), est));
+        }
+        self.k += 1;
+        Ok(())
+    }
+
+    fn finish(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// About this many samples of the run are analysed.
+const POINTS: usize = 3000;
+
+/// Why a trajectory could not be analysed.
+#[derive(Debug, thiserror::Error)]
+pub enum PredictionError {
+    /// The ideal run failed.
+    #[error(transparent)]
+    Run(#[from] crate::simulate::RunError),
+    /// The analysis failed at a point.
+    #[error("at t = {t} s: {source}")]
+    Analysis {
+        /// Time.
+        t: f64,
+        /// What failed.
+        source: lda_synth::robustness::RobustnessError,
+    },
+}
+
+impl Trajectory {
+    /// Run `scenario` with ideal sensors (exact observers of `design`) and analyse every
+    /// observer at about 3000 of its samples.
+    ///
+    /// # Errors
+    /// The run fails, or an observer cannot be analysed at a sample.
+    pub fn of(
+        scenario: &crate::scenario::Scenario,
+        model: &lda_synth::Model,
+        design: &lda_synth::Design,
+    ) -> Result<Trajectory, PredictionError> {
+        let mut ideal = scenario.clone();
+        ideal.sensors.clear();
+        ideal.variants = vec![crate::observer::Variant::Exact];
+        let samples = (scenario.duration * scenario.sample_rate) as usize + 1;
+        let mut keep = Keep {
+            stride: (samples / POINTS).max(1),
+            k: 0,
+            exact: Vec::new(),
+            rows: Vec::new(),
+        };
+        let mut banks = crate::simulate::runtime_banks(&ideal, design)?;
+        let mut go_on = |_: f64| true;
+        let options = crate::simulate::RunOptions {
+            limits: crate::budget::Limits::default(),
+            decimate: 1,
+            recorder: Some(&mut keep),
+            progress: &mut go_on,
+        };
+        let outcome = crate::simulate::run_recorded(&ideal, model, &mut banks, options)?;
+        let names = outcome.trace.states.clone();
+        analyse(&ideal, model, design, &names, &keep)
+    }
+
+    /// The predicted `rms_error` of every fault (size units) under `sensors`, over the
+    /// samples `lda simulate` counts for it.
+    pub fn predict(&self, sensors: &IndexMap<String, Sensor>) -> IndexMap<String, f64> {
+        self.faults
+            .iter()
+            .map(|(f, pts)| (f.clone(), self.rms(pts, sensors)))
+            .collect()
+    }
+
+    fn rms(&self, pts: &[PointAt], sensors: &IndexMap<String, Sensor>) -> f64 {
+        let (mut sum, mut n) = (0.0, 0usize);
+        let mut drift = vec![0.0; self.outputs.len()];
+        let mut walk = vec![0.0; self.outputs.len()];
+        let mut last_t = 0.0;
+        for p in pts {
+            let h = p.t - last_t;
+            last_t = p.t;
+            let mut mean = 0.0;
+            let mut var = 0.0;
+            for (j, c) in p.channels.iter().enumerate() {
+                let Some(s) = sensors.get(&self.outputs[j]) else {
+                    continue;
+                };
+                let b = s.bias - s.delay as f64 * self.dt * c.y_dot;
+                let sigma2 = effective_noise(s).powi(2);
+                match &c.bias {
+                    Bias::Offset { gain } => mean += gain * b,
+                    Bias::Drift { rate, .. } => {
+                        drift[j] += rate * b * h;
+                        walk[j] += rate * rate * h;
+                    }
+                    Bias::Unbounded if b != 0.0 => return f64::INFINITY,
+                    Bias::Unbounded => {}
+                }
+                match c.noise {
+                    Noise::Stationary { rms } => var += rms * rms * sigma2,
+                    Noise::RandomWalk { .. } => var += walk[j] * sigma2 * self.dt,
+                    Noise::Unbounded if sigma2 > 0.0 => return f64::INFINITY,
+                    Noise::Unbounded => {}
+                }
+            }
+            mean += drift.iter().sum::<f64>();
+            if p.counted {
+                let e2 = (mean * mean + var) / (p.psi * p.psi);
+                sum += e2 + p.ideal_error * p.ideal_error;
+                n += 1;
+            }
+        }
+        if n == 0 {
+            0.0
+        } else {
+            (sum / n as f64).sqrt()
+        }
+    }
+}
+
+/// The linear responses at every kept sample.
+fn analyse(
+    scenario: &crate::scenario::Scenario,
+    model: &lda_synth::Model,
+    design: &lda_synth::Design,
+    plant_states: &[String],
+    keep: &Keep,
+) -> Result<Trajectory, PredictionError> {
+    use lda_synth::robustness::{local, state_rate, Linearization};
+    let dt = 1.0 / scenario.sample_rate;
+    let windows = windows(scenario, model);
+    let transitions: Vec<f64> = windows.iter().flatten().flat_map(|w| [w.0, w.1]).collect();
+    let exclusion = crate::metrics::MetricOptions::default().settle_exclusion;
+    let mut faults = IndexMap::new();
+    for (slot, (fault, _)) in keep.exact.iter().enumerate() {
+        let Some(od) = design.observer(fault) else {
+            continue;
+        };
+        let fi = model.fault_index(fault).unwrap_or(usize::MAX);
+        let err = |t: f64| move |source| PredictionError::Analysis { t, source };
+        let lin = Linearization::new(design, od, false).map_err(err(0.0))?;
+        let mut pts = Vec::with_capacity(keep.rows.len());
+        for (t, x, u, truth, est) in &keep.rows {
+            let at = point(scenario, model, plant_states, *t, x, u);
+            let loc = local(model, design, &lin, &at).map_err(err(*t))?;
+            let rate = state_rate(model, &at).map_err(err(*t))?;
+            let active = windows
+                .get(fi)
+                .is_some_and(|w| w.iter().any(|w| *t >= w.0 && *t < w.1));
+            let near = transitions
+                .iter()
+                .any(|&tr| *t >= tr && *t < tr + exclusion);
+            let e = est[slot];
+            let delta = truth.get(fi).copied().unwrap_or(0.0);
+            let channels = (0..design.outputs.len())
+                .map(|m| ChannelAt {
+                    bias: loc.bias_at(m, delta),
+                    noise: loc.noise_at(m, dt, delta),
+                    y_dot: (0..model.n()).map(|j| model.c[(m, j)] * rate[j]).sum(),
+                })
+                .collect();
+            pts.push(PointAt {
+                t: *t,
+                psi: loc.psi,
+                counted: active && e.excited && !near,
+                fault_free: !active,
+                ideal_error: e.size - truth.get(fi).copied().unwrap_or(0.0),
+                ideal_dhat: e.additive,
+                channels,
+            });
+        }
+        faults.insert(fault.clone(), pts);
+    }
+    Ok(Trajectory {
+        outputs: design.outputs.clone(),
+        dt,
+        faults,
+    })
+}
+
+/// The active windows of every fault of the model, from the scenario's schedule.
+fn windows(scenario: &crate::scenario::Scenario, model: &lda_synth::Model) -> Vec<Vec<(f64, f64)>> {
+    model
+        .faults
+        .iter()
+        .map(|f| {
+            scenario
+                .faults
+                .iter()
+                .filter(|s| s.fault == f.name && s.end > s.start)
+                .map(|s| (s.start, s.end))
+                .collect()
+        })
+        .collect()
+}
+
+/// The model's point at a sample: its states from the plant's (by name), the signals at t.
+fn point(
+    scenario: &crate::scenario::Scenario,
+    model: &lda_synth::Model,
+    plant_states: &[String],
+    t: f64,
+    x: &[f64],
+    u: &[f64],
+) -> lda_synth::robustness::At {
+    let mut at = lda_synth::robustness::At::operating(model);
+    for (n, v) in plant_states.iter().zip(x) {
+        let _ = at.point.set(n, *v);
+    }
+    for (n, e) in &scenario.signals {
+        if let Ok(v) = e.eval(&|m| (m == "t").then_some(t)) {
+            let _ = at.point.set(n, v);
+        }
+    }
+    at.inputs = u.to_vec();
+    at
+}
+
+/// Why no threshold can be set for a fault.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ThresholdError {
+    /// The fault-free estimate drifts or walks: no fixed threshold keeps a rate.
+    #[error("the fault-free estimate of {0} drifts under these sensors (an open-loop row integrates a bias or noise): no fixed threshold holds a false-alarm rate")]
+    Drifts(String),
+    /// No fault-free samples after the arming time.
+    #[error("{0} is never fault free after the arming time")]
+    NoFaultFreeSamples(String),
+}
+
+/// P(|m + σZ| > h) for a standard normal Z.
+fn exceed(m: f64, sigma: f64, h: f64) -> f64 {
+    if sigma <= 0.0 {
+        return f64::from(u8::from(m.abs() > h));
+    }
+    let tail = |x: f64| 0.5 * libm::erfc(x / std::f64::consts::SQRT_2);
+    tail((h - m) / sigma) + tail((h + m) / sigma)
+}
+
+impl Trajectory {
+    /// Thresholds on |d̂| for each fault such that, over the fault-free samples at
+    /// t ≥ `arm_s`, the expected fraction in alarm is `alpha` under `sensors`: the d̂ of the
+    /// ideal run (crosstalk) plus the bias offsets is the mean, the stationary noise the σ,
+    /// Gaussian, solved by bisection.
+    pub fn thresholds(
+        &self,
+        sensors: &IndexMap<String, Sensor>,
+        alpha: f64,
+        arm_s: f64,
+    ) -> IndexMap<String, Result<f64, ThresholdError>> {
+        self.faults
+            .iter()
+            .map(|(f, pts)| (f.clone(), self.threshold(f, pts, sensors, alpha, arm_s)))
+            .collect()
+    }
+
+    fn threshold(
+        &self,
+        fault: &str,
+        pts: &[PointAt],
+        sensors: &IndexMap<String, Sensor>,
+        alpha: f64,
+        arm_s: f64,
+    ) -> Result<f64, ThresholdError> {
+        let mut ms = Vec::new();
+        for p in pts.iter().filter(|p| p.fault_free && p.t >= arm_s) {
+            let (mut mean, mut var) = (p.ideal_dhat, 0.0);
+            for (j, c) in p.channels.iter().enumerate() {
+                let Some(s) = sensors.get(&self.outputs[j]) else {
+                    continue;
+                };
+                let b = s.bias - s.delay as f64 * self.dt * c.y_dot;
+                let sigma2 = effective_noise(s).powi(2);
+                let walks = matches!(c.noise, Noise::RandomWalk { .. } | Noise::Unbounded);
+                match (&c.bias, &c.noise) {
+                    (Bias::Offset { gain }, &Noise::Stationary { rms }) if s.drift == 0.0 => {
+                        mean += gain * b;
+                        var += rms * rms * sigma2;
+                    }
+                    _ if b == 0.0 && sigma2 == 0.0 && s.drift == 0.0 => {}
+                    (Bias::Offset { gain }, _) if !walks && s.drift == 0.0 => mean += gain * b,
+                    _ => return Err(ThresholdError::Drifts(fault.to_string())),
+                }
+            }
+            ms.push((mean, var.sqrt()));
+        }
+        if ms.is_empty() {
+            return Err(ThresholdError::NoFaultFreeSamples(fault.to_string()));
+        }
+        let rate = |h: f64| ms.iter().map(|&(m, s)| exceed(m, s, h)).sum::<f64>() / ms.len() as f64;
+        let mut hi = ms
+            .iter()
+            .map(|&(m, s)| m.abs() + 10.0 * s)
+            .fold(f64::MIN_POSITIVE, f64::max);
+        let mut lo = 0.0;
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if rate(mid) > alpha {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Ok(hi)
+    }
+}

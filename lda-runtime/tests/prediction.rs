@@ -1,0 +1,74 @@
+//! The analysis's predictions against runs of the nonlinear closed loop with noisy sensors.
+
+use indexmap::IndexMap;
+use lda_runtime::prediction::Trajectory;
+use lda_runtime::scenario::{Scenario, Sensor};
+use lda_runtime::simulate::{run, Mode};
+use lda_synth::{Analysis, Design, Model};
+use std::path::Path;
+
+fn load(scenario: &str, rate: f64) -> (Scenario, Model, Design) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/scenarios");
+    let mut s = Scenario::from_file(&dir.join(scenario)).expect("scenario");
+    s.sample_rate = rate;
+    s.variants = vec![lda_runtime::observer::Variant::Exact];
+    let model = Model::from_file(&s.model).expect("model");
+    let analysis = Analysis::of(&model).expect("analysis");
+    let design = Design::new(&analysis).expect("design");
+    (s, model, design)
+}
+
+/// The measured rms_error of each fault, averaged over `seeds` runs.
+fn measured(
+    s: &Scenario,
+    model: &Model,
+    design: &Design,
+    sensors: &IndexMap<String, Sensor>,
+    seeds: u64,
+) -> IndexMap<String, f64> {
+    let mut sum: IndexMap<String, f64> = IndexMap::new();
+    for seed in 1..=seeds {
+        let mut r = s.clone();
+        r.sensors = sensors.clone();
+        r.seed = seed;
+        let out = run(&r, model, design, Mode::Full, &mut |_| {}).expect("run");
+        for (f, m) in &out.metrics.variants["exact"] {
+            *sum.entry(f.clone()).or_default() += m.rms_error * m.rms_error / seeds as f64;
+        }
+    }
+    sum.into_iter().map(|(f, v)| (f, v.sqrt())).collect()
+}
+
+/// A 17-bit joint encoder on the encoder set at 4 kHz: the estimates of d1 and d2 (whose
+/// error it dominates) within 25 % of the analysis, and the current noise's effect on d2.
+/// (Three seeds: each run's RMS already averages thousands of loop time constants.)
+#[test]
+fn predicted_rms_matches_runs_with_quantised_and_noisy_sensors() {
+    let (s, model, design) = load("servo-encoder.json", 4000.0);
+    let traj = Trajectory::of(&s, &model, &design).expect("trajectory");
+    let encoder = Sensor {
+        quantum: 4.79e-5,
+        ..Sensor::default()
+    };
+    let current = Sensor {
+        noise: 0.01,
+        ..Sensor::default()
+    };
+    for (output, sensor, faults) in [
+        ("a_g", encoder, &["d1", "d2"][..]),
+        ("I", current, &["d2"][..]),
+    ] {
+        let spec: IndexMap<String, Sensor> = [(output.to_string(), sensor)].into_iter().collect();
+        let predicted = traj.predict(&spec);
+        let got = measured(&s, &model, &design, &spec, 3);
+        for f in faults {
+            let ratio = got[*f] / predicted[*f];
+            assert!(
+                (0.75..=1.25).contains(&ratio),
+                "{output} → {f}: measured {} predicted {} (ratio {ratio})",
+                got[*f],
+                predicted[*f]
+            );
+        }
+    }
+}
