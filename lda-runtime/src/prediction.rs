@@ -135,7 +135,24 @@ struct PointAt {
     /// The ideal run's size error and d̂.
     ideal_error: f64,
     ideal_dhat: f64,
+    /// |excitation| − its threshold, and the excitation's sensitivity to each output.
+    margin: f64,
+    /// The analysed sample whose linear responses hold here.
+    at: usize,
+}
+
+/// The linear responses at one analysed sample.
+#[derive(Debug, Clone)]
+struct Analysed {
+    exc_dy: Vec<f64>,
     channels: Vec<ChannelAt>,
+}
+
+/// One observer along the run.
+#[derive(Debug, Clone)]
+struct Along {
+    points: Vec<PointAt>,
+    analysed: Vec<Analysed>,
 }
 
 /// The linear responses of every observer along a scenario's ideal run: what
@@ -144,21 +161,28 @@ struct PointAt {
 pub struct Trajectory {
     outputs: Vec<String>,
     dt: f64,
-    faults: IndexMap<String, Vec<PointAt>>,
+    /// Per fault: how far below its value a noisy excitation dips within the hold
+    /// (√(2 ln N) σ for the N samples of `hold_s`).
+    dips: IndexMap<String, f64>,
+    faults: IndexMap<String, Along>,
 }
 
-/// One kept sample: t, the plant's states, the controls, the true sizes, the exact estimates.
-type Kept = (
-    f64,
-    Vec<f64>,
-    Vec<f64>,
-    Vec<f64>,
-    Vec<lda_kernel::Estimate<f64>>,
-);
+/// One kept sample: the plant's states, the outputs, the controls, the true sizes, the exact
+/// estimates.
+struct Kept {
+    t: f64,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    u: Vec<f64>,
+    truth: Vec<f64>,
+    est: Vec<lda_kernel::Estimate<f64>>,
+}
 
 /// The samples a [`Trajectory`] keeps of the ideal run.
 struct Keep {
+    /// Every how many samples one is kept, and every how many kept ones analysed.
     stride: usize,
+    every: usize,
     k: usize,
     exact: Vec<(String, usize)>,
     rows: Vec<Kept>,
@@ -179,8 +203,14 @@ impl crate::trace::Recorder for Keep {
     fn sample(&mut self, s: &crate::trace::Sample<'_>) -> std::io::Result<()> {
         if self.k.is_multiple_of(self.stride) {
             let est = self.exact.iter().map(|(_, i)| s.estimates[*i]).collect();
-            self.rows
-                .push((s.t, s.x.to_vec(), s.u.to_vec(), s.truth.to_vec(), est));
+            self.rows.push(Kept {
+                t: s.t,
+                x: s.x.to_vec(),
+                y: s.y.to_vec(),
+                u: s.u.to_vec(),
+                truth: s.truth.to_vec(),
+                est,
+            });
         }
         self.k += 1;
         Ok(())
@@ -191,8 +221,11 @@ impl crate::trace::Recorder for Keep {
     }
 }
 
-/// About this many samples of the run are analysed.
+/// About this many samples of the run are analysed (the linear responses vary slowly), and
+/// at most this many kept for the regressor and the guard (which do not: 1/ψ² near a zero
+/// of the excitation dominates an RMS).
 const POINTS: usize = 3000;
+const KEPT: usize = 200_000;
 
 /// Why a trajectory could not be analysed.
 #[derive(Debug, thiserror::Error)]
@@ -225,8 +258,10 @@ impl Trajectory {
         ideal.sensors.clear();
         ideal.variants = vec![crate::observer::Variant::Exact];
         let samples = (scenario.duration * scenario.sample_rate) as usize + 1;
+        let stride = samples.div_ceil(KEPT).max(1);
         let mut keep = Keep {
-            stride: (samples / POINTS).max(1),
+            stride,
+            every: (samples / stride / POINTS).max(1),
             k: 0,
             exact: Vec::new(),
             rows: Vec::new(),
@@ -249,11 +284,13 @@ impl Trajectory {
     pub fn predict(&self, sensors: &IndexMap<String, Sensor>) -> IndexMap<String, f64> {
         self.faults
             .iter()
-            .map(|(f, pts)| (f.clone(), self.rms(pts, sensors)))
+            .map(|(f, pts)| (f.clone(), self.rms(f, pts, sensors)))
             .collect()
     }
 
-    fn rms(&self, pts: &[PointAt], sensors: &IndexMap<String, Sensor>) -> f64 {
+    fn rms(&self, fault: &str, along: &Along, sensors: &IndexMap<String, Sensor>) -> f64 {
+        let pts = &along.points;
+        let dip = self.dips.get(fault).copied().unwrap_or(1.0);
         let (mut sum, mut n) = (0.0, 0usize);
         let mut drift = vec![0.0; self.outputs.len()];
         let mut walk = vec![0.0; self.outputs.len()];
@@ -263,7 +300,8 @@ impl Trajectory {
             last_t = p.t;
             let mut mean = 0.0;
             let mut var = 0.0;
-            for (j, c) in p.channels.iter().enumerate() {
+            let an = &along.analysed[p.at];
+            for (j, c) in an.channels.iter().enumerate() {
                 let Some(s) = sensors.get(&self.outputs[j]) else {
                     continue;
                 };
@@ -286,7 +324,7 @@ impl Trajectory {
                 }
             }
             mean += drift.iter().sum::<f64>();
-            if p.counted {
+            if p.counted && p.margin > dip * self.excitation_noise(an, sensors) {
                 let e2 = (mean * mean + var) / (p.psi * p.psi);
                 sum += e2 + p.ideal_error * p.ideal_error;
                 n += 1;
@@ -300,7 +338,22 @@ impl Trajectory {
     }
 }
 
-/// The linear responses at every kept sample.
+impl Trajectory {
+    /// σ of the measured excitation at `p` under `sensors`: near its threshold a noisy
+    /// excitation holds the estimate where the ideal one would not.
+    fn excitation_noise(&self, p: &Analysed, sensors: &IndexMap<String, Sensor>) -> f64 {
+        let var: f64 = p
+            .exc_dy
+            .iter()
+            .zip(&self.outputs)
+            .filter_map(|(g, y)| sensors.get(y).map(|s| (g * effective_noise(s)).powi(2)))
+            .sum();
+        var.sqrt()
+    }
+}
+
+/// The linear responses at every `every`-th kept sample, the regressor and the guard at
+/// every kept one.
 fn analyse(
     scenario: &crate::scenario::Scenario,
     model: &lda_synth::Model,
@@ -308,7 +361,7 @@ fn analyse(
     plant_states: &[String],
     keep: &Keep,
 ) -> Result<Trajectory, PredictionError> {
-    use lda_synth::robustness::{local, state_rate, Linearization};
+    use lda_synth::robustness::Linearization;
     let dt = 1.0 / scenario.sample_rate;
     let windows = windows(scenario, model);
     let transitions: Vec<f64> = windows.iter().flatten().flat_map(|w| [w.0, w.1]).collect();
@@ -319,45 +372,110 @@ fn analyse(
             continue;
         };
         let fi = model.fault_index(fault).unwrap_or(usize::MAX);
-        let err = |t: f64| move |source| PredictionError::Analysis { t, source };
-        let lin = Linearization::new(design, od, false).map_err(err(0.0))?;
-        let mut pts = Vec::with_capacity(keep.rows.len());
-        for (t, x, u, truth, est) in &keep.rows {
-            let at = point(scenario, model, plant_states, *t, x, u);
-            let loc = local(model, design, &lin, &at).map_err(err(*t))?;
-            let rate = state_rate(model, &at).map_err(err(*t))?;
+        let lin = Linearization::new(design, od, false)
+            .map_err(|source| PredictionError::Analysis { t: 0.0, source })?;
+        let mut along = Along {
+            points: Vec::with_capacity(keep.rows.len()),
+            analysed: Vec::new(),
+        };
+        let mut coarse = (f64::NAN, f64::NAN);
+        for (k, row) in keep.rows.iter().enumerate() {
+            let delta = row.truth.get(fi).copied().unwrap_or(0.0);
+            if k % keep.every == 0 {
+                let at = point(scenario, model, plant_states, row.t, &row.x, &row.u);
+                let (an, psi, exc) = analysed(model, design, &lin, &at, dt, delta)
+                    .map_err(|source| PredictionError::Analysis { t: row.t, source })?;
+                along.analysed.push(an);
+                coarse = (psi, exc);
+            }
+            let (psi, exc) = guard(scenario, design, &lin, row).unwrap_or(coarse);
             let active = windows
                 .get(fi)
-                .is_some_and(|w| w.iter().any(|w| *t >= w.0 && *t < w.1));
+                .is_some_and(|w| w.iter().any(|w| row.t >= w.0 && row.t < w.1));
             let near = transitions
                 .iter()
-                .any(|&tr| *t >= tr && *t < tr + exclusion);
-            let e = est[slot];
-            let delta = truth.get(fi).copied().unwrap_or(0.0);
-            let channels = (0..design.outputs.len())
-                .map(|m| ChannelAt {
-                    bias: loc.bias_at(m, delta),
-                    noise: loc.noise_at(m, dt, delta),
-                    y_dot: (0..model.n()).map(|j| model.c[(m, j)] * rate[j]).sum(),
-                })
-                .collect();
-            pts.push(PointAt {
-                t: *t,
-                psi: loc.psi,
+                .any(|&tr| row.t >= tr && row.t < tr + exclusion);
+            let e = row.est[slot];
+            along.points.push(PointAt {
+                t: row.t,
+                psi: lag_matched(&e).unwrap_or(psi),
                 counted: active && e.excited && !near,
                 fault_free: !active,
-                ideal_error: e.size - truth.get(fi).copied().unwrap_or(0.0),
+                ideal_error: e.size - delta,
                 ideal_dhat: e.additive,
-                channels,
+                margin: exc.abs() - od.identification.min_excitation,
+                at: along.analysed.len() - 1,
             });
         }
-        faults.insert(fault.clone(), pts);
+        faults.insert(fault.clone(), along);
     }
+    let dips = design
+        .observers
+        .iter()
+        .map(|od| {
+            let n = (od.identification.hold_s / dt).max(1.0);
+            (od.fault.clone(), (2.0 * n.ln()).max(1.0).sqrt())
+        })
+        .collect();
     Ok(Trajectory {
         outputs: design.outputs.clone(),
         dt,
+        dips,
         faults,
     })
+}
+
+/// The runtime's own lag-matched regressor ψ_f = d̂/size where it divided.
+fn lag_matched(e: &lda_kernel::Estimate<f64>) -> Option<f64> {
+    let psi = e.additive / e.size;
+    (e.excited && psi.is_finite() && psi != 0.0).then_some(psi)
+}
+
+/// The linear responses at `at`, with ψ and the excitation there.
+fn analysed(
+    model: &lda_synth::Model,
+    design: &lda_synth::Design,
+    lin: &lda_synth::robustness::Linearization,
+    at: &lda_synth::robustness::At,
+    dt: f64,
+    delta: f64,
+) -> Result<(Analysed, f64, f64), lda_synth::robustness::RobustnessError> {
+    use lda_synth::robustness::{local, state_rate};
+    let loc = local(model, design, lin, at)?;
+    let rate = state_rate(model, at)?;
+    let channels = (0..design.outputs.len())
+        .map(|m| ChannelAt {
+            bias: loc.bias_at(m, delta),
+            noise: loc.noise_at(m, dt, delta),
+            y_dot: (0..model.n()).map(|j| model.c[(m, j)] * rate[j]).sum(),
+        })
+        .collect();
+    let an = Analysed {
+        exc_dy: loc.excitation_dy.clone(),
+        channels,
+    };
+    Ok((an, loc.psi, loc.excitation))
+}
+
+/// ψ and the excitation at a kept sample from its outputs, signals and the parameters
+/// (`None` where they need more, e.g. the observer's state).
+fn guard(
+    scenario: &crate::scenario::Scenario,
+    design: &lda_synth::Design,
+    lin: &lda_synth::robustness::Linearization,
+    row: &Kept,
+) -> Option<(f64, f64)> {
+    let t = row.t;
+    let lookup = |n: &str| {
+        if let Some(j) = design.outputs.iter().position(|y| y == n) {
+            return row.y.get(j).copied();
+        }
+        if let Some((_, e)) = scenario.signals.iter().find(|(s, _)| s == n) {
+            return e.eval(&|m| (m == "t").then_some(t)).ok();
+        }
+        design.parameters.get(n).copied()
+    };
+    lin.guard_at(&lookup).ok()
 }
 
 /// The active windows of every fault of the model, from the scenario's schedule.
@@ -438,15 +556,15 @@ impl Trajectory {
     fn threshold(
         &self,
         fault: &str,
-        pts: &[PointAt],
+        along: &Along,
         sensors: &IndexMap<String, Sensor>,
         alpha: f64,
         arm_s: f64,
     ) -> Result<f64, ThresholdError> {
         let mut ms = Vec::new();
-        for p in pts.iter().filter(|p| p.fault_free && p.t >= arm_s) {
+        for p in along.points.iter().filter(|p| p.fault_free && p.t >= arm_s) {
             let (mut mean, mut var) = (p.ideal_dhat, 0.0);
-            for (j, c) in p.channels.iter().enumerate() {
+            for (j, c) in along.analysed[p.at].channels.iter().enumerate() {
                 let Some(s) = sensors.get(&self.outputs[j]) else {
                     continue;
                 };

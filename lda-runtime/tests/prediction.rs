@@ -40,7 +40,9 @@ fn measured(
 }
 
 /// A 17-bit joint encoder on the encoder set at 4 kHz: the estimates of d1 and d2 (whose
-/// error it dominates) within 25 % of the analysis, and the current noise's effect on d2.
+/// error it dominates) within 25 % of the analysis; current noise: d2 and d3 (whose error,
+/// through ψ = −I/L, is weighted by 1/I² near the guard at |I| = 0.05 A, which noise
+/// moves: the prediction follows the guard with the noise's expected dip).
 /// (Three seeds: each run's RMS already averages thousands of loop time constants.)
 #[test]
 fn predicted_rms_matches_runs_with_quantised_and_noisy_sensors() {
@@ -56,7 +58,7 @@ fn predicted_rms_matches_runs_with_quantised_and_noisy_sensors() {
     };
     for (output, sensor, faults) in [
         ("a_g", encoder, &["d1", "d2"][..]),
-        ("I", current, &["d2"][..]),
+        ("I", current, &["d2", "d3"][..]),
     ] {
         let spec: IndexMap<String, Sensor> = [(output.to_string(), sensor)].into_iter().collect();
         let predicted = traj.predict(&spec);

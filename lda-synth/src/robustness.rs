@@ -210,6 +210,9 @@ pub struct Linearization {
     psi_dx: Vec<Expr>,
     psi_dy: Vec<Expr>,
     poly: Vec<f64>,
+    /// The excitation that guards the division, and ∂/∂y_m of it.
+    exc: Expr,
+    exc_dy: Vec<Expr>,
     phi: Vec<Vec<Expr>>,
     open_loop: Vec<usize>,
 }
@@ -229,6 +232,10 @@ pub struct Local {
     pub d: Vec<f64>,
     /// ψ at the point.
     pub psi: f64,
+    /// The excitation that guards the division, and its sensitivity to each output.
+    pub excitation: f64,
+    /// ∂excitation/∂y_m.
+    pub excitation_dy: Vec<f64>,
     /// The observer's order (the rows of x*; A may add z).
     pub k: usize,
     /// The balancing: the error is `e = diag(scale) ê`, and A, B, C are of ê.
@@ -366,7 +373,10 @@ impl Linearization {
         let jac = |e: &Expr, vars: &[String]| vars.iter().map(|v| d(e, v)).collect();
         let rows: Vec<Expr> = (0..k).map(row).collect();
         let psi = full(&od.identification.regressor);
+        let exc = full(&od.identification.excitation);
         Ok(Linearization {
+            exc_dy: jac(&exc, &design.outputs)?,
+            exc,
             psi_dx: jac(&psi, &xs)?,
             psi_dy: jac(&psi, &design.outputs)?,
             poly: fb.polynomial(),
@@ -414,6 +424,18 @@ impl Linearization {
                 })
             })
             .collect()
+    }
+
+    /// The regressor ψ and the excitation at the point `values` (for the cheap evaluation
+    /// at every sample, where the Jacobians are not needed).
+    ///
+    /// # Errors
+    /// A name `values` does not give.
+    pub fn guard_at(
+        &self,
+        values: &dyn Fn(&str) -> Option<f64>,
+    ) -> Result<(f64, f64), RobustnessError> {
+        Ok((self.eval(&self.psi, values)?, self.eval(&self.exc, values)?))
     }
 
     /// Φ as numbers at the point.
@@ -475,6 +497,7 @@ impl Linearization {
             d.iter_mut().zip(&r_dy).for_each(|(d, r)| *d = g * r);
         }
         let (mut a, mut b, mut c, mut cq) = self.with_filter(a, b, c, values)?;
+        let exc_dy = self.exc_dy.iter().map(ev).collect::<Result<_, _>>()?;
         let scale = balance(&mut a, &mut b, &mut [&mut c, &mut cq]);
         Ok(Local {
             a,
@@ -483,6 +506,8 @@ impl Linearization {
             cq,
             d,
             psi: ev(&self.psi)?,
+            excitation: ev(&self.exc)?,
+            excitation_dy: exc_dy,
             k,
             scale,
             open_loop: self.open_loop.clone(),
