@@ -155,6 +155,43 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Format::Text)]
         format: Format,
     },
+    /// Which sensors to fit: every subset of the candidate outputs, with its observers'
+    /// orders and open-loop rows, each estimate's predicted RMS error under a sensor spec
+    /// (as `lda robustness`, at the operating point, over --horizon), the minimal sets that
+    /// identify every fault within --target, and what each sensor of a set needs (the largest
+    /// noise σ, quantum and bias, the others at spec).
+    ///
+    /// The fault sizes come from --sizes or a --scenario's fault schedule. A set's model is
+    /// the file with `outputs` replaced; where the file's poles do not fit a set's observer,
+    /// it gets the fault's first pole (90 rad/s where none) for every pole it needs.
+    Sensors {
+        /// Model file (JSON).
+        model: PathBuf,
+        /// Candidate outputs, states of the model (default: every state).
+        #[arg(long, value_delimiter = ',', value_name = "Y1,Y2,…")]
+        candidates: Vec<String>,
+        /// Sensor spec (JSON with a `sensors` map), e.g. models/sensors/servo-realistic.json.
+        #[arg(long, value_name = "FILE")]
+        spec: Option<PathBuf>,
+        /// Largest RMS error relative to each fault's size, e.g. `5%` or `0.05`.
+        #[arg(long, default_value = "5%")]
+        target: String,
+        /// Fault sizes, e.g. `d1=0.02,d2=0.02,d3=0.2`.
+        #[arg(long, value_name = "FAULT=SIZE,…")]
+        sizes: Option<String>,
+        /// A scenario whose fault schedule gives the sizes (--sizes wins).
+        #[arg(long, value_name = "FILE")]
+        scenario: Option<PathBuf>,
+        /// Sample rate of the sensors (Hz).
+        #[arg(long, value_name = "HZ", default_value_t = 20_000.0)]
+        sample_rate: f64,
+        /// Horizon of drifts and random walks (s).
+        #[arg(long, value_name = "S", default_value_t = 30.0)]
+        horizon: f64,
+        /// Output format: text for people, json for programs.
+        #[arg(long, value_enum, default_value_t = Format::Text)]
+        format: Format,
+    },
     /// Compare derived observers with reference observers written as expressions.
     ///
     /// At every time point of the reference file's trajectory, derives the observers,
@@ -232,6 +269,30 @@ pub fn run(cli: Cli) -> Result<ExitCode, Failure> {
             horizon,
             format,
         )?),
+        Command::Sensors {
+            model,
+            candidates,
+            spec,
+            target,
+            sizes,
+            scenario,
+            sample_rate,
+            horizon,
+            format,
+        } => {
+            let options = robustness_options(sample_rate, horizon)?;
+            let args = crate::sensor_sets::Args {
+                model: &model,
+                candidates,
+                spec: spec.as_deref(),
+                target: &target,
+                sizes: sizes.as_deref(),
+                scenario: scenario.as_deref(),
+                options,
+                json: format == Format::Json,
+            };
+            Ok(crate::sensor_sets::command(&args)?)
+        }
     }
 }
 
@@ -242,17 +303,24 @@ fn robustness_cmd(
     horizon: f64,
     format: Format,
 ) -> Result<ExitCode, String> {
+    let opts = robustness_options(sample_rate, horizon)?;
+    crate::robustness::command(model, sensors, &opts, format == Format::Json)
+}
+
+fn robustness_options(
+    sample_rate: f64,
+    horizon: f64,
+) -> Result<lda_synth::robustness::RobustnessOptions, String> {
     for (v, what) in [(sample_rate, "--sample-rate"), (horizon, "--horizon")] {
         if !(v.is_finite() && v > 0.0) {
             return Err(format!("{what} {v}: must be a finite number > 0"));
         }
     }
-    let opts = lda_synth::robustness::RobustnessOptions {
+    Ok(lda_synth::robustness::RobustnessOptions {
         sample_rate,
         horizon_s: horizon,
         ..Default::default()
-    };
-    crate::robustness::command(model, sensors, &opts, format == Format::Json)
+    })
 }
 
 fn parse_set(model: &Model, point: &mut Point, arg: &str) -> Result<(), String> {

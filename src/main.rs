@@ -8,6 +8,7 @@ mod generated;
 mod report;
 mod robustness;
 mod run;
+mod sensor_sets;
 mod text;
 
 use clap::Parser;

@@ -30,6 +30,7 @@ pub mod plot;
 pub mod prediction;
 pub mod rig;
 pub mod scenario;
+pub mod sensor_sets;
 pub mod sensors;
 pub mod servo;
 pub mod simulate;

@@ -1,0 +1,307 @@
+//! Which sensors to fit: for every subset of candidate outputs, the observers it gives
+//! (orders, rows that integrate open loop), the error each estimate is predicted to have
+//! under a sensor spec, the minimal sets that identify every fault within a target, and what
+//! each sensor of a set needs.
+//!
+//! The prediction is at the model's operating point ([`crate::prediction::at_point`]) over a
+//! horizon, the sizes are the user's (or a scenario's): the set's model is the file with
+//! `outputs` replaced. Where the model's poles do not fit a set's observer, the observer gets
+//! the model's first pole of that fault (90 rad/s where none) for every pole it needs.
+
+use crate::prediction::at_point;
+use crate::sensors::Sensor;
+use indexmap::IndexMap;
+use lda_synth::feedback::FeedbackSpec;
+use lda_synth::robustness::{robustness, At, Bias, FaultRobustness, RobustnessOptions};
+use lda_synth::{Analysis, Design, Model, Options};
+use num_complex::Complex64;
+use serde::Serialize;
+
+/// The most candidates (2ⁿ − 1 sets are derived).
+pub const MAX_CANDIDATES: usize = 12;
+
+/// Why the sets could not be studied.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SetsError {
+    /// A candidate is not a state of the model.
+    #[error("{file}: candidate `{name}` is not a state of the model (candidates are measured states: {states})")]
+    NotAState {
+        /// Model file.
+        file: String,
+        /// The candidate.
+        name: String,
+        /// The states.
+        states: String,
+    },
+    /// Too many or no candidates.
+    #[error("give 1 to {MAX_CANDIDATES} candidates, not {0}")]
+    Count(usize),
+    /// A fault has no size to compare the error with.
+    #[error("no size for fault {0}: give it with --sizes (e.g. {0}=0.02) or a --scenario")]
+    NoSize(String),
+    /// The model could not be read or analysed with a set.
+    #[error("{0}")]
+    Model(String),
+}
+
+/// One candidate set.
+#[derive(Debug, Clone, Serialize)]
+pub struct SetReport {
+    /// The outputs.
+    pub outputs: Vec<String>,
+    /// Per fault: the observer's order (`None`: no observer with these outputs).
+    pub orders: IndexMap<String, Option<usize>>,
+    /// Per fault: the observer rows (1-based) that integrate open loop.
+    pub drift_rows: IndexMap<String, Vec<usize>>,
+    /// Per fault with an observer: the predicted RMS over the horizon, and relative to the size.
+    pub predicted_rms: IndexMap<String, f64>,
+    /// `predicted_rms / size`.
+    pub relative: IndexMap<String, f64>,
+    /// Whether every fault is identified within the target.
+    pub meets: bool,
+}
+
+/// What one sensor of a set needs for every fault to meet its share of the target.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Requirement {
+    /// The largest σ of noise and quantisation together (∞: any; 0: not even ideal suffices).
+    pub noise_max: f64,
+    /// The same as a quantisation step alone, σ·√12.
+    pub quantum_max: f64,
+    /// The largest constant bias.
+    pub bias_max: f64,
+}
+
+/// The study.
+#[derive(Debug, Clone, Serialize)]
+pub struct Sets {
+    /// Candidate outputs.
+    pub candidates: Vec<String>,
+    /// Target: the RMS error over the horizon relative to each fault's size.
+    pub target: f64,
+    /// Horizon (s) and sample rate (Hz).
+    pub horizon_s: f64,
+    /// Sample rate of the sensors.
+    pub sample_rate: f64,
+    /// Fault sizes.
+    pub sizes: IndexMap<String, f64>,
+    /// Every set, smallest first.
+    pub sets: Vec<SetReport>,
+    /// The sets that meet the target with no smaller set inside them that does.
+    pub minimal: Vec<Vec<String>>,
+    /// Per set (outputs joined by `,`): what each of its sensors needs.
+    pub requirements: IndexMap<String, IndexMap<String, Requirement>>,
+}
+
+/// What the study is asked.
+#[derive(Debug, Clone)]
+pub struct Question<'a> {
+    /// The model file's text and name.
+    pub text: &'a str,
+    /// Its name in messages.
+    pub file: &'a str,
+    /// Candidate outputs (states).
+    pub candidates: &'a [String],
+    /// The sensor spec.
+    pub spec: &'a IndexMap<String, Sensor>,
+    /// Target (0.05: 5 %).
+    pub target: f64,
+    /// Sizes by fault.
+    pub sizes: &'a IndexMap<String, f64>,
+    /// Sample rate and horizon.
+    pub options: RobustnessOptions,
+}
+
+/// Every non-empty subset of the candidates, studied.
+///
+/// # Errors
+/// A candidate that is not a state, too many candidates, a fault without a size, a model
+/// that cannot be analysed.
+pub fn study(q: &Question) -> Result<Sets, SetsError> {
+    let base = Model::from_json_str(q.text, q.file).map_err(|e| SetsError::Model(e.to_string()))?;
+    check(&base, q)?;
+    let n = q.candidates.len();
+    let mut sets = Vec::new();
+    let mut robust = Vec::new();
+    let mut masks: Vec<u32> = (1..(1u32 << n)).collect();
+    masks.sort_by_key(|m| (m.count_ones(), *m));
+    for mask in &masks {
+        let outputs: Vec<String> = (0..n)
+            .filter(|i| mask & (1 << i) != 0)
+            .map(|i| q.candidates[i].clone())
+            .collect();
+        let (report, r) = one_set(q, &base, outputs)?;
+        sets.push(report);
+        robust.push(r);
+    }
+    let meets: Vec<bool> = sets.iter().map(|s| s.meets).collect();
+    let minimal = masks
+        .iter()
+        .zip(&sets)
+        .enumerate()
+        .filter(|(i, (m, _))| {
+            meets[*i]
+                && !masks
+                    .iter()
+                    .enumerate()
+                    .any(|(j, o)| j != *i && meets[j] && *o & **m == *o)
+        })
+        .map(|(_, (_, s))| s.outputs.clone())
+        .collect();
+    let requirements = sets
+        .iter()
+        .zip(&robust)
+        .map(|(s, r)| (s.outputs.join(","), requirements(q, s, r)))
+        .collect();
+    Ok(Sets {
+        candidates: q.candidates.to_vec(),
+        target: q.target,
+        horizon_s: q.options.horizon_s,
+        sample_rate: q.options.sample_rate,
+        sizes: q.sizes.clone(),
+        sets,
+        minimal,
+        requirements,
+    })
+}
+
+fn check(base: &Model, q: &Question) -> Result<(), SetsError> {
+    let n = q.candidates.len();
+    if n == 0 || n > MAX_CANDIDATES {
+        return Err(SetsError::Count(n));
+    }
+    let states: Vec<&str> = base.states.iter().map(|s| s.name.as_str()).collect();
+    if let Some(c) = q.candidates.iter().find(|c| !states.contains(&c.as_str())) {
+        return Err(SetsError::NotAState {
+            file: q.file.to_string(),
+            name: c.clone(),
+            states: states.join(", "),
+        });
+    }
+    match base.faults.iter().find(|f| !q.sizes.contains_key(&f.name)) {
+        Some(f) => Err(SetsError::NoSize(f.name.clone())),
+        None => Ok(()),
+    }
+}
+
+/// The model with `outputs`, designed, and its robustness.
+fn one_set(
+    q: &Question,
+    base: &Model,
+    outputs: Vec<String>,
+) -> Result<(SetReport, IndexMap<String, FaultRobustness>), SetsError> {
+    let model = with_outputs(q, &outputs)?;
+    let design = design(&model, base)?;
+    let r = robustness(&model, &design, &At::operating(&model), &q.options)
+        .map_err(|e| SetsError::Model(e.to_string()))?;
+    let mut report = SetReport {
+        outputs,
+        orders: IndexMap::new(),
+        drift_rows: IndexMap::new(),
+        predicted_rms: IndexMap::new(),
+        relative: IndexMap::new(),
+        meets: true,
+    };
+    for f in &model.faults {
+        let od = design.observer(&f.name);
+        report.orders.insert(f.name.clone(), od.map(|o| o.order));
+        let rows = od
+            .map(|o| o.open_loop.iter().map(|r| r.row + 1).collect())
+            .unwrap_or_default();
+        report.drift_rows.insert(f.name.clone(), rows);
+        let Some(fr) = r.faults.get(&f.name) else {
+            report.meets = false;
+            continue;
+        };
+        let p = at_point(fr, q.spec, q.options.horizon_s);
+        let rel = p.rms / q.sizes[&f.name].abs();
+        report.meets &= rel <= q.target;
+        report.predicted_rms.insert(f.name.clone(), p.rms);
+        report.relative.insert(f.name.clone(), rel);
+    }
+    Ok((report, r.faults))
+}
+
+fn with_outputs(q: &Question, outputs: &[String]) -> Result<Model, SetsError> {
+    let mut v: serde_json::Value =
+        serde_json::from_str(q.text).map_err(|e| SetsError::Model(format!("{}: {e}", q.file)))?;
+    if let Some(obj) = v.as_object_mut() {
+        obj.insert("outputs".into(), serde_json::json!(outputs));
+        obj.remove("C");
+    }
+    let text = v.to_string();
+    let name = format!("{} with outputs [{}]", q.file, outputs.join(", "));
+    Model::from_json_str(&text, &name).map_err(|e| SetsError::Model(e.to_string()))
+}
+
+/// The design with the model's feedback where it fits, else the default poles.
+fn design(model: &Model, base: &Model) -> Result<Design, SetsError> {
+    let err = |e: lda_synth::analysis::DesignError| SetsError::Model(e.to_string());
+    let analysis = Analysis::new(model, model.default_point(), Options::default()).map_err(err)?;
+    if let Ok(d) = Design::new(&analysis) {
+        return Ok(d);
+    }
+    let mut feedback = Vec::new();
+    for o in analysis.observers.iter().flatten() {
+        let f = &model.faults[o.fault];
+        let w = first_pole(base, &f.name);
+        let count = if o.order == 1 { 1 } else { o.entry_row + 2 };
+        feedback.push((
+            f.name.clone(),
+            FeedbackSpec::Poles(vec![Complex64::new(-w, 0.0); count]),
+        ));
+    }
+    let options = Options {
+        feedback,
+        ..Options::default()
+    };
+    let analysis = Analysis::new(model, model.default_point(), options).map_err(err)?;
+    Design::new(&analysis).map_err(err)
+}
+
+/// |first pole| of `fault` in the model file, 90 where it gives gains or nothing.
+fn first_pole(base: &Model, fault: &str) -> f64 {
+    match base.fault(fault).and_then(|f| f.feedback.as_ref()) {
+        Some(FeedbackSpec::Poles(p)) => p.first().map_or(90.0, |p| p.norm()),
+        _ => 90.0,
+    }
+}
+
+/// Per sensor of the set: the largest noise and bias that keep every fault within an
+/// equal share of the target, target/√m in quadrature for each of its m sensors (so that
+/// all m at their limits together meet the target).
+fn requirements(
+    q: &Question,
+    s: &SetReport,
+    r: &IndexMap<String, FaultRobustness>,
+) -> IndexMap<String, Requirement> {
+    let t = q.options.horizon_s;
+    let share = q.target / (s.outputs.len() as f64).sqrt();
+    let limit = |allowed: f64, per: f64| {
+        if per == 0.0 {
+            f64::INFINITY
+        } else {
+            allowed / per
+        }
+    };
+    s.outputs
+        .iter()
+        .map(|y| {
+            let mut need = Requirement {
+                noise_max: f64::INFINITY,
+                quantum_max: f64::INFINITY,
+                bias_max: f64::INFINITY,
+            };
+            for (f, fr) in r {
+                let Some(e) = fr.outputs.get(y) else { continue };
+                let allowed = share * q.sizes[f].abs();
+                let drift = matches!(e.bias, Bias::Drift { .. });
+                let per_bias = e.bias.after(t) / if drift { 3f64.sqrt() } else { 1.0 };
+                need.noise_max = need.noise_max.min(limit(allowed, e.noise.rms_over(t)));
+                need.bias_max = need.bias_max.min(limit(allowed, per_bias));
+            }
+            need.quantum_max = need.noise_max * 12f64.sqrt();
+            (y.clone(), need)
+        })
+        .collect()
+}
