@@ -188,7 +188,8 @@ fn progress_bar(label: &str) -> ProgressBar {
     b
 }
 
-/// One line per variant and fault: rms_rel, max_rel, crosstalk.
+/// One line per variant and fault: rms_rel, max_rel, crosstalk; with detection, a second
+/// line of its alarms.
 pub fn summary(o: &Outcome) -> String {
     let m = &o.metrics;
     let peaks = match &m.plant.servo {
@@ -231,9 +232,27 @@ pub fn summary(o: &Outcome) -> String {
                 100.0 * m.excluded_fraction,
                 m.settle_s.map_or("—".into(), |s| format!("{s:.3} s"))
             ));
+            if let Some(d) = &m.detection {
+                lines.push(detection_line(d));
+            }
         }
     }
     lines.join("\n")
+}
+
+/// The alarms of one observer: threshold, false alarms, delay, missed windows.
+fn detection_line(d: &lda_runtime::metrics::DetectionMetrics) -> String {
+    format!(
+        "         alarm |d̂| > {:.3e} from {} s: false alarms {:.3}% of {} samples ({} onsets), delay {}, missed {}/{}",
+        d.threshold,
+        d.arm_s,
+        100.0 * d.false_alarm_fraction,
+        d.fault_free_samples,
+        d.false_alarm_onsets,
+        d.detection_delay_s.map_or("—".into(), |s| format!("{s:.3} s")),
+        d.missed,
+        d.windows
+    )
 }
 
 /// Whether `a` and `b` name the same file.

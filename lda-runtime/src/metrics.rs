@@ -47,6 +47,32 @@
 //! An empty set of samples gives `0` for a maximum, a root mean square or a fraction
 //! (`settle_s` is `None` instead). No metric is ever NaN.
 //!
+//! # Detection
+//!
+//! Where the run decides alarms (a scenario's `detection`), each observer has a per-sample
+//! *alarm* flag ([`lda_kernel::Alarm`]: `|d̂| > threshold` from `arm_s` on), and
+//! [`detection_metrics`] reduces it, with the fault's active windows, to one
+//! [`DetectionMetrics`] (`FaultMetrics::detection`, absent without detection):
+//!
+//! * **Fault-free samples**: samples at `t >= arm_s` outside every window of *this* fault
+//!   (other faults may be active: an alarm of this fault's observer there is a false alarm
+//!   for this fault, whatever its cause). `fault_free_samples` is their number,
+//!   `false_alarm_samples` the number of them alarmed, and `false_alarm_fraction` the ratio
+//!   (`0` without fault-free samples): the per-sample false-alarm probability a threshold
+//!   is chosen for.
+//! * `false_alarm_onsets`: the false alarms counted as episodes — the alarmed fault-free
+//!   samples whose previous sample is not an alarmed fault-free one (so an alarm still on
+//!   when a window ends, or at `arm_s`, starts one).
+//! * `windows`: the fault's windows with at least one sample (a window outside the
+//!   recorded run can be neither detected nor missed, and is not counted).
+//! * `detection_delay_s`: per counted window, the time from its start to its first alarmed
+//!   sample; the largest (worst) over the windows, `None` if a window has no alarmed sample
+//!   (or none is counted).
+//! * `missed`: the number of counted windows without any alarmed sample.
+//!
+//! The delays are those of the run's samples: they include the observers' latency of three
+//! samples ([`lda_kernel::LATENCY`]) and any decimation of the recorded trace.
+//!
 //! # Serialization
 //!
 //! `serde_json` writes non-finite floats as `null`; [`FaultMetrics`] deserializes `null`
@@ -151,6 +177,33 @@ pub struct FaultMetrics {
     pub fault_free_rel: f64,
     /// Number of counted active samples.
     pub samples: usize,
+    /// How the alarms went, where the run decided alarms.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detection: Option<DetectionMetrics>,
+}
+
+/// Detection metrics of one fault's observer; see the [module documentation](self).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct DetectionMetrics {
+    /// The threshold on |d̂| (+∞: no alarm).
+    #[serde(deserialize_with = "f64_or_inf")]
+    pub threshold: f64,
+    /// Alarms from this time on (s).
+    pub arm_s: f64,
+    /// `false_alarm_samples / fault_free_samples`.
+    pub false_alarm_fraction: f64,
+    /// Fault-free samples alarmed.
+    pub false_alarm_samples: usize,
+    /// Samples at `t >= arm_s` outside this fault's windows.
+    pub fault_free_samples: usize,
+    /// Episodes of false alarm (each run of alarmed fault-free samples).
+    pub false_alarm_onsets: usize,
+    /// Worst time from a window's start to its first alarm; `None` if a window is missed.
+    pub detection_delay_s: Option<f64>,
+    /// Windows without any alarm.
+    pub missed: usize,
+    /// Windows counted (those with samples).
+    pub windows: usize,
 }
 
 /// Deserializes a float, mapping `null` (how `serde_json` writes non-finite floats) to `+∞`.
@@ -312,7 +365,165 @@ pub fn fault_metrics(t: &[f64], faults: &[FaultTrace], opts: &MetricOptions) -> 
                 fault_free_max,
                 fault_free_rel: relative(fault_free_max, size),
                 samples,
+                detection: None,
             }
         })
         .collect()
+}
+
+/// The detection metrics of one observer from its per-sample `alarm` flags, decided by
+/// `decision` (its threshold and arming time are reported), over the fault's `windows`
+/// (empty ones ignored). See the [module documentation](self) for the definitions.
+///
+/// # Panics
+///
+/// If `alarm` does not have the length of `t`.
+pub fn detection_metrics(
+    t: &[f64],
+    windows: &[Window],
+    alarm: &[bool],
+    decision: lda_kernel::Alarm<f64>,
+) -> DetectionMetrics {
+    assert_eq!(alarm.len(), t.len(), "one alarm flag per sample");
+    let windows: Vec<Window> = windows.iter().copied().filter(|w| !w.is_empty()).collect();
+    let free: Vec<bool> = t
+        .iter()
+        .map(|&ti| ti >= decision.arm_s && !windows.iter().any(|w| w.contains(ti)))
+        .collect();
+    let false_alarm = |i: usize| free[i] && alarm[i];
+    let fault_free_samples = free.iter().filter(|&&f| f).count();
+    let false_alarm_samples = (0..t.len()).filter(|&i| false_alarm(i)).count();
+    let false_alarm_onsets = (0..t.len())
+        .filter(|&i| false_alarm(i) && (i == 0 || !false_alarm(i - 1)))
+        .count();
+    let (delay, missed, counted) = window_delays(t, &windows, alarm);
+    DetectionMetrics {
+        threshold: decision.threshold,
+        arm_s: decision.arm_s,
+        false_alarm_fraction: if fault_free_samples > 0 {
+            false_alarm_samples as f64 / fault_free_samples as f64
+        } else {
+            0.0
+        },
+        false_alarm_samples,
+        fault_free_samples,
+        false_alarm_onsets,
+        detection_delay_s: delay,
+        missed,
+        windows: counted,
+    }
+}
+
+/// Over the windows with samples: the worst delay to the first alarm (`None` if one has
+/// none, or no window has samples), the number without alarm, and the number counted.
+fn window_delays(t: &[f64], windows: &[Window], alarm: &[bool]) -> (Option<f64>, usize, usize) {
+    let (mut worst, mut missed, mut counted) = (Some(0.0f64), 0, 0);
+    for w in windows {
+        let mut inside = (0..t.len()).filter(|&i| w.contains(t[i])).peekable();
+        if inside.peek().is_none() {
+            continue;
+        }
+        counted += 1;
+        match inside.find(|&i| alarm[i]) {
+            Some(i) => worst = worst.map(|d| d.max(t[i] - w.start)),
+            None => {
+                missed += 1;
+                worst = None;
+            }
+        }
+    }
+    (worst.filter(|_| counted > 0), missed, counted)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use lda_kernel::Alarm;
+
+    #[test]
+    fn detection_counts_delays_misses_and_false_alarms_by_hand() {
+        // t = 0, 0.1, …, 2.0 (21 samples); the fault is active on [0.5, 1.0) and [1.5, 1.8),
+        // plus an empty window and one past the run's end; armed from 0.2.
+        let t: Vec<f64> = (0..=20).map(|k| k as f64 / 10.0).collect();
+        let windows = [
+            Window {
+                start: 0.5,
+                end: 1.0,
+            },
+            Window {
+                start: 1.5,
+                end: 1.8,
+            },
+            Window {
+                start: 1.2,
+                end: 1.2,
+            },
+            Window {
+                start: 5.0,
+                end: 6.0,
+            },
+        ];
+        // Alarmed samples: 0 (before arming), 3, 4 (fault-free: one episode), 6, 7 (in the
+        // first window: first alarm at 0.6), 10 (just after the window ends: a new episode),
+        // 12 (another), and none in the second window.
+        let mut alarm = vec![false; 21];
+        for i in [0, 3, 4, 6, 7, 10, 12] {
+            alarm[i] = true;
+        }
+        let m = detection_metrics(&t, &windows, &alarm, Alarm::new(0.25, 0.2));
+        // Fault-free: t >= 0.2 outside [0.5, 1.0) and [1.5, 1.8): samples 2, 3, 4, 10…14,
+        // 18, 19, 20 (11 samples); alarmed among them 3, 4, 10, 12 (4).
+        assert_eq!(m.fault_free_samples, 11);
+        assert_eq!(m.false_alarm_samples, 4);
+        assert_eq!(m.false_alarm_fraction, 4.0 / 11.0);
+        // Episodes: {3, 4}, {10}, {12}; sample 0 is not armed.
+        assert_eq!(m.false_alarm_onsets, 3);
+        // The second window has no alarm: missed, and no worst delay.
+        assert_eq!((m.windows, m.missed, m.detection_delay_s), (2, 1, None));
+        assert_eq!((m.threshold, m.arm_s), (0.25, 0.2));
+        // With an alarm at 1.7 in the second window, the worst delay is its 0.2 s (the
+        // first window's is 0.6 − 0.5 = 0.1 s, from its first alarm).
+        let delay_with = |i: usize| {
+            let mut a = alarm.clone();
+            a[i] = true;
+            let m = detection_metrics(&t, &windows, &a, Alarm::new(0.25, 0.2));
+            assert_eq!((m.missed, m.false_alarm_samples), (0, 4));
+            m.detection_delay_s.unwrap_or(f64::NAN)
+        };
+        assert!((delay_with(17) - 0.2).abs() < 1e-12);
+        // At 1.6 both windows take 0.1 s.
+        assert!((delay_with(16) - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_alarm_held_over_the_whole_run_is_one_episode_and_a_fault_free_run_no_window() {
+        let t: Vec<f64> = (0..10).map(f64::from).collect();
+        let m = detection_metrics(&t, &[], &[true; 10], Alarm::new(1.0, 3.0));
+        assert_eq!((m.fault_free_samples, m.false_alarm_samples), (7, 7));
+        assert_eq!((m.false_alarm_onsets, m.false_alarm_fraction), (1, 1.0));
+        assert_eq!((m.windows, m.missed, m.detection_delay_s), (0, 0, None));
+        // Nothing armed: no fault-free sample, a fraction of 0, never NaN.
+        let m = detection_metrics(&t, &[], &[true; 10], Alarm::new(1.0, 100.0));
+        assert_eq!((m.fault_free_samples, m.false_alarm_fraction), (0, 0.0));
+    }
+
+    #[test]
+    fn metrics_without_detection_serialize_as_before() {
+        let t = [0.0, 1.0];
+        let f = FaultTrace {
+            name: "d",
+            windows: vec![],
+            truth: &[0.0, 0.0],
+            estimate: &[0.0, 0.0],
+            excited: &[true, true],
+        };
+        let mut m = fault_metrics(&t, &[f], &MetricOptions::default()).remove(0);
+        let json = serde_json::to_string(&m).unwrap_or_default();
+        assert!(!json.contains("detection"), "{json}");
+        m.detection = Some(detection_metrics(&t, &[], &[false, true], Alarm::off()));
+        let json = serde_json::to_string(&m).unwrap_or_default();
+        assert!(json.contains("\"threshold\":null"), "{json}");
+        let back: FaultMetrics = serde_json::from_str(&json).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(back, m, "∞ comes back from null");
+    }
 }

@@ -23,13 +23,14 @@
 //! The identification law is the kernel's ([`lda_kernel::law`]): the regressor passes through
 //! the closed loop's own $1/P(s)$ before the guarded division, exactly as in generated code,
 //! which evaluates every expression in the same order and so agrees with this runtime bit
-//! for bit.
+//! for bit; so does the alarm decision on d̂ ([`lda_kernel::Alarm`]), set per observer by
+//! [`ObserverBank::set_alarm`].
 
 use crate::tape::{Graph, Tape};
-use lda_kernel::law::{additive, filter_rate, gate};
+use lda_kernel::law::{additive, filter_rate, gate, Alarm};
 use lda_kernel::window::interval;
 use lda_kernel::{
-    Estimate, Estimator, ObserverBank, Piece, Pieces, Shape, ShapeError, Window, WINDOW,
+    AlarmError, Estimate, Estimator, ObserverBank, Piece, Pieces, Shape, ShapeError, Window, WINDOW,
 };
 use lda_synth::design::{Design, ObserverDesign};
 use lda_synth::expr::Expr;
@@ -106,6 +107,8 @@ struct Obs {
     /// P(s) of the closed loop, constant term first.
     poly: Vec<f64>,
     est: Estimator<f64>,
+    /// The alarm decision on d̂ (configuration: kept by a restart).
+    alarm: Alarm<f64>,
 }
 
 /// The input nodes of the value array.
@@ -360,6 +363,7 @@ impl Builder<'_> {
             t_gain: fb.gains.first().copied().unwrap_or(f64::NAN),
             poly: fb.polynomial(),
             est: Estimator::new(law.min_excitation, law.hold_s),
+            alarm: Alarm::off(),
         })
     }
 
@@ -629,6 +633,7 @@ impl Obs {
             size,
             residual: r,
             excited,
+            alarm: self.alarm.decide(t, d),
         }
     }
 }
@@ -682,5 +687,22 @@ impl ObserverBank for RuntimeBank {
         };
         self.estimate(j, integrated, out);
         Ok(())
+    }
+
+    fn set_alarm(&mut self, observer: usize, alarm: Alarm<f64>) -> Result<(), AlarmError> {
+        let observers = self.observers.len();
+        let o = self
+            .observers
+            .get_mut(observer)
+            .ok_or(AlarmError::NoObserver {
+                observer,
+                observers,
+            })?;
+        o.alarm = alarm;
+        Ok(())
+    }
+
+    fn alarm(&self, observer: usize) -> Option<Alarm<f64>> {
+        self.observers.get(observer).map(|o| o.alarm)
     }
 }

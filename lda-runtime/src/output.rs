@@ -55,11 +55,14 @@ pub fn write(outcome: &Outcome, dir: &Path, model: &Model) -> Result<(), OutputE
 }
 
 /// `trace.csv`, one row per recorded sample: t, states, measured outputs, u, true sizes,
-/// then per observer run the size estimate, d̂, the residual and the excited flag (1/0).
+/// then per observer run the size estimate, d̂, the residual and the excited flag (1/0),
+/// and where the run decides alarms ([`Trace::alarms`]) the alarm flag (1/0).
 pub struct CsvRecorder {
     path: std::path::PathBuf,
     w: std::io::BufWriter<std::fs::File>,
     row: String,
+    /// Whether the rows have alarm columns (set by `start`).
+    alarms: bool,
 }
 
 impl CsvRecorder {
@@ -73,6 +76,7 @@ impl CsvRecorder {
             path: path.to_path_buf(),
             w: std::io::BufWriter::with_capacity(1 << 20, file),
             row: String::new(),
+            alarms: false,
         })
     }
 
@@ -89,8 +93,14 @@ impl Recorder for CsvRecorder {
         head.extend(tr.outputs.iter().map(|o| format!("y_{o}")));
         head.extend(tr.inputs.iter().cloned());
         head.extend(tr.faults.iter().map(|f| format!("true_{f}")));
+        self.alarms = tr.alarms;
+        let columns: &[&str] = if tr.alarms {
+            &["size", "d", "r", "excited", "alarm"]
+        } else {
+            &["size", "d", "r", "excited"]
+        };
         for o in &tr.observers {
-            for what in ["size", "d", "r", "excited"] {
+            for what in columns {
                 head.push(format!("{what}_{}_{}", o.variant, o.fault));
             }
         }
@@ -115,6 +125,9 @@ impl Recorder for CsvRecorder {
                 row.push_str(num.format(v));
             }
             row.push_str(if e.excited { ",1" } else { ",0" });
+            if self.alarms {
+                row.push_str(if e.alarm { ",1" } else { ",0" });
+            }
         }
         row.push('\n');
         let result = self.w.write_all(row.as_bytes());

@@ -1,5 +1,6 @@
-//! Scenario files: which model, how long, which signals, controller, faults, sensors and
-//! observer variants — everything a run needs besides the model itself.
+//! Scenario files: which model, how long, which signals, controller, faults, sensors,
+//! observer variants and detection thresholds — everything a run needs besides the model
+//! itself.
 //!
 //! The format is documented in `models/scenarios/README.md`. Expressions are in the model's
 //! expression language with `t` (seconds) as the only free name; paths are relative to the
@@ -9,6 +10,7 @@ use crate::controller::{ControllerSpec, RawController};
 use crate::observer::Variant;
 pub use crate::sensors::Sensor;
 use indexmap::IndexMap;
+use lda_kernel::Alarm;
 use lda_synth::error::{InputError, InputErrorKind as K};
 use lda_synth::expr::Expr;
 use lda_synth::input::{self, InputLimits};
@@ -48,7 +50,20 @@ mod raw {
         #[serde(default)]
         pub variants: Option<Vec<Variant>>,
         #[serde(default)]
+        pub detection: Option<Detection>,
+        #[serde(default)]
         pub notes: Vec<String>,
+    }
+
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Detection {
+        #[serde(default)]
+        pub thresholds: IndexMap<String, f64>,
+        #[serde(default)]
+        pub false_alarm: Option<f64>,
+        #[serde(default)]
+        pub arm_s: Option<f64>,
     }
 
     #[derive(Deserialize)]
@@ -95,6 +110,63 @@ pub struct FaultSchedule {
     pub size_src: String,
 }
 
+/// Detection (`$.detection`): every observer raises an alarm where its additive estimate d̂
+/// exceeds its fault's threshold ([`lda_kernel::Alarm`]), from `arm_s` on.
+///
+/// A run needs a threshold for every fault it observes: the file's `thresholds`, or ones the
+/// caller fills in before the run from `false_alarm` ([`Detection::resolve`]); a fault with
+/// neither stops the run before it starts ([`crate::simulate::RunError::Threshold`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detection {
+    /// Threshold per fault, absolute, in the unit of d̂ (the additive fault of the state
+    /// equation: size × regressor). From the file (finite, > 0) or filled by the caller.
+    pub thresholds: IndexMap<String, f64>,
+    /// The per-sample false-alarm probability asked for (0 < α < 1), for the caller to turn
+    /// into the thresholds the file does not give.
+    pub false_alarm: Option<f64>,
+    /// No alarm before this time (s), default 0: the observers' start transient.
+    pub arm_s: f64,
+}
+
+impl Detection {
+    /// The faults among `faults` that have no threshold yet, in their order.
+    pub fn unresolved<'a>(&self, faults: impl IntoIterator<Item = &'a str>) -> Vec<&'a str> {
+        faults
+            .into_iter()
+            .filter(|f| !self.thresholds.contains_key(*f))
+            .collect()
+    }
+
+    /// Give every fault of `faults` without a threshold the one `rule(fault, α)` computes
+    /// from the false-alarm rate α (thresholds already there are kept). Without
+    /// `false_alarm` there is nothing to compute from and nothing changes.
+    ///
+    /// # Errors
+    /// The first error of `rule` (the thresholds computed before it are kept).
+    pub fn resolve<'a, E>(
+        &mut self,
+        faults: impl IntoIterator<Item = &'a str>,
+        mut rule: impl FnMut(&str, f64) -> Result<f64, E>,
+    ) -> Result<(), E> {
+        let Some(alpha) = self.false_alarm else {
+            return Ok(());
+        };
+        for f in faults {
+            if !self.thresholds.contains_key(f) {
+                let h = rule(f, alpha)?;
+                self.thresholds.insert(f.to_string(), h);
+            }
+        }
+        Ok(())
+    }
+
+    /// The alarm of the observer of `fault`, if it has a threshold.
+    pub fn alarm(&self, fault: &str) -> Option<Alarm<f64>> {
+        let h = *self.thresholds.get(fault)?;
+        Some(Alarm::new(h, self.arm_s))
+    }
+}
+
 /// A validated scenario.
 #[derive(Debug, Clone)]
 pub struct Scenario {
@@ -130,6 +202,8 @@ pub struct Scenario {
     pub sensors: IndexMap<String, Sensor>,
     /// Observer variants to run.
     pub variants: Vec<Variant>,
+    /// Alarms on the estimates (absent: none, and the trace has no alarm columns).
+    pub detection: Option<Detection>,
     /// Choices made, in words.
     pub notes: Vec<String>,
 }
@@ -215,6 +289,7 @@ impl Scenario {
         })?;
         let model = model_path(path, &raw.model).map_err(|m| err("$.model", m))?;
         let plant = plant_spec(path, raw.plant, &err)?;
+        let detection = raw.detection.map(|d| detection(d, &err)).transpose()?;
         Ok(Scenario {
             file: file.clone(),
             name: raw.name,
@@ -234,6 +309,7 @@ impl Scenario {
             variants: raw
                 .variants
                 .unwrap_or_else(|| vec![Variant::Exact, Variant::Frozen]),
+            detection,
             notes: raw.notes,
         })
     }
@@ -277,6 +353,48 @@ fn plant_spec(
     Ok(PlantSpec {
         model,
         parameters: raw.parameters,
+    })
+}
+
+/// `$.detection`: thresholds finite and > 0, 0 < α < 1, `arm_s` finite and ≥ 0, and
+/// thresholds or α to have any (the faults' names are checked when the run starts).
+fn detection(
+    raw: raw::Detection,
+    err: &dyn Fn(&str, String) -> InputError,
+) -> Result<Detection, InputError> {
+    for (f, &h) in &raw.thresholds {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(err(
+                &format!("$.detection.thresholds.{f}"),
+                format!("must be a finite number > 0 (in the unit of d̂), got {h}"),
+            ));
+        }
+    }
+    if let Some(a) = raw.false_alarm {
+        if !(a > 0.0 && a < 1.0) {
+            return Err(err(
+                "$.detection.false_alarm",
+                format!("must be a probability per sample, 0 < α < 1, got {a}"),
+            ));
+        }
+    }
+    let arm_s = raw.arm_s.unwrap_or(0.0);
+    if !(arm_s.is_finite() && arm_s >= 0.0) {
+        return Err(err(
+            "$.detection.arm_s",
+            format!("must be a finite time ≥ 0 s, got {arm_s}"),
+        ));
+    }
+    if raw.thresholds.is_empty() && raw.false_alarm.is_none() {
+        return Err(err(
+            "$.detection",
+            "needs `thresholds` (per fault, in the unit of d̂) or `false_alarm`".into(),
+        ));
+    }
+    Ok(Detection {
+        thresholds: raw.thresholds,
+        false_alarm: raw.false_alarm,
+        arm_s,
     })
 }
 

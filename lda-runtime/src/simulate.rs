@@ -4,19 +4,25 @@
 //! until $t_{k+1}$), every observer advances from $t_{k-1}$ to $t_k$ and estimates, and the
 //! plant integrates to $t_{k+1}$ by RK4 with the scenario's plant step (rounded so that a
 //! whole number of steps fills the sample interval).
+//!
+//! With a `detection` section every observer of every bank gets its fault's alarm before the
+//! first sample ([`lda_kernel::ObserverBank::set_alarm`]); the trace then records the alarms
+//! and the metrics say how they went ([`crate::metrics::detection_metrics`]).
 
 use crate::bank::VariantBank;
 use crate::budget::{BudgetError, Cost, Limits};
 use crate::closed_loop::{ClosedLoop, Row, SampleRow};
 use crate::controller::{ControllerError, PlantSummary};
-use crate::metrics::{fault_metrics, FaultMetrics, FaultTrace, MetricOptions, Window};
+use crate::metrics::{
+    detection_metrics, fault_metrics, FaultMetrics, FaultTrace, MetricOptions, Window,
+};
 use crate::observer::{ObserverError, RuntimeBank};
 use crate::rig::{Mismatch, Rig, RigError};
-use crate::scenario::Scenario;
+use crate::scenario::{Detection, Scenario};
 use crate::sensors::{Sensor, Sensors};
 use crate::trace::{ObserverTrace, Recorder, Sample, Trace};
 use indexmap::IndexMap;
-use lda_kernel::{Estimate, ShapeError};
+use lda_kernel::{Alarm, AlarmError, Estimate, ShapeError};
 use lda_synth::design::Design;
 use lda_synth::Model;
 use serde::Serialize;
@@ -59,6 +65,27 @@ pub enum RunError {
         file: String,
         /// Cause.
         source: ShapeError,
+    },
+    /// An observer's alarm could not be set (a bank that decides no alarms).
+    #[error("{file}: $.detection: observer bank: {source}")]
+    Alarm {
+        /// Scenario file.
+        file: String,
+        /// Cause.
+        source: AlarmError,
+    },
+    /// An observed fault has no threshold the run can use: neither in the file nor filled
+    /// in by the caller ([`Detection::resolve`]), or not a number > 0.
+    #[error("{file}: {path}: {message}")]
+    Threshold {
+        /// Scenario file.
+        file: String,
+        /// JSON path.
+        path: String,
+        /// The fault.
+        fault: String,
+        /// What is wrong.
+        message: String,
     },
     /// A name in the scenario is not in the model.
     #[error("{file}: {path}: {message}")]
@@ -271,6 +298,7 @@ pub fn run_recorded(
         })?;
     let dt = 1.0 / scenario.sample_rate;
     let closed = closed_loop(scenario, model, dt)?;
+    set_alarms(scenario, model, banks)?;
     let samples = closed.samples;
     let h = dt / closed.sub as f64;
     let row = closed.row;
@@ -449,6 +477,7 @@ impl<'a> Run<'a> {
                         .map(|i| ObserverTrace::new(b.bank.fault(i).unwrap_or(""), b.variant))
                 })
                 .collect(),
+            alarms: scenario.detection.is_some(),
         };
         Run {
             scenario,
@@ -500,6 +529,9 @@ impl<'a> Run<'a> {
             .zip(self.estimates.iter().flatten())
         {
             tr.record(e);
+            if self.trace.alarms {
+                tr.alarm.push(e.alarm);
+            }
         }
         for (row, s) in self.trace.truth.iter_mut().zip(sizes) {
             row.push(*s);
@@ -561,6 +593,69 @@ fn closed_loop(s: &Scenario, model: &Model, dt: f64) -> Result<ClosedLoop, RunEr
     })
 }
 
+/// Every observer of `banks` gets its fault's alarm, where the scenario has detection:
+/// every name of `$.detection.thresholds` a fault of the model, every observed fault a
+/// threshold > 0.
+fn set_alarms(s: &Scenario, model: &Model, banks: &mut [VariantBank]) -> Result<(), RunError> {
+    let Some(d) = &s.detection else {
+        return Ok(());
+    };
+    let faults = || model.faults.iter().map(|f| f.name.as_str());
+    if let Some(name) = d.thresholds.keys().find(|n| !faults().any(|f| f == *n)) {
+        let hint = lda_synth::model::suggestion(name, faults());
+        return Err(name_error(
+            s,
+            format!("$.detection.thresholds.{name}"),
+            format!("`{name}` is not a fault of the model{hint}"),
+        ));
+    }
+    for b in banks {
+        for i in 0..b.bank.shape().observers {
+            let alarm = alarm_of(s, d, b.bank.fault(i).unwrap_or(""))?;
+            b.bank
+                .set_alarm(i, alarm)
+                .map_err(|source| RunError::Alarm {
+                    file: s.file.clone(),
+                    source,
+                })?;
+        }
+    }
+    Ok(())
+}
+
+/// The alarm of the observer of `fault`, or why it has none.
+fn alarm_of(s: &Scenario, d: &Detection, fault: &str) -> Result<Alarm<f64>, RunError> {
+    let refuse = |path: String, message: String| RunError::Threshold {
+        file: s.file.clone(),
+        path,
+        fault: fault.to_string(),
+        message,
+    };
+    let Some(alarm) = d.alarm(fault) else {
+        let why = match d.false_alarm {
+            Some(a) => format!(
+                "; this run does not turn false_alarm = {a} into thresholds (give one here)"
+            ),
+            None => String::new(),
+        };
+        return Err(refuse(
+            "$.detection.thresholds".into(),
+            format!("no threshold for fault `{fault}`{why}"),
+        ));
+    };
+    // The caller may have filled it: ∞ is allowed (no alarm), NaN and ≤ 0 are not.
+    if alarm.threshold.is_nan() || alarm.threshold <= 0.0 {
+        return Err(refuse(
+            format!("$.detection.thresholds.{fault}"),
+            format!(
+                "the threshold of fault `{fault}` is {}; it must be > 0 (∞: no alarm)",
+                alarm.threshold
+            ),
+        ));
+    }
+    Ok(alarm)
+}
+
 fn build_rig(s: &Scenario, model: &Model) -> Result<Rig, RunError> {
     let other = match &s.plant.model {
         None => None,
@@ -609,28 +704,47 @@ fn metrics_of(s: &Scenario, tr: &Trace) -> IndexMap<String, IndexMap<String, Fau
     };
     let mut out = IndexMap::new();
     for &v in &s.variants {
-        let vname = v.name();
-        let runs: Vec<&ObserverTrace> = tr.observers.iter().filter(|o| o.variant == v).collect();
+        // Each observer of the variant with the row of its fault's true size.
+        let runs: Vec<(&ObserverTrace, usize)> = tr
+            .observers
+            .iter()
+            .filter(|o| o.variant == v)
+            .filter_map(|o| Some((o, tr.faults.iter().position(|f| *f == o.fault)?)))
+            .collect();
         let traces: Vec<FaultTrace> = runs
             .iter()
-            .filter_map(|o| {
-                let j = tr.faults.iter().position(|f| *f == o.fault)?;
-                Some(FaultTrace {
-                    name: &o.fault,
-                    windows: windows(&o.fault),
-                    truth: &tr.truth[j],
-                    estimate: &o.size,
-                    excited: &o.excited,
-                })
+            .map(|&(o, j)| FaultTrace {
+                name: &o.fault,
+                windows: windows(&o.fault),
+                truth: &tr.truth[j],
+                estimate: &o.size,
+                excited: &o.excited,
             })
             .collect();
         let m = fault_metrics(&tr.t, &traces, &MetricOptions::default());
-        let per: IndexMap<String, FaultMetrics> = traces
+        let per: IndexMap<String, FaultMetrics> = runs
             .iter()
+            .zip(&traces)
             .zip(m)
-            .map(|(t, m)| (t.name.to_string(), m))
+            .map(|((&(o, _), ft), mut m)| {
+                m.detection = detection_of(s, tr, o, &ft.windows);
+                (o.fault.clone(), m)
+            })
             .collect();
-        out.insert(vname.to_string(), per);
+        out.insert(v.name().to_string(), per);
     }
     out
+}
+
+/// The detection metrics of observer `o`, where the run decided alarms.
+fn detection_of(
+    s: &Scenario,
+    tr: &Trace,
+    o: &ObserverTrace,
+    windows: &[Window],
+) -> Option<crate::metrics::DetectionMetrics> {
+    let d = s.detection.as_ref().filter(|_| tr.alarms)?;
+    // Every observed fault had a threshold when the run started (`set_alarms`).
+    let alarm = d.alarm(&o.fault).unwrap_or_else(Alarm::off);
+    Some(detection_metrics(&tr.t, windows, &o.alarm, alarm))
 }

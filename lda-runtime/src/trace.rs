@@ -21,6 +21,8 @@ pub struct ObserverTrace {
     pub residual: Vec<f64>,
     /// Excited flag.
     pub excited: Vec<bool>,
+    /// Alarm flag: empty unless the run decides alarms ([`Trace::alarms`]).
+    pub alarm: Vec<bool>,
 }
 
 impl ObserverTrace {
@@ -33,10 +35,12 @@ impl ObserverTrace {
             additive: Vec::new(),
             residual: Vec::new(),
             excited: Vec::new(),
+            alarm: Vec::new(),
         }
     }
 
-    /// Append one estimate.
+    /// Append one estimate (its alarm flag apart: the run appends it to [`Self::alarm`]
+    /// where it decides alarms).
     pub fn record(&mut self, e: &lda_kernel::Estimate<f64>) {
         self.size.push(e.size);
         self.additive.push(e.additive);
@@ -62,6 +66,10 @@ pub struct Trace {
     pub truth: Vec<Vec<f64>>,
     /// One trace per observer run.
     pub observers: Vec<ObserverTrace>,
+    /// Whether the observers decide alarms (the scenario has `detection`): then every
+    /// [`ObserverTrace::alarm`] has one flag per sample and the trace file an alarm column
+    /// per observer.
+    pub alarms: bool,
 }
 
 /// One sample of a run, as the run loop has it.

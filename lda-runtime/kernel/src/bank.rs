@@ -2,10 +2,12 @@
 //! time or compiled at run time.
 //!
 //! [`ObserverBank`] is the one interface both kinds implement: start on a sample, take the
-//! next sample `dt` later, write one [`Estimate`] per fault. [`Bank`] is the bank of generated
+//! next sample `dt` later, write one [`Estimate`] per fault, with the alarm decision set by
+//! [`ObserverBank::set_alarm`] ([`Alarm`]: off until set). [`Bank`] is the bank of generated
 //! code: the model-specific parts come from an [`Observers`] implementation (emitted by
 //! `lda-macros`), the stepping is here, once.
 
+use crate::law::Alarm;
 use crate::rk4::rk4_shared;
 use crate::window::{interval, Piece, Pieces, Window, WINDOW};
 use crate::{Buffer, Real};
@@ -22,6 +24,9 @@ pub struct Estimate<R> {
     pub residual: R,
     /// Whether the size was computed at this sample (false: held).
     pub excited: bool,
+    /// Whether the observer's [`Alarm`] decides a fault from d̂ at this sample (always false
+    /// while the alarm is off, the default).
+    pub alarm: bool,
 }
 
 /// The sizes of a bank: what its samples hold and how many estimates it gives.
@@ -61,6 +66,37 @@ impl fmt::Display for ShapeError {
 }
 
 impl core::error::Error for ShapeError {}
+
+/// An alarm could not be set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AlarmError {
+    /// The bank has no observer of that index.
+    NoObserver {
+        /// The index given.
+        observer: usize,
+        /// The bank's number of observers.
+        observers: usize,
+    },
+    /// The bank decides no alarms (an [`ObserverBank`] that keeps the trait's default).
+    Unsupported,
+}
+
+impl fmt::Display for AlarmError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            AlarmError::NoObserver {
+                observer,
+                observers,
+            } => write!(
+                f,
+                "the observer bank has {observers} observers, no observer {observer}"
+            ),
+            AlarmError::Unsupported => f.write_str("this observer bank decides no alarms"),
+        }
+    }
+}
+
+impl core::error::Error for AlarmError {}
 
 impl Shape {
     /// `Ok` if the lengths of a sample match.
@@ -131,6 +167,24 @@ pub trait ObserverBank {
         dt: Self::Real,
         out: &mut [Estimate<Self::Real>],
     ) -> Result<(), ShapeError>;
+
+    /// Observer `observer`'s alarm decision from now on ([`Estimate::alarm`]); kept by
+    /// [`ObserverBank::restart`], which restarts the observers, not their configuration.
+    /// The default implementation decides no alarms and refuses every one.
+    ///
+    /// # Errors
+    /// No such observer (nothing is changed then), or a bank that decides no alarms.
+    fn set_alarm(&mut self, observer: usize, alarm: Alarm<Self::Real>) -> Result<(), AlarmError> {
+        let _ = (observer, alarm);
+        Err(AlarmError::Unsupported)
+    }
+
+    /// Observer `observer`'s alarm decision (`None`: no such observer, or a bank that
+    /// decides no alarms).
+    fn alarm(&self, observer: usize) -> Option<Alarm<Self::Real>> {
+        let _ = observer;
+        None
+    }
 }
 
 /// What generated code knows of its model at one time: the channels of the samples, the
@@ -191,6 +245,8 @@ pub trait Observers<R: Real>: Copy + fmt::Debug {
     type Work: Buffer<R>;
     /// One estimate per observer: `[Estimate<R>; NF]`.
     type Estimates: Buffer<Estimate<R>> + Copy;
+    /// One alarm decision per observer: `[Alarm<R>; NF]`.
+    type Alarms: Buffer<Alarm<R>> + Copy + fmt::Debug;
     /// The faults, one observer each.
     const FAULTS: &'static [&'static str];
     /// Each observer's place in the state.
@@ -221,6 +277,8 @@ pub struct Bank<R: Real, O: Observers<R>> {
     last: Inputs<R, O>,
     s: O::State,
     obs: O,
+    /// Each observer's alarm decision (configuration: kept by a restart).
+    alarms: O::Alarms,
 }
 
 impl<R: Real, O: Observers<R>> Bank<R, O> {
@@ -260,6 +318,7 @@ impl<R: Real, O: Observers<R>> Bank<R, O> {
             last,
             s,
             obs,
+            alarms: O::Alarms::filled(Alarm::off(), 0),
         }
     }
 
@@ -288,7 +347,11 @@ impl<R: Real, O: Observers<R>> Bank<R, O> {
             None => F::<R, O>::sample(&self.win, j),
         };
         self.last = x;
-        self.obs.estimate(&x, self.s.as_ref(), self.win.t(j), out);
+        let t = self.win.t(j);
+        self.obs.estimate(&x, self.s.as_ref(), t, out);
+        for (e, a) in out.iter_mut().zip(self.alarms.as_ref()) {
+            e.alarm = a.decide(t, e.additive);
+        }
     }
 
     /// Every observer over window interval `i` as one RK4 system; the inputs of its last
@@ -374,7 +437,9 @@ impl<R: Real, O: Observers<R>> ObserverBank for Bank<R, O> {
         let shape = self.shape();
         shape.check(y.len(), u.len(), signals.len())?;
         shape.check_states(x0.len())?;
+        let alarms = self.alarms;
         *self = Self::start(t0, y, u, signals, x0);
+        self.alarms = alarms;
         Ok(())
     }
 
@@ -391,5 +456,20 @@ impl<R: Real, O: Observers<R>> ObserverBank for Bank<R, O> {
         shape.check_estimates(out.len())?;
         self.advance(y, u, signals, dt, out);
         Ok(())
+    }
+
+    fn set_alarm(&mut self, observer: usize, alarm: Alarm<R>) -> Result<(), AlarmError> {
+        let alarms = self.alarms.as_mut();
+        let observers = alarms.len();
+        let slot = alarms.get_mut(observer).ok_or(AlarmError::NoObserver {
+            observer,
+            observers,
+        })?;
+        *slot = alarm;
+        Ok(())
+    }
+
+    fn alarm(&self, observer: usize) -> Option<Alarm<R>> {
+        self.alarms.as_ref().get(observer).copied()
     }
 }

@@ -12,6 +12,10 @@
 //! $1/P(s)$, $\psi_f = \psi/P(s)$ ([`filter_rate`]), and $\hat\Delta = \hat d/\psi_f$ is exact for a
 //! constant size once the initial transient has passed. Near a zero of the excitation the
 //! division carries no information: the size is held ([`Estimator`]).
+//!
+//! Detection ([`Alarm`]) decides on $\hat d$, not on the size: $\hat d$ is what the noise
+//! analysis predicts (sensor noise reaches it through the observer's error dynamics, whatever
+//! the regressor), and it stays meaningful where the division is held.
 
 use crate::Real;
 
@@ -108,6 +112,46 @@ impl<R: Real> Estimator<R> {
     }
 }
 
+/// The alarm decision of one observer on its additive estimate: at time `t` an alarm iff
+/// `t >= arm_s` and $|\hat d| >$ `threshold`.
+///
+/// `threshold` is absolute, in the unit of $\hat d$ (the additive fault in the state
+/// equation: size × regressor). A threshold that is not a positive number (NaN, 0, negative)
+/// never alarms, as does +∞ ([`Alarm::off`], the default): a threshold of 0 would alarm on
+/// any round-off, which is never what was meant. A NaN $\hat d$ or `t` never alarms (a
+/// run stops on a non-finite estimate anyway); a NaN `arm_s` never arms.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Alarm<R> {
+    /// Alarm where $|\hat d|$ exceeds this.
+    pub threshold: R,
+    /// No alarm before this time (s): the observer's start transient is not a fault.
+    pub arm_s: R,
+}
+
+impl<R: Real> Alarm<R> {
+    /// Alarm above `threshold` from `arm_s` on.
+    pub fn new(threshold: R, arm_s: R) -> Alarm<R> {
+        Alarm { threshold, arm_s }
+    }
+
+    /// No alarm ever: threshold +∞.
+    pub fn off() -> Alarm<R> {
+        Alarm::new(R::INFINITY, R::ZERO)
+    }
+
+    /// Whether the estimate `d_hat` of time `t` raises the alarm.
+    #[inline]
+    pub fn decide(&self, t: R, d_hat: R) -> bool {
+        self.threshold > R::ZERO && t >= self.arm_s && d_hat.abs() > self.threshold
+    }
+}
+
+impl<R: Real> Default for Alarm<R> {
+    fn default() -> Alarm<R> {
+        Alarm::off()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -198,5 +242,36 @@ mod tests {
         assert_eq!(out, [0.0, 0.0]);
         filter_rate(&p, &[1.0, 3.0], 2.0, &mut out);
         assert_eq!(out, [3.0, (2.0 - (1.0 + 1.5 * 3.0)) / 0.25]);
+    }
+
+    #[test]
+    fn an_alarm_needs_the_arming_time_and_a_larger_estimate() {
+        let a = Alarm::new(0.5f64, 1.0);
+        // Armed from t = 1 on (inclusive); |d̂| strictly above the threshold, either sign.
+        assert!(!a.decide(0.999, 10.0));
+        assert!(a.decide(1.0, 0.51));
+        assert!(a.decide(2.0, -0.51));
+        assert!(!a.decide(2.0, 0.5));
+        assert!(!a.decide(2.0, -0.5));
+        assert!(!a.decide(2.0, 0.0));
+    }
+
+    #[test]
+    fn alarms_that_cannot_mean_anything_stay_quiet() {
+        // The default is off: +∞ is never exceeded, not even by +∞.
+        assert_eq!(Alarm::<f64>::default(), Alarm::off());
+        assert!(!Alarm::<f64>::off().decide(1e300, f64::INFINITY));
+        // Thresholds that are not positive numbers never alarm.
+        for h in [0.0, -0.0, -1.0, f64::NAN, f64::NEG_INFINITY] {
+            assert!(!Alarm::new(h, 0.0).decide(1.0, 5.0), "threshold {h}");
+        }
+        // A NaN estimate, time or arming time never alarms.
+        let a = Alarm::new(0.5, 0.0);
+        assert!(!a.decide(1.0, f64::NAN));
+        assert!(!a.decide(f64::NAN, 5.0));
+        assert!(!Alarm::new(0.5, f64::NAN).decide(1.0, 5.0));
+        // Armed from −∞: always; in f32 as in f64.
+        assert!(Alarm::new(0.5f32, f32::NEG_INFINITY).decide(-1e30, 0.75));
+        assert!(Alarm::new(0.5f64, f64::NEG_INFINITY).decide(-1e30, f64::INFINITY));
     }
 }

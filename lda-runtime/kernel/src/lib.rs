@@ -8,7 +8,8 @@
 //!   non-oscillatory cubic interpolation of the measured channels between samples;
 //! - [`rk4`]: classical Runge–Kutta over one sample interval;
 //! - [`law`]: the closed-loop polynomial P(s), the lag-matched regressor filter ψ/P(s), the
-//!   additive estimate (eq. 21, 24) and the guarded division by the regressor (eq. 25);
+//!   additive estimate (eq. 21, 24), the guarded division by the regressor (eq. 25) and the
+//!   alarm decision on the additive estimate ([`Alarm`]);
 //! - [`math`]: the functions of the model expression language (`a^b`, `sign`, `sat`, libm);
 //! - [`bank`]: [`ObserverBank`], the interface every observer bank implements, and [`Bank`],
 //!   the bank of generated observers.
@@ -40,8 +41,10 @@ pub mod rk4;
 pub mod vectors;
 pub mod window;
 
-pub use bank::{Bank, Estimate, Frame, ObserverBank, Observers, Shape, ShapeError, Slot};
+pub use bank::{
+    AlarmError, Bank, Estimate, Frame, ObserverBank, Observers, Shape, ShapeError, Slot,
+};
 pub use buffer::Buffer;
-pub use law::Estimator;
+pub use law::{Alarm, Estimator};
 pub use real::Real;
 pub use window::{Piece, Pieces, Window, LATENCY, WINDOW};

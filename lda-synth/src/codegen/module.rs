@@ -450,6 +450,7 @@ fn composite(cores: &[(Ident, usize, usize)]) -> TokenStream {
             type State = [Real; #total];
             type Work = [Real; #work];
             type Estimates = [Estimate; NF];
+            type Alarms = [kernel::Alarm<Real>; NF];
             const FAULTS: &'static [&'static str] = &FAULTS;
             const SLOTS: &'static [kernel::Slot] = &[#(kernel::Slot { offset: #from, order: #orders }),*];
 
@@ -521,6 +522,7 @@ fn observer_items(oc: &ObserverCode) -> Result<(TokenStream, BTreeSet<String>, L
                 type State = [Real; LEN];
                 type Work = [Real; 5 * LEN];
                 type Estimates = [Estimate; 1];
+                type Alarms = [kernel::Alarm<Real>; 1];
                 const FAULTS: &'static [&'static str] = &[#fault];
                 const SLOTS: &'static [kernel::Slot] = &[kernel::Slot { offset: 0, order: #k }];
                 #start

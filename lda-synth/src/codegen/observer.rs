@@ -286,7 +286,7 @@ impl<'a> ObserverCode<'a> {
                     let __exc = kernel::law::gate(#exc, __psi, __psi_f);
                     let (size, excited) = self.est.update(t, additive, __psi_f, __exc);
                     if let Some(o) = out.first_mut() {
-                        *o = Estimate { additive, size, residual: __r, excited };
+                        *o = Estimate { additive, size, residual: __r, excited, alarm: false };
                     }
                 }
             },

@@ -1,0 +1,218 @@
+//! Detection with the observers `lda-macros` generates: the same alarms as the generic
+//! runtime's (the same `trace.csv` byte for byte, alarm columns included), the scenario's
+//! detection errors through the command line, and the generated bank's alarms kept across a
+//! restart and decided without allocating.
+
+#[path = "common/cli.rs"]
+mod cli;
+#[path = "../lda-runtime/tests/common/counting.rs"]
+mod counting;
+#[path = "common/servo.rs"]
+mod servo_gen;
+
+use cli::{describe, input_error, lda, load, s, Scratch};
+use counting::allocations;
+use lda_kernel::{Alarm, AlarmError, ObserverBank};
+use serde_json::{json, Value};
+use servo_gen::{sample, servo};
+
+/// paper-constant cut to 3 s at 10 kHz, d1 on [1, 2.5), d2 on [1.5, 2.5), d3 on [2, 3), the
+/// model by its absolute path, and `detection`.
+fn short_servo(detection: Value) -> Value {
+    let mut v = load("models/scenarios/paper-constant.json");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    v["model"] = json!(s(&root.join("models/servo.json")));
+    v["duration"] = json!(3.0);
+    v["sample_rate"] = json!(10000.0);
+    for (f, (a, b)) in [(1.0, 2.5), (1.5, 2.5), (2.0, 3.0)].iter().enumerate() {
+        v["faults"][f]["start"] = json!(a);
+        v["faults"][f]["end"] = json!(b);
+    }
+    v["detection"] = detection;
+    v
+}
+
+/// About half of each fault's d̂ (size × regressor): d1 0.02/H ≈ 3.1e-3 rad/s², d2 0.02/J =
+/// 20 rad/s², d3 0.2·I/L ≈ 9e3 A/s at the currents of this run.
+fn thresholds() -> Value {
+    json!({ "thresholds": { "d1": 1.5e-3, "d2": 10.0, "d3": 4e3 }, "arm_s": 0.5 })
+}
+
+/// `lda simulate` of `scenario` with `observers`: (trace.csv, metrics.json, stdout).
+fn simulate(dir: &Scratch, scenario: &str, observers: &str) -> (String, Value, String) {
+    let out = dir.path(observers);
+    let run = lda(&[
+        "simulate",
+        scenario,
+        "--out",
+        &s(&out),
+        "--observers",
+        observers,
+    ]);
+    assert_eq!(run.status, Some(0), "{}", describe(&run));
+    let text =
+        |f: &str| std::fs::read_to_string(out.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+    let metrics = serde_json::from_str(&text("metrics.json")).unwrap_or_else(|e| panic!("{e}"));
+    (text("trace.csv"), metrics, run.stdout)
+}
+
+/// The values of the column `name` of a CSV text.
+fn column(csv: &str, name: &str) -> Vec<f64> {
+    let mut lines = csv.lines();
+    let head = lines.next().unwrap_or_default();
+    let j = head
+        .split(',')
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name} in {head}"));
+    lines
+        .map(|l| {
+            let v = l.split(',').nth(j).unwrap_or_default();
+            v.parse().unwrap_or(f64::NAN)
+        })
+        .collect()
+}
+
+#[test]
+fn runtime_and_generated_observers_raise_the_same_alarms() {
+    let dir = Scratch::new();
+    let file = dir.json("s.json", &short_servo(thresholds()));
+    let (a, ma, out) = simulate(&dir, &file, "runtime");
+    let (b, mb, _) = simulate(&dir, &file, "generated");
+    assert!(a == b, "the trace files differ");
+    assert_eq!(ma["variants"], mb["variants"]);
+    let t = column(&a, "t");
+    for (f, (start, end)) in [("d1", (1.0, 2.5)), ("d2", (1.5, 2.5)), ("d3", (2.0, 3.0))] {
+        for v in ["exact", "frozen"] {
+            let alarm = column(&a, &format!("alarm_{v}_{f}"));
+            assert!(alarm.iter().all(|&x| x == 0.0 || x == 1.0), "{v} {f}");
+            // Never before arming.
+            assert!(t.iter().zip(&alarm).all(|(&t, &x)| t >= 0.5 || x == 0.0));
+        }
+        // The exact observers: quiet before their fault, alarmed in it.
+        let alarm = column(&a, &format!("alarm_exact_{f}"));
+        let during = |from: f64, to: f64| {
+            t.iter()
+                .zip(&alarm)
+                .filter(move |(&t, _)| t >= from && t < to)
+                .map(|(_, &x)| x)
+        };
+        assert!(during(0.0, start).all(|x| x == 0.0), "{f} before its onset");
+        assert!(
+            during(start + 0.1, end).all(|x| x == 1.0),
+            "{f} in its window"
+        );
+        let d = &ma["variants"]["exact"][f]["detection"];
+        assert_eq!(d["missed"], json!(0), "{f}: {d}");
+        assert_eq!(d["windows"], json!(1), "{f}: {d}");
+        let delay = d["detection_delay_s"].as_f64().unwrap_or(f64::NAN);
+        let settle = ma["variants"]["exact"][f]["settle_s"]
+            .as_f64()
+            .unwrap_or(f64::NAN);
+        // Half the fault is seen before the estimate settles into 2 %.
+        assert!(
+            delay > 0.0 && delay < settle,
+            "{f}: delay {delay}, settle {settle}"
+        );
+    }
+    // The frozen O1 drifts far past its threshold (issue 14's table): its false alarms show.
+    let frozen = &ma["variants"]["frozen"]["d1"]["detection"];
+    let fraction = frozen["false_alarm_fraction"].as_f64().unwrap_or(0.0);
+    assert!(fraction > 0.5, "{frozen}");
+    assert!(out.contains("alarm |d̂| > 1.500e-3 from 0.5 s"), "{out}");
+}
+
+#[test]
+fn detection_errors_through_the_command_line() {
+    let dir = Scratch::new();
+    for (detection, says) in [
+        (
+            json!({ "thresholds": { "d1": 1e-3, "d2": 1.0, "d3": 1.0, "d4": 1.0 } }),
+            vec![
+                "$.detection.thresholds.d4",
+                "not a fault of the model",
+                "did you mean",
+            ],
+        ),
+        (
+            json!({ "thresholds": { "d2": 1.0, "d3": 1.0 }, "false_alarm": 1e-4 }),
+            vec![
+                "$.detection.thresholds",
+                "fault `d1`",
+                "false_alarm = 0.0001",
+            ],
+        ),
+        (
+            json!({ "false_alarm": 2.0 }),
+            vec!["$.detection.false_alarm", "0 < α < 1"],
+        ),
+    ] {
+        let file = dir.json("bad.json", &short_servo(detection));
+        for observers in ["runtime", "generated"] {
+            let out = dir.path("out");
+            let run = lda(&[
+                "simulate",
+                &file,
+                "--out",
+                &s(&out),
+                "--observers",
+                observers,
+            ]);
+            let line = input_error(&run);
+            for part in &says {
+                assert!(line.contains(part), "missing `{part}`: {line}");
+            }
+            assert!(line.contains("bad.json"), "{line}");
+        }
+    }
+}
+
+#[test]
+fn the_generated_bank_keeps_its_alarms_and_decides_them_without_allocating() {
+    let dt = 1.0 / 20_000.0;
+    let (y, u, r) = sample(0.0);
+    let mut bank = servo::Bank::new(0.0, &y, &u, &r);
+    let mut d2 = servo::D2::new(0.0, &y, &u, &r);
+    assert_eq!(bank.alarm(2), Some(Alarm::off()));
+    assert_eq!(bank.alarm(3), None);
+    assert_eq!(
+        bank.set_alarm(3, Alarm::off()),
+        Err(AlarmError::NoObserver {
+            observer: 3,
+            observers: 3
+        })
+    );
+    // Thresholds the start transient of this trajectory crosses, one observer left off.
+    let alarms = [Alarm::new(1e-6, 0.0), Alarm::new(1e-3, 0.0), Alarm::off()];
+    for (i, a) in alarms.iter().enumerate() {
+        assert_eq!(bank.set_alarm(i, *a), Ok(()));
+    }
+    assert_eq!(d2.set_alarm(0, alarms[1]), Ok(()));
+    let x0 = [0.0; servo::NX];
+    assert_eq!(
+        ObserverBank::restart(&mut bank, 0.0, &y, &u, &r, &x0),
+        Ok(())
+    );
+    assert_eq!(ObserverBank::restart(&mut d2, 0.0, &y, &u, &r, &x0), Ok(()));
+    assert_eq!(bank.alarm(0), Some(alarms[0]), "kept by the restart");
+    let mut raised = [0usize; 3];
+    let before = allocations();
+    for k in 1..=2000 {
+        let (y, u, r) = sample(k as f64 * dt);
+        let e = bank.step(&y, &u, &r, dt);
+        let [e2] = d2.step(&y, &u, &r, dt);
+        assert_eq!(e[1], e2, "the bank and D2 alone, at sample {k}");
+        for i in 0..3 {
+            // Armed from 0: the alarm is |d̂| > h at every sample.
+            assert_eq!(
+                e[i].alarm,
+                alarms[i].decide(0.0, e[i].additive),
+                "{i} at {k}"
+            );
+            raised[i] += usize::from(e[i].alarm);
+        }
+    }
+    let during = allocations() - before;
+    assert_eq!(during, 0, "{during} allocations in 2000 steps");
+    assert!(raised[0] > 0 && raised[1] > 0, "{raised:?}");
+    assert_eq!(raised[2], 0);
+}
