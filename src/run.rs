@@ -85,8 +85,13 @@ pub fn simulate(
     observers: Observers,
     args: &RunArgs,
 ) -> Result<ExitCode, Failure> {
-    let s = Scenario::from_file(scenario).map_err(|e| e.to_string())?;
+    let mut s = Scenario::from_file(scenario).map_err(|e| e.to_string())?;
     let m = Designed::load(&s.model)?;
+    for note in lda_runtime::prediction::resolve_thresholds(&mut s, &m.model, &m.design)
+        .map_err(|e| e.to_string())?
+    {
+        println!("detection {note}");
+    }
     let staging = Staging::begin(out, args.force).map_err(staging_failure)?;
     let outcome = run_into(&s, &m, observers, staging.path(), args)?;
     checkpoint()?;

@@ -256,6 +256,7 @@ impl Trajectory {
     ) -> Result<Trajectory, PredictionError> {
         let mut ideal = scenario.clone();
         ideal.sensors.clear();
+        ideal.detection = None;
         ideal.variants = vec![crate::observer::Variant::Exact];
         let samples = (scenario.duration * scenario.sample_rate) as usize + 1;
         let stride = samples.div_ceil(KEPT).max(1);
@@ -602,4 +603,47 @@ impl Trajectory {
         }
         Ok(hi)
     }
+}
+
+/// Fill the thresholds a scenario's `detection.false_alarm` asks for: from the analysis
+/// along its ideal run ([`Trajectory::thresholds`]) under its own sensors. A fault whose
+/// fault-free estimate drifts gets no alarm (+∞); the returned notes say which and why.
+///
+/// # Errors
+/// The ideal run or the analysis fails.
+pub fn resolve_thresholds(
+    scenario: &mut crate::scenario::Scenario,
+    model: &lda_synth::Model,
+    design: &lda_synth::Design,
+) -> Result<Vec<String>, PredictionError> {
+    let Some(d) = scenario.detection.as_ref() else {
+        return Ok(Vec::new());
+    };
+    let faults: Vec<&str> = design.observers.iter().map(|o| o.fault.as_str()).collect();
+    let (Some(alpha), false) = (
+        d.false_alarm,
+        d.unresolved(faults.iter().copied()).is_empty(),
+    ) else {
+        return Ok(Vec::new());
+    };
+    let arm_s = d.arm_s;
+    let computed =
+        Trajectory::of(scenario, model, design)?.thresholds(&scenario.sensors, alpha, arm_s);
+    let mut notes = Vec::new();
+    if let Some(d) = scenario.detection.as_mut() {
+        let _ = d.resolve::<std::convert::Infallible>(faults.iter().copied(), |f, _| {
+            Ok(match computed.get(f) {
+                Some(Ok(h)) => {
+                    notes.push(format!("{f}: threshold |d̂| > {h:.4e} for a false-alarm rate of {alpha} per sample (analysis)"));
+                    *h
+                }
+                Some(Err(e)) => {
+                    notes.push(format!("{f}: no alarm: {e}"));
+                    f64::INFINITY
+                }
+                None => f64::INFINITY,
+            })
+        });
+    }
+    Ok(notes)
 }
