@@ -143,6 +143,9 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Format::Text)]
         format: Format,
     },
+    /// Monte Carlo campaigns of a scenario (models/campaigns/README.md); `campaign merge` joins shards.
+    #[command(long_about = crate::campaign::ABOUT)]
+    Campaign(crate::campaign::CampaignArgs),
 }
 
 /// Code `lda derive --emit` prints.
@@ -191,6 +194,7 @@ pub fn run(cli: Cli) -> Result<ExitCode, Failure> {
             run,
         } => crate::run::simulate(&scenario, &out, observers, &run),
         Command::Paper { out, models, run } => crate::run::paper(&models, &out, &run),
+        Command::Campaign(args) => crate::campaign::run(&args),
     }
 }
 

@@ -2,6 +2,7 @@
 //! logic-dynamic approach. Errors print as one line; the exit status says what failed
 //! (see [`failure`]).
 
+mod campaign;
 mod cli;
 mod failure;
 mod generated;

@@ -17,6 +17,7 @@
 
 pub mod bank;
 pub mod budget;
+pub mod campaign;
 pub mod closed_loop;
 pub mod controller;
 pub mod eval;

@@ -256,18 +256,19 @@ impl Channel {
 }
 
 /// SplitMix64 (Steele, Lea, Flood 2014): a fast generator whose streams, seeded from
-/// distinct (seed, stream) pairs, are independent enough for sensor noise.
+/// distinct (seed, stream) pairs, are independent enough for sensor noise (and for the
+/// draws of a campaign, [`crate::campaign`]).
 #[derive(Debug, Clone)]
-struct Rng(u64);
+pub(crate) struct Rng(u64);
 
 impl Rng {
-    fn stream(seed: u64, stream: u64) -> Rng {
+    pub(crate) fn stream(seed: u64, stream: u64) -> Rng {
         let mut r = Rng(seed ^ stream.wrapping_mul(0xd1b5_4a32_d192_ed03));
         r.next_u64();
         r
     }
 
-    fn next_u64(&mut self) -> u64 {
+    pub(crate) fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
@@ -276,12 +277,12 @@ impl Rng {
     }
 
     /// Uniform on (0, 1), never 0.
-    fn uniform(&mut self) -> f64 {
+    pub(crate) fn uniform(&mut self) -> f64 {
         ((self.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64
     }
 
     /// Standard Gaussian (Box–Muller, one of the pair).
-    fn gaussian(&mut self) -> f64 {
+    pub(crate) fn gaussian(&mut self) -> f64 {
         let (a, b) = (self.uniform(), self.uniform());
         (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
     }
