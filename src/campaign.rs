@@ -60,7 +60,7 @@ pub struct CampaignArgs {
     /// Run only share i of n (from 1): the runs k with k mod n = i − 1.
     #[arg(long, value_name = "i/n")]
     shard: Option<String>,
-    /// Output folder [default: campaign-out/<name>].
+    /// Output folder [default: campaign-out/NAME, NAME the campaign's name].
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Replace the output folder even if it holds files lda did not write.

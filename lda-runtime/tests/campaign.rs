@@ -291,7 +291,9 @@ fn path_of(e: &CampaignError) -> String {
 
 #[test]
 fn a_campaign_file_that_does_not_fit_its_scenario_says_where() {
-    let cases: Vec<(Box<dyn FnOnce(&mut Value)>, &str, &str)> = vec![
+    // A change of the file, the JSON path it is refused at, a part of the message.
+    type Case = (Box<dyn FnOnce(&mut Value)>, &'static str, &'static str);
+    let cases: Vec<Case> = vec![
         (
             Box::new(|c| c["sensors"]["w"] = json!({ "noise": 1.0 })),
             "$.sensors.w",
@@ -662,4 +664,38 @@ fn the_campaign_of_the_model_library_reads_and_draws_within_its_ranges() {
         .quantities
         .iter()
         .any(|q| q.target == Target::FaultSize("d3".into())));
+}
+
+#[test]
+fn the_example_of_the_campaign_readme_reads() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+    let readme = std::fs::read_to_string(root.join("campaigns/README.md")).unwrap_or_default();
+    let block = readme
+        .split("```json\n")
+        .nth(1)
+        .and_then(|b| b.split("```").next())
+        .unwrap_or_else(|| panic!("no JSON example"));
+    let mut c: Value = serde_json::from_str(block).unwrap_or_else(|e| panic!("{e}"));
+    // Its scenario, from a folder elsewhere.
+    let scenario = root.join("scenarios/servo-encoder-4khz.json");
+    c["scenario"] = json!(scenario.display().to_string());
+    let f = Files::new(&cart(), &cart_scenario());
+    f.write("example.json", &c);
+    let c = Campaign::from_file(&f.path("example.json")).unwrap_or_else(|e| panic!("{e}"));
+    let keys: Vec<&str> = c.quantities.iter().map(|q| q.key.as_str()).collect();
+    assert_eq!(
+        keys,
+        [
+            "sensors.I.noise",
+            "sensors.a_g.quantum",
+            "parameters.R",
+            "faults.d3.size"
+        ]
+    );
+    let r = c
+        .quantities
+        .iter()
+        .find(|q| q.key == "parameters.R")
+        .map(|q| q.nominal);
+    assert_eq!(r, Some(0.5), "relative to the plant's R");
 }

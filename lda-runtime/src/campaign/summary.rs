@@ -239,7 +239,7 @@ pub fn summarise(name: &str, runs: &[Value]) -> Summary {
 /// A number for the tables: four significant digits, `—` for none.
 fn num(v: Option<f64>) -> String {
     match v {
-        Some(x) if x == 0.0 => "0".into(),
+        Some(0.0) => "0".into(),
         Some(x) if (1e-3..1e5).contains(&x.abs()) => {
             let digits = (3 - x.abs().log10().floor() as i32).max(0) as usize;
             format!("{x:.digits$}")
