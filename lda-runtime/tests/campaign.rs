@@ -273,9 +273,9 @@ fn a_drawn_sensor_the_sensors_refuse_is_named_with_its_run() {
     let text = e.to_string();
     for part in [
         "campaign.json",
-        "$.sensors.v",
+        "$.sensors.v.noise: ",
         &format!("run {first}:"),
-        "noise",
+        "refused: noise: must be a finite number ≥ 0",
     ] {
         assert!(text.contains(part), "{part:?} in {text}");
     }

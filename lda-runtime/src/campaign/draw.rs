@@ -127,7 +127,7 @@ impl Distribution {
             Distribution::RelativeNormal { sd } => nominal * (1.0 + sd * rng.gaussian()),
             Distribution::Choice(v) => {
                 let i = (rng.uniform() * v.len() as f64) as usize;
-                v[i.min(v.len() - 1)]
+                v.get(i).or(v.last()).copied().unwrap_or(nominal)
             }
         }
     }

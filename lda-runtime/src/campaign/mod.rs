@@ -264,8 +264,8 @@ impl Shard {
 
     /// Its run indices among `runs`.
     pub fn indices(self, runs: u64) -> Vec<u64> {
-        (self.index - 1..runs)
-            .step_by(self.count as usize)
+        (self.index.max(1) - 1..runs)
+            .step_by(self.count.max(1) as usize)
             .collect()
     }
 }
@@ -334,6 +334,16 @@ impl Campaign {
         Ok(())
     }
 
+    /// `$.sensors.<output>.<field>` where the campaign draws that field, else the sensor's.
+    fn sensor_path(&self, output: &str, field: &str) -> String {
+        let path = format!("$.sensors.{output}.{field}");
+        if self.quantities.iter().any(|q| q.path == path) {
+            path
+        } else {
+            format!("$.sensors.{output}")
+        }
+    }
+
     /// The plan of run `index`: its seed, its draws applied to the scenario.
     ///
     /// # Errors
@@ -363,9 +373,9 @@ impl Campaign {
         for (output, sensor) in &s.sensors {
             sensor.validate().map_err(|(f, m)| CampaignError::Draw {
                 file: self.file.clone(),
-                path: format!("$.sensors.{output}"),
+                path: self.sensor_path(output, f),
                 index,
-                message: format!("the sensor drawn is refused: {f} {m}"),
+                message: format!("the sensor drawn is refused: {f}: {m}"),
             })?;
         }
         Ok(RunPlan {

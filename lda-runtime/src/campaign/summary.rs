@@ -40,8 +40,11 @@ pub struct Stats {
     pub max: Option<f64>,
 }
 
-/// The type-7 `p`-quantile of `sorted` (ascending, finite, not empty), 0 ≤ p ≤ 1.
+/// The type-7 `p`-quantile of `sorted` (ascending, finite), 0 ≤ p ≤ 1; NaN if it is empty.
 pub fn quantile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
     let h = (sorted.len() - 1) as f64 * p;
     let j = h.floor() as usize;
     match sorted.get(j + 1) {
