@@ -205,6 +205,10 @@ fn a_run_draws_from_the_campaign_seed_and_its_index_only() {
         assert_eq!((p.seed, p.drawn), seen[i as usize]);
     }
     assert_ne!(seen[0], seen[1], "runs draw apart");
+    assert!(
+        seen.iter().all(|(s, _)| *s < 1 << 53),
+        "seeds a JSON reader keeps exactly"
+    );
     // Another draw in the file leaves the others' values as they were.
     let mut more = cart_campaign();
     more["sensors"]["x"]["bias"] = json!({ "normal": [0.0, 0.01] });

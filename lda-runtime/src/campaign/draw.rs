@@ -134,9 +134,9 @@ impl Distribution {
 }
 
 /// The seed of run `index` of a campaign of seed `seed`: its sensors' seed, and the seed of
-/// its draws.
+/// its draws; 53 bits, so that every JSON reader of `runs.jsonl` keeps it exactly.
 pub fn run_seed(seed: u64, index: u64) -> u64 {
-    Rng::stream(seed, index).next_u64()
+    Rng::stream(seed, index).next_u64() >> 11
 }
 
 /// At most 80 characters of `v`, for messages.
