@@ -208,6 +208,9 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Format::Text)]
         format: Format,
     },
+    /// Monte Carlo campaigns of a scenario (models/campaigns/README.md); `campaign merge` joins shards.
+    #[command(long_about = crate::campaign::ABOUT)]
+    Campaign(crate::campaign::CampaignArgs),
 }
 
 /// Code `lda derive --emit` prints.
@@ -293,6 +296,7 @@ pub fn run(cli: Cli) -> Result<ExitCode, Failure> {
             };
             Ok(crate::sensor_sets::command(&args)?)
         }
+        Command::Campaign(args) => crate::campaign::run(&args),
     }
 }
 
