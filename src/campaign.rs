@@ -97,9 +97,22 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode, Failure> {
 }
 
 /// The analysis's prediction of each run's errors, where there is one.
-fn predictor(_campaign: &Campaign) -> Option<Box<dyn Predictor>> {
-    // the analysis's predictor is wired in here
-    None
+///
+/// The linear analysis along the base scenario's ideal run (without faults for a
+/// `fault_free` campaign), combined with each run's drawn sensors; `None` (with a note)
+/// where the analysis fails, so that the campaign still runs.
+fn predictor(campaign: &Campaign) -> Option<Box<dyn Predictor>> {
+    let mut s = campaign.scenario.clone();
+    if campaign.fault_free {
+        s.faults.clear();
+    }
+    match lda_runtime::prediction::Trajectory::of(&s, &campaign.model, &campaign.design) {
+        Ok(t) => Some(Box::new(t)),
+        Err(e) => {
+            eprintln!("lda: no prediction beside the runs: {e}");
+            None
+        }
+    }
 }
 
 fn failure(e: CampaignError) -> Failure {

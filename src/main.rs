@@ -6,6 +6,7 @@ mod campaign;
 mod cli;
 mod failure;
 mod generated;
+mod real_sensors;
 mod report;
 mod robustness;
 mod run;

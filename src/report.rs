@@ -40,6 +40,8 @@ pub struct Runs<'a> {
     pub sweep: &'a [(f64, Outcome)],
     /// The paper's and the industrial sensor set at 1 and 20 kHz.
     pub sensor_sets: &'a [SensorSetRun],
+    /// The "Real sensors" section, where the models folder has its files.
+    pub real_sensors: Option<&'a str>,
 }
 
 /// The whole report.
@@ -75,6 +77,9 @@ pub fn paper(
         rates(&mut out, &r.scenario, &r.runtime, sweep);
     }
     sensor_sets(&mut out, all.sensor_sets);
+    if let Some(section) = all.real_sensors {
+        out.push_str(section);
+    }
     let _ = writeln!(out, "## Run time\n");
     for r in runs {
         let _ = writeln!(

@@ -306,10 +306,12 @@ pub fn paper(models: &Path, out: &Path, args: &RunArgs) -> Result<ExitCode, Fail
     let first_model = other.as_ref().unwrap_or(&servo);
     let sweep = sample_rate_sweep(first, first_model, args)?;
     let sets = sensor_sets(models, &first_model.model, &runs[0], &sweep, args)?;
+    let real = crate::real_sensors::section(models)?;
     let all = report::Runs {
         scenarios: &runs,
         sweep: &sweep,
         sensor_sets: &sets,
+        real_sensors: real.as_deref(),
     };
     let text = report::paper(
         &servo.model,

@@ -290,41 +290,13 @@ impl Trajectory {
     }
 
     fn rms(&self, fault: &str, along: &Along, sensors: &IndexMap<String, Sensor>) -> f64 {
-        let pts = &along.points;
         let dip = self.dips.get(fault).copied().unwrap_or(1.0);
+        let Some(moments) = self.moments(along, sensors) else {
+            return f64::INFINITY;
+        };
         let (mut sum, mut n) = (0.0, 0usize);
-        let mut drift = vec![0.0; self.outputs.len()];
-        let mut walk = vec![0.0; self.outputs.len()];
-        let mut last_t = 0.0;
-        for p in pts {
-            let h = p.t - last_t;
-            last_t = p.t;
-            let mut mean = 0.0;
-            let mut var = 0.0;
+        for (p, (mean, var)) in along.points.iter().zip(moments) {
             let an = &along.analysed[p.at];
-            for (j, c) in an.channels.iter().enumerate() {
-                let Some(s) = sensors.get(&self.outputs[j]) else {
-                    continue;
-                };
-                let b = s.bias - s.delay as f64 * self.dt * c.y_dot;
-                let sigma2 = effective_noise(s).powi(2);
-                match &c.bias {
-                    Bias::Offset { gain } => mean += gain * b,
-                    Bias::Drift { rate, .. } => {
-                        drift[j] += rate * b * h;
-                        walk[j] += rate * rate * h;
-                    }
-                    Bias::Unbounded if b != 0.0 => return f64::INFINITY,
-                    Bias::Unbounded => {}
-                }
-                match c.noise {
-                    Noise::Stationary { rms } => var += rms * rms * sigma2,
-                    Noise::RandomWalk { .. } => var += walk[j] * sigma2 * self.dt,
-                    Noise::Unbounded if sigma2 > 0.0 => return f64::INFINITY,
-                    Noise::Unbounded => {}
-                }
-            }
-            mean += drift.iter().sum::<f64>();
             if p.counted && p.margin > dip * self.excitation_noise(an, sensors) {
                 let e2 = (mean * mean + var) / (p.psi * p.psi);
                 sum += e2 + p.ideal_error * p.ideal_error;
@@ -336,6 +308,68 @@ impl Trajectory {
         } else {
             (sum / n as f64).sqrt()
         }
+    }
+
+    /// The predicted error of `fault`'s additive estimate d̂ at every kept sample of the run
+    /// under `sensors`: (t, mean, σ), the mean from the biases (offsets and integrated
+    /// drifts), σ from the noise; `None` for an unknown fault or an unbounded response.
+    pub fn additive_error(
+        &self,
+        fault: &str,
+        sensors: &IndexMap<String, Sensor>,
+    ) -> Option<Vec<(f64, f64, f64)>> {
+        let along = self.faults.get(fault)?;
+        let m = self.moments(along, sensors)?;
+        Some(
+            along
+                .points
+                .iter()
+                .zip(m)
+                .map(|(p, (mean, var))| (p.t, mean, var.sqrt()))
+                .collect(),
+        )
+    }
+
+    /// The mean and variance of the d̂ error at every point, integrating the drifts and
+    /// random walks from t = 0.
+    fn moments(
+        &self,
+        along: &Along,
+        sensors: &IndexMap<String, Sensor>,
+    ) -> Option<Vec<(f64, f64)>> {
+        let mut drift = vec![0.0; self.outputs.len()];
+        let mut walk = vec![0.0; self.outputs.len()];
+        let mut last_t = 0.0;
+        let mut out = Vec::with_capacity(along.points.len());
+        for p in &along.points {
+            let h = p.t - last_t;
+            last_t = p.t;
+            let (mut mean, mut var) = (0.0, 0.0);
+            for (j, c) in along.analysed[p.at].channels.iter().enumerate() {
+                let Some(s) = sensors.get(&self.outputs[j]) else {
+                    continue;
+                };
+                let b = s.bias - s.delay as f64 * self.dt * c.y_dot;
+                let sigma2 = effective_noise(s).powi(2);
+                match &c.bias {
+                    Bias::Offset { gain } => mean += gain * b,
+                    Bias::Drift { rate, .. } => {
+                        drift[j] += rate * b * h;
+                        walk[j] += rate * rate * h;
+                    }
+                    Bias::Unbounded if b != 0.0 => return None,
+                    Bias::Unbounded => {}
+                }
+                match c.noise {
+                    Noise::Stationary { rms } => var += rms * rms * sigma2,
+                    Noise::RandomWalk { .. } => var += walk[j] * sigma2 * self.dt,
+                    Noise::Unbounded if sigma2 > 0.0 => return None,
+                    Noise::Unbounded => {}
+                }
+            }
+            out.push((mean + drift.iter().sum::<f64>(), var));
+        }
+        Some(out)
     }
 }
 
@@ -646,4 +680,32 @@ pub fn resolve_thresholds(
         });
     }
     Ok(notes)
+}
+
+impl crate::campaign::Predictor for Trajectory {
+    fn predict(
+        &self,
+        scenario: &crate::scenario::Scenario,
+    ) -> Result<IndexMap<String, f64>, String> {
+        Ok(Trajectory::predict(self, &scenario.sensors))
+    }
+
+    fn prepare(&self, scenario: &mut crate::scenario::Scenario) -> Result<(), String> {
+        let sensors = scenario.sensors.clone();
+        let Some(d) = scenario.detection.as_mut() else {
+            return Ok(());
+        };
+        let Some(alpha) = d.false_alarm else {
+            return Ok(());
+        };
+        let computed = self.thresholds(&sensors, alpha, d.arm_s);
+        let faults: Vec<String> = computed.keys().cloned().collect();
+        d.resolve::<std::convert::Infallible>(faults.iter().map(String::as_str), |f, _| {
+            Ok(match computed.get(f) {
+                Some(Ok(h)) => *h,
+                _ => f64::INFINITY,
+            })
+        })
+        .map_err(|e| match e {})
+    }
 }

@@ -35,6 +35,16 @@ use std::path::PathBuf;
 pub trait Predictor: Sync {
     /// Predicted RMS error of each fault's size estimate (by fault name, in the size's unit) for the run of `scenario`.
     fn predict(&self, scenario: &Scenario) -> Result<IndexMap<String, f64>, String>;
+
+    /// Complete a run's scenario before it runs (e.g. the detection thresholds its sensors
+    /// give for the scenario's false-alarm rate); by default nothing.
+    ///
+    /// # Errors
+    /// A message naming what could not be completed.
+    fn prepare(&self, scenario: &mut Scenario) -> Result<(), String> {
+        let _ = scenario;
+        Ok(())
+    }
 }
 
 /// The most runs a campaign may have.

@@ -55,7 +55,11 @@ impl Campaign {
         if stopped() {
             return Err(CampaignError::Stopped);
         }
-        let plan = self.plan(index)?;
+        let mut plan = self.plan(index)?;
+        if let Some(p) = predictor {
+            p.prepare(&mut plan.scenario)
+                .map_err(|message| CampaignError::Predict { index, message })?;
+        }
         let predicted = predictor
             .map(|p| p.predict(&plan.scenario))
             .transpose()

@@ -1,0 +1,117 @@
+//! The analysis's drift and noise predictions against simulations of the closed loop.
+
+use indexmap::IndexMap;
+use lda_runtime::observer::Variant;
+use lda_runtime::prediction::Trajectory;
+use lda_runtime::scenario::{Scenario, Sensor};
+use lda_runtime::simulate::{run, Mode};
+use lda_synth::{Analysis, Design, Model};
+use std::path::Path;
+
+fn load(file: &str) -> (Scenario, Model, Design) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("models/scenarios")
+        .join(file);
+    let mut s = Scenario::from_file(&path).expect("scenario");
+    s.variants = vec![Variant::Exact];
+    let model = Model::from_file(&s.model).expect("model");
+    let design = Design::new(&Analysis::of(&model).expect("analysis")).expect("design");
+    (s, model, design)
+}
+
+/// Least-squares slope of (t, v) over t ∈ [a, b].
+fn slope(points: impl Iterator<Item = (f64, f64)>, a: f64, b: f64) -> f64 {
+    let p: Vec<(f64, f64)> = points.filter(|(t, _)| *t >= a && *t <= b).collect();
+    let n = p.len() as f64;
+    let (mt, mv) = p
+        .iter()
+        .fold((0.0, 0.0), |(x, y), (t, v)| (x + t / n, y + v / n));
+    let num: f64 = p.iter().map(|(t, v)| (t - mt) * (v - mv)).sum();
+    let den: f64 = p.iter().map(|(t, _)| (t - mt) * (t - mt)).sum();
+    num / den
+}
+
+/// `paper-constant` before its first fault with a motor-speed bias of 0.01 rad/s: the drift
+/// of the d̂ of O1 and O2 (their open-loop rows integrate the speed) is the analysis's
+/// within 10 %.
+#[test]
+fn the_drift_of_o1_and_o2_under_a_tachometer_bias_is_the_predicted_one() {
+    let (mut s, model, design) = load("paper-constant.json");
+    s.duration = 4.9;
+    let bias: IndexMap<String, Sensor> = [(
+        "a_m_dot".to_string(),
+        Sensor {
+            bias: 0.01,
+            ..Sensor::default()
+        },
+    )]
+    .into_iter()
+    .collect();
+    let traj = Trajectory::of(&s, &model, &design).expect("trajectory");
+    let mut biased = s.clone();
+    biased.sensors = bias.clone();
+    let out = run(&biased, &model, &design, Mode::Full, &mut |_| {}).expect("run");
+    for fault in ["d1", "d2"] {
+        let predicted = traj.additive_error(fault, &bias).expect("prediction");
+        let p = slope(predicted.iter().map(|(t, m, _)| (*t, *m)), 1.0, 4.9);
+        let o = out
+            .trace
+            .observers
+            .iter()
+            .find(|o| o.fault == fault)
+            .expect("observer");
+        let simulated = slope(
+            out.trace.t.iter().copied().zip(o.additive.iter().copied()),
+            1.0,
+            4.9,
+        );
+        let ratio = simulated / p;
+        println!("{fault}: d̂ drifts {simulated:.5e}/s, predicted {p:.5e}/s (ratio {ratio:.4})");
+        assert!(
+            (0.9..=1.1).contains(&ratio),
+            "{fault}: d̂ drifts {simulated}/s, predicted {p}/s"
+        );
+    }
+}
+
+/// The motor encoder through a filtered-speed cascade: predicted against measured, printed
+/// (a study, not a check: `cargo test --release --test sensor_prediction -- --ignored
+/// --nocapture`).
+#[test]
+#[ignore]
+fn the_motor_encoder_through_a_filtered_speed_cascade() {
+    for file in [
+        "servo-encoder-4khz.json",
+        "servo-encoder-4khz-filtered.json",
+    ] {
+        let (s, model, design) = load(file);
+        let traj = Trajectory::of(&s, &model, &design).expect("trajectory");
+        let q = 2.0 * std::f64::consts::PI / 2f64.powi(14);
+        for (what, sensor) in [
+            (
+                "quantum",
+                Sensor {
+                    quantum: q,
+                    ..Sensor::default()
+                },
+            ),
+            (
+                "white noise",
+                Sensor {
+                    noise: q / 12f64.sqrt(),
+                    ..Sensor::default()
+                },
+            ),
+        ] {
+            let spec: IndexMap<String, Sensor> =
+                [("a_m".to_string(), sensor)].into_iter().collect();
+            let mut r = s.clone();
+            r.sensors = spec.clone();
+            let out = run(&r, &model, &design, Mode::Full, &mut |_| {}).expect("run");
+            for (f, predicted) in traj.predict(&spec) {
+                let measured = out.metrics.variants["exact"][&f].rms_error;
+                println!("{file} a_m {what}: {f} measured {measured:.3e} predicted {predicted:.3e} ratio {:.2}", measured / predicted);
+            }
+        }
+    }
+}
