@@ -387,10 +387,27 @@ fn derive(path: &Path, set: &[String], format: Format, symbolic: bool) -> Result
     }
     let analysis = Analysis::new(&model, point, Options::default()).map_err(|e| e.to_string())?;
     let design = Design::new(&analysis).map_err(|e| e.to_string())?;
+    let at = lda_synth::robustness::At {
+        point: analysis.point().clone(),
+        inputs: model.inputs.iter().map(|u| u.value).collect(),
+    };
+    let opts = lda_synth::robustness::RobustnessOptions::default();
+    let robust = lda_synth::robustness::robustness(&model, &design, &at, &opts);
     let report = DeriveReport::new(&analysis, Some(design), symbolic);
     match format {
-        Format::Json => println!("{}", json(&report)?),
-        Format::Text => print!("{}", text::derive(&model, &report)),
+        Format::Json => {
+            let mut v =
+                serde_json::to_value(&report).map_err(|e| format!("cannot write JSON: {e}"))?;
+            if let (Some(obj), Ok(r)) = (v.as_object_mut(), &robust) {
+                let r = serde_json::to_value(r).map_err(|e| format!("cannot write JSON: {e}"))?;
+                obj.insert("robustness".into(), r);
+            }
+            println!("{}", json(&v)?);
+        }
+        Format::Text => {
+            print!("{}", text::derive(&model, &report));
+            print!("{}", crate::robustness::derive_section(&robust));
+        }
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -185,3 +185,40 @@ pub fn text(model: &Model, r: &Report) -> String {
     }
     out
 }
+
+/// The section of `lda derive`: per fault, what a bias on each output does (drifts first).
+pub fn derive_section(r: &Result<Robustness, lda_synth::robustness::RobustnessError>) -> String {
+    let mut out = String::from(
+        "\nsensor robustness at this point (a constant bias per unit of each output; \
+         `lda robustness` adds noise, delay, parameters and a sensor spec):\n",
+    );
+    let r = match r {
+        Ok(r) => r,
+        Err(e) => {
+            let _ = writeln!(out, "  not computed: {e}");
+            return out;
+        }
+    };
+    for (fault, f) in &r.faults {
+        let mut parts: Vec<(bool, String)> = f
+            .outputs
+            .iter()
+            .filter(|(_, e)| e.bias != Bias::Offset { gain: 0.0 })
+            .map(|(y, e)| {
+                (
+                    !matches!(e.bias, Bias::Drift { .. }),
+                    format!("{y}: {}", bias_text(&e.bias)),
+                )
+            })
+            .collect();
+        parts.sort_by_key(|p| p.0);
+        let list: Vec<String> = parts.into_iter().map(|p| p.1).collect();
+        let none = if list.is_empty() {
+            "no output biases it".to_string()
+        } else {
+            list.join("; ")
+        };
+        let _ = writeln!(out, "  {fault} ({}, {}): {none}", f.size, f.unit);
+    }
+    out
+}
