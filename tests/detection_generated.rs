@@ -121,6 +121,41 @@ fn runtime_and_generated_observers_raise_the_same_alarms() {
     assert!(out.contains("alarm |d̂| > 1.500e-3 from 0.5 s"), "{out}");
 }
 
+/// A rate alone: `lda simulate` turns it into the missing thresholds by the analysis
+/// (the given ones kept), for both observer kinds alike.
+#[test]
+fn a_false_alarm_rate_alone_is_turned_into_thresholds() {
+    let dir = Scratch::new();
+    let detection = json!({ "thresholds": { "d2": 1.0, "d3": 1.0 }, "false_alarm": 1e-4 });
+    let file = dir.json("rate.json", &short_servo(detection));
+    let mut lines = Vec::new();
+    for observers in ["runtime", "generated"] {
+        let out = dir.path(observers);
+        let run = lda(&[
+            "simulate",
+            &file,
+            "--out",
+            &s(&out),
+            "--observers",
+            observers,
+        ]);
+        assert_eq!(run.status, Some(0), "{}", run.stderr);
+        let line = run
+            .stdout
+            .lines()
+            .find(|l| l.starts_with("detection d1: threshold"))
+            .map(str::to_string)
+            .unwrap_or_else(|| panic!("no threshold of d1: {}", run.stdout));
+        assert!(line.contains("(analysis)"), "{line}");
+        assert!(
+            !run.stdout.contains("detection d2"),
+            "the given d2 threshold is kept"
+        );
+        lines.push(line);
+    }
+    assert_eq!(lines[0], lines[1]);
+}
+
 #[test]
 fn detection_errors_through_the_command_line() {
     let dir = Scratch::new();
@@ -131,14 +166,6 @@ fn detection_errors_through_the_command_line() {
                 "$.detection.thresholds.d4",
                 "not a fault of the model",
                 "did you mean",
-            ],
-        ),
-        (
-            json!({ "thresholds": { "d2": 1.0, "d3": 1.0 }, "false_alarm": 1e-4 }),
-            vec![
-                "$.detection.thresholds",
-                "fault `d1`",
-                "false_alarm = 0.0001",
             ],
         ),
         (
