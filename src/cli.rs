@@ -145,12 +145,8 @@ enum Command {
         /// delay per output).
         #[arg(long, value_name = "FILE")]
         sensors: Option<PathBuf>,
-        /// Sample rate of the sensors (Hz).
-        #[arg(long, value_name = "HZ", default_value_t = 20_000.0)]
-        sample_rate: f64,
-        /// Horizon of drifts and random walks (s).
-        #[arg(long, value_name = "S", default_value_t = 30.0)]
-        horizon: f64,
+        #[command(flatten)]
+        analysis: AnalysisArgs,
         /// Output format: text for people, json for programs.
         #[arg(long, value_enum, default_value_t = Format::Text)]
         format: Format,
@@ -182,12 +178,8 @@ enum Command {
         /// A scenario whose fault schedule gives the sizes (--sizes wins).
         #[arg(long, value_name = "FILE")]
         scenario: Option<PathBuf>,
-        /// Sample rate of the sensors (Hz).
-        #[arg(long, value_name = "HZ", default_value_t = 20_000.0)]
-        sample_rate: f64,
-        /// Horizon of drifts and random walks (s).
-        #[arg(long, value_name = "S", default_value_t = 30.0)]
-        horizon: f64,
+        #[command(flatten)]
+        analysis: AnalysisArgs,
         /// Output format: text for people, json for programs.
         #[arg(long, value_enum, default_value_t = Format::Text)]
         format: Format,
@@ -211,6 +203,35 @@ enum Command {
     /// Monte Carlo campaigns of a scenario (models/campaigns/README.md); `campaign merge` joins shards.
     #[command(long_about = crate::campaign::ABOUT)]
     Campaign(crate::campaign::CampaignArgs),
+}
+
+/// The sample rate and horizon of the sensor analysis.
+#[derive(clap::Args, Debug)]
+struct AnalysisArgs {
+    /// Sample rate of the sensors (Hz).
+    #[arg(long, value_name = "HZ", default_value_t = 20_000.0)]
+    sample_rate: f64,
+    /// Horizon of drifts and random walks (s).
+    #[arg(long, value_name = "S", default_value_t = 30.0)]
+    horizon: f64,
+}
+
+impl AnalysisArgs {
+    fn options(&self) -> Result<lda_synth::robustness::RobustnessOptions, String> {
+        for (v, what) in [
+            (self.sample_rate, "--sample-rate"),
+            (self.horizon, "--horizon"),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("{what} {v}: must be a finite number > 0"));
+            }
+        }
+        Ok(lda_synth::robustness::RobustnessOptions {
+            sample_rate: self.sample_rate,
+            horizon_s: self.horizon,
+            ..Default::default()
+        })
+    }
 }
 
 /// Code `lda derive --emit` prints.
@@ -262,15 +283,13 @@ pub fn run(cli: Cli) -> Result<ExitCode, Failure> {
         Command::Robustness {
             model,
             sensors,
-            sample_rate,
-            horizon,
+            analysis,
             format,
-        } => Ok(robustness_cmd(
+        } => Ok(crate::robustness::command(
             &model,
             sensors.as_deref(),
-            sample_rate,
-            horizon,
-            format,
+            &analysis.options()?,
+            format == Format::Json,
         )?),
         Command::Sensors {
             model,
@@ -279,11 +298,9 @@ pub fn run(cli: Cli) -> Result<ExitCode, Failure> {
             target,
             sizes,
             scenario,
-            sample_rate,
-            horizon,
+            analysis,
             format,
         } => {
-            let options = robustness_options(sample_rate, horizon)?;
             let args = crate::sensor_sets::Args {
                 model: &model,
                 candidates,
@@ -291,40 +308,13 @@ pub fn run(cli: Cli) -> Result<ExitCode, Failure> {
                 target: &target,
                 sizes: sizes.as_deref(),
                 scenario: scenario.as_deref(),
-                options,
+                options: analysis.options()?,
                 json: format == Format::Json,
             };
             Ok(crate::sensor_sets::command(&args)?)
         }
         Command::Campaign(args) => crate::campaign::run(&args),
     }
-}
-
-fn robustness_cmd(
-    model: &Path,
-    sensors: Option<&Path>,
-    sample_rate: f64,
-    horizon: f64,
-    format: Format,
-) -> Result<ExitCode, String> {
-    let opts = robustness_options(sample_rate, horizon)?;
-    crate::robustness::command(model, sensors, &opts, format == Format::Json)
-}
-
-fn robustness_options(
-    sample_rate: f64,
-    horizon: f64,
-) -> Result<lda_synth::robustness::RobustnessOptions, String> {
-    for (v, what) in [(sample_rate, "--sample-rate"), (horizon, "--horizon")] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(format!("{what} {v}: must be a finite number > 0"));
-        }
-    }
-    Ok(lda_synth::robustness::RobustnessOptions {
-        sample_rate,
-        horizon_s: horizon,
-        ..Default::default()
-    })
 }
 
 fn parse_set(model: &Model, point: &mut Point, arg: &str) -> Result<(), String> {
