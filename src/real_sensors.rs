@@ -163,9 +163,14 @@ fn structure(
     Ok(())
 }
 
-fn run_campaign(path: &Path) -> Result<(Campaign, Summary), Failure> {
+/// `RUNS` runs of the campaign at `path`, with the analysis beside them; with `truth`, the
+/// controller reads the true outputs.
+fn run_campaign(path: &Path, truth: bool) -> Result<(Campaign, Summary), Failure> {
     let mut c = Campaign::from_file(path).map_err(|e| e.to_string())?;
     c.set_runs(RUNS).map_err(|e| e.to_string())?;
+    if truth {
+        c.scenario.controller_inputs = lda_runtime::scenario::ControllerInputs::True;
+    }
     let mut base = c.scenario.clone();
     if c.fault_free {
         base.faults.clear();
@@ -193,51 +198,54 @@ fn q(s: Option<&Stats>, f: fn(&Stats) -> Option<f64>) -> String {
 }
 
 fn monte_carlo(out: &mut String, path: &Path) -> Result<(), Failure> {
-    let (c, s) = run_campaign(path)?;
+    let runs = Campaign::from_file(path).map_or(0, |c| c.runs);
     let _ = writeln!(
         out,
-        "Analysis beside Monte Carlo: {RUNS} runs of `{}` ({}; `lda campaign {}` runs its {} \
-         runs), the exact observers' `rms_error` (size units) against the prediction along the \
-         ideal run with each run's drawn sensors:\n\n| fault | measured p05 | p50 | p95 | \
-         predicted p50 | measured / predicted p05 | p50 | p95 |\n|---|---|---|---|---|---|---|---|",
+        "Analysis beside Monte Carlo: {RUNS} runs of `{}` (`lda campaign {}` runs its {runs}), \
+         the exact observers' `rms_error` (size units) against the prediction along the ideal \
+         run with each run's drawn sensors; once as the drive is, and once with the controller \
+         reading the true outputs (`\"controller_inputs\": \"true\"`), so that the sensors reach \
+         the observers only:\n\n| controller reads | fault | measured p05 | p50 | p95 | \
+         predicted p50 | measured / predicted p05 | p50 | p95 |\n|---|---|---|---|---|---|---|---|---|",
         path.display(),
-        c.description,
-        path.display(),
-        Campaign::from_file(path).map_or(0, |c| c.runs)
+        path.display()
     );
-    for (f, m) in s.variants.get("exact").into_iter().flatten() {
-        let e = m.get("rms_error");
-        let p = s.prediction.get(f);
-        let pr = p.and_then(|p| p.get("predicted_rms_error"));
-        let ratio = p.and_then(|p| p.get("measured_over_predicted"));
-        let _ = writeln!(
-            out,
-            "| {f} | {} | {} | {} | {} | {} | {} | {} |",
-            q(e, |s| s.p05),
-            q(e, |s| s.p50),
-            q(e, |s| s.p95),
-            q(pr, |s| s.p50),
-            q(ratio, |s| s.p05),
-            q(ratio, |s| s.p50),
-            q(ratio, |s| s.p95)
-        );
+    for truth in [false, true] {
+        let (_, s) = run_campaign(path, truth)?;
+        let reads = if truth { "true outputs" } else { "the sensors" };
+        for (f, m) in s.variants.get("exact").into_iter().flatten() {
+            let e = m.get("rms_error");
+            let p = s.prediction.get(f);
+            let pr = p.and_then(|p| p.get("predicted_rms_error"));
+            let ratio = p.and_then(|p| p.get("measured_over_predicted"));
+            let _ = writeln!(
+                out,
+                "| {reads} | {f} | {} | {} | {} | {} | {} | {} | {} |",
+                q(e, |s| s.p05),
+                q(e, |s| s.p50),
+                q(e, |s| s.p95),
+                q(pr, |s| s.p50),
+                q(ratio, |s| s.p05),
+                q(ratio, |s| s.p50),
+                q(ratio, |s| s.p95)
+            );
+        }
     }
     let _ = writeln!(
         out,
-        "\nThe joint encoder's quantisation dominates d1 and d2 and is predicted within 10 %. \
-         The motor encoder's does not enter the observers alone: the cascade differentiates it \
-         for its speed feedback, so its quantisation (±0.6 rad/s of speed noise at 4 kHz) \
-         makes the control signal rough at the sample rate; the plant's current follows within \
-         a sample and the sampled observers of d2 and d3 err by more than the linear analysis \
-         of their own error predicts (`servo-encoder-4khz-filtered.json`, the same cascade with \
-         a filtered speed, narrows the gap: `cargo test --release --test sensor_prediction -- \
-         --ignored --nocapture`).\n"
+        "\nWith the sensors reaching the observers only, every estimate is where the linear \
+         analysis puts it. As the drive is, the joint encoder's quantisation still dominates d1 \
+         and d2 as predicted; but the cascade differentiates the motor encoder for its speed \
+         feedback, so its quantisation (±0.6 rad/s of speed noise at 4 kHz) makes the control \
+         signal rough at the sample rate, the current follows within a sample, and the sampled \
+         observers of d2 and d3 err by more than their own error dynamics predict: a \
+         closed-loop effect.\n"
     );
     Ok(())
 }
 
 fn false_alarms(out: &mut String, path: &Path) -> Result<(), Failure> {
-    let (c, s) = run_campaign(path)?;
+    let (c, s) = run_campaign(path, false)?;
     let alpha = c
         .scenario
         .detection

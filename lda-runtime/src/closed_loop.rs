@@ -97,6 +97,8 @@ pub struct ClosedLoop {
     pub controller: Box<dyn Controller + Send>,
     /// The sensors.
     pub sensors: Sensors,
+    /// The true outputs, where the controller reads them (else empty).
+    pub true_outputs: Vec<f64>,
     /// Peaks of the plant's states and inputs.
     pub peaks: PlantSummary,
     /// Sample interval (s).
@@ -128,9 +130,14 @@ impl ClosedLoop {
         let (xm, sizes) = rest.split_at_mut(r.nm);
         x.copy_from_slice(&self.x);
         self.rig.outputs(&self.x, y);
+        let truth = !self.true_outputs.is_empty();
+        if truth {
+            self.true_outputs.copy_from_slice(y);
+        }
         self.sensors.measure(y);
         self.rig.signals(t, rho);
-        self.controller.control(t, y, rho, u);
+        let read = if truth { &self.true_outputs[..] } else { &*y };
+        self.controller.control(t, read, rho, u);
         self.rig.plant_inputs(u, up);
         if self.rig.is_identity() {
             xm.copy_from_slice(&self.x);

@@ -46,6 +46,8 @@ mod raw {
         #[serde(default)]
         pub seed: Option<u64>,
         #[serde(default)]
+        pub controller_inputs: Option<ControllerInputs>,
+        #[serde(default)]
         pub sensors: IndexMap<String, Sensor>,
         #[serde(default)]
         pub variants: Option<Vec<Variant>>,
@@ -167,6 +169,18 @@ impl Detection {
     }
 }
 
+/// What the controller of a run reads (`$.controller_inputs`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ControllerInputs {
+    /// The sensors' outputs, as the observers do.
+    #[default]
+    Measured,
+    /// The plant's true outputs: the sensors' imperfections reach the observers only, a
+    /// study of the observers' own sensitivity apart from what the closed loop makes of it.
+    True,
+}
+
 /// A validated scenario.
 #[derive(Debug, Clone)]
 pub struct Scenario {
@@ -196,6 +210,8 @@ pub struct Scenario {
     pub plant: PlantSpec,
     /// Seed of the sensors' random draws (default 1).
     pub seed: u64,
+    /// What the controller reads: the sensors' outputs (default) or the true ones.
+    pub controller_inputs: ControllerInputs,
     /// Fault schedule.
     pub faults: Vec<FaultSchedule>,
     /// Sensor imperfections per output.
@@ -304,6 +320,7 @@ impl Scenario {
             controller,
             plant,
             seed: raw.seed.unwrap_or(1),
+            controller_inputs: raw.controller_inputs.unwrap_or_default(),
             faults,
             sensors: raw.sensors,
             variants: raw

@@ -585,6 +585,10 @@ fn closed_loop(s: &Scenario, model: &Model, dt: f64) -> Result<ClosedLoop, RunEr
         rig,
         controller,
         sensors,
+        true_outputs: match s.controller_inputs {
+            crate::scenario::ControllerInputs::True => vec![0.0; model.p()],
+            crate::scenario::ControllerInputs::Measured => Vec::new(),
+        },
         peaks,
         dt,
         x,

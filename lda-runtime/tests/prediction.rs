@@ -2,7 +2,7 @@
 
 use indexmap::IndexMap;
 use lda_runtime::prediction::Trajectory;
-use lda_runtime::scenario::{Scenario, Sensor};
+use lda_runtime::scenario::{ControllerInputs, Scenario, Sensor};
 use lda_runtime::simulate::{run, Mode};
 use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
@@ -70,6 +70,55 @@ fn predicted_rms_matches_runs_with_quantised_and_noisy_sensors() {
                 "{output} → {f}: measured {} predicted {} (ratio {ratio})",
                 got[*f],
                 predicted[*f]
+            );
+        }
+    }
+}
+
+/// The encoder set at 4 kHz with the controller reading the true outputs, so that the
+/// sensors reach the observers only: every fault under the joint encoder's and the motor
+/// encoder's quantisation and under current noise within 25 % of the analysis. (With the
+/// controller reading the sensors, the cascade's backward difference of the quantised motor
+/// encoder makes the control signal rough at the sample rate, which the sampled observers of
+/// d2 and d3 then see: a closed-loop effect outside the observers' linear error dynamics.)
+#[test]
+fn every_fault_of_the_encoder_set_under_quantisation_is_predicted() {
+    let (mut s, model, design) = load("servo-encoder.json", 4000.0);
+    s.controller_inputs = ControllerInputs::True;
+    let traj = Trajectory::of(&s, &model, &design).expect("trajectory");
+    let motor = 2.0 * std::f64::consts::PI / 2f64.powi(14);
+    for (output, sensor) in [
+        (
+            "a_g",
+            Sensor {
+                quantum: 4.79e-5,
+                ..Sensor::default()
+            },
+        ),
+        (
+            "a_m",
+            Sensor {
+                quantum: motor,
+                ..Sensor::default()
+            },
+        ),
+        (
+            "I",
+            Sensor {
+                noise: 0.01,
+                ..Sensor::default()
+            },
+        ),
+    ] {
+        let spec: IndexMap<String, Sensor> = [(output.to_string(), sensor)].into_iter().collect();
+        let predicted = traj.predict(&spec);
+        let got = measured(&s, &model, &design, &spec, 2);
+        for (f, p) in &predicted {
+            let ratio = got[f] / p;
+            assert!(
+                (0.75..=1.25).contains(&ratio),
+                "{output} → {f}: measured {} predicted {p} (ratio {ratio})",
+                got[f]
             );
         }
     }
