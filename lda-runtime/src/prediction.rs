@@ -226,6 +226,8 @@ impl crate::trace::Recorder for Keep {
 /// of the excitation dominates an RMS).
 const POINTS: usize = 3000;
 const KEPT: usize = 200_000;
+/// At most about this many fault-free samples set a threshold.
+const THRESHOLD_POINTS: usize = 10_000;
 
 /// Why a trajectory could not be analysed.
 #[derive(Debug, thiserror::Error)]
@@ -597,7 +599,15 @@ impl Trajectory {
         arm_s: f64,
     ) -> Result<f64, ThresholdError> {
         let mut ms = Vec::new();
-        for p in along.points.iter().filter(|p| p.fault_free && p.t >= arm_s) {
+        // The rate is a mean over samples: a few thousand of them pin it to far better than
+        // the Gaussian model does.
+        let free: Vec<&PointAt> = along
+            .points
+            .iter()
+            .filter(|p| p.fault_free && p.t >= arm_s)
+            .collect();
+        let stride = (free.len() / THRESHOLD_POINTS).max(1);
+        for p in free.into_iter().step_by(stride) {
             let (mut mean, mut var) = (p.ideal_dhat, 0.0);
             for (j, c) in along.analysed[p.at].channels.iter().enumerate() {
                 let Some(s) = sensors.get(&self.outputs[j]) else {
@@ -627,7 +637,8 @@ impl Trajectory {
             .map(|&(m, s)| m.abs() + 10.0 * s)
             .fold(f64::MIN_POSITIVE, f64::max);
         let mut lo = 0.0;
-        for _ in 0..200 {
+        // 80 halvings leave the bracket below f64 resolution.
+        for _ in 0..80 {
             let mid = 0.5 * (lo + hi);
             if rate(mid) > alpha {
                 lo = mid;
