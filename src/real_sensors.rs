@@ -17,7 +17,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 /// Runs of each campaign in the report (the full campaigns: `lda campaign`).
-const RUNS: u64 = 8;
+const RUNS: u64 = 4;
 /// The campaigns' sample rate, for the analysis at the operating point.
 const RATE: f64 = 4000.0;
 

@@ -221,9 +221,10 @@ impl crate::trace::Recorder for Keep {
     }
 }
 
-/// About this many samples of the run are analysed (the linear responses vary slowly), and
-/// at most this many kept for the regressor and the guard (which do not: 1/ψ² near a zero
-/// of the excitation dominates an RMS).
+/// One sample in this many seconds of the run is analysed (the linear responses vary with
+/// the trajectory, slowly), at most `POINTS`; every kept one gives the regressor and the guard
+/// (which do not: 1/ψ² near a zero of the excitation dominates an RMS).
+const SPACING_S: f64 = 0.01;
 const POINTS: usize = 3000;
 const KEPT: usize = 200_000;
 /// At most about this many fault-free samples set a threshold.
@@ -264,7 +265,10 @@ impl Trajectory {
         let stride = samples.div_ceil(KEPT).max(1);
         let mut keep = Keep {
             stride,
-            every: (samples / stride / POINTS).max(1),
+            every: {
+                let by_time = (SPACING_S * scenario.sample_rate) as usize / stride;
+                by_time.max(samples / stride / POINTS).max(1)
+            },
             k: 0,
             exact: Vec::new(),
             rows: Vec::new(),

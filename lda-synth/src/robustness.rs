@@ -241,6 +241,7 @@ pub struct Local {
     /// The balancing: the error is `e = diag(scale) ê`, and A, B, C are of ê.
     pub scale: Vec<f64>,
     open_loop: Vec<usize>,
+    spectrum: std::sync::OnceLock<Spectrum>,
 }
 
 /// Balances the state of (A, B, C) by a diagonal similarity of powers of two (Osborne's
@@ -511,6 +512,7 @@ impl Linearization {
             k,
             scale,
             open_loop: self.open_loop.clone(),
+            spectrum: std::sync::OnceLock::new(),
         })
     }
 }
@@ -555,6 +557,7 @@ impl Linearization {
 }
 
 /// The marginal part of A: right and left null spaces, and whether the rest is stable.
+#[derive(Debug, Clone)]
 struct Spectrum {
     v: Mat<f64>,
     w: Mat<f64>,
@@ -566,7 +569,12 @@ fn transpose(m: &Mat<f64>) -> Mat<f64> {
 }
 
 impl Local {
-    fn spectrum(&self) -> Spectrum {
+    /// The marginal part of A, computed once per point.
+    fn spectrum(&self) -> &Spectrum {
+        self.spectrum.get_or_init(|| self.compute_spectrum())
+    }
+
+    fn compute_spectrum(&self) -> Spectrum {
         let v = null_space_equilibrated(&self.a, RANK_RTOL).basis;
         let w = null_space_equilibrated(&transpose(&self.a), RANK_RTOL).basis;
         let zeros = v.ncols();
