@@ -255,3 +255,29 @@ fn invalid_sensors_are_refused_at_their_json_path() {
         "{text}"
     );
 }
+
+/// A feedback u = −10x − 2v + 3 sin 5t of the measured outputs, with noisy sensors: with
+/// `"controller_inputs": "true"` the controller reads the true outputs, so the plant and u are
+/// bit for bit those of the ideal run while the recorded outputs are noisy; with the default
+/// the noise reaches u.
+#[test]
+fn a_controller_on_the_true_outputs_leaves_the_plant_as_with_ideal_sensors() {
+    let feedback = json!({ "kind": "expressions", "u": { "u": "-10*x - 2*v + 3*sin(5*t)" } });
+    let runs = |inputs: Option<&str>, sensors: Value| {
+        let mut s = scenario("model.json", feedback.clone());
+        s["sensors"] = sensors;
+        if let Some(i) = inputs {
+            s["controller_inputs"] = json!(i);
+        }
+        let files = Files::new(&cart(), &s);
+        run(&files.scenario(), &files.model()).unwrap_or_else(|e| panic!("{e}"))
+    };
+    let noisy = json!({ "x": { "noise": 0.05, "bias": 0.1 }, "v": { "noise": 0.2 } });
+    let ideal = runs(None, json!({}));
+    let truth = runs(Some("true"), noisy.clone());
+    let measured = runs(Some("measured"), noisy);
+    assert_eq!(truth.x, ideal.x, "the plant follows the ideal run");
+    assert_eq!(truth.u, ideal.u, "u is computed from the true outputs");
+    assert_ne!(truth.y, ideal.y, "the observers' outputs are still noisy");
+    assert_ne!(measured.u, ideal.u, "by default the noise reaches u");
+}
