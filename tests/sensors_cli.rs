@@ -154,6 +154,22 @@ fn sensors_refuse_bad_questions() {
         "d1=1,d2=1,d3=1",
     ]);
     has(&input_error(&run), &["--target five"]);
+    let run = lda(&[
+        "sensors",
+        "models/servo.json",
+        "--candidates",
+        "a_g,I,a_g",
+        "--sizes",
+        "d1=1,d2=1,d3=1",
+    ]);
+    has(&input_error(&run), &["`a_g` is given twice"]);
+    let run = lda(&[
+        "sensors",
+        "models/servo.json",
+        "--sizes",
+        "d1=1,d2=1,d3=1,d9=1",
+    ]);
+    has(&input_error(&run), &["d9", "not a fault", "d1, d2, d3"]);
     let run = lda(&["robustness", "models/servo.json", "--sample-rate", "0"]);
     has(&input_error(&run), &["--sample-rate 0", "> 0"]);
 }

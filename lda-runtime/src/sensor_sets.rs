@@ -33,6 +33,21 @@ pub enum SetsError {
         /// The states.
         states: String,
     },
+    /// A candidate given twice.
+    #[error("candidate `{0}` is given twice")]
+    Twice(String),
+    /// A size for a fault the model does not have.
+    #[error(
+        "{file}: --sizes names `{name}`, which is not a fault of the model (faults: {faults})"
+    )]
+    UnknownFault {
+        /// Model file.
+        file: String,
+        /// The name given.
+        name: String,
+        /// The faults.
+        faults: String,
+    },
     /// Too many or no candidates.
     #[error("give 1 to {MAX_CANDIDATES} candidates, not {0}")]
     Count(usize),
@@ -176,6 +191,18 @@ fn check(base: &Model, q: &Question) -> Result<(), SetsError> {
             file: q.file.to_string(),
             name: c.clone(),
             states: states.join(", "),
+        });
+    }
+    let twice = (0..n).find(|&i| q.candidates[..i].contains(&q.candidates[i]));
+    if let Some(i) = twice {
+        return Err(SetsError::Twice(q.candidates[i].clone()));
+    }
+    let faults: Vec<&str> = base.faults.iter().map(|f| f.name.as_str()).collect();
+    if let Some(name) = q.sizes.keys().find(|k| !faults.contains(&k.as_str())) {
+        return Err(SetsError::UnknownFault {
+            file: q.file.to_string(),
+            name: name.clone(),
+            faults: faults.join(", "),
         });
     }
     match base.faults.iter().find(|f| !q.sizes.contains_key(&f.name)) {
