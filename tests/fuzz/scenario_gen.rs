@@ -68,6 +68,17 @@ pub fn scenario(c: &mut Choices, model: &Model) -> Generated {
     }
     faults(c, model, &mut g);
     sensors(c, model, &mut g.doc);
+    if c.chance(15) {
+        g.doc["controller_inputs"] = json!(*c.pick(&["measured", "true"]));
+    }
+    if c.chance(15) {
+        let f = c.pick(&model.faults);
+        g.doc["detection"] = json!({
+            "thresholds": { f.name.clone(): c.float(1e-6, 10.0) },
+            "false_alarm": c.float(1e-4, 0.1),
+            "arm_s": c.float(0.0, 1.0),
+        });
+    }
     if c.chance(50) {
         let v = *c.pick(&[
             &["exact"][..],
@@ -193,7 +204,7 @@ fn sensors(c: &mut Choices, model: &Model, doc: &mut Value) {
 type Mutation = fn(&mut Choices, &Generated) -> Option<Case>;
 
 /// The scenario mutations with known validity, by name.
-const MUTATIONS: [(&str, Mutation); 7] = [
+const MUTATIONS: [(&str, Mutation); 9] = [
     ("missing-field", missing_field),
     ("unknown-field", unknown_field),
     ("bad-expression", bad_expression),
@@ -201,6 +212,8 @@ const MUTATIONS: [(&str, Mutation); 7] = [
     ("bad-number", bad_number),
     ("fault-window", fault_window),
     ("bad-variant", bad_variant),
+    ("bad-controller-inputs", bad_controller_inputs),
+    ("bad-false-alarm", bad_false_alarm),
 ];
 
 /// One known-validity mutation of `g`.
@@ -356,5 +369,25 @@ fn bad_variant(c: &mut Choices, g: &Generated) -> Option<Case> {
         format!("variant {v:?}"),
         Expect::invalid(&["$.variants[0]", "unknown variant"]),
         |d| d["variants"] = json!([v]),
+    ))
+}
+
+fn bad_controller_inputs(c: &mut Choices, g: &Generated) -> Option<Case> {
+    let v = *c.pick(&["True", "ideal", "", "measured "]);
+    Some(edited(
+        &g.doc,
+        format!("controller_inputs {v:?}"),
+        Expect::invalid(&["$.controller_inputs", "unknown variant"]),
+        |d| d["controller_inputs"] = json!(v),
+    ))
+}
+
+fn bad_false_alarm(c: &mut Choices, g: &Generated) -> Option<Case> {
+    let v = *c.pick(&[0.0, 1.0, 2.0, -0.5]);
+    Some(edited(
+        &g.doc,
+        format!("false_alarm {v}"),
+        Expect::invalid(&["$.detection.false_alarm", "0 < α < 1"]),
+        |d| d["detection"] = json!({ "false_alarm": v }),
     ))
 }
