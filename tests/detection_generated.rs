@@ -1,20 +1,14 @@
 //! Detection with the observers `lda-macros` generates: the same alarms as the generic
-//! runtime's (the same `trace.csv` byte for byte, alarm columns included), the scenario's
-//! detection errors through the command line, and the generated bank's alarms kept across a
-//! restart and decided without allocating.
+//! runtime's (the same `trace.csv` byte for byte, alarm columns included), a false-alarm rate
+//! turned into thresholds, and the scenario's detection errors through the command line. (The
+//! generated bank's own alarms are in `generated_alloc.rs`, which compiles the servo's
+//! observers already.)
 
 #[path = "common/cli.rs"]
 mod cli;
-#[path = "../lda-runtime/tests/common/counting.rs"]
-mod counting;
-#[path = "common/servo.rs"]
-mod servo_gen;
 
 use cli::{describe, input_error, lda, load, s, Scratch};
-use counting::allocations;
-use lda_kernel::{Alarm, AlarmError, ObserverBank};
 use serde_json::{json, Value};
-use servo_gen::{sample, servo};
 
 /// paper-constant cut to 3 s at 10 kHz, d1 on [1, 2.5), d2 on [1.5, 2.5), d3 on [2, 3), the
 /// model by its absolute path, and `detection`.
@@ -191,55 +185,4 @@ fn detection_errors_through_the_command_line() {
             assert!(line.contains("bad.json"), "{line}");
         }
     }
-}
-
-#[test]
-fn the_generated_bank_keeps_its_alarms_and_decides_them_without_allocating() {
-    let dt = 1.0 / 20_000.0;
-    let (y, u, r) = sample(0.0);
-    let mut bank = servo::Bank::new(0.0, &y, &u, &r);
-    let mut d2 = servo::D2::new(0.0, &y, &u, &r);
-    assert_eq!(bank.alarm(2), Some(Alarm::off()));
-    assert_eq!(bank.alarm(3), None);
-    assert_eq!(
-        bank.set_alarm(3, Alarm::off()),
-        Err(AlarmError::NoObserver {
-            observer: 3,
-            observers: 3
-        })
-    );
-    // Thresholds the start transient of this trajectory crosses, one observer left off.
-    let alarms = [Alarm::new(1e-6, 0.0), Alarm::new(1e-3, 0.0), Alarm::off()];
-    for (i, a) in alarms.iter().enumerate() {
-        assert_eq!(bank.set_alarm(i, *a), Ok(()));
-    }
-    assert_eq!(d2.set_alarm(0, alarms[1]), Ok(()));
-    let x0 = [0.0; servo::NX];
-    assert_eq!(
-        ObserverBank::restart(&mut bank, 0.0, &y, &u, &r, &x0),
-        Ok(())
-    );
-    assert_eq!(ObserverBank::restart(&mut d2, 0.0, &y, &u, &r, &x0), Ok(()));
-    assert_eq!(bank.alarm(0), Some(alarms[0]), "kept by the restart");
-    let mut raised = [0usize; 3];
-    let before = allocations();
-    for k in 1..=2000 {
-        let (y, u, r) = sample(k as f64 * dt);
-        let e = bank.step(&y, &u, &r, dt);
-        let [e2] = d2.step(&y, &u, &r, dt);
-        assert_eq!(e[1], e2, "the bank and D2 alone, at sample {k}");
-        for i in 0..3 {
-            // Armed from 0: the alarm is |d̂| > h at every sample.
-            assert_eq!(
-                e[i].alarm,
-                alarms[i].decide(0.0, e[i].additive),
-                "{i} at {k}"
-            );
-            raised[i] += usize::from(e[i].alarm);
-        }
-    }
-    let during = allocations() - before;
-    assert_eq!(during, 0, "{during} allocations in 2000 steps");
-    assert!(raised[0] > 0 && raised[1] > 0, "{raised:?}");
-    assert_eq!(raised[2], 0);
 }

@@ -1,5 +1,6 @@
 //! The generated observers do not allocate: a counting global allocator sees no allocation
-//! in 20 000 steps of the bank and of each observer type (this thread only).
+//! in 20 000 steps of the bank and of each observer type (this thread only); their alarms are
+//! kept across a restart and decided without allocating.
 
 #[path = "../lda-runtime/tests/common/counting.rs"]
 mod counting;
@@ -7,6 +8,7 @@ use counting::allocations;
 
 #[path = "common/servo.rs"]
 mod servo_gen;
+use lda_kernel::{Alarm, AlarmError, ObserverBank};
 use servo_gen::{sample, servo};
 
 #[test]
@@ -44,4 +46,55 @@ fn steps_do_not_allocate() {
     // The counter does count.
     let v = std::hint::black_box(vec![1u8; 16]);
     assert_eq!(allocations() - before, 1, "{}", v.len());
+}
+
+#[test]
+fn the_generated_bank_keeps_its_alarms_and_decides_them_without_allocating() {
+    let dt = 1.0 / 20_000.0;
+    let (y, u, r) = sample(0.0);
+    let mut bank = servo::Bank::new(0.0, &y, &u, &r);
+    let mut d2 = servo::D2::new(0.0, &y, &u, &r);
+    assert_eq!(bank.alarm(2), Some(Alarm::off()));
+    assert_eq!(bank.alarm(3), None);
+    assert_eq!(
+        bank.set_alarm(3, Alarm::off()),
+        Err(AlarmError::NoObserver {
+            observer: 3,
+            observers: 3
+        })
+    );
+    // Thresholds the start transient of this trajectory crosses, one observer left off.
+    let alarms = [Alarm::new(1e-6, 0.0), Alarm::new(1e-3, 0.0), Alarm::off()];
+    for (i, a) in alarms.iter().enumerate() {
+        assert_eq!(bank.set_alarm(i, *a), Ok(()));
+    }
+    assert_eq!(d2.set_alarm(0, alarms[1]), Ok(()));
+    let x0 = [0.0; servo::NX];
+    assert_eq!(
+        ObserverBank::restart(&mut bank, 0.0, &y, &u, &r, &x0),
+        Ok(())
+    );
+    assert_eq!(ObserverBank::restart(&mut d2, 0.0, &y, &u, &r, &x0), Ok(()));
+    assert_eq!(bank.alarm(0), Some(alarms[0]), "kept by the restart");
+    let mut raised = [0usize; 3];
+    let before = allocations();
+    for k in 1..=2000 {
+        let (y, u, r) = sample(k as f64 * dt);
+        let e = bank.step(&y, &u, &r, dt);
+        let [e2] = d2.step(&y, &u, &r, dt);
+        assert_eq!(e[1], e2, "the bank and D2 alone, at sample {k}");
+        for i in 0..3 {
+            // Armed from 0: the alarm is |d̂| > h at every sample.
+            assert_eq!(
+                e[i].alarm,
+                alarms[i].decide(0.0, e[i].additive),
+                "{i} at {k}"
+            );
+            raised[i] += usize::from(e[i].alarm);
+        }
+    }
+    let during = allocations() - before;
+    assert_eq!(during, 0, "{during} allocations in 2000 steps");
+    assert!(raised[0] > 0 && raised[1] > 0, "{raised:?}");
+    assert_eq!(raised[2], 0);
 }
