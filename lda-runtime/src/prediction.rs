@@ -669,18 +669,30 @@ pub fn resolve_thresholds(
         return Ok(Vec::new());
     };
     let faults: Vec<&str> = design.observers.iter().map(|o| o.fault.as_str()).collect();
-    let (Some(alpha), false) = (
+    let (Some(_), false) = (
         d.false_alarm,
         d.unresolved(faults.iter().copied()).is_empty(),
     ) else {
         return Ok(Vec::new());
     };
-    let arm_s = d.arm_s;
-    let computed =
-        Trajectory::of(scenario, model, design)?.thresholds(&scenario.sensors, alpha, arm_s);
-    let mut notes = Vec::new();
-    if let Some(d) = scenario.detection.as_mut() {
-        let _ = d.resolve::<std::convert::Infallible>(faults.iter().copied(), |f, _| {
+    Ok(Trajectory::of(scenario, model, design)?.fill_thresholds(scenario))
+}
+
+impl Trajectory {
+    /// Give every fault of `scenario` without a threshold the one its `false_alarm` and
+    /// sensors ask for ([`Trajectory::thresholds`]), +∞ where the estimate drifts; a note per
+    /// threshold set.
+    pub fn fill_thresholds(&self, scenario: &mut crate::scenario::Scenario) -> Vec<String> {
+        let sensors = &scenario.sensors;
+        let Some(d) = scenario.detection.as_mut() else {
+            return Vec::new();
+        };
+        let Some(alpha) = d.false_alarm else {
+            return Vec::new();
+        };
+        let computed = self.thresholds(sensors, alpha, d.arm_s);
+        let mut notes = Vec::new();
+        let _ = d.resolve::<std::convert::Infallible>(computed.keys().map(String::as_str), |f, _| {
             Ok(match computed.get(f) {
                 Some(Ok(h)) => {
                     notes.push(format!("{f}: threshold |d̂| > {h:.4e} for a false-alarm rate of {alpha} per sample (analysis)"));
@@ -693,8 +705,8 @@ pub fn resolve_thresholds(
                 None => f64::INFINITY,
             })
         });
+        notes
     }
-    Ok(notes)
 }
 
 impl crate::campaign::Predictor for Trajectory {
@@ -706,21 +718,7 @@ impl crate::campaign::Predictor for Trajectory {
     }
 
     fn prepare(&self, scenario: &mut crate::scenario::Scenario) -> Result<(), String> {
-        let sensors = scenario.sensors.clone();
-        let Some(d) = scenario.detection.as_mut() else {
-            return Ok(());
-        };
-        let Some(alpha) = d.false_alarm else {
-            return Ok(());
-        };
-        let computed = self.thresholds(&sensors, alpha, d.arm_s);
-        let faults: Vec<String> = computed.keys().cloned().collect();
-        d.resolve::<std::convert::Infallible>(faults.iter().map(String::as_str), |f, _| {
-            Ok(match computed.get(f) {
-                Some(Ok(h)) => *h,
-                _ => f64::INFINITY,
-            })
-        })
-        .map_err(|e| match e {})
+        self.fill_thresholds(scenario);
+        Ok(())
     }
 }
