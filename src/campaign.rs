@@ -102,11 +102,7 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode, Failure> {
 /// `fault_free` campaign), combined with each run's drawn sensors; `None` (with a note)
 /// where the analysis fails, so that the campaign still runs.
 fn predictor(campaign: &Campaign) -> Option<Box<dyn Predictor>> {
-    let mut s = campaign.scenario.clone();
-    if campaign.fault_free {
-        s.faults.clear();
-    }
-    match lda_runtime::prediction::Trajectory::of(&s, &campaign.model, &campaign.design) {
+    match lda_runtime::prediction::Trajectory::of_campaign(campaign) {
         Ok(t) => Some(Box::new(t)),
         Err(e) => {
             eprintln!("lda: no prediction beside the runs: {e}");

@@ -171,11 +171,7 @@ fn run_campaign(path: &Path, truth: bool) -> Result<(Campaign, Summary), Failure
     if truth {
         c.scenario.controller_inputs = lda_runtime::scenario::ControllerInputs::True;
     }
-    let mut base = c.scenario.clone();
-    if c.fault_free {
-        base.faults.clear();
-    }
-    let traj = Trajectory::of(&base, &c.model, &c.design).map_err(|e| e.to_string())?;
+    let traj = Trajectory::of_campaign(&c).map_err(|e| e.to_string())?;
     let done = |_: u64| {};
     let hooks = Hooks {
         done: &done,
