@@ -48,6 +48,7 @@ pub fn banks(s: &Scenario, runtime: &Design) -> Result<Vec<VariantBank>, String>
         .map(|&v| match v {
             Variant::Exact => generated::<exact::servo::Cores>(v),
             Variant::Frozen => generated::<frozen::servo::Cores>(v),
+            Variant::DriftFree => todo!("drift_free generated"),
         })
         .collect())
 }

@@ -30,8 +30,11 @@ use crate::tape::{Graph, Tape};
 use lda_kernel::law::{additive, filter_rate, gate, Alarm};
 use lda_kernel::window::interval;
 use lda_kernel::{
-    AlarmError, Estimate, Estimator, ObserverBank, Piece, Pieces, Shape, ShapeError, Window, WINDOW,
+    AlarmError, DriftFree, Estimate, Estimator, ObserverBank, Piece, Pieces, Shape, ShapeError,
+    Window, WINDOW,
 };
+use lda_synth::model::Law;
+use lda_synth::nuisance::NuisanceKind;
 use lda_synth::design::{Design, ObserverDesign};
 use lda_synth::expr::Expr;
 use lda_synth::identify::Source;
@@ -56,12 +59,14 @@ pub enum ObserverError {
 
 /// Which observers to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "snake_case")]
 pub enum Variant {
     /// With the Φ̇x correction.
     Exact,
     /// Without it (the paper's observer).
     Frozen,
+    /// With it, every fault identified by the drift-free law ([`lda_kernel::drift`]).
+    DriftFree,
 }
 
 impl Variant {
@@ -70,6 +75,7 @@ impl Variant {
         match self {
             Variant::Exact => "exact",
             Variant::Frozen => "frozen",
+            Variant::DriftFree => "drift_free",
         }
     }
 }
@@ -107,8 +113,25 @@ struct Obs {
     /// P(s) of the closed loop, constant term first.
     poly: Vec<f64>,
     est: Estimator<f64>,
+    /// The drift-free law's nuisance signals, where it runs.
+    nuis: Vec<NuisNodes>,
+    drift: Option<Drift>,
+    /// The nuisance signals at the last estimate (scratch of the drift-free law).
+    signals: Vec<f64>,
     /// The alarm decision on d̂ (configuration: kept by a restart).
     alarm: Alarm<f64>,
+}
+
+/// The drift-free law of the runtime: vectors on the heap, sized once.
+type Drift = DriftFree<f64, Vec<f64>, Vec<f64>>;
+
+/// One nuisance signal: the rows of its sensitivity (x*, then z), its δr, whether it starts
+/// at a unit error of a row.
+#[derive(Debug, Clone)]
+struct NuisNodes {
+    rows: Vec<u32>,
+    dr: u32,
+    start: Option<usize>,
 }
 
 /// The input nodes of the value array.
@@ -170,6 +193,8 @@ struct Builder<'a> {
     at: Inputs,
     /// The named expressions' nodes (`None`: not computable from the samples).
     derived: Vec<(String, Option<u32>)>,
+    /// The state nodes `ns1 …` of the nuisance sensitivity being built.
+    ns: Vec<u32>,
 }
 
 impl<'a> Builder<'a> {
@@ -188,6 +213,7 @@ impl<'a> Builder<'a> {
             g,
             at,
             derived: Vec::new(),
+            ns: Vec::new(),
         };
         for (name, e) in design.derived() {
             let node = b.resolve(e, &[]).ok();
@@ -200,10 +226,12 @@ impl<'a> Builder<'a> {
     /// expression, an output, a signal, an input or a parameter (as a number).
     fn lookup(&self, g: &mut Graph, n: &str, xs: &[u32]) -> Option<u32> {
         let d = self.design;
-        let state = n.strip_prefix("xs").and_then(|i| i.parse::<usize>().ok());
-        if let Some(i) = state.filter(|&i| i >= 1 && format!("xs{i}") == n) {
-            if let Some(&x) = xs.get(i - 1) {
-                return Some(x);
+        for (prefix, nodes) in [("xs", xs), ("ns", self.ns.as_slice())] {
+            let state = n.strip_prefix(prefix).and_then(|i| i.parse::<usize>().ok());
+            if let Some(i) = state.filter(|&i| i >= 1 && format!("{prefix}{i}") == n) {
+                if let Some(&x) = nodes.get(i - 1) {
+                    return Some(x);
+                }
             }
         }
         if let Some(node) = self.derived.iter().find(|(m, _)| m == n).and_then(|p| p.1) {
@@ -309,7 +337,7 @@ impl Builder<'_> {
     fn observer(
         &mut self,
         od: &ObserverDesign,
-        exact: bool,
+        (exact, drift_free): (bool, bool),
         offset: usize,
     ) -> Result<Obs, ObserverError> {
         let fb = od
@@ -350,6 +378,13 @@ impl Builder<'_> {
             let p = self.dot(row, &x0, &xs, f)?;
             phi.push(p.unwrap_or_else(|| self.g.num(0.0)));
         }
+        let poly = fb.polynomial();
+        let nuis = if drift_free {
+            self.nuisances(od, exact, &xs, offset + k + poly.len())?
+        } else {
+            Vec::new()
+        };
+        let est = Estimator::new(law.min_excitation, law.hold_s);
         Ok(Obs {
             offset,
             k,
@@ -361,10 +396,47 @@ impl Builder<'_> {
             phi,
             integral: law.from == Source::Integral,
             t_gain: fb.gains.first().copied().unwrap_or(f64::NAN),
-            poly: fb.polynomial(),
-            est: Estimator::new(law.min_excitation, law.hold_s),
+            poly,
+            drift: drift_free.then(|| drift_law(od, est, nuis.len())),
+            signals: vec![0.0; nuis.len()],
+            nuis,
+            est,
             alarm: Alarm::off(),
         })
+    }
+
+    /// The sensitivities of `od`'s nuisance signals, their states from `offset` on.
+    fn nuisances(
+        &mut self,
+        od: &ObserverDesign,
+        exact: bool,
+        xs: &[u32],
+        offset: usize,
+    ) -> Result<Vec<NuisNodes>, ObserverError> {
+        let (k, f, p) = (od.order, od.fault.as_str(), self.design.outputs.len());
+        let names: Vec<String> = (1..=k + 1).map(|j| format!("ns{j}")).collect();
+        let mut out = Vec::new();
+        for (i, nu) in od.nuisance.signals.iter().enumerate() {
+            let Some((rows, dr)) = od.nuisance_rows(exact, i, &names, p) else {
+                continue;
+            };
+            let base = offset + out.len() * (k + 1);
+            self.ns = (0..=k).map(|_| self.g.input(STATE)).collect();
+            let ns = self.ns.clone();
+            self.at.state.extend(ns.iter().enumerate().map(|(j, &x)| (base + j, x)));
+            let rows = rows.iter().map(|e| self.node(e, xs, f)).collect::<Result<_, _>>();
+            let dr = self.node(&dr, xs, f);
+            self.ns.clear();
+            out.push(NuisNodes {
+                rows: rows?,
+                dr: dr?,
+                start: match nu.kind {
+                    NuisanceKind::Initial { row } => Some(row),
+                    NuisanceKind::Bias { .. } => None,
+                },
+            });
+        }
+        Ok(out)
     }
 
     /// The tapes of `observers`, and the measured channels their right-hand sides read.
@@ -372,11 +444,14 @@ impl Builder<'_> {
         let g = &self.g;
         let rate: Vec<u32> = observers
             .iter()
-            .flat_map(|o| o.rows.iter().copied().chain([o.r, o.psi]))
+            .flat_map(|o| {
+                let nuis = o.nuis.iter().flat_map(|n| n.rows.iter().copied());
+                o.rows.iter().copied().chain([o.r, o.psi]).chain(nuis)
+            })
             .collect();
         let est: Vec<u32> = observers
             .iter()
-            .flat_map(|o| [o.r, o.psi, o.fv, o.exc])
+            .flat_map(|o| [o.r, o.psi, o.fv, o.exc].into_iter().chain(o.nuis.iter().map(|n| n.dr)))
             .collect();
         let start: Vec<u32> = observers.iter().flat_map(|o| o.phi.clone()).collect();
         let (nr, ne, ns) = (g.reach(&rate), g.reach(&est), g.reach(&start));
@@ -394,6 +469,12 @@ impl Builder<'_> {
         let used = self.at.y.iter().chain(&self.at.rho);
         (code, used.map(|&n| nr[n as usize]).collect())
     }
+}
+
+/// The drift-free law of `od` with `nuisances` signals, on the estimator `est`.
+fn drift_law(od: &ObserverDesign, est: Estimator<f64>, nuisances: usize) -> Drift {
+    let law = &od.identification;
+    DriftFree::new(est, nuisances, law.tracking_s, law.psi_ref)
 }
 
 /// Writes `values` into the `nodes` of the value array.
@@ -424,12 +505,13 @@ impl RuntimeBank {
         let evaluated = design.for_evaluation();
         let design = &evaluated;
         let mut b = Builder::new(design);
-        let exact = variant == Variant::Exact;
+        let exact = variant != Variant::Frozen;
         let mut offset = 0;
         let mut observers = Vec::new();
         for od in &design.observers {
-            let o = b.observer(od, exact, offset)?;
-            offset += o.k + o.poly.len();
+            let drift = variant == Variant::DriftFree || od.identification.law == Law::DriftFree;
+            let o = b.observer(od, (exact, drift), offset)?;
+            offset += o.len();
             observers.push(o);
         }
         let (code, used) = b.code(&observers);
@@ -504,6 +586,11 @@ impl RuntimeBank {
         for o in &self.observers {
             for (i, &p) in o.phi.iter().enumerate().take(o.k) {
                 self.s[o.offset + i] = v[p as usize];
+            }
+            for (i, n) in o.nuis.iter().enumerate() {
+                if let Some(row) = n.start {
+                    self.s[o.nuisance(i) + row] = 1.0;
+                }
             }
         }
         load_state(v, at, &self.s);
@@ -603,10 +690,21 @@ fn channels_at(
 }
 
 impl Obs {
-    /// d/dt of (x*, z, ψ_f…) with the rate tape run on `state`.
+    /// Entries of the state: x*, z, ψ_f…, then k + 1 per nuisance signal.
+    fn len(&self) -> usize {
+        self.k + self.poly.len() + self.nuis.len() * (self.k + 1)
+    }
+
+    /// Where nuisance signal `i`'s sensitivity starts in the bank's state.
+    fn nuisance(&self, i: usize) -> usize {
+        self.offset + self.k + self.poly.len() + i * (self.k + 1)
+    }
+
+    /// d/dt of (x*, z, ψ_f…, sensitivities) with the rate tape run on `state`.
     #[inline]
     fn rate(&self, v: &[f64], state: &[f64], out: &mut [f64]) {
-        let (k, range) = (self.k, self.offset..self.offset + self.k + self.poly.len());
+        let (k, q) = (self.k, self.k + self.poly.len());
+        let range = self.offset..self.offset + self.len();
         let (state, out) = (&state[range.clone()], &mut out[range]);
         for (o, &n) in out.iter_mut().zip(&self.rows) {
             *o = v[n as usize];
@@ -614,10 +712,16 @@ impl Obs {
         out[k] = v[self.r as usize];
         filter_rate(
             &self.poly,
-            &state[k + 1..],
+            &state[k + 1..q],
             v[self.psi as usize],
-            &mut out[k + 1..],
+            &mut out[k + 1..q],
         );
+        for (i, n) in self.nuis.iter().enumerate() {
+            let at = q + i * (k + 1);
+            for (o, &r) in out[at..at + k + 1].iter_mut().zip(&n.rows) {
+                *o = v[r as usize];
+            }
+        }
     }
 
     /// The estimate with the estimate tape run on the bank's state `s` at time `t`.
@@ -627,7 +731,16 @@ impl Obs {
         let d = additive(self.integral, self.t_gain, v[self.fv as usize], r, s[k]);
         let (psi, psi_f) = (v[self.psi as usize], s[k + 1]);
         let exc = gate(v[self.exc as usize], psi, psi_f);
-        let (size, excited) = self.est.update(t, d, psi_f, exc);
+        let q = k + self.poly.len();
+        let fv = v[self.fv as usize];
+        for (i, n) in self.nuis.iter().enumerate() {
+            let z = s[q + i * (k + 1) + k];
+            self.signals[i] = additive(self.integral, self.t_gain, fv, v[n.dr as usize], z);
+        }
+        let (size, excited) = match &mut self.drift {
+            None => self.est.update(t, d, psi_f, exc),
+            Some(law) => law.update(t, d, psi_f, &self.signals, exc),
+        };
         Estimate {
             additive: d,
             size,
@@ -662,6 +775,9 @@ impl ObserverBank for RuntimeBank {
         self.win = Window::new(t0, y, u, signals);
         for o in &mut self.observers {
             o.est = Estimator::new(o.est.min_excitation, o.est.hold_s);
+            if let Some(law) = &mut o.drift {
+                law.restart();
+            }
         }
         self.start(x0);
         Ok(())

@@ -57,6 +57,17 @@ pub enum DesignError {
         /// What is wrong.
         source: FeedbackError,
     },
+    /// The nuisance signals of the drift-free law cannot be written (a term of B* without
+    /// a derivative).
+    #[error("{file}: fault `{fault}`: the drift-free law's nuisance signals: {source}")]
+    Nuisance {
+        /// The model file.
+        file: String,
+        /// The fault.
+        fault: String,
+        /// What is wrong.
+        source: crate::nuisance::NuisanceError,
+    },
 }
 
 /// The closed forms of a model with each observer's Φ̇x correction.

@@ -18,6 +18,7 @@ use crate::correction::{CorrectionDesign, CorrectionError, CorrectionStatus};
 use crate::expr::{linear_combination, Expr};
 use crate::feedback::{open_loop_rows, FeedbackDesign, FeedbackSpec};
 use crate::identify::IdentificationDesign;
+use crate::nuisance::NuisanceDesign;
 use crate::model::{Model, Symbol};
 use crate::nullspace::pinv;
 use crate::symbolic::closed::{substitute_states, ClosedForm, ClosedFormError};
@@ -123,6 +124,9 @@ pub struct ObserverDesign {
     pub correction: CorrectionDesign,
     /// Rows past the feedback, which integrate their inputs open loop.
     pub open_loop: Vec<OpenLoopRow>,
+    /// The nuisance signals of the drift-free law (computed for every observer, so that any
+    /// may run it).
+    pub nuisance: NuisanceDesign,
     /// Warnings a user should read.
     #[serde(serialize_with = "display_all")]
     pub flags: Vec<Flag>,
@@ -319,6 +323,8 @@ impl Design {
                     for r in &mut o.open_loop {
                         r.reset = r.reset.as_ref().map(f);
                     }
+                    o.nuisance.bstar_dx = rows(&o.nuisance.bstar_dx);
+                    o.nuisance.bstar_dy = rows(&o.nuisance.bstar_dy);
                     o
                 })
                 .collect(),
@@ -421,7 +427,7 @@ fn observer_design(
     if correction.couples(obs.entry_row + 1) {
         flags.push(Flag::Coupled);
     }
-    Ok(ObserverDesign {
+    let mut od = ObserverDesign {
         fault: fault.name.clone(),
         order: obs.order,
         entry_row: obs.entry_row,
@@ -441,8 +447,23 @@ fn observer_design(
         identification,
         correction,
         open_loop,
+        nuisance: NuisanceDesign::default(),
         flags,
-    })
+    };
+    let named: IndexMap<String, Expr> = model
+        .expressions
+        .iter()
+        .map(|e| (e.name.clone(), e.entry.expr.clone()))
+        .collect();
+    let (_, py) = od.correction.terms(true, od.order, model.p());
+    od.nuisance = NuisanceDesign::new(&od, &model.outputs, &named, &py, fault.nuisances).map_err(|source| {
+        DesignError::Nuisance {
+            file: model.file.clone(),
+            fault: fault.name.clone(),
+            source,
+        }
+    })?;
+    Ok(od)
 }
 
 /// The closed form of observer `i` where it is the observer at the point, else why not.

@@ -11,7 +11,7 @@
 
 use crate::expr::Expr;
 use crate::feedback::{FeedbackDesign, Scheme};
-use crate::model::{Evaluated, Fault, Model};
+use crate::model::{Evaluated, Fault, Law, Model};
 use crate::symbolic::closed::substitute_states;
 use serde::Serialize;
 
@@ -52,6 +52,12 @@ pub struct IdentificationDesign {
     pub min_excitation: f64,
     /// Hold time after the excitation returns (s).
     pub hold_s: f64,
+    /// The law the model file chose: `divide` or `drift_free` ([`crate::nuisance`]).
+    pub law: Law,
+    /// The drift-free law's τ: the time scale on which the size may change (s).
+    pub tracking_s: f64,
+    /// |ψ| at the operating point: the scale of the size's random walk in the drift-free law.
+    pub psi_ref: f64,
 }
 
 impl IdentificationDesign {
@@ -80,6 +86,11 @@ impl IdentificationDesign {
                 .min_excitation
                 .unwrap_or_else(|| 1e-3 * excitation_scale(ev, &fault.excitation.expr)),
             hold_s: fault.hold_s,
+            law: fault.law,
+            tracking_s: fault
+                .tracking_s
+                .unwrap_or_else(|| default_tracking(feedback)),
+            psi_ref: excitation_scale(ev, &fault.regressor.expr),
         }
     }
 
@@ -101,6 +112,16 @@ impl IdentificationDesign {
         })
         .collect()
     }
+}
+
+/// τ by default: a tenth of the closed loop's mean lag P'(0) (T_v for the integral scheme,
+/// 1/T for the proportional one), so that the size follows its own steps faster than the loop
+/// shows them; 1 ms without feedback.
+fn default_tracking(feedback: Option<&FeedbackDesign>) -> f64 {
+    let lag = feedback
+        .and_then(|f| f.polynomial().get(1).copied())
+        .filter(|v| v.is_finite() && *v > 0.0);
+    lag.map_or(1e-3, |l| 0.1 * l)
 }
 
 /// |excitation| at the operating point (1 where it is zero or cannot be evaluated).

@@ -62,6 +62,7 @@ pub mod feedback;
 pub mod identify;
 pub mod input;
 pub mod model;
+pub mod nuisance;
 pub mod nullspace;
 pub mod report;
 pub mod robustness;

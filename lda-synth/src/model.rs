@@ -114,6 +114,12 @@ mod raw {
         pub min_excitation: Option<f64>,
         #[serde(default)]
         pub hold_s: Option<f64>,
+        #[serde(default)]
+        pub identification: Option<String>,
+        #[serde(default)]
+        pub tracking_s: Option<f64>,
+        #[serde(default)]
+        pub nuisances: Option<String>,
     }
 
     #[derive(Deserialize)]
@@ -228,6 +234,59 @@ pub struct Fault {
     pub min_excitation: Option<f64>,
     /// How long the estimate stays held after the excitation returns (s).
     pub hold_s: f64,
+    /// The identification law: the division by the regressor, or the drift-free regression.
+    pub law: Law,
+    /// The drift-free law's time scale τ of a change of the size (s); the closed loop's by
+    /// default.
+    pub tracking_s: Option<f64>,
+    /// The nuisance signals the drift-free law regresses on.
+    pub nuisances: NuisanceSet,
+}
+
+/// The nuisance signals of the drift-free law.
+///
+/// A bias whose effect only offsets the estimate (through closed-loop rows), and the initial
+/// error of an open-loop row, look like a constant fault as long as the regressor keeps its
+/// sign: regressing on them, every step of the fault between two reversals is partly taken
+/// for a change of such an offset. By default the law takes the biases that drift (those an
+/// open-loop row integrates), which is what ruins the estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NuisanceSet {
+    /// The biases an open-loop row integrates: `"drifting"`.
+    #[default]
+    Drifting,
+    /// Every bias the observer reads and the initial error of every open-loop row: `"all"`.
+    All,
+}
+
+/// How an observer turns its additive estimate into the size of its fault.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Law {
+    /// $\hat\Delta = \hat d/\psi_f$ (eq. 25 with the lag-matched regressor): `"divide"`.
+    #[default]
+    Divide,
+    /// The size jointly with the constant offsets of the open-loop rows and the sensor
+    /// biases (`lda_kernel::drift`): `"drift_free"`.
+    DriftFree,
+}
+
+impl Law {
+    /// The name in files: `divide`, `drift_free`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Law::Divide => "divide",
+            Law::DriftFree => "drift_free",
+        }
+    }
+
+    /// The law named `s` in a file.
+    pub fn parse(s: &str) -> Option<Law> {
+        [Law::Divide, Law::DriftFree]
+            .into_iter()
+            .find(|l| l.as_str() == s)
+    }
 }
 
 /// An unknown input that every observer must be decoupled from.
@@ -1110,6 +1169,9 @@ impl Builder {
                     excitation,
                     min_excitation: self.nonnegative(f.min_excitation, &path, "min_excitation")?,
                     hold_s: self.nonnegative(f.hold_s, &path, "hold_s")?.unwrap_or(0.0),
+                    law: self.law(f.identification.as_deref(), &path)?,
+                    tracking_s: self.positive(f.tracking_s, &path, "tracking_s")?,
+                    nuisances: self.nuisance_set(f.nuisances.as_deref(), &path)?,
                 })
             })
             .collect()
@@ -1201,6 +1263,43 @@ impl Builder {
     }
 
     /// An optional field that must be finite and ≥ 0.
+    fn law(&self, v: Option<&str>, path: &str) -> Result<Law, InputError> {
+        match v {
+            None => Ok(Law::Divide),
+            Some(s) => Law::parse(s).ok_or_else(|| {
+                self.err(
+                    format!("{path}.identification"),
+                    K::Invalid(format!(
+                        "`identification` must be \"divide\" or \"drift_free\", got \"{s}\""
+                    )),
+                )
+            }),
+        }
+    }
+
+    fn nuisance_set(&self, v: Option<&str>, path: &str) -> Result<NuisanceSet, InputError> {
+        match v {
+            None | Some("drifting") => Ok(NuisanceSet::Drifting),
+            Some("all") => Ok(NuisanceSet::All),
+            Some(s) => Err(self.err(
+                format!("{path}.nuisances"),
+                K::Invalid(format!(
+                    "`nuisances` must be \"drifting\" or \"all\", got \"{s}\""
+                )),
+            )),
+        }
+    }
+
+    fn positive(&self, v: Option<f64>, path: &str, field: &str) -> Result<Option<f64>, InputError> {
+        match v {
+            Some(x) if !(x.is_finite() && x > 0.0) => Err(self.err(
+                format!("{path}.{field}"),
+                K::Invalid(format!("`{field}` must be a finite number > 0, got {x}")),
+            )),
+            _ => Ok(v),
+        }
+    }
+
     fn nonnegative(
         &self,
         v: Option<f64>,

@@ -99,12 +99,27 @@ impl<R: Real> Estimator<R> {
     /// was computed (true) or held (false). NaN excitation counts as low.
     #[inline]
     pub fn update(&mut self, t: R, d_hat: R, regressor: R, excitation: R) -> (R, bool) {
+        let admitted = self.admit(t, excitation);
+        self.divide(d_hat, regressor, admitted)
+    }
+
+    /// Whether the excitation at time `t` admits the division (not low, not within the hold
+    /// after a low sample); a low sample starts the hold.
+    #[inline]
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // a NaN time is not within a hold
+    pub fn admit(&mut self, t: R, excitation: R) -> bool {
         let low = excitation.is_nan() || excitation.abs() < self.min_excitation;
         if low {
             self.hold_until = t + self.hold_s;
         }
+        !low && !(t < self.hold_until)
+    }
+
+    /// The size d̂ / ψ where `admitted` and finite (then kept), else the held value.
+    #[inline]
+    pub fn divide(&mut self, d_hat: R, regressor: R, admitted: bool) -> (R, bool) {
         let size = d_hat / regressor;
-        if low || t < self.hold_until || !size.is_finite() {
+        if !admitted || !size.is_finite() {
             return (self.held, false);
         }
         self.held = size;

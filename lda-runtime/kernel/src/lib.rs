@@ -10,6 +10,8 @@
 //! - [`law`]: the closed-loop polynomial P(s), the lag-matched regressor filter ψ/P(s), the
 //!   additive estimate (eq. 21, 24), the guarded division by the regressor (eq. 25) and the
 //!   alarm decision on the additive estimate ([`Alarm`]);
+//! - [`drift`]: the drift-free law ([`DriftFree`]), the size jointly with the constant
+//!   offsets of open-loop rows and sensor biases;
 //! - [`math`]: the functions of the model expression language (`a^b`, `sign`, `sat`, libm);
 //! - [`bank`]: [`ObserverBank`], the interface every observer bank implements, and [`Bank`],
 //!   the bank of generated observers.
@@ -25,7 +27,7 @@
 //! let (size, excited) = est.update(1.0, d, -0.5, 0.3);
 //! assert!(excited && (size - d / -0.5).abs() < 1e-15);
 //! ```
-#![no_std]
+#![cfg_attr(not(test), no_std)]
 #![deny(missing_docs)]
 
 #[cfg(feature = "alloc")]
@@ -33,6 +35,7 @@ extern crate alloc;
 
 pub mod bank;
 mod buffer;
+pub mod drift;
 pub mod law;
 pub mod math;
 mod real;
@@ -45,6 +48,7 @@ pub use bank::{
     AlarmError, Bank, Estimate, Frame, ObserverBank, Observers, Shape, ShapeError, Slot,
 };
 pub use buffer::Buffer;
+pub use drift::DriftFree;
 pub use law::{Alarm, Estimator};
 pub use real::Real;
 pub use window::{Piece, Pieces, Window, LATENCY, WINDOW};

@@ -1,0 +1,243 @@
+//! The nuisance signals of the drift-free law: how a unit sensor bias or a unit initial error
+//! of an open-loop row reaches an observer's additive estimate.
+//!
+//! Along a trajectory the observer with its feedback is linear in its error, so the
+//! sensitivity $S = \partial(x^{\ast}, z)/\partial b$ of its state to a constant bias $b$ of
+//! output m obeys
+//! $$\dot S_i = S_{i+1} + \sum_j \Big(\frac{\partial B^{\ast}_i}{\partial x^{\ast}_j} + P_{x,ij}\Big) S_j + k_{p,i}\ \delta r + k_{i,i} S_z
+//!   + M^{\ast}_{im} + \frac{\partial B^{\ast}_i}{\partial y_m} + P_{y,im},
+//! \qquad \dot S_z = \delta r = N_m - S_1,$$
+//! from $S(0) = 0$; for a unit initial error of open-loop row ρ the forcing terms in m drop
+//! and $S(0) = e_\rho$. The nuisance signal is the estimate's response, the law applied to
+//! $(\delta r, S_z)$: $s = S_z/(f_v T_0)$ (integral scheme) or $T\ \delta r/f_v$. The
+//! derivatives of B* are taken here once, with the named expressions that depend on an output
+//! written out; `sign` has derivative 0, so a term that switches contributes nothing between
+//! its switchings.
+//!
+//! The design JSON carries `Bstar_dx`, `Bstar_dy` and the list of nuisances; with the
+//! observer's own matrices these are the rows above, which [`ObserverDesign::nuisance_rows`]
+//! writes as expressions for the runtime and for generated code alike.
+
+use crate::design::ObserverDesign;
+use crate::diff::partial;
+use crate::expr::{BinOp, Expr};
+use crate::feedback::FeedbackDesign;
+use crate::wire::one_based;
+use indexmap::IndexMap;
+use serde::Serialize;
+
+/// What one nuisance signal is the response to.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum NuisanceKind {
+    /// A unit initial error of an open-loop row (0-based here, 1-based in the JSON).
+    Initial {
+        /// The row.
+        #[serde(serialize_with = "one_based")]
+        row: usize,
+    },
+    /// A unit constant bias of an output.
+    Bias {
+        /// The output's index in the design's outputs.
+        output: usize,
+        /// Its name.
+        name: String,
+    },
+}
+
+pub use crate::model::NuisanceSet;
+
+/// One nuisance signal.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Nuisance {
+    /// A readable name: `x*3(0)`, `bias a_m_dot`.
+    pub name: String,
+    /// What it responds to.
+    #[serde(flatten)]
+    pub kind: NuisanceKind,
+}
+
+/// The nuisance signals of one observer and the derivatives of B* they need.
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct NuisanceDesign {
+    /// The signals, in the order of the law's coefficients ĉ.
+    pub signals: Vec<Nuisance>,
+    /// ∂B*_i/∂x*_j (k × k).
+    #[serde(rename = "Bstar_dx")]
+    pub bstar_dx: Vec<Vec<Expr>>,
+    /// ∂B*_i/∂y_m (k × p).
+    #[serde(rename = "Bstar_dy")]
+    pub bstar_dy: Vec<Vec<Expr>>,
+}
+
+/// Why the nuisance signals of an observer cannot be written.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("`{expr}` has no derivative by {name}")]
+pub struct NuisanceError {
+    /// The expression.
+    pub expr: Expr,
+    /// The variable.
+    pub name: String,
+}
+
+fn name(n: &str) -> Expr {
+    Expr::Name(n.to_string())
+}
+
+fn bin(op: BinOp, a: Expr, b: Expr) -> Expr {
+    Expr::Bin(op, Box::new(a), Box::new(b))
+}
+
+/// The left fold of the terms (0 for none).
+fn sum(terms: Vec<Expr>) -> Expr {
+    terms
+        .into_iter()
+        .reduce(|a, b| bin(BinOp::Add, a, b))
+        .unwrap_or(Expr::Num(0.0))
+}
+
+/// `c·w`, or nothing for a literal zero.
+fn times(c: &Expr, w: Expr) -> Option<Expr> {
+    match c {
+        c if c.is_zero() => None,
+        Expr::Num(v) if *v == 1.0 => Some(w),
+        c => Some(bin(BinOp::Mul, c.clone(), w)),
+    }
+}
+
+impl NuisanceDesign {
+    /// The nuisances `set` of an observer with the rows B* (in `xs1 … xsk`, the outputs and
+    /// the named expressions `named`, in evaluation order) and the correction's P_y `py`: an
+    /// output is read where N, M*, ∂B*/∂y or P_y has a nonzero entry in its column, and its
+    /// bias drifts where that entry is in an open-loop row.
+    ///
+    /// # Errors
+    /// A term of B* without a derivative.
+    pub fn new(
+        od: &ObserverDesign,
+        outputs: &[String],
+        named: &IndexMap<String, Expr>,
+        py: &[Vec<Expr>],
+        set: NuisanceSet,
+    ) -> Result<NuisanceDesign, NuisanceError> {
+        let k = od.order;
+        let inline = output_dependent(named, outputs);
+        let b: Vec<Expr> = od
+            .bstar
+            .iter()
+            .map(|e| e.substitute(&|n| inline.get(n).cloned()))
+            .collect();
+        let d = |e: &Expr, v: &str| {
+            partial(e, v).ok_or_else(|| NuisanceError {
+                expr: e.clone(),
+                name: v.to_string(),
+            })
+        };
+        let xs: Vec<String> = (1..=k).map(|i| format!("xs{i}")).collect();
+        let jac = |vars: &[String]| -> Result<Vec<Vec<Expr>>, NuisanceError> {
+            b.iter()
+                .map(|e| vars.iter().map(|v| d(e, v)).collect())
+                .collect()
+        };
+        let (bstar_dx, bstar_dy) = (jac(&xs)?, jac(outputs)?);
+        let in_rows = |rows: &[Vec<Expr>], m: usize, r: usize| {
+            rows.get(r).and_then(|x| x.get(m)).is_some_and(|e| !e.is_zero())
+        };
+        let forces = |m: usize, r: usize| {
+            in_rows(&od.mstar, m, r) || in_rows(&bstar_dy, m, r) || in_rows(py, m, r)
+        };
+        let open: Vec<usize> = od.open_loop.iter().map(|r| r.row).collect();
+        let drifts = |m: usize| open.iter().any(|&r| forces(m, r));
+        let reads = |m: usize| od.n.get(m).is_some_and(|e| !e.is_zero()) || (0..k).any(|r| forces(m, r));
+        let initial = open.iter().filter(|_| set == NuisanceSet::All).map(|&row| Nuisance {
+            name: format!("x*{}(0)", row + 1),
+            kind: NuisanceKind::Initial { row },
+        });
+        let chosen = |m: usize| match set {
+            NuisanceSet::Drifting => drifts(m),
+            NuisanceSet::All => reads(m),
+        };
+        let biases = (0..outputs.len()).filter(|&m| chosen(m)).map(|m| Nuisance {
+            name: format!("bias {}", outputs[m]),
+            kind: NuisanceKind::Bias {
+                output: m,
+                name: outputs[m].clone(),
+            },
+        });
+        Ok(NuisanceDesign {
+            signals: initial.chain(biases).collect(),
+            bstar_dx,
+            bstar_dy,
+        })
+    }
+}
+
+/// The named expressions whose value depends on an output, written out in base names.
+fn output_dependent(named: &IndexMap<String, Expr>, outputs: &[String]) -> IndexMap<String, Expr> {
+    let mut map: IndexMap<String, Expr> = IndexMap::new();
+    for (n, e) in named {
+        let inlined = e.substitute(&|m| map.get(m).cloned());
+        if inlined.names().iter().any(|m| outputs.contains(m)) {
+            map.insert(n.clone(), inlined);
+        }
+    }
+    map
+}
+
+impl ObserverDesign {
+    /// The right-hand side of nuisance signal `i`'s sensitivity (k rows of x*, then z) and
+    /// its δr, in the observer's names and the sensitivity's own `state` (k + 1 names, z
+    /// last); `exact` adds the Φ̇x correction's P_x, P_y as the observer does. `None` for no
+    /// such signal or an observer without feedback.
+    pub fn nuisance_rows(
+        &self,
+        exact: bool,
+        i: usize,
+        state: &[String],
+        outputs: usize,
+    ) -> Option<(Vec<Expr>, Expr)> {
+        let k = self.order;
+        let nu = self.nuisance.signals.get(i)?;
+        let fb: &FeedbackDesign = self.feedback.as_ref()?;
+        if state.len() != k + 1 {
+            return None;
+        }
+        let (px, py) = self.correction.terms(exact, k, outputs);
+        let bias = match nu.kind {
+            NuisanceKind::Bias { output, .. } => Some(output),
+            NuisanceKind::Initial { .. } => None,
+        };
+        let s = |j: usize| name(&state[j]);
+        let dr = match bias.and_then(|m| self.n.get(m)).filter(|e| !e.is_zero()) {
+            Some(nm) => bin(BinOp::Sub, nm.clone(), s(0)),
+            None => Expr::Neg(Box::new(s(0))),
+        };
+        let entry = |rows: &[Vec<Expr>], r: usize, c: usize| rows.get(r).and_then(|x| x.get(c)).cloned();
+        let rows = (0..k)
+            .map(|r| {
+                let mut t: Vec<Expr> = Vec::new();
+                if r + 1 < k {
+                    t.push(s(r + 1));
+                }
+                for j in 0..k {
+                    for m in [&self.nuisance.bstar_dx, &px] {
+                        t.extend(entry(m, r, j).and_then(|c| times(&c, s(j))));
+                    }
+                }
+                if let Some(m) = bias {
+                    for rows in [&self.mstar, &self.nuisance.bstar_dy, &py] {
+                        t.extend(entry(rows, r, m).filter(|e| !e.is_zero()));
+                    }
+                }
+                for (g, w) in [(fb.feedback.kp.get(r), dr.clone()), (fb.feedback.ki.get(r), s(k))] {
+                    if let Some(&g) = g.filter(|g| **g != 0.0) {
+                        t.push(bin(BinOp::Mul, Expr::Num(g), w));
+                    }
+                }
+                sum(t)
+            })
+            .chain([dr.clone()])
+            .collect();
+        Some((rows, dr))
+    }
+}
