@@ -1,5 +1,5 @@
 //! The servo observers compiled into this binary by `lda_macros::observers!` from
-//! `models/servo.json` (both variants), as banks for the run loop.
+//! `models/servo.json` (the three variants), as banks for the run loop.
 
 use lda_runtime::bank::{generated, VariantBank};
 use lda_runtime::observer::Variant;
@@ -12,6 +12,10 @@ mod exact {
 
 mod frozen {
     lda_macros::observers!("models/servo.json", correction = false, module = servo);
+}
+
+mod drift_free {
+    lda_macros::observers!("models/servo.json", identification = drift_free, module = servo);
 }
 
 /// The design of the model the generated code was compiled from.
@@ -48,7 +52,7 @@ pub fn banks(s: &Scenario, runtime: &Design) -> Result<Vec<VariantBank>, String>
         .map(|&v| match v {
             Variant::Exact => generated::<exact::servo::Cores>(v),
             Variant::Frozen => generated::<frozen::servo::Cores>(v),
-            Variant::DriftFree => todo!("drift_free generated"),
+            Variant::DriftFree => generated::<drift_free::servo::Cores>(v),
         })
         .collect())
 }

@@ -9,7 +9,8 @@ use syn::{Ident, LitStr, Token};
 
 /// Every option, in the order the documentation lists them.
 const OPTIONS: &str = "`poles(FAULT = \"P1,P2,…\", …)`, `gains(FAULT = \"T0,…\", …)`, \
-                       `float = f32|f64`, `substeps = N`, `correction = true|false`, `module = NAME`";
+                       `float = f32|f64`, `substeps = N`, `correction = true|false`, \
+                       `identification = divide|drift_free`, `module = NAME`";
 
 /// The parsed macro input.
 pub struct Args {
@@ -124,6 +125,22 @@ impl Parse for Args {
                         syn::Error::new(e.span(), "expected `true` or `false` for `correction`")
                     })?;
                     options.correction = v.value;
+                }
+                "identification" => {
+                    input.parse::<Token![=]>()?;
+                    let v: Ident = input.call(Ident::parse_any).map_err(|e| {
+                        syn::Error::new(e.span(), "expected `divide` or `drift_free` for `identification`")
+                    })?;
+                    options.drift_free = match v.to_string().as_str() {
+                        "drift_free" => true,
+                        "divide" => false,
+                        other => {
+                            return Err(syn::Error::new(
+                                v.span(),
+                                format!("expected `divide` or `drift_free` for `identification`, found `{other}`"),
+                            ))
+                        }
+                    };
                 }
                 "module" => {
                     input.parse::<Token![=]>()?;

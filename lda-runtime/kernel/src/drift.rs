@@ -251,11 +251,12 @@ mod tests {
 
     #[test]
     fn without_nuisance_it_is_the_divide_law() {
-        // A constant size is the divide law, up to the round-off of a solve that is nearly
-        // singular before the first reversal (ψ and the constant nuisance collinear there).
+        // A constant size is the divide law: to 1e-9 from the first reversal on, to 1e-4
+        // before it, where ψ and the constant nuisance are collinear and the ridge decides.
         let mut law = Law::new(Estimator::new(0.1, 0.0), 2, 0.005, 0.5);
-        run(&mut law, [0.0, 0.0], |_| 0.02, |_, s, e, _| {
-            assert!((s - e).abs() <= 1e-5 * s, "{s} {e}");
+        run(&mut law, [0.0, 0.0], |_| 0.02, |k, s, e, _| {
+            let tol = if k < 2000 { 1e-4 } else { 1e-9 };
+            assert!((s - e).abs() <= tol * s, "{k}: {s} {e}");
         });
         // A size that moves all the time is no constant θ: between reversals its trend looks
         // like the ramp nuisance, so ĉ leaves 0 until reversals tell them apart.

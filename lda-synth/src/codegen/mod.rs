@@ -40,6 +40,9 @@ pub struct Options {
     pub substeps: usize,
     /// Emit the Φ̇x correction (`true`, the default) or the paper's frozen observer.
     pub correction: bool,
+    /// Identify every fault by the drift-free law (`true`), or each by its model file's
+    /// `identification` (`false`, the default).
+    pub drift_free: bool,
     /// Name of the emitted module (default: the model's name).
     pub module: Option<String>,
     /// Absolute path of the model file, emitted as `include_bytes!` so that editing the
@@ -58,6 +61,7 @@ impl Default for Options {
             float: Float::F64,
             substeps: 1,
             correction: true,
+            drift_free: false,
             module: None,
             include_path: None,
             exact: Budget::default(),

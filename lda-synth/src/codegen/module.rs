@@ -220,7 +220,8 @@ pub(crate) fn module(design: &Design, model: &Model, o: &Options) -> Result<Toke
             .feedback
             .as_ref()
             .ok_or_else(|| format!("fault `{}` has no feedback design", od.fault))?;
-        let oc = ObserverCode::new(d, od, fb, &em, o.correction);
+        let drift = o.drift_free || od.identification.law == crate::model::Law::DriftFree;
+        let oc = ObserverCode::new(d, od, fb, &em, (o.correction, drift));
         let (tokens, used, l) = observer_items(&oc)?;
         items.extend(tokens);
         need.extend(used);
@@ -489,6 +490,12 @@ fn observer_items(oc: &ObserverCode) -> Result<(TokenStream, BTreeSet<String>, L
     used.extend(needs.names);
     used.extend(est_used);
     let (len, k) = (ix(oc.len()), ix(od.order));
+    let est_type = if oc.drift_free() {
+        let (n, n2) = (ix(oc.nuisances() + 1), ix((oc.nuisances() + 1).pow(2)));
+        quote!(kernel::DriftFree<Real, [Real; #n], [Real; #n2]>)
+    } else {
+        quote!(kernel::Estimator<Real>)
+    };
     let law = &od.identification;
     let fault = &od.fault;
     let from = match law.from {
@@ -514,7 +521,7 @@ fn observer_items(oc: &ObserverCode) -> Result<(TokenStream, BTreeSet<String>, L
             #doc
             #[derive(Debug, Clone, Copy, PartialEq)]
             pub struct Core {
-                est: kernel::Estimator<Real>,
+                est: #est_type,
             }
 
             impl kernel::Observers<Real> for Core {

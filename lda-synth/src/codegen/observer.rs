@@ -14,6 +14,7 @@ use crate::design::{Design, ObserverDesign};
 use crate::expr::Expr;
 use crate::feedback::FeedbackDesign;
 use crate::identify::Source;
+use crate::nuisance::NuisanceKind;
 use proc_macro2::{Ident, TokenStream};
 use quote::{format_ident, quote};
 use std::collections::BTreeSet;
@@ -34,6 +35,17 @@ pub(crate) struct ObserverCode<'a> {
     pub em: &'a Emitter<'a>,
     px: Vec<Vec<Expr>>,
     py: Vec<Vec<Expr>>,
+    /// The drift-free law's nuisance signals (none for the divide law): each one's state
+    /// names `ns{i}_{j}`, its sensitivity rows (x*, then z) and δr.
+    nuis: Vec<NuisCode>,
+}
+
+/// One nuisance signal's code.
+pub(crate) struct NuisCode {
+    names: Vec<String>,
+    rows: Vec<Expr>,
+    dr: Expr,
+    start: Option<usize>,
 }
 
 /// What an observer's code reads from the shared inputs, and the subexpressions it lifts
@@ -49,11 +61,22 @@ impl<'a> ObserverCode<'a> {
         od: &'a ObserverDesign,
         fb: &'a FeedbackDesign,
         em: &'a Emitter<'a>,
-        correction: bool,
+        (correction, drift_free): (bool, bool),
     ) -> Self {
-        let (px, py) = od
-            .correction
-            .terms(correction, od.order, design.outputs.len());
+        let (k, p) = (od.order, design.outputs.len());
+        let (px, py) = od.correction.terms(correction, k, p);
+        let nuis = (0..od.nuisance.signals.len())
+            .filter(|_| drift_free)
+            .filter_map(|i| {
+                let names: Vec<String> = (1..=k + 1).map(|j| format!("ns{i}_{j}")).collect();
+                let (rows, dr) = od.nuisance_rows(correction, i, &names, p)?;
+                let start = match od.nuisance.signals[i].kind {
+                    NuisanceKind::Initial { row } => Some(row),
+                    NuisanceKind::Bias { .. } => None,
+                };
+                Some(NuisCode { names, rows, dr, start })
+            })
+            .collect();
         ObserverCode {
             design,
             od,
@@ -61,16 +84,32 @@ impl<'a> ObserverCode<'a> {
             em,
             px,
             py,
+            nuis,
         }
+    }
+
+    /// Whether the drift-free law runs.
+    pub fn drift_free(&self) -> bool {
+        !self.nuis.is_empty()
+    }
+
+    /// The number of nuisance signals.
+    pub fn nuisances(&self) -> usize {
+        self.nuis.len()
+    }
+
+    /// Where the sensitivities start in the state: after x*, z and the regressor filter.
+    fn nuis_at(&self) -> usize {
+        self.k() + self.fb.polynomial().len()
     }
 
     fn k(&self) -> usize {
         self.od.order
     }
 
-    /// Length of the state: x*, z, and the regressor filter.
+    /// Length of the state: x*, z, the regressor filter, and k + 1 per nuisance signal.
     pub fn len(&self) -> usize {
-        self.k() + self.fb.polynomial().len()
+        self.nuis_at() + self.nuis.len() * (self.k() + 1)
     }
 
     fn names(names: &[String]) -> Vec<TokenStream> {
@@ -91,6 +130,24 @@ impl<'a> ObserverCode<'a> {
 
     fn is_xs(&self, name: &str) -> bool {
         (1..=self.k()).any(|i| name == format!("xs{i}"))
+            || self.nuis.iter().any(|n| n.names.iter().any(|m| m == name))
+    }
+
+    /// `let ns{i}_{j}: Real = state[…];` for every nuisance state.
+    fn unpack_nuis(&self, state: &TokenStream) -> TokenStream {
+        let mut out = TokenStream::new();
+        for (i, n) in self.nuis.iter().enumerate() {
+            for (j, name) in n.names.iter().enumerate() {
+                let (x, q) = (format_ident!("{}", name), ix(self.nuis_at() + i * (self.k() + 1) + j));
+                out.extend(quote!(let #x: Real = #state[#q];));
+            }
+        }
+        out
+    }
+
+    /// Every expression of the nuisance rows and δr.
+    fn nuis_exprs(&self) -> impl Iterator<Item = &Expr> {
+        self.nuis.iter().flat_map(|n| n.rows.iter().chain([&n.dr]))
     }
 
     /// The input names `exprs` use, and those that `rows` multiply by nonzero entries.
@@ -191,10 +248,19 @@ impl<'a> ObserverCode<'a> {
         let c: Vec<TokenStream> = self.fb.polynomial().into_iter().map(literal).collect();
         let q = ix(k + 1);
         body.extend(em.flush());
+        let end = ix(self.nuis_at());
         body.extend(quote! {
             __out[#kk] = __r;
-            kernel::law::filter_rate(&[#(#c),*], &__s[#q..], #psi, &mut __out[#q..]);
+            kernel::law::filter_rate(&[#(#c),*], &__s[#q..#end], #psi, &mut __out[#q..#end]);
         });
+        for (i, n) in self.nuis.iter().enumerate() {
+            for (j, e) in n.rows.iter().enumerate() {
+                let v = em.expr(e)?;
+                let at = ix(self.nuis_at() + i * (k + 1) + j);
+                body.extend(em.flush());
+                body.extend(quote!(__out[#at] = #v;));
+            }
+        }
         Ok(body)
     }
 
@@ -216,9 +282,11 @@ impl<'a> ObserverCode<'a> {
                 .flatten()
                 .chain(&od.n)
                 .chain(&od.bstar)
-                .chain([&od.identification.regressor]),
+                .chain([&od.identification.regressor])
+                .chain(self.nuis_exprs()),
         );
-        let state: BTreeSet<String> = (1..=self.k()).map(|i| format!("xs{i}")).collect();
+        let mut state: BTreeSet<String> = (1..=self.k()).map(|i| format!("xs{i}")).collect();
+        state.extend(self.nuis.iter().flat_map(|n| n.names.iter().cloned()));
         self.em.begin_hoist(&format!("{}_", self.od.fault), state);
         let body = self.rate_body();
         let lifted = self.em.end_hoist();
@@ -229,6 +297,9 @@ impl<'a> ObserverCode<'a> {
             free_names(e, self.em.params, &mut names);
         }
         free_names(&od.identification.regressor, self.em.params, &mut names);
+        for e in self.nuis_exprs() {
+            free_names(e, self.em.params, &mut names);
+        }
         names.extend(
             self.design
                 .outputs
@@ -240,7 +311,8 @@ impl<'a> ObserverCode<'a> {
         let mut idents = BTreeSet::new();
         idents_of(&body, &mut idents);
         names.retain(|n| !self.is_xs(n) && idents.contains(n.trim_start_matches("r#")));
-        let unpack = self.unpack(&names, quote!(__s));
+        let mut unpack = self.unpack(&names, quote!(__s));
+        unpack.extend(self.unpack_nuis(&quote!(__s)));
         Ok((
             quote! {
                 fn rate(x: &Inputs, __s: &[Real], __out: &mut [Real]) {
@@ -256,22 +328,43 @@ impl<'a> ObserverCode<'a> {
     pub fn estimate(&self) -> Result<(TokenStream, BTreeSet<String>), String> {
         let od = self.od;
         let law = &od.identification;
+        let drs: Vec<&Expr> = self.nuis.iter().map(|n| &n.dr).collect();
+        let mut exprs = vec![&od.fv, &law.regressor, &law.excitation];
+        exprs.extend(drs.iter().copied());
         let used = self.used(
-            &[&od.fv, &law.regressor, &law.excitation],
+            &exprs,
             &[(od.n.as_slice(), self.design.outputs.as_slice())],
         );
         self.em
-            .reset_for(od.n.iter().chain([&od.fv, &law.regressor, &law.excitation]));
-        let unpack = self.unpack(&used, quote!(__s));
+            .reset_for(od.n.iter().chain(exprs.iter().copied()));
+        let mut unpack = self.unpack(&used, quote!(__s));
+        unpack.extend(self.unpack_nuis(&quote!(__s)));
         let r = self.residual(&Self::names(&self.design.outputs))?;
         let (fv, psi, exc) = (
             self.em.expr(&od.fv)?,
             self.em.expr(&law.regressor)?,
             self.em.expr(&law.excitation)?,
         );
-        let pending = self.em.flush();
         let integral = law.from == Source::Integral;
         let t0 = literal(self.fb.gains.first().copied().unwrap_or(f64::NAN));
+        let signals = self
+            .nuis
+            .iter()
+            .map(|n| {
+                let dr = self.em.expr(&n.dr)?;
+                let z = format_ident!("{}", n.names[self.k()]);
+                Ok(quote!(kernel::law::additive(#integral, #t0, __fv, #dr, #z)))
+            })
+            .collect::<Result<Vec<_>, String>>()?;
+        let pending = self.em.flush();
+        let update = if self.drift_free() {
+            quote! {
+                let __ns = [#(#signals),*];
+                let (size, excited) = self.est.update(t, additive, __psi_f, &__ns, __exc);
+            }
+        } else {
+            quote!(let (size, excited) = self.est.update(t, additive, __psi_f, __exc);)
+        };
         let (q, k) = (ix(self.k() + 1), ix(self.k()));
         Ok((
             quote! {
@@ -284,7 +377,7 @@ impl<'a> ObserverCode<'a> {
                     let __psi: Real = #psi;
                     let __psi_f = __s[#q];
                     let __exc = kernel::law::gate(#exc, __psi, __psi_f);
-                    let (size, excited) = self.est.update(t, additive, __psi_f, __exc);
+                    #update
                     if let Some(o) = out.first_mut() {
                         *o = Estimate { additive, size, residual: __r, excited, alarm: false };
                     }
@@ -331,6 +424,20 @@ impl<'a> ObserverCode<'a> {
         let pending = self.em.flush();
         let q = ix(self.k() + 1);
         let (eps, hold) = (literal(law.min_excitation), literal(law.hold_s));
+        let mut est = quote!(kernel::Estimator::new(#eps, #hold));
+        if self.drift_free() {
+            let (m, tau, psi) = (ix(self.nuis.len()), literal(law.tracking_s), literal(law.psi_ref));
+            est = quote!(kernel::DriftFree::new(#est, #m, #tau, #psi));
+        }
+        let units: Vec<TokenStream> = self
+            .nuis
+            .iter()
+            .enumerate()
+            .filter_map(|(i, n)| {
+                let at = ix(self.nuis_at() + i * (self.k() + 1) + n.start?);
+                Some(quote!(s[#at] = 1.0;))
+            })
+            .collect();
         Ok((
             quote! {
                 fn start(win: &Window, x0: &[Real], s: &mut [Real]) -> Core {
@@ -339,7 +446,8 @@ impl<'a> ObserverCode<'a> {
                     #(#xs)*
                     #pending
                     s[#q] = #psi;
-                    Core { est: kernel::Estimator::new(#eps, #hold) }
+                    #(#units)*
+                    Core { est: #est }
                 }
             },
             used,
