@@ -3,6 +3,8 @@
 //! `cargo bench --bench bank_step`.
 //!
 //! - `generated`: the module `lda_macros::observers!` emits from `models/servo.json`;
+//! - `generated_drift_free`: the same with `identification = drift_free` (O1 and O2 with the
+//!   sensitivity to a motor-speed bias beside them and the drift-free law; O3 unchanged);
 //! - `runtime`: the generic `lda_runtime` observer (the design compiled at run time);
 //! - `handwritten`: O1–O3 written by hand from the paper's formulas, with the model's
 //!   parameters as constants, fixed-size arrays and no allocation: the physical limit of the
@@ -29,6 +31,14 @@ mod gen {
     lda_macros::observers!("models/servo.json", module = servo);
 }
 use gen::servo;
+
+mod gen_drift_free {
+    lda_macros::observers!(
+        "models/servo.json",
+        identification = drift_free,
+        module = servo
+    );
+}
 
 /// The hand-written bank: O1, O2, O3 of the paper (eq. 9, 10 and the O3 block, with the
 /// residual feedback of eq. 15, 22–24 and the identification of eq. 21, 25), for the servo of
@@ -529,6 +539,9 @@ impl Data {
     fn generated(&self) -> servo::Bank {
         servo::Bank::with_state(0.0, &self.y[0], &self.u[0], &self.rho[0], &self.x0)
     }
+    fn generated_drift_free(&self) -> gen_drift_free::servo::Bank {
+        gen_drift_free::servo::Bank::with_state(0.0, &self.y[0], &self.u[0], &self.rho[0], &self.x0)
+    }
     fn handwritten(&self) -> hand::Bank {
         hand::Bank::new(0.0, &self.y[0], &self.u[0], &self.rho[0], &self.x0)
     }
@@ -691,6 +704,24 @@ fn bench(c: &mut Criterion) {
             b.iter(|| {
                 if k == n {
                     (bank, k) = (data.generated(), 1);
+                }
+                let e = bank.step(
+                    black_box(&data.y[k]),
+                    black_box(&data.u[k]),
+                    black_box(&data.rho[k]),
+                    black_box(data.dt),
+                );
+                k += 1;
+                black_box(e)
+            })
+        });
+    }
+    {
+        let (mut bank, mut k) = (data.generated_drift_free(), 1);
+        group.bench_function("generated_drift_free", |b| {
+            b.iter(|| {
+                if k == n {
+                    (bank, k) = (data.generated_drift_free(), 1);
                 }
                 let e = bank.step(
                     black_box(&data.y[k]),

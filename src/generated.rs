@@ -15,7 +15,11 @@ mod frozen {
 }
 
 mod drift_free {
-    lda_macros::observers!("models/servo.json", identification = drift_free, module = servo);
+    lda_macros::observers!(
+        "models/servo.json",
+        identification = drift_free,
+        module = servo
+    );
 }
 
 /// The design of the model the generated code was compiled from.

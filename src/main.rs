@@ -4,6 +4,7 @@
 
 mod campaign;
 mod cli;
+mod drift_free;
 mod failure;
 mod generated;
 mod real_sensors;

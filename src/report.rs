@@ -42,6 +42,8 @@ pub struct Runs<'a> {
     pub sensor_sets: &'a [SensorSetRun],
     /// The "Real sensors" section, where the models folder has its files.
     pub real_sensors: Option<&'a str>,
+    /// The "Drift-free identification" section, where the models folder has its files.
+    pub drift_free: Option<&'a str>,
 }
 
 /// The whole report.
@@ -77,7 +79,7 @@ pub fn paper(
         rates(&mut out, &r.scenario, &r.runtime, sweep);
     }
     sensor_sets(&mut out, all.sensor_sets);
-    if let Some(section) = all.real_sensors {
+    for section in [all.drift_free, all.real_sensors].into_iter().flatten() {
         out.push_str(section);
     }
     let _ = writeln!(out, "## Run time\n");

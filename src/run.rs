@@ -307,11 +307,14 @@ pub fn paper(models: &Path, out: &Path, args: &RunArgs) -> Result<ExitCode, Fail
     let sweep = sample_rate_sweep(first, first_model, args)?;
     let sets = sensor_sets(models, &first_model.model, &runs[0], &sweep, args)?;
     let real = crate::real_sensors::section(models)?;
+    let ideal: Vec<_> = runs.iter().map(|r| (&r.scenario, &r.runtime)).collect();
+    let drift = crate::drift_free::section(models, &ideal, first_model, args)?;
     let all = report::Runs {
         scenarios: &runs,
         sweep: &sweep,
         sensor_sets: &sets,
         real_sensors: real.as_deref(),
+        drift_free: drift.as_deref(),
     };
     let text = report::paper(
         &servo.model,

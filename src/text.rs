@@ -111,6 +111,7 @@ fn identification(out: &mut String, d: &ObserverDesign) {
         num(l.min_excitation),
         num(l.hold_s)
     );
+    drift_free(out, d);
     let c = &d.correction;
     match c.status {
         CorrectionStatus::Exact => {
@@ -486,4 +487,28 @@ pub fn gains(r: &GainsReport) -> String {
         let _ = writeln!(out, "\n{}: no feedback — {}", m.fault, m.reason);
     }
     out
+}
+
+/// The drift-free law: which law the model chose, and the nuisance signals it regresses on.
+fn drift_free(out: &mut String, d: &ObserverDesign) {
+    let l = &d.identification;
+    let names: Vec<&str> = d.nuisance.signals.iter().map(|n| n.name.as_str()).collect();
+    let law = match l.law {
+        lda_synth::model::Law::Divide => "divide (the model file's default; a scenario variant `drift_free` or `observers!(…, identification = drift_free)` runs the drift-free law)",
+        lda_synth::model::Law::DriftFree => "drift_free",
+    };
+    let _ = writeln!(out, "  law: {law}");
+    if names.is_empty() {
+        let _ = writeln!(
+            out,
+            "  drift-free: no nuisance signal (no bias drifts here): the divide law"
+        );
+    } else {
+        let _ = writeln!(
+            out,
+            "  drift-free: size = (d − Σ ĉ_i s_i)/ψ_f, ĉ jointly with θ by least squares (θ may move on τ = {} s); s_i = the response of d to: {}",
+            num(l.tracking_s),
+            names.join(", ")
+        );
+    }
 }

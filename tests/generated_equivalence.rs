@@ -1,10 +1,13 @@
 //! The generated observers (`lda_macros::observers!`) and the generic runtime give the same
-//! estimates at every sample of both section-5 scenarios, exact and frozen variants.
+//! estimates at every sample of both section-5 scenarios, exact and frozen variants, and the
+//! drift-free observers the same bits under a motor-speed bias; the generated drift-free bank
+//! steps without allocating.
 //!
 //! They share the kernel (`lda-kernel`: the window, RK4, the identification law) and the
 //! evaluation order of every expression, so in f64 they agree to round-off; the test allows
 //! 1e-12 relative.
 
+use lda_runtime::observer::Variant;
 use lda_runtime::scenario::Scenario;
 use lda_runtime::simulate::{run_with, runtime_banks};
 use lda_runtime::trace::Trace;
@@ -14,6 +17,9 @@ use std::path::Path;
 #[path = "common/servo_banks.rs"]
 mod servo_banks;
 use servo_banks::generated_banks;
+
+#[path = "../lda-runtime/tests/common/counting.rs"]
+mod counting;
 
 fn traces(name: &str) -> (Trace, Trace) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("models/scenarios/{name}.json"));
@@ -91,4 +97,66 @@ fn constant_faults_agree() {
 #[test]
 fn variable_faults_agree() {
     assert_same("paper-variable");
+}
+
+#[test]
+fn drift_free_observers_agree_to_the_last_bit() {
+    let (a, b) = traces("paper-constant-speed-bias");
+    let drift: Vec<_> = a
+        .observers
+        .iter()
+        .zip(&b.observers)
+        .filter(|(o, _)| o.variant == Variant::DriftFree)
+        .collect();
+    assert_eq!(drift.len(), 3);
+    for (oa, ob) in drift {
+        assert_eq!(oa.fault, ob.fault);
+        for (what, x, y) in [
+            ("size", &oa.size, &ob.size),
+            ("additive", &oa.additive, &ob.additive),
+            ("residual", &oa.residual, &ob.residual),
+        ] {
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let k = bits(x).iter().zip(bits(y)).position(|(p, q)| *p != q);
+            assert!(k.is_none(), "{} {what}: differs at sample {k:?}", oa.fault);
+        }
+        assert_eq!(oa.excited, ob.excited, "{} excited flags", oa.fault);
+    }
+}
+
+#[test]
+fn the_generated_drift_free_bank_does_not_allocate() {
+    use servo_banks::drift_free::servo;
+    let sample = |t: f64| {
+        let (a, w) = ((0.5 * t).sin(), 0.5 * (0.5 * t).cos());
+        (
+            [a, 100.0 * w + 0.01, 6.8 * (3.0 * t).cos()],
+            [0.3 * (2.0 * t).sin()],
+            [
+                (0.2 * t).sin(),
+                0.2 * (0.2 * t).cos(),
+                t.sin(),
+                t.cos(),
+                -t.sin(),
+            ],
+        )
+    };
+    let dt = 1.0 / 20_000.0;
+    let (y, u, r) = sample(0.0);
+    let mut bank = servo::Bank::new(0.0, &y, &u, &r);
+    let before = counting::allocations();
+    let mut finite = 0;
+    for k in 1..=20_000 {
+        let (y, u, r) = sample(k as f64 * dt);
+        finite += bank
+            .step(&y, &u, &r, dt)
+            .iter()
+            .filter(|e| e.size.is_finite())
+            .count();
+    }
+    let during = counting::allocations() - before;
+    assert_eq!(during, 0, "{during} allocations in 20 000 steps");
+    assert_eq!(finite, 3 * 20_000);
+    let v = std::hint::black_box(vec![1u8; 16]);
+    assert_eq!(counting::allocations() - before, 1, "{}", v.len());
 }

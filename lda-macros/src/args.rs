@@ -129,7 +129,10 @@ impl Parse for Args {
                 "identification" => {
                     input.parse::<Token![=]>()?;
                     let v: Ident = input.call(Ident::parse_any).map_err(|e| {
-                        syn::Error::new(e.span(), "expected `divide` or `drift_free` for `identification`")
+                        syn::Error::new(
+                            e.span(),
+                            "expected `divide` or `drift_free` for `identification`",
+                        )
                     })?;
                     options.drift_free = match v.to_string().as_str() {
                         "drift_free" => true,

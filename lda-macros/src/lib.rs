@@ -51,6 +51,7 @@
 //! | `float = f32` / `f64` | floating-point type of the emitted code | `f64` |
 //! | `substeps = N` | RK4 steps per sample interval, N ≥ 1 | `1` |
 //! | `correction = true` / `false` | emit the Φ̇x correction, or the paper's frozen observer | `true` |
+//! | `identification = divide` / `drift_free` | every fault by the drift-free law (`lda_kernel::drift`: the size jointly with the constant nuisance of drifting sensor biases; k + 1 more states per nuisance, fixed sizes), or each by its model file's `identification` | `divide` |
 //! | `module = NAME` | name of the emitted module | the model's name |
 //!
 //! ## Errors

@@ -33,11 +33,11 @@ use lda_kernel::{
     AlarmError, DriftFree, Estimate, Estimator, ObserverBank, Piece, Pieces, Shape, ShapeError,
     Window, WINDOW,
 };
-use lda_synth::model::Law;
-use lda_synth::nuisance::NuisanceKind;
 use lda_synth::design::{Design, ObserverDesign};
 use lda_synth::expr::Expr;
 use lda_synth::identify::Source;
+use lda_synth::model::Law;
+use lda_synth::nuisance::NuisanceKind;
 
 /// Why an observer design cannot be run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -423,8 +423,13 @@ impl Builder<'_> {
             let base = offset + out.len() * (k + 1);
             self.ns = (0..=k).map(|_| self.g.input(STATE)).collect();
             let ns = self.ns.clone();
-            self.at.state.extend(ns.iter().enumerate().map(|(j, &x)| (base + j, x)));
-            let rows = rows.iter().map(|e| self.node(e, xs, f)).collect::<Result<_, _>>();
+            self.at
+                .state
+                .extend(ns.iter().enumerate().map(|(j, &x)| (base + j, x)));
+            let rows = rows
+                .iter()
+                .map(|e| self.node(e, xs, f))
+                .collect::<Result<_, _>>();
             let dr = self.node(&dr, xs, f);
             self.ns.clear();
             out.push(NuisNodes {
@@ -451,7 +456,11 @@ impl Builder<'_> {
             .collect();
         let est: Vec<u32> = observers
             .iter()
-            .flat_map(|o| [o.r, o.psi, o.fv, o.exc].into_iter().chain(o.nuis.iter().map(|n| n.dr)))
+            .flat_map(|o| {
+                [o.r, o.psi, o.fv, o.exc]
+                    .into_iter()
+                    .chain(o.nuis.iter().map(|n| n.dr))
+            })
             .collect();
         let start: Vec<u32> = observers.iter().flat_map(|o| o.phi.clone()).collect();
         let (nr, ne, ns) = (g.reach(&rate), g.reach(&est), g.reach(&start));
@@ -553,6 +562,15 @@ impl RuntimeBank {
             .get(i)
             .and_then(|o| self.s.get(o.offset..o.offset + o.k))
             .unwrap_or(&[])
+    }
+
+    /// Observer `i`'s drift-free estimates ĉ of its nuisance coefficients, in the order of
+    /// its design's `nuisance.signals` (empty where the divide law runs).
+    pub fn nuisance_coefficients(&self, i: usize) -> &[f64] {
+        self.observers
+            .get(i)
+            .and_then(|o| o.drift.as_ref())
+            .map_or(&[], |d| d.coefficients().get(1..).unwrap_or(&[]))
     }
 
     /// Observer `i`'s residual integral z = ∫r (NaN for no such observer).

@@ -191,14 +191,14 @@ fn fault_panel<'a>(tr: &'a Trace, j: usize, unit: &str, variants: &[Variant]) ->
     }
 }
 
-/// Whether the frozen estimate of fault j stays within 5 times the fault's size, so that it
-/// can share the axes with the true size without flattening it.
+/// Whether the `variant` estimate of fault j stays within 5 times the fault's size, so that
+/// it can share the axes with the true size without flattening it.
 #[cfg(feature = "plot")]
-fn frozen_on_scale(tr: &Trace, j: usize) -> bool {
+fn on_scale(tr: &Trace, j: usize, variant: Variant) -> bool {
     let size = tr.truth[j].iter().fold(0.0f64, |a, v| a.max(v.abs()));
     tr.observers
         .iter()
-        .filter(|o| o.fault == tr.faults[j] && o.variant == Variant::Frozen)
+        .filter(|o| o.fault == tr.faults[j] && o.variant == variant)
         .all(|o| {
             o.size
                 .iter()
@@ -216,20 +216,34 @@ fn figures(outcome: &Outcome, dir: &Path, model: &Model) -> Result<(), OutputErr
             .map(|f| format!("{} ({})", f.unit, f.size))
             .unwrap_or_default()
     };
-    let mut panels = Vec::new();
-    let has_frozen = tr.observers.iter().any(|o| o.variant == Variant::Frozen);
-    for j in 0..tr.faults.len() {
-        let stem = dir.join(format!("fault_{}", tr.faults[j]));
-        if has_frozen && !frozen_on_scale(tr, j) {
-            chart(&stem, &fault_panel(tr, j, &unit(j), &[Variant::Exact]))?;
-            let frozen = dir.join(format!("fault_{}_frozen", tr.faults[j]));
-            chart(&frozen, &fault_panel(tr, j, &unit(j), &[Variant::Frozen]))?;
-            panels.push(fault_panel(tr, j, &unit(j), &[Variant::Exact]));
-        } else {
-            let panel = fault_panel(tr, j, &unit(j), &[Variant::Exact, Variant::Frozen]);
-            chart(&stem, &panel)?;
-            panels.push(panel);
+    let mut variants: Vec<Variant> = Vec::new();
+    for o in &tr.observers {
+        if !variants.contains(&o.variant) {
+            variants.push(o.variant);
         }
+    }
+    let mut panels = Vec::new();
+    for j in 0..tr.faults.len() {
+        // The variants on the true size's scale share a figure; each other one has its own
+        // (`fault_d1_frozen`, …), so that none flattens the others. The first variant stays
+        // in the shared figure where none is on scale.
+        let (mut near, far): (Vec<Variant>, Vec<Variant>) =
+            variants.iter().partition(|&&v| on_scale(tr, j, v));
+        let far: Vec<Variant> = match (near.is_empty(), far.split_first()) {
+            (true, Some((first, rest))) => {
+                near.push(*first);
+                rest.to_vec()
+            }
+            _ => far,
+        };
+        let stem = dir.join(format!("fault_{}", tr.faults[j]));
+        let panel = fault_panel(tr, j, &unit(j), &near);
+        chart(&stem, &panel)?;
+        for v in &far {
+            let own = dir.join(format!("fault_{}_{}", tr.faults[j], v.name()));
+            chart(&own, &fault_panel(tr, j, &unit(j), &[*v]))?;
+        }
+        panels.push(panel);
     }
     let title = format!(
         "scenario {}: true fault sizes and their estimates",

@@ -115,7 +115,7 @@ fn assert_steps_do_not_allocate(model: &Model, variant: Variant, steps: usize) {
 fn servo_steps_do_not_allocate() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/servo.json");
     let model = Model::from_file(&path).expect("servo model");
-    for variant in [Variant::Exact, Variant::Frozen] {
+    for variant in [Variant::Exact, Variant::Frozen, Variant::DriftFree] {
         assert_steps_do_not_allocate(&model, variant, 5_000);
     }
 }
@@ -124,7 +124,7 @@ fn servo_steps_do_not_allocate() {
 fn steps_of_other_models_do_not_allocate() {
     for (text, file) in [(TANKS, "two-tanks.json"), (MOTOR, "motor.json")] {
         let model = Model::from_json_str(text, file).expect("model");
-        for variant in [Variant::Exact, Variant::Frozen] {
+        for variant in [Variant::Exact, Variant::Frozen, Variant::DriftFree] {
             assert_steps_do_not_allocate(&model, variant, 5_000);
         }
     }

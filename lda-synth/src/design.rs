@@ -18,8 +18,8 @@ use crate::correction::{CorrectionDesign, CorrectionError, CorrectionStatus};
 use crate::expr::{linear_combination, Expr};
 use crate::feedback::{open_loop_rows, FeedbackDesign, FeedbackSpec};
 use crate::identify::IdentificationDesign;
-use crate::nuisance::NuisanceDesign;
 use crate::model::{Model, Symbol};
+use crate::nuisance::NuisanceDesign;
 use crate::nullspace::pinv;
 use crate::symbolic::closed::{substitute_states, ClosedForm, ClosedFormError};
 use crate::symbolic::ratfun::RatFun;
@@ -456,13 +456,13 @@ fn observer_design(
         .map(|e| (e.name.clone(), e.entry.expr.clone()))
         .collect();
     let (_, py) = od.correction.terms(true, od.order, model.p());
-    od.nuisance = NuisanceDesign::new(&od, &model.outputs, &named, &py, fault.nuisances).map_err(|source| {
-        DesignError::Nuisance {
+    od.nuisance = NuisanceDesign::new(&od, &model.outputs, &named, &py, fault.nuisances).map_err(
+        |source| DesignError::Nuisance {
             file: model.file.clone(),
             fault: fault.name.clone(),
             source,
-        }
-    })?;
+        },
+    )?;
     Ok(od)
 }
 

@@ -39,8 +39,10 @@ pub enum NuisanceKind {
     /// A unit constant bias of an output.
     Bias {
         /// The output's index in the design's outputs.
+        #[serde(skip)]
         output: usize,
-        /// Its name.
+        /// Its name (`output` in the JSON).
+        #[serde(rename = "output")]
         name: String,
     },
 }
@@ -141,18 +143,24 @@ impl NuisanceDesign {
         };
         let (bstar_dx, bstar_dy) = (jac(&xs)?, jac(outputs)?);
         let in_rows = |rows: &[Vec<Expr>], m: usize, r: usize| {
-            rows.get(r).and_then(|x| x.get(m)).is_some_and(|e| !e.is_zero())
+            rows.get(r)
+                .and_then(|x| x.get(m))
+                .is_some_and(|e| !e.is_zero())
         };
         let forces = |m: usize, r: usize| {
             in_rows(&od.mstar, m, r) || in_rows(&bstar_dy, m, r) || in_rows(py, m, r)
         };
         let open: Vec<usize> = od.open_loop.iter().map(|r| r.row).collect();
         let drifts = |m: usize| open.iter().any(|&r| forces(m, r));
-        let reads = |m: usize| od.n.get(m).is_some_and(|e| !e.is_zero()) || (0..k).any(|r| forces(m, r));
-        let initial = open.iter().filter(|_| set == NuisanceSet::All).map(|&row| Nuisance {
-            name: format!("x*{}(0)", row + 1),
-            kind: NuisanceKind::Initial { row },
-        });
+        let reads =
+            |m: usize| od.n.get(m).is_some_and(|e| !e.is_zero()) || (0..k).any(|r| forces(m, r));
+        let initial = open
+            .iter()
+            .filter(|_| set == NuisanceSet::All)
+            .map(|&row| Nuisance {
+                name: format!("x*{}(0)", row + 1),
+                kind: NuisanceKind::Initial { row },
+            });
         let chosen = |m: usize| match set {
             NuisanceSet::Drifting => drifts(m),
             NuisanceSet::All => reads(m),
@@ -212,7 +220,8 @@ impl ObserverDesign {
             Some(nm) => bin(BinOp::Sub, nm.clone(), s(0)),
             None => Expr::Neg(Box::new(s(0))),
         };
-        let entry = |rows: &[Vec<Expr>], r: usize, c: usize| rows.get(r).and_then(|x| x.get(c)).cloned();
+        let entry =
+            |rows: &[Vec<Expr>], r: usize, c: usize| rows.get(r).and_then(|x| x.get(c)).cloned();
         let rows = (0..k)
             .map(|r| {
                 let mut t: Vec<Expr> = Vec::new();
@@ -229,7 +238,10 @@ impl ObserverDesign {
                         t.extend(entry(rows, r, m).filter(|e| !e.is_zero()));
                     }
                 }
-                for (g, w) in [(fb.feedback.kp.get(r), dr.clone()), (fb.feedback.ki.get(r), s(k))] {
+                for (g, w) in [
+                    (fb.feedback.kp.get(r), dr.clone()),
+                    (fb.feedback.ki.get(r), s(k)),
+                ] {
                     if let Some(&g) = g.filter(|g| **g != 0.0) {
                         t.push(bin(BinOp::Mul, Expr::Num(g), w));
                     }

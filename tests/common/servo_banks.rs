@@ -14,8 +14,13 @@ mod frozen {
     lda_macros::observers!("models/servo.json", correction = false, module = servo);
 }
 
-mod drift_free {
-    lda_macros::observers!("models/servo.json", identification = drift_free, module = servo);
+/// The drift-free observers (public: `tests/generated_equivalence.rs` steps them directly).
+pub mod drift_free {
+    lda_macros::observers!(
+        "models/servo.json",
+        identification = drift_free,
+        module = servo
+    );
 }
 
 /// The generated banks of the scenario's variants.

@@ -218,7 +218,12 @@ mod tests {
 
     /// A reversing regressor, a ramp and a constant nuisance (`c`), a size that steps: each
     /// sample's (true size, estimate, excited) to `check`.
-    fn run(law: &mut Law, c: [f64; 2], size: impl Fn(f64) -> f64, mut check: impl FnMut(usize, f64, f64, bool)) {
+    fn run(
+        law: &mut Law,
+        c: [f64; 2],
+        size: impl Fn(f64) -> f64,
+        mut check: impl FnMut(usize, f64, f64, bool),
+    ) {
         let dt = 1e-3;
         for k in 0..20_000 {
             let t = k as f64 * dt;
@@ -254,10 +259,15 @@ mod tests {
         // A constant size is the divide law: to 1e-9 from the first reversal on, to 1e-4
         // before it, where ψ and the constant nuisance are collinear and the ridge decides.
         let mut law = Law::new(Estimator::new(0.1, 0.0), 2, 0.005, 0.5);
-        run(&mut law, [0.0, 0.0], |_| 0.02, |k, s, e, _| {
-            let tol = if k < 2000 { 1e-4 } else { 1e-9 };
-            assert!((s - e).abs() <= tol * s, "{k}: {s} {e}");
-        });
+        run(
+            &mut law,
+            [0.0, 0.0],
+            |_| 0.02,
+            |k, s, e, _| {
+                let tol = if k < 2000 { 1e-4 } else { 1e-9 };
+                assert!((s - e).abs() <= tol * s, "{k}: {s} {e}");
+            },
+        );
         // A size that moves all the time is no constant θ: between reversals its trend looks
         // like the ramp nuisance, so ĉ leaves 0 until reversals tell them apart.
         let mut law = Law::new(Estimator::new(0.1, 0.0), 2, 0.005, 0.5);

@@ -74,7 +74,12 @@ impl<'a> ObserverCode<'a> {
                     NuisanceKind::Initial { row } => Some(row),
                     NuisanceKind::Bias { .. } => None,
                 };
-                Some(NuisCode { names, rows, dr, start })
+                Some(NuisCode {
+                    names,
+                    rows,
+                    dr,
+                    start,
+                })
             })
             .collect();
         ObserverCode {
@@ -138,7 +143,10 @@ impl<'a> ObserverCode<'a> {
         let mut out = TokenStream::new();
         for (i, n) in self.nuis.iter().enumerate() {
             for (j, name) in n.names.iter().enumerate() {
-                let (x, q) = (format_ident!("{}", name), ix(self.nuis_at() + i * (self.k() + 1) + j));
+                let (x, q) = (
+                    format_ident!("{}", name),
+                    ix(self.nuis_at() + i * (self.k() + 1) + j),
+                );
                 out.extend(quote!(let #x: Real = #state[#q];));
             }
         }
@@ -331,12 +339,8 @@ impl<'a> ObserverCode<'a> {
         let drs: Vec<&Expr> = self.nuis.iter().map(|n| &n.dr).collect();
         let mut exprs = vec![&od.fv, &law.regressor, &law.excitation];
         exprs.extend(drs.iter().copied());
-        let used = self.used(
-            &exprs,
-            &[(od.n.as_slice(), self.design.outputs.as_slice())],
-        );
-        self.em
-            .reset_for(od.n.iter().chain(exprs.iter().copied()));
+        let used = self.used(&exprs, &[(od.n.as_slice(), self.design.outputs.as_slice())]);
+        self.em.reset_for(od.n.iter().chain(exprs.iter().copied()));
         let mut unpack = self.unpack(&used, quote!(__s));
         unpack.extend(self.unpack_nuis(&quote!(__s)));
         let r = self.residual(&Self::names(&self.design.outputs))?;
@@ -426,7 +430,11 @@ impl<'a> ObserverCode<'a> {
         let (eps, hold) = (literal(law.min_excitation), literal(law.hold_s));
         let mut est = quote!(kernel::Estimator::new(#eps, #hold));
         if self.drift_free() {
-            let (m, tau, psi) = (ix(self.nuis.len()), literal(law.tracking_s), literal(law.psi_ref));
+            let (m, tau, psi) = (
+                ix(self.nuis.len()),
+                literal(law.tracking_s),
+                literal(law.psi_ref),
+            );
             est = quote!(kernel::DriftFree::new(#est, #m, #tau, #psi));
         }
         let units: Vec<TokenStream> = self

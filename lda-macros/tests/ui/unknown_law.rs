@@ -1,0 +1,3 @@
+lda_macros::observers!("models/servo.json", identification = exact);
+
+fn main() {}
