@@ -64,7 +64,8 @@ pub fn section(
     let all: Vec<(String, &Outcome)> = ideal_rows
         .chain(rows.iter().map(|(n, o)| (n.clone(), o)))
         .collect();
-    for (name, o) in &all {
+    let mut cost = 0.0f64;
+    for (r, (name, o)) in all.iter().enumerate() {
         let (Some(ex), Some(df)) = (
             o.metrics.variants.get(Variant::Exact.name()),
             o.metrics.variants.get(Variant::DriftFree.name()),
@@ -72,20 +73,25 @@ pub fn section(
             continue;
         };
         for (f, m) in ex {
-            let d = df.get(f).map_or("—".into(), |m| pct(m.rms_rel));
+            let d = df.get(f);
+            if let (Some(d), true) = (d, r < ideal.len()) {
+                cost = cost.max(d.rms_rel - m.rms_rel);
+            }
+            let d = d.map_or("—".into(), |m| pct(m.rms_rel));
             let _ = writeln!(out, "| {name} | {f} | {} | {d} |", pct(m.rms_rel));
         }
     }
     let _ = writeln!(
         out,
         "\nRMS relative error of the size over each fault's window. With ideal sensors the law \
-         costs at most a tenth of a percentage point (the size's own steps move ĉ a little until \
-         the next reversal). Under white noise it does not help: the open-loop rows integrate \
+         costs at most {:.2} percentage points against the divide law (the size's own steps \
+         move ĉ a little until the next reversal). Under white noise it does not help: the open-loop rows integrate \
          the noise into a random walk, which is no constant nuisance, and both laws stay far \
          off. Offsets (a bias through closed-loop rows, an initial error of an open-loop row) \
          look like a constant fault between reversals; the model file may add them \
          (`\"nuisances\": \"all\"`, see `models/README.md`), at the price that each step of the \
-         fault leaks into them until the next reversal.\n"
+         fault leaks into them until the next reversal.\n",
+        100.0 * cost
     );
     Ok(Some(out))
 }

@@ -4,9 +4,9 @@
 //! Along a trajectory the observer with its feedback is linear in its error, so the
 //! sensitivity $S = \partial(x^{\ast}, z)/\partial b$ of its state to a constant bias $b$ of
 //! output m obeys
-//! $$\dot S_i = S_{i+1} + \sum_j \Big(\frac{\partial B^{\ast}_i}{\partial x^{\ast}_j} + P_{x,ij}\Big) S_j + k_{p,i}\ \delta r + k_{i,i} S_z
-//!   + M^{\ast}_{im} + \frac{\partial B^{\ast}_i}{\partial y_m} + P_{y,im},
-//! \qquad \dot S_z = \delta r = N_m - S_1,$$
+//! $$\dot S_i = S_{i+1} + \sum_j \Big(\frac{\partial B^{\ast}_i}{\partial x^{\ast}_j} + P_{x,ij}\Big) S_j + k_{p,i}\ \delta r + k_{i,i} S_z +
+//!   M^{\ast}_{im} + \frac{\partial B^{\ast}_i}{\partial y_m} + P_{y,im}, \qquad
+//!   \dot S_z = \delta r = N_m - S_1,$$
 //! from $S(0) = 0$; for a unit initial error of open-loop row ρ the forcing terms in m drop
 //! and $S(0) = e_\rho$. The nuisance signal is the estimate's response, the law applied to
 //! $(\delta r, S_z)$: $s = S_z/(f_v T_0)$ (integral scheme) or $T\ \delta r/f_v$. The

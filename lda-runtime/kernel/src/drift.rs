@@ -126,8 +126,8 @@ impl<R: Real, V: Buffer<R>, M: Buffer<R>> DriftFree<R, V, M> {
             }
         }
         eta[0] = eta0 * f;
-        for j in 0..n {
-            info[j] *= f;
+        for v in &mut info[..n] {
+            *v *= f;
         }
         for i in 1..n {
             info[i * n] = info[i];
@@ -177,8 +177,9 @@ impl<R: Real, V: Buffer<R>, M: Buffer<R>> DriftFree<R, V, M> {
             for k in 0..j {
                 d -= a[j * n + k] * a[j * n + k];
             }
-            if !(d > R::ZERO) {
-                return; // not positive definite (round-off): keep the last estimate
+            // Not positive definite (round-off, or NaN): keep the last estimate.
+            if d.partial_cmp(&R::ZERO) != Some(core::cmp::Ordering::Greater) {
+                return;
             }
             let l = d.sqrt();
             a[j * n + j] = l;
