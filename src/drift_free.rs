@@ -52,7 +52,7 @@ pub fn section(
          bias of that sensor becomes a ramp of their additive estimates d̂. The drift-free law \
          regresses d̂ on the lag-matched regressor ψ_f and on the observer's own response s to a \
          unit bias of that sensor, d̂ = θ·ψ_f + c·s, by least squares that lets θ move (on \
-         τ = T_v/10) and never forgets c; the size is (d̂ − ĉ·s)/ψ_f. A reversal of the speed \
+         τ = T_v/100) and never forgets c; the size is (d̂ − ĉ·s)/ψ_f. A reversal of the speed \
          flips ψ and not s, so c is found; between reversals a ramp of s is no constant θ \
          either. d3 has no open-loop row: there the law is the divide law.\n"
     );

@@ -114,14 +114,16 @@ impl IdentificationDesign {
     }
 }
 
-/// τ by default: a tenth of the closed loop's mean lag P'(0) (T_v for the integral scheme,
-/// 1/T for the proportional one), so that the size follows its own steps faster than the loop
-/// shows them; 1 ms without feedback.
+/// τ by default: a hundredth of the closed loop's mean lag P'(0) (T_v for the integral
+/// scheme, 1/T for the proportional one), so that the size follows its own steps much faster
+/// than the loop shows them and a step is not taken for a nuisance (on the servo's
+/// `paper-constant`, d1's RMS error is 0.86, 0.10, 0.009 and 0.001 % with T_v, T_v/10,
+/// T_v/100, T_v/1000, the divide law's 0.001 %); 1 ms without feedback.
 fn default_tracking(feedback: Option<&FeedbackDesign>) -> f64 {
     let lag = feedback
         .and_then(|f| f.polynomial().get(1).copied())
         .filter(|v| v.is_finite() && *v > 0.0);
-    lag.map_or(1e-3, |l| 0.1 * l)
+    lag.map_or(1e-3, |l| 0.01 * l)
 }
 
 /// |excitation| at the operating point (1 where it is zero or cannot be evaluated).
