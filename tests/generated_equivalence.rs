@@ -21,6 +21,9 @@ use servo_banks::generated_banks;
 #[path = "../lda-runtime/tests/common/counting.rs"]
 mod counting;
 
+#[path = "common/trajectory.rs"]
+mod trajectory;
+
 fn traces(name: &str) -> (Trace, Trace) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("models/scenarios/{name}.json"));
     let s = Scenario::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
@@ -127,19 +130,11 @@ fn drift_free_observers_agree_to_the_last_bit() {
 #[test]
 fn the_generated_drift_free_bank_does_not_allocate() {
     use servo_banks::drift_free::servo;
+    // The motor speed biased, so that the nuisance is not zero.
     let sample = |t: f64| {
-        let (a, w) = ((0.5 * t).sin(), 0.5 * (0.5 * t).cos());
-        (
-            [a, 100.0 * w + 0.01, 6.8 * (3.0 * t).cos()],
-            [0.3 * (2.0 * t).sin()],
-            [
-                (0.2 * t).sin(),
-                0.2 * (0.2 * t).cos(),
-                t.sin(),
-                t.cos(),
-                -t.sin(),
-            ],
-        )
+        let (mut y, u, r) = trajectory::sample(t);
+        y[1] += 0.01;
+        (y, u, r)
     };
     let dt = 1.0 / 20_000.0;
     let (y, u, r) = sample(0.0);
