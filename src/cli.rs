@@ -203,6 +203,21 @@ enum Command {
     /// Monte Carlo campaigns of a scenario (models/campaigns/README.md); `campaign merge` joins shards.
     #[command(long_about = crate::campaign::ABOUT)]
     Campaign(crate::campaign::CampaignArgs),
+    /// Run the observers over a recorded log: CSV, Parquet or MCAP (ROS 2 / Foxglove).
+    ///
+    /// A mapping file (--map, models/mappings/README.md) names, for each output, input and
+    /// signal of the model, its column (or topic field) with a unit scale and offset, or an
+    /// expression of columns, or a filtered derivative; optionally the initial state, the
+    /// true fault sizes, alarm thresholds, what a gap does, and several model instances
+    /// (the joints of an arm) run in one pass. The log streams through in constant memory;
+    /// the observers take the actual step between time stamps; a duplicated or backwards
+    /// time stamp is an error naming its row.
+    ///
+    /// Writes into DIR (or DIR/<instance> per instance): estimates.csv or .parquet (t, the
+    /// true sizes the log has, per observer size_, d_, r_, excited_ [alarm_], then the
+    /// start and held flags), metrics.json where the log has true sizes, the figures of
+    /// `lda simulate`, and DIR/replay.json and summary.txt (samples, steps, gaps, rate).
+    Replay(crate::replay::Args),
 }
 
 /// The sample rate and horizon of the sensor analysis.
@@ -314,6 +329,7 @@ pub fn run(cli: Cli) -> Result<ExitCode, Failure> {
             Ok(crate::sensor_sets::command(&args)?)
         }
         Command::Campaign(args) => crate::campaign::run(&args),
+        Command::Replay(args) => crate::replay::command(&args),
     }
 }
 

@@ -5,6 +5,7 @@ use lda_runtime::bank::{generated, VariantBank};
 use lda_runtime::observer::Variant;
 use lda_runtime::scenario::Scenario;
 use lda_synth::{Analysis, Design, Model};
+use std::path::Path;
 
 mod exact {
     lda_macros::observers!("models/servo.json", module = servo);
@@ -33,25 +34,37 @@ fn compiled_design() -> Result<Design, String> {
 /// The generated banks for the scenario's variants, if the scenario's model designs the
 /// same observers as the model compiled in and its discretisation matches.
 pub fn banks(s: &Scenario, runtime: &Design) -> Result<Vec<VariantBank>, String> {
+    let substeps = (s.observer_substeps, s.file.as_str(), "observer_substeps");
+    banks_for(&s.variants, substeps, &s.model, runtime)
+}
+
+/// The generated banks of `variants` for the model at `model` whose observers are
+/// `runtime`; `substeps`: the observer substeps asked for, where they were asked (a file or
+/// an option) and by what name, for the message that refuses them.
+pub fn banks_for(
+    variants: &[Variant],
+    substeps: (usize, &str, &str),
+    model: &Path,
+    runtime: &Design,
+) -> Result<Vec<VariantBank>, String> {
     if compiled_design()? != *runtime {
         return Err(format!(
             "--observers generated: this binary's observers were compiled from {}, and the \
              observers of {} differ from them; use --observers runtime (or rebuild after \
              editing {})",
             exact::servo::MODEL_FILE,
-            s.model.display(),
+            model.display(),
             exact::servo::MODEL_FILE
         ));
     }
-    if s.observer_substeps != exact::servo::SUBSTEPS {
+    let (n, place, name) = substeps;
+    if n != exact::servo::SUBSTEPS {
         return Err(format!(
-            "--observers generated: {}: observer_substeps is {}, the generated observers take {}; use --observers runtime",
-            s.file,
-            s.observer_substeps,
+            "--observers generated: {place}: {name} is {n}, the generated observers take {}; use --observers runtime",
             exact::servo::SUBSTEPS
         ));
     }
-    Ok(s.variants
+    Ok(variants
         .iter()
         .map(|&v| match v {
             Variant::Exact => generated::<exact::servo::Cores>(v),

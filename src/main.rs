@@ -8,6 +8,7 @@ mod drift_free;
 mod failure;
 mod generated;
 mod real_sensors;
+mod replay;
 mod report;
 mod robustness;
 mod run;

@@ -103,7 +103,7 @@ pub fn simulate(
     Ok(ExitCode::SUCCESS)
 }
 
-fn staging_failure(e: lda_runtime::staging::StagingError) -> Failure {
+pub fn staging_failure(e: lda_runtime::staging::StagingError) -> Failure {
     match e {
         lda_runtime::staging::StagingError::Io { .. } => Failure::Io(e.to_string()),
         _ => Failure::Input(e.to_string()),
@@ -174,7 +174,7 @@ pub fn run_one(
 }
 
 /// Whether progress bars are drawn: on a terminal, not in CI (`CI` set) or with `TERM=dumb`.
-fn progress_shown() -> bool {
+pub fn progress_shown() -> bool {
     use std::io::IsTerminal;
     std::io::stderr().is_terminal()
         && std::env::var_os("CI").is_none()

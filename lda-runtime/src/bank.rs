@@ -6,7 +6,7 @@ use crate::observer::Variant;
 use lda_kernel::{Bank, Buffer, Frame, ObserverBank, Observers};
 
 /// A bank of `f64` observers behind the kernel's interface.
-pub type DynBank = Box<dyn ObserverBank<Real = f64>>;
+pub type DynBank = Box<dyn ObserverBank<Real = f64> + Send>;
 
 /// One bank of a run and the variant its observers are.
 pub struct VariantBank {
@@ -18,7 +18,7 @@ pub struct VariantBank {
 
 impl VariantBank {
     /// Label `bank` as `variant`.
-    pub fn new(variant: Variant, bank: impl ObserverBank<Real = f64> + 'static) -> Self {
+    pub fn new(variant: Variant, bank: impl ObserverBank<Real = f64> + Send + 'static) -> Self {
         VariantBank {
             variant,
             bank: Box::new(bank),
@@ -32,7 +32,10 @@ impl VariantBank {
 /// ```ignore
 /// let bank = lda_runtime::bank::generated::<servo::Cores>(Variant::Exact);
 /// ```
-pub fn generated<O: Observers<f64> + 'static>(variant: Variant) -> VariantBank {
+pub fn generated<O: Observers<f64> + Send + 'static>(variant: Variant) -> VariantBank
+where
+    Bank<f64, O>: Send,
+{
     type Fr<O> = <O as Observers<f64>>::Frame;
     let bank: Bank<f64, O> = Bank::with_state(
         0.0,

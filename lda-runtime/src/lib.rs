@@ -9,7 +9,8 @@
 //! ([`observer`]) beside any bank `lda-macros` generates ([`bank`]: both implement
 //! `lda_kernel::ObserverBank`), scenario files ([`scenario`]), what a run may cost
 //! ([`budget`]), the run loop ([`simulate`]) with plant, sensors and controller on their own
-//! thread ([`closed_loop`]) and what it records ([`trace`]), accuracy metrics ([`metrics`]),
+//! thread ([`closed_loop`]) and what it records ([`trace`]), accuracy metrics ([`metrics`],
+//! online over a replayed log in [`online_metrics`]),
 //! and the files of a run ([`output`]) with their figures (`plot`, feature `plot`, on by
 //! default), in folders replaced whole or not at all ([`staging`]). With the feature
 //! `nalgebra`, banks take and give `DVector`s (`vectors`).
@@ -24,11 +25,13 @@ pub mod eval;
 pub mod expressions;
 pub mod metrics;
 pub mod observer;
+pub mod online_metrics;
 pub mod output;
 pub mod plant;
 #[cfg(feature = "plot")]
 pub mod plot;
 pub mod prediction;
+pub mod replay;
 pub mod rig;
 pub mod scenario;
 pub mod sensor_sets;

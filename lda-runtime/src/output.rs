@@ -48,7 +48,13 @@ pub fn write(outcome: &Outcome, dir: &Path, model: &Model) -> Result<(), OutputE
     let text = serde_json::to_string_pretty(&outcome.metrics)?;
     std::fs::write(&path, text + "\n").map_err(io(&path))?;
     #[cfg(feature = "plot")]
-    figures(outcome, dir, model)?;
+    {
+        let title = format!(
+            "scenario {}: true fault sizes and their estimates",
+            outcome.metrics.scenario
+        );
+        figures(&outcome.trace, &title, dir, model)?;
+    }
     #[cfg(not(feature = "plot"))]
     let _ = model;
     Ok(())
@@ -167,6 +173,9 @@ fn fault_panel<'a>(tr: &'a Trace, j: usize, unit: &str, variants: &[Variant]) ->
             width: 2,
         });
     }
+    if tr.truth[j].is_empty() {
+        return panel(fault, unit, variants, series);
+    }
     series.push(Series {
         label: "true size".into(),
         t: &tr.t,
@@ -175,6 +184,11 @@ fn fault_panel<'a>(tr: &'a Trace, j: usize, unit: &str, variants: &[Variant]) ->
         dash: Dash::Solid,
         width: 1,
     });
+    panel(fault, unit, variants, series)
+}
+
+#[cfg(feature = "plot")]
+fn panel<'a>(fault: &str, unit: &str, variants: &[Variant], series: Vec<Series<'a>>) -> Panel<'a> {
     Panel {
         title: format!(
             "fault {fault}: {}",
@@ -195,6 +209,9 @@ fn fault_panel<'a>(tr: &'a Trace, j: usize, unit: &str, variants: &[Variant]) ->
 /// it can share the axes with the true size without flattening it.
 #[cfg(feature = "plot")]
 fn on_scale(tr: &Trace, j: usize, variant: Variant) -> bool {
+    if tr.truth[j].is_empty() {
+        return true;
+    }
     let size = tr.truth[j].iter().fold(0.0f64, |a, v| a.max(v.abs()));
     tr.observers
         .iter()
@@ -206,9 +223,14 @@ fn on_scale(tr: &Trace, j: usize, variant: Variant) -> bool {
         })
 }
 
+/// The figures of a trace of `model` into `dir`: per fault `fault_<f>` (and
+/// `fault_<f>_<variant>` for a variant off the true size's scale), and `overview` titled
+/// `title`. A fault whose row of [`Trace::truth`] is empty is drawn without its true size.
+///
+/// # Errors
+/// A figure cannot be drawn or written.
 #[cfg(feature = "plot")]
-fn figures(outcome: &Outcome, dir: &Path, model: &Model) -> Result<(), OutputError> {
-    let tr = &outcome.trace;
+pub fn figures(tr: &Trace, title: &str, dir: &Path, model: &Model) -> Result<(), OutputError> {
     let unit = |j: usize| {
         model
             .faults
@@ -245,10 +267,6 @@ fn figures(outcome: &Outcome, dir: &Path, model: &Model) -> Result<(), OutputErr
         }
         panels.push(panel);
     }
-    let title = format!(
-        "scenario {}: true fault sizes and their estimates",
-        outcome.metrics.scenario
-    );
-    overview(&dir.join("overview"), &title, &panels)?;
+    overview(&dir.join("overview"), title, &panels)?;
     Ok(())
 }
