@@ -22,10 +22,9 @@ use lda_runtime::observer::{RuntimeBank, Variant};
 use lda_runtime::scenario::Scenario;
 use lda_runtime::simulate::run_with;
 use lda_synth::{Analysis, Design, Model};
-use std::cell::RefCell;
 use std::hint::black_box;
 use std::path::Path;
-use std::rc::Rc;
+use std::sync::{Arc, Mutex};
 
 mod gen {
     lda_macros::observers!("models/servo.json", module = servo);
@@ -475,7 +474,7 @@ struct Recording {
 }
 
 /// A bank that only records what the run loop gives it.
-struct Recorder(Rc<RefCell<Recording>>, Shape);
+struct Recorder(Arc<Mutex<Recording>>, Shape);
 
 impl ObserverBank for Recorder {
     type Real = f64;
@@ -496,7 +495,9 @@ impl ObserverBank for Recorder {
         rho: &[f64],
         x0: &[f64],
     ) -> Result<(), ShapeError> {
-        let mut r = self.0.borrow_mut();
+        let Ok(mut r) = self.0.lock() else {
+            return Ok(());
+        };
         r.x0 = x0.to_vec();
         r.samples = vec![(y.to_vec(), u.to_vec(), rho.to_vec())];
         Ok(())
@@ -510,10 +511,9 @@ impl ObserverBank for Recorder {
         _dt: f64,
         _out: &mut [Estimate<f64>],
     ) -> Result<(), ShapeError> {
-        self.0
-            .borrow_mut()
-            .samples
-            .push((y.to_vec(), u.to_vec(), rho.to_vec()));
+        if let Ok(mut r) = self.0.lock() {
+            r.samples.push((y.to_vec(), u.to_vec(), rho.to_vec()));
+        }
         Ok(())
     }
 }
@@ -565,7 +565,7 @@ fn record(root: &Path) -> (Data, Design) {
     }
     let model = Model::from_file(&s.model).expect("model");
     let d = Design::new(&Analysis::of(&model).expect("analysis")).expect("design");
-    let rec = Rc::new(RefCell::new(Recording::default()));
+    let rec = Arc::new(Mutex::new(Recording::default()));
     let shape = Shape {
         outputs: model.p(),
         inputs: model.inputs.len(),
@@ -579,7 +579,10 @@ fn record(root: &Path) -> (Data, Design) {
     )];
     run_with(&s, &model, &mut banks, &mut |_| {}).expect("run");
     drop(banks);
-    let Recording { x0, samples } = Rc::try_unwrap(rec).ok().expect("recorder").into_inner();
+    let Recording { x0, samples } = Arc::try_unwrap(rec)
+        .ok()
+        .and_then(|m| m.into_inner().ok())
+        .expect("recorder");
     let data = Data {
         dt: 1.0 / s.sample_rate,
         x0: arr(&x0),

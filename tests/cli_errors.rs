@@ -1183,3 +1183,119 @@ fn derive_emit_rust_prints_the_generated_module() {
         &["undetectable.json", "fault `d2` has no observer"],
     );
 }
+
+/// A servo log with the columns of models/mappings/servo-columns.json: `rows` samples at
+/// 20 kHz of a smooth trajectory with speed reversals, `edit` applied to each line's fields.
+fn servo_log(scratch: &Scratch, rows: usize, edit: impl Fn(usize, &mut Vec<String>)) -> String {
+    let mut text = String::from("t,a_g,a_m_dot,I,u,q1,q1_dot,q3,q3_dot\n");
+    for k in 0..rows {
+        let t = k as f64 / 20_000.0;
+        let v = [
+            t,
+            (0.5 * t).sin(),
+            50.0 * (0.5 * t).cos() + 20.0 * (40.0 * t).sin(),
+            6.8 * (3.0 * t).cos(),
+            0.3 * (2.0 * t).sin(),
+            (0.2 * t).sin(),
+            0.2 * (0.2 * t).cos(),
+            t.sin(),
+            t.cos(),
+        ];
+        let mut fields: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
+        edit(k, &mut fields);
+        text += &(fields.join(",") + "\n");
+    }
+    scratch.text("log.csv", &text)
+}
+
+#[test]
+fn replay_runs_generated_and_runtime_observers_to_the_same_bits() {
+    let scratch = Scratch::new();
+    let log = servo_log(&scratch, 4000, |_, _| {});
+    let map = "models/mappings/servo-columns.json";
+    let mut files = Vec::new();
+    for obs in ["runtime", "generated"] {
+        let out = s(&scratch.path(obs));
+        let run = lda(&[
+            "replay",
+            MODEL,
+            &log,
+            "--map",
+            map,
+            "--out",
+            &out,
+            "--observers",
+            obs,
+            "--variants",
+            "exact,drift_free",
+            "--no-figures",
+        ]);
+        assert_status(&run, 0);
+        has(&run.stdout, &["4000 samples", "0 gaps"]);
+        files.push(std::fs::read_to_string(scratch.path(obs).join("estimates.csv")).expect("csv"));
+    }
+    assert_eq!(files[0], files[1], "generated and runtime estimates differ");
+    let head = files[0].lines().next().unwrap_or("");
+    has(
+        head,
+        &["size_exact_d1", "size_drift_free_d3", "start", "held"],
+    );
+}
+
+#[test]
+fn replay_errors_name_the_file_row_column_or_json_path() {
+    let scratch = Scratch::new();
+    let map = "models/mappings/servo-columns.json";
+    let replay = |log: &str, map: &str| {
+        let out = s(&scratch.path("out"));
+        lda(&["replay", MODEL, log, "--map", map, "--out", &out])
+    };
+    // A time stamp that goes back, in row 101 (line 102).
+    let log = servo_log(&scratch, 200, |k, f| {
+        if k == 100 {
+            f[0] = "0.001".into();
+        }
+    });
+    let line = input_error(&replay(&log, map));
+    has(&line, &[log.as_str(), "row 101", "goes back"]);
+    // A column the mapping reads is not in the log.
+    let log = scratch.text(
+        "short.csv",
+        "t,a_g,a_m_dot,u,q1,q1_dot,q3,q3_dot\n0,0,0,0,0,0,0,0\n",
+    );
+    has(
+        &input_error(&replay(&log, map)),
+        &["no column `I`", "a_m_dot"],
+    );
+    // Not a number.
+    let log = servo_log(&scratch, 10, |k, f| {
+        if k == 4 {
+            f[3] = "n/a".into();
+        }
+    });
+    has(
+        &input_error(&replay(&log, map)),
+        &["row 5", "column `I`", "`n/a` is not a number"],
+    );
+    // A mapping that misnames an output, and one whose derivative's filter is negative.
+    let mut m = load(map);
+    m["outputs"]["a_gg"] = json!("a_g");
+    let bad = scratch.json("bad.json", &m);
+    has(
+        &input_error(&replay(&log, &bad)),
+        &["bad.json", "$.outputs.a_gg", "did you mean `a_g`?"],
+    );
+    let mut m = load(map);
+    m["signals"]["q3_ddot"]["filter_s"] = json!(-1.0);
+    let bad = scratch.json("bad2.json", &m);
+    has(
+        &input_error(&replay(&log, &bad)),
+        &["$.signals.q3_ddot.filter_s", "≥ 0"],
+    );
+    // A log of no known format.
+    let other = scratch.text("log.txt", "t\n0\n");
+    has(
+        &input_error(&replay(&other, map)),
+        &["log.txt", ".csv, .parquet or .mcap"],
+    );
+}

@@ -446,7 +446,8 @@ impl Runner {
     fn check(&self, file: &str, row: u64, t: f64) -> Result<(), ReplayError> {
         let ch = &self.inst.channels;
         let m = &self.inst.model;
-        let groups: [(&[f64], &str, &dyn Fn(usize) -> String); 3] = [
+        type Named<'a> = (&'a [f64], &'a str, &'a dyn Fn(usize) -> String);
+        let groups: [Named<'_>; 3] = [
             (&ch.y, "output", &|i| m.outputs[i].clone()),
             (&ch.u, "input", &|i| m.inputs[i].name.clone()),
             (&ch.rho, "signal", &|i| m.signals[i].name.clone()),
@@ -710,7 +711,7 @@ impl Kept {
         estimates: impl Iterator<Item = &'a Estimate<f64>>,
     ) {
         self.count += 1;
-        if (self.count - 1) % self.stride != 0 {
+        if !(self.count - 1).is_multiple_of(self.stride) {
             return;
         }
         let tr = &mut self.trace;
