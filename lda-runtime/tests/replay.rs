@@ -92,6 +92,16 @@ fn run(
     variants: &[Variant],
     out: &Path,
 ) -> Result<Summary, ReplayError> {
+    run_as(log, mapping, variants, out, SinkFormat::Csv)
+}
+
+fn run_as(
+    log: &Path,
+    mapping: &Path,
+    variants: &[Variant],
+    out: &Path,
+    format: SinkFormat,
+) -> Result<Summary, ReplayError> {
     let m = Mapping::from_file(mapping).unwrap_or_else(|e| panic!("{e}"));
     let columns = channels::columns(&m);
     let mut source = lda_runtime::replay::open(log, &columns)?;
@@ -121,7 +131,7 @@ fn run(
     let mut go = |_, _| true;
     let options = Options {
         timing: m.timing,
-        format: SinkFormat::Csv,
+        format,
         detection: m.detection.clone(),
         figures: false,
         parallel: true,
@@ -438,4 +448,72 @@ fn a_mapping_that_misses_or_misnames_a_channel_says_which() {
             .expect_err(expected);
         assert!(e.to_string().contains(expected), "{e}");
     }
+}
+
+#[test]
+fn estimates_as_parquet_are_the_csv_estimates() {
+    let out = out_dir("as-parquet");
+    run_as(
+        trace(),
+        &mapping("servo-trace.json"),
+        &BOTH,
+        &out,
+        SinkFormat::Parquet,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let (head, rows) = read_csv(trace());
+    let wanted: Vec<String> = head
+        .iter()
+        .filter(|h| h.starts_with("size_"))
+        .cloned()
+        .collect();
+    let path = out.join("estimates.parquet");
+    let mut source = lda_runtime::replay::open(&path, &wanted).unwrap_or_else(|e| panic!("{e}"));
+    let at: Vec<usize> = wanted
+        .iter()
+        .map(|w| head.iter().position(|h| h == w).expect("col"))
+        .collect();
+    let mut row = vec![0.0; wanted.len()];
+    for r in &rows {
+        assert!(source.next_row(&mut row).unwrap_or_else(|e| panic!("{e}")));
+        for (v, &i) in row.iter().zip(&at) {
+            assert_eq!(v.to_bits(), r[i].parse::<f64>().expect("number").to_bits());
+        }
+    }
+    assert!(!source.next_row(&mut row).unwrap_or_else(|e| panic!("{e}")));
+}
+
+#[test]
+fn thresholds_in_the_mapping_give_alarms_and_detection_metrics() {
+    let text = std::fs::read_to_string(mapping("servo-trace.json")).expect("mapping");
+    let mut m: serde_json::Value = serde_json::from_str(&text).expect("json");
+    // A threshold on |d̂| for d3 only; d1 and d2 never alarm.
+    m["detection"] = serde_json::json!({"thresholds": {"d3": 1.0}, "arm_s": 0.2});
+    let map = trace().with_file_name("alarms.json");
+    std::fs::write(&map, m.to_string()).expect("mapping");
+    let out = out_dir("alarms");
+    let s = run(trace(), &map, &[Variant::Exact], &out).unwrap_or_else(|e| panic!("{e}"));
+    let (head, rows) = read_csv(&out.join("estimates.csv"));
+    let col = |n: &str| {
+        head.iter()
+            .position(|h| h == n)
+            .unwrap_or_else(|| panic!("{n}"))
+    };
+    let (alarm, d, t) = (col("alarm_exact_d3"), col("d_exact_d3"), col("t"));
+    for r in &rows {
+        let (tk, dk): (f64, f64) = (r[t].parse().expect("t"), r[d].parse().expect("d"));
+        // The alarm is the rule |d̂| > threshold from arm_s on, decided on every sample.
+        assert_eq!(
+            r[alarm] == "1",
+            tk >= 0.2 && dk.abs() > 1.0,
+            "t = {tk}, d̂ = {dk}"
+        );
+    }
+    assert!(rows.iter().all(|r| r[col("alarm_exact_d1")] == "0"));
+    let det = s.instances[0].metrics["exact"]["d3"]
+        .detection
+        .clone()
+        .expect("detection");
+    assert_eq!(det.missed, 0);
+    assert!(det.detection_delay_s.is_some_and(|x| x < 0.1), "{det:?}");
 }

@@ -2,11 +2,12 @@
 //! log, the time and, per instance, the outputs y, inputs u, signals ρ, the initial state
 //! and the true fault sizes, in the model's order and units.
 //!
-//! A derivative channel is the discrete form of $s/(\tau s + 1)$ that is exact for ramps
-//! at any step: with $\alpha = 1 - e^{-\Delta t/\tau}$,
-//! $$\dot v_k = \frac{\alpha}{\Delta t}(v_k - f_{k-1}),\qquad f_k = f_{k-1} + \alpha (v_k - f_{k-1}),$$
-//! so that τ = 0 gives the backward difference; it is 0 on the first sample of a (re)start,
-//! where the filter starts at the value.
+//! A derivative channel is $s/(\tau s + 1)$ discretised exactly for a signal linear between
+//! samples (whatever the steps): the backward difference through a first-order lag, with
+//! $\alpha = 1 - e^{-\Delta t_k/\tau}$,
+//! $$\dot v_k = (1 - \alpha)\,\dot v_{k-1} + \alpha\,\frac{v_k - v_{k-1}}{\Delta t_k},$$
+//! so that a ramp's slope is a fixed point at any sequence of steps and τ = 0 gives the
+//! backward difference; it starts at 0 on the first sample of a (re)start.
 
 use super::mapping::{Instance, Located, Mapping, Spec};
 use crate::eval::{compile, Program, Slots};
@@ -30,10 +31,12 @@ enum Chan {
         scale: f64,
         offset: f64,
     },
+    /// `last`: the value of the sample before; `rate`: the derivative there.
     Derivative {
         of: Box<Chan>,
         tau: f64,
-        filtered: f64,
+        last: f64,
+        rate: f64,
     },
 }
 
@@ -75,7 +78,8 @@ impl Chan {
             Spec::Derivative { of, filter_s } => Chan::Derivative {
                 of: Box::new(Chan::compile(of, slots)?),
                 tau: *filter_s,
-                filtered: 0.0,
+                last: 0.0,
+                rate: 0.0,
             },
         })
     }
@@ -90,20 +94,26 @@ impl Chan {
                 offset,
             } => scaled(table[*slot], *scale, *offset),
             Chan::Program { p, scale, offset } => scaled(p.eval(table), *scale, *offset),
-            Chan::Derivative { of, tau, filtered } => {
+            Chan::Derivative {
+                of,
+                tau,
+                last,
+                rate,
+            } => {
                 let v = of.eval(table, dt);
+                let previous = std::mem::replace(last, v);
                 let Some(dt) = dt else {
-                    *filtered = v;
+                    *rate = 0.0;
                     return 0.0;
                 };
+                let slope = (v - previous) / dt;
                 let alpha = if *tau > 0.0 {
                     -(-dt / *tau).exp_m1()
                 } else {
                     1.0
                 };
-                let d = alpha * (v - *filtered);
-                *filtered += d;
-                d / dt
+                *rate += alpha * (slope - *rate);
+                *rate
             }
         }
     }
@@ -359,5 +369,61 @@ impl Group<'_> {
             .iter()
             .map(|n| group.get(*n).map(|l| self.compile(l, slots)).transpose())
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn derivative(tau: f64) -> Chan {
+        Chan::Derivative {
+            of: Box::new(Chan::Slot {
+                slot: 0,
+                scale: 1.0,
+                offset: 0.0,
+            }),
+            tau,
+            last: 0.0,
+            rate: 0.0,
+        }
+    }
+
+    #[test]
+    fn a_ramps_slope_is_the_filtered_derivative_at_any_steps() {
+        for tau in [0.0, 1e-3, 0.05] {
+            let mut d = derivative(tau);
+            assert_eq!(d.eval(&[1.0], None), 0.0);
+            let (mut t, mut v) = (0.0, 1.0);
+            // Irregular steps; after the start transient every value is the slope 3.
+            for (k, dt) in [1e-4, 3e-4, 2e-4].iter().cycle().take(3000).enumerate() {
+                t += dt;
+                v += 3.0 * dt;
+                let got = d.eval(&[v], Some(*dt));
+                // From 0 it converges as e^(−t/τ); τ = 0 is exact from the second sample.
+                if t > 15.0 * tau && k > 0 {
+                    assert!((got - 3.0).abs() < 1e-5, "tau {tau}, t {t}: {got}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_filtered_derivative_of_a_sine_lags_by_its_time_constant() {
+        // s/(τs + 1) on sin ωt: amplitude ω/√(1 + (ωτ)²), phase lag atan(ωτ).
+        let (w, tau, dt) = (2.0, 0.01, 1e-4);
+        let mut d = derivative(tau);
+        d.eval(&[0.0], None);
+        let mut worst: f64 = 0.0;
+        for k in 1..60_000 {
+            let t = k as f64 * dt;
+            let got = d.eval(&[(w * t).sin()], Some(dt));
+            let want = w / (1.0 + (w * tau).powi(2)).sqrt() * (w * t - (w * tau).atan()).cos();
+            if t > 0.2 {
+                worst = worst.max((got - want).abs());
+            }
+        }
+        // Differencing lags by dt/2 more: an error of about ω²·dt/2.
+        assert!(worst < 2.0 * w * w * dt, "{worst}");
     }
 }

@@ -6,8 +6,8 @@
 //! A channel is, in SI units of the model,
 //! $$v = \text{scale}\cdot c + \text{offset}$$
 //! of a column `c` (`{"column": …}`), of an expression of columns and of `t` (a plain
-//! string), or the filtered derivative of another channel, $\dot v \approx s/(\tau s+1)\,v$
-//! (`{"derivative": …, "filter_s": τ}`; τ = 0: the backward difference).
+//! string), or the filtered derivative of another channel, $s/(\tau s+1)$ of it
+//! (`{"derivative": …, "filter_s": τ}`; τ = 0: the backward difference; see `channels`).
 
 use crate::scenario::Detection;
 use indexmap::IndexMap;
