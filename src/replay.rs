@@ -87,6 +87,7 @@ pub enum FormatArg {
 
 /// Run `lda replay`.
 pub fn command(a: &Args) -> Result<ExitCode, Failure> {
+    inputs_outside(a)?;
     let mapping = Mapping::from_file(&a.map).map_err(|e| e.to_string())?;
     let columns = channels::columns(&mapping);
     let mut source = lda_runtime::replay::open(&a.data, &columns).map_err(|e| e.to_string())?;
@@ -127,6 +128,24 @@ pub fn command(a: &Args) -> Result<ExitCode, Failure> {
     println!("{text}");
     println!("wrote {}", a.out.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// The log and the mapping are not inside the output folder, which the replay replaces.
+fn inputs_outside(a: &Args) -> Result<(), Failure> {
+    let Ok(out) = a.out.canonicalize() else {
+        return Ok(()); // not there yet: nothing in it
+    };
+    for (what, path) in [("log", &a.data), ("mapping", &a.map)] {
+        if path.canonicalize().is_ok_and(|p| p.starts_with(&out)) {
+            return Err(Failure::Input(format!(
+                "{}: the {what} is inside the output folder {}, which lda replay replaces whole; \
+                 choose another --out",
+                path.display(),
+                a.out.display()
+            )));
+        }
+    }
+    Ok(())
 }
 
 fn failure(e: ReplayError) -> Failure {

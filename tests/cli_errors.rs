@@ -1292,6 +1292,14 @@ fn replay_errors_name_the_file_row_column_or_json_path() {
         &input_error(&replay(&log, &bad)),
         &["$.signals.q3_ddot.filter_s", "≥ 0"],
     );
+    // The log inside the folder the replay would replace.
+    let out = s(&scratch.path("inside"));
+    std::fs::create_dir_all(&out).expect("dir");
+    let inside = format!("{out}/log.csv");
+    std::fs::copy(&log, &inside).expect("copy");
+    let run = lda(&["replay", MODEL, &inside, "--map", map, "--out", &out]);
+    has(&input_error(&run), &["inside the output folder"]);
+    assert!(Path::new(&inside).exists(), "the log was deleted");
     // A log of no known format.
     let other = scratch.text("log.txt", "t\n0\n");
     has(
