@@ -213,8 +213,8 @@ enum Command {
     /// the observers take the actual step between time stamps; a duplicated or backwards
     /// time stamp is an error naming its row.
     ///
-    /// Writes into DIR (or DIR/<instance> per instance): estimates.csv or .parquet (t, the
-    /// true sizes the log has, per observer size_, d_, r_, excited_ [alarm_], then the
+    /// Writes into DIR (or DIR/NAME per instance): estimates.csv or .parquet (t, the true
+    /// sizes the log has, per observer size_, d_, r_, excited_ and with thresholds alarm_, then the
     /// start and held flags), metrics.json where the log has true sizes, the figures of
     /// `lda simulate`, and DIR/replay.json and summary.txt (samples, steps, gaps, rate).
     Replay(crate::replay::Args),
