@@ -212,7 +212,7 @@ fn f64_or_inf<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
 }
 
 /// `|a − b|`, or `+∞` when either is non-finite.
-fn error(estimate: f64, truth: f64) -> f64 {
+pub(crate) fn error(estimate: f64, truth: f64) -> f64 {
     if estimate.is_finite() && truth.is_finite() {
         (estimate - truth).abs()
     } else {
@@ -221,7 +221,7 @@ fn error(estimate: f64, truth: f64) -> f64 {
 }
 
 /// `|x|`, or `+∞` when `x` is non-finite.
-fn magnitude(x: f64) -> f64 {
+pub(crate) fn magnitude(x: f64) -> f64 {
     if x.is_finite() {
         x.abs()
     } else {
@@ -230,7 +230,7 @@ fn magnitude(x: f64) -> f64 {
 }
 
 /// `value / size`, with `0 / 0 = 0` and `x / 0 = +∞`.
-fn relative(value: f64, size: f64) -> f64 {
+pub(crate) fn relative(value: f64, size: f64) -> f64 {
     if size > 0.0 {
         value / size
     } else if value == 0.0 {

@@ -51,7 +51,9 @@
 //! settled part; the worst case, an error decaying over the whole window without entering
 //! the band, holds one entry per excited sample ([`OnlineMetrics::retained`] counts them).
 
-use crate::metrics::{DetectionMetrics, FaultMetrics, MetricOptions, Window};
+use crate::metrics::{
+    error, magnitude, relative, DetectionMetrics, FaultMetrics, MetricOptions, Window,
+};
 use lda_kernel::Alarm;
 
 /// The metrics of a replayed run, accumulated sample by sample; see the
@@ -494,33 +496,4 @@ impl Detection {
 /// Whether `error` is within `band` (never for a NaN band, as in the batch code).
 fn within(error: f64, band: f64) -> bool {
     error <= band
-}
-
-/// `|a − b|`, or `+∞` when either is non-finite (as in [`metrics`](crate::metrics)).
-fn error(estimate: f64, truth: f64) -> f64 {
-    if estimate.is_finite() && truth.is_finite() {
-        (estimate - truth).abs()
-    } else {
-        f64::INFINITY
-    }
-}
-
-/// `|x|`, or `+∞` when `x` is non-finite.
-fn magnitude(x: f64) -> f64 {
-    if x.is_finite() {
-        x.abs()
-    } else {
-        f64::INFINITY
-    }
-}
-
-/// `value / size`, with `0 / 0 = 0` and `x / 0 = +∞`.
-fn relative(value: f64, size: f64) -> f64 {
-    if size > 0.0 {
-        value / size
-    } else if value == 0.0 {
-        0.0
-    } else {
-        f64::INFINITY
-    }
 }
