@@ -485,10 +485,12 @@ impl Runner {
         }
         self.values.push(f64::from(u8::from(start)));
         self.values.push(f64::from(u8::from(held)));
-        let path = self.sink.path().to_path_buf();
-        self.sink
-            .row(&self.values)
-            .map_err(|source| ReplayError::Io { path, source })?;
+        // The path only on failure: this runs at every sample.
+        let written = self.sink.row(&self.values);
+        written.map_err(|source| ReplayError::Io {
+            path: self.sink.path().to_path_buf(),
+            source,
+        })?;
         if let Some(m) = &mut self.metrics {
             self.flat.clear();
             self.flat.extend(self.estimates.iter().flatten());
