@@ -2,8 +2,8 @@
 //! file, into a folder replaced whole as by `lda simulate`.
 
 use crate::failure::{checkpoint, stop_requested, Failure};
-use crate::run::{progress_shown, staging_failure, Designed, Observers};
-use indicatif::{ProgressBar, ProgressStyle};
+use crate::run::{progress_bar, progress_shown, staging_failure, Designed, Observers};
+use indicatif::ProgressBar;
 use lda_runtime::bank::VariantBank;
 use lda_runtime::observer::{RuntimeBank, Variant};
 use lda_runtime::replay::channels::{self, InstanceChannels, Time};
@@ -267,13 +267,7 @@ impl Progress {
     fn tick(&mut self, samples: u64, fraction: Option<f64>) -> bool {
         let elapsed = self.started.elapsed().as_secs_f64();
         if self.show && self.bar.is_none() && elapsed > 0.5 {
-            let b = ProgressBar::new(1000);
-            if let Ok(style) =
-                ProgressStyle::with_template("{msg} [{bar:40}] {percent}% ({eta} left)")
-            {
-                b.set_style(style);
-            }
-            self.bar = Some(b);
+            self.bar = Some(progress_bar(&self.label));
         }
         if let Some(b) = &self.bar {
             b.set_position((fraction.unwrap_or(0.0) * 1000.0) as u64);

@@ -182,7 +182,7 @@ pub fn progress_shown() -> bool {
 }
 
 /// A bar of the fraction done, with the run's label and the time left.
-fn progress_bar(label: &str) -> ProgressBar {
+pub fn progress_bar(label: &str) -> ProgressBar {
     let b = ProgressBar::new(1000);
     if let Ok(style) =
         ProgressStyle::with_template("{msg} [{bar:40}] {percent}% ({elapsed}, {eta} left)")
