@@ -3,7 +3,10 @@
 //! labelled with the variant it runs.
 
 use crate::observer::Variant;
-use lda_kernel::{Bank, Buffer, Frame, ObserverBank, Observers};
+use lda_kernel::{
+    Alarm, AlarmError, Bank, Buffer, Estimate, Frame, ObserverBank, Observers, Period, Shape,
+    ShapeError,
+};
 
 /// A bank of `f64` observers behind the kernel's interface.
 pub type DynBank = Box<dyn ObserverBank<Real = f64> + Send>;
@@ -45,4 +48,132 @@ where
         &<Fr<O> as Frame<f64>>::States::filled(0.0, 0),
     );
     VariantBank::new(variant, bank)
+}
+
+/// A generated bank of `f32` observers (`observers!(…, float = f32)`) of `O` as `variant`,
+/// run on the `f64` samples of a run through [`Narrowed`].
+pub fn generated_f32<O: Observers<f32> + Send + 'static>(variant: Variant) -> VariantBank
+where
+    Bank<f32, O>: Send,
+{
+    type Fr<O> = <O as Observers<f32>>::Frame;
+    let bank: Bank<f32, O> = Bank::with_state(
+        0.0,
+        &Buffer::filled(0.0, 0),
+        &<Fr<O> as Frame<f32>>::Controls::filled(0.0, 0),
+        &<Fr<O> as Frame<f32>>::Signals::filled(0.0, 0),
+        &<Fr<O> as Frame<f32>>::States::filled(0.0, 0),
+    );
+    VariantBank::new(variant, Narrowed::new(bank))
+}
+
+/// An `f32` bank on `f64` samples: every value handed over is rounded to `f32` (as a
+/// firmware's sampling would store it), every estimate widened back; no allocation per step.
+#[derive(Debug, Clone)]
+pub struct Narrowed<B> {
+    bank: B,
+    y: Vec<f32>,
+    u: Vec<f32>,
+    signals: Vec<f32>,
+    x0: Vec<f32>,
+    out: Vec<Estimate<f32>>,
+}
+
+impl<B: ObserverBank<Real = f32>> Narrowed<B> {
+    /// Wrap `bank`.
+    pub fn new(bank: B) -> Self {
+        let shape = bank.shape();
+        Narrowed {
+            bank,
+            y: vec![0.0; shape.outputs],
+            u: vec![0.0; shape.inputs],
+            signals: vec![0.0; shape.signals],
+            x0: vec![0.0; shape.states],
+            out: vec![Estimate::default(); shape.observers],
+        }
+    }
+
+    /// The `f32` bank.
+    pub fn inner(&self) -> &B {
+        &self.bank
+    }
+}
+
+/// `from` rounded into `to`, resized to it (no allocation once the length is right).
+fn narrow(to: &mut Vec<f32>, from: &[f64]) {
+    to.resize(from.len(), 0.0);
+    for (t, f) in to.iter_mut().zip(from) {
+        *t = *f as f32;
+    }
+}
+
+fn widen(e: &Estimate<f32>) -> Estimate<f64> {
+    Estimate {
+        additive: f64::from(e.additive),
+        size: f64::from(e.size),
+        residual: f64::from(e.residual),
+        excited: e.excited,
+        alarm: e.alarm,
+    }
+}
+
+impl<B: ObserverBank<Real = f32>> ObserverBank for Narrowed<B> {
+    type Real = f64;
+
+    fn shape(&self) -> Shape {
+        self.bank.shape()
+    }
+
+    fn fault(&self, i: usize) -> Option<&str> {
+        self.bank.fault(i)
+    }
+
+    fn restart(
+        &mut self,
+        t0: f64,
+        y: &[f64],
+        u: &[f64],
+        signals: &[f64],
+        x0: &[f64],
+    ) -> Result<(), ShapeError> {
+        narrow(&mut self.y, y);
+        narrow(&mut self.u, u);
+        narrow(&mut self.signals, signals);
+        narrow(&mut self.x0, x0);
+        self.bank
+            .restart(t0 as f32, &self.y, &self.u, &self.signals, &self.x0)
+    }
+
+    fn step(
+        &mut self,
+        y: &[f64],
+        u: &[f64],
+        signals: &[f64],
+        dt: f64,
+        out: &mut [Estimate<f64>],
+    ) -> Result<(), ShapeError> {
+        self.bank.shape().check_estimates(out.len())?;
+        narrow(&mut self.y, y);
+        narrow(&mut self.u, u);
+        narrow(&mut self.signals, signals);
+        self.out.resize(out.len(), Estimate::default());
+        // Δt as hi + lo: the f32 clock then steps by Δt itself (lda_kernel::Period).
+        let dt = Period::from_f64(dt);
+        self.bank
+            .step_period(&self.y, &self.u, &self.signals, dt, &mut self.out)?;
+        for (o, e) in out.iter_mut().zip(&self.out) {
+            *o = widen(e);
+        }
+        Ok(())
+    }
+
+    fn set_alarm(&mut self, observer: usize, alarm: Alarm<f64>) -> Result<(), AlarmError> {
+        let narrowed = Alarm::new(alarm.threshold as f32, alarm.arm_s as f32);
+        self.bank.set_alarm(observer, narrowed)
+    }
+
+    fn alarm(&self, observer: usize) -> Option<Alarm<f64>> {
+        let a = self.bank.alarm(observer)?;
+        Some(Alarm::new(f64::from(a.threshold), f64::from(a.arm_s)))
+    }
 }

@@ -181,6 +181,8 @@ pub struct RuntimeBank {
     v: Vec<f64>,
     /// All observers' states, one after the other.
     s: Vec<f64>,
+    /// The compensation of the sum that integrates `s` (`lda_kernel::rk4::rk4_shared`).
+    comp: Vec<f64>,
     /// RK4 scratch: five times the state.
     work: Vec<f64>,
 }
@@ -550,6 +552,7 @@ impl RuntimeBank {
             observers,
             used,
             s: zeros(offset),
+            comp: zeros(offset),
             work: zeros(5 * offset),
         };
         bank.start(&zeros(shape.states));
@@ -601,6 +604,7 @@ impl RuntimeBank {
         load(v, &at.x0, x0);
         code.start.run(v);
         self.s.iter_mut().for_each(|x| *x = 0.0);
+        self.comp.iter_mut().for_each(|x| *x = 0.0);
         for o in &self.observers {
             for (i, &p) in o.phi.iter().enumerate().take(o.k) {
                 self.s[o.offset + i] = v[p as usize];
@@ -632,18 +636,19 @@ impl RuntimeBank {
             code,
             observers,
             s,
+            comp,
             work,
             substeps,
             ..
         } = self;
         win.fill_pieces(i, used, pieces);
         load(v, &at.u, (0..at.u.len()).map(|c| win.u(c, i)));
-        let (t0, t1) = (win.t(i), win.t(i + 1));
+        let (t0, t1) = (win.local(i), win.local(i + 1));
         let mut loaded = Some(t0);
         lda_kernel::rk4::rk4_shared(
-            s,
+            (s, comp),
             work,
-            (t0, t1, *substeps),
+            (t0, t1, *substeps, win.span(i + 1)),
             Some(None),
             |tau, end| Some((tau, end)),
             |time: &Option<(f64, bool)>, state: &[f64], out: &mut [f64]| {

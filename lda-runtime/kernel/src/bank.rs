@@ -9,7 +9,7 @@
 
 use crate::law::Alarm;
 use crate::rk4::rk4_shared;
-use crate::window::{interval, Piece, Pieces, Window, WINDOW};
+use crate::window::{interval, Period, Piece, Pieces, Window, WINDOW};
 use crate::{Buffer, Real};
 use core::fmt;
 
@@ -168,6 +168,22 @@ pub trait ObserverBank {
         out: &mut [Estimate<Self::Real>],
     ) -> Result<(), ShapeError>;
 
+    /// [`ObserverBank::step`] with Δt to more than the type's precision (see [`Period`]: what
+    /// an f32 bank needs where Δt is not exact in f32). The default steps by `dt.hi`.
+    ///
+    /// # Errors
+    /// As [`ObserverBank::step`].
+    fn step_period(
+        &mut self,
+        y: &[Self::Real],
+        u: &[Self::Real],
+        signals: &[Self::Real],
+        dt: Period<Self::Real>,
+        out: &mut [Estimate<Self::Real>],
+    ) -> Result<(), ShapeError> {
+        self.step(y, u, signals, dt.hi, out)
+    }
+
     /// Observer `observer`'s alarm decision from now on ([`Estimate::alarm`]); kept by
     /// [`ObserverBank::restart`], which restarts the observers, not their configuration.
     /// The default implementation decides no alarms and refuses every one.
@@ -276,6 +292,8 @@ pub struct Bank<R: Real, O: Observers<R>> {
     /// The inputs of the last estimate's sample, where the next interval starts.
     last: Inputs<R, O>,
     s: O::State,
+    /// The compensation of the sum that integrates `s` ([`rk4_shared`]).
+    comp: O::State,
     obs: O,
     /// Each observer's alarm decision (configuration: kept by a restart).
     alarms: O::Alarms,
@@ -317,6 +335,7 @@ impl<R: Real, O: Observers<R>> Bank<R, O> {
             pieces,
             last,
             s,
+            comp: O::State::filled(R::ZERO, 0),
             obs,
             alarms: O::Alarms::filled(Alarm::off(), 0),
         }
@@ -331,13 +350,26 @@ impl<R: Real, O: Observers<R>> Bank<R, O> {
         signals: &<F<R, O> as Frame<R>>::Signals,
         dt: R,
     ) -> O::Estimates {
+        self.step_period(y, u, signals, Period::new(dt))
+    }
+
+    /// [`Bank::step`] with Δt to more than `R`'s precision: in f32, pass
+    /// `Period::from_f64(1.0 / RATE)` where the sample period is not exact in f32 (5·10⁻⁵ s is
+    /// not), so that an observer integrating an unbounded angle keeps it.
+    pub fn step_period(
+        &mut self,
+        y: &<F<R, O> as Frame<R>>::Outputs,
+        u: &<F<R, O> as Frame<R>>::Controls,
+        signals: &<F<R, O> as Frame<R>>::Signals,
+        dt: Period<R>,
+    ) -> O::Estimates {
         let mut out = O::Estimates::filled(Estimate::default(), 0);
         self.advance(y.as_ref(), u.as_ref(), signals.as_ref(), dt, out.as_mut());
         out
     }
 
-    fn advance(&mut self, y: &[R], u: &[R], signals: &[R], dt: R, out: &mut [Estimate<R>]) {
-        self.win.push(y, u, signals, dt);
+    fn advance(&mut self, y: &[R], u: &[R], signals: &[R], dt: Period<R>, out: &mut [Estimate<R>]) {
+        self.win.push_period(y, u, signals, dt);
         let (j, end) = match interval(self.win.len()) {
             None => (0, None),
             Some(i) => (i + 1, self.integrate(i)),
@@ -366,9 +398,14 @@ impl<R: Real, O: Observers<R>> Bank<R, O> {
         let p = &self.pieces;
         let mut work = O::Work::filled(R::ZERO, 0);
         rk4_shared(
-            self.s.as_mut(),
+            (self.s.as_mut(), self.comp.as_mut()),
             work.as_mut(),
-            (win.t(i), win.t(i + 1), F::<R, O>::SUBSTEPS),
+            (
+                win.local(i),
+                win.local(i + 1),
+                F::<R, O>::SUBSTEPS,
+                win.span(i + 1),
+            ),
             Some(self.last),
             |tau, end| {
                 if end {
@@ -449,6 +486,21 @@ impl<R: Real, O: Observers<R>> ObserverBank for Bank<R, O> {
         u: &[R],
         signals: &[R],
         dt: R,
+        out: &mut [Estimate<R>],
+    ) -> Result<(), ShapeError> {
+        let shape = self.shape();
+        shape.check(y.len(), u.len(), signals.len())?;
+        shape.check_estimates(out.len())?;
+        self.advance(y, u, signals, Period::new(dt), out);
+        Ok(())
+    }
+
+    fn step_period(
+        &mut self,
+        y: &[R],
+        u: &[R],
+        signals: &[R],
+        dt: Period<R>,
         out: &mut [Estimate<R>],
     ) -> Result<(), ShapeError> {
         let shape = self.shape();

@@ -51,4 +51,4 @@ pub use buffer::Buffer;
 pub use drift::DriftFree;
 pub use law::{Alarm, Estimator};
 pub use real::Real;
-pub use window::{Piece, Pieces, Window, LATENCY, WINDOW};
+pub use window::{Period, Piece, Pieces, Window, LATENCY, WINDOW};

@@ -39,6 +39,8 @@ pub trait Real:
 
     /// The nearest value of this type to `v` (a literal of the kernel's code).
     fn from_f64(v: f64) -> Self;
+    /// This value as `f64` (exact).
+    fn to_f64(self) -> f64;
     /// `n` as this type (a sample or step count).
     fn from_u64(n: u64) -> Self;
     /// |x|.
@@ -86,6 +88,10 @@ macro_rules! real {
             #[inline]
             fn from_f64(v: f64) -> Self {
                 v as $t
+            }
+            #[inline]
+            fn to_f64(self) -> f64 {
+                f64::from(self)
             }
             #[inline]
             fn from_u64(n: u64) -> Self {

@@ -14,6 +14,10 @@
 //!
 //! Sample times are $t = t_b + j\ \Delta t$ ([`Window::push`]): the base moves when Δt changes,
 //! and is never accumulated, so the clock does not drift by round-off (which matters in f32).
+//! The interpolation and the integration run on the window's own clock ([`Window::local`]):
+//! the times since its oldest sample, a few Δt, which keep the intervals to the last bits of
+//! Δt. Absolute times would not: in f32 at t = 30 s a time is a multiple of 1.9·10⁻⁶ s, so an
+//! interval of 5·10⁻⁵ s taken as the difference of two would be off by up to 4 %.
 
 use crate::{Buffer, Real};
 
@@ -29,6 +33,40 @@ pub const WINDOW: usize = 5 + LATENCY;
 #[inline]
 pub fn interval(n: usize) -> Option<usize> {
     (n >= LATENCY + 2).then(|| n - LATENCY - 2)
+}
+
+/// A sample interval Δt as the sum `hi + lo` of two numbers of the type, so that the
+/// integration steps by Δt itself, not by its rounding: f32 holds 5·10⁻⁵ s only to
+/// 2.6·10⁻⁸ relative, and an observer that integrates an unbounded angle against a measured
+/// one (the servo's O1: the motor angle against i_g times the gear angle) turns a gain
+/// error of its clock into an error growing with the angle — 4 % of d1 on section 5's run.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Period<R> {
+    /// Δt rounded to the type.
+    pub hi: R,
+    /// The rest, Δt − hi (0 where Δt is exact in the type).
+    pub lo: R,
+}
+
+impl<R: Real> Period<R> {
+    /// Δt as given (no rest).
+    #[inline]
+    pub fn new(dt: R) -> Self {
+        Period {
+            hi: dt,
+            lo: R::ZERO,
+        }
+    }
+
+    /// Δt from its `f64` value: the nearest `hi` and what remains.
+    #[inline]
+    pub fn from_f64(dt: f64) -> Self {
+        let hi = R::from_f64(dt);
+        Period {
+            hi,
+            lo: R::from_f64(dt - hi.to_f64()),
+        }
+    }
 }
 
 /// How one channel is interpolated on one interval (made by [`piece`] or [`Window::pieces`]).
@@ -261,9 +299,13 @@ pub struct Window<R, C> {
     nr: usize,
     nu: usize,
     t: [R; WINDOW],
+    /// The times since the oldest sample held (`local[0] = 0`).
+    local: [R; WINDOW],
+    /// The interval that ends at each sample (as given to [`Window::push_period`]).
+    span: [Period<R>; WINDOW],
     ch: C,
     base: R,
-    dt: R,
+    dt: Period<R>,
     count: u64,
 }
 
@@ -298,18 +340,21 @@ impl<R: Real, C: Buffer<[R; WINDOW]>> Window<R, C> {
             nr,
             nu,
             t: [R::ZERO; WINDOW],
+            local: [R::ZERO; WINDOW],
+            span: [Period::new(R::NAN); WINDOW],
             ch,
             base: t0,
-            dt: R::NAN,
+            dt: Period::new(R::NAN),
             count: 0,
         };
-        w.put(t0, y, u, signals);
+        w.put((t0, R::ZERO), y, u, signals);
         w
     }
 
-    fn put(&mut self, t: R, y: &[R], u: &[R], signals: &[R]) {
+    fn put(&mut self, (t, local): (R, R), y: &[R], u: &[R], signals: &[R]) {
         let (j, ny, nr) = (self.n, self.ny, self.nr);
         self.t[j] = t;
+        self.local[j] = local;
         let value = |s: &[R], c: usize| s.get(c).copied().unwrap_or(R::NAN);
         for (c, v) in self.ch.as_mut().iter_mut().enumerate() {
             v[j] = if c < ny {
@@ -326,10 +371,18 @@ impl<R: Real, C: Buffer<[R; WINDOW]>> Window<R, C> {
     /// Append the sample `dt` after the last one, dropping the oldest if the window is full.
     /// A slice shorter than its channel count gives NaN in the missing channels.
     pub fn push(&mut self, y: &[R], u: &[R], signals: &[R], dt: R) {
+        self.push_period(y, u, signals, Period::new(dt));
+    }
+
+    /// [`Window::push`] with Δt to more than the type's precision.
+    pub fn push_period(&mut self, y: &[R], u: &[R], signals: &[R], dt: Period<R>) {
         if self.n == WINDOW {
             // Element by element: a handful of values per channel, not worth a memmove each.
+            let origin = self.local[1];
             for j in 0..WINDOW - 1 {
                 self.t[j] = self.t[j + 1];
+                self.local[j] = self.local[j + 1] - origin;
+                self.span[j] = self.span[j + 1];
             }
             for v in self.ch.as_mut() {
                 for j in 0..WINDOW - 1 {
@@ -344,8 +397,10 @@ impl<R: Real, C: Buffer<[R; WINDOW]>> Window<R, C> {
             self.count = 0;
         }
         self.count += 1;
-        let t = self.base + R::from_u64(self.count) * dt;
-        self.put(t, y, u, signals);
+        let t = self.base + R::from_u64(self.count) * dt.hi;
+        let local = self.local[self.n - 1] + dt.hi;
+        self.span[self.n] = dt;
+        self.put((t, local), y, u, signals);
     }
 
     /// Number of samples held (at least 1).
@@ -382,7 +437,7 @@ impl<R: Real, C: Buffer<[R; WINDOW]>> Window<R, C> {
     /// [`Window::pieces`] into `p`, in place.
     #[inline]
     pub fn fill_pieces<P: Buffer<Piece<R>>>(&self, i: usize, used: &[bool], p: &mut Pieces<R, P>) {
-        let ts = &self.t[..self.n];
+        let ts = &self.local[..self.n];
         let measured = self.ny + self.nr;
         for (c, (out, v)) in p.p.as_mut().iter_mut().zip(self.ch.as_ref()).enumerate() {
             if c < measured && used.get(c).copied().unwrap_or(true) {
@@ -432,6 +487,19 @@ impl<R: Real, C: Buffer<[R; WINDOW]>> Window<R, C> {
     #[inline]
     pub fn t(&self, j: usize) -> R {
         self.t.get(j).copied().unwrap_or(R::NAN)
+    }
+
+    /// The interval that ends at sample `j`, as pushed (NaN for the first sample).
+    #[inline]
+    pub fn span(&self, j: usize) -> Period<R> {
+        self.span.get(j).copied().unwrap_or(Period::new(R::NAN))
+    }
+
+    /// Time of sample `j` on the window's clock: since the oldest sample held. The pieces'
+    /// τ and the integration's times are on this clock.
+    #[inline]
+    pub fn local(&self, j: usize) -> R {
+        self.local.get(j).copied().unwrap_or(R::NAN)
     }
 
     /// Channel `c` (the outputs, then the signals, then the inputs) at sample `j`.
@@ -490,6 +558,27 @@ mod tests {
         // A new Δt moves the base to the newest sample.
         w.push(&[0.0], &[], &[], 0.25);
         assert_eq!(w.time(), (0.5 + 20.0 * 0.1) + 0.25);
+    }
+
+    #[test]
+    fn the_local_clock_keeps_the_interval_in_f32() {
+        // At t ≈ 30 s an f32 time is a multiple of 2⁻¹⁹ s ≈ 1.9 µs; the intervals of a
+        // 20 kHz clock on the window's own clock stay within 1e-6 of 5e-5 s (relative),
+        // where differences of absolute times are off by up to 4 %.
+        let dt = 5e-5f32;
+        let mut w: Window<f32, [[f32; WINDOW]; 1]> = Window::new(30.0, &[0.0], &[], &[]);
+        let mut worst_abs = 0.0f32;
+        for _ in 0..1000 {
+            w.push(&[0.0], &[], &[], dt);
+            let n = w.len();
+            assert_eq!(w.local(0), 0.0);
+            for j in 1..n {
+                let local = (w.local(j) - w.local(j - 1)) / dt - 1.0;
+                assert!(local.abs() < 1e-6, "{local}");
+                worst_abs = worst_abs.max(((w.t(j) - w.t(j - 1)) / dt - 1.0).abs());
+            }
+        }
+        assert!(worst_abs > 0.01, "{worst_abs}");
     }
 
     #[test]
