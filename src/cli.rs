@@ -11,13 +11,19 @@ use lda_synth::{Analysis, Design, Model, Options, Point};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-/// Fault identification for actuators by the logic-dynamic approach (LDA).
-///
-/// Reads an actuator model file (see models/README.md), derives for every fault the
-/// least-order diagnostic observer of Filaretov, Zuev, Zhirabok and Protsenko (2017), and
-/// checks observers against reference (e.g. the paper's printed) observers.
+/// The description of `lda`, the same for `lda`, `lda -h` and `lda --help`; it names every
+/// subcommand (tests/console.rs checks it against the list of commands).
+pub const ABOUT: &str = "\
+Fault identification for actuators by the logic-dynamic approach (LDA) of Filaretov, Zuev, \
+Zhirabok and Protsenko (2017). From an actuator model file (models/README.md): `derive` the \
+least-order diagnostic observer of every fault, `check` observers against reference (e.g. \
+the paper's printed) observers, place their residual-feedback `gains`, `simulate` a scenario \
+(plant, sensors, controller, observers), reproduce section 5 end to end with `paper`, predict \
+what real sensors do to the estimates (`robustness`), choose the sensors to fit (`sensors`), \
+run Monte Carlo `campaign`s, and `replay` the observers over a recorded log.";
+
 #[derive(Parser, Debug)]
-#[command(name = "lda", version, about, long_about, after_help = EXIT_STATUS)]
+#[command(name = "lda", version, about = ABOUT, long_about = None, after_help = EXIT_STATUS)]
 pub struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -109,6 +115,10 @@ enum Command {
         /// design the same observers).
         #[arg(long, value_enum, default_value_t = crate::run::Observers::Runtime)]
         observers: crate::run::Observers,
+        /// Write every N-th recorded sample to trace.csv (the first included); the metrics,
+        /// figures and summary still come from every recorded sample, unchanged by N.
+        #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+        trace_every: u32,
         #[command(flatten)]
         run: crate::run::RunArgs,
     },
@@ -116,7 +126,12 @@ enum Command {
     /// place the gains, run both section-5 scenarios, compare the paper's sensors with an
     /// industrial set (servo-encoder, 1 and 20 kHz), write figures and DIR/report.md.
     ///
-    /// DIR is replaced whole at the end, as by `lda simulate`.
+    /// DIR is replaced whole at the end, as by `lda simulate`. Writes per scenario
+    /// DIR/<scenario>/ (trace.csv, metrics.json, figures, summary.txt of the runtime
+    /// observers) and DIR/<scenario>-generated/ (metrics.json, summary.txt and
+    /// comparison.json: the worst difference of the generated observers' estimates from
+    /// the runtime's; no second trace). Progress: on a terminal one overall bar over every
+    /// run; elsewhere one line per finished run on stderr.
     Paper {
         /// Output folder (one sub-folder per scenario, plus report.md).
         #[arg(long, value_name = "DIR", default_value = "paper-out")]
@@ -124,6 +139,12 @@ enum Command {
         /// Folder holding servo.json, servo.paper.json, servo-encoder.json and scenarios/.
         #[arg(long, value_name = "DIR", default_value = "models")]
         models: PathBuf,
+        /// Write every N-th recorded sample to the trace.csv files. The default 10 keeps the
+        /// output under 800 MB (2 kHz rows of the 20 kHz runs, about 50 MB per scenario
+        /// against 480 MB at 1); metrics, figures and report.md come from every sample
+        /// whatever N is. Give 1 for the full trace (e.g. to replay it to the last bit).
+        #[arg(long, value_name = "N", default_value_t = crate::run::PAPER_TRACE_EVERY, value_parser = clap::value_parser!(u32).range(1..))]
+        trace_every: u32,
         #[command(flatten)]
         run: crate::run::RunArgs,
     },
@@ -292,9 +313,15 @@ pub fn run(cli: Cli) -> Result<ExitCode, Failure> {
             scenario,
             out,
             observers,
+            trace_every,
             run,
-        } => crate::run::simulate(&scenario, &out, observers, &run),
-        Command::Paper { out, models, run } => crate::run::paper(&models, &out, &run),
+        } => crate::run::simulate(&scenario, &out, observers, &run, trace_every),
+        Command::Paper {
+            out,
+            models,
+            trace_every,
+            run,
+        } => crate::run::paper(&models, &out, &run, trace_every),
         Command::Robustness {
             model,
             sensors,
@@ -470,10 +497,40 @@ fn gains(
     let d = Design::new(&analysis).map_err(|e| e.to_string())?;
     let report = GainsReport::new(&d);
     match format {
-        Format::Json => println!("{}", json(&report)?),
+        Format::Json => {
+            let mut v =
+                serde_json::to_value(&report).map_err(|e| format!("cannot write JSON: {e}"))?;
+            mark_poles(&mut v, &report);
+            println!("{}", json(&v)?);
+        }
         Format::Text => print!("{}", text::gains(&report)),
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Beside each observer's `poles` in the JSON of `lda gains`: `pole_status`, one of
+/// `stable`, `marginal` (on the imaginary axis, within [`text::MARGINAL_RTOL`]) or `unstable`
+/// per pole, and `marginal`: whether any pole is on the imaginary axis.
+fn mark_poles(v: &mut serde_json::Value, report: &GainsReport) {
+    let Some(entries) = v.get_mut("observers").and_then(|o| o.as_array_mut()) else {
+        return;
+    };
+    for (entry, o) in entries.iter_mut().zip(&report.observers) {
+        let status: Vec<text::PoleStatus> = o
+            .feedback
+            .poles
+            .iter()
+            .map(|p| text::pole_status(*p))
+            .collect();
+        let marginal = status.contains(&text::PoleStatus::Marginal);
+        if let Some(obj) = entry.as_object_mut() {
+            obj.insert(
+                "pole_status".into(),
+                status.iter().map(|s| s.name()).collect::<Vec<_>>().into(),
+            );
+            obj.insert("marginal".into(), marginal.into());
+        }
+    }
 }
 
 fn check_cmd(model: &Path, reference: &Path, format: Format) -> Result<ExitCode, String> {

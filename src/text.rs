@@ -90,10 +90,11 @@ fn identification(out: &mut String, d: &ObserverDesign) {
         let t: Vec<String> = f.gains.iter().map(|x| num(*x)).collect();
         let _ = writeln!(
             out,
-            "  feedback ({}): poles {}, T = [{}]",
+            "  feedback ({}): poles {}, T = [{}]{}",
             f.scheme,
             poles.join(", "),
-            t.join(", ")
+            t.join(", "),
+            stability_note(&f.poles, f.stable)
         );
     }
     let l = &d.identification;
@@ -427,12 +428,73 @@ pub fn check(c: &CheckOutcome) -> String {
     out
 }
 
-/// A pole as `-90` or `-50 ± 20i` (the conjugate printed once).
+/// A pole `p` is on the imaginary axis (marginal) when |Re p| ≤ `MARGINAL_RTOL`·max(1, |p|):
+/// the rounding of a root finder leaves ≈ 1e-16·|p| there, a decaying pole is far off it.
+pub const MARGINAL_RTOL: f64 = 1e-9;
+
+/// Where a closed-loop pole lies.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum PoleStatus {
+    /// Re p < −tolerance: its mode decays.
+    Stable,
+    /// |Re p| ≤ tolerance ([`MARGINAL_RTOL`]): on the imaginary axis, its mode never decays.
+    Marginal,
+    /// Re p > tolerance (or not finite): its mode grows.
+    Unstable,
+}
+
+impl PoleStatus {
+    /// `stable`, `marginal` or `unstable` (the JSON's word).
+    pub fn name(self) -> &'static str {
+        match self {
+            PoleStatus::Stable => "stable",
+            PoleStatus::Marginal => "marginal",
+            PoleStatus::Unstable => "unstable",
+        }
+    }
+}
+
+/// Where `p` lies: see [`MARGINAL_RTOL`].
+pub fn pole_status(p: Complex64) -> PoleStatus {
+    if !(p.re.is_finite() && p.im.is_finite()) {
+        return PoleStatus::Unstable;
+    }
+    let tolerance = MARGINAL_RTOL * p.norm().max(1.0);
+    if p.re.abs() <= tolerance {
+        PoleStatus::Marginal
+    } else if p.re > 0.0 {
+        PoleStatus::Unstable
+    } else {
+        PoleStatus::Stable
+    }
+}
+
+/// A pole as `-90` or `-50 ± 20i` (the conjugate printed once), followed by
+/// `(marginal: on the imaginary axis)` or `(unstable)` where it is not stable.
 fn pole(p: &Complex64) -> String {
-    if p.im == 0.0 {
+    let at = if p.im == 0.0 {
         num(p.re)
     } else {
         format!("{} ± {}i", num(p.re), num(p.im.abs()))
+    };
+    match pole_status(*p) {
+        PoleStatus::Stable => at,
+        PoleStatus::Marginal => format!("{at} (marginal: on the imaginary axis)"),
+        PoleStatus::Unstable => format!("{at} (unstable: positive real part)"),
+    }
+}
+
+/// After an observer's heading: ` — UNSTABLE` or ` — MARGINAL …` where a pole is not stable.
+fn stability_note(poles: &[Complex64], stable: bool) -> String {
+    let status: Vec<PoleStatus> = poles.iter().map(|p| pole_status(*p)).collect();
+    if !stable || status.contains(&PoleStatus::Unstable) {
+        " — UNSTABLE".into()
+    } else if status.contains(&PoleStatus::Marginal) {
+        format!(
+            " — MARGINAL (a pole on the imaginary axis, |Re p| ≤ {MARGINAL_RTOL:e}·max(1, |p|): the error does not decay)"
+        )
+    } else {
+        String::new()
     }
 }
 
@@ -455,11 +517,7 @@ pub fn gains(r: &GainsReport) -> String {
             o.order,
             o.entry_row + 1,
             o.feedback.scheme,
-            if o.feedback.stable {
-                ""
-            } else {
-                " — UNSTABLE"
-            }
+            stability_note(&o.feedback.poles, o.feedback.stable)
         );
         let _ = writeln!(out, "  poles: {}", poles.join(", "));
         let _ = writeln!(out, "  T: [{}]", t.join(", "));

@@ -1167,10 +1167,15 @@ fn derive_emit_rust_prints_the_generated_module() {
             "the module defines `{copied}`"
         );
     }
-    // Formatted: no line of the token dump's length; and short enough to review.
-    assert!(run.stdout.lines().all(|l| l.chars().count() <= 120));
-    let lines = run.stdout.lines().count();
-    assert!(lines <= 700, "{lines} lines");
+    // Formatted: no line of code of the token dump's length; and short enough to review.
+    // (The doc comments hold the contract's tables, whose rows are as long as they are.)
+    let code: Vec<&str> = run
+        .stdout
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("//"))
+        .collect();
+    assert!(code.iter().all(|l| l.chars().count() <= 120));
+    assert!(code.len() <= 700, "{} lines of code", code.len());
     let bad = lda(&[
         "derive",
         "lda-macros/tests/models/undetectable.json",

@@ -4,7 +4,7 @@
 
 use crate::observer::Variant;
 use lda_kernel::{
-    Alarm, AlarmError, Bank, Buffer, Estimate, Frame, ObserverBank, Observers, Period, Shape,
+    Alarm, AlarmError, Bank, Buffer, Estimate, Frame, ObserverBank, Observers, Period, Real, Shape,
     ShapeError,
 };
 
@@ -39,15 +39,7 @@ pub fn generated<O: Observers<f64> + Send + 'static>(variant: Variant) -> Varian
 where
     Bank<f64, O>: Send,
 {
-    type Fr<O> = <O as Observers<f64>>::Frame;
-    let bank: Bank<f64, O> = Bank::with_state(
-        0.0,
-        &Buffer::filled(0.0, 0),
-        &<Fr<O> as Frame<f64>>::Controls::filled(0.0, 0),
-        &<Fr<O> as Frame<f64>>::Signals::filled(0.0, 0),
-        &<Fr<O> as Frame<f64>>::States::filled(0.0, 0),
-    );
-    VariantBank::new(variant, bank)
+    VariantBank::new(variant, at_rest::<f64, O>())
 }
 
 /// A generated bank of `f32` observers (`observers!(…, float = f32)`) of `O` as `variant`,
@@ -56,15 +48,19 @@ pub fn generated_f32<O: Observers<f32> + Send + 'static>(variant: Variant) -> Va
 where
     Bank<f32, O>: Send,
 {
-    type Fr<O> = <O as Observers<f32>>::Frame;
-    let bank: Bank<f32, O> = Bank::with_state(
-        0.0,
-        &Buffer::filled(0.0, 0),
-        &<Fr<O> as Frame<f32>>::Controls::filled(0.0, 0),
-        &<Fr<O> as Frame<f32>>::Signals::filled(0.0, 0),
-        &<Fr<O> as Frame<f32>>::States::filled(0.0, 0),
-    );
-    VariantBank::new(variant, Narrowed::new(bank))
+    VariantBank::new(variant, Narrowed::new(at_rest::<f32, O>()))
+}
+
+/// The bank of `O` on all-zero samples: a placeholder that a run restarts on its first.
+fn at_rest<R: Real, O: Observers<R>>() -> Bank<R, O> {
+    type Fr<R, O> = <O as Observers<R>>::Frame;
+    Bank::with_state(
+        R::ZERO,
+        &Buffer::filled(R::ZERO, 0),
+        &<Fr<R, O> as Frame<R>>::Controls::filled(R::ZERO, 0),
+        &<Fr<R, O> as Frame<R>>::Signals::filled(R::ZERO, 0),
+        &<Fr<R, O> as Frame<R>>::States::filled(R::ZERO, 0),
+    )
 }
 
 /// An `f32` bank on `f64` samples: every value handed over is rounded to `f32` (as a

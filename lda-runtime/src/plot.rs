@@ -1,8 +1,11 @@
 //! Figures: time-series charts written as SVG and PNG.
 //!
 //! [`chart`] draws one [`Panel`] (1200×700 px); [`overview`] stacks several panels
-//! vertically in one figure (1200 × 380·n px) that share the time axis. Every figure is
-//! written twice, as `<stem>.svg` and `<stem>.png`.
+//! vertically in one figure (1200 × 380·n px) that share the time axis, and [`stack`] does
+//! the same with a height per panel (e.g. a tall estimate panel over a short error panel).
+//! A panel may have labelled grey [`Band`]s (held samples), a fixed y range (a zoom, lines
+//! clipped at its edges) and a second y axis on the right ([`Axis2`], e.g. % of a size).
+//! Every figure is written twice, as `<stem>.svg` and `<stem>.png`.
 //!
 //! Text is rendered with the DejaVu Sans font embedded in the crate, so PNG output
 //! does not depend on system fonts or fontconfig.
@@ -17,6 +20,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Once;
 
 use plotters::chart::SeriesAnno;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
@@ -63,7 +67,7 @@ pub struct Series<'a> {
 }
 
 /// One chart: a set of series over time with optional shaded intervals.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Panel<'a> {
     /// Chart title.
     pub title: String,
@@ -76,6 +80,35 @@ pub struct Panel<'a> {
     /// Time intervals `(start, end)` to shade lightly, e.g. where a fault is active or
     /// the estimate is flagged not excited. May be empty.
     pub shade: Vec<(f64, f64)>,
+    /// Labelled light-grey bands under the data, each with a legend entry.
+    pub bands: Vec<Band>,
+    /// A fixed y range `(low, high)` (a zoom); lines leaving it are cut at its edges.
+    /// `None`, or a range that is not finite and increasing: the range of the data.
+    pub y_range: Option<(f64, f64)>,
+    /// A second y axis on the right that reads the left axis' values times a factor.
+    pub y2: Option<Axis2>,
+    /// Lines of text at the end of the legend, without a line sample (e.g. how the axis
+    /// is zoomed).
+    pub notes: Vec<String>,
+}
+
+/// Time intervals shaded light grey under a panel's data, with one legend entry.
+#[derive(Debug, Clone, Default)]
+pub struct Band {
+    /// Legend text; empty: no legend entry.
+    pub label: String,
+    /// The intervals `(start, end)`; each is drawn at least two pixels wide, so that a
+    /// single held sample still shows.
+    pub spans: Vec<(f64, f64)>,
+}
+
+/// A right-hand y axis: the left axis rescaled, so one curve reads in two units.
+#[derive(Debug, Clone)]
+pub struct Axis2 {
+    /// Label of the axis.
+    pub label: String,
+    /// Right value = left value × `scale`; not finite or not positive: no second axis.
+    pub scale: f64,
 }
 
 /// The palette: near-black, then colour-blind-friendly distinct hues (Okabe–Ito).
@@ -92,6 +125,9 @@ const PALETTE: [RGBColor; 7] = [
 /// Fill of shaded intervals (drawn with transparency).
 const SHADE: RGBColor = RGBColor(255, 170, 60);
 const SHADE_ALPHA: f64 = 0.18;
+/// Fill of [`Band`]s: light grey, light enough for the grid and data to show through.
+const BAND: RGBColor = RGBColor(150, 150, 150);
+const BAND_ALPHA: f64 = 0.22;
 const GRID_BOLD: RGBColor = RGBColor(205, 205, 205);
 const GRID_LIGHT: RGBColor = RGBColor(236, 236, 236);
 
@@ -224,11 +260,32 @@ pub fn chart(stem: &Path, panel: &Panel) -> Result<(), PlotError> {
 /// panel) shown once at the bottom. All panels share the same time range; each panel
 /// is laid out as in [`chart`].
 pub fn overview(stem: &Path, title: &str, panels: &[Panel]) -> Result<(), PlotError> {
-    let n = panels.len().max(1) as u32;
+    stack(stem, title, panels, &[])
+}
+
+/// Writes `<stem>.svg` and `<stem>.png` with the panels stacked vertically as in
+/// [`overview`], panel i `heights[i]` px tall (380 where `heights` has no entry or a 0), so
+/// that e.g. an error panel can be shorter than the estimates above it. The figure is
+/// 1200 px wide and as tall as the panels (at least 380 px).
+pub fn stack(stem: &Path, title: &str, panels: &[Panel], heights: &[u32]) -> Result<(), PlotError> {
+    let heights: Vec<u32> = (0..panels.len())
+        .map(|i| match heights.get(i) {
+            Some(&h) if h > 0 => h,
+            _ => PANEL_HEIGHT,
+        })
+        .collect();
+    let total = heights
+        .iter()
+        .fold(0u32, |a, &h| a.saturating_add(h))
+        .max(PANEL_HEIGHT);
     write_both(
         stem,
-        (WIDTH, PANEL_HEIGHT * n),
-        &OverviewFigure { title, panels },
+        (WIDTH, total),
+        &OverviewFigure {
+            title,
+            panels,
+            heights: &heights,
+        },
     )
 }
 
@@ -270,6 +327,7 @@ impl Figure for ChartFigure<'_, '_> {
             Some(&self.panel.x_label),
             &layout,
             raster,
+            second_axis(self.panel).is_some(),
         )
     }
 }
@@ -277,6 +335,8 @@ impl Figure for ChartFigure<'_, '_> {
 struct OverviewFigure<'p, 'a> {
     title: &'p str,
     panels: &'p [Panel<'a>],
+    /// Height of every panel, px (one per panel).
+    heights: &'p [u32],
 }
 
 impl Figure for OverviewFigure<'_, '_> {
@@ -294,22 +354,40 @@ impl Figure for OverviewFigure<'_, '_> {
             x_label_area: 52,
             x_label_area_inner: 30,
         };
-        let body = root
-            .margin(6, 0, 0, 0)
-            .titled(self.title, (FONT, 28).into_font().color(&BLACK))?;
+        let body = root.margin(6, 0, 0, 0).titled(
+            self.title,
+            (FONT, fitted(self.title, 28, root.dim_in_pixel().0))
+                .into_font()
+                .color(&BLACK),
+        )?;
         let body = body.margin(8, 0, 0, 0);
         if self.panels.is_empty() {
             return Ok(());
         }
-        let areas = body.split_evenly((self.panels.len(), 1));
+        // The title takes its share of the figure; the panels share the rest in
+        // proportion to their heights.
+        let body_h = body.dim_in_pixel().1 as f64;
+        let sum: f64 = self.heights.iter().map(|&h| h as f64).sum::<f64>().max(1.0);
+        let mut acc = 0.0;
+        let breaks: Vec<i32> = self
+            .heights
+            .iter()
+            .take(self.panels.len().saturating_sub(1))
+            .map(|&h| {
+                acc += h as f64;
+                (acc / sum * body_h).round() as i32
+            })
+            .collect();
+        let areas = body.split_by_breakpoints(Vec::<i32>::new(), breaks);
         let last = self.panels.len() - 1;
+        let right = self.panels.iter().any(|p| second_axis(p).is_some());
         for (i, (panel, area)) in self.panels.iter().zip(areas.iter()).enumerate() {
             let x_desc = if i == last {
                 Some(panel.x_label.as_str())
             } else {
                 None
             };
-            draw_panel(area, panel, x_range, x_desc, &layout, raster)?;
+            draw_panel(area, panel, x_range, x_desc, &layout, raster, right)?;
         }
         Ok(())
     }
@@ -509,6 +587,8 @@ fn legend_headroom(
         .series
         .iter()
         .map(|s| s.label.as_str())
+        .chain(panel.bands.iter().map(|b| b.label.as_str()))
+        .chain(panel.notes.iter().map(String::as_str))
         .filter(|l| !l.is_empty())
         .collect();
     if labels.is_empty() || plot_w == 0 || plot_h == 0 {
@@ -530,15 +610,16 @@ fn legend_headroom(
     }
     let left_px = plot_w as i32 - box_w - LEGEND_OFFSET - 4;
     let t_left = x_range.0 + left_px as f64 / plot_w as f64 * (x_range.1 - x_range.0);
+    let (lo, hi) = y_range;
     let mut m = f64::NEG_INFINITY;
     for s in &panel.series {
         for (&t, &y) in s.t.iter().zip(s.y.iter()) {
-            if t >= t_left && t.is_finite() && y.is_finite() {
-                m = m.max(y);
+            // Data above a fixed range is cut at its top edge, so counts as there.
+            if t >= t_left && t.is_finite() && y.is_finite() && y >= lo {
+                m = m.max(y.min(hi));
             }
         }
     }
-    let (lo, hi) = y_range;
     let bottom = hi - f * (hi - lo);
     if m <= bottom {
         return None;
@@ -563,6 +644,9 @@ fn add_legend<'a, DB: DrawingBackend + 'a>(
     });
 }
 
+/// Draws one panel into `area`. `right` reserves room for a second axis on the right even
+/// where this panel has none, so that the time axes of stacked panels line up.
+#[allow(clippy::too_many_arguments)]
 fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     panel: &Panel,
@@ -570,24 +654,38 @@ fn draw_panel<DB: DrawingBackend>(
     x_desc: Option<&str>,
     layout: &Layout,
     raster: bool,
+    right: bool,
 ) -> DrawResult<DB> {
-    let area = area.titled(&panel.title, (FONT, layout.title).into_font().color(&BLACK))?;
+    let title_size = fitted(&panel.title, layout.title, area.dim_in_pixel().0);
+    let area = area.titled(&panel.title, (FONT, title_size).into_font().color(&BLACK))?;
     let x_area = if x_desc.is_some() {
         layout.x_label_area
     } else {
         layout.x_label_area_inner
     };
+    let y2 = second_axis(panel);
+    // Without an axis of its own the reserved room is margin: a label area would get
+    // the first axis' labels repeated in it.
+    let margin_right = match (y2.is_some(), right) {
+        (true, _) => 10,
+        (false, true) => 10 + RIGHT_AXIS,
+        (false, false) => 25,
+    };
     let build = |y_range: (f64, f64)| {
         ChartBuilder::on(&area)
             .margin_left(10)
-            .margin_right(25)
+            .margin_right(margin_right)
             .margin_top(4)
             .margin_bottom(6)
             .x_label_area_size(x_area)
             .y_label_area_size(90)
+            .right_y_label_area_size(if y2.is_some() { RIGHT_AXIS } else { 0 })
             .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)
     };
-    let mut y_range = y_range_of(panel);
+    let mut y_range = match panel.y_range {
+        Some((lo, hi)) if lo.is_finite() && hi.is_finite() && lo < hi => (lo, hi),
+        _ => y_range_of(panel),
+    };
     let mut chart = build(y_range)?;
     // Building a chart without caption draws nothing, so it may be rebuilt with more
     // headroom if the legend would otherwise hide data.
@@ -597,6 +695,106 @@ fn draw_panel<DB: DrawingBackend>(
         chart = build(y_range)?;
     }
 
+    // The second axis must be attached before the mesh is drawn: it takes over the
+    // right label area, where the first axis would otherwise repeat its own labels.
+    if let Some(a) = y2 {
+        let y2_range = (y_range.0 * a.scale, y_range.1 * a.scale);
+        let mut dual = chart.set_secondary_coord(x_range.0..x_range.1, y2_range.0..y2_range.1);
+        let any_label = draw_body(&mut dual, panel, x_range, y_range, x_desc, layout, raster)?;
+        let fmt = tick_format(y2_range);
+        dual.configure_secondary_axes()
+            .axis_style(RGBColor(90, 90, 90).stroke_width(1))
+            .label_style((FONT, layout.tick).into_font().color(&BLACK))
+            .axis_desc_style((FONT, layout.desc).into_font().color(&BLACK))
+            .y_labels(8)
+            .y_label_formatter(&fmt)
+            .y_desc(a.label.as_str())
+            .draw()?;
+        if any_label {
+            draw_legend(&mut dual, layout)?;
+        }
+    } else {
+        let any_label = draw_body(&mut chart, panel, x_range, y_range, x_desc, layout, raster)?;
+        if any_label {
+            draw_legend(&mut chart, layout)?;
+        }
+    }
+    Ok(())
+}
+
+/// Width of the label area of a second y axis, px.
+const RIGHT_AXIS: u32 = 90;
+
+/// The panel's second axis, if it has a usable one.
+fn second_axis<'p>(panel: &'p Panel) -> Option<&'p Axis2> {
+    panel
+        .y2
+        .as_ref()
+        .filter(|a| a.scale.is_finite() && a.scale > 0.0)
+}
+
+/// The largest font size up to `size` at which `text` fits into `width` px (at least 10),
+/// so that a long title (a model's fault description) shrinks rather than being cut off.
+fn fitted(text: &str, size: u32, width: u32) -> u32 {
+    let room = width.saturating_sub(16);
+    let mut s = size;
+    while s > 10 {
+        match (FONT, s).into_font().box_size(text) {
+            Ok((w, _)) if w > room => s -= 1,
+            _ => break,
+        }
+    }
+    s
+}
+
+/// Tick labels for an axis over `range`: as many decimals as its tick spacing needs
+/// (trailing zeros dropped), in exponent form for very small or large values.
+fn tick_format(range: (f64, f64)) -> impl Fn(&f64) -> String {
+    let step = (range.1 - range.0).abs() / 10.0;
+    let m = range.0.abs().max(range.1.abs());
+    let step_exp = if step > 0.0 && step.is_finite() {
+        step.log10().floor() as i32
+    } else {
+        0
+    };
+    let sci = m.is_finite() && m > 0.0 && !(1e-3..1e5).contains(&m);
+    move |&v: &f64| {
+        if v == 0.0 || v.abs() < step * 1e-6 {
+            return "0".into();
+        }
+        let trim = |s: String| -> String {
+            if s.contains('.') {
+                s.trim_end_matches('0').trim_end_matches('.').to_string()
+            } else {
+                s
+            }
+        };
+        if sci {
+            let e = v.abs().log10().floor() as i32;
+            let p = (e - step_exp + 1).clamp(0, 6) as usize;
+            let text = format!("{v:.p$e}");
+            match text.split_once('e') {
+                Some((mant, exp)) => format!("{}e{exp}", trim(mant.to_string())),
+                None => text,
+            }
+        } else {
+            let d = (1 - step_exp).clamp(0, 12) as usize;
+            trim(format!("{v:.d$}"))
+        }
+    }
+}
+
+/// Everything of a panel but the legend box and a second axis: shading, grid and axes,
+/// the traces and their legend entries. Returns whether there is a legend entry.
+fn draw_body<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    panel: &Panel,
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+    x_desc: Option<&str>,
+    layout: &Layout,
+    raster: bool,
+) -> Result<bool, DrawingAreaErrorKind<DB::ErrorType>> {
     // Shaded intervals first, so grid and data are drawn over them.
     let shade_style = SHADE.mix(SHADE_ALPHA).filled();
     chart.draw_series(
@@ -619,10 +817,12 @@ fn draw_panel<DB: DrawingBackend>(
             })
             .map(|(a, b)| Rectangle::new([(a, y_range.0), (b, y_range.1)], shade_style)),
     )?;
+    draw_bands(chart, panel, x_range)?;
 
     {
         let tick_font = (FONT, layout.tick).into_font().color(&BLACK);
         let desc_font = (FONT, layout.desc).into_font().color(&BLACK);
+        let fmt = tick_format(y_range);
         let mut mesh = chart.configure_mesh();
         mesh.bold_line_style(GRID_BOLD.stroke_width(1))
             .light_line_style(GRID_LIGHT.stroke_width(1))
@@ -631,6 +831,7 @@ fn draw_panel<DB: DrawingBackend>(
             .axis_desc_style(desc_font)
             .x_labels(12)
             .y_labels(8)
+            .y_label_formatter(&fmt)
             .y_desc(panel.y_label.as_str());
         if let Some(d) = x_desc {
             mesh.x_desc(d);
@@ -670,7 +871,8 @@ fn draw_panel<DB: DrawingBackend>(
             }
             Ok(())
         };
-        for piece in decimate(s.t, s.y, x_range, columns) {
+        let pieces = decimate(s.t, s.y, x_range, columns);
+        for piece in pieces.iter().flat_map(|p| clip_y(p, y_range.0, y_range.1)) {
             let mut px: Vec<(i32, i32)> = piece
                 .iter()
                 .map(|p| {
@@ -699,18 +901,135 @@ fn draw_panel<DB: DrawingBackend>(
         }
     }
 
-    if any_label {
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .margin(LEGEND_MARGIN)
-            .legend_area_size(LEGEND_SAMPLE)
-            .background_style(WHITE.mix(0.9))
-            .border_style(RGBColor(150, 150, 150))
-            .label_font((FONT, layout.legend).into_font().color(&BLACK))
-            .draw()?;
+    // Legend entries of the bands, then the notes (text only), after the traces.
+    for b in panel.bands.iter().filter(|b| !b.label.is_empty()) {
+        let anno = chart.draw_series(std::iter::empty::<PathElement<(f64, f64)>>())?;
+        anno.label(b.label.as_str()).legend(|(x, y)| {
+            Rectangle::new(
+                [(x, y - 6), (x + 30, y + 6)],
+                BAND.mix(BAND_ALPHA * 2.0).filled(),
+            )
+        });
+        any_label = true;
+    }
+    for note in panel.notes.iter().filter(|n| !n.is_empty()) {
+        let anno = chart.draw_series(std::iter::empty::<PathElement<(f64, f64)>>())?;
+        anno.label(note.as_str())
+            .legend(|(x, y)| EmptyElement::at((x, y)));
+        any_label = true;
+    }
+    Ok(any_label)
+}
+
+/// The legend box in the upper right of a chart.
+fn draw_legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    layout: &Layout,
+) -> DrawResult<DB> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .margin(LEGEND_MARGIN)
+        .legend_area_size(LEGEND_SAMPLE)
+        .background_style(WHITE.mix(0.9))
+        .border_style(RGBColor(150, 150, 150))
+        .label_font((FONT, layout.legend).into_font().color(&BLACK))
+        .draw()
+}
+
+/// Shades the panel's [`Band`]s over the full height of the plot. Spans are drawn in
+/// pixels, each at least two columns wide, and merged where they touch, so that a trace of
+/// many short holds stays light (in SVG size too) and a single held sample stays visible.
+fn draw_bands<'a, DB: DrawingBackend + 'a>(
+    chart: &ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    panel: &Panel,
+    x_range: (f64, f64),
+) -> DrawResult<DB> {
+    let pixels = chart.plotting_area().strip_coord_spec();
+    let (w, h) = pixels.dim_in_pixel();
+    let (w, h) = (w as i32, h as i32);
+    let base = chart.plotting_area().get_base_pixel().0;
+    let y = chart.y_range().start;
+    let px = |t: f64| chart.backend_coord(&(t, y)).0 - base;
+    let style = BAND.mix(BAND_ALPHA).filled();
+    for band in &panel.bands {
+        let mut cols: Vec<(i32, i32)> = band
+            .spans
+            .iter()
+            .filter_map(|&(a, b)| {
+                let (a, b) = if a <= b { (a, b) } else { (b, a) };
+                if !(a.is_finite() && b.is_finite()) || b < x_range.0 || a > x_range.1 {
+                    return None;
+                }
+                let (l, r) = (px(a.max(x_range.0)), px(b.min(x_range.1)));
+                let r = r.max(l + 2).min(w);
+                let l = l.clamp(0, w.saturating_sub(1).max(0));
+                (l < r).then_some((l, r))
+            })
+            .collect();
+        cols.sort_unstable();
+        let mut merged: Vec<(i32, i32)> = Vec::new();
+        for (l, r) in cols {
+            match merged.last_mut() {
+                Some(last) if l <= last.1 => last.1 = last.1.max(r),
+                _ => merged.push((l, r)),
+            }
+        }
+        for (l, r) in merged {
+            pixels.draw(&Rectangle::new([(l, 0), (r, h)], style))?;
+        }
     }
     Ok(())
+}
+
+/// The parts of a polyline inside `lo ≤ y ≤ hi`, cut where it crosses a bound (a line
+/// leaving a zoomed axis ends at its edge rather than being drawn over the labels).
+fn clip_y(piece: &[(f64, f64)], lo: f64, hi: f64) -> Vec<Vec<(f64, f64)>> {
+    let inside = |p: &(f64, f64)| p.1 >= lo && p.1 <= hi;
+    if piece.iter().all(inside) {
+        return vec![piece.to_vec()];
+    }
+    let mut out = Vec::new();
+    let mut cur: Vec<(f64, f64)> = Vec::new();
+    if let Some(p) = piece.first().filter(|p| inside(p)) {
+        cur.push(*p);
+    }
+    for w in piece.windows(2) {
+        let (q, p) = (w[0], w[1]);
+        let dy = p.1 - q.1;
+        // The part [s0, s1] of the segment q→p (as fractions of it) within the band.
+        let (s0, s1) = if dy == 0.0 {
+            if inside(&q) {
+                (0.0, 1.0)
+            } else {
+                (1.0, 0.0)
+            }
+        } else {
+            let (a, b) = ((lo - q.1) / dy, (hi - q.1) / dy);
+            (a.min(b).max(0.0), a.max(b).min(1.0))
+        };
+        if s0 > s1 {
+            if !cur.is_empty() {
+                out.push(std::mem::take(&mut cur));
+            }
+            continue;
+        }
+        let at = |s: f64| (q.0 + s * (p.0 - q.0), (q.1 + s * dy).clamp(lo, hi));
+        if s0 > 0.0 || cur.is_empty() {
+            if !cur.is_empty() {
+                out.push(std::mem::take(&mut cur));
+            }
+            cur.push(at(s0));
+        }
+        cur.push(at(s1));
+        if s1 < 1.0 {
+            out.push(std::mem::take(&mut cur));
+        }
+    }
+    if !cur.is_empty() {
+        out.push(cur);
+    }
+    out
 }
 
 /// One box of a [`box_plot`]: quantiles of one quantity over the runs of a campaign.
@@ -909,4 +1228,40 @@ fn tick(v: f64) -> String {
 /// A diamond of half-width `r` pixels around (0, 0).
 fn diamond(r: i32) -> Vec<(i32, i32)> {
     vec![(0, -r), (r, 0), (0, r), (-r, 0)]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{clip_y, tick_format};
+
+    #[test]
+    fn clipping_cuts_lines_at_the_bounds() {
+        // Up through the top bound and back: two pieces ending and starting on it.
+        let line = [(0.0, 0.0), (1.0, 2.0), (2.0, 0.0)];
+        assert_eq!(
+            clip_y(&line, -1.0, 1.0),
+            vec![vec![(0.0, 0.0), (0.5, 1.0)], vec![(1.5, 1.0), (2.0, 0.0)]]
+        );
+        // Wholly outside: nothing; wholly inside: unchanged.
+        assert!(clip_y(&[(0.0, 5.0), (1.0, 6.0)], -1.0, 1.0).is_empty());
+        assert_eq!(clip_y(&line, -1.0, 3.0), vec![line.to_vec()]);
+        // A segment crossing the whole band keeps its middle.
+        assert_eq!(
+            clip_y(&[(0.0, -2.0), (4.0, 2.0)], -1.0, 1.0),
+            vec![vec![(1.0, -1.0), (3.0, 1.0)]]
+        );
+    }
+
+    #[test]
+    fn tick_labels_have_the_digits_their_spacing_needs() {
+        let f = tick_format((-0.02, 0.02));
+        assert_eq!(
+            (f(&0.005), f(&-0.01), f(&0.0)),
+            ("0.005".into(), "-0.01".into(), "0".into())
+        );
+        let f = tick_format((-5e-6, 3e-6));
+        assert_eq!((f(&2e-6), f(&-1.5e-6)), ("2e-6".into(), "-1.5e-6".into()));
+        let f = tick_format((-8000.0, 8000.0));
+        assert_eq!(f(&6000.0), "6000");
+    }
 }

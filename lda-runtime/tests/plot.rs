@@ -1,4 +1,5 @@
 //! Tests of the figure writer: files exist, PNG header and size, SVG text, decimation.
+#![cfg(feature = "plot")]
 
 use std::path::{Path, PathBuf};
 
@@ -82,6 +83,7 @@ fn panel<'a>(d: &'a Data, title: &str, x_label: &str) -> Panel<'a> {
             },
         ],
         shade: vec![(1.0, 1.4), (2.5, 10.0)],
+        ..Panel::default()
     }
 }
 
@@ -212,6 +214,7 @@ fn degenerate_data_still_renders() {
             },
         ],
         shade: vec![],
+        ..Panel::default()
     };
     chart(&stem, &p).unwrap();
     assert_eq!(png_size(&file(&stem, "png")), (1200, 700));

@@ -67,7 +67,9 @@ fn options_reach_the_code() {
     assert!(c.contains("pub type Real = f32;"));
     // The kernel's libm functions, generic over `Real` (sinf/cosf for f32); the sine and
     // cosine of one angle computed together.
-    assert!(c.contains("kernel::math::sincos(") && !c.contains("f64"));
+    // (`f64` only in the docs, which tell an f32 caller to give Δt by `Period::from_f64`.)
+    let mut arithmetic = c.lines().filter(|l| !l.trim_start().starts_with("//"));
+    assert!(c.contains("kernel::math::sincos(") && !arithmetic.any(|l| l.contains("f64")));
     assert!(c.contains("pub const SUBSTEPS: usize = 3;"));
     assert!(c.contains("include_bytes!(\"/abs/models/servo.json\")"));
     assert!(!code(&Options::default()).contains("include_bytes!"));

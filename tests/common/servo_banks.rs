@@ -23,6 +23,12 @@ pub mod drift_free {
     );
 }
 
+/// The generated exact bank.
+#[allow(dead_code)] // not every includer needs it
+pub fn exact_bank() -> VariantBank {
+    generated::<exact::servo::Cores>(Variant::Exact)
+}
+
 /// The generated banks of the scenario's variants.
 pub fn generated_banks(s: &Scenario) -> Vec<VariantBank> {
     s.variants

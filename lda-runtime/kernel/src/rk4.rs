@@ -95,23 +95,23 @@ where
         rate(&c, tmp, k4);
         let slope = |j: usize| (k1[j] + two * k2[j] + two * k3[j] + k4[j]) / six;
         if comp.len() == len {
-            for j in 0..len {
+            for (j, (sj, cj)) in s.iter_mut().zip(comp.iter_mut()).enumerate() {
                 let k = slope(j);
                 let (x, x_lo) = (k * h, k * h_lo);
                 // s + comp += x + x_lo as a two-word sum (TwoSum, then renormalised): x_lo
                 // is below half an ulp of x, so one rounded sum would drop it at every step.
-                let sum = s[j] + x;
-                let b = sum - s[j];
-                let e = (s[j] - (sum - b)) + (x - b);
-                let lo = comp[j] + e + x_lo;
+                let sum = *sj + x;
+                let b = sum - *sj;
+                let e = (*sj - (sum - b)) + (x - b);
+                let lo = *cj + e + x_lo;
                 let hi = sum + lo;
-                comp[j] = lo - (hi - sum);
-                s[j] = hi;
+                *cj = lo - (hi - sum);
+                *sj = hi;
             }
         } else {
-            for j in 0..len {
+            for (j, sj) in s.iter_mut().enumerate() {
                 let k = slope(j);
-                s[j] += k * h + k * h_lo;
+                *sj += k * h + k * h_lo;
             }
         }
         last = Some(c);

@@ -187,6 +187,294 @@ fn with_inputs(
     Ok(out)
 }
 
+/// The unit of a state, input, signal or named expression `name` as the model file gives it,
+/// and its description ("unspecified" and "" where the file gives none).
+fn unit_of(model: &Model, name: &str) -> (String, String) {
+    let found = model
+        .states
+        .iter()
+        .chain(&model.inputs)
+        .find(|v| v.name == name)
+        .map(|v| (v.unit.clone(), v.description.clone()))
+        .or_else(|| {
+            model
+                .signals
+                .iter()
+                .find(|q| q.name == name)
+                .map(|q| (q.unit.clone(), q.description.clone()))
+        })
+        .or_else(|| {
+            model
+                .expressions
+                .iter()
+                .find(|e| e.name == name)
+                .map(|e| (e.unit.clone(), e.description.clone()))
+        });
+    let (unit, description) = found.unwrap_or_default();
+    (unit_or_unspecified(&unit), description)
+}
+
+fn unit_or_unspecified(unit: &str) -> String {
+    if unit.trim().is_empty() {
+        "unspecified".to_string()
+    } else {
+        unit.to_string()
+    }
+}
+
+/// `text` fit for one cell of a Markdown table.
+fn cell(text: &str) -> String {
+    text.replace('|', "\\|").replace(['\n', '\r'], " ")
+}
+
+/// A pole as `-90` or `-50+20i` (three decimals).
+fn pole(p: &crate::feedback::Complex64) -> String {
+    let num = |v: f64| {
+        let r = (v * 1e3).round() / 1e3;
+        format!("{r}")
+    };
+    if p.im == 0.0 {
+        num(p.re)
+    } else {
+        format!(
+            "{}{}{}i",
+            num(p.re),
+            if p.im < 0.0 { "-" } else { "+" },
+            num(p.im.abs())
+        )
+    }
+}
+
+/// The identification law of one observer in words: how d̂ is formed, and what divides it.
+fn law_text(
+    od: &crate::design::ObserverDesign,
+    model: &Model,
+    drift: bool,
+    nuisances: usize,
+) -> String {
+    let law = &od.identification;
+    let regressor = model
+        .faults
+        .iter()
+        .find(|f| f.name == od.fault)
+        .map_or_else(|| law.regressor.to_string(), |f| f.regressor.src.clone());
+    let additive = match law.from {
+        crate::identify::Source::Integral => {
+            "the additive estimate d̂ = z/(f_v T₀) of the integral scheme (z the integral of \
+             the residual, eq. 21)"
+        }
+        crate::identify::Source::Residual => {
+            "the additive estimate d̂ = T r/f_v of the proportional scheme (r the residual, \
+             eq. 24)"
+        }
+    };
+    if drift {
+        format!(
+            "by the drift-free law (`lda_kernel::drift`): {additive}, regressed on the \
+             lag-matched regressor ψ_f of ψ = `{regressor}` and on {nuisances} nuisance \
+             signal(s), so that a constant sensor bias or open-loop offset is not taken for \
+             the fault"
+        )
+    } else {
+        format!(
+            "as d̂/ψ_f: {additive}, divided by the lag-matched regressor ψ_f of \
+             ψ = `{regressor}` (eq. 25)"
+        )
+    }
+}
+
+/// The contract of the module: the order and units of every array, the estimates, the
+/// latency, the start-up, and the sample interval. `read`: the names the observers read.
+fn contract(
+    d: &Design,
+    model: &Model,
+    o: &Options,
+    read: &[String],
+    laws: &[(bool, usize)],
+) -> String {
+    let mut s = String::new();
+    let table = |s: &mut String, names: &[String], extra: &dyn Fn(&str) -> String| {
+        s.push_str("| # | name | unit | description |\n|---|---|---|---|\n");
+        for (i, n) in names.iter().enumerate() {
+            let (unit, description) = unit_of(model, n);
+            let more = extra(n);
+            let description = match (description.is_empty(), more.is_empty()) {
+                (_, true) => description,
+                (true, false) => more,
+                (false, false) => format!("{description}; {more}"),
+            };
+            s.push_str(&format!(
+                "| {i} | `{n}` | {} | {} |\n",
+                cell(&unit),
+                cell(&description)
+            ));
+        }
+    };
+    let none = |_: &str| String::new();
+    s.push_str(
+        "# Contract\n\n\
+         Every array is in the order below; the constants [`OUTPUTS`], [`INPUTS`], \
+         [`SIGNALS`], [`STATES`], [`FAULTS`] give the names and [`OUTPUT_UNITS`], \
+         [`INPUT_UNITS`], [`SIGNAL_UNITS`], [`STATE_UNITS`], [`FAULT_UNITS`] the units, as the \
+         model file gives them (\"unspecified\" where it gives none). Times (`t0`, `dt`, \
+         the hold times) are in seconds.\n\n",
+    );
+    s.push_str(&format!(
+        "## `y`: the outputs, `[Real; NY]` (NY = {})\n\n",
+        d.outputs.len()
+    ));
+    table(&mut s, &d.outputs, &none);
+    s.push_str(&format!(
+        "\n## `u`: the inputs, `[Real; NU]` (NU = {})\n\n\
+         The input applied from this sample to the next (zero-order hold, as a digital \
+         controller holds it).\n\n",
+        d.inputs.len()
+    ));
+    table(&mut s, &d.inputs, &none);
+    s.push_str(&format!(
+        "\n## `signals`: the exogenous signals ρ, `[Real; NR]` (NR = {})\n\n\
+         Measured at the same instants as `y`. Every signal the observers read must be \
+         supplied, derivatives included: the observers do not differentiate the signals.\n\n",
+        d.signals.len()
+    ));
+    let signal_note = |n: &str| {
+        let mut notes = Vec::new();
+        if let Some(of) = model
+            .signals
+            .iter()
+            .find(|q| q.derivative.as_deref() == Some(n))
+        {
+            notes.push(format!("the time derivative of `{}`", of.name));
+        }
+        if !read.iter().any(|r| r == n) {
+            notes.push("not read by these observers (any finite value)".to_string());
+        }
+        notes.join("; ")
+    };
+    table(&mut s, &d.signals, &signal_note);
+    let measured: Vec<&String> = d.states.iter().filter(|x| d.outputs.contains(x)).collect();
+    let unmeasured: Vec<String> = d
+        .states
+        .iter()
+        .filter(|x| !d.outputs.contains(x))
+        .map(|x| format!("`{x}`"))
+        .collect();
+    s.push_str(&format!(
+        "\n## `x0`: the states, `[Real; NX]` (NX = {})\n\n\
+         The state estimate of [`Bank::with_state`]. [`Bank::new`] takes the measured states \
+         ({}) from `y` and starts {} at 0.\n\n",
+        d.states.len(),
+        if measured.is_empty() {
+            "none".to_string()
+        } else {
+            measured
+                .iter()
+                .map(|x| format!("`{x}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        },
+        if unmeasured.is_empty() {
+            "none".to_string()
+        } else {
+            format!("the others ({})", unmeasured.join(", "))
+        },
+    ));
+    table(&mut s, &d.states, &none);
+    s.push_str(&format!(
+        "\n## Estimates: one per fault, `[Estimate; NF]` (NF = {}) in the order of [`FAULTS`]\n\n\
+         `size` is the fault's physical change in [`FAULT_UNITS`], `excited` whether it was \
+         computed at this sample (false: held), `additive` the additive fault d̂ in the state \
+         equation of its entry row, `residual` r = N y − x*₁, `alarm` the decision set by \
+         `lda_kernel::ObserverBank::set_alarm` (off by default).\n\n\
+         | # | fault | size | unit | identified | held while | hold | closed-loop poles (1/s) |\n\
+         |---|---|---|---|---|---|---|---|\n",
+        d.observers.len()
+    ));
+    let mut fastest: Option<(f64, &str)> = None;
+    for (i, (od, (drift, nuis))) in d.observers.iter().zip(laws).enumerate() {
+        let law = &od.identification;
+        let excitation = model
+            .faults
+            .iter()
+            .find(|f| f.name == od.fault)
+            .map_or_else(|| law.excitation.to_string(), |f| f.excitation.src.clone());
+        let poles = od.feedback.as_ref().map_or_else(String::new, |fb| {
+            for p in &fb.poles {
+                if fastest.is_none_or(|(m, _)| p.norm() > m) {
+                    fastest = Some((p.norm(), od.fault.as_str()));
+                }
+            }
+            fb.poles.iter().map(pole).collect::<Vec<_>>().join(", ")
+        });
+        s.push_str(&format!(
+            "| {i} | `{}` | `{}` | {} | {} | \\|`{}`\\| < {} | {} s | {} |\n",
+            od.fault,
+            cell(&law.size),
+            cell(&unit_or_unspecified(&law.unit)),
+            cell(&law_text(od, model, *drift, *nuis)),
+            cell(&excitation),
+            format_sig(law.min_excitation),
+            law.hold_s,
+            poles
+        ));
+    }
+    let substeps = o.substeps.max(1);
+    s.push_str(
+        "\n# Timing\n\n\
+         - **Start**: [`Bank::new`]`(t0, &y, &u, &signals)` on the first sample (or \
+         [`Bank::with_state`] with a state estimate `x0`), then [`Bank::step`]`(&y, &u, \
+         &signals, dt)` once per sample.\n\
+         - **Latency**: an estimate comes [`LATENCY`] samples late, once the samples around \
+         its interval are known: the k-th step after `new` returns the estimate at sample \
+         max(0, k − LATENCY), time t0 + (k − LATENCY)·dt at a constant dt. The first LATENCY \
+         steps repeat the estimate of the first sample, from the initial state.\n\
+         - **Start-up**: every size starts at 0 and is held (`excited == false`) while its \
+         excitation is below the threshold of the table above, for its hold time after, and \
+         where the quotient is not finite; the held value is the last size computed. A wrong \
+         initial value of a state no output measures (`new` starts them at 0) decays with \
+         the closed-loop poles, or stays as an offset of the estimate where an open-loop row \
+         integrates it: where the state is known, start with `with_state`.\n",
+    );
+    let stable = fastest.map_or_else(String::new, |(m, f)| {
+        let h = 2.785 / m;
+        format!(
+            " The fastest closed-loop pole here is |λ| = {} 1/s (`{f}`): dt/SUBSTEPS < {} s \
+             for stability, several times less for accuracy.",
+            (m * 1e3).round() / 1e3,
+            format_sig(h)
+        )
+    });
+    s.push_str(&format!(
+        "- **dt**: the time since the previous sample, positive and finite. It may change \
+         from sample to sample (the window keeps the sample times); at a constant dt the sample \
+         times are t0 + k·dt, computed as such (no accumulated round-off). Each interval is integrated by \
+         {substeps} RK4 step(s) of dt/SUBSTEPS ([`SUBSTEPS`]), stable on the closed loop for \
+         |λ|·dt/SUBSTEPS < 2.78 (RK4 on the negative real axis).{stable}\n\
+         - **dt in f32**: where the sample period is not exact in f32 (1/20 000 s is not), step \
+         with [`Bank::step_period`]`(&y, &u, &signals, kernel::Period::from_f64(period))`: \
+         the state then advances by the period itself, not by its rounding (2.6·10⁻⁸ relative \
+         for 5·10⁻⁵ s), which an observer integrating an unbounded angle open loop turns into \
+         an error growing with the angle.\n"
+    ));
+    s
+}
+
+/// `v` with three significant digits.
+fn format_sig(v: f64) -> String {
+    if !v.is_finite() || v <= 0.0 {
+        return format!("{v}");
+    }
+    let e = v.log10().floor() as i32;
+    let r = if e >= 2 {
+        let unit = 10f64.powi(e - 2);
+        (v / unit).round() * unit
+    } else {
+        let scale = 10f64.powi(2 - e);
+        (v * scale).round() / scale
+    };
+    format!("{r}")
+}
+
 fn str_array(items: &[String]) -> TokenStream {
     let n = ix(items.len());
     quote!([&str; #n] = [#(#items),*])
@@ -194,8 +482,43 @@ fn str_array(items: &[String]) -> TokenStream {
 
 /// One `#[doc]` attribute per line of `text` (so formatters keep `///` comments).
 fn docs(text: &str) -> TokenStream {
-    let lines = text.lines().map(|l| format!(" {l}"));
+    let lines = wrap(text, 92).into_iter().map(|l| format!(" {l}"));
     quote!(#(#[doc = #lines])*)
+}
+
+/// One inner `#![doc]` attribute per line of `text` (`//!`: the docs of the module they open,
+/// whose items its links name).
+fn inner_docs(text: &str) -> TokenStream {
+    let lines = wrap(text, 92)
+        .into_iter()
+        .map(|l| if l.is_empty() { l } else { format!(" {l}") });
+    quote!(#(#![doc = #lines])*)
+}
+
+/// `text` with its prose lines wrapped at `width` characters: table rows stay whole, the
+/// continuation of a list item is indented.
+fn wrap(text: &str, width: usize) -> Vec<String> {
+    let mut out = Vec::new();
+    for line in text.lines() {
+        if line.starts_with('|') || line.chars().count() <= width {
+            out.push(line.to_string());
+            continue;
+        }
+        let indent = if line.starts_with("- ") { "  " } else { "" };
+        let mut cur = String::new();
+        for word in line.split(' ') {
+            let len = cur.chars().count() + 1 + word.chars().count();
+            if !cur.trim().is_empty() && len > width {
+                out.push(std::mem::take(&mut cur));
+                cur.push_str(indent);
+            } else if !cur.is_empty() && cur != indent {
+                cur.push(' ');
+            }
+            cur.push_str(word);
+        }
+        out.push(cur);
+    }
+    out
 }
 
 /// The whole module.
@@ -215,6 +538,7 @@ pub(crate) fn module(design: &Design, model: &Model, o: &Options) -> Result<Toke
     let mut need = BTreeSet::new();
     let mut lifted = Vec::new();
     let mut cores = Vec::new();
+    let mut laws = Vec::new();
     for od in &d.observers {
         let fb = od
             .feedback
@@ -222,7 +546,8 @@ pub(crate) fn module(design: &Design, model: &Model, o: &Options) -> Result<Toke
             .ok_or_else(|| format!("fault `{}` has no feedback design", od.fault))?;
         let drift = o.drift_free || od.identification.law == crate::model::Law::DriftFree;
         let oc = ObserverCode::new(d, od, fb, &em, (o.correction, drift));
-        let (tokens, used, l) = observer_items(&oc)?;
+        laws.push((oc.drift_free(), oc.nuisances()));
+        let (tokens, used, l) = observer_items(&oc, model)?;
         items.extend(tokens);
         need.extend(used);
         lifted.extend(l);
@@ -273,22 +598,47 @@ pub(crate) fn module(design: &Design, model: &Model, o: &Options) -> Result<Toke
     } else {
         "without the Φ̇x correction (the paper's frozen observer)"
     };
-    let doc = docs(&format!(
-        "The fault-identification observers of model `{}`, generated by `lda-macros` from\n\
+    let doc = inner_docs(&format!(
+        "The fault-identification observers of model `{}`, generated by `lda-macros` from \
          `{file}` ({variant}, {} RK4 step(s) per sample interval).\n\n\
-         [`Bank`] runs them all, `D1`, `D2`, … one each: start on the first sample, then step\n\
-         once per sample; an estimate comes three samples late, when the samples around its\n\
-         interval are known. The stepping is `lda_kernel`'s; this module holds the model's\n\
-         arithmetic. No heap, no solver at run time.",
+         [`Bank`] runs them all, {} one each: start on the first sample, then step once per \
+         sample. The stepping is `lda_kernel`'s; this module holds the model's arithmetic. No \
+         heap, no solver at run time.\n\n{}",
         d.model,
-        o.substeps.max(1)
+        o.substeps.max(1),
+        cores
+            .iter()
+            .map(|(m, _, _)| format!("[`{}`]", camel(&m.to_string())))
+            .collect::<Vec<_>>()
+            .join(", "),
+        contract(d, model, o, &inputs_code.names, &laws)
     ));
+    let unit_array = |names: &[String]| {
+        str_array(
+            &names
+                .iter()
+                .map(|n| unit_of(model, n).0)
+                .collect::<Vec<_>>(),
+        )
+    };
+    let (output_units, input_units, signal_units, state_units) = (
+        unit_array(&d.outputs),
+        unit_array(&d.inputs),
+        unit_array(&d.signals),
+        unit_array(&d.states),
+    );
+    let fault_units = str_array(
+        &d.observers
+            .iter()
+            .map(|x| unit_or_unspecified(&x.identification.unit))
+            .collect::<Vec<_>>(),
+    );
     let channels = ix(d.outputs.len() + d.signals.len() + d.inputs.len());
     let measured = ix(d.outputs.len() + d.signals.len());
     Ok(quote! {
-        #doc
         #[allow(non_snake_case, non_upper_case_globals, unused_variables, unused_parens, clippy::all)]
         pub mod #modname {
+            #doc
             use ::lda_kernel as kernel;
             /// The floating-point type of this module.
             pub type Real = #real;
@@ -297,14 +647,27 @@ pub(crate) fn module(design: &Design, model: &Model, o: &Options) -> Result<Toke
             #source
             /// Output names: the order of `y`.
             pub const OUTPUTS: #outputs;
+            /// Units of the outputs, as the model file gives them ("unspecified" where it gives none).
+            pub const OUTPUT_UNITS: #output_units;
             /// Input names: the order of `u`.
             pub const INPUTS: #inputs;
-            /// Signal names: the order of `signals` (ρ).
+            /// Units of the inputs, as the model file gives them ("unspecified" where it gives none).
+            pub const INPUT_UNITS: #input_units;
+            /// Signal names: the order of `signals` (ρ), derivatives included.
             pub const SIGNALS: #signals;
+            /// Units of the signals, as the model file gives them ("unspecified" where it gives none).
+            pub const SIGNAL_UNITS: #signal_units;
             /// State names: the order of `x0`.
             pub const STATES: #states;
+            /// Units of the states, as the model file gives them ("unspecified" where it gives none).
+            pub const STATE_UNITS: #state_units;
             /// Faults, one observer each, in the order of [`Bank::step`]'s estimates.
             pub const FAULTS: #faults;
+            /// Units of each fault's `size` estimate, in the order of [`FAULTS`].
+            pub const FAULT_UNITS: #fault_units;
+            /// Samples an estimate comes late: [`Bank::step`] returns the estimate of the
+            /// sample `LATENCY` samples before (`lda_kernel::LATENCY`).
+            pub const LATENCY: usize = kernel::LATENCY;
             /// Number of outputs.
             pub const NY: usize = #ny;
             /// Number of inputs.
@@ -473,7 +836,10 @@ fn composite(cores: &[(Ident, usize, usize)]) -> TokenStream {
 
 /// The module of one observer with its `Core`, the observer type, and the input names
 /// and lifted subexpressions it uses.
-fn observer_items(oc: &ObserverCode) -> Result<(TokenStream, BTreeSet<String>, Lifted), String> {
+fn observer_items(
+    oc: &ObserverCode,
+    model: &Model,
+) -> Result<(TokenStream, BTreeSet<String>, Lifted), String> {
     let od = oc.od;
     let m = ident(&od.fault)?;
     let tname = camel(&od.fault);
@@ -498,17 +864,14 @@ fn observer_items(oc: &ObserverCode) -> Result<(TokenStream, BTreeSet<String>, L
     };
     let law = &od.identification;
     let fault = &od.fault;
-    let from = match law.from {
-        crate::identify::Source::Integral => "the integral of the residual",
-        crate::identify::Source::Residual => "the residual",
-    };
+    let how = law_text(od, model, oc.drift_free(), oc.nuisances());
     let doc = docs(&format!(
-        "The observer of fault `{fault}` (order {}): identifies `{}` ({}) from {from};\n\
-         the fault enters chain row {}.",
+        "The observer of fault `{fault}` (order {}, the fault entering chain row {}): \
+         identifies `{}` ({}) {how}.",
         od.order,
+        od.entry_row + 1,
         law.size,
-        law.unit,
-        od.entry_row + 1
+        unit_or_unspecified(&law.unit),
     ));
     let modoc = format!(" Internals of the observer of fault `{fault}`.");
     let items = quote! {
