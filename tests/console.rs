@@ -295,34 +295,11 @@ fn a_run_without_an_active_fault_warns_instead_of_printing_rms_rel() {
 /// A models folder for `lda paper` of the paper's files and the encoder scenarios, every
 /// scenario `duration` s long (the paper's at 2 kHz).
 fn short_models(dir: &Path, duration: f64) -> PathBuf {
-    let models = dir.join("models");
-    let scenarios = models.join("scenarios");
-    std::fs::create_dir_all(&scenarios).unwrap_or_else(|e| panic!("{e}"));
-    for f in ["servo.json", "servo.paper.json", "servo-encoder.json"] {
-        std::fs::copy(Path::new(ROOT).join("models").join(f), models.join(f))
-            .unwrap_or_else(|e| panic!("{f}: {e}"));
-    }
-    for name in [
-        "paper-constant",
-        "paper-variable",
-        "servo-encoder",
-        "servo-encoder-1khz",
-    ] {
-        let mut sc = read_json(&Path::new(ROOT).join(format!("models/scenarios/{name}.json")));
-        let short = short_scenario(duration, three_faults(duration));
-        let keys: &[&str] = if name.starts_with("paper") {
-            &["duration", "sample_rate", "plant_step", "faults"]
-        } else {
-            &["duration", "faults"]
-        };
-        for k in keys {
-            sc[*k] = short[*k].clone();
-        }
-        let text = serde_json::to_string_pretty(&sc).unwrap_or_else(|e| panic!("{e}"));
-        std::fs::write(scenarios.join(format!("{name}.json")), text)
-            .unwrap_or_else(|e| panic!("{name}: {e}"));
-    }
-    models
+    let short = short_scenario(duration, three_faults(duration));
+    let files = ["servo.json", "servo.paper.json", "servo-encoder.json"];
+    cli::models_folder(dir, &files, &cli::PAPER_SCENARIOS, |n| {
+        cli::shortened(n, &short)
+    })
 }
 
 #[test]

@@ -313,37 +313,13 @@ fn poles_of_extreme_gains_are_right_or_refused() {
     }
 }
 
-/// A models folder for `lda paper` whose two scenarios last `duration` s at 2 kHz.
+/// A models folder for `lda paper` whose scenarios last `duration` s (the paper's at 2 kHz).
 fn short_models(dir: &Path, duration: f64) -> PathBuf {
-    let models = dir.join("models");
-    let scenarios = models.join("scenarios");
-    std::fs::create_dir_all(&scenarios).unwrap_or_else(|e| panic!("{e}"));
-    for f in ["servo.json", "servo.paper.json", "servo-encoder.json"] {
-        std::fs::copy(Path::new(ROOT).join("models").join(f), models.join(f))
-            .unwrap_or_else(|e| panic!("{f}: {e}"));
-    }
-    // Every scenario `lda paper` runs, shortened (the encoder's keeps its own rate).
-    let scenarios_read = [
-        "paper-constant",
-        "paper-variable",
-        "servo-encoder",
-        "servo-encoder-1khz",
-    ];
-    for name in scenarios_read {
-        let src = Path::new(ROOT).join(format!("models/scenarios/{name}.json"));
-        let mut s = read_json(&src);
-        let short = short_scenario(duration);
-        let keys: &[&str] = if name.starts_with("paper") {
-            &["duration", "sample_rate", "plant_step", "faults"]
-        } else {
-            &["duration", "faults"]
-        };
-        for k in keys {
-            s[*k] = short[*k].clone();
-        }
-        write(&scenarios, &format!("{name}.json"), &s);
-    }
-    models
+    let short = short_scenario(duration);
+    let files = ["servo.json", "servo.paper.json", "servo-encoder.json"];
+    cli::models_folder(dir, &files, &cli::PAPER_SCENARIOS, |n| {
+        cli::shortened(n, &short)
+    })
 }
 
 #[test]

@@ -17,7 +17,6 @@ use std::sync::OnceLock;
 mod cli;
 use cli::{describe, lda};
 
-const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 const DURATION: f64 = 2.5;
 
 fn read_json(path: &Path) -> Value {
@@ -28,34 +27,21 @@ fn read_json(path: &Path) -> Value {
 /// A models folder of the servo, its printed observers and both section-5 scenarios,
 /// shortened to `DURATION` s with the faults moved into the run (sizes unchanged).
 fn short_models(dir: &Path) -> PathBuf {
-    let models = dir.join("models");
-    let scenarios = models.join("scenarios");
-    std::fs::create_dir_all(&scenarios).unwrap_or_else(|e| panic!("{e}"));
-    for f in ["servo.json", "servo.paper.json"] {
-        std::fs::copy(Path::new(ROOT).join("models").join(f), models.join(f))
-            .unwrap_or_else(|e| panic!("{f}: {e}"));
-    }
-    for name in ["paper-constant", "paper-variable"] {
-        let mut s = read_json(&Path::new(ROOT).join(format!("models/scenarios/{name}.json")));
-        s["model"] = json!("../servo.json");
-        s["duration"] = json!(DURATION);
+    let files = ["servo.json", "servo.paper.json"];
+    cli::models_folder(dir, &files, &cli::PAPER_SCENARIOS[..2], |name| {
+        let s = cli::load(&format!("models/scenarios/{name}.json"));
         let f = DURATION / 5.0;
-        let sizes: Vec<Value> = s["faults"]
-            .as_array()
-            .unwrap_or_else(|| panic!("{name}: faults"))
-            .iter()
-            .map(|x| x["size"].clone())
-            .collect();
-        s["faults"] = json!([
-            {"fault": "d1", "start": f, "end": 3.0 * f, "size": sizes[0]},
-            {"fault": "d2", "start": 2.0 * f, "end": 4.0 * f, "size": sizes[1]},
-            {"fault": "d3", "start": 3.0 * f, "end": 5.0 * f, "size": sizes[2]},
-        ]);
-        let path = scenarios.join(format!("{name}.json"));
-        let text = serde_json::to_string_pretty(&s).unwrap_or_else(|e| panic!("{e}"));
-        std::fs::write(&path, text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    }
-    models
+        let size = |k: usize| s["faults"][k]["size"].clone();
+        json!({
+            "model": "../servo.json",
+            "duration": DURATION,
+            "faults": [
+                {"fault": "d1", "start": f, "end": 3.0 * f, "size": size(0)},
+                {"fault": "d2", "start": 2.0 * f, "end": 4.0 * f, "size": size(1)},
+                {"fault": "d3", "start": 3.0 * f, "end": 5.0 * f, "size": size(2)},
+            ],
+        })
+    })
 }
 
 /// The output folder of one `lda paper` run on [`short_models`], shared by the tests.

@@ -167,3 +167,56 @@ pub fn derive_error(change: impl FnOnce(&mut serde_json::Value), parts: &[&str])
     has(&line, parts);
     line
 }
+
+/// The scenarios `lda paper` runs: the paper's two and the industrial sensor set's.
+pub const PAPER_SCENARIOS: [&str; 4] = [
+    "paper-constant",
+    "paper-variable",
+    "servo-encoder",
+    "servo-encoder-1khz",
+];
+
+/// A models folder for `lda paper` in `dir`: the model files `files` of `models/` copied, and
+/// each scenario of `scenarios` with the keys of `change(name)` put over its own.
+pub fn models_folder(
+    dir: &std::path::Path,
+    files: &[&str],
+    scenarios: &[&str],
+    change: impl Fn(&str) -> serde_json::Value,
+) -> std::path::PathBuf {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models");
+    let models = dir.join("models");
+    let to = models.join("scenarios");
+    std::fs::create_dir_all(&to).unwrap_or_else(|e| panic!("{}: {e}", to.display()));
+    for f in files {
+        std::fs::copy(root.join(f), models.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+    }
+    for name in scenarios {
+        let mut s = load(&format!("models/scenarios/{name}.json"));
+        if let (Some(s), Some(c)) = (s.as_object_mut(), change(name).as_object()) {
+            for (k, v) in c {
+                s.insert(k.clone(), v.clone());
+            }
+        }
+        let text = serde_json::to_string_pretty(&s).unwrap_or_else(|e| panic!("{e}"));
+        std::fs::write(to.join(format!("{name}.json")), text)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+    }
+    models
+}
+
+/// What `lda paper`'s scenario `name` takes of the shortened scenario `short`: a paper
+/// scenario its duration, rate, plant step and faults; an encoder scenario (which keeps its
+/// own rate) its duration and faults.
+pub fn shortened(name: &str, short: &serde_json::Value) -> serde_json::Value {
+    let keys: &[&str] = if name.starts_with("paper") {
+        &["duration", "sample_rate", "plant_step", "faults"]
+    } else {
+        &["duration", "faults"]
+    };
+    serde_json::Value::Object(
+        keys.iter()
+            .map(|k| (k.to_string(), short[*k].clone()))
+            .collect(),
+    )
+}
