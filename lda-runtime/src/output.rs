@@ -5,7 +5,7 @@
 #[cfg(feature = "plot")]
 use crate::observer::Variant;
 #[cfg(feature = "plot")]
-use crate::plot::{overview, stack, Axis2, Band, Dash, Panel, PlotError, Series};
+use crate::plot::{stack, Axis2, Band, Dash, Panel, PlotError, Series};
 use crate::simulate::Outcome;
 use crate::trace::{Recorder, Sample, Trace};
 use lda_synth::Model;
@@ -556,6 +556,10 @@ const ESTIMATE_HEIGHT: u32 = 500;
 const ERROR_HEIGHT: u32 = 380;
 #[cfg(feature = "plot")]
 const OWN_HEIGHT: u32 = 360;
+#[cfg(feature = "plot")]
+const OVERVIEW_HEIGHT: u32 = 380;
+#[cfg(feature = "plot")]
+const OVERVIEW_ERROR_HEIGHT: u32 = 260;
 
 /// Writes the figure `stem` of fault j: the estimates of the runs on the true size's scale
 /// with the true size, their error beneath (where the true size is known), then a panel
@@ -616,8 +620,9 @@ fn fault_figure(
 ///   with the held (unexcited) samples shaded grey; then, for a variant spanning over 10×
 ///   the fault's scale (the frozen observer), a panel on its own scale;
 /// - `fault_<f>_<variant>` for each such variant: the same figure of that variant alone;
-/// - `overview`, titled `title`: a panel per fault with the estimates and the true size, the
-///   variants on their own scale named in the legend.
+/// - `overview`, titled `title`: per fault a panel with the estimates and the true size, the
+///   variants on their own scale named in the legend, and beneath it their error (where the
+///   true size is known).
 ///
 /// A fault whose row of [`Trace::truth`] is empty (a replay without the true sizes) is drawn
 /// without its true size and without an error panel.
@@ -632,7 +637,7 @@ pub fn figures(tr: &Trace, title: &str, dir: &Path, model: &Model) -> Result<(),
             variants.push(o.variant);
         }
     }
-    let mut panels = Vec::new();
+    let mut faults = Vec::new();
     for (j, fault) in tr.faults.iter().enumerate() {
         let truth: &[f64] = tr.truth.get(j).map(Vec::as_slice).unwrap_or(&[]);
         let names = FaultNames::of(model, fault);
@@ -652,16 +657,32 @@ pub fn figures(tr: &Trace, title: &str, dir: &Path, model: &Model) -> Result<(),
             let stem = dir.join(format!("fault_{fault}_{}", r.o.variant.name()));
             fault_figure(&stem, tr, truth, &names, &own)?;
         }
+        let errs = if truth.is_empty() {
+            Vec::new()
+        } else {
+            errors(&runs.near, truth)
+        };
+        faults.push((fault, truth, names, runs, errs));
+    }
+    // Per fault its estimates, then (where the true size is known) their error.
+    let mut panels = Vec::new();
+    let mut heights = Vec::new();
+    for (fault, truth, names, runs, errs) in &faults {
         let where_ = format!("in fault_{fault}.png");
         panels.push(fault_panel(
             tr,
             truth,
-            &names,
-            &runs,
+            names,
+            runs,
             names.title.clone(),
             &where_,
         ));
+        heights.push(OVERVIEW_HEIGHT);
+        if !truth.is_empty() && !runs.near.is_empty() {
+            panels.push(error_panel(tr, truth, names, &runs.near, errs));
+            heights.push(OVERVIEW_ERROR_HEIGHT);
+        }
     }
-    overview(&dir.join("overview"), title, &panels)?;
+    stack(&dir.join("overview"), title, &panels, &heights)?;
     Ok(())
 }

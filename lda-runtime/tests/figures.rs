@@ -114,6 +114,9 @@ fn fault_figure_has_error_axes_held_band_and_physical_title() {
     assert!(!s.contains("own scale"));
     let o = svg(dir.path(), "overview");
     assert!(o.contains("d — push on the cart (dF, N)") && o.contains("held (unexcited)"));
+    // The overview too: the fault's estimates (380 px), their error beneath (260 px).
+    assert!(o.contains("estimate − true, N") && o.contains("error, % of max |dF|"));
+    assert_eq!(png_size(&dir.path().join("overview.png")), (1200, 640));
 }
 
 #[test]
@@ -145,6 +148,8 @@ fn a_replay_without_true_size_has_no_error_panel() {
             assert!(!s.contains(text), "fault_d.svg has {text:?}");
         }
         assert_eq!(png_size(&dir.path().join("fault_d.png")), (1200, 500));
+        let o = svg(dir.path(), "overview");
+        assert!(!o.contains("estimate − true") && !o.contains("% of max"));
     }
 }
 
