@@ -66,7 +66,7 @@ pub fn paper(
     let (runs, sweep) = (all.scenarios, all.sweep);
     let reference = Reference::from_file(reference, model).map_err(|e| e.to_string())?;
     let checked = check::run(model, &reference).map_err(|e| e.to_string())?;
-    let folders = Some(figure_folders(dir));
+    let folders = figure_folders(dir);
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -84,10 +84,7 @@ pub fn paper(
     errata(&mut out, &checked);
     gains(&mut out, d);
     for r in runs {
-        let figures = match &folders {
-            Some(f) => Figures::Listed(f.iter().find(|(n, _)| *n == r.scenario.name)),
-            None => Figures::Overview,
-        };
+        let figures = folders.iter().find(|(n, _)| *n == r.scenario.name);
         accuracy(&mut out, d, &r.scenario, &r.runtime, figures);
     }
     generated(&mut out, runs);
@@ -98,9 +95,7 @@ pub fn paper(
     for section in [all.drift_free, all.real_sensors].into_iter().flatten() {
         out.push_str(section);
     }
-    if let Some(folders) = &folders {
-        other_figures(&mut out, d, folders, runs);
-    }
+    other_figures(&mut out, d, &folders, runs);
     let _ = writeln!(out, "## Run time\n");
     for r in runs {
         let _ = writeln!(
@@ -797,14 +792,6 @@ fn glossary(out: &mut String, d: &Design) {
     let _ = writeln!(out);
 }
 
-/// Which figures a scenario section links.
-enum Figures<'a> {
-    /// Its folder's `overview.png` (the caller did not give the run folders).
-    Overview,
-    /// The PNG files listed in its folder (none where the folder is missing).
-    Listed(Option<&'a (String, Vec<String>)>),
-}
-
 /// The sub-folders of `dir` with their `*.png` files, both sorted by name. A folder that
 /// cannot be read is left out: the report then links nothing of it.
 fn figure_folders(dir: &Path) -> Vec<(String, Vec<String>)> {
@@ -1076,15 +1063,19 @@ fn pole(p: Complex64) -> String {
     }
 }
 
-fn accuracy(out: &mut String, d: &Design, s: &Scenario, o: &Outcome, figures: Figures<'_>) {
+/// The section of scenario `s`: its figures (the PNG files of its folder, none where the
+/// folder is missing), then its accuracy table.
+fn accuracy(
+    out: &mut String,
+    d: &Design,
+    s: &Scenario,
+    o: &Outcome,
+    figures: Option<&(String, Vec<String>)>,
+) {
     let m = &o.metrics;
     let _ = writeln!(out, "## Scenario `{}`\n\n{}\n", s.name, s.description);
-    match figures {
-        Figures::Overview => {
-            let _ = writeln!(out, "![overview]({})\n", href(&s.name, "overview.png"));
-        }
-        Figures::Listed(Some((folder, pngs))) => figure_list(out, d, folder, pngs),
-        Figures::Listed(None) => {}
+    if let Some((folder, pngs)) = figures {
+        figure_list(out, d, folder, pngs);
     }
     let variants: Vec<&String> = m.variants.keys().collect();
     let mut head = String::from("| fault | metric | unit |");

@@ -18,12 +18,8 @@ const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
 #[path = "common/cli.rs"]
 mod cli;
+use cli::read_json;
 use cli::{command, lda, Run};
-
-fn read_json(path: &Path) -> Value {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
 
 /// paper-constant at 2 kHz for `duration` s, the faults moved into the run, the model by
 /// absolute path.

@@ -8,21 +8,17 @@
 //! the folder has none of the optional sections' files.
 
 use lda_runtime::metrics::{fault_metrics, FaultTrace, MetricOptions, Window};
-use serde_json::{json, Value};
+use serde_json::json;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 #[path = "common/cli.rs"]
 mod cli;
+use cli::read_json;
 use cli::{describe, lda};
 
 const DURATION: f64 = 2.5;
-
-fn read_json(path: &Path) -> Value {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
 
 /// A models folder of the servo, its printed observers and both section-5 scenarios,
 /// shortened to `DURATION` s with the faults moved into the run (sizes unchanged).

@@ -149,6 +149,12 @@ pub fn load(rel: &str) -> serde_json::Value {
     serde_json::from_str(&text_of(rel)).unwrap_or_else(|e| panic!("{rel}: {e}"))
 }
 
+/// The JSON file at `path` (an output of a run, say).
+pub fn read_json(path: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
 /// A path as the command line takes it.
 pub fn s(p: &std::path::Path) -> String {
     p.display().to_string()
