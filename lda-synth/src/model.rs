@@ -51,7 +51,21 @@ mod raw {
         #[serde(default)]
         pub unknown_inputs: Vec<Disturbance>,
         #[serde(default)]
+        pub isolation: Vec<Residual>,
+        #[serde(default)]
         pub notes: Vec<String>,
+    }
+
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Residual {
+        pub name: String,
+        #[serde(default)]
+        pub description: String,
+        #[serde(default)]
+        pub blind: Vec<String>,
+        #[serde(default)]
+        pub outputs: Option<Vec<String>>,
     }
 
     #[derive(Deserialize)]
@@ -100,6 +114,10 @@ mod raw {
         pub enters: Option<String>,
         #[serde(default)]
         pub column: Option<Vec<Entry>>,
+        #[serde(default)]
+        pub sensor: Option<String>,
+        #[serde(default)]
+        pub outputs: Option<Vec<String>>,
         pub size: String,
         #[serde(default)]
         pub unit: String,
@@ -207,18 +225,23 @@ pub struct NamedExpr {
     pub description: String,
 }
 
-/// A fault: an additive signal d entering the state equations through a column of E, with its
-/// physical form d = regressor · size (eq. 3).
+/// A fault: an additive signal d entering the state equations through a column of E, or one
+/// output ($y_j = C_j x + d$, a sensor fault), with its physical form d = regressor · size
+/// (eq. 3).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Fault {
     /// Name (d1, d2, …).
     pub name: String,
     /// One-line description.
     pub description: String,
-    /// The column of E (n entries).
+    /// The column of E (n entries); all zeros for a sensor fault.
     pub column: Vec<Entry>,
     /// The state row it enters, when given by `enters`.
     pub row: Option<usize>,
+    /// The output it adds to (0-based), for a sensor fault (`"sensor"`).
+    pub sensor: Option<usize>,
+    /// The outputs its observer may use (0-based, `"outputs"`); every output by default.
+    pub outputs: Option<Vec<usize>>,
     /// Name of the physical change (ΔM_cfg0 …).
     pub size: String,
     /// Unit of the physical change.
@@ -241,6 +264,20 @@ pub struct Fault {
     pub tracking_s: Option<f64>,
     /// The nuisance signals the drift-free law regresses on.
     pub nuisances: NuisanceSet,
+}
+
+/// One residual generator of an isolation scheme: a row of Varga's structure matrix. It is
+/// blind to `blind` (and to every unknown input) and must be sensitive to every other fault.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResidualSpec {
+    /// Its name.
+    pub name: String,
+    /// One-line description.
+    pub description: String,
+    /// The faults it must be blind to (0-based); none for a detection observer.
+    pub blind: Vec<usize>,
+    /// The outputs it may use (0-based); every output by default.
+    pub outputs: Option<Vec<usize>>,
 }
 
 /// The nuisance signals of the drift-free law.
@@ -350,6 +387,9 @@ pub struct Model {
     pub faults: Vec<Fault>,
     /// Unknown inputs.
     pub unknown_inputs: Vec<Disturbance>,
+    /// Residual generators of an isolation scheme (`"isolation"`), each blind to some faults;
+    /// empty when the file gives none.
+    pub isolation: Vec<ResidualSpec>,
     /// Modelling decisions.
     pub notes: Vec<String>,
     symbols: HashMap<String, Symbol>,
@@ -729,6 +769,7 @@ impl Builder {
                 })
             })
             .collect::<Result<_, InputError>>()?;
+        let isolation = self.isolation(&raw, &faults)?;
         Ok(Model {
             file: self.file.clone(),
             name: raw.name,
@@ -746,6 +787,7 @@ impl Builder {
             b,
             faults,
             unknown_inputs,
+            isolation,
             notes: raw.notes,
             symbols: self.symbols,
             expr_states,
@@ -1121,6 +1163,116 @@ impl Builder {
         }
     }
 
+    /// A sensor fault's zero column and its output, refusing `enters` or `column` beside it.
+    fn sensor(
+        &self,
+        name: &str,
+        f: &raw::Fault,
+        path: &str,
+        raw: &raw::Model,
+    ) -> Result<(Vec<Entry>, Option<usize>, Option<usize>), InputError> {
+        if f.enters.is_some() || f.column.is_some() {
+            return Err(self.err(
+                path,
+                K::Invalid(
+                    "give one of `enters` (a state), `column` (n entries of E) and `sensor` \
+                     (an output)"
+                        .into(),
+                ),
+            ));
+        }
+        let j = self.output_names(&[name.to_string()], &format!("{path}.sensor"), raw)?[0];
+        let n = raw.states.len();
+        let column = (0..n)
+            .map(|_| zero_entry(format!("{path}.sensor")))
+            .collect();
+        Ok((column, None, Some(j)))
+    }
+
+    /// Output names as indices, each known and given once.
+    fn output_names(
+        &self,
+        names: &[String],
+        path: &str,
+        raw: &raw::Model,
+    ) -> Result<Vec<usize>, InputError> {
+        let mut out: Vec<usize> = Vec::new();
+        for (i, name) in names.iter().enumerate() {
+            let Some(j) = raw.outputs.iter().position(|o| o == name) else {
+                return Err(self.err(
+                    format!("{path}[{i}]"),
+                    K::UnknownName {
+                        name: name.clone(),
+                        hint: format!(
+                            "; this names an output{}",
+                            suggestion(name, raw.outputs.iter().map(String::as_str))
+                        ),
+                    },
+                ));
+            };
+            if out.contains(&j) {
+                return Err(self.err(format!("{path}[{i}]"), K::Duplicate(name.clone())));
+            }
+            out.push(j);
+        }
+        Ok(out)
+    }
+
+    /// The residual generators of `"isolation"`: names unique, faults and outputs known.
+    fn isolation(
+        &self,
+        raw: &raw::Model,
+        faults: &[Fault],
+    ) -> Result<Vec<ResidualSpec>, InputError> {
+        let mut seen = BTreeSet::new();
+        raw.isolation
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let path = format!("$.isolation[{i}]");
+                if !seen.insert(r.name.clone()) {
+                    return Err(self.err(format!("{path}.name"), K::Duplicate(r.name.clone())));
+                }
+                let mut blind = Vec::new();
+                for (b, name) in r.blind.iter().enumerate() {
+                    let Some(j) = faults.iter().position(|f| &f.name == name) else {
+                        return Err(self.err(
+                            format!("{path}.blind[{b}]"),
+                            K::UnknownName {
+                                name: name.clone(),
+                                hint: format!(
+                                    "; `blind` names faults{}",
+                                    suggestion(name, faults.iter().map(|f| f.name.as_str()))
+                                ),
+                            },
+                        ));
+                    };
+                    if blind.contains(&j) {
+                        return Err(self.err(format!("{path}.blind[{b}]"), K::Duplicate(name.clone())));
+                    }
+                    blind.push(j);
+                }
+                if blind.len() == faults.len() {
+                    return Err(self.err(
+                        format!("{path}.blind"),
+                        K::Invalid("a residual blind to every fault detects nothing".into()),
+                    ));
+                }
+                let outputs = r
+                    .outputs
+                    .as_ref()
+                    .map(|o| self.output_names(o, &format!("{path}.outputs"), raw))
+                    .transpose()?;
+                Ok(ResidualSpec {
+                    name: r.name.clone(),
+                    description: r.description.clone(),
+                    blind,
+                    outputs,
+                })
+            })
+            .collect()
+    }
+
     fn faults(
         &self,
         raw: &raw::Model,
@@ -1135,13 +1287,24 @@ impl Builder {
                 if !seen.insert(f.name.clone()) {
                     return Err(self.err(format!("{path}.name"), K::Duplicate(f.name.clone())));
                 }
-                let (column, row) = self.column(
-                    f.enters.as_deref(),
-                    f.column.as_ref(),
-                    &path,
-                    raw,
-                    expr_states,
-                )?;
+                let (column, row, sensor) = match &f.sensor {
+                    Some(name) => self.sensor(name, f, &path, raw)?,
+                    None => {
+                        let (column, row) = self.column(
+                            f.enters.as_deref(),
+                            f.column.as_ref(),
+                            &path,
+                            raw,
+                            expr_states,
+                        )?;
+                        (column, row, None)
+                    }
+                };
+                let outputs = f
+                    .outputs
+                    .as_ref()
+                    .map(|o| self.output_names(o, &format!("{path}.outputs"), raw))
+                    .transpose()?;
                 let regressor = self.entry(
                     &f.regressor,
                     format!("{path}.regressor"),
@@ -1162,6 +1325,8 @@ impl Builder {
                     description: f.description.clone(),
                     column,
                     row,
+                    sensor,
+                    outputs,
                     size: f.size.clone(),
                     unit: f.unit.clone(),
                     regressor,

@@ -33,6 +33,7 @@ use crate::nullspace::{
     equilibrate, null_space, null_space_equilibrated, pinv, rank_equilibrated, NullSpace, RANK_RTOL,
 };
 use faer::Mat;
+use std::collections::BTreeSet;
 use std::fmt;
 
 /// Relative tolerance below which a computed quantity (a column of Φ, the fault's image
@@ -176,6 +177,77 @@ pub struct Observer {
     /// Smallest kept and largest dropped singular value (relative) of the final system:
     /// the margin of the rank decision.
     pub rank_gap: (f64, f64),
+    /// The faults its residual sees (0-based): ΦE_j ≠ 0, or, for a sensor fault, the output
+    /// used in N or M*.
+    pub sees: Vec<usize>,
+    /// The faults it was made blind to (0-based).
+    pub blind: Vec<usize>,
+    /// The outputs it may use (0-based); N and M* are zero elsewhere.
+    pub outputs: Vec<usize>,
+    /// Where the solutions formed a space of this dimension, the sparsest observer was taken
+    /// in it (entries of N and M* set to zero one at a time while an observer remained), which
+    /// is unique and so a rational function of the model's symbols.
+    pub sparsest_of: Option<usize>,
+}
+
+/// What one observer must do: a row of Varga's structure matrix (the faults it must be blind
+/// to, those it must see) with the outputs it may use.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Spec {
+    /// Faults it must be blind to (0-based). Blind to a sensor fault, it does not use the output.
+    pub blind: Vec<usize>,
+    /// Faults it must see (0-based).
+    pub sensitive: Vec<usize>,
+    /// The outputs it may use (0-based); `None`: every output.
+    pub outputs: Option<Vec<usize>>,
+    /// Unknown inputs it need not be blind to (0-based); it is blind to every other one.
+    pub unknown_inputs_seen: Vec<usize>,
+    /// Rows of B (0-based) taken as absent: what-ifs that explain a failure.
+    pub without_terms: Vec<usize>,
+    /// The fault whose size it identifies: the states of its regressor are reconstructed and,
+    /// for a sensor fault, a constant bias must reach the last chain row.
+    pub identifies: Option<usize>,
+}
+
+impl Spec {
+    /// The identification observer of `fault`: blind to every other fault and unknown input,
+    /// on the outputs the model file allows it.
+    pub fn identification(model: &Model, fault: usize) -> Spec {
+        Spec {
+            blind: (0..model.faults.len()).filter(|&j| j != fault).collect(),
+            sensitive: vec![fault],
+            outputs: model.faults.get(fault).and_then(|f| f.outputs.clone()),
+            identifies: Some(fault),
+            ..Spec::default()
+        }
+    }
+
+    /// A residual blind to `blind` (and every unknown input) and sensitive to every other fault.
+    pub fn residual(model: &Model, blind: &[usize], outputs: Option<Vec<usize>>) -> Spec {
+        Spec {
+            blind: blind.to_vec(),
+            sensitive: (0..model.faults.len())
+                .filter(|j| !blind.contains(j))
+                .collect(),
+            outputs,
+            ..Spec::default()
+        }
+    }
+
+    /// A detection observer of `fault`: blind to the unknown inputs only.
+    pub fn detection(fault: usize) -> Spec {
+        Spec {
+            sensitive: vec![fault],
+            ..Spec::default()
+        }
+    }
+
+    /// The fault an observer of this spec is reported under.
+    fn primary(&self) -> usize {
+        self.identifies
+            .or_else(|| self.sensitive.first().copied())
+            .unwrap_or(0)
+    }
 }
 
 /// Why no observer of some order exists.
@@ -204,6 +276,13 @@ pub enum Why {
     /// Every solution is a polynomial multiple of the single one of this lower order, which
     /// failed for a structural reason: the same reason holds here.
     MultipleOf(usize),
+    /// Every solution is blind to this fault, which the observer must see.
+    BlindTo(String),
+    /// The observer must see a fault of this output but may not use the output.
+    SensorUnused(String),
+    /// A constant bias of this output leaves no steady residual (the output does not enter
+    /// the last row of M*), so its size cannot be identified at this order.
+    BiasUnseen(String),
 }
 
 impl Why {
@@ -212,7 +291,7 @@ impl Why {
     pub fn is_structural(&self) -> bool {
         !matches!(
             self,
-            Why::Residual(_) | Why::OnlyShifted | Why::ZeroSolution
+            Why::Residual(_) | Why::OnlyShifted | Why::ZeroSolution | Why::BiasUnseen(_)
         )
     }
 }
@@ -264,6 +343,16 @@ impl fmt::Display for Why {
             Why::MultipleOf(k) => write!(
                 f,
                 "every solution is a multiple of the single one of order {k}, so the reasons there hold"
+            ),
+            Why::BlindTo(fault) => write!(f, "every solution is blind to `{fault}`"),
+            Why::SensorUnused(output) => write!(
+                f,
+                "the fault of output `{output}` cannot be seen by an observer that may not use it"
+            ),
+            Why::BiasUnseen(output) => write!(
+                f,
+                "a constant bias of `{output}` leaves no steady residual (it does not enter the \
+                 last row of M*), so its size cannot be identified"
             ),
         }
     }
@@ -350,8 +439,31 @@ pub fn synthesize(
     fault: usize,
     tol: &Tolerances,
 ) -> Result<Observer, NoObserver> {
-    let problem = Problem::new(model, ev, fault, *tol);
+    synthesize_spec(model, ev, &Spec::identification(model, fault), tol)
+}
+
+/// The least-order observer that does what `spec` asks, or the reasons why there is none up
+/// to order n (as [`synthesize`], which is the identification spec of one fault).
+pub fn synthesize_spec(
+    model: &Model,
+    ev: &Evaluated,
+    spec: &Spec,
+    tol: &Tolerances,
+) -> Result<Observer, NoObserver> {
+    let fault = spec.primary();
+    let problem = Problem::new(model, ev, spec, *tol);
     let n = model.n();
+    if let Some(output) = problem.unusable_sensor(model) {
+        return Err(NoObserver {
+            fault,
+            attempts: (1..=n)
+                .map(|order| Attempt {
+                    order,
+                    reasons: vec![Why::SensorUnused(output.clone())],
+                })
+                .collect(),
+        });
+    }
     let first = problem.least_solvable_order().unwrap_or(n + 1);
     let mut attempts: Vec<Attempt> = (1..first.min(n + 1))
         .map(|order| Attempt {
@@ -450,13 +562,31 @@ fn clean(c: f64, scale: f64) -> f64 {
     }
 }
 
-/// The data of one fault's synthesis.
+/// How a fault reaches an observer of the outputs it may use.
+#[derive(Debug, Clone)]
+enum Target {
+    /// An actuator fault: its column of E.
+    Column(Vec<f64>),
+    /// A sensor fault of the output with this index among the observer's outputs.
+    Output(usize),
+    /// A sensor fault of an output the observer may not use.
+    Unused,
+}
+
+/// The data of one observer's synthesis.
 struct Problem<'a> {
     ev: &'a Evaluated,
     fault: usize,
-    /// Columns the observer must be decoupled from (other faults, unknown inputs).
+    spec: Spec,
+    /// The outputs the observer may use (indices into the model's) and their rows of C.
+    outputs: Vec<usize>,
+    c: Mat<f64>,
+    /// Columns the observer must be decoupled from (faults, unknown inputs).
     others: Vec<Vec<f64>>,
-    own: Vec<f64>,
+    /// How each fault of the model reaches the observer.
+    targets: Vec<Target>,
+    output_names: Vec<String>,
+    fault_names: Vec<String>,
     /// Nonlinear rows of B with the states they depend on.
     terms: Vec<(usize, Vec<usize>)>,
     /// States of the own fault's regressor and excitation.
@@ -533,33 +663,100 @@ fn leading_right_vector(m: &Mat<f64>) -> Vec<f64> {
 }
 
 impl<'a> Problem<'a> {
-    fn new(model: &'a Model, ev: &'a Evaluated, fault: usize, tol: Tolerances) -> Self {
-        let others = (0..ev.e.ncols())
-            .filter(|&j| j != fault)
-            .map(|j| column(&ev.e, j))
-            .chain((0..ev.w.ncols()).map(|j| column(&ev.w, j)))
+    fn new(model: &'a Model, ev: &'a Evaluated, spec: &Spec, tol: Tolerances) -> Self {
+        let sensor = |j: usize| model.faults.get(j).and_then(|f| f.sensor);
+        let dropped: Vec<usize> = spec.blind.iter().filter_map(|&j| sensor(j)).collect();
+        let mut outputs: Vec<usize> = match &spec.outputs {
+            Some(o) => o.clone(),
+            None => (0..ev.c.nrows()).collect(),
+        };
+        outputs.retain(|j| !dropped.contains(j) && *j < ev.c.nrows());
+        outputs.sort_unstable();
+        outputs.dedup();
+        let c = Mat::from_fn(outputs.len(), ev.c.ncols(), |i, s| ev.c[(outputs[i], s)]);
+        let others = spec
+            .blind
+            .iter()
+            .filter(|&&j| sensor(j).is_none() && j < ev.e.ncols())
+            .map(|&j| column(&ev.e, j))
+            .chain(
+                (0..ev.w.ncols())
+                    .filter(|j| !spec.unknown_inputs_seen.contains(j))
+                    .map(|j| column(&ev.w, j)),
+            )
+            .collect();
+        let targets = (0..ev.e.ncols())
+            .map(|j| match sensor(j) {
+                Some(o) => outputs
+                    .iter()
+                    .position(|x| *x == o)
+                    .map_or(Target::Unused, Target::Output),
+                None => Target::Column(column(&ev.e, j)),
+            })
             .collect();
         let terms = model
             .b
             .iter()
             .enumerate()
-            .filter(|(_, e)| !e.expr.is_zero())
+            .filter(|(r, e)| !e.expr.is_zero() && !spec.without_terms.contains(r))
             .map(|(r, e)| (r, model.state_deps(&e.expr).into_iter().collect()))
             .collect();
-        let law = &model.faults[fault];
-        let mut law_states = model.state_deps(&law.regressor.expr);
-        law_states.extend(model.state_deps(&law.excitation.expr));
+        let mut law_states = BTreeSet::new();
+        if let Some(law) = spec.identifies.and_then(|f| model.faults.get(f)) {
+            law_states.extend(model.state_deps(&law.regressor.expr));
+            law_states.extend(model.state_deps(&law.excitation.expr));
+        }
         Problem {
             ev,
-            fault,
+            fault: spec.primary(),
+            spec: spec.clone(),
+            krylov: Krylov::new(&ev.f, &c, ev.f.nrows()),
+            outputs,
+            c,
             law_states: law_states.into_iter().collect(),
             others,
-            own: column(&ev.e, fault),
+            targets,
+            output_names: model.outputs.clone(),
+            fault_names: model.faults.iter().map(|f| f.name.clone()).collect(),
             terms,
             state_names: model.states.iter().map(|s| s.name.clone()).collect(),
             tol,
-            krylov: Krylov::new(&ev.f, &ev.c, ev.f.nrows()),
             spread: spread(&ev.f),
+        }
+    }
+
+    /// The output of a sensor fault the observer must see but may not use, if any.
+    fn unusable_sensor(&self, model: &Model) -> Option<String> {
+        self.spec.sensitive.iter().find_map(|&f| match self.targets.get(f) {
+            Some(Target::Unused) => model.faults[f]
+                .sensor
+                .map(|o| model.outputs[o].clone()),
+            _ => None,
+        })
+    }
+
+    /// The rows of `v ↦` (what fault `f` adds to the residual) at the chain's order: ΦE_f
+    /// for an actuator fault; for a sensor fault the unknowns of its output in N and M*, or,
+    /// where its constant size is identified, in the last row of M* alone.
+    fn sens_rows(&self, chain: &Chain, f: usize) -> Mat<f64> {
+        let nv = chain.unknowns();
+        match &self.targets[f] {
+            Target::Column(w) => chain.column_rows(w),
+            Target::Output(j) => {
+                let blocks: Vec<usize> = if self.spec.identifies == Some(f) {
+                    vec![chain.k]
+                } else {
+                    (0..=chain.k).collect()
+                };
+                Mat::from_fn(blocks.len(), nv, |i, c| {
+                    if c == blocks[i] * chain.p + j {
+                        1.0
+                    } else {
+                        0.0
+                    }
+                })
+            }
+            Target::Unused => Mat::zeros(0, nv),
         }
     }
 
@@ -569,7 +766,7 @@ impl<'a> Problem<'a> {
 
     /// Whether state s is measured directly (a row of C proportional to e_s).
     fn measured(&self, s: usize) -> bool {
-        let c = &self.ev.c;
+        let c = &self.c;
         (0..c.nrows())
             .any(|i| c[(i, s)] != 0.0 && (0..c.ncols()).all(|j| j == s || c[(i, j)] == 0.0))
     }
@@ -631,7 +828,12 @@ impl<'a> Problem<'a> {
         if base_ns.basis.ncols() == 0 {
             return Err((vec![Why::ZeroSolution], 0));
         }
-        let sens = chain.column_rows(&self.own);
+        let sens: Vec<Mat<f64>> = self
+            .spec
+            .sensitive
+            .iter()
+            .map(|&f| self.sens_rows(&chain, f))
+            .collect();
         let mut reasons = Vec::new();
         // With one solution up to scale, annihilating rows leaves it or nothing: it is the
         // only candidate (and the 2^m subsets of m candidate rows need no null space each).
@@ -673,7 +875,7 @@ impl<'a> Problem<'a> {
     /// one of those columns reaches an output (a Markov parameter $C F^t w \ne 0$), so at
     /// most 1 for one output, or two outputs and a visible decoupled column.
     fn single_generator(&self) -> bool {
-        let p = self.ev.c.nrows();
+        let p = self.c.nrows();
         let visible = self.others.iter().any(|w| {
             (0..self.n()).any(|t| {
                 let kt = self.krylov.block(t);
@@ -687,12 +889,86 @@ impl<'a> Problem<'a> {
         p <= 1 || (p == 2 && visible)
     }
 
-    /// Pick the observer in the null space of `space` and check it.
+    /// Pick the observer in the null space of `space` and check it; where the space has more
+    /// than one dimension, the sparsest one in it ([`Problem::sparsest`]).
     fn candidate(
         &self,
         chain: &Chain,
         space: Space,
-        sens: &Mat<f64>,
+        sens: &[Mat<f64>],
+        null_dim: usize,
+        forced: &[usize],
+    ) -> Result<Observer, Why> {
+        let first = self.pick(chain, space, sens, null_dim, forced)?;
+        if space.ns.basis.ncols() <= 1 {
+            return Ok(first);
+        }
+        Ok(self.sparsest(chain, space, sens, null_dim, forced, first))
+    }
+
+    /// Entries of v = [N, M*] set to zero (first every entry of an output, the last output
+    /// back; then N's entries, then M*'s, one at a time) wherever an observer remains
+    /// in the smaller space, until the space has one dimension (or no entry can go): an
+    /// observer that uses no more outputs and coefficients than it needs, unique in its space
+    /// and so rational in the model's symbols, where the direction of greatest sensitivity
+    /// would mix units (Φ = a_m + 0.4·a_m_dot where a_m_dot serves).
+    fn sparsest(
+        &self,
+        chain: &Chain,
+        space: Space,
+        sens: &[Mat<f64>],
+        null_dim: usize,
+        forced: &[usize],
+        first: Observer,
+    ) -> Observer {
+        let (p, nv) = (chain.p, chain.unknowns());
+        let dim = space.ns.basis.ncols();
+        // Whole outputs first (the last back), then single entries: N's from the last output
+        // back, so that the observer keeps the first outputs it can, then M*'s in order.
+        let of_output = |j: usize| (0..=chain.k).map(|b| b * p + j).collect::<Vec<_>>();
+        let groups = (0..p)
+            .rev()
+            .map(of_output)
+            .chain((0..p).rev().map(|j| vec![j]))
+            .chain((p..nv).map(|c| vec![c]));
+        let (mut system, mut ns, mut best) = (space.system.clone(), space.ns.clone(), first);
+        for group in groups {
+            if ns.basis.ncols() <= 1 {
+                break;
+            }
+            let on_space = group.iter().any(|&c| {
+                (0..ns.z_basis.ncols()).any(|j| ns.z_basis[(c, j)].abs() > self.tol.zero)
+            });
+            if !on_space {
+                continue;
+            }
+            let zeros = Mat::from_fn(group.len(), nv, |a, j| if j == group[a] { 1.0 } else { 0.0 });
+            let trial = stack(&[&system, &zeros], nv);
+            let tns = null_space_equilibrated(&trial, self.tol.rank);
+            if tns.basis.ncols() == 0 {
+                continue;
+            }
+            let tspace = Space {
+                ns: &tns,
+                system: &trial,
+            };
+            if let Ok(obs) = self.pick(chain, tspace, sens, null_dim, forced) {
+                best = obs;
+                system = trial;
+                ns = tns;
+            }
+        }
+        best.sparsest_of = Some(dim);
+        best
+    }
+
+    /// The observer of the direction that sees every fault it must (greatest sensitivity),
+    /// checked.
+    fn pick(
+        &self,
+        chain: &Chain,
+        space: Space,
+        sens: &[Mat<f64>],
         null_dim: usize,
         forced: &[usize],
     ) -> Result<Observer, Why> {
@@ -700,11 +976,7 @@ impl<'a> Problem<'a> {
         if ns.basis.ncols() == 0 {
             return Err(Why::NothingLeft(forced.to_vec()));
         }
-        // The direction of greatest sensitivity, in equilibrated (unit-free) coordinates.
-        let sens_z = Mat::from_fn(sens.nrows(), sens.ncols(), |i, j| {
-            sens[(i, j)] * ns.col_scale[j]
-        });
-        let dir = leading_right_vector(&(&sens_z * &ns.z_basis));
+        let dir = self.direction(ns, sens);
         let z: Vec<f64> = (0..ns.z_basis.nrows())
             .map(|i| (0..dir.len()).map(|j| ns.z_basis[(i, j)] * dir[j]).sum())
             .collect();
@@ -719,6 +991,38 @@ impl<'a> Problem<'a> {
         self.observer(chain, &v, ns, null_dim, forced)
     }
 
+    /// In the null space's own coordinates, the direction of greatest sensitivity to the
+    /// faults it must see (each fault's rows weighted alike, in equilibrated, unit-free
+    /// coordinates); where that direction misses one of them, its own best direction is added,
+    /// so that every fault some solution sees is seen.
+    fn direction(&self, ns: &NullSpace, sens: &[Mat<f64>]) -> Vec<f64> {
+        let on_space = |m: &Mat<f64>| {
+            let mz = Mat::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)] * ns.col_scale[j]);
+            let s = &mz * &ns.z_basis;
+            let norm = frob(&s);
+            if norm > 0.0 {
+                Mat::from_fn(s.nrows(), s.ncols(), |i, j| s[(i, j)] / norm)
+            } else {
+                s
+            }
+        };
+        let blocks: Vec<Mat<f64>> = sens.iter().map(on_space).collect();
+        let refs: Vec<&Mat<f64>> = blocks.iter().collect();
+        let d = ns.z_basis.ncols();
+        let mut dir = leading_right_vector(&stack(&refs, d));
+        if blocks.len() > 1 {
+            for b in &blocks {
+                let seen = (0..b.nrows())
+                    .any(|i| (0..d).map(|j| b[(i, j)] * dir[j]).sum::<f64>().abs() > 1e-3);
+                if !seen && frob(b) > 0.0 {
+                    let own = leading_right_vector(b);
+                    dir.iter_mut().zip(&own).for_each(|(x, o)| *x += 0.5 * o);
+                }
+            }
+        }
+        dir
+    }
+
     fn observer(
         &self,
         chain: &Chain,
@@ -729,8 +1033,8 @@ impl<'a> Problem<'a> {
     ) -> Result<Observer, Why> {
         let zero = self.tol.zero;
         let phi = snap(&chain.phi(v), &chain.phi_magnitude(v), zero);
-        let mstar = mstar_from_phi(&phi, &self.ev.f, &self.ev.c, &self.tol);
-        let n_vec = chain.n_vec(v);
+        let local_m = mstar_from_phi(&phi, &self.ev.f, &self.c, &chain.m_star(v), &self.tol);
+        let (n_vec, mstar) = self.embed(&chain.n_vec(v), &local_m);
         let fstar = shift_matrix(chain.k);
         let gstar = snap(&(&phi * &self.ev.g), &abs_product(&phi, &self.ev.g), zero);
         let eq8 = eq8_residuals(&phi, &n_vec, &fstar, &mstar, &gstar, self.ev);
@@ -744,14 +1048,25 @@ impl<'a> Problem<'a> {
                 spread: self.spread,
             }));
         }
-        let fault_image = image(&phi, &self.own, zero);
-        let Some(entry_row) = fault_image.iter().position(|x| *x != 0.0) else {
-            return Err(if forced.is_empty() {
+        let sees: Vec<usize> = (0..self.targets.len())
+            .filter(|&f| self.seen(f, &phi, &n_vec, &mstar))
+            .collect();
+        let blind_why = |f: usize| {
+            if f != self.fault {
+                Why::BlindTo(self.fault_names[f].clone())
+            } else if forced.is_empty() {
                 Why::Blind
             } else {
                 Why::BlindAfter(forced.to_vec())
-            });
+            }
         };
+        if let Some(&f) = self.spec.sensitive.iter().find(|f| !sees.contains(f)) {
+            return Err(blind_why(f));
+        }
+        let (fault_image, entry_row) = self.entry(&phi, &mstar).ok_or_else(|| {
+            let output = self.sensor_output(self.fault).unwrap_or_default();
+            Why::BiasUnseen(output)
+        })?;
         let nonlinear = self.terms(&phi);
         if let Some(t) = nonlinear.iter().find(|t| t.status == TermStatus::Blocking) {
             return Err(Why::Blocking {
@@ -782,7 +1097,70 @@ impl<'a> Problem<'a> {
             feasible_dim: ns.basis.ncols(),
             annihilated_by_choice: forced.to_vec(),
             rank_gap: (ns.smallest_kept, ns.largest_dropped),
+            sees,
+            blind: self.spec.blind.clone(),
+            outputs: self.outputs.clone(),
+            sparsest_of: None,
         })
+    }
+
+    /// N and M* of the observer's outputs as the model's (zeros for the outputs not used).
+    fn embed(&self, n_local: &[f64], m_local: &Mat<f64>) -> (Vec<f64>, Mat<f64>) {
+        let p = self.ev.c.nrows();
+        let mut n = vec![0.0; p];
+        let mut m = Mat::zeros(m_local.nrows(), p);
+        for (l, &j) in self.outputs.iter().enumerate() {
+            n[j] = n_local[l];
+            for i in 0..m_local.nrows() {
+                m[(i, j)] = m_local[(i, l)];
+            }
+        }
+        (n, m)
+    }
+
+    /// The name of the output of a sensor fault.
+    fn sensor_output(&self, f: usize) -> Option<String> {
+        match self.targets.get(f)? {
+            Target::Output(l) => Some(self.output_names[self.outputs[*l]].clone()),
+            _ => None,
+        }
+    }
+
+    /// Whether the residual sees fault `f`: ΦE_f ≠ 0, or the sensor's output in N or M*
+    /// (the transfer $N_j - C^{\ast}(sI - F^{\ast})^{-1} M^{\ast}_{:,j}$ is a polynomial in 1/s with
+    /// these coefficients).
+    fn seen(&self, f: usize, phi: &Mat<f64>, n: &[f64], mstar: &Mat<f64>) -> bool {
+        match &self.targets[f] {
+            Target::Column(w) => image(phi, w, self.tol.zero).iter().any(|x| *x != 0.0),
+            Target::Output(l) => {
+                let j = self.outputs[*l];
+                n[j] != 0.0 || (0..mstar.nrows()).any(|i| mstar[(i, j)] != 0.0)
+            }
+            Target::Unused => false,
+        }
+    }
+
+    /// The image of the reported fault and its first chain row. A sensor fault of constant
+    /// size b acts, once $\tilde e = e + c\,b$ absorbs it ($c_1 = N_j$,
+    /// $c_{i+1} = -M^{\ast}_{i,j}$), as an actuator fault of the last row with
+    /// $f_k = -M^{\ast}_{k,j}$; `None` where that is zero.
+    fn entry(&self, phi: &Mat<f64>, mstar: &Mat<f64>) -> Option<(Vec<f64>, usize)> {
+        match self.targets.get(self.fault)? {
+            Target::Column(w) => {
+                let img = image(phi, w, self.tol.zero);
+                let row = img.iter().position(|x| *x != 0.0)?;
+                Some((img, row))
+            }
+            Target::Output(l) => {
+                let k = mstar.nrows();
+                let f = -mstar[(k - 1, self.outputs[*l])];
+                let mut img = vec![0.0; k];
+                img[k - 1] = f;
+                // Only the identification of the size needs the steady effect.
+                (f != 0.0 || self.spec.identifies != Some(self.fault)).then_some((img, k - 1))
+            }
+            Target::Unused => None,
+        }
     }
 
     /// Status of every nonlinear row of B for the observer Φ (entries already snapped).
@@ -796,7 +1174,7 @@ impl<'a> Problem<'a> {
                 } else {
                     deps.iter()
                         .copied()
-                        .filter(|&s| reconstruct(phi, &self.ev.c, s, &self.tol).is_none())
+                        .filter(|&s| reconstruct(phi, &self.c, s, &self.tol).is_none())
                         .collect()
                 };
                 let status = match (annihilated, missing.is_empty()) {
@@ -827,10 +1205,16 @@ impl<'a> Problem<'a> {
         states
             .into_iter()
             .filter_map(|s| {
-                reconstruct(phi, &self.ev.c, s, &self.tol).map(|(xstar, y)| Reconstruction {
-                    state: s,
-                    xstar,
-                    y,
+                reconstruct(phi, &self.c, s, &self.tol).map(|(xstar, y_local)| {
+                    let mut y = vec![0.0; self.ev.c.nrows()];
+                    for (l, &j) in self.outputs.iter().enumerate() {
+                        y[j] = y_local[l];
+                    }
+                    Reconstruction {
+                        state: s,
+                        xstar,
+                        y,
+                    }
                 })
             })
             .collect()
@@ -844,17 +1228,43 @@ fn rows_1based(rows: &[usize]) -> String {
         .join(", ")
 }
 
-/// M* from Φ by eq. 8, $M^{\ast} = (\Phi F - F^{\ast}\Phi)\ C^+$, entries of rounding size set to zero.
+/// M* from Φ by eq. 8, row by row $m_i = (\varphi_i F - \varphi_{i+1})\,C_{S_i}^+$ on the
+/// outputs $S_i$ the null vector's $m_i$ uses, entries of rounding size set to zero.
 ///
 /// The null vector carries the blocks $m_i$ with an error relative to the whole vector, whose
 /// N block enters through $F^k$ and may be orders of magnitude larger; Φ itself (its zeros
 /// snapped) is accurate, so solving eq. 8 for M* brings its residual down to rounding level.
-fn mstar_from_phi(phi: &Mat<f64>, f: &Mat<f64>, c: &Mat<f64>, tol: &Tolerances) -> Mat<f64> {
+/// Solving on the outputs the vector uses keeps its choice where outputs are redundant (twin
+/// sensors): the pseudo-inverse of the whole C would share each row among them.
+fn mstar_from_phi(
+    phi: &Mat<f64>,
+    f: &Mat<f64>,
+    c: &Mat<f64>,
+    v_mstar: &Mat<f64>,
+    tol: &Tolerances,
+) -> Mat<f64> {
     let fstar = shift_matrix(phi.nrows());
     let lhs = phi * f - &fstar * phi;
     let size = abs_product(phi, f) + abs_product(&fstar, phi);
-    let c_pinv = pinv(c, tol.rank);
-    snap(&(&lhs * &c_pinv), &abs_product(&size, &c_pinv), tol.zero)
+    let mut out = Mat::zeros(phi.nrows(), c.nrows());
+    for i in 0..phi.nrows() {
+        let used: Vec<usize> = (0..c.nrows()).filter(|&j| v_mstar[(i, j)] != 0.0).collect();
+        if used.is_empty() {
+            continue;
+        }
+        let cs = Mat::from_fn(used.len(), c.ncols(), |a, s| c[(used[a], s)]);
+        let cs_pinv = pinv(&cs, tol.rank);
+        let row = |m: &Mat<f64>| Mat::from_fn(1, m.ncols(), |_, j| m[(i, j)]);
+        let m = snap(
+            &(&row(&lhs) * &cs_pinv),
+            &abs_product(&row(&size), &cs_pinv),
+            tol.zero,
+        );
+        for (a, &j) in used.iter().enumerate() {
+            out[(i, j)] = m[(0, a)];
+        }
+    }
+    out
 }
 
 /// Set to zero the entries of `m` that are rounding dust: |m_ij| ≤ zero · size_ij, where
@@ -1114,17 +1524,20 @@ mod tests {
     }"#;
 
     #[test]
-    fn a_many_dimensional_solution_space_is_reported_and_resolved_by_sensitivity() {
+    fn a_many_dimensional_solution_space_is_reported_and_resolved_by_sparsity() {
         // By hand: with s = n1 + n2, φ1 = s e1, φ2 = s e2 − (m11 + m12) e1, and the chain end
         // gives m11 + m12 = 0 and m21 + m22 = −s: 6 unknowns, rank 2, a 4-dimensional space.
-        // Order 1 only has N = [1, −1] (Φ = 0), blind to d. The direction of greatest
-        // sensitivity is symmetric in the twin sensors: N = [1, 1], m1 = 0, m2 = [−1, −1].
+        // Order 1 only has N = [1, −1] (Φ = 0), blind to d. Dropping the second sensor
+        // (n2 = m12 = m22 = 0, so m11 = 0 and m21 = −n1) leaves one observer, on the first
+        // sensor alone: N = [1, 0], M* = [[0, 0], [−1, 0]], Φ = I, the fault in row 2 with
+        // f_v = 1.
         let (m, ev) = model(TWIN_SENSORS);
         let o = synthesize(&m, &ev, 0, &Tolerances::default()).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!((o.order, o.null_dim, o.feasible_dim), (2, 4, 4));
+        assert_eq!((o.order, o.null_dim, o.feasible_dim), (2, 4, 1));
+        assert_eq!(o.sparsest_of, Some(4));
         let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
-        assert!(close(o.n[0], 1.0) && close(o.n[1], 1.0), "N = {:?}", o.n);
-        let want_m = [[0.0, 0.0], [-1.0, -1.0]];
+        assert!(close(o.n[0], 1.0) && close(o.n[1], 0.0), "N = {:?}", o.n);
+        let want_m = [[0.0, 0.0], [-1.0, 0.0]];
         for (i, row) in want_m.iter().enumerate() {
             for (j, w) in row.iter().enumerate() {
                 assert!(
@@ -1134,9 +1547,10 @@ mod tests {
                 );
             }
         }
-        assert!(close(o.phi[(0, 0)], 2.0) && close(o.phi[(1, 1)], 2.0));
+        assert!(close(o.phi[(0, 0)], 1.0) && close(o.phi[(1, 1)], 1.0));
+        assert!(close(o.phi[(0, 1)], 0.0) && close(o.phi[(1, 0)], 0.0));
         assert!(
-            o.entry_row == 1 && close(o.fv, 2.0),
+            o.entry_row == 1 && close(o.fv, 1.0),
             "v = {}, f_v = {}",
             o.entry_row + 1,
             o.fv
