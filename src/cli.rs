@@ -16,7 +16,8 @@ use std::process::ExitCode;
 pub const ABOUT: &str = "\
 Fault identification for actuators by the logic-dynamic approach (LDA) of Filaretov, Zuev, \
 Zhirabok and Protsenko (2017). From an actuator model file (models/README.md): `derive` the \
-least-order diagnostic observer of every fault, `check` observers against reference (e.g. \
+least-order diagnostic observer of every fault, find which faults a bank of residuals \
+detects and isolates (`isolability`), `check` observers against reference (e.g. \
 the paper's printed) observers, place their residual-feedback `gains`, `simulate` a scenario \
 (plant, sensors, controller, observers), reproduce section 5 end to end with `paper`, predict \
 what real sensors do to the estimates (`robustness`), choose the sensors to fit (`sensors`), \
@@ -60,6 +61,28 @@ enum Command {
         /// formatted (with the model file's poles and gains, f64, one RK4 step per sample).
         #[arg(long, value_enum, value_name = "LANG", conflicts_with_all = ["set", "symbolic", "format"])]
         emit: Option<Emit>,
+    },
+    /// Which faults a bank of residual generators detects and isolates.
+    ///
+    /// Each residual generator is an LDA observer blind to some faults (and every unknown
+    /// input) and sensitive to the others: a row of the structure matrix. The rows come from
+    /// the model's `isolation` section, or else every set of faults to be blind to is tried
+    /// (up to 6 faults; beyond, the diagonal, one-blind and detection rows). Prints the
+    /// fault-signature matrix (order and outputs used per row), a small scheme that separates
+    /// every pair that can be separated, the detectable and isolable faults, and for each
+    /// other fault why: the failing condition (a colliding fault, a blocking nonlinear term)
+    /// and the order an observer would have without it, and states no observer can compute
+    /// because the linear part does not observe them. JSON: `isolability.detectable`,
+    /// `isolability.isolable`, `isolability.residuals[].signature`.
+    Isolability {
+        /// Model file (JSON); `-` reads standard input.
+        model: PathBuf,
+        /// Override a parameter, signal or state value at the operating point (repeatable).
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+        /// Output format: text for people, json for programs.
+        #[arg(long, value_enum, default_value_t = Format::Text)]
+        format: Format,
     },
     /// Place the residual-feedback gains of every observer (paper section 4, eq. 19–24).
     ///
@@ -303,6 +326,7 @@ pub fn run(cli: Cli) -> Result<ExitCode, Failure> {
             reference,
             format,
         } => Ok(check_cmd(&model, &reference, format)?),
+        Command::Isolability { model, set, format } => Ok(isolability_cmd(&model, &set, format)?),
         Command::Gains {
             model,
             poles,
@@ -386,6 +410,17 @@ fn parse_set(model: &Model, point: &mut Point, arg: &str) -> Result<(), String> 
     point
         .set(name, v)
         .map_err(|kind| format!("--set {arg}: {kind} (model {})", model.file))
+}
+
+fn isolability_cmd(path: &Path, set: &[String], format: Format) -> Result<ExitCode, String> {
+    let model = Model::from_file(path).map_err(|e| e.to_string())?;
+    let mut point = model.default_point();
+    for arg in set {
+        parse_set(&model, &mut point, arg)?;
+    }
+    let out = crate::isolability::run(&model, &point, format == Format::Json)?;
+    println!("{}", out.trim_end());
+    Ok(ExitCode::SUCCESS)
 }
 
 fn json<T: serde::Serialize>(value: &T) -> Result<String, String> {

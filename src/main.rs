@@ -7,6 +7,7 @@ mod cli;
 mod drift_free;
 mod failure;
 mod generated;
+mod isolability;
 mod real_sensors;
 mod replay;
 mod report;

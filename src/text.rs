@@ -151,6 +151,9 @@ fn observer(out: &mut String, model: &Model, o: &ObserverJson) {
     };
     let (Some(order), Some(n)) = (o.order, &o.numeric) else {
         let _ = writeln!(out, "fault {}{desc}: NO OBSERVER", o.fault);
+        if let Some(e) = &o.explanation {
+            let _ = writeln!(out, "  {e}");
+        }
         let reason = o.reason.as_ref().map(ToString::to_string);
         let _ = writeln!(out, "  {}", reason.unwrap_or_default());
         return;

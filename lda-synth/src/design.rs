@@ -478,9 +478,49 @@ fn closed_for<'s>(
         return Err(ClosedFormError::OtherOrder {
             generic: cf.order,
             here: obs.order,
+            why: vanishing(analysis.model(), &analysis.evaluated),
         });
     }
     Ok((s, cf))
+}
+
+/// The entries of F and E that are zero at the point but not in general, and the symbols at
+/// zero in them (`: F(2,1) = -c*i_g^2/H … vanish here (c = 0), so the chain ends sooner`), or
+/// an empty string.
+fn vanishing(model: &Model, ev: &crate::model::Evaluated) -> String {
+    let mut entries = Vec::new();
+    let mut zeros: Vec<String> = Vec::new();
+    let mut note = |name: String, e: &crate::model::Entry| {
+        entries.push(format!("{name} = {}", e.src));
+        for d in model.dependencies(&e.expr) {
+            if ev.values.get(&d) == Some(&0.0) && !zeros.contains(&d) {
+                zeros.push(d);
+            }
+        }
+    };
+    for (i, row) in model.f.iter().enumerate() {
+        for (j, e) in row.iter().enumerate() {
+            if !e.expr.is_zero() && ev.f[(i, j)] == 0.0 {
+                note(format!("F({},{})", i + 1, j + 1), e);
+            }
+        }
+    }
+    for (j, f) in model.faults.iter().enumerate() {
+        for (i, e) in f.column.iter().enumerate() {
+            if !e.expr.is_zero() && ev.e[(i, j)] == 0.0 {
+                note(format!("E({},{})", i + 1, j + 1), e);
+            }
+        }
+    }
+    if entries.is_empty() {
+        return String::new();
+    }
+    let at: Vec<String> = zeros.iter().map(|z| format!("{z} = 0")).collect();
+    format!(
+        ": {} vanish here{}, which cuts couplings of the chain that exist in general",
+        entries.join(", "),
+        if at.is_empty() { String::new() } else { format!(" ({})", at.join(", ")) }
+    )
 }
 
 /// Whether Φ may move along trajectories: F or a fault or unknown-input column depends on a

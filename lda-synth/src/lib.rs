@@ -57,10 +57,12 @@ pub mod correction;
 pub mod design;
 pub mod diff;
 pub mod error;
+pub mod explain;
 pub mod expr;
 pub mod feedback;
 pub mod identify;
 pub mod input;
+pub mod isolation;
 pub mod model;
 pub mod nuisance;
 pub mod nullspace;
@@ -77,7 +79,9 @@ pub use error::{InputError, InputErrorKind, Location};
 pub use input::InputLimits;
 pub use model::{Evaluated, Model, Point};
 pub use symbolic::budget::Budget;
-pub use synth::{synthesize, synthesize_all, NoObserver, Observer, TermStatus, Tolerances};
+pub use synth::{
+    synthesize, synthesize_all, synthesize_spec, NoObserver, Observer, Spec, TermStatus, Tolerances,
+};
 
 /// The types of a typical use: read a model, analyse it, design its observers.
 pub mod prelude {

@@ -10,7 +10,8 @@ use crate::nullspace::rows;
 use crate::symbolic::closed::{ClosedForm, ClosedFormError};
 use crate::symbolic::ratfun::RatFun;
 use crate::symbolic::Atoms;
-use crate::synth::{NoObserver, Observer, TermStatus};
+use crate::explain::{explain, spec_outputs};
+use crate::synth::{NoObserver, Observer, Spec, TermStatus};
 use crate::wire::one_based;
 use indexmap::IndexMap;
 use serde::Serialize;
@@ -134,6 +135,10 @@ pub struct ObserverJson {
     /// Why there is no observer (one entry per order tried).
     #[serde(skip_serializing_if = "Option::is_none", serialize_with = "reason")]
     pub reason: Option<NoObserver>,
+    /// What fails, where there is no observer: the condition (a colliding fault, a blocking
+    /// term) without which one exists, and states the linear part does not observe.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub explanation: Option<String>,
     /// The matrices at the point.
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
     pub numeric: Option<NumericJson>,
@@ -278,6 +283,11 @@ impl DeriveReport {
                     fault: model.faults[i].name.clone(),
                     order: r.as_ref().ok().map(|o| o.order),
                     reason: r.as_ref().err().cloned(),
+                    explanation: r.as_ref().err().map(|no| {
+                        let spec = Spec::identification(model, i);
+                        let tol = &analysis.options().tolerances;
+                        explain(model, ev, &spec, no, tol).describe(model, &spec_outputs(model, &spec))
+                    }),
                     numeric: r.as_ref().ok().map(|o| numeric_json(model, o)),
                     symbolic: closed(i),
                 })

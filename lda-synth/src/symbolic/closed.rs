@@ -47,12 +47,14 @@ pub enum ClosedFormError {
     DivisionByZero,
     /// The closed form has another order than the observer at the operating point, which is
     /// then a special point of the model (or too badly scaled for the numeric synthesis).
-    #[error("the closed form, derived at a generic point, has order {generic}; the observer at the operating point has order {here}")]
+    #[error("the closed form, derived at a generic point, has order {generic}; the observer at the operating point has order {here}{why}")]
     OtherOrder {
         /// The order at the generic point.
         generic: usize,
         /// The order at the operating point.
         here: usize,
+        /// Why, starting with `: ` (the entries that vanish here and not in general), or empty.
+        why: String,
     },
 }
 

@@ -1,0 +1,176 @@
+//! `lda isolability`: the fault-signature matrix of a bank of residual generators, which
+//! faults it detects and isolates, and why the others are not.
+
+use lda_synth::isolation::{isolability, Isolability, Residual};
+use lda_synth::{Model, Point, Tolerances};
+use serde_json::{json, Value};
+use std::fmt::Write;
+
+/// The analysis at `point`, as text or JSON.
+pub fn run(model: &Model, point: &Point, as_json: bool) -> Result<String, String> {
+    let ev = model.evaluate(point).map_err(|e| e.to_string())?;
+    let iso = isolability(model, &ev, &Tolerances::default());
+    if as_json {
+        serde_json::to_string_pretty(&to_json(model, &iso))
+            .map_err(|e| format!("cannot write JSON: {e}"))
+    } else {
+        Ok(text(model, &iso))
+    }
+}
+
+fn names(model: &Model, faults: &[usize]) -> Vec<String> {
+    faults.iter().map(|&f| model.faults[f].name.clone()).collect()
+}
+
+fn order(r: &Residual) -> Option<usize> {
+    r.observer.as_ref().ok().map(|o| o.order)
+}
+
+fn outputs_used(model: &Model, r: &Residual) -> Vec<String> {
+    r.observer.as_ref().map_or_else(
+        |_| Vec::new(),
+        |o| {
+            o.outputs
+                .iter()
+                .filter(|&&j| o.n[j] != 0.0 || (0..o.order).any(|i| o.mstar[(i, j)] != 0.0))
+                .map(|&j| model.outputs[j].clone())
+                .collect()
+        },
+    )
+}
+
+/// Why a fault is not detectable or isolable, in one paragraph.
+fn reason(model: &Model, iso: &Isolability, f: usize) -> Option<String> {
+    let v = &iso.faults[f];
+    let (failure, explanation) = v.why.as_ref()?;
+    let outputs: Vec<usize> = (0..model.p()).collect();
+    let lead = if v.detectable {
+        format!(
+            "no residual tells it from {}; the observer blind to every other fault",
+            names(model, &v.confused_with).join(", ")
+        )
+    } else {
+        "no observer sees it".to_string()
+    };
+    Some(format!(
+        "{lead}: {} (by order: {failure})",
+        explanation.describe(model, &outputs)
+    ))
+}
+
+fn text(model: &Model, iso: &Isolability) -> String {
+    let mut out = String::new();
+    let faults: Vec<&str> = model.faults.iter().map(|f| f.name.as_str()).collect();
+    let _ = writeln!(
+        out,
+        "isolability of {} ({}): faults [{}], outputs [{}]",
+        model.name,
+        model.file,
+        faults.join(", "),
+        model.outputs.join(", ")
+    );
+    let _ = writeln!(
+        out,
+        "\nfault-signature matrix (1: the residual sees the fault, 0: blind to it; rows without \
+         an observer marked —)"
+    );
+    let width = iso.residuals.iter().map(|r| r.name.len()).max().unwrap_or(0).max(8);
+    let mut head = format!("  {:width$}  {:>5}  ", "residual", "order");
+    for f in &faults {
+        let _ = write!(head, "{f:>4}");
+    }
+    let _ = writeln!(out, "{head}   uses");
+    for (i, r) in iso.residuals.iter().enumerate() {
+        let mark = if iso.scheme.contains(&i) { '*' } else { ' ' };
+        let ord = order(r).map_or("—".to_string(), |k| k.to_string());
+        let mut line = format!("{mark} {:width$}  {ord:>5}  ", r.name);
+        for f in 0..faults.len() {
+            let cell = match (&r.observer, r.sees().contains(&f)) {
+                (Err(_), _) => "—",
+                (Ok(_), true) => "1",
+                (Ok(_), false) => "0",
+            };
+            let _ = write!(line, "{cell:>4}");
+        }
+        let _ = writeln!(out, "{line}   {}", outputs_used(model, r).join(", "));
+    }
+    let scheme: Vec<&str> = iso.scheme.iter().map(|&i| iso.residuals[i].name.as_str()).collect();
+    let _ = writeln!(
+        out,
+        "\nscheme (* above): {} residual(s): {}",
+        scheme.len(),
+        scheme.join(", ")
+    );
+    let list = |v: Vec<&str>| if v.is_empty() { "none".to_string() } else { v.join(", ") };
+    let _ = writeln!(out, "detectable: {}", list(iso.detectable(model)));
+    let _ = writeln!(out, "isolable:   {}", list(iso.isolable(model)));
+    for v in &iso.faults {
+        let name = &model.faults[v.fault].name;
+        let verdict = match (v.detectable, v.isolable) {
+            (true, true) => "isolable".to_string(),
+            (true, false) => format!(
+                "detectable, not isolable from {}",
+                names(model, &v.confused_with).join(", ")
+            ),
+            (false, _) => "not detectable".to_string(),
+        };
+        let _ = writeln!(out, "\nfault {name}: {verdict}");
+        if let Some(r) = reason(model, iso, v.fault) {
+            let _ = writeln!(out, "  why: {r}");
+        }
+    }
+    out
+}
+
+fn to_json(model: &Model, iso: &Isolability) -> Value {
+    let residuals: Vec<Value> = iso
+        .residuals
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let row: Vec<Value> = (0..model.faults.len())
+                .map(|f| match &r.observer {
+                    Ok(_) => json!(u8::from(r.sees().contains(&f))),
+                    Err(_) => Value::Null,
+                })
+                .collect();
+            json!({
+                "name": r.name,
+                "blind": names(model, &r.spec.blind),
+                "sensitive": names(model, &r.spec.sensitive),
+                "order": order(r),
+                "sees": names(model, r.sees()),
+                "signature": row,
+                "outputs_used": outputs_used(model, r),
+                "in_scheme": iso.scheme.contains(&i),
+                "reason": r.observer.as_ref().err().map(ToString::to_string),
+            })
+        })
+        .collect();
+    let faults: Vec<Value> = iso
+        .faults
+        .iter()
+        .map(|v| {
+            json!({
+                "name": model.faults[v.fault].name,
+                "detectable": v.detectable,
+                "isolable": v.isolable,
+                "confused_with": names(model, &v.confused_with),
+                "reason": reason(model, iso, v.fault),
+            })
+        })
+        .collect();
+    json!({
+        "model": model.name,
+        "file": model.file,
+        "outputs": model.outputs,
+        "isolability": {
+            "faults": model.faults.iter().map(|f| f.name.clone()).collect::<Vec<_>>(),
+            "detectable": iso.detectable(model),
+            "isolable": iso.isolable(model),
+            "scheme": iso.scheme.iter().map(|&i| iso.residuals[i].name.clone()).collect::<Vec<_>>(),
+            "residuals": residuals,
+            "verdicts": faults,
+        }
+    })
+}
