@@ -129,7 +129,7 @@ impl ClosedLoop {
         let (up, rest) = rest.split_at_mut(r.mp);
         let (xm, sizes) = rest.split_at_mut(r.nm);
         x.copy_from_slice(&self.x);
-        self.rig.outputs(&self.x, y);
+        self.rig.outputs(t, &self.x, y);
         let truth = !self.true_outputs.is_empty();
         if truth {
             self.true_outputs.copy_from_slice(y);

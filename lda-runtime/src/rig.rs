@@ -215,12 +215,22 @@ impl Rig {
         })
     }
 
-    /// The true outputs of the model from the plant's state.
-    pub fn outputs(&mut self, x: &[f64], y: &mut [f64]) {
-        if self.is_identity() {
-            return self.plant.outputs(x, y);
-        }
+    /// The outputs of the model from the plant's state at `t`: $Cx$ plus the sensor faults
+    /// that are on ($y_j = C_j x + r_j s_j(t)$), before the sensors' own bias and noise.
+    pub fn outputs(&mut self, t: f64, x: &[f64], y: &mut [f64]) {
         self.plant.outputs(x, &mut self.y_plant);
+        if self.plant_model.faults.iter().any(|f| f.sensor.is_some()) {
+            self.plant.additive_faults(t, x, &mut self.sizes);
+            for (f, d) in self.plant_model.faults.iter().zip(&self.sizes) {
+                if let Some(j) = f.sensor {
+                    self.y_plant[j] += d;
+                }
+            }
+        }
+        if self.is_identity() {
+            y.copy_from_slice(&self.y_plant[..y.len().min(self.y_plant.len())]);
+            return;
+        }
         for (v, &i) in y.iter_mut().zip(&self.outputs) {
             *v = self.y_plant[i];
         }

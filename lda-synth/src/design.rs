@@ -381,7 +381,7 @@ fn observer_design(
                 rates.extend(c.rates.iter().cloned());
             }
             let correction = CorrectionDesign::new(c, &s.closed.sys);
-            (closed_forms(s, cf, obs), correction, true)
+            (closed_forms(s, cf, obs, model.faults[i].sensor), correction, true)
         }
         Err(reason) => {
             let frozen = phi_varies(model);
@@ -544,17 +544,22 @@ fn time_varying(model: &Model, e: &Expr) -> bool {
         .any(|n| matches!(model.symbol(n), Some(Symbol::Signal(_))))
 }
 
-fn closed_forms(s: &Symbolic, cf: &ClosedForm, obs: &Observer) -> Forms {
+fn closed_forms(s: &Symbolic, cf: &ClosedForm, obs: &Observer, sensor: Option<usize>) -> Forms {
     let (sys, atoms) = (&s.closed.sys, &s.closed.sys.atoms);
     let rows = |m: &[Vec<RatFun>]| -> Vec<Vec<Expr>> {
         m.iter()
             .map(|r| r.iter().map(|x| atoms.expr(x)).collect())
             .collect()
     };
-    let fv = cf.phi[obs.entry_row]
-        .iter()
-        .zip(&sys.e[obs.fault])
-        .fold(RatFun::zero(), |acc, (a, b)| acc.add(&a.mul(b)));
+    // A sensor fault acts, at constant size, on the last row with f_k = −M*_{k,j}
+    // (crate::synth); an actuator fault through φ_v E.
+    let fv = match sensor {
+        Some(j) => cf.mstar[obs.order - 1][j].neg(),
+        None => cf.phi[obs.entry_row]
+            .iter()
+            .zip(&sys.e[obs.fault])
+            .fold(RatFun::zero(), |acc, (a, b)| acc.add(&a.mul(b))),
+    };
     Forms {
         n: cf.n.iter().map(|x| atoms.expr(x)).collect(),
         phi: rows(&cf.phi),
