@@ -344,8 +344,8 @@ fn choice_json(o: &Observer) -> ChoiceJson {
     let note = if let (Some(d), true) = (o.sparsest_of, o.feasible_dim <= 1) {
         format!(
             "the solutions form a {d}-dimensional space; the sparsest observer in it was taken \
-             (entries of N and M* set to zero while an observer remained), unique up to the \
-             scaling of N"
+             (columns of Φ, then outputs and entries of N and M* set to zero while an observer \
+             remained), unique up to the scaling of N"
         )
     } else if o.feasible_dim <= 1 {
         "unique up to the scaling of N".to_string()

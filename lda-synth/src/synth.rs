@@ -906,12 +906,13 @@ impl<'a> Problem<'a> {
         Ok(self.sparsest(chain, space, sens, null_dim, forced, first))
     }
 
-    /// Entries of v = [N, M*] set to zero (first every entry of an output, the last output
-    /// back; then N's entries, then M*'s, one at a time) wherever an observer remains
-    /// in the smaller space, until the space has one dimension (or no entry can go): an
-    /// observer that uses no more outputs and coefficients than it needs, unique in its space
-    /// and so rational in the model's symbols, where the direction of greatest sensitivity
-    /// would mix units (Φ = a_m + 0.4·a_m_dot where a_m_dot serves).
+    /// The sparsest observer in a space of solutions: zeros imposed one group at a time,
+    /// kept wherever an observer remains, until the space has one dimension (or nothing more
+    /// can go). First columns of Φ (state by state: an observer of physical states, not of
+    /// mixtures such as a_m + 0.4·a_m_dot), then whole outputs (the last back: N and M* keep
+    /// the first outputs they can), then single entries of N (the last back) and of M*. The
+    /// result is unique in its space, so a rational function of the model's symbols, and the
+    /// same choice at every generic point (the order of the groups does not depend on values).
     fn sparsest(
         &self,
         chain: &Chain,
@@ -923,28 +924,26 @@ impl<'a> Problem<'a> {
     ) -> Observer {
         let (p, nv) = (chain.p, chain.unknowns());
         let dim = space.ns.basis.ncols();
-        // Whole outputs first (the last back), then single entries: N's from the last output
-        // back, so that the observer keeps the first outputs it can, then M*'s in order.
-        let of_output = |j: usize| (0..=chain.k).map(|b| b * p + j).collect::<Vec<_>>();
-        let groups = (0..p)
-            .rev()
-            .map(of_output)
-            .chain((0..p).rev().map(|j| vec![j]))
-            .chain((p..nv).map(|c| vec![c]));
+        let select = |cols: Vec<usize>| {
+            Mat::from_fn(cols.len(), nv, |a, j| if j == cols[a] { 1.0 } else { 0.0 })
+        };
+        let of_output = |j: usize| select((0..=chain.k).map(|b| b * p + j).collect());
+        let groups = (0..self.n())
+            .map(|s| chain.column_rows(&unit(self.n(), s)))
+            .chain((0..p).rev().map(of_output))
+            .chain((0..p).rev().map(|j| select(vec![j])))
+            .chain((p..nv).map(|c| select(vec![c])));
         let (mut system, mut ns, mut best) = (space.system.clone(), space.ns.clone(), first);
-        for group in groups {
+        for zeros in groups {
             if ns.basis.ncols() <= 1 {
                 break;
             }
-            let on_space = group.iter().any(|&c| {
-                (0..ns.z_basis.ncols()).any(|j| ns.z_basis[(c, j)].abs() > self.tol.zero)
-            });
-            if !on_space {
-                continue;
-            }
-            let zeros = Mat::from_fn(group.len(), nv, |a, j| if j == group[a] { 1.0 } else { 0.0 });
             let trial = stack(&[&system, &zeros], nv);
             let tns = null_space_equilibrated(&trial, self.tol.rank);
+            if tns.basis.ncols() == ns.basis.ncols() {
+                // Already zero on every solution: nothing chosen.
+                continue;
+            }
             if tns.basis.ncols() == 0 {
                 continue;
             }
