@@ -666,6 +666,9 @@ fn edit_distance(a: &str, b: &str) -> usize {
     prev[b.len()]
 }
 
+/// Where a fault enters: its column of E, the state row of `enters`, the output of `sensor`.
+type WhereFaultEnters = (Vec<Entry>, Option<usize>, Option<usize>);
+
 /// Validation of a raw model, one rule at a time.
 struct Builder {
     file: String,
@@ -1170,7 +1173,7 @@ impl Builder {
         f: &raw::Fault,
         path: &str,
         raw: &raw::Model,
-    ) -> Result<(Vec<Entry>, Option<usize>, Option<usize>), InputError> {
+    ) -> Result<WhereFaultEnters, InputError> {
         if f.enters.is_some() || f.column.is_some() {
             return Err(self.err(
                 path,

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{dynamics_residual, servo};
+use common::dynamics_residual;
 use faer::Mat;
 use lda_synth::explain::{explain, Condition};
 use lda_synth::isolation::isolability;
