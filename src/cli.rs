@@ -420,6 +420,7 @@ fn derive(path: &Path, set: &[String], format: Format, symbolic: bool) -> Result
     }
     let analysis = Analysis::new(&model, point, Options::default()).map_err(|e| e.to_string())?;
     let design = Design::new(&analysis).map_err(|e| e.to_string())?;
+    text::warn_misfits(&model, &design);
     let at = lda_synth::robustness::At {
         point: analysis.point().clone(),
         inputs: model.inputs.iter().map(|u| u.value).collect(),
@@ -495,6 +496,7 @@ fn gains(
     let analysis =
         Analysis::new(&model, model.default_point(), options).map_err(|e| e.to_string())?;
     let d = Design::new(&analysis).map_err(|e| e.to_string())?;
+    text::warn_misfits(&model, &d);
     let report = GainsReport::new(&d);
     match format {
         Format::Json => {

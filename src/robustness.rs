@@ -62,6 +62,7 @@ pub fn command(
     let analysis = Analysis::new(&model, model.default_point(), Options::default())
         .map_err(|e| e.to_string())?;
     let design = Design::new(&analysis).map_err(|e| e.to_string())?;
+    crate::text::warn_misfits(&model, &design);
     let spec = match sensors {
         Some(p) => read_sensors(p).map_err(|e| e.to_string())?,
         None => IndexMap::new(),

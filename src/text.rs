@@ -2,7 +2,7 @@
 
 use lda_synth::check::CheckOutcome;
 use lda_synth::correction::CorrectionStatus;
-use lda_synth::design::ObserverDesign;
+use lda_synth::design::{Design, ObserverDesign};
 use lda_synth::expr::Expr;
 use lda_synth::feedback::Complex64;
 use lda_synth::identify::Source;
@@ -34,6 +34,24 @@ fn matrix(out: &mut String, name: &str, rows: &Rows) {
         .map(|r| r.iter().map(|x| num(*x)).collect())
         .collect();
     string_matrix(out, "  ", name, &cells);
+}
+
+/// The warnings of a design for stderr, one line per fault whose model-file poles or gains
+/// do not fit its observer (`lda: warning: FILE: $.faults[i].gains: …`).
+pub fn misfit_warnings(model: &Model, design: &Design) -> Vec<String> {
+    design
+        .observers
+        .iter()
+        .filter_map(ObserverDesign::feedback_misfit)
+        .map(|flag| format!("lda: warning: {}: {flag}", model.file))
+        .collect()
+}
+
+/// Print [`misfit_warnings`] on stderr.
+pub fn warn_misfits(model: &Model, design: &Design) {
+    for w in misfit_warnings(model, design) {
+        eprintln!("{w}");
+    }
 }
 
 /// The report of `lda derive`.

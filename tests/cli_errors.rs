@@ -1030,9 +1030,11 @@ fn model_feedback_and_identification_fields_are_checked() {
         |m| m["parameters"]["c"]["derivative"] = json!("q3_dot"),
         &["$.parameters.c.derivative", "constant"],
     );
+    // The right number of poles, one unstable: wrong whatever the observer (a number that
+    // does not fit the observer is a warning, tests/feedback_fit.rs).
     derive_error(
-        |m| m["faults"][0]["poles"] = json!([-90, -90]),
-        &["$.faults[0].poles", "3"],
+        |m| m["faults"][0]["poles"] = json!([-90, 5, -90]),
+        &["$.faults[0].poles", "Re ≥ 0"],
     );
 }
 

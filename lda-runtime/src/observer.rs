@@ -52,9 +52,14 @@ pub enum ObserverError {
         /// The name.
         name: String,
     },
-    /// The design has no feedback (no poles or gains).
-    #[error("observer {0}: no feedback design (give `poles` or `gains`)")]
-    NoFeedback(String),
+    /// The design has no feedback (no poles or gains, or the model file's do not fit).
+    #[error("observer {fault}: no feedback design ({reason})")]
+    NoFeedback {
+        /// Fault name.
+        fault: String,
+        /// Why ([`ObserverDesign::missing_feedback`]).
+        reason: String,
+    },
 }
 
 /// Which observers to run.
@@ -345,7 +350,10 @@ impl Builder<'_> {
         let fb = od
             .feedback
             .as_ref()
-            .ok_or_else(|| ObserverError::NoFeedback(od.fault.clone()))?;
+            .ok_or_else(|| ObserverError::NoFeedback {
+                fault: od.fault.clone(),
+                reason: od.missing_feedback().unwrap_or_default(),
+            })?;
         let (k, f) = (od.order, od.fault.as_str());
         let xs: Vec<u32> = (0..k).map(|_| self.g.input(STATE)).collect();
         let z = self.g.input(STATE);

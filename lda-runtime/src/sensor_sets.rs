@@ -265,8 +265,11 @@ fn with_outputs(q: &Question, outputs: &[String]) -> Result<Model, SetsError> {
 fn design(model: &Model, base: &Model) -> Result<Design, SetsError> {
     let err = |e: lda_synth::analysis::DesignError| SetsError::Model(e.to_string());
     let analysis = Analysis::new(model, model.default_point(), Options::default()).map_err(err)?;
+    // A misfit leaves its fault without feedback: the default poles then, as for an error.
     if let Ok(d) = Design::new(&analysis) {
-        return Ok(d);
+        if d.observers.iter().all(|o| o.feedback_misfit().is_none()) {
+            return Ok(d);
+        }
     }
     let mut feedback = Vec::new();
     for o in analysis.observers.iter().flatten() {

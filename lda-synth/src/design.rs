@@ -72,6 +72,8 @@ pub enum MissingReason {
     NoObserver(NoObserver),
     /// The observer has no poles or gains.
     NoFeedback,
+    /// The model file's poles or gains do not fit the observer (a [`Flag::FeedbackMisfit`]).
+    FeedbackMisfit(Flag),
 }
 
 impl fmt::Display for MissingReason {
@@ -81,6 +83,7 @@ impl fmt::Display for MissingReason {
             MissingReason::NoFeedback => {
                 f.write_str("no `poles` or `gains` in the model file and none given")
             }
+            MissingReason::FeedbackMisfit(flag) => write!(f, "{flag}"),
         }
     }
 }
@@ -155,6 +158,19 @@ pub enum Flag {
     },
     /// No poles or gains: the observer detects but does not identify.
     NoFeedback,
+    /// The model file's poles or gains do not fit the observer found (written for another
+    /// order or entry row, e.g. before the sensors changed): it has no feedback, as with
+    /// [`Flag::NoFeedback`].
+    FeedbackMisfit {
+        /// The fault.
+        fault: String,
+        /// Where they are given: the JSON path in the model file (`$.faults[1].gains`).
+        place: String,
+        /// What is given.
+        given: Given,
+        /// What the observer needs.
+        expected: Expected,
+    },
     /// These rows (0-based) integrate their inputs open loop.
     OpenLoop(Vec<usize>),
     /// P_x feeds x* into the closed-loop rows.
@@ -187,6 +203,16 @@ impl fmt::Display for Flag {
                 "the {what} needs the state `{state}`, which this observer cannot reconstruct"
             ),
             Flag::NoFeedback => f.write_str("no feedback: give `poles` or `gains` for this fault"),
+            Flag::FeedbackMisfit {
+                fault,
+                place,
+                given,
+                expected,
+            } => write!(
+                f,
+                "{place}: fault `{fault}`: {given}; {expected}; without feedback `{fault}` \
+                 is detected but not identified"
+            ),
             Flag::OpenLoop(rows) => {
                 let list: Vec<String> = rows.iter().map(|r| (r + 1).to_string()).collect();
                 let (noun, verb) = if rows.len() == 1 {
@@ -204,6 +230,128 @@ impl fmt::Display for Flag {
                 f.write_str("P_x couples the closed-loop rows: the poles hold for frozen coefficients")
             }
         }
+    }
+}
+
+/// Poles or gains as given in a model file: which, and how many.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Given {
+    /// `gains` (T₀ … T_v) rather than `poles`.
+    pub gains: bool,
+    /// How many.
+    pub count: usize,
+}
+
+impl Given {
+    /// What `spec` gives.
+    pub fn of(spec: &FeedbackSpec) -> Given {
+        Given {
+            gains: matches!(spec, FeedbackSpec::Gains(_)),
+            count: spec.len(),
+        }
+    }
+
+    /// `pole` or `gain`.
+    fn noun(self) -> &'static str {
+        if self.gains {
+            "gain"
+        } else {
+            "pole"
+        }
+    }
+}
+
+impl fmt::Display for Given {
+    /// `2 gains given are for an observer with the fault in chain row 1 (v + 1 = 2, eq. 20)`:
+    /// one is the proportional scheme of a first-order observer (eq. 24), c ≥ 2 the integral
+    /// scheme with v = c − 1 (eq. 20).
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let noun = plural(self.noun(), self.count);
+        match self.count {
+            0 => write!(f, "no {noun} given"),
+            1 => write!(
+                f,
+                "1 {noun} given is for a first-order observer (proportional feedback, eq. 24)"
+            ),
+            c => write!(
+                f,
+                "{c} {noun} given are for an observer with the fault in chain row {} \
+                 (v + 1 = {c}, eq. 20)",
+                c - 1
+            ),
+        }
+    }
+}
+
+/// The structure of an observer that decides how many poles or gains fit it
+/// ([`crate::feedback::fits`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Expected {
+    /// Order k.
+    pub order: usize,
+    /// Row v − 1 (0-based) where the fault enters.
+    pub entry_row: usize,
+    /// Counted as gains (else poles), as given.
+    pub gains: bool,
+}
+
+impl Expected {
+    /// The counts that fit: v + 1 (eq. 20), and also 1 for a first-order observer (eq. 24).
+    pub fn counts(&self) -> Vec<usize> {
+        let v = self.entry_row + 1;
+        (1..=v + 1)
+            .filter(|&c| crate::feedback::fits(self.order, v, c))
+            .collect()
+    }
+}
+
+impl fmt::Display for Expected {
+    /// `the observer found is of order 2 with the fault in row 2 and needs 3 gains (v + 1,
+    /// eq. 20)`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let (k, v) = (self.order, self.entry_row + 1);
+        let noun = if self.gains { "gain" } else { "pole" };
+        write!(
+            f,
+            "the observer found is of order {k} with the fault in row {v} and needs "
+        )?;
+        if k == 1 {
+            write!(f, "1 {noun} (proportional, eq. 24) or 2 (integral, eq. 20)")
+        } else {
+            write!(f, "{} {} (v + 1, eq. 20)", v + 1, plural(noun, v + 1))
+        }
+    }
+}
+
+/// `noun` for `count` of them.
+fn plural(noun: &str, count: usize) -> String {
+    if count == 1 {
+        noun.to_string()
+    } else {
+        format!("{noun}s")
+    }
+}
+
+impl ObserverDesign {
+    /// Why the observer has no feedback, for the errors of what needs it to run (`None`
+    /// where it has): `give `poles` or `gains`` where none were given, the
+    /// [`Flag::FeedbackMisfit`] where the model file's do not fit.
+    pub fn missing_feedback(&self) -> Option<String> {
+        if self.feedback.is_some() {
+            return None;
+        }
+        Some(self.feedback_misfit().map_or_else(
+            || "give `poles` or `gains`".to_string(),
+            ToString::to_string,
+        ))
+    }
+
+    /// The [`Flag::FeedbackMisfit`] of this observer, if the model file's poles or gains do
+    /// not fit it.
+    pub fn feedback_misfit(&self) -> Option<&Flag> {
+        self.flags
+            .iter()
+            .find(|f| matches!(f, Flag::FeedbackMisfit { .. }))
     }
 }
 
@@ -401,19 +549,31 @@ fn observer_design(
         flags.push(Flag::CorrectionUnavailable(reason.unwrap_or_default()));
     }
     let feedback = feedback_design(analysis, i, obs)?;
+    let designed = match &feedback {
+        Fed::Designed(f) => Some(f),
+        _ => None,
+    };
     let identification = IdentificationDesign::new(
         model,
         fault,
         &analysis.evaluated,
         &forms.reconstruction,
-        feedback.as_ref(),
+        designed,
     );
     for (what, state) in identification.unreconstructed(model) {
         flags.push(Flag::Unreconstructed { what, state });
     }
-    if feedback.is_none() {
-        flags.push(Flag::NoFeedback);
-    }
+    let feedback = match feedback {
+        Fed::Designed(f) => Some(f),
+        Fed::NotGiven => {
+            flags.push(Flag::NoFeedback);
+            None
+        }
+        Fed::Misfit(m) => {
+            flags.push(m);
+            None
+        }
+    };
     let open_loop = open_loop(
         model,
         obs,
@@ -568,12 +728,24 @@ fn numeric_gstar(model: &Model, obs: &Observer) -> Vec<Vec<Expr>> {
         .collect()
 }
 
+/// The feedback of one observer, or why it has none.
+enum Fed {
+    /// Designed from the poles or gains given.
+    Designed(FeedbackDesign),
+    /// None given.
+    NotGiven,
+    /// The model file's do not fit: a [`Flag::FeedbackMisfit`].
+    Misfit(Flag),
+}
+
 /// The feedback of observer `i` from the analysis options or the model file.
-fn feedback_design(
-    analysis: &Analysis,
-    i: usize,
-    obs: &Observer,
-) -> Result<Option<FeedbackDesign>, DesignError> {
+///
+/// Poles or gains of the model file whose number does not fit the observer found
+/// ([`crate::feedback::fits`]) are a [`Flag::FeedbackMisfit`], not an error: the file was
+/// written for other sensors, and the rest of the design stands. Options (`lda gains
+/// --poles`, the macro's overrides) were given for this very observer, so there a misfit,
+/// like any other fault of the poles or gains, is an error.
+fn feedback_design(analysis: &Analysis, i: usize, obs: &Observer) -> Result<Fed, DesignError> {
     let model = analysis.model();
     let name = &model.faults[i].name;
     let given = analysis
@@ -582,16 +754,30 @@ fn feedback_design(
         .iter()
         .rev()
         .find(|(f, _)| f == name)
-        .map(|(f, spec)| (spec, format!("fault {f}")));
+        .map(|(f, spec)| (spec, format!("fault {f}"), false));
     let from_file = || {
         let spec: &FeedbackSpec = model.faults[i].feedback.as_ref()?;
-        Some((spec, model.feedback_place(i)))
+        Some((spec, model.feedback_place(i), true))
     };
-    let Some((spec, place)) = given.or_else(from_file) else {
-        return Ok(None);
+    let Some((spec, place, in_file)) = given.or_else(from_file) else {
+        return Ok(Fed::NotGiven);
     };
+    let fits = crate::feedback::fits(obs.order, obs.entry_row + 1, spec.len());
+    if in_file && !fits {
+        let given = Given::of(spec);
+        return Ok(Fed::Misfit(Flag::FeedbackMisfit {
+            fault: name.clone(),
+            place,
+            given,
+            expected: Expected {
+                order: obs.order,
+                entry_row: obs.entry_row,
+                gains: given.gains,
+            },
+        }));
+    }
     FeedbackDesign::new(spec, obs.order, obs.entry_row)
-        .map(Some)
+        .map(Fed::Designed)
         .map_err(|source| DesignError::Feedback {
             file: model.file.clone(),
             place,

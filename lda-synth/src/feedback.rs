@@ -253,6 +253,14 @@ pub fn scheme_for(order: usize, count: usize) -> Scheme {
     }
 }
 
+/// Whether `count` poles or gains fit an observer of order `order` whose fault enters chain
+/// row `v` (1-based): v + 1 for the integral scheme (eq. 20), or the one pole or gain of the
+/// proportional scheme of a first-order observer (eq. 24), so 1 or 2 where k = 1.
+pub fn fits(order: usize, v: usize, count: usize) -> bool {
+    let scheme = scheme_for(order, count);
+    check_structure(order, v, scheme).is_ok() && count == needed(v, scheme)
+}
+
 /// Whether every pole is finite with a strictly negative real part.
 pub fn is_stable(poles: &[Complex64]) -> bool {
     poles

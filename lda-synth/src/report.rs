@@ -389,9 +389,12 @@ impl GainsReport {
         let mut observers = Vec::new();
         for o in &d.observers {
             let Some(f) = &o.feedback else {
+                let reason = o.feedback_misfit().map_or(MissingReason::NoFeedback, |m| {
+                    MissingReason::FeedbackMisfit(m.clone())
+                });
                 missing.push(Missing {
                     fault: o.fault.clone(),
-                    reason: MissingReason::NoFeedback,
+                    reason,
                 });
                 continue;
             };

@@ -56,8 +56,13 @@ pub enum RobustnessError {
         message: String,
     },
     /// The observer has no feedback, so no error dynamics.
-    #[error("observer {0}: no feedback design (give `poles` or `gains`)")]
-    NoFeedback(String),
+    #[error("observer {fault}: no feedback design ({reason})")]
+    NoFeedback {
+        /// Fault name.
+        fault: String,
+        /// Why ([`ObserverDesign::missing_feedback`]).
+        reason: String,
+    },
     /// The model could not be evaluated at the point.
     #[error(transparent)]
     Input(#[from] crate::error::InputError),
@@ -340,7 +345,10 @@ impl Linearization {
         let fb = od
             .feedback
             .as_ref()
-            .ok_or_else(|| RobustnessError::NoFeedback(od.fault.clone()))?;
+            .ok_or_else(|| RobustnessError::NoFeedback {
+                fault: od.fault.clone(),
+                reason: od.missing_feedback().unwrap_or_default(),
+            })?;
         let k = od.order;
         let (p, xs) = (design.outputs.len(), xs(k));
         let inl = inliner(design);

@@ -101,13 +101,15 @@ pub enum CodegenError {
     },
     /// An observer has no feedback design.
     #[error(
-        "{file}: fault `{fault}` has no `poles` or `gains`, so its observer cannot identify it"
+        "{file}: fault `{fault}` has no feedback, so its observer cannot identify it: {reason}"
     )]
     NoFeedback {
         /// Model file.
         file: String,
         /// Fault name.
         fault: String,
+        /// Why ([`crate::design::ObserverDesign::missing_feedback`]).
+        reason: String,
     },
     /// Something else in the design cannot be emitted.
     #[error("{file}: {message}")]
@@ -180,10 +182,11 @@ fn checked_design(model: &Model, options: &Options) -> Result<Design, CodegenErr
                 reason,
             });
         }
-        if o.feedback.is_none() {
+        if let Some(reason) = o.missing_feedback() {
             return Err(CodegenError::NoFeedback {
                 file,
                 fault: o.fault.clone(),
+                reason,
             });
         }
     }
