@@ -8,8 +8,9 @@
 use faer::linalg::solvers::Solve;
 use faer::Mat;
 use lda_synth::feedback::{
-    characteristic, closed_loop, feedback, is_stable, open_loop_rows, parse_gains, parse_poles,
-    place, poles, scheme_for, Complex64, FeedbackError, Gains, Scheme,
+    characteristic, closed_loop, feedback, fits, is_stable, open_loop_rows, parse_gains,
+    parse_poles, place, poles, scheme_for, Complex64, FeedbackDesign, FeedbackError, FeedbackSpec,
+    Gains, Scheme,
 };
 use proptest::prelude::*;
 
@@ -607,6 +608,31 @@ fn serializes_lowercase_scheme() {
         j,
         serde_json::json!({"kp": [4.0], "ki": [0.0], "integral_row": null})
     );
+}
+
+/// `fits` is the count rule of section 4: v + 1 poles or gains for the integral scheme
+/// (polynomial of degree v + 1, eq. 20), or the one of the proportional scheme of a
+/// first-order observer (eq. 24); and exactly the counts for which a design exists (stable
+/// real poles, and the gains they place).
+#[test]
+fn fits_is_the_count_rule_and_decides_whether_a_design_exists() {
+    for k in 1..=4 {
+        for v in 1..=k {
+            for count in 0..=6 {
+                let rule = count == v + 1 || (k == 1 && count == 1);
+                assert_eq!(fits(k, v, count), rule, "k = {k}, v = {v}, {count}");
+                let ps: Vec<Complex64> = (0..count).map(|i| c(-10.0 - i as f64, 0.0)).collect();
+                let by_poles = FeedbackDesign::new(&FeedbackSpec::Poles(ps.clone()), k, v - 1);
+                assert_eq!(by_poles.is_ok(), rule, "k = {k}, v = {v}, {count} poles");
+                if let Ok(d) = by_poles {
+                    let by_gains = FeedbackDesign::new(&FeedbackSpec::Gains(d.gains), k, v - 1);
+                    assert!(by_gains.is_ok(), "k = {k}, v = {v}, {count} gains");
+                }
+            }
+        }
+    }
+    assert!(!fits(2, 3, 4), "v past the order");
+    assert!(!fits(0, 1, 2), "no observer");
 }
 
 proptest! {
