@@ -7,7 +7,8 @@
 //! an unknown change, $d = \psi(x, \rho)\ \Delta$ (eq. 3), so $\hat\Delta = \hat d/\psi$, with ψ
 //! passed through the closed loop's own lag and the division guarded where the excitation
 //! vanishes. The law itself runs in [`lda_kernel::law`]; here it is designed: ψ and the
-//! excitation in the observer's variables $(x^{\ast}, y, \rho)$, and the guard.
+//! excitation in the observer's variables $(x^{\ast}, y, u, \rho)$ (a gain fault's regressor
+//! holds the input, $d = \Delta k\ u/L$), and the guard.
 
 use crate::expr::Expr;
 use crate::feedback::{FeedbackDesign, Scheme};
@@ -44,9 +45,9 @@ pub struct IdentificationDesign {
     pub unit: String,
     /// The integral or the residual.
     pub from: Source,
-    /// ψ with d = ψ·size, in x*, y, ρ.
+    /// ψ with d = ψ·size, in x*, y, u, ρ.
     pub regressor: Expr,
-    /// The quantity whose magnitude gates the division, in x*, y, ρ.
+    /// The quantity whose magnitude gates the division, in x*, y, u, ρ.
     pub excitation: Expr,
     /// Below this |excitation| the estimate is held.
     pub min_excitation: f64,
@@ -84,13 +85,13 @@ impl IdentificationDesign {
             excitation: substitute_states(model, &fault.excitation.expr, reconstruction),
             min_excitation: fault
                 .min_excitation
-                .unwrap_or_else(|| 1e-3 * excitation_scale(ev, &fault.excitation.expr)),
+                .unwrap_or_else(|| 1e-3 * excitation_scale(model, ev, &fault.excitation.expr)),
             hold_s: fault.hold_s,
             law: fault.law,
             tracking_s: fault
                 .tracking_s
                 .unwrap_or_else(|| default_tracking(feedback)),
-            psi_ref: excitation_scale(ev, &fault.regressor.expr),
+            psi_ref: excitation_scale(model, ev, &fault.regressor.expr),
         }
     }
 
@@ -126,9 +127,12 @@ fn default_tracking(feedback: Option<&FeedbackDesign>) -> f64 {
     lag.map_or(1e-3, |l| 0.01 * l)
 }
 
-/// |excitation| at the operating point (1 where it is zero or cannot be evaluated).
-fn excitation_scale(ev: &Evaluated, e: &Expr) -> f64 {
-    let v = e.eval(&|n| ev.values.get(n).copied()).unwrap_or(0.0).abs();
+/// |excitation| at the operating point, the inputs at their `value` (1 where it is zero or
+/// cannot be evaluated).
+fn excitation_scale(model: &Model, ev: &Evaluated, e: &Expr) -> f64 {
+    let input = |n: &str| model.inputs.iter().find(|u| u.name == n).map(|u| u.value);
+    let at = |n: &str| ev.values.get(n).copied().or_else(|| input(n));
+    let v = e.eval(&at).unwrap_or(0.0).abs();
     if v.is_finite() && v > 0.0 {
         v
     } else {

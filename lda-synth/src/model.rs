@@ -162,7 +162,8 @@ pub struct Variable {
     pub unit: String,
     /// One-line description.
     pub description: String,
-    /// Operating-point value (states only; 0 by default).
+    /// Operating-point value (0 by default): of a state where B or a named expression depends
+    /// on it, of an input where a fault's regressor or excitation does (their scale).
     pub value: f64,
 }
 
@@ -637,8 +638,10 @@ struct Builder {
 enum Context {
     /// F, G, fault and unknown-input columns: no states, no inputs.
     Linear,
-    /// B, regressors and named expressions: states allowed, no inputs.
+    /// B and named expressions: states allowed, no inputs.
     Nonlinear,
+    /// A fault's regressor and excitation: states and inputs (d = Δk·u/L for a gain fault).
+    Law,
 }
 
 impl Builder {
@@ -783,9 +786,10 @@ impl Builder {
                         name,
                     }))
                 }
-                Some(Symbol::Input(_)) => {
+                Some(Symbol::Input(_)) if ctx != Context::Law => {
                     return Err(at(K::Invalid(format!(
-                        "the input `{name}` may enter only through G"
+                        "the input `{name}` may enter only through G and a fault's \
+                         `regressor` or `excitation`"
                     ))))
                 }
                 Some(Symbol::State(_)) if ctx == Context::Linear => {
@@ -1145,16 +1149,13 @@ impl Builder {
                 let regressor = self.entry(
                     &f.regressor,
                     format!("{path}.regressor"),
-                    Context::Nonlinear,
+                    Context::Law,
                     expr_states,
                 )?;
                 let excitation = match &f.excitation {
-                    Some(e) => self.entry(
-                        e,
-                        format!("{path}.excitation"),
-                        Context::Nonlinear,
-                        expr_states,
-                    )?,
+                    Some(e) => {
+                        self.entry(e, format!("{path}.excitation"), Context::Law, expr_states)?
+                    }
                     None => regressor.clone(),
                 };
                 Ok(Fault {

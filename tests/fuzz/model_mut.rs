@@ -206,9 +206,23 @@ fn state_in_linear_part(c: &mut Choices, g: &Generated) -> Option<Case> {
     appended(c, g, true, &name, true, &[&mark])
 }
 
+/// An input outside G and the faults' regressors and excitations, where inputs may be.
 fn input_outside_g(c: &mut Choices, g: &Generated) -> Option<Case> {
     let u = g.names.inputs.first()?;
-    appended(c, g, false, u, true, &["may enter only through G"])
+    let law = |s: &Slot| {
+        let p = s.path.to_string();
+        p.ends_with(".regressor") || p.ends_with(".excitation")
+    };
+    let slots: Vec<&Slot> = g.slots.iter().filter(|s| !law(s)).collect();
+    let s = *slots.get(c.below(slots.len()))?;
+    let head = format!("({}) + ", source(g, s));
+    let path = s.path.to_string();
+    let col = format!("column {}", head.chars().count() + 1);
+    let marks = [path.as_str(), col.as_str(), "may enter only through G"];
+    let label = format!("{head}{u:?} at {path}");
+    Some(edited(&g.doc, label, Expect::invalid(&marks), |d| {
+        json::set(d, &s.path, json!(format!("{head}{u}")))
+    }))
 }
 
 fn empty_array(c: &mut Choices, g: &Generated) -> Option<Case> {
