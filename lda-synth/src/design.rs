@@ -334,7 +334,7 @@ fn plural(noun: &str, count: usize) -> String {
 
 impl ObserverDesign {
     /// Why the observer has no feedback, for the errors of what needs it to run (`None`
-    /// where it has): `give `poles` or `gains`` where none were given, the
+    /// where it has): "give `poles` or `gains`" where none were given, the
     /// [`Flag::FeedbackMisfit`] where the model file's do not fit.
     pub fn missing_feedback(&self) -> Option<String> {
         if self.feedback.is_some() {
