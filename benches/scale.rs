@@ -1,12 +1,18 @@
 //! `lda derive` at scale: the analysis and design of random sparse models (see
-//! `tests/common/sparse.rs`) of 30 and 200 states, 2 outputs, 2 faults, side by side.
+//! `tests/common/sparse.rs`) of 30 and 200 states, 2 outputs, 2 faults (group `derive`), and
+//! of one servo against six side by side (`tests/common/servos.rs`: 30 states, 18 faults,
+//! block diagonal; group `servos`), whose cost should grow with the joints, not faster.
 //!
-//! Run: `cargo bench --bench scale`. Each iteration is what `lda derive MODEL` computes
-//! without `--symbolic`: the numeric observers at the operating point, then the design, whose
-//! closed forms (for the Φ̇x correction) stop at the budget of exact work.
+//! Run: `cargo bench --bench scale` (`-- servos` for the servos alone). Each iteration is what
+//! `lda derive MODEL` computes without `--symbolic`: the numeric observers at the operating
+//! point, then the design, whose closed forms (for the Φ̇x correction) stop at the budget of
+//! exact work.
 
 #[path = "../tests/common/sparse.rs"]
 mod sparse;
+
+#[path = "../tests/common/servos.rs"]
+mod servos;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use lda_synth::{Analysis, Design, Model};
@@ -34,5 +40,32 @@ fn derive(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, derive);
+/// `models/servo.json` itself for one joint, else `joints` servos side by side.
+fn servos(joints: usize) -> Model {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/models/servo.json");
+    let servo = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let text = match joints {
+        1 => servo,
+        _ => servos::side_by_side(&servo, joints),
+    };
+    Model::from_json_str(&text, &format!("servo{joints}.json")).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn servo_joints(c: &mut Criterion) {
+    let mut group = c.benchmark_group("servos");
+    group.sample_size(10);
+    group.measurement_time(Duration::from_secs(10));
+    for joints in [1, 6] {
+        let m = servos(joints);
+        group.bench_with_input(BenchmarkId::new("joints", joints), &m, |b, m| {
+            b.iter(|| {
+                let analysis = Analysis::of(black_box(m)).unwrap_or_else(|e| panic!("{e}"));
+                Design::new(&analysis).unwrap_or_else(|e| panic!("{e}"))
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, derive, servo_joints);
 criterion_main!(benches);
