@@ -7,7 +7,7 @@
 //! code generation), each fault's exact work within [`Options::exact`], so that a model too
 //! large for exact elimination still gets its numeric observers at once.
 
-use crate::correction::{correction_within, Correction, CorrectionError};
+use crate::correction::{Correction, CorrectionError};
 use crate::error::InputError;
 use crate::feedback::{FeedbackError, FeedbackSpec};
 use crate::model::{suggestion, Evaluated, Model, Point};
@@ -171,19 +171,13 @@ impl Symbolic {
     fn of(model: &Model, options: &Options) -> Option<Symbolic> {
         let mut closed = ClosedForms::within(model, &options.tolerances, &options.exact)?;
         let ClosedForms { sys, forms } = &mut closed;
-        let corrections = forms
-            .iter()
-            .map(|f| match f {
-                // The correction spends what the closed form left of the budget.
-                Ok(cf) => {
-                    let left = Budget {
-                        work: options.exact.work.saturating_sub(cf.work),
-                    };
-                    correction_within(model, sys, cf, &mut left.meter())
-                }
-                Err(e) => Err(CorrectionError::Closed(e.clone())),
-            })
-            .collect();
+        // The correction spends what the closed form left of the budget, on the fault's part
+        // of the model as the closed form was derived.
+        let left = |cf: &ClosedForm| {
+            let work = options.exact.work.saturating_sub(cf.work);
+            Budget { work }.meter()
+        };
+        let corrections = crate::decompose::corrections(model, sys, forms, &left);
         Some(Symbolic {
             closed,
             corrections,

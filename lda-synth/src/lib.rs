@@ -54,6 +54,7 @@ pub mod check;
 #[cfg(feature = "codegen")]
 pub mod codegen;
 pub mod correction;
+pub mod decompose;
 pub mod design;
 pub mod diff;
 pub mod error;

@@ -6,6 +6,7 @@
 //! down to the states they depend on, and reports every problem with the file, the JSON path
 //! and, inside an expression, the column.
 
+use crate::decompose::Part;
 use crate::error::{InputError, InputErrorKind as K};
 use crate::expr::{name_column, Expr, MAX_DEGREE, MAX_DEPTH};
 use crate::feedback::FeedbackSpec;
@@ -561,6 +562,127 @@ impl Model {
             &e.path,
             K::NonFinite { value: v, detail },
         ))
+    }
+}
+
+impl Model {
+    /// The model on one part of its states ([`crate::decompose`]): the part's states, outputs
+    /// (rows of C on its states), faults and unknown inputs (their columns on its states), its
+    /// rows of F, G and B, and the named expressions its entries use; every input, parameter
+    /// and signal is kept, so every entry keeps its meaning. The other states and named
+    /// expressions are no symbols of it; the part's own entries do not name them.
+    pub(crate) fn restricted(&self, part: &Part) -> Model {
+        let rows = |col: &[Entry]| part.states.iter().map(|&s| col[s].clone()).collect();
+        let faults = part
+            .faults
+            .iter()
+            .map(|&i| {
+                let f = &self.faults[i];
+                Fault {
+                    column: rows(&f.column),
+                    row: f.row.and_then(|r| part.local_state(r)),
+                    ..f.clone()
+                }
+            })
+            .collect();
+        let unknown_inputs = part
+            .unknown_inputs
+            .iter()
+            .map(|&i| {
+                let d = &self.unknown_inputs[i];
+                Disturbance {
+                    column: rows(&d.column),
+                    ..d.clone()
+                }
+            })
+            .collect();
+        let named = self.expressions_used(part);
+        Model {
+            file: self.file.clone(),
+            name: self.name.clone(),
+            description: self.description.clone(),
+            source: self.source.clone(),
+            states: part
+                .states
+                .iter()
+                .map(|&s| self.states[s].clone())
+                .collect(),
+            inputs: self.inputs.clone(),
+            outputs: part
+                .outputs
+                .iter()
+                .map(|&o| self.outputs[o].clone())
+                .collect(),
+            c: Mat::from_fn(part.outputs.len(), part.states.len(), |i, j| {
+                self.c[(part.outputs[i], part.states[j])]
+            }),
+            parameters: self.parameters.clone(),
+            signals: self.signals.clone(),
+            expressions: named.iter().map(|&i| self.expressions[i].clone()).collect(),
+            f: part.states.iter().map(|&i| rows(&self.f[i])).collect(),
+            // A model without inputs may have no rows of G at all.
+            g: match self.g.is_empty() {
+                true => Vec::new(),
+                false => part.states.iter().map(|&i| self.g[i].clone()).collect(),
+            },
+            b: rows(&self.b),
+            faults,
+            unknown_inputs,
+            notes: Vec::new(),
+            symbols: self.restricted_symbols(part, &named),
+            expr_states: named
+                .iter()
+                .map(|&i| {
+                    let deps = self.expr_states[i].iter();
+                    deps.filter_map(|&s| part.local_state(s)).collect()
+                })
+                .collect(),
+        }
+    }
+
+    /// The named expressions (ascending) that the entries of `part` use, directly or
+    /// through other named expressions.
+    fn expressions_used(&self, part: &Part) -> Vec<usize> {
+        let mut entries: Vec<&Entry> = Vec::new();
+        for &i in &part.states {
+            entries.extend(part.states.iter().map(|&j| &self.f[i][j]));
+            entries.extend(self.g.get(i).into_iter().flatten());
+            entries.push(&self.b[i]);
+        }
+        for f in part.faults.iter().map(|&i| &self.faults[i]) {
+            entries.extend(part.states.iter().map(|&s| &f.column[s]));
+            entries.extend([&f.regressor, &f.excitation]);
+        }
+        for d in part.unknown_inputs.iter().map(|&i| &self.unknown_inputs[i]) {
+            entries.extend(part.states.iter().map(|&s| &d.column[s]));
+        }
+        let mut names: Vec<String> = entries.iter().flat_map(|e| e.expr.names()).collect();
+        let mut used = vec![false; self.expressions.len()];
+        while let Some(name) = names.pop() {
+            if let Some(Symbol::Expression(i)) = self.symbol(&name) {
+                if !used[i] {
+                    used[i] = true;
+                    names.extend(self.expressions[i].entry.expr.names());
+                }
+            }
+        }
+        (0..used.len()).filter(|&i| used[i]).collect()
+    }
+
+    /// The symbols of the model on `part` with the named expressions `named`: its states and
+    /// those expressions renumbered, the other states and expressions dropped.
+    fn restricted_symbols(&self, part: &Part, named: &[usize]) -> HashMap<String, Symbol> {
+        self.symbols
+            .iter()
+            .filter_map(|(name, sym)| {
+                let local = match *sym {
+                    Symbol::State(s) => Symbol::State(part.local_state(s)?),
+                    Symbol::Expression(i) => Symbol::Expression(named.binary_search(&i).ok()?),
+                    other => other,
+                };
+                Some((name.clone(), local))
+            })
+            .collect()
     }
 }
 

@@ -327,24 +327,36 @@ impl fmt::Display for NoObserver {
 
 impl std::error::Error for NoObserver {}
 
-/// The observer of every fault of `model` at the evaluated point.
+/// The observer of every fault of `model` at the evaluated point, each synthesised on its
+/// independent part of the model ([`crate::decompose`]).
 pub fn synthesize_all(
     model: &Model,
     ev: &Evaluated,
     tol: &Tolerances,
 ) -> Vec<Result<Observer, NoObserver>> {
-    (0..model.faults.len())
-        .map(|i| synthesize(model, ev, i, tol))
-        .collect()
+    crate::decompose::synthesize_all(model, ev, tol)
 }
 
-/// The least-order observer of fault `fault`, or the reasons why there is none up to order n.
+/// The least-order observer of fault `fault`, or the reasons why there is none up to the
+/// state count of its part of the model: [`synthesize_whole`] on that part
+/// ([`crate::decompose`]), embedded in the whole model.
+pub fn synthesize(
+    model: &Model,
+    ev: &Evaluated,
+    fault: usize,
+    tol: &Tolerances,
+) -> Result<Observer, NoObserver> {
+    crate::decompose::synthesize(model, ev, fault, tol)
+}
+
+/// The least-order observer of fault `fault` on the whole model, undecomposed, or the
+/// reasons why there is none up to order n.
 ///
 /// Every solution of order k is one of order k + 1 (shifted down the chain with N = 0), so
 /// the orders with only the zero solution come first: the least order with a solution is
 /// found by a doubling and bisection search on the rank alone, and only from there on is
 /// every order examined in full.
-pub fn synthesize(
+pub fn synthesize_whole(
     model: &Model,
     ev: &Evaluated,
     fault: usize,

@@ -15,7 +15,7 @@ use super::solve::{solve_within, SolveError};
 use super::SymSystem;
 use crate::expr::{signed_sum, Expr};
 use crate::model::{Model, Point, Symbol};
-use crate::synth::{synthesize, NoObserver, Observer, Tolerances};
+use crate::synth::{NoObserver, Observer, Tolerances};
 use std::collections::BTreeSet;
 
 /// Why a closed form could not be derived.
@@ -170,12 +170,8 @@ pub fn closed_forms_within(
                 .collect()
         }
     };
-    (0..model.faults.len())
-        .map(|i| match synthesize(model, &ev, i, tol) {
-            Ok(obs) => closed_form_within(model, sys, &obs, &mut budget.meter()),
-            Err(e) => Err(ClosedFormError::NoObserver(e)),
-        })
-        .collect()
+    // Each fault on its independent part of the model: the exact work of its own equations.
+    crate::decompose::closed_forms(model, sys, &ev, tol, budget)
 }
 
 /// Σ_l a_l b_l, skipping zeros; each product (and the sum it enters) charged to `meter`.

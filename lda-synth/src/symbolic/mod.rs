@@ -20,7 +20,8 @@ use ratfun::RatFun;
 use std::collections::HashMap;
 
 /// The atoms of a model: names in declaration order, then opaque subexpressions as met.
-#[derive(Debug, Clone)]
+/// (The default has none: a placeholder while a part of the model uses the table.)
+#[derive(Debug, Clone, Default)]
 pub struct Atoms {
     names: Vec<String>,
     /// For opaque atoms, the subexpression they stand for.

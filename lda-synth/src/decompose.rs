@@ -1,0 +1,528 @@
+//! The independent parts of a model, each synthesised on its own.
+//!
+//! Six servos side by side are six problems, not one of 30 states: every matrix of the
+//! synthesis (the Krylov blocks, the chain and decoupling equations, the 2^m choices of B rows
+//! to annihilate) grows with the whole model, and its cost far faster than the number of
+//! joints. So the states are split first into the parts that nothing couples, and each fault
+//! is synthesised on its own part.
+//!
+//! **The graph.** The states are the vertices of an undirected graph with an edge i–j where
+//! the model entry F(i, j) or F(j, i) is not the zero expression, where B row i depends on
+//! state j, where one output (a row of C) touches both, where one fault or unknown-input column
+//! touches both, or where a fault's regressor and excitation states and its column touch both.
+//! The parts are the connected components, each with its outputs (the rows of C touching it),
+//! its faults and its unknown inputs (their columns, and for a fault its law's states, touch
+//! it). The graph is symbolic, so the parts do not depend on the point; an entry that only
+//! vanishes at the point makes the parts coarser, never wrong. An output that measures no
+//! state or a fault that touches none belongs to no part: the model is then one part (the
+//! synthesis of the whole is kept for such a degenerate model).
+//!
+//! **Why this is exact.** Order the states and outputs by part: F, C, E and W are block
+//! diagonal, and B's rows of one part depend on its states alone. Take an observer of fault i
+//! of part P, (N, M*, Φ), on the whole model. Its columns on P and its N and M* entries on P's
+//! outputs satisfy eq. 8 on P alone (the blocks do not mix), see the fault as the whole one did
+//! (ΦE_i involves P's columns only), are decoupled from P's other faults and unknown inputs,
+//! and have each of P's terms of B annihilated, admissible or blocking as before (a state of P
+//! computable from (x*, y) is computable from P's outputs, by the block structure of [Φ; C]),
+//! with the same order k (or less, where the restriction leaves rows dependent). Conversely an
+//! observer of P with zeros on the other states and outputs is an observer of the whole: eq. 8
+//! holds block by block, and the other faults and unknown inputs, the other parts' terms of B,
+//! all meet zero columns of Φ. So the least orders are the same, and the observer the
+//! synthesis picks on P, embedded with zeros, is the one it picks on the whole: the other
+//! parts only add null directions blind to fault i, which the direction of greatest
+//! sensitivity to it does not take.
+//!
+//! **What differs.** Diagnostics that count the whole problem's solutions: `null_dim`,
+//! `feasible_dim` and the reasons at orders below the least (where the whole model's other
+//! parts have observers, the whole synthesis reports them blind; the part has none, a zero
+//! solution). A fault without an observer is tried up to the order of its part's state count,
+//! not the whole model's ([`NoObserver::attempts`] is that long): a higher order only repeats
+//! the part's chain shifted, as it does on any model past its state count.
+
+use crate::correction::{self, Correction, CorrectionError};
+use crate::model::{Evaluated, Model};
+use crate::symbolic::budget::Meter;
+use crate::symbolic::closed::{closed_form_within, ClosedForm, ClosedFormError};
+use crate::symbolic::ratfun::RatFun;
+use crate::symbolic::{Atoms, SymSystem};
+use crate::synth::{
+    synthesize_whole, Attempt, NoObserver, Observer, Reconstruction, Term, TermStatus, Tolerances,
+    Why,
+};
+use crate::Budget;
+use faer::Mat;
+
+/// One connected component of the coupling graph: indices into the whole model, ascending.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Part {
+    /// Its states.
+    pub states: Vec<usize>,
+    /// Its outputs: the rows of C touching its states.
+    pub outputs: Vec<usize>,
+    /// Its faults.
+    pub faults: Vec<usize>,
+    /// Its unknown inputs (an unknown input with a zero column is in none).
+    pub unknown_inputs: Vec<usize>,
+}
+
+impl Part {
+    /// The index within the part of the model's state `s`, if the part has it.
+    pub fn local_state(&self, s: usize) -> Option<usize> {
+        self.states.binary_search(&s).ok()
+    }
+}
+
+/// Disjoint sets of states, merged by the edges of the coupling graph.
+struct Components {
+    parent: Vec<usize>,
+}
+
+impl Components {
+    fn new(n: usize) -> Self {
+        Components {
+            parent: (0..n).collect(),
+        }
+    }
+
+    fn root(&mut self, mut i: usize) -> usize {
+        while self.parent[i] != i {
+            self.parent[i] = self.parent[self.parent[i]];
+            i = self.parent[i];
+        }
+        i
+    }
+
+    /// Merge every state of `states` into one set.
+    fn join(&mut self, states: impl IntoIterator<Item = usize>) {
+        let mut states = states.into_iter();
+        let Some(first) = states.next() else { return };
+        let a = self.root(first);
+        for s in states {
+            let b = self.root(s);
+            self.parent[b] = a;
+        }
+    }
+}
+
+/// The rows of a column that are not the zero expression.
+fn touched(column: &[crate::model::Entry]) -> Vec<usize> {
+    (0..column.len())
+        .filter(|&i| !column[i].expr.is_identically_zero(&|_| false))
+        .collect()
+}
+
+/// The states each output and each fault touches (the fault's column and law states).
+fn reach(model: &Model) -> (Vec<Vec<usize>>, Vec<Vec<usize>>) {
+    let outputs = (0..model.p())
+        .map(|o| (0..model.n()).filter(|&s| model.c[(o, s)] != 0.0).collect())
+        .collect();
+    let faults = model
+        .faults
+        .iter()
+        .map(|f| {
+            let mut states = touched(&f.column);
+            states.extend(model.state_deps(&f.regressor.expr));
+            states.extend(model.state_deps(&f.excitation.expr));
+            states.sort_unstable();
+            states.dedup();
+            states
+        })
+        .collect();
+    (outputs, faults)
+}
+
+/// The parts of `model`: the connected components of its coupling graph (see the module
+/// documentation), ordered by their first state. One part where the model is connected, or
+/// has an output measuring no state or a fault touching none.
+pub fn parts(model: &Model) -> Vec<Part> {
+    let n = model.n();
+    let mut comp = Components::new(n);
+    for i in 0..n {
+        comp.join(std::iter::once(i).chain(touched(&model.f[i])));
+        comp.join(std::iter::once(i).chain(model.state_deps(&model.b[i].expr)));
+    }
+    let (outputs, faults) = reach(model);
+    for states in outputs.iter().chain(&faults) {
+        comp.join(states.iter().copied());
+    }
+    let unknown: Vec<Vec<usize>> = model
+        .unknown_inputs
+        .iter()
+        .map(|d| touched(&d.column))
+        .collect();
+    for states in &unknown {
+        comp.join(states.iter().copied());
+    }
+    if outputs.iter().chain(&faults).any(Vec::is_empty) {
+        comp.join(0..n);
+    }
+    let roots: Vec<usize> = (0..n).map(|s| comp.root(s)).collect();
+    let mut order: Vec<usize> = Vec::new();
+    for &r in &roots {
+        if !order.contains(&r) {
+            order.push(r);
+        }
+    }
+    let on = |states: &[usize], root: usize| states.first().is_some_and(|&s| roots[s] == root);
+    let within = |all: &[Vec<usize>], root: usize| -> Vec<usize> {
+        (0..all.len()).filter(|&i| on(&all[i], root)).collect()
+    };
+    order
+        .into_iter()
+        .map(|root| Part {
+            states: (0..n).filter(|&s| roots[s] == root).collect(),
+            outputs: within(&outputs, root),
+            faults: within(&faults, root),
+            unknown_inputs: within(&unknown, root),
+        })
+        .collect()
+}
+
+/// The parts of `model`, or `None` where it is one part: then the synthesis of the whole
+/// is the synthesis of its part, and the whole's own code runs.
+fn split(model: &Model) -> Option<Vec<Part>> {
+    let parts = parts(model);
+    (parts.len() > 1).then_some(parts)
+}
+
+/// The index of fault `fault`'s part with the fault's index in it.
+fn part_of(parts: &[Part], fault: usize) -> Option<(usize, usize)> {
+    parts.iter().enumerate().find_map(|(k, p)| {
+        let local = p.faults.iter().position(|&f| f == fault)?;
+        Some((k, local))
+    })
+}
+
+/// The observer of every fault of `model`, each synthesised on its part (see the module
+/// documentation): what [`crate::synth::synthesize_all`] computes.
+pub fn synthesize_all(
+    model: &Model,
+    ev: &Evaluated,
+    tol: &Tolerances,
+) -> Vec<Result<Observer, NoObserver>> {
+    let whole = |i| synthesize_whole(model, ev, i, tol);
+    let Some(parts) = split(model) else {
+        return (0..model.faults.len()).map(whole).collect();
+    };
+    let mut out: Vec<Option<Result<Observer, NoObserver>>> = vec![None; model.faults.len()];
+    for part in parts.iter().filter(|p| !p.faults.is_empty()) {
+        let (sub, sub_ev) = (model.restricted(part), restricted(ev, part));
+        for (local, &fault) in part.faults.iter().enumerate() {
+            let found = synthesize_whole(&sub, &sub_ev, local, tol);
+            out[fault] = Some(embed_result(model, part, fault, found));
+        }
+    }
+    // Every fault is in a part where the model splits; the whole otherwise.
+    let out = out.into_iter().enumerate();
+    out.map(|(i, o)| o.unwrap_or_else(|| whole(i))).collect()
+}
+
+/// The observer of fault `fault` synthesised on its part: what [`crate::synth::synthesize`]
+/// computes.
+pub fn synthesize(
+    model: &Model,
+    ev: &Evaluated,
+    fault: usize,
+    tol: &Tolerances,
+) -> Result<Observer, NoObserver> {
+    let parts = split(model).unwrap_or_default();
+    let Some((k, local)) = part_of(&parts, fault) else {
+        return synthesize_whole(model, ev, fault, tol);
+    };
+    let part = &parts[k];
+    let found = synthesize_whole(&model.restricted(part), &restricted(ev, part), local, tol);
+    embed_result(model, part, fault, found)
+}
+
+/// The evaluated model on `part` (its rows of F, G, C, E, W; every symbol's value kept).
+fn restricted(ev: &Evaluated, part: &Part) -> Evaluated {
+    let (st, out) = (&part.states, &part.outputs);
+    let columns = |m: &Mat<f64>, cols: &[usize]| {
+        Mat::from_fn(st.len(), cols.len(), |i, j| m[(st[i], cols[j])])
+    };
+    Evaluated {
+        values: ev.values.clone(),
+        f: columns(&ev.f, st),
+        g: Mat::from_fn(st.len(), ev.g.ncols(), |i, j| ev.g[(st[i], j)]),
+        c: Mat::from_fn(out.len(), st.len(), |i, j| ev.c[(out[i], st[j])]),
+        e: columns(&ev.e, &part.faults),
+        w: columns(&ev.w, &part.unknown_inputs),
+    }
+}
+
+/// A part's result in the whole model's indices.
+fn embed_result(
+    model: &Model,
+    part: &Part,
+    fault: usize,
+    found: Result<Observer, NoObserver>,
+) -> Result<Observer, NoObserver> {
+    found
+        .map(|o| embed_observer(model, part, fault, o))
+        .map_err(|e| embed_no_observer(part, fault, e))
+}
+
+/// A part's reasons in the whole model's indices (its attempts up to the part's order).
+fn embed_no_observer(part: &Part, fault: usize, e: NoObserver) -> NoObserver {
+    let attempts = e.attempts.into_iter().map(|a| Attempt {
+        order: a.order,
+        reasons: a.reasons.into_iter().map(|w| embed_why(part, w)).collect(),
+    });
+    NoObserver {
+        fault,
+        attempts: attempts.collect(),
+    }
+}
+
+/// The reason with its rows of B in the whole model's numbering.
+fn embed_why(part: &Part, why: Why) -> Why {
+    let rows = |rows: Vec<usize>| rows.into_iter().map(|r| part.states[r]).collect();
+    match why {
+        Why::NothingLeft(r) => Why::NothingLeft(rows(r)),
+        Why::BlindAfter(r) => Why::BlindAfter(rows(r)),
+        Why::Blocking { row, states } => Why::Blocking {
+            row: part.states[row],
+            states,
+        },
+        Why::ZeroSolution
+        | Why::OnlyShifted
+        | Why::Blind
+        | Why::Residual(_)
+        | Why::MultipleOf(_) => why,
+    }
+}
+
+/// `m` (r × local) with its columns placed at `at` of `width` columns, zeros elsewhere.
+fn widen(m: &Mat<f64>, at: &[usize], width: usize) -> Mat<f64> {
+    let mut out = Mat::zeros(m.nrows(), width);
+    for (j, &w) in at.iter().enumerate() {
+        for i in 0..m.nrows() {
+            out[(i, w)] = m[(i, j)];
+        }
+    }
+    out
+}
+
+/// `v` (one entry per item of `at`) placed at `at` of `width` entries, zeros elsewhere.
+fn widen_vec<T: Clone>(v: &[T], at: &[usize], width: usize, zero: T) -> Vec<T> {
+    let mut out = vec![zero; width];
+    for (x, &w) in v.iter().zip(at) {
+        out[w] = x.clone();
+    }
+    out
+}
+
+/// A part's observer in the whole model's indices: Φ, N and M* with zeros on the other
+/// states and outputs, and every other part's term of B annihilated.
+fn embed_observer(model: &Model, part: &Part, fault: usize, o: Observer) -> Observer {
+    let (n, p) = (model.n(), model.p());
+    let states = |v: &[usize]| -> Vec<usize> { v.iter().map(|&s| part.states[s]).collect() };
+    let nonlinear = (0..n)
+        .filter(|&r| !model.b[r].expr.is_zero())
+        .map(|r| {
+            let own = part
+                .local_state(r)
+                .and_then(|l| o.nonlinear.iter().find(|t| t.row == l));
+            match own {
+                Some(t) => Term {
+                    row: r,
+                    status: t.status,
+                    depends_on: states(&t.depends_on),
+                    missing: states(&t.missing),
+                },
+                None => Term {
+                    row: r,
+                    status: TermStatus::Annihilated,
+                    depends_on: model.state_deps(&model.b[r].expr).into_iter().collect(),
+                    missing: Vec::new(),
+                },
+            }
+        })
+        .collect();
+    let reconstruction = o
+        .reconstruction
+        .iter()
+        .map(|r| Reconstruction {
+            state: part.states[r.state],
+            xstar: r.xstar.clone(),
+            y: widen_vec(&r.y, &part.outputs, p, 0.0),
+        })
+        .collect();
+    Observer {
+        fault,
+        n: widen_vec(&o.n, &part.outputs, p, 0.0),
+        phi: widen(&o.phi, &part.states, n),
+        mstar: widen(&o.mstar, &part.outputs, p),
+        nonlinear,
+        reconstruction,
+        annihilated_by_choice: states(&o.annihilated_by_choice),
+        ..o
+    }
+}
+
+/// The closed form of every fault's observer, each derived on its part at the evaluated
+/// (generic) point `ev`, each within `budget`: what
+/// [`crate::symbolic::closed::closed_forms_within`] computes. The exact work of a part is
+/// that of its own equations, so a closed form costs what it costs in a model of its part
+/// alone. `sys` gains the atoms the parts intern, in the order of the faults as the whole's
+/// derivation would intern them.
+pub(crate) fn closed_forms(
+    model: &Model,
+    sys: &mut SymSystem,
+    ev: &Evaluated,
+    tol: &Tolerances,
+    budget: &Budget,
+) -> Vec<Result<ClosedForm, ClosedFormError>> {
+    let parts = split(model).unwrap_or_default();
+    let mut pieces: Vec<(Model, Evaluated, SymSystem)> = parts
+        .iter()
+        .map(|p| {
+            (
+                model.restricted(p),
+                restricted(ev, p),
+                restricted_sys(sys, p),
+            )
+        })
+        .collect();
+    (0..model.faults.len())
+        .map(|fault| {
+            let Some((k, local)) = part_of(&parts, fault) else {
+                return closed_form_of(model, sys, synthesize_whole(model, ev, fault, tol), budget);
+            };
+            let (part, (sub, sub_ev, sub_sys)) = (&parts[k], &mut pieces[k]);
+            let found = synthesize_whole(sub, sub_ev, local, tol);
+            let form = with_atoms(sys, sub_sys, |s| closed_form_of(sub, s, found, budget));
+            form.map(|cf| embed_form(model, part, fault, cf))
+                .map_err(|e| match e {
+                    ClosedFormError::NoObserver(no) => {
+                        ClosedFormError::NoObserver(embed_no_observer(part, fault, no))
+                    }
+                    other => other,
+                })
+        })
+        .collect()
+}
+
+/// The closed form of the observer found, within `budget`.
+fn closed_form_of(
+    model: &Model,
+    sys: &mut SymSystem,
+    found: Result<Observer, NoObserver>,
+    budget: &Budget,
+) -> Result<ClosedForm, ClosedFormError> {
+    match found {
+        Ok(obs) => closed_form_within(model, sys, &obs, &mut budget.meter()),
+        Err(e) => Err(ClosedFormError::NoObserver(e)),
+    }
+}
+
+/// The Φ̇x correction of every closed form, each derived on its fault's part with the meter
+/// `meter(cf)`: what [`crate::correction::correction_within`] computes fault by fault, with
+/// the row space of [Φ; C] solved on the part's states and outputs (an exact elimination
+/// whose cost grows with them). `sys` gains the rate atoms, in the order of the faults.
+pub(crate) fn corrections(
+    model: &Model,
+    sys: &mut SymSystem,
+    forms: &[Result<ClosedForm, ClosedFormError>],
+    meter: &dyn Fn(&ClosedForm) -> Meter,
+) -> Vec<Result<Correction, CorrectionError>> {
+    let parts = split(model).unwrap_or_default();
+    let mut systems: Vec<SymSystem> = parts.iter().map(|p| restricted_sys(sys, p)).collect();
+    let (n, p) = (model.n(), model.p());
+    let mut one = |fault: usize, cf: &ClosedForm| {
+        let Some((k, local)) = part_of(&parts, fault) else {
+            return correction::correction_within(model, sys, cf, &mut meter(cf));
+        };
+        let part = &parts[k];
+        let cf_part = local_form(part, local, cf);
+        // The whole model names the symbols (and keeps the rates' names fresh among all).
+        let found = with_atoms(sys, &mut systems[k], |s| {
+            correction::correction_within(model, s, &cf_part, &mut meter(cf))
+        });
+        found.map(|c| Correction {
+            phi_dot: widen_rows(&c.phi_dot, &part.states, n),
+            py: widen_rows(&c.py, &part.outputs, p),
+            ..c
+        })
+    };
+    let each = forms.iter().enumerate().map(|(fault, form)| match form {
+        Ok(cf) => one(fault, cf),
+        Err(e) => Err(CorrectionError::Closed(e.clone())),
+    });
+    each.collect()
+}
+
+/// `job` on the part's system `sub` holding the whole system's atoms: a part interns into
+/// the one table, so atoms keep one numbering across the parts.
+fn with_atoms<T>(
+    sys: &mut SymSystem,
+    sub: &mut SymSystem,
+    job: impl FnOnce(&mut SymSystem) -> T,
+) -> T {
+    sub.atoms = std::mem::take(&mut sys.atoms);
+    let out = job(sub);
+    sys.atoms = std::mem::take(&mut sub.atoms);
+    out
+}
+
+/// The symbolic system on `part`, without atoms (they stay the whole system's).
+fn restricted_sys(sys: &SymSystem, part: &Part) -> SymSystem {
+    let st = &part.states;
+    let rows = |col: &[RatFun]| -> Vec<RatFun> { st.iter().map(|&s| col[s].clone()).collect() };
+    SymSystem {
+        atoms: Atoms::default(),
+        f: st.iter().map(|&i| rows(&sys.f[i])).collect(),
+        g: st.iter().map(|&i| sys.g[i].clone()).collect(),
+        c: part.outputs.iter().map(|&o| rows(&sys.c[o])).collect(),
+        e: part.faults.iter().map(|&f| rows(&sys.e[f])).collect(),
+        w: part
+            .unknown_inputs
+            .iter()
+            .map(|&w| rows(&sys.w[w]))
+            .collect(),
+    }
+}
+
+/// A part's closed form in the whole model's indices, zeros on the other states and outputs.
+fn embed_form(model: &Model, part: &Part, fault: usize, cf: ClosedForm) -> ClosedForm {
+    let (n, p) = (model.n(), model.p());
+    ClosedForm {
+        fault,
+        n: widen_vec(&cf.n, &part.outputs, p, RatFun::zero()),
+        phi: widen_rows(&cf.phi, &part.states, n),
+        mstar: widen_rows(&cf.mstar, &part.outputs, p),
+        reconstruction: cf
+            .reconstruction
+            .iter()
+            .map(|(s, e)| (part.states[*s], e.clone()))
+            .collect(),
+        ..cf
+    }
+}
+
+/// A closed form of the whole model on its fault's part: Φ, N, M* and the reconstructed
+/// states in the part's numbering (the inverse of [`embed_form`]).
+fn local_form(part: &Part, local: usize, cf: &ClosedForm) -> ClosedForm {
+    let pick = |row: &[RatFun], at: &[usize]| -> Vec<RatFun> {
+        at.iter().map(|&i| row[i].clone()).collect()
+    };
+    ClosedForm {
+        fault: local,
+        n: pick(&cf.n, &part.outputs),
+        phi: cf.phi.iter().map(|r| pick(r, &part.states)).collect(),
+        mstar: cf.mstar.iter().map(|r| pick(r, &part.outputs)).collect(),
+        reconstruction: cf
+            .reconstruction
+            .iter()
+            .filter_map(|(s, e)| Some((part.local_state(*s)?, e.clone())))
+            .collect(),
+        ..cf.clone()
+    }
+}
+
+/// Rows of a part's matrix with their entries placed at `at` of `width`, zeros elsewhere.
+fn widen_rows(rows: &[Vec<RatFun>], at: &[usize], width: usize) -> Vec<Vec<RatFun>> {
+    rows.iter()
+        .map(|r| widen_vec(r, at, width, RatFun::zero()))
+        .collect()
+}
