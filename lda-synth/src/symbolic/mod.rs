@@ -151,6 +151,10 @@ pub fn decimal(x: f64) -> Option<BigRational> {
     if !x.is_finite() {
         return None;
     }
+    // Most entries of a model of many parts are zeros: no printing and parsing for them.
+    if x == 0.0 {
+        return Some(BigRational::from_integer(BigInt::from(0)));
+    }
     let s = format!("{}", x.abs());
     let (int, frac) = s.split_once('.').unwrap_or((&s, ""));
     let digits: BigInt = format!("{int}{frac}").parse().ok()?;
