@@ -25,6 +25,7 @@ use crate::feedback::FeedbackDesign;
 use crate::wire::one_based;
 use indexmap::IndexMap;
 use serde::Serialize;
+use std::collections::BTreeSet;
 
 /// What one nuisance signal is the response to.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -123,22 +124,28 @@ impl NuisanceDesign {
         set: NuisanceSet,
     ) -> Result<NuisanceDesign, NuisanceError> {
         let k = od.order;
-        let inline = output_dependent(named, outputs);
+        let inline = output_dependent(&used_by(named, &od.bstar), outputs);
         let b: Vec<Expr> = od
             .bstar
             .iter()
             .map(|e| e.substitute(&|n| inline.get(n).cloned()))
             .collect();
-        let d = |e: &Expr, v: &str| {
-            partial(e, v).ok_or_else(|| NuisanceError {
+        // A row without the name has the derivative 0, which `partial` would find by walking
+        // it: with many outputs (parts of a model side by side) most rows name few of them.
+        let d = |e: &Expr, names: &BTreeSet<String>, v: &str| match names.contains(v) {
+            false => Ok(Expr::Num(0.0)),
+            true => partial(e, v).ok_or_else(|| NuisanceError {
                 expr: e.clone(),
                 name: v.to_string(),
-            })
+            }),
         };
         let xs: Vec<String> = (1..=k).map(|i| format!("xs{i}")).collect();
         let jac = |vars: &[String]| -> Result<Vec<Vec<Expr>>, NuisanceError> {
             b.iter()
-                .map(|e| vars.iter().map(|v| d(e, v)).collect())
+                .map(|e| {
+                    let names = e.names();
+                    vars.iter().map(|v| d(e, &names, v)).collect()
+                })
                 .collect()
         };
         let (bstar_dx, bstar_dy) = (jac(&xs)?, jac(outputs)?);
@@ -178,6 +185,24 @@ impl NuisanceDesign {
             bstar_dy,
         })
     }
+}
+
+/// The named expressions that `rows` use, directly or through others, in evaluation order:
+/// one pass backwards, since each uses only earlier ones. Only these can be inlined into
+/// the rows, and a model of many parts has many more.
+fn used_by(named: &IndexMap<String, Expr>, rows: &[Expr]) -> IndexMap<String, Expr> {
+    let mut used: BTreeSet<String> = rows.iter().flat_map(Expr::names).collect();
+    let mut out: Vec<(&String, &Expr)> = Vec::new();
+    for (n, e) in named.iter().rev() {
+        if used.contains(n) {
+            used.extend(e.names());
+            out.push((n, e));
+        }
+    }
+    out.into_iter()
+        .rev()
+        .map(|(n, e)| (n.clone(), e.clone()))
+        .collect()
 }
 
 /// The named expressions whose value depends on an output, written out in base names.
