@@ -133,49 +133,67 @@ fn reach(model: &Model) -> (Vec<Vec<usize>>, Vec<Vec<usize>>) {
 
 /// The parts of `model`: the connected components of its coupling graph (see the module
 /// documentation), ordered by their first state. One part where the model is connected, or
-/// has an output measuring no state or a fault touching none.
+/// has an output measuring no state or a fault touching none (which then belong to it).
 pub fn parts(model: &Model) -> Vec<Part> {
-    let n = model.n();
-    let mut comp = Components::new(n);
-    for i in 0..n {
-        comp.join(std::iter::once(i).chain(touched(&model.f[i])));
-        comp.join(std::iter::once(i).chain(model.state_deps(&model.b[i].expr)));
-    }
     let (outputs, faults) = reach(model);
-    for states in outputs.iter().chain(&faults) {
-        comp.join(states.iter().copied());
-    }
     let unknown: Vec<Vec<usize>> = model
         .unknown_inputs
         .iter()
         .map(|d| touched(&d.column))
         .collect();
-    for states in &unknown {
-        comp.join(states.iter().copied());
-    }
-    if outputs.iter().chain(&faults).any(Vec::is_empty) {
-        comp.join(0..n);
-    }
-    let roots: Vec<usize> = (0..n).map(|s| comp.root(s)).collect();
+    let degenerate = outputs.iter().chain(&faults).any(Vec::is_empty);
+    let groups = outputs.iter().chain(&faults).chain(&unknown);
+    let roots = roots(model, groups, degenerate);
     let mut order: Vec<usize> = Vec::new();
     for &r in &roots {
         if !order.contains(&r) {
             order.push(r);
         }
     }
-    let on = |states: &[usize], root: usize| states.first().is_some_and(|&s| roots[s] == root);
+    // An output or fault touching no state is in the one part of a degenerate model.
+    let home = |states: &[usize]| states.first().map_or(roots.first(), |&s| roots.get(s));
     let within = |all: &[Vec<usize>], root: usize| -> Vec<usize> {
-        (0..all.len()).filter(|&i| on(&all[i], root)).collect()
+        (0..all.len())
+            .filter(|&i| home(&all[i]) == Some(&root))
+            .collect()
+    };
+    let on = |all: &[Vec<usize>], root: usize| -> Vec<usize> {
+        (0..all.len())
+            .filter(|&i| all[i].first().is_some_and(|&s| roots[s] == root))
+            .collect()
     };
     order
         .into_iter()
         .map(|root| Part {
-            states: (0..n).filter(|&s| roots[s] == root).collect(),
+            states: (0..roots.len()).filter(|&s| roots[s] == root).collect(),
             outputs: within(&outputs, root),
             faults: within(&faults, root),
-            unknown_inputs: within(&unknown, root),
+            unknown_inputs: on(&unknown, root),
         })
         .collect()
+}
+
+/// The component (a root state) of every state: states joined by the entries of F, by the
+/// dependencies of B's rows and by each group of states that one output, fault or unknown
+/// input touches; all of them where the model is `degenerate`.
+fn roots<'g>(
+    model: &Model,
+    groups: impl Iterator<Item = &'g Vec<usize>>,
+    degenerate: bool,
+) -> Vec<usize> {
+    let n = model.n();
+    let mut comp = Components::new(n);
+    for i in 0..n {
+        comp.join(std::iter::once(i).chain(touched(&model.f[i])));
+        comp.join(std::iter::once(i).chain(model.state_deps(&model.b[i].expr)));
+    }
+    for states in groups {
+        comp.join(states.iter().copied());
+    }
+    if degenerate {
+        comp.join(0..n);
+    }
+    (0..n).map(|s| comp.root(s)).collect()
 }
 
 /// The parts of `model`, or `None` where it is one part: then the synthesis of the whole
