@@ -14,8 +14,8 @@
 //! its faults and its unknown inputs (their columns, and for a fault its law's states, touch
 //! it). The graph is symbolic, so the parts do not depend on the point; an entry that only
 //! vanishes at the point makes the parts coarser, never wrong. An output that measures no
-//! state or a fault that touches none belongs to no part: the model is then one part (the
-//! synthesis of the whole is kept for such a degenerate model).
+//! state or a fault that touches none (a model file cannot have them, a model built in code
+//! can) belongs to no part: the model is then one part, synthesised whole.
 //!
 //! **Why this is exact.** Order the states and outputs by part: F, C, E and W are block
 //! diagonal, and B's rows of one part depend on its states alone. Take an observer of fault i
