@@ -20,7 +20,8 @@ use ratfun::RatFun;
 use std::collections::HashMap;
 
 /// The atoms of a model: names in declaration order, then opaque subexpressions as met.
-#[derive(Debug, Clone)]
+/// (The default has none: a placeholder while a part of the model uses the table.)
+#[derive(Debug, Clone, Default)]
 pub struct Atoms {
     names: Vec<String>,
     /// For opaque atoms, the subexpression they stand for.
@@ -149,6 +150,10 @@ impl Atoms {
 pub fn decimal(x: f64) -> Option<BigRational> {
     if !x.is_finite() {
         return None;
+    }
+    // Most entries of a model of many parts are zeros: no printing and parsing for them.
+    if x == 0.0 {
+        return Some(BigRational::from_integer(BigInt::from(0)));
     }
     let s = format!("{}", x.abs());
     let (int, frac) = s.split_once('.').unwrap_or((&s, ""));
