@@ -19,7 +19,10 @@ pub fn run(model: &Model, point: &Point, as_json: bool) -> Result<String, String
 }
 
 fn names(model: &Model, faults: &[usize]) -> Vec<String> {
-    faults.iter().map(|&f| model.faults[f].name.clone()).collect()
+    faults
+        .iter()
+        .map(|&f| model.faults[f].name.clone())
+        .collect()
 }
 
 fn order(r: &Residual) -> Option<usize> {
@@ -74,7 +77,13 @@ fn text(model: &Model, iso: &Isolability) -> String {
         "\nfault-signature matrix (1: the residual sees the fault, 0: blind to it; rows without \
          an observer marked —)"
     );
-    let width = iso.residuals.iter().map(|r| r.name.len()).max().unwrap_or(0).max(8);
+    let width = iso
+        .residuals
+        .iter()
+        .map(|r| r.name.len())
+        .max()
+        .unwrap_or(0)
+        .max(8);
     let mut head = format!("  {:width$}  {:>5}  ", "residual", "order");
     for f in &faults {
         let _ = write!(head, "{f:>4}");
@@ -94,14 +103,24 @@ fn text(model: &Model, iso: &Isolability) -> String {
         }
         let _ = writeln!(out, "{line}   {}", outputs_used(model, r).join(", "));
     }
-    let scheme: Vec<&str> = iso.scheme.iter().map(|&i| iso.residuals[i].name.as_str()).collect();
+    let scheme: Vec<&str> = iso
+        .scheme
+        .iter()
+        .map(|&i| iso.residuals[i].name.as_str())
+        .collect();
     let _ = writeln!(
         out,
         "\nscheme (* above): {} residual(s): {}",
         scheme.len(),
         scheme.join(", ")
     );
-    let list = |v: Vec<&str>| if v.is_empty() { "none".to_string() } else { v.join(", ") };
+    let list = |v: Vec<&str>| {
+        if v.is_empty() {
+            "none".to_string()
+        } else {
+            v.join(", ")
+        }
+    };
     let _ = writeln!(out, "detectable: {}", list(iso.detectable(model)));
     let _ = writeln!(out, "isolable:   {}", list(iso.isolable(model)));
     for v in &iso.faults {

@@ -25,17 +25,32 @@ fn names(v: &Value) -> Vec<&str> {
 fn the_json_lists_detectable_and_isolable_faults_beside_the_signature_matrix() {
     let dir = Scratch::new();
     for (outputs, detectable, isolable) in [
-        (&["a_g", "I"][..], vec!["d1", "d2", "d3"], vec!["d1", "d2", "d3"]),
+        (
+            &["a_g", "I"][..],
+            vec!["d1", "d2", "d3"],
+            vec!["d1", "d2", "d3"],
+        ),
         (&["a_m_dot", "I"][..], vec!["d3"], vec!["d3"]),
     ] {
-        let run = lda(&["isolability", &servo_with(&dir, outputs), "--format", "json"]);
+        let run = lda(&[
+            "isolability",
+            &servo_with(&dir, outputs),
+            "--format",
+            "json",
+        ]);
         assert_eq!(run.status, Some(0), "{}", describe(&run));
         let v: Value = serde_json::from_str(&run.stdout).unwrap_or_else(|e| panic!("{e}"));
         let iso = &v["isolability"];
         assert_eq!(names(&iso["detectable"]), detectable, "{outputs:?}");
         assert_eq!(names(&iso["isolable"]), isolable, "{outputs:?}");
-        let rows = iso["residuals"].as_array().unwrap_or_else(|| panic!("no residuals"));
-        assert_eq!(rows.len(), 7, "every blind set of three faults but all of them");
+        let rows = iso["residuals"]
+            .as_array()
+            .unwrap_or_else(|| panic!("no residuals"));
+        assert_eq!(
+            rows.len(),
+            7,
+            "every blind set of three faults but all of them"
+        );
         for r in rows {
             let sig = r["signature"].as_array().unwrap_or_else(|| panic!("{r}"));
             assert_eq!(sig.len(), 3);
@@ -66,7 +81,10 @@ fn the_text_says_why_d1_and_d2_are_not_isolable_from_motor_speed_and_current() {
             .unwrap_or_else(|| panic!("no verdict for {fault}: {}", run.stdout));
         assert!(block.contains("not detectable"), "{block}");
         assert!(block.contains("row 2 of B (a_g_dot) blocks"), "{block}");
-        assert!(block.contains("`a_g` is unobservable from the linear part"), "{block}");
+        assert!(
+            block.contains("`a_g` is unobservable from the linear part"),
+            "{block}"
+        );
     }
     assert!(run.stdout.contains("fault d3: isolable"), "{}", run.stdout);
 }
@@ -95,7 +113,9 @@ fn two_faults_in_one_equation_are_named_by_derive() {
     );
     let run = lda(&["derive", &model, "--format", "json"]);
     let v: Value = serde_json::from_str(&run.stdout).unwrap_or_else(|e| panic!("{e}"));
-    let why = v["observers"][1]["explanation"].as_str().unwrap_or_default();
+    let why = v["observers"][1]["explanation"]
+        .as_str()
+        .unwrap_or_default();
     assert!(why.contains("`d1`"), "{why}");
 }
 
@@ -110,8 +130,18 @@ fn redundant_sensors_give_physical_observers_in_closed_form_and_code() {
     // x* = a_m_dot is an observer of order 1; d3 likewise x* = I. Their closed forms hold the
     // model's symbols, not numbers.
     let phi = |i: usize| v["observers"][i]["Phi_sym"].clone();
-    assert_eq!(phi(1), json!([["0", "0", "0", "1", "0"]]), "{}", v["observers"][1]);
-    assert_eq!(phi(2), json!([["0", "0", "0", "0", "1"]]), "{}", v["observers"][2]);
+    assert_eq!(
+        phi(1),
+        json!([["0", "0", "0", "1", "0"]]),
+        "{}",
+        v["observers"][1]
+    );
+    assert_eq!(
+        phi(2),
+        json!([["0", "0", "0", "0", "1"]]),
+        "{}",
+        v["observers"][2]
+    );
     assert_eq!(
         v["observers"][1]["Mstar_sym"],
         json!([["c*i_g/J", "-c/J", "-k_vm/J", "k_m/J"]])

@@ -29,7 +29,11 @@ fn the_bias_observer_is_the_current_row_with_f_v_r_over_l() {
     let a = Analysis::of(&m).unwrap_or_else(|e| panic!("{e}"));
     let ev = &a.evaluated;
     let (r, l) = (ev.values["R"], ev.values["L"]);
-    let i_out = m.outputs.iter().position(|o| o == "I").unwrap_or_else(|| panic!("no I"));
+    let i_out = m
+        .outputs
+        .iter()
+        .position(|o| o == "I")
+        .unwrap_or_else(|| panic!("no I"));
     let bias = m.fault_index("d_I").unwrap_or_else(|| panic!("no d_I"));
     let o = match &a.observers[bias] {
         Ok(o) => o,
@@ -73,7 +77,10 @@ fn the_current_sensor_bias_is_identified_within_2_percent_by_runtime_and_generat
         assert!(x.excluded_fraction <= 0.1, "{what}: {x:?}");
     }
     let (ea, eb) = (&a.trace.observers, &b.trace.observers);
-    let k = ea.iter().position(|o| o.fault == "d_I").unwrap_or_else(|| panic!("no d_I"));
+    let k = ea
+        .iter()
+        .position(|o| o.fault == "d_I")
+        .unwrap_or_else(|| panic!("no d_I"));
     let size = 0.1;
     let worst = ea[k]
         .size
@@ -81,5 +88,8 @@ fn the_current_sensor_bias_is_identified_within_2_percent_by_runtime_and_generat
         .zip(&eb[k].size)
         .map(|(x, y)| (x - y).abs())
         .fold(0.0, f64::max);
-    assert!(worst <= 1e-9 * size, "runtime and generated differ by {worst} A");
+    assert!(
+        worst <= 1e-9 * size,
+        "runtime and generated differ by {worst} A"
+    );
 }

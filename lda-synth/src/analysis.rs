@@ -9,11 +9,12 @@
 
 use crate::correction::{Correction, CorrectionError};
 use crate::error::InputError;
+use crate::explain::explain;
 use crate::feedback::{FeedbackError, FeedbackSpec};
 use crate::model::{suggestion, Evaluated, Model, Point};
 use crate::symbolic::budget::Budget;
 use crate::symbolic::closed::{ClosedForm, ClosedFormError, ClosedForms};
-use crate::synth::{synthesize_all, NoObserver, Observer, Tolerances};
+use crate::synth::{synthesize_all, NoObserver, Observer, Spec, Tolerances};
 use std::sync::OnceLock;
 
 /// What an analysis may be told beyond the model file.
@@ -152,6 +153,16 @@ impl<'m> Analysis<'m> {
     /// The options of the analysis.
     pub fn options(&self) -> &Options {
         &self.options
+    }
+
+    /// For fault `fault` (0-based) without an observer, what would give it one and what
+    /// blocks it, in sentences ([`crate::explain`]); `None` where it has an observer.
+    pub fn explanation(&self, fault: usize) -> Option<String> {
+        let failure = self.observers.get(fault)?.as_ref().err()?;
+        let spec = Spec::identification(self.model, fault);
+        let tol = &self.options.tolerances;
+        let why = explain(self.model, &self.evaluated, &spec, failure, tol);
+        Some(why.describe(self.model, &spec.allowed_outputs(self.model)))
     }
 
     /// The observer of the fault named `fault` at the point, or why there is none (`None`

@@ -46,8 +46,8 @@ use crate::symbolic::closed::{closed_form_within, ClosedForm, ClosedFormError};
 use crate::symbolic::ratfun::RatFun;
 use crate::symbolic::{Atoms, SymSystem};
 use crate::synth::{
-    synthesize_whole, Attempt, NoObserver, Observer, Reconstruction, Term, TermStatus, Tolerances,
-    Why,
+    synthesize_whole, Attempt, NoObserver, Observer, Reconstruction, Spec, Term, TermStatus,
+    Tolerances, Why,
 };
 use crate::Budget;
 use faer::Mat;
@@ -113,7 +113,7 @@ fn touched(column: &[crate::model::Entry]) -> Vec<usize> {
 
 /// The states each output and each fault touches (the fault's column and law states).
 fn reach(model: &Model) -> (Vec<Vec<usize>>, Vec<Vec<usize>>) {
-    let outputs = (0..model.p())
+    let outputs: Vec<Vec<usize>> = (0..model.p())
         .map(|o| (0..model.n()).filter(|&s| model.c[(o, s)] != 0.0).collect())
         .collect();
     let faults = model
@@ -121,6 +121,8 @@ fn reach(model: &Model) -> (Vec<Vec<usize>>, Vec<Vec<usize>>) {
         .iter()
         .map(|f| {
             let mut states = touched(&f.column);
+            // A sensor fault touches the states its output measures.
+            states.extend(f.sensor.map_or(Vec::new(), |o| outputs[o].clone()));
             states.extend(model.state_deps(&f.regressor.expr));
             states.extend(model.state_deps(&f.excitation.expr));
             states.sort_unstable();
@@ -303,6 +305,9 @@ fn embed_why(part: &Part, why: Why) -> Why {
             states,
         },
         Why::ZeroSolution
+        | Why::BlindTo(_)
+        | Why::SensorUnused(_)
+        | Why::BiasUnseen(_)
         | Why::OnlyShifted
         | Why::Blind
         | Why::Residual(_)
@@ -374,6 +379,9 @@ fn embed_observer(model: &Model, part: &Part, fault: usize, o: Observer) -> Obse
         nonlinear,
         reconstruction,
         annihilated_by_choice: states(&o.annihilated_by_choice),
+        sees: o.sees.iter().map(|&j| part.faults[j]).collect(),
+        blind: (0..model.faults.len()).filter(|&j| j != fault).collect(),
+        outputs: Spec::identification(model, fault).allowed_outputs(model),
         ..o
     }
 }

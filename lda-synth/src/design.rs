@@ -529,7 +529,11 @@ fn observer_design(
                 rates.extend(c.rates.iter().cloned());
             }
             let correction = CorrectionDesign::new(c, &s.closed.sys);
-            (closed_forms(s, cf, obs, model.faults[i].sensor), correction, true)
+            (
+                closed_forms(s, cf, obs, model.faults[i].sensor),
+                correction,
+                true,
+            )
         }
         Err(reason) => {
             let frozen = phi_varies(model);
@@ -679,7 +683,11 @@ fn vanishing(model: &Model, ev: &crate::model::Evaluated) -> String {
     format!(
         ": {} vanish here{}, which cuts couplings of the chain that exist in general",
         entries.join(", "),
-        if at.is_empty() { String::new() } else { format!(" ({})", at.join(", ")) }
+        if at.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", at.join(", "))
+        }
     )
 }
 

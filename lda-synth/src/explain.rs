@@ -57,6 +57,9 @@ pub struct Explanation {
     pub blocked: Vec<Blocked>,
     /// The largest number of conditions dropped together in the search.
     pub searched: usize,
+    /// The faults it must see that never reach its outputs (their column lies in the
+    /// unobservable subspace of (F, C)), with the outputs it may use.
+    pub never_seen: Vec<usize>,
 }
 
 /// At most this many conditions are tried in pairs (their pairs, each a synthesis).
@@ -99,10 +102,12 @@ pub fn explain(
             break;
         }
     }
+    let outputs = spec.allowed_outputs(model);
     Explanation {
         relaxations,
         blocked: blocked(model, ev, spec, failure, tol),
         searched,
+        never_seen: never_seen(model, ev, spec, &outputs, tol),
     }
 }
 
@@ -148,16 +153,13 @@ fn blocked(
     failure: &NoObserver,
     tol: &Tolerances,
 ) -> Vec<Blocked> {
-    let hidden = unobservable_states(ev, &spec_outputs(model, spec), tol);
+    let hidden = unobservable_states(ev, &spec.allowed_outputs(model), tol);
     let mut out: Vec<Blocked> = Vec::new();
     for why in failure.attempts.iter().flat_map(|a| &a.reasons) {
         let Why::Blocking { row, states } = why else {
             continue;
         };
-        let states: Vec<usize> = states
-            .iter()
-            .filter_map(|s| model.state_index(s))
-            .collect();
+        let states: Vec<usize> = states.iter().filter_map(|s| model.state_index(s)).collect();
         let entry = match out.iter_mut().find(|b| b.row == *row) {
             Some(b) => b,
             None => {
@@ -182,26 +184,11 @@ fn blocked(
     out
 }
 
-/// The outputs an observer of `spec` may use (its own, less those of blind sensor faults).
-pub fn spec_outputs(model: &Model, spec: &Spec) -> Vec<usize> {
-    let dropped: Vec<usize> = spec
-        .blind
-        .iter()
-        .filter_map(|&j| model.faults.get(j).and_then(|f| f.sensor))
-        .collect();
-    let all = spec.outputs.clone().unwrap_or_else(|| (0..model.p()).collect());
-    all.into_iter().filter(|j| !dropped.contains(j)).collect()
-}
-
 /// The states in the unobservable subspace of (F, C) on `outputs`: those whose unit row is not
 /// in the row space of the observability matrix $[C; CF; \dots; CF^{n-1}]$.
 pub fn unobservable_states(ev: &Evaluated, outputs: &[usize], tol: &Tolerances) -> Vec<usize> {
     let n = ev.f.nrows();
-    let mut blocks = vec![Mat::from_fn(outputs.len(), n, |i, s| ev.c[(outputs[i], s)])];
-    for _ in 1..n {
-        let next = &blocks[blocks.len() - 1] * &ev.f;
-        blocks.push(next);
-    }
+    let blocks = observability_blocks(ev, outputs);
     let o: Vec<Vec<f64>> = blocks
         .iter()
         .flat_map(|b| (0..b.nrows()).map(move |i| (0..n).map(|j| b[(i, j)]).collect()))
@@ -220,13 +207,53 @@ pub fn unobservable_states(ev: &Evaluated, outputs: &[usize], tol: &Tolerances) 
         .collect()
 }
 
+/// The blocks $C, CF, \dots, CF^{n-1}$ of the observability matrix on `outputs`.
+fn observability_blocks(ev: &Evaluated, outputs: &[usize]) -> Vec<Mat<f64>> {
+    let n = ev.f.nrows();
+    let mut blocks = vec![Mat::from_fn(outputs.len(), n, |i, s| ev.c[(outputs[i], s)])];
+    for _ in 1..n {
+        let next = &blocks[blocks.len() - 1] * &ev.f;
+        blocks.push(next);
+    }
+    blocks
+}
+
+/// The faults of `spec.sensitive` entering the dynamics that never reach `outputs`: their
+/// column lies in the unobservable subspace, $C F^k E_j = 0$ for every k (each block relative
+/// to $\lVert C F^k \rVert \lVert E_j \rVert$), so no observer of any order sees them.
+fn never_seen(
+    model: &Model,
+    ev: &Evaluated,
+    spec: &Spec,
+    outputs: &[usize],
+    tol: &Tolerances,
+) -> Vec<usize> {
+    let blocks = observability_blocks(ev, outputs);
+    let dynamic = |j: &usize| model.faults.get(*j).is_some_and(|f| f.sensor.is_none());
+    let hidden = |j: usize| {
+        let e = Mat::from_fn(ev.e.nrows(), 1, |i, _| ev.e[(i, j)]);
+        let scale = e.norm_l2();
+        blocks
+            .iter()
+            .all(|b| (b * &e).norm_l2() <= tol.rank * b.norm_l2() * scale)
+    };
+    let faults = spec
+        .sensitive
+        .iter()
+        .filter(|j| dynamic(j) && **j < ev.e.ncols());
+    faults.copied().filter(|&j| hidden(j)).collect()
+}
+
 impl Condition {
     /// The condition in words.
     pub fn describe(&self, model: &Model) -> String {
         match *self {
             Condition::Blind(j) => format!("the decoupling from `{}`", model.faults[j].name),
             Condition::UnknownInput(j) => {
-                format!("the decoupling from the unknown input `{}`", model.unknown_inputs[j].name)
+                format!(
+                    "the decoupling from the unknown input `{}`",
+                    model.unknown_inputs[j].name
+                )
             }
             Condition::Term(r) => format!(
                 "the nonlinear term of row {} of B ({})",
@@ -241,6 +268,7 @@ impl Explanation {
     /// The explanation in sentences (empty when there is nothing to add to the reasons).
     pub fn describe(&self, model: &Model, outputs: &[usize]) -> String {
         let mut out = String::new();
+        let ys: Vec<&str> = outputs.iter().map(|&j| model.outputs[j].as_str()).collect();
         for b in &self.blocked {
             let names = |v: &[usize]| {
                 v.iter()
@@ -256,7 +284,6 @@ impl Explanation {
                 names(&b.states)
             );
             if !b.unobservable.is_empty() {
-                let ys: Vec<&str> = outputs.iter().map(|&j| model.outputs[j].as_str()).collect();
                 let _ = write!(
                     out,
                     ", and {} is unobservable from the linear part (F, C) with outputs [{}], so \
@@ -267,7 +294,17 @@ impl Explanation {
             }
             out.push_str(". ");
         }
+        for &j in &self.never_seen {
+            let _ = write!(
+                out,
+                "`{}` never reaches the outputs [{}]: its column lies in the unobservable \
+                 subspace of (F, C), so no observer of any order sees it. ",
+                model.faults[j].name,
+                ys.join(", ")
+            );
+        }
         match self.relaxations.as_slice() {
+            [] if !self.never_seen.is_empty() => {}
             [] => {
                 let _ = write!(
                     out,
@@ -281,12 +318,16 @@ impl Explanation {
                     .iter()
                     .map(|r| {
                         let conds: Vec<String> = r.drop.iter().map(|c| c.describe(model)).collect();
-                        format!("without {}, an observer of order {} exists", conds.join(" and "), r.order)
+                        format!(
+                            "without {}, an observer of order {} exists",
+                            conds.join(" and "),
+                            r.order
+                        )
                     })
                     .collect();
                 let _ = write!(out, "what fails: {}", what.join("; "));
             }
         }
-        out
+        out.trim_end().to_string()
     }
 }

@@ -115,7 +115,9 @@ pub fn isolability(model: &Model, ev: &Evaluated, tol: &Tolerances) -> Isolabili
                 .filter(|&g| g != f && !residuals.iter().any(|r| seen(r, f) != seen(r, g)))
                 .collect();
             let isolable = detectable && confused_with.is_empty();
-            let why = (!isolable).then(|| why_not(model, ev, f, detectable, tol)).flatten();
+            let why = (!isolable)
+                .then(|| why_not(model, ev, f, detectable, tol))
+                .flatten();
             Verdict {
                 fault: f,
                 detectable,
@@ -140,7 +142,12 @@ fn rows(model: &Model) -> Vec<(String, Spec)> {
         return model
             .isolation
             .iter()
-            .map(|r| (r.name.clone(), Spec::residual(model, &r.blind, r.outputs.clone())))
+            .map(|r| {
+                (
+                    r.name.clone(),
+                    Spec::residual(model, &r.blind, r.outputs.clone()),
+                )
+            })
             .collect();
     }
     let blind_sets: Vec<Vec<usize>> = if nf <= ENUMERATED_UP_TO {
@@ -211,10 +218,20 @@ fn scheme(residuals: &[Residual], nf: usize) -> Vec<usize> {
                 .filter(|&&(f, g)| covers(seen(r, f), seen(r, g), f == g))
                 .count()
         };
-        let order = |r: usize| residuals[r].observer.as_ref().map_or(usize::MAX, |o| o.order);
+        let order = |r: usize| {
+            residuals[r]
+                .observer
+                .as_ref()
+                .map_or(usize::MAX, |o| o.order)
+        };
         let Some(best) = (0..residuals.len())
             .filter(|r| !chosen.contains(r) && gain(*r) > 0)
-            .max_by(|&a, &b| gain(a).cmp(&gain(b)).then(order(b).cmp(&order(a))).then(b.cmp(&a)))
+            .max_by(|&a, &b| {
+                gain(a)
+                    .cmp(&gain(b))
+                    .then(order(b).cmp(&order(a)))
+                    .then(b.cmp(&a))
+            })
         else {
             break;
         };

@@ -619,9 +619,15 @@ impl Model {
             .iter()
             .map(|&i| {
                 let f = &self.faults[i];
+                let local = |o: usize| part.outputs.binary_search(&o).ok();
                 Fault {
                     column: rows(&f.column),
                     row: f.row.and_then(|r| part.local_state(r)),
+                    sensor: f.sensor.and_then(local),
+                    outputs: f
+                        .outputs
+                        .as_ref()
+                        .map(|o| o.iter().filter_map(|&j| local(j)).collect()),
                     ..f.clone()
                 }
             })
@@ -669,6 +675,8 @@ impl Model {
             b: rows(&self.b),
             faults,
             unknown_inputs,
+            // Isolation rows span the parts; the whole model answers them.
+            isolation: Vec::new(),
             notes: Vec::new(),
             symbols: self.restricted_symbols(part, &named),
             expr_states: named
@@ -1377,7 +1385,9 @@ impl Builder {
                         ));
                     };
                     if blind.contains(&j) {
-                        return Err(self.err(format!("{path}.blind[{b}]"), K::Duplicate(name.clone())));
+                        return Err(
+                            self.err(format!("{path}.blind[{b}]"), K::Duplicate(name.clone()))
+                        );
                     }
                     blind.push(j);
                 }

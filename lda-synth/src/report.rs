@@ -10,8 +10,7 @@ use crate::nullspace::rows;
 use crate::symbolic::closed::{ClosedForm, ClosedFormError};
 use crate::symbolic::ratfun::RatFun;
 use crate::symbolic::Atoms;
-use crate::explain::{explain, spec_outputs};
-use crate::synth::{NoObserver, Observer, Spec, TermStatus};
+use crate::synth::{NoObserver, Observer, TermStatus};
 use crate::wire::one_based;
 use indexmap::IndexMap;
 use serde::Serialize;
@@ -283,11 +282,7 @@ impl DeriveReport {
                     fault: model.faults[i].name.clone(),
                     order: r.as_ref().ok().map(|o| o.order),
                     reason: r.as_ref().err().cloned(),
-                    explanation: r.as_ref().err().map(|no| {
-                        let spec = Spec::identification(model, i);
-                        let tol = &analysis.options().tolerances;
-                        explain(model, ev, &spec, no, tol).describe(model, &spec_outputs(model, &spec))
-                    }),
+                    explanation: analysis.explanation(i),
                     numeric: r.as_ref().ok().map(|o| numeric_json(model, o)),
                     symbolic: closed(i),
                 })

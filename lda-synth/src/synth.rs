@@ -242,6 +242,24 @@ impl Spec {
         }
     }
 
+    /// The outputs an observer of this spec may use (0-based, ascending): its own, less those
+    /// of the sensor faults it must be blind to.
+    pub fn allowed_outputs(&self, model: &Model) -> Vec<usize> {
+        let dropped: Vec<usize> = self
+            .blind
+            .iter()
+            .filter_map(|&j| model.faults.get(j).and_then(|f| f.sensor))
+            .collect();
+        let mut all = self
+            .outputs
+            .clone()
+            .unwrap_or_else(|| (0..model.p()).collect());
+        all.retain(|j| !dropped.contains(j) && *j < model.p());
+        all.sort_unstable();
+        all.dedup();
+        all
+    }
+
     /// The fault an observer of this spec is reported under.
     fn primary(&self) -> usize {
         self.identifies
@@ -677,14 +695,7 @@ fn leading_right_vector(m: &Mat<f64>) -> Vec<f64> {
 impl<'a> Problem<'a> {
     fn new(model: &'a Model, ev: &'a Evaluated, spec: &Spec, tol: Tolerances) -> Self {
         let sensor = |j: usize| model.faults.get(j).and_then(|f| f.sensor);
-        let dropped: Vec<usize> = spec.blind.iter().filter_map(|&j| sensor(j)).collect();
-        let mut outputs: Vec<usize> = match &spec.outputs {
-            Some(o) => o.clone(),
-            None => (0..ev.c.nrows()).collect(),
-        };
-        outputs.retain(|j| !dropped.contains(j) && *j < ev.c.nrows());
-        outputs.sort_unstable();
-        outputs.dedup();
+        let outputs = spec.allowed_outputs(model);
         let c = Mat::from_fn(outputs.len(), ev.c.ncols(), |i, s| ev.c[(outputs[i], s)]);
         let others = spec
             .blind
@@ -739,12 +750,13 @@ impl<'a> Problem<'a> {
 
     /// The output of a sensor fault the observer must see but may not use, if any.
     fn unusable_sensor(&self, model: &Model) -> Option<String> {
-        self.spec.sensitive.iter().find_map(|&f| match self.targets.get(f) {
-            Some(Target::Unused) => model.faults[f]
-                .sensor
-                .map(|o| model.outputs[o].clone()),
-            _ => None,
-        })
+        self.spec
+            .sensitive
+            .iter()
+            .find_map(|&f| match self.targets.get(f) {
+                Some(Target::Unused) => model.faults[f].sensor.map(|o| model.outputs[o].clone()),
+                _ => None,
+            })
     }
 
     /// The rows of `v ↦` (what fault `f` adds to the residual) at the chain's order: ΦE_f
@@ -1221,11 +1233,7 @@ impl<'a> Problem<'a> {
                     for (l, &j) in self.outputs.iter().enumerate() {
                         y[j] = y_local[l];
                     }
-                    Reconstruction {
-                        state: s,
-                        xstar,
-                        y,
-                    }
+                    Reconstruction { state: s, xstar, y }
                 })
             })
             .collect()

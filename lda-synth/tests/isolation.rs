@@ -43,7 +43,9 @@ fn image_rel(phi: &Mat<f64>, e: &Mat<f64>, j: usize) -> f64 {
 #[test]
 fn with_the_gear_angle_and_the_current_one_blind_residuals_isolate_all_three_faults() {
     let m = servo_with(&["a_g", "I"]);
-    let ev = m.evaluate(&m.default_point()).unwrap_or_else(|e| panic!("{e}"));
+    let ev = m
+        .evaluate(&m.default_point())
+        .unwrap_or_else(|e| panic!("{e}"));
     let iso = isolability(&m, &ev, &Tolerances::default());
     assert_eq!(iso.isolable(&m), vec!["d1", "d2", "d3"]);
     assert_eq!(iso.detectable(&m), vec!["d1", "d2", "d3"]);
@@ -53,7 +55,10 @@ fn with_the_gear_angle_and_the_current_one_blind_residuals_isolate_all_three_fau
             .iter()
             .find(|r| r.spec.blind == vec![blind])
             .unwrap_or_else(|| panic!("no residual blind to fault {blind} alone"));
-        let o = r.observer.as_ref().unwrap_or_else(|e| panic!("{}: {e}", r.name));
+        let o = r
+            .observer
+            .as_ref()
+            .unwrap_or_else(|e| panic!("{}: {e}", r.name));
         assert!((3..=4).contains(&o.order), "{}: order {}", r.name, o.order);
         let resid = dynamics_residual(&o.phi, &ev.f, &o.fstar, &o.mstar, &ev.c);
         assert!(resid < 1e-12, "{}: eq. 8 residual {resid:e}", r.name);
@@ -74,9 +79,16 @@ fn with_the_gear_angle_and_the_current_one_blind_residuals_isolate_all_three_fau
             .collect()
     };
     for f in 0..3 {
-        assert!(col(f).iter().any(|x| *x), "fault {f} undetected by the scheme");
+        assert!(
+            col(f).iter().any(|x| *x),
+            "fault {f} undetected by the scheme"
+        );
         for g in f + 1..3 {
-            assert_ne!(col(f), col(g), "faults {f} and {g} not separated by the scheme");
+            assert_ne!(
+                col(f),
+                col(g),
+                "faults {f} and {g} not separated by the scheme"
+            );
         }
     }
 }
@@ -84,7 +96,9 @@ fn with_the_gear_angle_and_the_current_one_blind_residuals_isolate_all_three_fau
 #[test]
 fn with_motor_speed_and_current_only_d3_is_isolable_and_the_gear_angle_is_unobservable() {
     let m = servo_with(&["a_m_dot", "I"]);
-    let ev = m.evaluate(&m.default_point()).unwrap_or_else(|e| panic!("{e}"));
+    let ev = m
+        .evaluate(&m.default_point())
+        .unwrap_or_else(|e| panic!("{e}"));
     let iso = isolability(&m, &ev, &Tolerances::default());
     assert_eq!(iso.isolable(&m), vec!["d3"]);
     assert_eq!(iso.detectable(&m), vec!["d3"]);
@@ -103,7 +117,10 @@ fn with_motor_speed_and_current_only_d3_is_isolable_and_the_gear_angle_is_unobse
     for (f, name) in [(0, "d1"), (1, "d2")] {
         let v = &iso.faults[f];
         assert!(!v.detectable && !v.isolable, "{name}: {v:?}");
-        let (_, why) = v.why.as_ref().unwrap_or_else(|| panic!("{name}: no reason"));
+        let (_, why) = v
+            .why
+            .as_ref()
+            .unwrap_or_else(|| panic!("{name}: no reason"));
         // Row 2 of B (M_E and the gear friction, in a_g_dot) blocks, needing a_g.
         let b = why
             .blocked
@@ -133,7 +150,9 @@ fn two_faults_in_one_equation_name_each_other_as_the_failing_decoupling() {
         ]
     }"#;
     let m = Model::from_json_str(json, "same-row.json").unwrap_or_else(|e| panic!("{e}"));
-    let ev = m.evaluate(&m.default_point()).unwrap_or_else(|e| panic!("{e}"));
+    let ev = m
+        .evaluate(&m.default_point())
+        .unwrap_or_else(|e| panic!("{e}"));
     let tol = Tolerances::default();
     for (f, other) in [(0, 1), (1, 0)] {
         let spec = Spec::identification(&m, f);
@@ -146,7 +165,10 @@ fn two_faults_in_one_equation_name_each_other_as_the_failing_decoupling() {
         assert_eq!(why.relaxations[0].drop, vec![Condition::Blind(other)]);
         assert_eq!(why.relaxations[0].order, 2);
         let text = why.describe(&m, &[0]);
-        assert!(text.contains(&format!("`{}`", m.faults[other].name)), "{text}");
+        assert!(
+            text.contains(&format!("`{}`", m.faults[other].name)),
+            "{text}"
+        );
     }
 }
 
@@ -163,7 +185,9 @@ fn the_isolation_section_gives_the_rows_and_a_sensor_fault_is_seen_through_its_o
         {"name": "detect"}
     ]);
     let m = Model::from_json_str(&v.to_string(), "iso.json").unwrap_or_else(|e| panic!("{e}"));
-    let ev = m.evaluate(&m.default_point()).unwrap_or_else(|e| panic!("{e}"));
+    let ev = m
+        .evaluate(&m.default_point())
+        .unwrap_or_else(|e| panic!("{e}"));
     let iso = isolability(&m, &ev, &Tolerances::default());
     let names: Vec<&str> = iso.residuals.iter().map(|r| r.name.as_str()).collect();
     assert_eq!(names, vec!["no_current", "detect"]);
@@ -180,6 +204,38 @@ fn the_isolation_section_gives_the_rows_and_a_sensor_fault_is_seen_through_its_o
         .observer
         .as_ref()
         .unwrap_or_else(|e| panic!("{e}"));
-    let reads_i = detect.n[i_out] != 0.0 || (0..detect.order).any(|k| detect.mstar[(k, i_out)] != 0.0);
+    let reads_i =
+        detect.n[i_out] != 0.0 || (0..detect.order).any(|k| detect.mstar[(k, i_out)] != 0.0);
     assert!(detect.sees.contains(&3) && reads_i);
+}
+
+#[test]
+fn a_fault_of_an_unmeasured_uncoupled_state_is_said_never_to_reach_the_outputs() {
+    // x2' = -b x2 + d2 with y = x1 and nothing coupling x2 to x1: C F^k e2 = 0 for every k.
+    let json = r#"{
+        "name": "lags", "states": [{"name": "x1"}, {"name": "x2"}],
+        "outputs": ["x1"], "F": [[-2, 0], [0, -3]],
+        "faults": [
+            {"name": "d1", "enters": "x1", "size": "s1", "regressor": "1"},
+            {"name": "d2", "enters": "x2", "size": "s2", "regressor": "1"}
+        ]
+    }"#;
+    let m = Model::from_json_str(json, "lags.json").unwrap_or_else(|e| panic!("{e}"));
+    let ev = m
+        .evaluate(&m.default_point())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let tol = Tolerances::default();
+    let spec = Spec::identification(&m, 1);
+    let no = synthesize_spec(&m, &ev, &spec, &tol)
+        .err()
+        .unwrap_or_else(|| panic!("d2 has an observer"));
+    let why = explain(&m, &ev, &spec, &no, &tol);
+    assert_eq!(why.never_seen, vec![1]);
+    let text = why.describe(&m, &[0]);
+    assert!(
+        text.contains("`d2` never reaches the outputs [x1]"),
+        "{text}"
+    );
+    // d1 enters the measured state itself, so its observer (y = x1, order 1) exists.
+    assert!(synthesize_spec(&m, &ev, &Spec::identification(&m, 0), &tol).is_ok());
 }

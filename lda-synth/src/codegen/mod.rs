@@ -79,7 +79,7 @@ pub enum CodegenError {
     #[error(transparent)]
     Design(#[from] DesignError),
     /// A fault has no observer.
-    #[error("{file}: fault `{fault}` has no observer: {reason}")]
+    #[error("{file}: fault `{fault}` has no observer: {reason}{}", sentence(.explanation))]
     NoObserver {
         /// Model file.
         file: String,
@@ -87,6 +87,8 @@ pub enum CodegenError {
         fault: String,
         /// Why (from the synthesis).
         reason: NoObserver,
+        /// What would give it one and what blocks it ([`crate::explain`]); may be empty.
+        explanation: String,
     },
     /// An observer has no closed form and its Φ moves with the signals, so its frozen numbers
     /// are not the observer along trajectories.
@@ -144,6 +146,14 @@ pub fn generate_model(model: &Model, options: &Options) -> Result<TokenStream, C
     module::module(&d, model, options).map_err(unsupported)
 }
 
+/// `text` as a further sentence of an error message ("" for none).
+fn sentence(text: &str) -> String {
+    match text.is_empty() {
+        true => String::new(),
+        false => format!(". {text}"),
+    }
+}
+
 /// The design, with every fault given a closed-form observer with feedback.
 fn checked_design(model: &Model, options: &Options) -> Result<Design, CodegenError> {
     let file = model.file.clone();
@@ -163,6 +173,7 @@ fn checked_design(model: &Model, options: &Options) -> Result<Design, CodegenErr
                 file,
                 fault: model.faults[i].name.clone(),
                 reason: reason.clone(),
+                explanation: analysis.explanation(i).unwrap_or_default(),
             });
         }
     }

@@ -314,11 +314,7 @@ pub fn closed_form_within(
     let chain = SymChain::new(sys, k, meter)?;
     let p = chain.p;
     let mut rows: Vec<Vec<RatFun>> = chain.end.clone();
-    let others = obs
-        .blind
-        .iter()
-        .filter_map(|&j| sys.e.get(j))
-        .chain(&sys.w);
+    let others = obs.blind.iter().filter_map(|&j| sys.e.get(j)).chain(&sys.w);
     for w in others {
         rows.extend(chain.column_rows(w, meter)?);
     }
