@@ -201,6 +201,13 @@ fn assert_same_observer(
     close(&o.mstar, &w.mstar, "M*");
     close(&row(&o.n), &row(&w.n), "N");
     assert_eq!(o.entry_row, w.entry_row, "{what}");
+    let fv_close = (o.fv - w.fv).abs() <= rtol * w.fv.abs();
+    assert!(fv_close, "{what}: f_v {} against {}", o.fv, w.fv);
+    assert_eq!(
+        (&o.sees, &o.blind, &o.outputs, o.sparsest_of),
+        (&w.sees, &w.blind, &w.outputs, w.sparsest_of),
+        "{what}: seen and blind faults, outputs, choice"
+    );
     let statuses = |o: &Observer| -> Vec<_> {
         o.nonlinear
             .iter()
@@ -267,6 +274,42 @@ fn six_servos_synthesise_as_the_whole_model_does() {
         let whole = synthesize_whole(&m, &ev, i, &tol);
         assert_same_observer(got, &whole, &m.faults[i].name, RTOL);
     }
+}
+
+#[test]
+fn sensor_faults_and_pinned_outputs_stay_with_their_joint() {
+    // Two servos, each with a bias fault of its current sensor (models/servo-current-bias.json);
+    // the second joint's d1 pinned to its gear angle and motor speed.
+    let path = models_dir().join("servo-current-bias.json");
+    let one = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let text = servos::side_by_side(&one, 2);
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{e}"));
+    let faults = v["faults"]
+        .as_array_mut()
+        .unwrap_or_else(|| panic!("faults"));
+    let d1 = faults.len() / 2;
+    assert_eq!(faults[d1]["name"], "d1_1");
+    faults[d1]["outputs"] = serde_json::json!(["a_g_1", "a_m_dot_1"]);
+    let (m, ev) = model(&v.to_string(), "bias2.json");
+    let found = parts(&m);
+    assert_eq!(found.len(), 2, "{found:?}");
+    let bias = |j: usize| {
+        m.fault_index(&format!("d_I_{j}"))
+            .unwrap_or_else(|| panic!("d_I_{j}"))
+    };
+    assert!(found[0].faults.contains(&bias(0)) && found[1].faults.contains(&bias(1)));
+    let tol = Tolerances::default();
+    let results = synthesize_all(&m, &ev, &tol);
+    for (i, got) in results.iter().enumerate() {
+        let whole = synthesize_whole(&m, &ev, i, &tol);
+        assert_same_observer(got, &whole, &m.faults[i].name, RTOL);
+    }
+    let pinned = results[d1].as_ref().unwrap_or_else(|e| panic!("d1_1: {e}"));
+    let pin = ["a_g_1", "a_m_dot_1"];
+    assert!(pinned
+        .outputs
+        .iter()
+        .all(|&o| pin.contains(&m.outputs[o].as_str())));
 }
 
 /// Five states in three groups: x1–x2 (F), x3–x4 (B: sign(x4) in row 3), x5 alone; one

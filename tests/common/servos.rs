@@ -66,7 +66,7 @@ pub fn side_by_side(servo: &str, joints: usize) -> String {
             b[n * j + a] = ren(&m["B"][a], j);
         }
         for fault in m["faults"].as_array().into_iter().flatten() {
-            let mut fault = suffixed(fault, &["name", "enters", "size"], j);
+            let mut fault = suffixed(fault, &["name", "enters", "sensor", "size"], j);
             for key in ["regressor", "excitation"] {
                 if let Some(v) = fault.get(key).cloned() {
                     fault[key] = ren(&v, j);
