@@ -46,7 +46,6 @@ fn outputs_used(model: &Model, r: &Residual) -> Vec<String> {
 fn reason(model: &Model, iso: &Isolability, f: usize) -> Option<String> {
     let v = &iso.faults[f];
     let (failure, explanation) = v.why.as_ref()?;
-    let outputs: Vec<usize> = (0..model.p()).collect();
     let lead = if v.detectable {
         format!(
             "no residual tells it from {}; the observer blind to every other fault",
@@ -57,7 +56,7 @@ fn reason(model: &Model, iso: &Isolability, f: usize) -> Option<String> {
     };
     Some(format!(
         "{lead}: {} (by order: {failure})",
-        explanation.describe(model, &outputs)
+        explanation.describe(model)
     ))
 }
 
@@ -123,6 +122,7 @@ fn text(model: &Model, iso: &Isolability) -> String {
     };
     let _ = writeln!(out, "detectable: {}", list(iso.detectable(model)));
     let _ = writeln!(out, "isolable:   {}", list(iso.isolable(model)));
+    matrix_text(&mut out, &faults, &iso.matrix());
     for v in &iso.faults {
         let name = &model.faults[v.fault].name;
         let verdict = match (v.detectable, v.isolable) {
@@ -139,6 +139,28 @@ fn text(model: &Model, iso: &Isolability) -> String {
         }
     }
     out
+}
+
+/// The isolability matrix as a table: X where no residual tells the row's fault from the
+/// column's.
+fn matrix_text(out: &mut String, faults: &[&str], matrix: &[Vec<bool>]) {
+    let width = faults.iter().map(|f| f.len()).max().unwrap_or(0).max(2);
+    let _ = writeln!(
+        out,
+        "\nisolability matrix (X: no residual above tells the row's fault from the column's)"
+    );
+    let mut head = format!("  {:width$}", "");
+    for f in faults {
+        let _ = write!(head, "  {f:>width$}");
+    }
+    let _ = writeln!(out, "{head}");
+    for (f, row) in faults.iter().zip(matrix) {
+        let mut line = format!("  {f:width$}");
+        for &same in row {
+            let _ = write!(line, "  {:>width$}", if same { "X" } else { "." });
+        }
+        let _ = writeln!(out, "{line}");
+    }
 }
 
 fn to_json(model: &Model, iso: &Isolability) -> Value {
@@ -188,6 +210,7 @@ fn to_json(model: &Model, iso: &Isolability) -> Value {
             "detectable": iso.detectable(model),
             "isolable": iso.isolable(model),
             "scheme": iso.scheme.iter().map(|&i| iso.residuals[i].name.clone()).collect::<Vec<_>>(),
+            "matrix": iso.matrix(),
             "residuals": residuals,
             "verdicts": faults,
         }

@@ -65,6 +65,26 @@ fn the_json_lists_detectable_and_isolable_faults_beside_the_signature_matrix() {
                 assert_eq!(seen, names(&r["sensitive"]), "{r}");
             }
         }
+        // The isolability matrix, from the signatures: f and g are told apart where some row
+        // with an observer sees one and not the other.
+        let with: Vec<&Vec<Value>> = rows
+            .iter()
+            .filter(|r| !r["order"].is_null())
+            .filter_map(|r| r["signature"].as_array())
+            .collect();
+        let want: Vec<Vec<bool>> = (0..3)
+            .map(|f| (0..3).map(|g| with.iter().all(|s| s[f] == s[g])).collect())
+            .collect();
+        let got: Vec<Vec<bool>> =
+            serde_json::from_value(iso["matrix"].clone()).unwrap_or_else(|e| panic!("matrix: {e}"));
+        assert_eq!(got, want, "{outputs:?}");
+        let isolated: Vec<&str> = ["d1", "d2", "d3"]
+            .into_iter()
+            .enumerate()
+            .filter(|&(f, _)| (0..3).all(|g| got[f][g] == (f == g)))
+            .map(|(_, name)| name)
+            .collect();
+        assert_eq!(isolated, isolable, "{outputs:?}");
     }
 }
 

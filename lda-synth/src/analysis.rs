@@ -161,8 +161,7 @@ impl<'m> Analysis<'m> {
         let failure = self.observers.get(fault)?.as_ref().err()?;
         let spec = Spec::identification(self.model, fault);
         let tol = &self.options.tolerances;
-        let why = explain(self.model, &self.evaluated, &spec, failure, tol);
-        Some(why.describe(self.model, &spec.allowed_outputs(self.model)))
+        Some(explain(self.model, &self.evaluated, &spec, failure, tol).describe(self.model))
     }
 
     /// The observer of the fault named `fault` at the point, or why there is none (`None`

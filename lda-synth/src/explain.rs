@@ -60,6 +60,8 @@ pub struct Explanation {
     /// The faults it must see that never reach its outputs (their column lies in the
     /// unobservable subspace of (F, C)), with the outputs it may use.
     pub never_seen: Vec<usize>,
+    /// The outputs the observer may use (0-based): those the sentences name.
+    pub outputs: Vec<usize>,
 }
 
 /// At most this many conditions are tried in pairs (their pairs, each a synthesis).
@@ -108,6 +110,7 @@ pub fn explain(
         blocked: blocked(model, ev, spec, failure, tol),
         searched,
         never_seen: never_seen(model, ev, spec, &outputs, tol),
+        outputs,
     }
 }
 
@@ -266,9 +269,13 @@ impl Condition {
 
 impl Explanation {
     /// The explanation in sentences (empty when there is nothing to add to the reasons).
-    pub fn describe(&self, model: &Model, outputs: &[usize]) -> String {
+    pub fn describe(&self, model: &Model) -> String {
         let mut out = String::new();
-        let ys: Vec<&str> = outputs.iter().map(|&j| model.outputs[j].as_str()).collect();
+        let ys: Vec<&str> = self
+            .outputs
+            .iter()
+            .map(|&j| model.outputs[j].as_str())
+            .collect();
         for b in &self.blocked {
             let names = |v: &[usize]| {
                 v.iter()

@@ -76,6 +76,19 @@ impl Isolability {
         self.names(model, |v| v.isolable)
     }
 
+    /// The isolability matrix: entry (f, g) is true where no residual tells fault f from
+    /// fault g (their signatures agree), true on the diagonal. A fault is isolable where its
+    /// row is true on the diagonal only, and it is detectable.
+    pub fn matrix(&self) -> Vec<Vec<bool>> {
+        let nf = self.faults.len();
+        let row = |v: &Verdict| -> Vec<bool> {
+            (0..nf)
+                .map(|g| g == v.fault || v.confused_with.contains(&g))
+                .collect()
+        };
+        self.faults.iter().map(row).collect()
+    }
+
     fn names<'m>(&self, model: &'m Model, keep: impl Fn(&Verdict) -> bool) -> Vec<&'m str> {
         self.faults
             .iter()

@@ -134,7 +134,7 @@ fn with_motor_speed_and_current_only_d3_is_isolable_and_the_gear_angle_is_unobse
                 .any(|r| r.drop == vec![Condition::Term(1)]),
             "{name}: {why:?}"
         );
-        let text = why.describe(&m, &[0, 1]);
+        let text = why.describe(&m);
         assert!(text.contains("`a_g` is unobservable"), "{text}");
     }
 }
@@ -164,7 +164,7 @@ fn two_faults_in_one_equation_name_each_other_as_the_failing_decoupling() {
         assert_eq!(why.relaxations.len(), 1, "{why:?}");
         assert_eq!(why.relaxations[0].drop, vec![Condition::Blind(other)]);
         assert_eq!(why.relaxations[0].order, 2);
-        let text = why.describe(&m, &[0]);
+        let text = why.describe(&m);
         assert!(
             text.contains(&format!("`{}`", m.faults[other].name)),
             "{text}"
@@ -231,7 +231,7 @@ fn a_fault_of_an_unmeasured_uncoupled_state_is_said_never_to_reach_the_outputs()
         .unwrap_or_else(|| panic!("d2 has an observer"));
     let why = explain(&m, &ev, &spec, &no, &tol);
     assert_eq!(why.never_seen, vec![1]);
-    let text = why.describe(&m, &[0]);
+    let text = why.describe(&m);
     assert!(
         text.contains("`d2` never reaches the outputs [x1]"),
         "{text}"
