@@ -8,7 +8,7 @@ mod common;
 
 use common::dynamics_residual;
 use faer::Mat;
-use lda_synth::explain::{explain, Condition};
+use lda_synth::explain::{explain, Condition, Explanation};
 use lda_synth::isolation::isolability;
 use lda_synth::{synthesize_spec, Model, Spec, Tolerances};
 use serde_json::json;
@@ -19,6 +19,21 @@ fn servo_with(outputs: &[&str]) -> Model {
     let mut v: serde_json::Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{e}"));
     v["outputs"] = json!(outputs);
     Model::from_json_str(&v.to_string(), "servo-outputs.json").unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The explanation of fault `f`'s missing identification observer in the model `json`.
+fn why_none(json: &str, f: usize) -> (Model, Explanation) {
+    let m = Model::from_json_str(json, "explained.json").unwrap_or_else(|e| panic!("{e}"));
+    let ev = m
+        .evaluate(&m.default_point())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let tol = Tolerances::default();
+    let spec = Spec::identification(&m, f);
+    let no = synthesize_spec(&m, &ev, &spec, &tol)
+        .err()
+        .unwrap_or_else(|| panic!("fault {f} has an observer"));
+    let why = explain(&m, &ev, &spec, &no, &tol);
+    (m, why)
 }
 
 /// |ΦE_j| relative to |Φ||E_j|, from the matrices alone.
@@ -149,17 +164,8 @@ fn two_faults_in_one_equation_name_each_other_as_the_failing_decoupling() {
             {"name": "d2", "enters": "x2", "size": "s2", "regressor": "1"}
         ]
     }"#;
-    let m = Model::from_json_str(json, "same-row.json").unwrap_or_else(|e| panic!("{e}"));
-    let ev = m
-        .evaluate(&m.default_point())
-        .unwrap_or_else(|e| panic!("{e}"));
-    let tol = Tolerances::default();
     for (f, other) in [(0, 1), (1, 0)] {
-        let spec = Spec::identification(&m, f);
-        let no = synthesize_spec(&m, &ev, &spec, &tol)
-            .err()
-            .unwrap_or_else(|| panic!("fault {f} has an observer"));
-        let why = explain(&m, &ev, &spec, &no, &tol);
+        let (m, why) = why_none(json, f);
         // Without the decoupling, y = x1 with x1' = x2 gives the order-2 observer Φ = I.
         assert_eq!(why.relaxations.len(), 1, "{why:?}");
         assert_eq!(why.relaxations[0].drop, vec![Condition::Blind(other)]);
@@ -220,16 +226,7 @@ fn a_fault_of_an_unmeasured_uncoupled_state_is_said_never_to_reach_the_outputs()
             {"name": "d2", "enters": "x2", "size": "s2", "regressor": "1"}
         ]
     }"#;
-    let m = Model::from_json_str(json, "lags.json").unwrap_or_else(|e| panic!("{e}"));
-    let ev = m
-        .evaluate(&m.default_point())
-        .unwrap_or_else(|e| panic!("{e}"));
-    let tol = Tolerances::default();
-    let spec = Spec::identification(&m, 1);
-    let no = synthesize_spec(&m, &ev, &spec, &tol)
-        .err()
-        .unwrap_or_else(|| panic!("d2 has an observer"));
-    let why = explain(&m, &ev, &spec, &no, &tol);
+    let (m, why) = why_none(json, 1);
     assert_eq!(why.never_seen, vec![1]);
     let text = why.describe(&m);
     assert!(
@@ -237,5 +234,9 @@ fn a_fault_of_an_unmeasured_uncoupled_state_is_said_never_to_reach_the_outputs()
         "{text}"
     );
     // d1 enters the measured state itself, so its observer (y = x1, order 1) exists.
+    let ev = m
+        .evaluate(&m.default_point())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let tol = Tolerances::default();
     assert!(synthesize_spec(&m, &ev, &Spec::identification(&m, 0), &tol).is_ok());
 }
