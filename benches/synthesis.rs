@@ -5,8 +5,8 @@
 //! at a generic point, then the exact solution over the rational functions of the symbols).
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use lda_synth::symbolic::closed::closed_forms;
-use lda_synth::symbolic::SymSystem;
+use lda_synth::synth::closed_forms;
+use lda_synth::synth::SymSystem;
 use lda_synth::{synthesize_all, Model, Tolerances};
 use std::hint::black_box;
 use std::path::Path;

@@ -3,8 +3,8 @@
 use crate::failure::Failure;
 use crate::text;
 use clap::{Parser, Subcommand, ValueEnum};
-use lda_synth::check::{self, Reference};
-use lda_synth::feedback::{self, FeedbackSpec};
+use lda_synth::diagnose::check::{self, Reference};
+use lda_synth::model::feedback::{self, FeedbackSpec};
 use lda_synth::model::Symbol;
 use lda_synth::report::{DeriveReport, GainsReport};
 use lda_synth::{Analysis, Design, Model, Options, Point};
@@ -276,7 +276,7 @@ struct AnalysisArgs {
 }
 
 impl AnalysisArgs {
-    fn options(&self) -> Result<lda_synth::robustness::RobustnessOptions, String> {
+    fn options(&self) -> Result<lda_synth::diagnose::robustness::RobustnessOptions, String> {
         for (v, what) in [
             (self.sample_rate, "--sample-rate"),
             (self.horizon, "--horizon"),
@@ -285,7 +285,7 @@ impl AnalysisArgs {
                 return Err(format!("{what} {v}: must be a finite number > 0"));
             }
         }
-        Ok(lda_synth::robustness::RobustnessOptions {
+        Ok(lda_synth::diagnose::robustness::RobustnessOptions {
             sample_rate: self.sample_rate,
             horizon_s: self.horizon,
             ..Default::default()
@@ -456,12 +456,12 @@ fn derive(path: &Path, set: &[String], format: Format, symbolic: bool) -> Result
     let analysis = Analysis::new(&model, point, Options::default()).map_err(|e| e.to_string())?;
     let design = Design::new(&analysis).map_err(|e| e.to_string())?;
     text::warn_misfits(&model, &design);
-    let at = lda_synth::robustness::At {
+    let at = lda_synth::diagnose::robustness::At {
         point: analysis.point().clone(),
         inputs: model.inputs.iter().map(|u| u.value).collect(),
     };
-    let opts = lda_synth::robustness::RobustnessOptions::default();
-    let robust = lda_synth::robustness::robustness(&model, &design, &at, &opts);
+    let opts = lda_synth::diagnose::robustness::RobustnessOptions::default();
+    let robust = lda_synth::diagnose::robustness::robustness(&model, &design, &at, &opts);
     let report = DeriveReport::new(&analysis, Some(design), symbolic);
     match format {
         Format::Json => {

@@ -1,7 +1,7 @@
 //! `lda isolability`: the fault-signature matrix of a bank of residual generators, which
 //! faults it detects and isolates, and why the others are not.
 
-use lda_synth::isolation::{isolability, Isolability, Residual};
+use lda_synth::diagnose::isolation::{isolability, Isolability, Residual};
 use lda_synth::{Model, Point, Tolerances};
 use serde_json::{json, Value};
 use std::fmt::Write;

@@ -11,7 +11,7 @@ use lda_runtime::campaign::{Campaign, Hooks, Predictor};
 use lda_runtime::prediction::{at_point, read_sensors, Trajectory};
 use lda_runtime::sensor_sets::{study, Question};
 use lda_runtime::sensors::Sensor;
-use lda_synth::robustness::{robustness, At, Bias, RobustnessOptions};
+use lda_synth::diagnose::robustness::{robustness, At, Bias, RobustnessOptions};
 use lda_synth::{Analysis, Design, Model};
 use std::fmt::Write as _;
 use std::path::Path;

@@ -6,13 +6,13 @@ use lda_runtime::metrics::{fault_metrics, FaultMetrics, FaultTrace, MetricOption
 use lda_runtime::observer::Variant;
 use lda_runtime::scenario::Scenario;
 use lda_runtime::simulate::Outcome;
-use lda_synth::check::{self, Reference};
-use lda_synth::correction::CorrectionStatus;
-use lda_synth::expr::{BinOp, Expr};
-use lda_synth::feedback::Complex64;
-use lda_synth::identify::Source;
+use lda_synth::design::feedback::Complex64;
+use lda_synth::design::identify::Source;
+use lda_synth::diagnose::check::{self, Reference};
+use lda_synth::lang::expr::{BinOp, Expr};
 use lda_synth::report::GainsReport;
 use lda_synth::symbolic::Atoms;
+use lda_synth::synth::correction::CorrectionStatus;
 use lda_synth::{Design, Model};
 use std::collections::BTreeSet;
 use std::fmt::Write;
@@ -197,12 +197,12 @@ fn matrix(out: &mut String, name: &str, rows: &[Vec<Expr>]) {
     let _ = writeln!(out, "- {name} = [{}]", body.join("; "));
 }
 
-/// `e` in its shorter printed form: lightly simplified ([`lda_synth::diff::simplify`]) or
+/// `e` in its shorter printed form: lightly simplified ([`lda_synth::lang::diff::simplify`]) or
 /// as the canonical rational function of the model's atoms (which collects `x*y*x` into
 /// `x^2*y`).
 fn simplest(model: &Model, e: &Expr) -> Expr {
-    let light = collect_powers(&lda_synth::diff::simplify(e));
-    let mut atoms = Atoms::of(model);
+    let light = collect_powers(&lda_synth::lang::diff::simplify(e));
+    let mut atoms = Atoms::new(model.declared_names());
     match atoms.ratfun(e).map(|r| atoms.expr(&r)) {
         Some(c) if c.to_string().len() < light.to_string().len() => c,
         _ => light,

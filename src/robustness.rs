@@ -6,7 +6,7 @@ use crate::text::num;
 use indexmap::IndexMap;
 use lda_runtime::prediction::{at_point, read_sensors, Predicted};
 use lda_runtime::sensors::Sensor;
-use lda_synth::robustness::{robustness, At, Bias, Noise, Robustness, RobustnessOptions};
+use lda_synth::diagnose::robustness::{robustness, At, Bias, Noise, Robustness, RobustnessOptions};
 use lda_synth::{Analysis, Design, Model, Options};
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -188,7 +188,9 @@ pub fn text(model: &Model, r: &Report) -> String {
 }
 
 /// The section of `lda derive`: per fault, what a bias on each output does (drifts first).
-pub fn derive_section(r: &Result<Robustness, lda_synth::robustness::RobustnessError>) -> String {
+pub fn derive_section(
+    r: &Result<Robustness, lda_synth::diagnose::robustness::RobustnessError>,
+) -> String {
     let mut out = String::from(
         "\nsensor robustness at this point (a constant bias per unit of each output; \
          `lda robustness` adds noise, delay, parameters and a sensor spec):\n",

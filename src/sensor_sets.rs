@@ -6,7 +6,7 @@ use indexmap::IndexMap;
 use lda_runtime::prediction::read_sensors;
 use lda_runtime::scenario::Scenario;
 use lda_runtime::sensor_sets::{study, Question, Sets};
-use lda_synth::robustness::RobustnessOptions;
+use lda_synth::diagnose::robustness::RobustnessOptions;
 use std::fmt::Write as _;
 use std::path::Path;
 use std::process::ExitCode;

@@ -1,12 +1,12 @@
 //! Text output for people: the same content as the JSON reports, laid out for reading.
 
-use lda_synth::check::CheckOutcome;
-use lda_synth::correction::CorrectionStatus;
+use lda_synth::design::feedback::Complex64;
+use lda_synth::design::identify::Source;
 use lda_synth::design::{Design, ObserverDesign};
-use lda_synth::expr::Expr;
-use lda_synth::feedback::Complex64;
-use lda_synth::identify::Source;
+use lda_synth::diagnose::check::CheckOutcome;
+use lda_synth::lang::expr::Expr;
 use lda_synth::report::{DeriveReport, GainsReport, ObserverJson, Rows, SymbolicJson};
+use lda_synth::synth::correction::CorrectionStatus;
 use lda_synth::Model;
 use std::fmt::Write;
 
@@ -366,7 +366,7 @@ pub fn check(c: &CheckOutcome) -> String {
         let derived = o
             .derived_order
             .map_or("none".to_string(), |k| k.to_string());
-        let eq8 = if o.printed_eq8 <= lda_synth::check::EQ8_TOL {
+        let eq8 = if o.printed_eq8 <= lda_synth::diagnose::check::EQ8_TOL {
             "satisfies eq. 8".to_string()
         } else {
             format!("VIOLATES eq. 8 (relative residual {:.2e})", o.printed_eq8)

@@ -122,7 +122,7 @@ fn derive_symbolic_json_gives_closed_forms_that_evaluate_to_the_numeric_matrices
             for (i, row) in rows.iter().enumerate() {
                 for (j, s) in row.as_array().expect("row").iter().enumerate() {
                     let text = s.as_str().expect("string");
-                    let e = lda_synth::expr::Expr::parse(text)
+                    let e = lda_synth::lang::expr::Expr::parse(text)
                         .unwrap_or_else(|err| panic!("{text}: {err}"));
                     let got = e
                         .eval(&lookup)

@@ -382,7 +382,7 @@ fn fuzz_expression_parser() {
     fuzz("expr", 20, strategy, |(case, names), tally| {
         let read = readers::expr(&case);
         if let (Some(want), Ok(Read { answer: Ok(()), .. })) = (&names, &read) {
-            let got = lda_synth::expr::Expr::parse(&String::from_utf8_lossy(&case.bytes))
+            let got = lda_synth::lang::expr::Expr::parse(&String::from_utf8_lossy(&case.bytes))
                 .map(|e| e.names())
                 .map_err(|e| TestCaseError::fail(e.to_string()))?;
             prop_assert_eq!(&got, want, "names of {:?}", case);

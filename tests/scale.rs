@@ -16,9 +16,9 @@ mod sparse;
 
 use lda_synth::codegen::{generate_model, render, CodegenError, Options as CodegenOptions};
 use lda_synth::design::Flag;
-use lda_synth::feedback::FeedbackSpec;
+use lda_synth::model::FeedbackSpec;
 use lda_synth::symbolic::budget::{Budget, Exceeded};
-use lda_synth::symbolic::closed::ClosedFormError;
+use lda_synth::synth::closed::ClosedFormError;
 use lda_synth::{Analysis, Design, Model, Observer, Options};
 use sparse::{sparse_model, Kind};
 
@@ -187,7 +187,7 @@ fn poles(m: &Model) -> Vec<(String, FeedbackSpec)> {
             let list: Vec<String> = (0..o.entry_row + 2)
                 .map(|j| format!("{}", -2.0 - j as f64))
                 .collect();
-            let spec = lda_synth::feedback::parse_poles(&list.join(",")).ok()?;
+            let spec = lda_synth::model::feedback::parse_poles(&list.join(",")).ok()?;
             Some((m.faults[i].name.clone(), FeedbackSpec::Poles(spec)))
         })
         .collect()

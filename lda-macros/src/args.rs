@@ -1,7 +1,7 @@
 //! The arguments of `observers!`: a path literal, then `name = value` or `name(...)` options.
 
 use lda_synth::codegen::{Float, Options};
-use lda_synth::feedback::{parse_gains, parse_poles, FeedbackSpec};
+use lda_synth::model::feedback::{parse_gains, parse_poles, FeedbackSpec};
 use syn::ext::IdentExt;
 use syn::parse::{Parse, ParseStream};
 use syn::punctuated::Punctuated;

@@ -24,7 +24,7 @@
 //! Compiling recurses over the tree, like [`Expr::eval`]; parsed expressions are at most
 //! 1000 levels deep.
 
-use lda_synth::expr::{BinOp, Expr, Func};
+use lda_synth::lang::expr::{BinOp, Expr, Func};
 use std::collections::HashMap;
 
 /// Capacity of the fixed evaluation stack of [`Program::eval`].

@@ -14,7 +14,7 @@
 
 use crate::controller::{Controller, ControllerError, RawController, SpecError};
 use crate::eval::{compile, load, Program, Slots};
-use lda_synth::expr::{name_column, Expr};
+use lda_synth::lang::expr::{name_column, Expr};
 use lda_synth::model::suggestion;
 use lda_synth::Model;
 use std::collections::BTreeSet;

@@ -33,11 +33,11 @@ use lda_kernel::{
     AlarmError, DriftFree, Estimate, Estimator, ObserverBank, Piece, Pieces, Shape, ShapeError,
     Window, WINDOW,
 };
+use lda_synth::design::identify::Source;
+use lda_synth::design::nuisance::NuisanceKind;
 use lda_synth::design::{Design, ObserverDesign};
-use lda_synth::expr::Expr;
-use lda_synth::identify::Source;
+use lda_synth::lang::expr::Expr;
 use lda_synth::model::Law;
-use lda_synth::nuisance::NuisanceKind;
 
 /// Why an observer design cannot be run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -364,7 +364,7 @@ impl Builder<'_> {
         let y = self.at.y.clone();
         let x1 = xs.first().copied().unwrap_or(z);
         let r = match self.dot(&od.n, &y, &xs, f)? {
-            Some(ny) => self.g.binary(lda_synth::expr::BinOp::Sub, ny, x1),
+            Some(ny) => self.g.binary(lda_synth::lang::expr::BinOp::Sub, ny, x1),
             None => self.g.neg(x1),
         };
         let (px, py) = od.correction.terms(exact, k, y.len());

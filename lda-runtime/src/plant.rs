@@ -67,7 +67,7 @@
 
 use crate::eval::{compile, Program, Slots, UnknownName};
 use crate::tape::{Graph, Tape};
-use lda_synth::expr::{Expr, Func};
+use lda_synth::lang::expr::{Expr, Func};
 use lda_synth::model::Entry;
 use lda_synth::Model;
 use std::cell::RefCell;

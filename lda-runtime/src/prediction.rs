@@ -1,5 +1,5 @@
 //! What a sensor spec will do to each estimate, from the linear analysis of
-//! [`lda_synth::robustness`]: at one point, and along a scenario's trajectory.
+//! [`lda_synth::diagnose::robustness`]: at one point, and along a scenario's trajectory.
 //!
 //! Imperfections of different outputs are independent and add in the mean square. Per
 //! output j with noise σ_j, quantisation step q_j, bias b_j, bias random walk σ_d,j (per √s)
@@ -11,7 +11,7 @@
 
 use crate::sensors::Sensor;
 use indexmap::IndexMap;
-use lda_synth::robustness::{Bias, FaultRobustness, Noise};
+use lda_synth::diagnose::robustness::{Bias, FaultRobustness, Noise};
 use serde::Serialize;
 
 /// The predicted error of one fault's size estimate (in the size's unit).
@@ -98,8 +98,8 @@ struct SpecFile {
 /// The file cannot be read, is not such an object, or a sensor is invalid.
 pub fn read_sensors(
     path: &std::path::Path,
-) -> Result<IndexMap<String, Sensor>, lda_synth::error::InputError> {
-    use lda_synth::error::{InputError, InputErrorKind};
+) -> Result<IndexMap<String, Sensor>, lda_synth::input::error::InputError> {
+    use lda_synth::input::error::{InputError, InputErrorKind};
     let spec: SpecFile =
         lda_synth::input::read_json_with(path, lda_synth::input::InputLimits::default())?;
     let file = lda_synth::input::display_name(path);
@@ -242,7 +242,7 @@ pub enum PredictionError {
         /// Time.
         t: f64,
         /// What failed.
-        source: lda_synth::robustness::RobustnessError,
+        source: lda_synth::diagnose::robustness::RobustnessError,
     },
 }
 
@@ -402,7 +402,7 @@ fn analyse(
     plant_states: &[String],
     keep: &Keep,
 ) -> Result<Trajectory, PredictionError> {
-    use lda_synth::robustness::Linearization;
+    use lda_synth::diagnose::robustness::Linearization;
     let dt = 1.0 / scenario.sample_rate;
     let windows = windows(scenario, model);
     let transitions: Vec<f64> = windows.iter().flatten().flat_map(|w| [w.0, w.1]).collect();
@@ -476,12 +476,12 @@ fn lag_matched(e: &lda_kernel::Estimate<f64>) -> Option<f64> {
 fn analysed(
     model: &lda_synth::Model,
     design: &lda_synth::Design,
-    lin: &lda_synth::robustness::Linearization,
-    at: &lda_synth::robustness::At,
+    lin: &lda_synth::diagnose::robustness::Linearization,
+    at: &lda_synth::diagnose::robustness::At,
     dt: f64,
     delta: f64,
-) -> Result<(Analysed, f64, f64), lda_synth::robustness::RobustnessError> {
-    use lda_synth::robustness::{local, state_rate};
+) -> Result<(Analysed, f64, f64), lda_synth::diagnose::robustness::RobustnessError> {
+    use lda_synth::diagnose::robustness::{local, state_rate};
     let loc = local(model, design, lin, at)?;
     let rate = state_rate(model, at)?;
     let channels = (0..design.outputs.len())
@@ -503,7 +503,7 @@ fn analysed(
 fn guard(
     scenario: &crate::scenario::Scenario,
     design: &lda_synth::Design,
-    lin: &lda_synth::robustness::Linearization,
+    lin: &lda_synth::diagnose::robustness::Linearization,
     row: &Kept,
 ) -> Option<(f64, f64)> {
     let t = row.t;
@@ -543,8 +543,8 @@ fn point(
     t: f64,
     x: &[f64],
     u: &[f64],
-) -> lda_synth::robustness::At {
-    let mut at = lda_synth::robustness::At::operating(model);
+) -> lda_synth::diagnose::robustness::At {
+    let mut at = lda_synth::diagnose::robustness::At::operating(model);
     for (n, v) in plant_states.iter().zip(x) {
         let _ = at.point.set(n, *v);
     }

@@ -11,9 +11,9 @@ use crate::observer::Variant;
 pub use crate::sensors::Sensor;
 use indexmap::IndexMap;
 use lda_kernel::Alarm;
-use lda_synth::error::{InputError, InputErrorKind as K};
-use lda_synth::expr::Expr;
+use lda_synth::input::error::{InputError, InputErrorKind as K};
 use lda_synth::input::{self, InputLimits};
+use lda_synth::lang::expr::Expr;
 use lda_synth::model::RawEntry;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -260,7 +260,7 @@ impl Scenario {
                 InputError::at(&file, &p, K::Parse(e.message.clone())).with_column(e.column)
             })?;
             if let Some(n) = e.names().into_iter().find(|n| n != "t") {
-                let col = lda_synth::expr::name_column(src, &n).unwrap_or(1);
+                let col = lda_synth::lang::expr::name_column(src, &n).unwrap_or(1);
                 return Err(InputError::at(
                     &file,
                     &p,

@@ -11,8 +11,8 @@
 use crate::prediction::at_point;
 use crate::sensors::Sensor;
 use indexmap::IndexMap;
-use lda_synth::feedback::FeedbackSpec;
-use lda_synth::robustness::{robustness, At, Bias, FaultRobustness, RobustnessOptions};
+use lda_synth::diagnose::robustness::{robustness, At, Bias, FaultRobustness, RobustnessOptions};
+use lda_synth::model::FeedbackSpec;
 use lda_synth::{Analysis, Design, Model, Options};
 use num_complex::Complex64;
 use serde::Serialize;
@@ -263,7 +263,7 @@ fn with_outputs(q: &Question, outputs: &[String]) -> Result<Model, SetsError> {
 
 /// The design with the model's feedback where it fits, else the default poles.
 fn design(model: &Model, base: &Model) -> Result<Design, SetsError> {
-    let err = |e: lda_synth::analysis::DesignError| SetsError::Model(e.to_string());
+    let err = |e: lda_synth::design::analysis::DesignError| SetsError::Model(e.to_string());
     let analysis = Analysis::new(model, model.default_point(), Options::default()).map_err(err)?;
     // A misfit leaves its fault without feedback: the default poles then, as for an error.
     if let Ok(d) = Design::new(&analysis) {

@@ -15,7 +15,7 @@
 
 use crate::controller::{Controller, ControllerError, ServoSummary};
 use crate::eval::{compile, load, Derived, Program, Slots};
-use lda_synth::expr::Expr;
+use lda_synth::lang::expr::Expr;
 use lda_synth::Model;
 
 /// Gains and reference of the servo controller, as read from a scenario file
@@ -62,7 +62,7 @@ impl ServoGains {
         ] {
             let e = Expr::parse(s).map_err(|e| (f, e.message, Some(e.column)))?;
             if let Some(n) = e.names().into_iter().find(|n| n != "t") {
-                let column = lda_synth::expr::name_column(s, &n);
+                let column = lda_synth::lang::expr::name_column(s, &n);
                 return Err((f, format!("`{n}`: the reference may use only `t`"), column));
             }
         }

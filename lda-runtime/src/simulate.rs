@@ -45,7 +45,7 @@ pub enum RunError {
         /// Scenario file.
         scenario: String,
         /// Cause.
-        source: lda_synth::error::InputError,
+        source: lda_synth::input::error::InputError,
     },
     /// An observer could not be compiled.
     #[error(transparent)]

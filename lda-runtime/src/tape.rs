@@ -17,7 +17,7 @@
 //! sin x and cos x, one `sincos` gives both (the same bits, one argument reduction).
 
 use lda_kernel::math;
-use lda_synth::expr::{BinOp, Expr, Func};
+use lda_synth::lang::expr::{BinOp, Expr, Func};
 use std::collections::HashMap;
 
 /// An operation of the tape.

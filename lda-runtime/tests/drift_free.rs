@@ -117,7 +117,7 @@ fn nuisance_coefficients_converge_to_the_bias_and_the_initial_error() {
     .map(|(n, v)| (n.to_string(), *v))
     .collect();
     let named = design.expressions.clone();
-    let value = |e: &lda_synth::expr::Expr| {
+    let value = |e: &lda_synth::lang::expr::Expr| {
         let mut env: Vec<(String, f64)> = rho0.clone();
         env.extend(design.parameters.iter().map(|(k, v)| (k.clone(), *v)));
         for (n, x) in &named {
@@ -134,12 +134,13 @@ fn nuisance_coefficients_converge_to_the_bias_and_the_initial_error() {
     for (i, od) in design.observers.iter().enumerate() {
         for (j, nu) in od.nuisance.signals.iter().enumerate() {
             let truth = match &nu.kind {
-                lda_synth::nuisance::NuisanceKind::Bias { name, .. } => match name.as_str() {
+                lda_synth::design::nuisance::NuisanceKind::Bias { name, .. } => match name.as_str()
+                {
                     "a_m_dot" => B_SPEED,
                     "a_g" => B_ANGLE,
                     _ => 0.0,
                 },
-                lda_synth::nuisance::NuisanceKind::Initial { row } => od.phi[*row]
+                lda_synth::design::nuisance::NuisanceKind::Initial { row } => od.phi[*row]
                     .iter()
                     .zip(&dx0)
                     .map(|(p, d)| value(p) * d)

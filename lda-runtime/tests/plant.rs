@@ -3,7 +3,7 @@
 //! convergence of RK4 stepping across speed reversals (Coulomb friction switching).
 
 use lda_runtime::plant::{FaultInjection, Plant, PlantError};
-use lda_synth::expr::Expr;
+use lda_synth::lang::expr::Expr;
 use lda_synth::Model;
 use std::path::Path;
 

@@ -44,39 +44,26 @@
 //! ```
 //!
 //! Rows and faults are 0-based in Rust; only printed text and JSON number rows from 1, as the
-//! paper does. The lower-level pieces ([`chain`], [`nullspace`], [`symbolic`]) are public for
+//! paper does. The lower-level pieces ([`linalg`], [`symbolic`]) are public for
 //! users who set up their own problems.
 #![deny(missing_docs)]
 
-pub mod analysis;
-pub mod chain;
-pub mod check;
 #[cfg(feature = "codegen")]
 pub mod codegen;
-pub mod correction;
-pub mod decompose;
 pub mod design;
-pub mod diff;
-pub mod error;
-pub mod explain;
-pub mod expr;
-pub mod feedback;
-pub mod identify;
+pub mod diagnose;
 pub mod input;
-pub mod isolation;
+pub mod lang;
+pub mod linalg;
 pub mod model;
-pub mod nuisance;
-pub mod nullspace;
 pub mod report;
-pub mod robustness;
 pub mod symbolic;
 pub mod synth;
-pub mod trig;
 mod wire;
 
-pub use analysis::{Analysis, DesignError, Options};
+pub use design::analysis::{Analysis, DesignError, Options};
 pub use design::{Design, ObserverDesign};
-pub use error::{InputError, InputErrorKind, Location};
+pub use input::error::{InputError, InputErrorKind, Location};
 pub use input::InputLimits;
 pub use model::{Evaluated, Model, Point};
 pub use symbolic::budget::Budget;
@@ -86,10 +73,11 @@ pub use synth::{
 
 /// The types of a typical use: read a model, analyse it, design its observers.
 pub mod prelude {
-    pub use crate::analysis::{Analysis, DesignError, Options};
+    pub use crate::design::analysis::{Analysis, DesignError, Options};
+    pub use crate::design::feedback::{FeedbackDesign, Scheme};
     pub use crate::design::{Design, ObserverDesign};
-    pub use crate::expr::Expr;
-    pub use crate::feedback::{FeedbackDesign, FeedbackSpec, Scheme};
+    pub use crate::lang::expr::Expr;
+    pub use crate::model::FeedbackSpec;
     pub use crate::model::{Model, Point};
     pub use crate::synth::{NoObserver, Observer, Tolerances};
     pub use crate::{InputError, InputErrorKind};

@@ -1,15 +1,15 @@
 //! The reports of an analysis, for `lda derive` and `lda gains` (as JSON for programs, and
 //! the values the command line lays out as text). Rows are 1-based here, as in the paper.
 
-use crate::analysis::Analysis;
+use crate::design::analysis::Analysis;
+use crate::design::feedback::{open_loop_rows, FeedbackDesign};
 use crate::design::{Design, Missing, MissingReason};
-use crate::expr::Expr;
-use crate::feedback::{open_loop_rows, FeedbackDesign};
+use crate::lang::expr::Expr;
+use crate::linalg::nullspace::rows;
 use crate::model::Model;
-use crate::nullspace::rows;
-use crate::symbolic::closed::{ClosedForm, ClosedFormError};
 use crate::symbolic::ratfun::RatFun;
 use crate::symbolic::Atoms;
+use crate::synth::closed::{ClosedForm, ClosedFormError};
 use crate::synth::{NoObserver, Observer, TermStatus};
 use crate::wire::one_based;
 use indexmap::IndexMap;

@@ -1,7 +1,7 @@
 //! The code generator on the servo model: what it emits, checked on the rendered source.
 
 use lda_synth::codegen::{generate, render, CodegenError, Float, Options};
-use lda_synth::feedback::{parse_poles, FeedbackSpec};
+use lda_synth::model::feedback::{parse_poles, FeedbackSpec};
 
 const SERVO: &str = include_str!("../../models/servo.json");
 

@@ -8,9 +8,9 @@
 
 mod common;
 
-use lda_synth::correction::CorrectionStatus;
 use lda_synth::design::{Design, ObserverDesign};
-use lda_synth::expr::Expr;
+use lda_synth::lang::expr::Expr;
+use lda_synth::synth::correction::CorrectionStatus;
 use lda_synth::{Analysis, Model};
 use std::collections::HashMap;
 

@@ -1,4 +1,4 @@
-//! The decomposition of a model into independent parts before synthesis (`lda_synth::decompose`).
+//! The decomposition of a model into independent parts before synthesis (`lda_synth::synth::decompose`).
 //!
 //! - The coupling graph's components on small hand-made models: each kind of edge (F, B, an
 //!   output of two states, a fault column, a fault's law, an unknown input) merges its parts.
@@ -14,7 +14,7 @@
 mod servos;
 
 use faer::Mat;
-use lda_synth::decompose::{parts, Part};
+use lda_synth::model::parts::{parts, Part};
 use lda_synth::synth::{synthesize_whole, Why};
 use lda_synth::{synthesize_all, Evaluated, Model, NoObserver, Observer, Tolerances};
 use std::path::{Path, PathBuf};

@@ -3,8 +3,8 @@
 mod common;
 
 use faer::Mat;
-use lda_synth::expr::Expr;
-use lda_synth::feedback::{closed_loop, Feedback};
+use lda_synth::design::feedback::{closed_loop, Feedback};
+use lda_synth::lang::expr::Expr;
 use lda_synth::{Analysis, Design};
 
 fn servo_design() -> Design {

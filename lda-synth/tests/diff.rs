@@ -5,8 +5,8 @@
 //! singularities and domain edges within the step) and then must match the symbolic derivative
 //! to within TOL = 1e-6 · max(1, |f|, |f'|).
 
-use lda_synth::diff::{partial, simplify, time_derivative};
-use lda_synth::expr::{BinOp, Expr, Func};
+use lda_synth::lang::diff::{partial, simplify, time_derivative};
+use lda_synth::lang::expr::{BinOp, Expr, Func};
 use lda_synth::symbolic::poly::{Monomial, Poly};
 use lda_synth::symbolic::ratfun::RatFun;
 use num_bigint::BigInt;

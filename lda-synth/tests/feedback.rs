@@ -7,11 +7,11 @@
 
 use faer::linalg::solvers::Solve;
 use faer::Mat;
-use lda_synth::feedback::{
-    characteristic, closed_loop, feedback, fits, is_stable, open_loop_rows, parse_gains,
-    parse_poles, place, poles, scheme_for, Complex64, FeedbackDesign, FeedbackError, FeedbackSpec,
-    Gains, Scheme,
+use lda_synth::design::feedback::{
+    characteristic, closed_loop, feedback, fits, is_stable, open_loop_rows, place, poles,
+    scheme_for, Complex64, FeedbackDesign, FeedbackError, Gains, Scheme,
 };
+use lda_synth::model::feedback::{parse_gains, parse_poles, FeedbackParseError, FeedbackSpec};
 use proptest::prelude::*;
 
 fn c(re: f64, im: f64) -> Complex64 {
@@ -512,26 +512,20 @@ fn parse_errors_carry_the_item() {
     ];
     for (s, position, item) in cases {
         let e = parse_poles(s).unwrap_err();
-        match &e {
-            FeedbackError::Parse {
-                position: p,
-                item: i,
-                ..
-            } => {
-                assert_eq!((*p, i.as_str()), (position, item), "{s}: {e}");
-            }
-            other => panic!("{s}: {other:?}"),
-        }
+        let FeedbackParseError {
+            position: p,
+            item: i,
+            ..
+        } = &e;
+        assert_eq!((*p, i.as_str()), (position, item), "{s}: {e}");
     }
     for s in [
         "", "  ", "-90,", "inf", "nan", "1e400", "--3i", "1++2i", "x+2i", "1+yi",
     ] {
-        let e = parse_poles(s).unwrap_err();
-        assert!(matches!(e, FeedbackError::Parse { .. }), "{s}: {e:?}");
+        assert!(parse_poles(s).is_err(), "{s}");
     }
     for s in ["abc", "1,,2", "0.1i", "inf", ""] {
-        let e = parse_gains(s).unwrap_err();
-        assert!(matches!(e, FeedbackError::Parse { .. }), "{s}: {e:?}");
+        assert!(parse_gains(s).is_err(), "{s}");
     }
 }
 

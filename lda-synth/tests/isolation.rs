@@ -8,8 +8,8 @@ mod common;
 
 use common::dynamics_residual;
 use faer::Mat;
-use lda_synth::explain::{explain, Condition, Explanation};
-use lda_synth::isolation::isolability;
+use lda_synth::diagnose::isolation::isolability;
+use lda_synth::synth::explain::{explain, Condition, Explanation};
 use lda_synth::{synthesize_spec, Model, Spec, Tolerances};
 use serde_json::json;
 

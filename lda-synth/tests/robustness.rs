@@ -1,11 +1,11 @@
 //! The sensor-robustness analysis against hand derivations and second computations.
 
 use faer::Mat;
-use lda_synth::prelude::*;
-use lda_synth::robustness::{
+use lda_synth::diagnose::robustness::{
     discrete_lyapunov, expm, local, robustness, At, Bias, Linearization, Noise, Robustness,
     RobustnessOptions,
 };
+use lda_synth::prelude::*;
 
 const MODELS: [&str; 5] = [
     "servo",

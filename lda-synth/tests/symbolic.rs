@@ -9,10 +9,11 @@
 mod common;
 
 use common::{servo, trajectory_point, Lcg, PERTURBED};
-use lda_synth::expr::Expr;
-use lda_synth::symbolic::closed::{closed_forms, ClosedForm};
+use lda_synth::lang::expr::Expr;
 use lda_synth::symbolic::ratfun::RatFun;
-use lda_synth::symbolic::SymSystem;
+use lda_synth::synth::closed::ClosedForm;
+use lda_synth::synth::closed_forms;
+use lda_synth::synth::SymSystem;
 use lda_synth::{synthesize, Model, Observer, Point, Tolerances};
 
 /// Relative agreement of closed forms and numeric synthesis.

@@ -1,4 +1,4 @@
-//! Expressions for `Expr::parse`: well-formed ones from the grammar of `lda_synth::expr`
+//! Expressions for `Expr::parse`: well-formed ones from the grammar of `lda_synth::lang::expr`
 //! (every operator and function, random names and spacing), and mutations that make one of
 //! them invalid at a known column.
 

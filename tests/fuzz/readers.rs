@@ -4,8 +4,8 @@
 use crate::case::{Answer, Case, Expect};
 use crate::harness::guarded;
 use lda_runtime::scenario::Scenario;
-use lda_synth::check::Reference;
-use lda_synth::expr::Expr;
+use lda_synth::diagnose::check::Reference;
+use lda_synth::lang::expr::Expr;
 use lda_synth::{Analysis, Design, Model};
 use std::path::PathBuf;
 

@@ -6,7 +6,7 @@ use super::{
 };
 use crate::scenario::Scenario;
 use indexmap::IndexMap;
-use lda_synth::error::{InputError, InputErrorKind as K};
+use lda_synth::input::error::{InputError, InputErrorKind as K};
 use lda_synth::input::{self, InputLimits};
 use lda_synth::{Analysis, Design, Model};
 use serde::Deserialize;

@@ -12,7 +12,7 @@
 use super::mapping::{Instance, Located, Mapping, Spec};
 use crate::eval::{compile, Program, Slots};
 use indexmap::IndexMap;
-use lda_synth::error::InputErrorKind as K;
+use lda_synth::input::error::InputErrorKind as K;
 use lda_synth::model::suggestion;
 use lda_synth::{InputError, Model};
 

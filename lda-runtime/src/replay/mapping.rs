@@ -11,9 +11,9 @@
 
 use crate::scenario::Detection;
 use indexmap::IndexMap;
-use lda_synth::error::InputErrorKind as K;
-use lda_synth::expr::Expr;
+use lda_synth::input::error::InputErrorKind as K;
 use lda_synth::input::{self, InputLimits};
+use lda_synth::lang::expr::Expr;
 use lda_synth::InputError;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};

@@ -7,7 +7,7 @@
 //! generic runtime. Subtrees of numbers and parameters only are evaluated here, by
 //! [`Expr::eval`] itself, and emitted as literals: the same values the runtime computes.
 
-use crate::expr::{BinOp, Expr, Func};
+use crate::lang::expr::{BinOp, Expr, Func};
 use indexmap::IndexMap;
 use proc_macro2::{Ident, Span, TokenStream};
 use quote::{format_ident, quote};

@@ -7,10 +7,8 @@
 //! crate only. `lda-macros` is a thin shell over [`generate`]; `lda derive --emit rust` prints
 //! [`render`] of the same tokens.
 
-use crate::analysis::{Analysis, DesignError, Options as AnalysisOptions};
+use crate::design::analysis::{Analysis, DesignError, Options as AnalysisOptions};
 use crate::design::{Design, Flag};
-use crate::feedback::FeedbackSpec;
-use crate::symbolic::budget::Budget;
 use crate::synth::NoObserver;
 use crate::{InputError, Model};
 use proc_macro2::TokenStream;
@@ -18,56 +16,9 @@ use proc_macro2::TokenStream;
 mod expr;
 mod module;
 mod observer;
+mod options;
 
-/// Floating-point type of the emitted code.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Float {
-    /// `f64` (the default).
-    #[default]
-    F64,
-    /// `f32`, for targets without a double-precision unit.
-    F32,
-}
-
-/// What to emit, beyond the model file's defaults.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Options {
-    /// Poles or gains per fault, overriding the model file.
-    pub feedback: Vec<(String, FeedbackSpec)>,
-    /// Floating-point type.
-    pub float: Float,
-    /// RK4 steps per sample interval (≥ 1).
-    pub substeps: usize,
-    /// Emit the Φ̇x correction (`true`, the default) or the paper's frozen observer.
-    pub correction: bool,
-    /// Identify every fault by the drift-free law (`true`), or each by its model file's
-    /// `identification` (`false`, the default).
-    pub drift_free: bool,
-    /// Name of the emitted module (default: the model's name).
-    pub module: Option<String>,
-    /// Absolute path of the model file, emitted as `include_bytes!` so that editing the
-    /// file rebuilds the caller (`None`: not emitted).
-    pub include_path: Option<String>,
-    /// The exact work each observer's closed form may take (see
-    /// [`crate::analysis::Options::exact`]): it bounds the time `observers!` spends at
-    /// compile time on a large model.
-    pub exact: Budget,
-}
-
-impl Default for Options {
-    fn default() -> Self {
-        Options {
-            feedback: Vec::new(),
-            float: Float::F64,
-            substeps: 1,
-            correction: true,
-            drift_free: false,
-            module: None,
-            include_path: None,
-            exact: Budget::default(),
-        }
-    }
-}
+pub use options::{Float, Options};
 
 /// Why code could not be generated.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -87,7 +38,7 @@ pub enum CodegenError {
         fault: String,
         /// Why (from the synthesis).
         reason: NoObserver,
-        /// What would give it one and what blocks it ([`crate::explain`]); may be empty.
+        /// What would give it one and what blocks it ([`crate::synth::explain`]); may be empty.
         explanation: String,
     },
     /// An observer has no closed form and its Φ moves with the signals, so its frozen numbers

@@ -3,9 +3,9 @@
 
 use super::expr::{free_names, ident, Emitter};
 use super::observer::{ix, Lifted, ObserverCode};
-use super::{Float, Options};
+use super::options::{Float, Options};
 use crate::design::Design;
-use crate::expr::Expr;
+use crate::lang::expr::Expr;
 use crate::Model;
 use proc_macro2::{Ident, Span, TokenStream};
 use quote::quote;
@@ -228,7 +228,7 @@ fn cell(text: &str) -> String {
 }
 
 /// A pole as `-90` or `-50+20i` (three decimals).
-fn pole(p: &crate::feedback::Complex64) -> String {
+fn pole(p: &crate::design::feedback::Complex64) -> String {
     let num = |v: f64| {
         let r = (v * 1e3).round() / 1e3;
         format!("{r}")
@@ -259,11 +259,11 @@ fn law_text(
         .find(|f| f.name == od.fault)
         .map_or_else(|| law.regressor.to_string(), |f| f.regressor.src.clone());
     let additive = match law.from {
-        crate::identify::Source::Integral => {
+        crate::design::identify::Source::Integral => {
             "the additive estimate d̂ = z/(f_v T₀) of the integral scheme (z the integral of \
              the residual, eq. 21)"
         }
-        crate::identify::Source::Residual => {
+        crate::design::identify::Source::Residual => {
             "the additive estimate d̂ = T r/f_v of the proportional scheme (r the residual, \
              eq. 24)"
         }

@@ -10,11 +10,11 @@
 //! literal zeros emit nothing.
 
 use super::expr::{free_names, ident, literal, sum, Emitter};
+use crate::design::feedback::FeedbackDesign;
+use crate::design::identify::Source;
+use crate::design::nuisance::NuisanceKind;
 use crate::design::{Design, ObserverDesign};
-use crate::expr::Expr;
-use crate::feedback::FeedbackDesign;
-use crate::identify::Source;
-use crate::nuisance::NuisanceKind;
+use crate::lang::expr::Expr;
 use proc_macro2::{Ident, TokenStream};
 use quote::{format_ident, quote};
 use std::collections::BTreeSet;

@@ -1,19 +1,18 @@
-//! Closed forms: the observer matrices as rational functions of the model's own symbols.
+//! Exact algebra over the field $\mathbb{Q}(\text{atoms})$: polynomials ([`poly`]),
+//! rational functions ([`ratfun`]), linear systems ([`solve`]) and the allowance for exact
+//! work ([`budget`]). It knows expressions, not models.
 //!
-//! Every parameter, signal, named expression and state is an *atom*; so is any
-//! subexpression that is not a rational function of atoms (`sin(q3)`, `sign(a_g_dot)`).
-//! Entries of F, G, C and the fault columns become elements of the field
-//! $\mathbb{Q}(\text{atoms})$, in which the LDA equations are solved exactly
-//! ([`solve`], [`closed`]); the result prints in the expression language.
+//! An *atom* is a name (a parameter, signal, named expression or state of a model) or any
+//! subexpression that is not a rational function of atoms (`sin(q3)`, `sign(a_g_dot)`);
+//! [`Atoms`] turns expressions into rational functions of them and back, so that the
+//! closed forms of the synthesis ([`crate::synth::closed`]) print in the expression language.
 
 pub mod budget;
-pub mod closed;
 pub mod poly;
 pub mod ratfun;
 pub mod solve;
 
-use crate::expr::{BinOp, Expr, MAX_DEGREE};
-use crate::model::Model;
+use crate::lang::expr::{BinOp, Expr, MAX_DEGREE};
 use num_bigint::BigInt;
 use num_rational::BigRational;
 use ratfun::RatFun;
@@ -30,21 +29,9 @@ pub struct Atoms {
 }
 
 impl Atoms {
-    /// The atoms of `model`: parameters, signals, named expressions, states, in that order
-    /// (the order in which products and sums print).
-    pub fn of(model: &Model) -> Atoms {
-        let mut atoms = Atoms {
-            names: Vec::new(),
-            opaque: Vec::new(),
-            index: HashMap::new(),
-        };
-        let names = model
-            .parameters
-            .iter()
-            .chain(&model.signals)
-            .map(|q| q.name.clone())
-            .chain(model.expressions.iter().map(|e| e.name.clone()))
-            .chain(model.states.iter().map(|s| s.name.clone()));
+    /// The atoms named `names`, in that order (the order in which products and sums print).
+    pub fn new(names: impl IntoIterator<Item = String>) -> Atoms {
+        let mut atoms = Atoms::default();
         for n in names {
             atoms.intern(n, None);
         }
@@ -161,66 +148,4 @@ pub fn decimal(x: f64) -> Option<BigRational> {
     let scale = BigInt::from(10u32).pow(frac.len() as u32);
     let r = BigRational::new(digits, scale);
     Some(if x < 0.0 { -r } else { r })
-}
-
-/// The closed forms of a model's symbols: its atoms, F, G, C and fault columns.
-#[derive(Debug, Clone)]
-pub struct SymSystem {
-    /// The atoms.
-    pub atoms: Atoms,
-    /// F (n × n).
-    pub f: Vec<Vec<RatFun>>,
-    /// G (n × m).
-    pub g: Vec<Vec<RatFun>>,
-    /// C (p × n).
-    pub c: Vec<Vec<RatFun>>,
-    /// E, one column per fault.
-    pub e: Vec<Vec<RatFun>>,
-    /// W, one column per unknown input.
-    pub w: Vec<Vec<RatFun>>,
-}
-
-impl SymSystem {
-    /// The system matrices of `model` as rational functions; `None` if an entry divides by zero.
-    pub fn of(model: &Model) -> Option<SymSystem> {
-        let mut atoms = Atoms::of(model);
-        let mut conv = |rows: &[Vec<crate::model::Entry>]| -> Option<Vec<Vec<RatFun>>> {
-            rows.iter()
-                .map(|r| r.iter().map(|e| atoms.ratfun(&e.expr)).collect())
-                .collect()
-        };
-        let f = conv(&model.f)?;
-        let g = conv(&model.g)?;
-        let e = conv(
-            &model
-                .faults
-                .iter()
-                .map(|f| f.column.clone())
-                .collect::<Vec<_>>(),
-        )?;
-        let w = conv(
-            &model
-                .unknown_inputs
-                .iter()
-                .map(|d| d.column.clone())
-                .collect::<Vec<_>>(),
-        )?;
-        let c = (0..model.c.nrows())
-            .map(|i| {
-                (0..model.c.ncols())
-                    .map(|j| decimal(model.c[(i, j)]).map(RatFun::constant))
-                    .collect()
-            })
-            .collect::<Option<Vec<Vec<RatFun>>>>()?;
-        let n = model.n();
-        let g = if g.is_empty() { vec![Vec::new(); n] } else { g };
-        Some(SymSystem {
-            atoms,
-            f,
-            g,
-            c,
-            e,
-            w,
-        })
-    }
 }

@@ -41,13 +41,13 @@ use num_integer::Integer;
 use num_rational::BigRational;
 use num_traits::{One, Signed, ToPrimitive, Zero};
 
-use crate::expr::{BinOp, Expr};
+use crate::lang::expr::{BinOp, Expr};
 
 /// One term of a polynomial: its monomial and its (nonzero) coefficient.
 type Term = (Monomial, BigRational);
 
 /// Adds two exponents, saturating at `u32::MAX`. Callers bound degrees far below that
-/// ([`crate::expr::MAX_DEGREE`] for model entries, the term and work limits of the
+/// ([`crate::lang::expr::MAX_DEGREE`] for model entries, the term and work limits of the
 /// elimination), so a saturated exponent is never a result, and no input panics.
 fn add_exp(a: u32, b: u32) -> u32 {
     a.saturating_add(b)
@@ -322,7 +322,7 @@ impl Monomial {
 /// so structural equality is equality of polynomials.
 ///
 /// Exponents saturate at `u32::MAX` instead of overflowing; callers keep degrees far below
-/// that ([`crate::expr::MAX_DEGREE`]). No public method panics.
+/// that ([`crate::lang::expr::MAX_DEGREE`]). No public method panics.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub struct Poly {
     /// Strictly increasing monomials, nonzero coefficients.

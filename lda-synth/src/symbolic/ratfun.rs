@@ -19,7 +19,7 @@ use num_rational::BigRational;
 use num_traits::{One, Signed};
 
 use super::poly::{integer, name_atom, product, term_factors, Poly};
-use crate::expr::{BinOp, Expr};
+use crate::lang::expr::{BinOp, Expr};
 
 /// A rational function num/den in lowest terms.
 ///

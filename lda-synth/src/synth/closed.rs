@@ -4,18 +4,18 @@
 //! values) fixes the structure: the order k, the rows of B annihilated by choice, and which
 //! unknowns of $v = [N, m_1, \dots, m_k]$ are zero. The same equations
 //! $\varphi_k F = m_k C$, $\varphi_i E_j = 0$ are then set up over $\mathbb{Q}(\text{atoms})$
-//! and solved exactly ([`super::solve`]) with the normalising entry of N equal to 1; Φ follows
+//! and solved exactly ([`crate::symbolic::solve`]) with the normalising entry of N equal to 1; Φ follows
 //! from the chain $\varphi_1 = NC$, $\varphi_{i+1} = \varphi_i F - m_i C$, and the chain end is
 //! verified to vanish identically. B* = ΦB is formed with B's expressions, and the states it
 //! needs that are not measured are replaced by their reconstruction from $(x^{\ast}, y)$.
 
-use super::budget::{Budget, Exceeded, Meter, Stage};
-use super::ratfun::RatFun;
-use super::solve::{solve_within, SolveError};
-use super::SymSystem;
-use crate::expr::{signed_sum, Expr};
+use super::system::SymSystem;
+use crate::lang::expr::{signed_sum, Expr};
 use crate::model::{Model, Point, Symbol};
-use crate::synth::{NoObserver, Observer, Tolerances};
+use crate::symbolic::budget::{Budget, Exceeded, Meter, Stage};
+use crate::symbolic::ratfun::RatFun;
+use crate::symbolic::solve::{solve_within, SolveError};
+use crate::synth::{NoObserver, Observer};
 use std::collections::BTreeSet;
 
 /// Why a closed form could not be derived.
@@ -124,56 +124,6 @@ pub struct ClosedForms {
     pub sys: SymSystem,
     /// One closed form per fault, or why there is none.
     pub forms: Vec<Result<ClosedForm, ClosedFormError>>,
-}
-
-impl ClosedForms {
-    /// The closed form of every fault's observer within the default [`Budget`] each; `None`
-    /// if an entry of the model divides by zero.
-    pub fn of(model: &Model, tol: &Tolerances) -> Option<ClosedForms> {
-        ClosedForms::within(model, tol, &Budget::default())
-    }
-
-    /// As [`ClosedForms::of`], each fault's exact work within `budget`.
-    pub fn within(model: &Model, tol: &Tolerances, budget: &Budget) -> Option<ClosedForms> {
-        let mut sys = SymSystem::of(model)?;
-        let forms = closed_forms_within(model, &mut sys, tol, budget);
-        Some(ClosedForms { sys, forms })
-    }
-}
-
-/// The closed form of every fault's observer, each within the default [`Budget`]; `sys` gains
-/// the opaque atoms of B.
-pub fn closed_forms(
-    model: &Model,
-    sys: &mut SymSystem,
-    tol: &Tolerances,
-) -> Vec<Result<ClosedForm, ClosedFormError>> {
-    closed_forms_within(model, sys, tol, &Budget::default())
-}
-
-/// As [`closed_forms`], each fault's exact work within `budget`.
-pub fn closed_forms_within(
-    model: &Model,
-    sys: &mut SymSystem,
-    tol: &Tolerances,
-    budget: &Budget,
-) -> Vec<Result<ClosedForm, ClosedFormError>> {
-    let point = generic_point(model);
-    let ev = match model
-        .evaluate(&point)
-        .or_else(|_| model.evaluate(&model.default_point()))
-    {
-        Ok(ev) => ev,
-        Err(e) => {
-            return model
-                .faults
-                .iter()
-                .map(|_| Err(ClosedFormError::Evaluation(e.to_string())))
-                .collect()
-        }
-    };
-    // Each fault on its independent part of the model: the exact work of its own equations.
-    crate::decompose::closed_forms(model, sys, &ev, tol, budget)
 }
 
 /// Σ_l a_l b_l, skipping zeros; each product (and the sum it enters) charged to `meter`.

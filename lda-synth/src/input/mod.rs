@@ -8,9 +8,10 @@
 //! key checked for repetition (serde_json keeps the last value of a repeated key silently),
 //! then deserialized with the JSON path of any schema error.
 
+pub mod error;
 mod json;
 
-use crate::error::{InputError, InputErrorKind as K, Location};
+use crate::input::error::{InputError, InputErrorKind as K, Location};
 use std::io::Read;
 use std::path::Path;
 

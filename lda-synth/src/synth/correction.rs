@@ -15,14 +15,14 @@
 //! rows of C placed first, so that measurements are preferred to observer states where
 //! $[\Phi; C]$ has dependent rows (φ₁ = NC always is).
 
-use crate::diff::time_derivative;
-use crate::expr::Expr;
+use crate::lang::diff::time_derivative;
+use crate::lang::expr::Expr;
 use crate::model::{Model, Symbol};
 use crate::symbolic::budget::{Budget, Exceeded, Meter, Stage};
-use crate::symbolic::closed::{ClosedForm, ClosedFormError};
 use crate::symbolic::ratfun::RatFun;
 use crate::symbolic::solve::{solve_within, SolveError};
-use crate::symbolic::SymSystem;
+use crate::synth::closed::{ClosedForm, ClosedFormError};
+use crate::synth::SymSystem;
 use serde::Serialize;
 
 /// Why the correction term could not be derived.

@@ -6,16 +6,20 @@
 //! down to the states they depend on, and reports every problem with the file, the JSON path
 //! and, inside an expression, the column.
 
-use crate::decompose::Part;
-use crate::error::{InputError, InputErrorKind as K};
-use crate::expr::{name_column, Expr, MAX_DEGREE, MAX_DEPTH};
-use crate::feedback::FeedbackSpec;
+use crate::input::error::{InputError, InputErrorKind as K};
 use crate::input::{self, parse_json, InputLimits};
+use crate::lang::expr::{name_column, Expr, MAX_DEGREE, MAX_DEPTH};
 use faer::Mat;
 use indexmap::IndexMap;
 use std::cmp::Reverse;
 use std::collections::{BTreeSet, BinaryHeap, HashMap, HashSet};
 use std::path::Path;
+
+pub mod feedback;
+pub mod parts;
+
+pub use feedback::FeedbackSpec;
+pub use parts::Part;
 
 mod raw {
     //! The file as written, before validation.
@@ -525,6 +529,19 @@ impl Model {
         out
     }
 
+    /// The names of its parameters, signals, named expressions and states, in that order
+    /// (the atoms of the model's closed forms, in the order they print).
+    pub fn declared_names(&self) -> impl Iterator<Item = String> + '_ {
+        let quantities = self.parameters.iter().chain(&self.signals);
+        let named = self.expressions.iter().map(|e| &e.name);
+        let states = self.states.iter().map(|s| &s.name);
+        quantities
+            .map(|q| &q.name)
+            .chain(named)
+            .chain(states)
+            .cloned()
+    }
+
     /// The model's operating point: every parameter, signal and state at its file value.
     pub fn default_point(&self) -> Point {
         let values = self
@@ -606,135 +623,6 @@ impl Model {
     }
 }
 
-impl Model {
-    /// The model on one part of its states ([`crate::decompose`]): the part's states, outputs
-    /// (rows of C on its states), faults and unknown inputs (their columns on its states), its
-    /// rows of F, G and B, and the named expressions its entries use; every input, parameter
-    /// and signal is kept, so every entry keeps its meaning. The other states and named
-    /// expressions are no symbols of it; the part's own entries do not name them.
-    pub(crate) fn restricted(&self, part: &Part) -> Model {
-        let rows = |col: &[Entry]| part.states.iter().map(|&s| col[s].clone()).collect();
-        let faults = part
-            .faults
-            .iter()
-            .map(|&i| {
-                let f = &self.faults[i];
-                let local = |o: usize| part.outputs.binary_search(&o).ok();
-                Fault {
-                    column: rows(&f.column),
-                    row: f.row.and_then(|r| part.local_state(r)),
-                    sensor: f.sensor.and_then(local),
-                    outputs: f
-                        .outputs
-                        .as_ref()
-                        .map(|o| o.iter().filter_map(|&j| local(j)).collect()),
-                    ..f.clone()
-                }
-            })
-            .collect();
-        let unknown_inputs = part
-            .unknown_inputs
-            .iter()
-            .map(|&i| {
-                let d = &self.unknown_inputs[i];
-                Disturbance {
-                    column: rows(&d.column),
-                    ..d.clone()
-                }
-            })
-            .collect();
-        let named = self.expressions_used(part);
-        Model {
-            file: self.file.clone(),
-            name: self.name.clone(),
-            description: self.description.clone(),
-            source: self.source.clone(),
-            states: part
-                .states
-                .iter()
-                .map(|&s| self.states[s].clone())
-                .collect(),
-            inputs: self.inputs.clone(),
-            outputs: part
-                .outputs
-                .iter()
-                .map(|&o| self.outputs[o].clone())
-                .collect(),
-            c: Mat::from_fn(part.outputs.len(), part.states.len(), |i, j| {
-                self.c[(part.outputs[i], part.states[j])]
-            }),
-            parameters: self.parameters.clone(),
-            signals: self.signals.clone(),
-            expressions: named.iter().map(|&i| self.expressions[i].clone()).collect(),
-            f: part.states.iter().map(|&i| rows(&self.f[i])).collect(),
-            // A model without inputs may have no rows of G at all.
-            g: match self.g.is_empty() {
-                true => Vec::new(),
-                false => part.states.iter().map(|&i| self.g[i].clone()).collect(),
-            },
-            b: rows(&self.b),
-            faults,
-            unknown_inputs,
-            // Isolation rows span the parts; the whole model answers them.
-            isolation: Vec::new(),
-            notes: Vec::new(),
-            symbols: self.restricted_symbols(part, &named),
-            expr_states: named
-                .iter()
-                .map(|&i| {
-                    let deps = self.expr_states[i].iter();
-                    deps.filter_map(|&s| part.local_state(s)).collect()
-                })
-                .collect(),
-        }
-    }
-
-    /// The named expressions (ascending) that the entries of `part` use, directly or
-    /// through other named expressions.
-    fn expressions_used(&self, part: &Part) -> Vec<usize> {
-        let mut entries: Vec<&Entry> = Vec::new();
-        for &i in &part.states {
-            entries.extend(part.states.iter().map(|&j| &self.f[i][j]));
-            entries.extend(self.g.get(i).into_iter().flatten());
-            entries.push(&self.b[i]);
-        }
-        for f in part.faults.iter().map(|&i| &self.faults[i]) {
-            entries.extend(part.states.iter().map(|&s| &f.column[s]));
-            entries.extend([&f.regressor, &f.excitation]);
-        }
-        for d in part.unknown_inputs.iter().map(|&i| &self.unknown_inputs[i]) {
-            entries.extend(part.states.iter().map(|&s| &d.column[s]));
-        }
-        let mut names: Vec<String> = entries.iter().flat_map(|e| e.expr.names()).collect();
-        let mut used = vec![false; self.expressions.len()];
-        while let Some(name) = names.pop() {
-            if let Some(Symbol::Expression(i)) = self.symbol(&name) {
-                if !used[i] {
-                    used[i] = true;
-                    names.extend(self.expressions[i].entry.expr.names());
-                }
-            }
-        }
-        (0..used.len()).filter(|&i| used[i]).collect()
-    }
-
-    /// The symbols of the model on `part` with the named expressions `named`: its states and
-    /// those expressions renumbered, the other states and expressions dropped.
-    fn restricted_symbols(&self, part: &Part, named: &[usize]) -> HashMap<String, Symbol> {
-        self.symbols
-            .iter()
-            .filter_map(|(name, sym)| {
-                let local = match *sym {
-                    Symbol::State(s) => Symbol::State(part.local_state(s)?),
-                    Symbol::Expression(i) => Symbol::Expression(named.binary_search(&i).ok()?),
-                    other => other,
-                };
-                Some((name.clone(), local))
-            })
-            .collect()
-    }
-}
-
 impl Point {
     /// Set a parameter, signal or state; an unknown name is an error listing the known ones.
     pub fn set(&mut self, name: &str, value: f64) -> Result<(), InputErrorKind> {
@@ -767,7 +655,7 @@ impl Point {
     }
 }
 
-pub use crate::error::InputErrorKind;
+pub use crate::input::error::InputErrorKind;
 
 /// `; did you mean `x`?` for the closest known name, or the list of known names.
 pub fn suggestion<'a>(name: &str, known: impl Iterator<Item = &'a str>) -> String {
@@ -1541,7 +1429,7 @@ impl Builder {
             (Some(p), None) if p.is_empty() => Err(self.err(
                 format!("{path}.poles"),
                 K::Invalid(
-                    crate::feedback::FeedbackError::Parse {
+                    feedback::FeedbackParseError {
                         position: 1,
                         item: String::new(),
                         reason: "no values given".into(),
@@ -1553,7 +1441,7 @@ impl Builder {
                 let poles = p
                     .iter()
                     .enumerate()
-                    .map(|(i, e)| crate::feedback::parse_pole(i, &e.0))
+                    .map(|(i, e)| feedback::parse_pole(i, &e.0))
                     .collect::<Result<_, _>>()
                     .map_err(|e| self.err(format!("{path}.poles"), K::Invalid(e.to_string())))?;
                 Ok(Some(FeedbackSpec::Poles(poles)))

@@ -2,7 +2,7 @@
 //!
 //! For k = 1, 2, …, n the chain end and the decoupling conditions $\Phi E_j = 0$ (every other
 //! fault j and every unknown input) form one homogeneous system $A_k v = 0$ in
-//! $v = [N, m_1, \dots, m_k]$ (see [`crate::chain`]). Its null space, computed on the
+//! $v = [N, m_1, \dots, m_k]$ (see [`crate::linalg::chain`]). Its null space, computed on the
 //! equilibrated system so that rank decisions do not depend on units, holds every linear
 //! observer of order k. The logic-dynamic condition then decides each nonlinear row $b_r$ of B:
 //! it is *annihilated* when $\Phi_{:,r} = 0$, *admissible* when every state it depends on
@@ -21,17 +21,17 @@
 //! [`Tolerances::eq8`] (relative, column by column, to the size of the terms, so independent
 //! of units); otherwise the order fails with [`Why::Residual`], which names the residual and the
 //! conditioning, and the search goes on. The work is bounded at scale: the Krylov blocks of
-//! the chain are computed once ([`crate::chain::Krylov`]); solutions of order k are solutions
+//! the chain are computed once ([`crate::linalg::chain::Krylov`]); solutions of order k are solutions
 //! of order k + 1, so the least order with any is found by bisection on the rank; and where
 //! every solution is a multiple $c(s)\,b(s)$ of a single one (one output, or two and a
 //! decoupled column that reaches them), a structural failure of b settles every higher order.
 
-use crate::chain::{shift_matrix, Chain, Krylov};
-use crate::expr::{linear_combination, Expr};
-use crate::model::{Evaluated, Model};
-use crate::nullspace::{
+use crate::lang::expr::{linear_combination, Expr};
+use crate::linalg::chain::{shift_matrix, Chain, Krylov};
+use crate::linalg::nullspace::{
     equilibrate, null_space, null_space_equilibrated, pinv, rank_equilibrated, NullSpace, RANK_RTOL,
 };
+use crate::model::{Evaluated, Model};
 use faer::Mat;
 use std::collections::BTreeSet;
 use std::fmt;
@@ -434,28 +434,6 @@ impl fmt::Display for NoObserver {
 
 impl std::error::Error for NoObserver {}
 
-/// The observer of every fault of `model` at the evaluated point, each synthesised on its
-/// independent part of the model ([`crate::decompose`]).
-pub fn synthesize_all(
-    model: &Model,
-    ev: &Evaluated,
-    tol: &Tolerances,
-) -> Vec<Result<Observer, NoObserver>> {
-    crate::decompose::synthesize_all(model, ev, tol)
-}
-
-/// The least-order observer of fault `fault`, or the reasons why there is none up to the
-/// state count of its part of the model: [`synthesize_whole`] on that part
-/// ([`crate::decompose`]), embedded in the whole model.
-pub fn synthesize(
-    model: &Model,
-    ev: &Evaluated,
-    fault: usize,
-    tol: &Tolerances,
-) -> Result<Observer, NoObserver> {
-    crate::decompose::synthesize(model, ev, fault, tol)
-}
-
 /// The least-order observer of fault `fault` on the whole model, undecomposed, or the
 /// reasons why there is none up to order n.
 ///
@@ -473,7 +451,7 @@ pub fn synthesize_whole(
 }
 
 /// The least-order observer that does what `spec` asks, or the reasons why there is none up
-/// to order n (as [`synthesize`], which is the identification spec of one fault).
+/// to order n (as [`super::synthesize`], which is the identification spec of one fault).
 pub fn synthesize_spec(
     model: &Model,
     ev: &Evaluated,
@@ -1551,7 +1529,8 @@ mod tests {
         // sensor alone: N = [1, 0], M* = [[0, 0], [−1, 0]], Φ = I, the fault in row 2 with
         // f_v = 1.
         let (m, ev) = model(TWIN_SENSORS);
-        let o = synthesize(&m, &ev, 0, &Tolerances::default()).unwrap_or_else(|e| panic!("{e}"));
+        let o =
+            synthesize_whole(&m, &ev, 0, &Tolerances::default()).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!((o.order, o.null_dim, o.feasible_dim), (2, 4, 1));
         assert_eq!(o.sparsest_of, Some(4));
         let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
@@ -1589,7 +1568,7 @@ mod tests {
         }"#;
         let (m, ev) = model(json);
         for fault in 0..2 {
-            let err = synthesize(&m, &ev, fault, &Tolerances::default())
+            let err = synthesize_whole(&m, &ev, fault, &Tolerances::default())
                 .err()
                 .unwrap_or_else(|| panic!("fault {fault} has an observer"));
             assert_eq!(err.attempts.len(), 2);
@@ -1610,7 +1589,8 @@ mod tests {
             "faults": [{"name": "d", "enters": "x1", "size": "s", "regressor": "1"}]
         }"#;
         let (m, ev) = model(json);
-        let o = synthesize(&m, &ev, 0, &Tolerances::default()).unwrap_or_else(|e| panic!("{e}"));
+        let o =
+            synthesize_whole(&m, &ev, 0, &Tolerances::default()).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(o.order, 3);
         assert_eq!(o.nonlinear[0].status, TermStatus::Admissible);
         let want_phi = [[1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 1.0]];
@@ -1654,7 +1634,7 @@ mod tests {
             "faults": [{"name": "d", "enters": "x1", "size": "s", "regressor": "1"}]
         }"#;
         let (m, ev) = model(json);
-        let err = synthesize(&m, &ev, 0, &Tolerances::default())
+        let err = synthesize_whole(&m, &ev, 0, &Tolerances::default())
             .err()
             .unwrap_or_else(|| panic!("an observer was found"));
         assert_eq!(err.attempts.len(), 3);

@@ -12,7 +12,7 @@
 //! [`expand`]ed expressions, so they still agree with each other bit for bit; designs and
 //! their JSON keep the expressions as the model writes them.
 
-use crate::expr::{BinOp, Expr, Func};
+use crate::lang::expr::{BinOp, Expr, Func};
 
 /// Arguments with more leaves than this are not expanded (the expansion doubles per sum).
 const MAX_LEAVES: usize = 4;

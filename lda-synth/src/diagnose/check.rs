@@ -8,14 +8,14 @@
 //! corrected value, reason) are checked too: the corrected value must equal the derived one
 //! and the corrected reference must satisfy eq. 8.
 
-use crate::error::{InputError, InputErrorKind as K};
-use crate::expr::{name_column, Expr};
+use crate::input::error::{InputError, InputErrorKind as K};
 use crate::input::{self, InputLimits};
+use crate::lang::expr::{name_column, Expr};
+use crate::linalg::nullspace::rows;
 use crate::model::{Model, RawEntry};
-use crate::nullspace::rows;
-use crate::symbolic::closed::{ClosedForm, ClosedForms};
 use crate::symbolic::ratfun::RatFun;
-use crate::symbolic::SymSystem;
+use crate::synth::closed::{ClosedForm, ClosedForms};
+use crate::synth::SymSystem;
 use crate::synth::{bstar, eq8_residuals, synthesize_all, Observer, Tolerances};
 use faer::Mat;
 use indexmap::IndexMap;

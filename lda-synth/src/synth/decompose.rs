@@ -39,164 +39,22 @@
 //! not the whole model's ([`NoObserver::attempts`] is that long): a higher order only repeats
 //! the part's chain shifted, as it does on any model past its state count.
 
-use crate::correction::{self, Correction, CorrectionError};
+use crate::model::parts::{parts, Part};
 use crate::model::{Evaluated, Model};
 use crate::symbolic::budget::Meter;
-use crate::symbolic::closed::{closed_form_within, ClosedForm, ClosedFormError};
 use crate::symbolic::ratfun::RatFun;
-use crate::symbolic::{Atoms, SymSystem};
+use crate::symbolic::Atoms;
+use crate::synth::closed::{
+    closed_form_within, generic_point, ClosedForm, ClosedFormError, ClosedForms,
+};
+use crate::synth::correction::{self, Correction, CorrectionError};
+use crate::synth::SymSystem;
 use crate::synth::{
     synthesize_whole, Attempt, NoObserver, Observer, Reconstruction, Spec, Term, TermStatus,
     Tolerances, Why,
 };
 use crate::Budget;
 use faer::Mat;
-
-/// One connected component of the coupling graph: indices into the whole model, ascending.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Part {
-    /// Its states.
-    pub states: Vec<usize>,
-    /// Its outputs: the rows of C touching its states.
-    pub outputs: Vec<usize>,
-    /// Its faults.
-    pub faults: Vec<usize>,
-    /// Its unknown inputs (an unknown input with a zero column is in none).
-    pub unknown_inputs: Vec<usize>,
-}
-
-impl Part {
-    /// The index within the part of the model's state `s`, if the part has it.
-    pub fn local_state(&self, s: usize) -> Option<usize> {
-        self.states.binary_search(&s).ok()
-    }
-}
-
-/// Disjoint sets of states, merged by the edges of the coupling graph.
-struct Components {
-    parent: Vec<usize>,
-}
-
-impl Components {
-    fn new(n: usize) -> Self {
-        Components {
-            parent: (0..n).collect(),
-        }
-    }
-
-    fn root(&mut self, mut i: usize) -> usize {
-        while self.parent[i] != i {
-            self.parent[i] = self.parent[self.parent[i]];
-            i = self.parent[i];
-        }
-        i
-    }
-
-    /// Merge every state of `states` into one set.
-    fn join(&mut self, states: impl IntoIterator<Item = usize>) {
-        let mut states = states.into_iter();
-        let Some(first) = states.next() else { return };
-        let a = self.root(first);
-        for s in states {
-            let b = self.root(s);
-            self.parent[b] = a;
-        }
-    }
-}
-
-/// The rows of a column that are not the zero expression.
-fn touched(column: &[crate::model::Entry]) -> Vec<usize> {
-    (0..column.len())
-        .filter(|&i| !column[i].expr.is_identically_zero(&|_| false))
-        .collect()
-}
-
-/// The states each output and each fault touches (the fault's column and law states).
-fn reach(model: &Model) -> (Vec<Vec<usize>>, Vec<Vec<usize>>) {
-    let outputs: Vec<Vec<usize>> = (0..model.p())
-        .map(|o| (0..model.n()).filter(|&s| model.c[(o, s)] != 0.0).collect())
-        .collect();
-    let faults = model
-        .faults
-        .iter()
-        .map(|f| {
-            let mut states = touched(&f.column);
-            // A sensor fault touches the states its output measures.
-            states.extend(f.sensor.map_or(Vec::new(), |o| outputs[o].clone()));
-            states.extend(model.state_deps(&f.regressor.expr));
-            states.extend(model.state_deps(&f.excitation.expr));
-            states.sort_unstable();
-            states.dedup();
-            states
-        })
-        .collect();
-    (outputs, faults)
-}
-
-/// The parts of `model`: the connected components of its coupling graph (see the module
-/// documentation), ordered by their first state. One part where the model is connected, or
-/// has an output measuring no state or a fault touching none (which then belong to it).
-pub fn parts(model: &Model) -> Vec<Part> {
-    let (outputs, faults) = reach(model);
-    let unknown: Vec<Vec<usize>> = model
-        .unknown_inputs
-        .iter()
-        .map(|d| touched(&d.column))
-        .collect();
-    let degenerate = outputs.iter().chain(&faults).any(Vec::is_empty);
-    let groups = outputs.iter().chain(&faults).chain(&unknown);
-    let roots = roots(model, groups, degenerate);
-    let mut order: Vec<usize> = Vec::new();
-    for &r in &roots {
-        if !order.contains(&r) {
-            order.push(r);
-        }
-    }
-    // An output or fault touching no state is in the one part of a degenerate model.
-    let home = |states: &[usize]| states.first().map_or(roots.first(), |&s| roots.get(s));
-    let within = |all: &[Vec<usize>], root: usize| -> Vec<usize> {
-        (0..all.len())
-            .filter(|&i| home(&all[i]) == Some(&root))
-            .collect()
-    };
-    let on = |all: &[Vec<usize>], root: usize| -> Vec<usize> {
-        (0..all.len())
-            .filter(|&i| all[i].first().is_some_and(|&s| roots[s] == root))
-            .collect()
-    };
-    order
-        .into_iter()
-        .map(|root| Part {
-            states: (0..roots.len()).filter(|&s| roots[s] == root).collect(),
-            outputs: within(&outputs, root),
-            faults: within(&faults, root),
-            unknown_inputs: on(&unknown, root),
-        })
-        .collect()
-}
-
-/// The component (a root state) of every state: states joined by the entries of F, by the
-/// dependencies of B's rows and by each group of states that one output, fault or unknown
-/// input touches; all of them where the model is `degenerate`.
-fn roots<'g>(
-    model: &Model,
-    groups: impl Iterator<Item = &'g Vec<usize>>,
-    degenerate: bool,
-) -> Vec<usize> {
-    let n = model.n();
-    let mut comp = Components::new(n);
-    for i in 0..n {
-        comp.join(std::iter::once(i).chain(touched(&model.f[i])));
-        comp.join(std::iter::once(i).chain(model.state_deps(&model.b[i].expr)));
-    }
-    for states in groups {
-        comp.join(states.iter().copied());
-    }
-    if degenerate {
-        comp.join(0..n);
-    }
-    (0..n).map(|s| comp.root(s)).collect()
-}
 
 /// The parts of `model`, or `None` where it is one part: then the synthesis of the whole
 /// is the synthesis of its part, and the whole's own code runs.
@@ -226,7 +84,7 @@ pub fn synthesize_all(
     };
     let mut out: Vec<Option<Result<Observer, NoObserver>>> = vec![None; model.faults.len()];
     for part in parts.iter().filter(|p| !p.faults.is_empty()) {
-        let (sub, sub_ev) = (model.restricted(part), restricted(ev, part));
+        let (sub, sub_ev) = (model.restricted(part), ev.restricted(part));
         for (local, &fault) in part.faults.iter().enumerate() {
             let found = synthesize_whole(&sub, &sub_ev, local, tol);
             out[fault] = Some(embed_result(model, part, fault, found));
@@ -250,24 +108,8 @@ pub fn synthesize(
         return synthesize_whole(model, ev, fault, tol);
     };
     let part = &parts[k];
-    let found = synthesize_whole(&model.restricted(part), &restricted(ev, part), local, tol);
+    let found = synthesize_whole(&model.restricted(part), &ev.restricted(part), local, tol);
     embed_result(model, part, fault, found)
-}
-
-/// The evaluated model on `part` (its rows of F, G, C, E, W; every symbol's value kept).
-fn restricted(ev: &Evaluated, part: &Part) -> Evaluated {
-    let (st, out) = (&part.states, &part.outputs);
-    let columns = |m: &Mat<f64>, cols: &[usize]| {
-        Mat::from_fn(st.len(), cols.len(), |i, j| m[(st[i], cols[j])])
-    };
-    Evaluated {
-        values: ev.values.clone(),
-        f: columns(&ev.f, st),
-        g: Mat::from_fn(st.len(), ev.g.ncols(), |i, j| ev.g[(st[i], j)]),
-        c: Mat::from_fn(out.len(), st.len(), |i, j| ev.c[(out[i], st[j])]),
-        e: columns(&ev.e, &part.faults),
-        w: columns(&ev.w, &part.unknown_inputs),
-    }
 }
 
 /// A part's result in the whole model's indices.
@@ -386,13 +228,63 @@ fn embed_observer(model: &Model, part: &Part, fault: usize, o: Observer) -> Obse
     }
 }
 
+impl ClosedForms {
+    /// The closed form of every fault's observer within the default [`Budget`] each; `None`
+    /// if an entry of the model divides by zero.
+    pub fn of(model: &Model, tol: &Tolerances) -> Option<ClosedForms> {
+        ClosedForms::within(model, tol, &Budget::default())
+    }
+
+    /// As [`ClosedForms::of`], each fault's exact work within `budget`.
+    pub fn within(model: &Model, tol: &Tolerances, budget: &Budget) -> Option<ClosedForms> {
+        let mut sys = SymSystem::of(model)?;
+        let forms = closed_forms_within(model, &mut sys, tol, budget);
+        Some(ClosedForms { sys, forms })
+    }
+}
+
+/// The closed form of every fault's observer, each within the default [`Budget`]; `sys` gains
+/// the opaque atoms of B.
+pub fn closed_forms(
+    model: &Model,
+    sys: &mut SymSystem,
+    tol: &Tolerances,
+) -> Vec<Result<ClosedForm, ClosedFormError>> {
+    closed_forms_within(model, sys, tol, &Budget::default())
+}
+
+/// As [`closed_forms`], each fault's exact work within `budget`.
+pub fn closed_forms_within(
+    model: &Model,
+    sys: &mut SymSystem,
+    tol: &Tolerances,
+    budget: &Budget,
+) -> Vec<Result<ClosedForm, ClosedFormError>> {
+    let point = generic_point(model);
+    let ev = match model
+        .evaluate(&point)
+        .or_else(|_| model.evaluate(&model.default_point()))
+    {
+        Ok(ev) => ev,
+        Err(e) => {
+            return model
+                .faults
+                .iter()
+                .map(|_| Err(ClosedFormError::Evaluation(e.to_string())))
+                .collect()
+        }
+    };
+    // Each fault on its independent part of the model: the exact work of its own equations.
+    closed_forms_at(model, sys, &ev, tol, budget)
+}
+
 /// The closed form of every fault's observer, each derived on its part at the evaluated
 /// (generic) point `ev`, each within `budget`: what
-/// [`crate::symbolic::closed::closed_forms_within`] computes. The exact work of a part is
+/// [`closed_forms_within`] computes. The exact work of a part is
 /// that of its own equations, so a closed form costs what it costs in a model of its part
 /// alone. `sys` gains the atoms the parts intern, in the order of the faults as the whole's
 /// derivation would intern them.
-pub(crate) fn closed_forms(
+fn closed_forms_at(
     model: &Model,
     sys: &mut SymSystem,
     ev: &Evaluated,
@@ -405,7 +297,7 @@ pub(crate) fn closed_forms(
         .map(|p| {
             (
                 model.restricted(p),
-                restricted(ev, p),
+                ev.restricted(p),
                 restricted_sys(sys, p),
             )
         })
@@ -443,7 +335,7 @@ fn closed_form_of(
 }
 
 /// The Φ̇x correction of every closed form, each derived on its fault's part with the meter
-/// `meter(cf)`: what [`crate::correction::correction_within`] computes fault by fault, with
+/// `meter(cf)`: what [`crate::synth::correction::correction_within`] computes fault by fault, with
 /// the row space of [Φ; C] solved on the part's states and outputs (an exact elimination
 /// whose cost grows with them). `sys` gains the rate atoms, in the order of the faults.
 pub(crate) fn corrections(

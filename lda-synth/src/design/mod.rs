@@ -4,7 +4,7 @@
 //! expression trees in the model's symbols (closed forms where they exist, numbers at the
 //! operating point otherwise), B* and the reconstruction of the states it needs, the residual
 //! feedback (section 4), the identification law (eq. 21, 25), the correction term for
-//! time-varying coefficients ([`crate::correction`]), the open-loop rows and flags. [`Design`]
+//! time-varying coefficients ([`crate::synth::correction`]), the open-loop rows and flags. [`Design`]
 //! adds the symbols those expressions use, so its JSON is self-contained: a runtime in any
 //! language evaluates `parameters`, then `expressions` in order, then `rates`, then the
 //! matrices.
@@ -13,16 +13,22 @@
 //! outputs by name, and `xs1 … xsk` for the observer state x*. Rows are 0-based here and
 //! 1-based in the JSON, as the paper numbers them.
 
-use crate::analysis::{Analysis, DesignError, Symbolic};
-use crate::correction::{CorrectionDesign, CorrectionError, CorrectionStatus};
-use crate::expr::{linear_combination, Expr};
-use crate::feedback::{open_loop_rows, FeedbackDesign, FeedbackSpec};
-use crate::identify::IdentificationDesign;
+pub mod analysis;
+pub mod feedback;
+pub mod identify;
+pub mod nuisance;
+
+use crate::design::analysis::{Analysis, DesignError, Symbolic};
+use crate::design::feedback::{open_loop_rows, FeedbackDesign};
+use crate::design::identify::IdentificationDesign;
+use crate::design::nuisance::{NuisanceDesign, ObserverRows};
+use crate::lang::expr::{linear_combination, Expr};
+use crate::linalg::nullspace::pinv;
+use crate::model::FeedbackSpec;
 use crate::model::{Model, Symbol};
-use crate::nuisance::NuisanceDesign;
-use crate::nullspace::pinv;
-use crate::symbolic::closed::{substitute_states, ClosedForm, ClosedFormError};
 use crate::symbolic::ratfun::RatFun;
+use crate::synth::closed::{substitute_states, ClosedForm, ClosedFormError};
+use crate::synth::correction::{CorrectionDesign, CorrectionError, CorrectionStatus};
 use crate::synth::{bstar, NoObserver, Observer, Tolerances};
 use crate::wire::{display, display_all, one_based};
 use faer::Mat;
@@ -284,7 +290,7 @@ impl fmt::Display for Given {
 }
 
 /// The structure of an observer that decides how many poles or gains fit it
-/// ([`crate::feedback::fits`]).
+/// ([`crate::design::feedback::fits`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Expected {
     /// Order k.
@@ -300,7 +306,7 @@ impl Expected {
     pub fn counts(&self) -> Vec<usize> {
         let v = self.entry_row + 1;
         (1..=v + 1)
-            .filter(|&c| crate::feedback::fits(self.order, v, c))
+            .filter(|&c| crate::design::feedback::fits(self.order, v, c))
             .collect()
     }
 }
@@ -352,6 +358,35 @@ impl ObserverDesign {
         self.flags
             .iter()
             .find(|f| matches!(f, Flag::FeedbackMisfit { .. }))
+    }
+
+    /// The matrices its nuisance signals are read from, with its open-loop rows `open`.
+    fn rows<'a>(&'a self, open: &'a [usize]) -> ObserverRows<'a> {
+        ObserverRows {
+            order: self.order,
+            n: &self.n,
+            mstar: &self.mstar,
+            bstar: &self.bstar,
+            open_loop: open,
+        }
+    }
+
+    /// The right-hand side of nuisance signal `i`'s sensitivity (k rows of x*, then z) and
+    /// its δr, in the observer's names and the sensitivity's own `state` (k + 1 names, z
+    /// last); `exact` adds the Φ̇x correction's P_x, P_y as the observer does. `None` for no
+    /// such signal or an observer without feedback ([`NuisanceDesign::rows`]).
+    pub fn nuisance_rows(
+        &self,
+        exact: bool,
+        i: usize,
+        state: &[String],
+        outputs: usize,
+    ) -> Option<(Vec<Expr>, Expr)> {
+        let fb = self.feedback.as_ref()?;
+        let (px, py) = self.correction.terms(exact, self.order, outputs);
+        let open: Vec<usize> = self.open_loop.iter().map(|r| r.row).collect();
+        self.nuisance
+            .rows(self.rows(&open), fb, (&px, &py), i, state)
     }
 }
 
@@ -438,9 +473,9 @@ impl Design {
 
     /// The design as the runtime and generated code evaluate it: every expression with its
     /// sines and cosines of sums and doubles expanded where that saves evaluations
-    /// ([`crate::trig::expand`]). Both evaluate this same form, so they agree bit for bit.
+    /// ([`crate::lang::trig::expand`]). Both evaluate this same form, so they agree bit for bit.
     pub fn for_evaluation(&self) -> Design {
-        self.map_exprs(&crate::trig::expand)
+        self.map_exprs(&crate::lang::trig::expand)
     }
 
     /// Every expression of the design replaced by `f` of it.
@@ -620,7 +655,9 @@ fn observer_design(
         .map(|e| (e.name.clone(), e.entry.expr.clone()))
         .collect();
     let (_, py) = od.correction.terms(true, od.order, model.p());
-    od.nuisance = NuisanceDesign::new(&od, &model.outputs, &named, &py, fault.nuisances).map_err(
+    let open: Vec<usize> = od.open_loop.iter().map(|r| r.row).collect();
+    let rows = od.rows(&open);
+    od.nuisance = NuisanceDesign::new(rows, &model.outputs, &named, &py, fault.nuisances).map_err(
         |source| DesignError::Nuisance {
             file: model.file.clone(),
             fault: fault.name.clone(),
@@ -794,7 +831,7 @@ enum Fed {
 /// The feedback of observer `i` from the analysis options or the model file.
 ///
 /// Poles or gains of the model file whose number does not fit the observer found
-/// ([`crate::feedback::fits`]) are a [`Flag::FeedbackMisfit`], not an error: the file was
+/// ([`crate::design::feedback::fits`]) are a [`Flag::FeedbackMisfit`], not an error: the file was
 /// written for other sensors, and the rest of the design stands. Options (`lda gains
 /// --poles`, the macro's overrides) were given for this very observer, so there a misfit,
 /// like any other fault of the poles or gains, is an error.
@@ -815,7 +852,7 @@ fn feedback_design(analysis: &Analysis, i: usize, obs: &Observer) -> Result<Fed,
     let Some((spec, place, in_file)) = given.or_else(from_file) else {
         return Ok(Fed::NotGiven);
     };
-    let fits = crate::feedback::fits(obs.order, obs.entry_row + 1, spec.len());
+    let fits = crate::design::feedback::fits(obs.order, obs.entry_row + 1, spec.len());
     if in_file && !fits {
         let given = Given::of(spec);
         return Ok(Fed::Misfit(Flag::FeedbackMisfit {

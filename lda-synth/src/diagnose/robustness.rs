@@ -32,13 +32,13 @@
 //! A unit fault is the forcing $-\Phi E$; [`Local::constant`] of it is exactly 1 for every
 //! observer (a test holds it), which checks signs and the law at once.
 
+use crate::design::feedback::Scheme;
+use crate::design::identify::Source;
 use crate::design::{Design, ObserverDesign};
-use crate::diff::partial;
-use crate::expr::{BinOp, Expr};
-use crate::feedback::Scheme;
-use crate::identify::Source;
+use crate::lang::diff::partial;
+use crate::lang::expr::{BinOp, Expr};
+use crate::linalg::nullspace::{null_space_equilibrated, pinv, RANK_RTOL};
 use crate::model::{Evaluated, Model, Point};
-use crate::nullspace::{null_space_equilibrated, pinv, RANK_RTOL};
 use faer::prelude::Solve;
 use faer::Mat;
 use indexmap::IndexMap;
@@ -65,7 +65,7 @@ pub enum RobustnessError {
     },
     /// The model could not be evaluated at the point.
     #[error(transparent)]
-    Input(#[from] crate::error::InputError),
+    Input(#[from] crate::input::error::InputError),
 }
 
 /// The effect of a constant input on an estimate.

@@ -7,13 +7,14 @@
 //! code generation), each fault's exact work within [`Options::exact`], so that a model too
 //! large for exact elimination still gets its numeric observers at once.
 
-use crate::correction::{Correction, CorrectionError};
-use crate::error::InputError;
-use crate::explain::explain;
-use crate::feedback::{FeedbackError, FeedbackSpec};
+use crate::design::feedback::FeedbackError;
+use crate::input::error::InputError;
+use crate::model::FeedbackSpec;
 use crate::model::{suggestion, Evaluated, Model, Point};
 use crate::symbolic::budget::Budget;
-use crate::symbolic::closed::{ClosedForm, ClosedFormError, ClosedForms};
+use crate::synth::closed::{ClosedForm, ClosedFormError, ClosedForms};
+use crate::synth::correction::{Correction, CorrectionError};
+use crate::synth::explain::explain;
 use crate::synth::{synthesize_all, NoObserver, Observer, Spec, Tolerances};
 use std::sync::OnceLock;
 
@@ -67,7 +68,7 @@ pub enum DesignError {
         /// The fault.
         fault: String,
         /// What is wrong.
-        source: crate::nuisance::NuisanceError,
+        source: crate::design::nuisance::NuisanceError,
     },
 }
 
@@ -156,7 +157,7 @@ impl<'m> Analysis<'m> {
     }
 
     /// For fault `fault` (0-based) without an observer, what would give it one and what
-    /// blocks it, in sentences ([`crate::explain`]); `None` where it has an observer.
+    /// blocks it, in sentences ([`crate::synth::explain`]); `None` where it has an observer.
     pub fn explanation(&self, fault: usize) -> Option<String> {
         let failure = self.observers.get(fault)?.as_ref().err()?;
         let spec = Spec::identification(self.model, fault);
@@ -187,7 +188,7 @@ impl Symbolic {
             let work = options.exact.work.saturating_sub(cf.work);
             Budget { work }.meter()
         };
-        let corrections = crate::decompose::corrections(model, sys, forms, &left);
+        let corrections = crate::synth::decompose::corrections(model, sys, forms, &left);
         Some(Symbolic {
             closed,
             corrections,

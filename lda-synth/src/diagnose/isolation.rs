@@ -11,10 +11,10 @@
 //! is tried (every set of faults to be blind to, for up to [`ENUMERATED_UP_TO`] faults; beyond,
 //! the diagonal, the one-blind and the detection rows). A scheme is then chosen among the rows
 //! that exist: few residuals, low orders, separating every pair that can be separated.
-//! Faults that are not isolable get the reason ([`crate::explain`]).
+//! Faults that are not isolable get the reason ([`crate::synth::explain`]).
 
-use crate::explain::{explain, Explanation};
 use crate::model::{Evaluated, Model};
+use crate::synth::explain::{explain, Explanation};
 use crate::synth::{synthesize_spec, NoObserver, Observer, Spec, Tolerances};
 
 /// Every subset of the faults is tried as a blind set up to this many faults (2ⁿ − 1 rows).

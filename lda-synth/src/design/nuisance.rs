@@ -15,17 +15,33 @@
 //! its switchings.
 //!
 //! The design JSON carries `Bstar_dx`, `Bstar_dy` and the list of nuisances; with the
-//! observer's own matrices these are the rows above, which [`ObserverDesign::nuisance_rows`]
-//! writes as expressions for the runtime and for generated code alike.
+//! observer's own matrices these are the rows above, which [`NuisanceDesign::rows`] (through
+//! `ObserverDesign::nuisance_rows`) writes as expressions for the runtime and for generated
+//! code alike.
 
-use crate::design::ObserverDesign;
-use crate::diff::partial;
-use crate::expr::{BinOp, Expr};
-use crate::feedback::FeedbackDesign;
+use crate::design::feedback::FeedbackDesign;
+use crate::lang::diff::partial;
+use crate::lang::expr::{BinOp, Expr};
 use crate::wire::one_based;
 use indexmap::IndexMap;
 use serde::Serialize;
 use std::collections::BTreeSet;
+
+/// The matrices of one observer that its nuisance signals are read from, in the observer's
+/// names (`xs1 … xsk`, the outputs, the named expressions).
+#[derive(Debug, Clone, Copy)]
+pub struct ObserverRows<'a> {
+    /// The order k.
+    pub order: usize,
+    /// N (p).
+    pub n: &'a [Expr],
+    /// M* (k × p).
+    pub mstar: &'a [Vec<Expr>],
+    /// B* (k).
+    pub bstar: &'a [Expr],
+    /// The open-loop rows (0-based).
+    pub open_loop: &'a [usize],
+}
 
 /// What one nuisance signal is the response to.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -117,14 +133,14 @@ impl NuisanceDesign {
     /// # Errors
     /// A term of B* without a derivative.
     pub fn new(
-        od: &ObserverDesign,
+        od: ObserverRows<'_>,
         outputs: &[String],
         named: &IndexMap<String, Expr>,
         py: &[Vec<Expr>],
         set: NuisanceSet,
     ) -> Result<NuisanceDesign, NuisanceError> {
         let k = od.order;
-        let inline = output_dependent(&used_by(named, &od.bstar), outputs);
+        let inline = output_dependent(&used_by(named, od.bstar), outputs);
         let b: Vec<Expr> = od
             .bstar
             .iter()
@@ -155,9 +171,9 @@ impl NuisanceDesign {
                 .is_some_and(|e| !e.is_zero())
         };
         let forces = |m: usize, r: usize| {
-            in_rows(&od.mstar, m, r) || in_rows(&bstar_dy, m, r) || in_rows(py, m, r)
+            in_rows(od.mstar, m, r) || in_rows(&bstar_dy, m, r) || in_rows(py, m, r)
         };
-        let open: Vec<usize> = od.open_loop.iter().map(|r| r.row).collect();
+        let open = od.open_loop;
         let drifts = |m: usize| open.iter().any(|&r| forces(m, r));
         let reads =
             |m: usize| od.n.get(m).is_some_and(|e| !e.is_zero()) || (0..k).any(|r| forces(m, r));
@@ -217,31 +233,30 @@ fn output_dependent(named: &IndexMap<String, Expr>, outputs: &[String]) -> Index
     map
 }
 
-impl ObserverDesign {
+impl NuisanceDesign {
     /// The right-hand side of nuisance signal `i`'s sensitivity (k rows of x*, then z) and
     /// its δr, in the observer's names and the sensitivity's own `state` (k + 1 names, z
-    /// last); `exact` adds the Φ̇x correction's P_x, P_y as the observer does. `None` for no
-    /// such signal or an observer without feedback.
-    pub fn nuisance_rows(
+    /// last), for the observer `od` with feedback `fb` and the correction terms P_x, P_y it
+    /// runs with. `None` for no such signal.
+    pub fn rows(
         &self,
-        exact: bool,
+        od: ObserverRows<'_>,
+        fb: &FeedbackDesign,
+        (px, py): (&[Vec<Expr>], &[Vec<Expr>]),
         i: usize,
         state: &[String],
-        outputs: usize,
     ) -> Option<(Vec<Expr>, Expr)> {
-        let k = self.order;
-        let nu = self.nuisance.signals.get(i)?;
-        let fb: &FeedbackDesign = self.feedback.as_ref()?;
+        let k = od.order;
+        let nu = self.signals.get(i)?;
         if state.len() != k + 1 {
             return None;
         }
-        let (px, py) = self.correction.terms(exact, k, outputs);
         let bias = match nu.kind {
             NuisanceKind::Bias { output, .. } => Some(output),
             NuisanceKind::Initial { .. } => None,
         };
         let s = |j: usize| name(&state[j]);
-        let dr = match bias.and_then(|m| self.n.get(m)).filter(|e| !e.is_zero()) {
+        let dr = match bias.and_then(|m| od.n.get(m)).filter(|e| !e.is_zero()) {
             Some(nm) => bin(BinOp::Sub, nm.clone(), s(0)),
             None => Expr::Neg(Box::new(s(0))),
         };
@@ -254,12 +269,12 @@ impl ObserverDesign {
                     t.push(s(r + 1));
                 }
                 for j in 0..k {
-                    for m in [&self.nuisance.bstar_dx, &px] {
+                    for m in [self.bstar_dx.as_slice(), px] {
                         t.extend(entry(m, r, j).and_then(|c| times(&c, s(j))));
                     }
                 }
                 if let Some(m) = bias {
-                    for rows in [&self.mstar, &self.nuisance.bstar_dy, &py] {
+                    for rows in [od.mstar, self.bstar_dy.as_slice(), py] {
                         t.extend(entry(rows, r, m).filter(|e| !e.is_zero()));
                     }
                 }

@@ -26,7 +26,7 @@
 //! Results are built with the rules of [`simplify`], so `d/dq3` of
 //! `2*l2*(m3*l3s + m_g*l3)*cos(q3)` prints as `-2*l2*(m3*l3s + m_g*l3)*sin(q3)`.
 
-use crate::expr::{BinOp, Expr, Func};
+use crate::lang::expr::{BinOp, Expr, Func};
 
 /// ∂e/∂`name`, simplified. Derivatives of the non-smooth functions hold almost everywhere
 /// (see the module documentation): `sign' = 0`, `abs'(a) = sign(a)*a'`, `min`, `max` and

@@ -10,10 +10,10 @@
 //! excitation in the observer's variables $(x^{\ast}, y, u, \rho)$ (a gain fault's regressor
 //! holds the input, $d = \Delta k\ u/L$), and the guard.
 
-use crate::expr::Expr;
-use crate::feedback::{FeedbackDesign, Scheme};
+use crate::design::feedback::{FeedbackDesign, Scheme};
+use crate::lang::expr::Expr;
 use crate::model::{Evaluated, Fault, Law, Model};
-use crate::symbolic::closed::substitute_states;
+use crate::synth::closed::substitute_states;
 use serde::Serialize;
 
 /// Where the additive estimate comes from.
@@ -53,7 +53,7 @@ pub struct IdentificationDesign {
     pub min_excitation: f64,
     /// Hold time after the excitation returns (s).
     pub hold_s: f64,
-    /// The law the model file chose: `divide` or `drift_free` ([`crate::nuisance`]).
+    /// The law the model file chose: `divide` or `drift_free` ([`crate::design::nuisance`]).
     pub law: Law,
     /// The drift-free law's τ: the time scale on which the size may change (s).
     pub tracking_s: f64,

@@ -10,8 +10,8 @@
 //! $e_s \notin \operatorname{rowspace}[C; CF; \dots; CF^{n-1}]$, can be computed by no observer
 //! of any order, which is a sharper verdict than structure alone gives.
 
+use crate::linalg::nullspace::rank_equilibrated;
 use crate::model::{Evaluated, Model};
-use crate::nullspace::rank_equilibrated;
 use crate::synth::{synthesize_spec, NoObserver, Spec, Tolerances, Why};
 use faer::Mat;
 use std::fmt::Write;
