@@ -17,10 +17,10 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use lda_kernel::{Estimate, ObserverBank, Shape, ShapeError};
-use lda_runtime::bank::VariantBank;
-use lda_runtime::observer::{RuntimeBank, Variant};
-use lda_runtime::scenario::Scenario;
-use lda_runtime::simulate::run_with;
+use lda_runtime::observe::bank::VariantBank;
+use lda_runtime::observe::observer::{RuntimeBank, Variant};
+use lda_runtime::run::scenario::Scenario;
+use lda_runtime::run::simulate::run_with;
 use lda_synth::{Analysis, Design, Model};
 use std::hint::black_box;
 use std::path::Path;

@@ -12,7 +12,7 @@
 //!   generic runtime bank: opening the log, parsing its rows, the mapping's channels, the
 //!   time stamps, the observers, writing `estimates.csv`;
 //! - `csv_generated`: the same with the bank `lda_macros::observers!` generates from
-//!   `models/servo.json` (`lda_runtime::bank::generated`), as `lda replay --observers
+//!   `models/servo.json` (`lda_runtime::observe::bank::generated`), as `lda replay --observers
 //!   generated`;
 //! - `parquet_runtime`: the same samples as Parquet (`ParquetWriter`);
 //! - `mcap_runtime`: the same samples as JSON messages on one MCAP topic `/servo` (lz4
@@ -40,8 +40,8 @@ mod gen {
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, SamplingMode, Throughput};
 use lda_kernel::Estimate;
-use lda_runtime::bank::VariantBank;
-use lda_runtime::observer::{RuntimeBank, Variant};
+use lda_runtime::observe::bank::VariantBank;
+use lda_runtime::observe::observer::{RuntimeBank, Variant};
 use lda_runtime::replay::channels::{self, InstanceChannels, Time};
 use lda_runtime::replay::mapping::Mapping;
 use lda_runtime::replay::run::{replay, Instance, Options, Summary};
@@ -72,7 +72,9 @@ impl Fixture {
                 Variant::Exact,
                 RuntimeBank::new(&self.design, Variant::Exact, 1).expect("bank"),
             ),
-            Bank::Generated => lda_runtime::bank::generated::<gen::servo::Cores>(Variant::Exact),
+            Bank::Generated => {
+                lda_runtime::observe::bank::generated::<gen::servo::Cores>(Variant::Exact)
+            }
         }
     }
 

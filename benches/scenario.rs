@@ -3,8 +3,8 @@
 //! one run: `cargo bench --bench scenario`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use lda_runtime::scenario::Scenario;
-use lda_runtime::simulate::{run, run_with, Mode};
+use lda_runtime::run::scenario::Scenario;
+use lda_runtime::run::simulate::{run, run_with, Mode};
 use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
 

@@ -7,8 +7,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use lda_runtime::campaign::files::{self, Resolved};
 use lda_runtime::campaign::summary::Summary;
 use lda_runtime::campaign::{self as runner, Campaign, CampaignError, Hooks, Predictor, Shard};
-use lda_runtime::simulate::ErrorClass;
-use lda_runtime::staging::{Staging, StagingError};
+use lda_runtime::out::staging::{Staging, StagingError};
+use lda_runtime::run::simulate::ErrorClass;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -102,7 +102,7 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode, Failure> {
 /// `fault_free` campaign), combined with each run's drawn sensors; `None` (with a note)
 /// where the analysis fails, so that the campaign still runs.
 fn predictor(campaign: &Campaign) -> Option<Box<dyn Predictor>> {
-    match lda_runtime::prediction::Trajectory::of_campaign(campaign) {
+    match lda_runtime::predict::prediction::Trajectory::of_campaign(campaign) {
         Ok(t) => Some(Box::new(t)),
         Err(e) => {
             eprintln!("lda: no prediction beside the runs: {e}");

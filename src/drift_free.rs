@@ -4,9 +4,9 @@
 
 use crate::failure::Failure;
 use crate::run::{run_one, Designed, Observers, RunArgs};
-use lda_runtime::observer::Variant;
-use lda_runtime::scenario::Scenario;
-use lda_runtime::simulate::Outcome;
+use lda_runtime::observe::observer::Variant;
+use lda_runtime::run::scenario::Scenario;
+use lda_runtime::run::simulate::Outcome;
 use std::fmt::Write as _;
 use std::path::Path;
 

@@ -1,6 +1,6 @@
 //! How a command fails, and the exit status each kind gives (documented in `lda --help`).
 
-use lda_runtime::simulate::{ErrorClass, RunError};
+use lda_runtime::run::simulate::{ErrorClass, RunError};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Exit status of bad input: a file, an option or a scenario that cannot be used.

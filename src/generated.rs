@@ -1,9 +1,9 @@
 //! The servo observers compiled into this binary by `lda_macros::observers!` from
 //! `models/servo.json` (the three variants), as banks for the run loop.
 
-use lda_runtime::bank::{generated, VariantBank};
-use lda_runtime::observer::Variant;
-use lda_runtime::scenario::Scenario;
+use lda_runtime::observe::bank::{generated, VariantBank};
+use lda_runtime::observe::observer::Variant;
+use lda_runtime::run::scenario::Scenario;
 use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
 

@@ -8,9 +8,9 @@ use crate::text::num;
 use indexmap::IndexMap;
 use lda_runtime::campaign::summary::{summarise, Stats, Summary};
 use lda_runtime::campaign::{Campaign, Hooks, Predictor};
-use lda_runtime::prediction::{at_point, read_sensors, Trajectory};
-use lda_runtime::sensor_sets::{study, Question};
-use lda_runtime::sensors::Sensor;
+use lda_runtime::predict::prediction::{at_point, read_sensors, Trajectory};
+use lda_runtime::predict::sensor_sets::{study, Question};
+use lda_runtime::sim::sensors::Sensor;
 use lda_synth::diagnose::robustness::{robustness, At, Bias, RobustnessOptions};
 use lda_synth::{Analysis, Design, Model};
 use std::fmt::Write as _;
@@ -169,7 +169,7 @@ fn run_campaign(path: &Path, truth: bool) -> Result<(Campaign, Summary), Failure
     let mut c = Campaign::from_file(path).map_err(|e| e.to_string())?;
     c.set_runs(RUNS).map_err(|e| e.to_string())?;
     if truth {
-        c.scenario.controller_inputs = lda_runtime::scenario::ControllerInputs::True;
+        c.scenario.controller_inputs = lda_runtime::run::scenario::ControllerInputs::True;
     }
     let traj = Trajectory::of_campaign(&c).map_err(|e| e.to_string())?;
     let done = |_: u64| {};

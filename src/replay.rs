@@ -4,13 +4,13 @@
 use crate::failure::{checkpoint, stop_requested, Failure};
 use crate::run::{progress_bar, progress_shown, staging_failure, Designed, Observers};
 use indicatif::ProgressBar;
-use lda_runtime::bank::VariantBank;
-use lda_runtime::observer::{RuntimeBank, Variant};
+use lda_runtime::observe::bank::VariantBank;
+use lda_runtime::observe::observer::{RuntimeBank, Variant};
+use lda_runtime::out::staging::Staging;
 use lda_runtime::replay::channels::{self, InstanceChannels, Time};
 use lda_runtime::replay::mapping::Mapping;
 use lda_runtime::replay::run::{self, Instance, Options, ReplayError, Summary};
 use lda_runtime::replay::sink::SinkFormat;
-use lda_runtime::staging::Staging;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

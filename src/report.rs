@@ -2,10 +2,12 @@
 //! errata, gains, accuracy with the lag a varying fault is seen with, plant peaks, figures,
 //! run time.
 
-use lda_runtime::metrics::{fault_metrics, FaultMetrics, FaultTrace, MetricOptions, Window};
-use lda_runtime::observer::Variant;
-use lda_runtime::scenario::Scenario;
-use lda_runtime::simulate::Outcome;
+use lda_runtime::assess::metrics::{
+    fault_metrics, FaultMetrics, FaultTrace, MetricOptions, Window,
+};
+use lda_runtime::observe::observer::Variant;
+use lda_runtime::run::scenario::Scenario;
+use lda_runtime::run::simulate::Outcome;
 use lda_synth::design::feedback::Complex64;
 use lda_synth::design::identify::Source;
 use lda_synth::diagnose::check::{self, Reference};
@@ -696,7 +698,7 @@ fn frozen_finding(d: &Design, runs: &[Run]) -> String {
     }
 }
 
-/// "Metrics": every metric the tables print, as `lda_runtime::metrics` computes it.
+/// "Metrics": every metric the tables print, as `lda_runtime::assess::metrics` computes it.
 fn glossary(out: &mut String, d: &Design) {
     let o = MetricOptions::default();
     let _ = writeln!(out, "## Metrics\n");
@@ -714,7 +716,7 @@ fn glossary(out: &mut String, d: &Design) {
         .collect();
     let _ = writeln!(
         out,
-        "Per fault and variant, from the recorded samples (`lda_runtime::metrics`). A fault is \
+        "Per fault and variant, from the recorded samples (`lda_runtime::assess::metrics`). A fault is \
          *active* inside its windows [start, end) of the scenario. A sample is *counted* when it \
          is active, the observer is excited (its division is not held, see identification \
          below) and it lies not within {} s after the onset or end of any fault of the run (the \
@@ -945,7 +947,11 @@ fn lags(s: &Scenario, o: &Outcome, d: &Design) -> Vec<Lag> {
     // Faults whose rows fit the trace; a fault left out here would not exclude the samples
     // after its transitions, so every fault with an exact observer enters (τ = 0 without
     // poles: no lag).
-    let rows: Vec<(usize, &lda_runtime::trace::ObserverTrace, Vec<Complex64>)> = tr
+    let rows: Vec<(
+        usize,
+        &lda_runtime::run::trace::ObserverTrace,
+        Vec<Complex64>,
+    )> = tr
         .faults
         .iter()
         .enumerate()
@@ -990,7 +996,7 @@ fn lags(s: &Scenario, o: &Outcome, d: &Design) -> Vec<Lag> {
             excited: &ob.excited,
         })
         .collect();
-    // The options `lda_runtime::simulate` scores every run with.
+    // The options `lda_runtime::run::simulate` scores every run with.
     let predicted = fault_metrics(&tr.t, &traces, &MetricOptions::default());
     rows.iter()
         .zip(predicted)

@@ -4,8 +4,8 @@
 
 use crate::text::num;
 use indexmap::IndexMap;
-use lda_runtime::prediction::{at_point, read_sensors, Predicted};
-use lda_runtime::sensors::Sensor;
+use lda_runtime::predict::prediction::{at_point, read_sensors, Predicted};
+use lda_runtime::sim::sensors::Sensor;
 use lda_synth::diagnose::robustness::{robustness, At, Bias, Noise, Robustness, RobustnessOptions};
 use lda_synth::{Analysis, Design, Model, Options};
 use serde::Serialize;

@@ -1,6 +1,6 @@
 //! `lda simulate` and `lda paper`: runs of scenarios, with a progress bar on long runs,
 //! into output folders that are replaced whole when everything is written
-//! ([`lda_runtime::staging`]) and left as they were otherwise.
+//! ([`lda_runtime::out::staging`]) and left as they were otherwise.
 //!
 //! A command of several runs (`lda paper`) opens a [`Session`]: on a terminal one overall
 //! bar over every run with the current run's bar beneath it, elsewhere (a pipe, CI,
@@ -11,12 +11,12 @@
 use crate::failure::{checkpoint, stop_requested, Failure};
 use crate::report;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
-use lda_runtime::budget::Limits;
-use lda_runtime::observer::Variant;
-use lda_runtime::output::{self, CsvRecorder};
-use lda_runtime::scenario::Scenario;
-use lda_runtime::simulate::{run_recorded, runtime_banks, Outcome, RunOptions};
-use lda_runtime::staging::Staging;
+use lda_runtime::observe::observer::Variant;
+use lda_runtime::out::output::{self, CsvRecorder};
+use lda_runtime::out::staging::Staging;
+use lda_runtime::run::cost::Limits;
+use lda_runtime::run::scenario::Scenario;
+use lda_runtime::run::simulate::{run_recorded, runtime_banks, Outcome, RunOptions};
 use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
 use std::process::ExitCode;
@@ -117,7 +117,7 @@ pub fn simulate(
 ) -> Result<ExitCode, Failure> {
     let mut s = Scenario::from_file(scenario).map_err(|e| e.to_string())?;
     let m = Designed::load(&s.model)?;
-    for note in lda_runtime::prediction::resolve_thresholds(&mut s, &m.model, &m.design)
+    for note in lda_runtime::predict::prediction::resolve_thresholds(&mut s, &m.model, &m.design)
         .map_err(|e| e.to_string())?
     {
         println!("detection {note}");
@@ -145,9 +145,9 @@ fn trace_note(trace_every: u32) -> String {
     }
 }
 
-pub fn staging_failure(e: lda_runtime::staging::StagingError) -> Failure {
+pub fn staging_failure(e: lda_runtime::out::staging::StagingError) -> Failure {
     match e {
-        lda_runtime::staging::StagingError::Io { .. } => Failure::Io(e.to_string()),
+        lda_runtime::out::staging::StagingError::Io { .. } => Failure::Io(e.to_string()),
         _ => Failure::Input(e.to_string()),
     }
 }
@@ -215,7 +215,7 @@ pub fn run_labelled(
     let options = RunOptions {
         limits: args.limits(),
         decimate: args.decimate as usize,
-        recorder: recorder.map(|r| r as &mut dyn lda_runtime::trace::Recorder),
+        recorder: recorder.map(|r| r as &mut dyn lda_runtime::run::trace::Recorder),
         progress: &mut progress,
     };
     let outcome = run_recorded(s, &m.model, &mut banks, options);
@@ -436,7 +436,7 @@ pub fn summary(label: &str, o: &Outcome) -> String {
             m.seed
         ));
     }
-    let active = |m: &lda_runtime::metrics::FaultMetrics| m.size > 0.0;
+    let active = |m: &lda_runtime::assess::metrics::FaultMetrics| m.size > 0.0;
     let all = || {
         o.metrics
             .variants
@@ -492,7 +492,7 @@ pub fn summary(label: &str, o: &Outcome) -> String {
 }
 
 /// The alarms of one observer: threshold, false alarms, delay, missed windows.
-fn detection_line(d: &lda_runtime::metrics::DetectionMetrics) -> String {
+fn detection_line(d: &lda_runtime::assess::metrics::DetectionMetrics) -> String {
     format!(
         "         alarm |d̂| > {:.3e} from {} s: false alarms {:.3}% of {} samples ({} onsets), delay {}, missed {}/{}",
         d.threshold,

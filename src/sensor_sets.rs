@@ -3,9 +3,9 @@
 
 use crate::text::num;
 use indexmap::IndexMap;
-use lda_runtime::prediction::read_sensors;
-use lda_runtime::scenario::Scenario;
-use lda_runtime::sensor_sets::{study, Question, Sets};
+use lda_runtime::predict::prediction::read_sensors;
+use lda_runtime::predict::sensor_sets::{study, Question, Sets};
+use lda_runtime::run::scenario::Scenario;
 use lda_synth::diagnose::robustness::RobustnessOptions;
 use std::fmt::Write as _;
 use std::path::Path;

@@ -17,11 +17,11 @@
 //! state summed in two words, and Δt stepped as hi + lo (`Period`: 5·10⁻⁵ s is not exact in
 //! f32, and a clock gain error of 2.6·10⁻⁸ alone costs O1 4 % of d1).
 
-use lda_runtime::bank::{generated_f32, VariantBank};
-use lda_runtime::observer::Variant;
-use lda_runtime::scenario::Scenario;
-use lda_runtime::simulate::{run_with, runtime_banks, Outcome};
-use lda_runtime::trace::Trace;
+use lda_runtime::observe::bank::{generated_f32, VariantBank};
+use lda_runtime::observe::observer::Variant;
+use lda_runtime::run::scenario::Scenario;
+use lda_runtime::run::simulate::{run_with, runtime_banks, Outcome};
+use lda_runtime::run::trace::Trace;
 use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
 

@@ -19,11 +19,11 @@
 mod cli;
 
 use cli::{describe, has, input_error, lda, load, Scratch};
-use lda_runtime::bank::{generated, VariantBank};
-use lda_runtime::observer::Variant;
-use lda_runtime::scenario::Scenario;
-use lda_runtime::simulate::{run_recorded, runtime_banks, Outcome, RunOptions};
-use lda_runtime::trace::{Recorder, Sample, Trace};
+use lda_runtime::observe::bank::{generated, VariantBank};
+use lda_runtime::observe::observer::Variant;
+use lda_runtime::run::scenario::Scenario;
+use lda_runtime::run::simulate::{run_recorded, runtime_banks, Outcome, RunOptions};
+use lda_runtime::run::trace::{Recorder, Sample, Trace};
 use lda_synth::{Analysis, Design, Model};
 use serde_json::json;
 use std::path::Path;

@@ -6,9 +6,9 @@
 //! Cost: the five runs take about 9 s together with opt-level 3 (the 20 kHz, 30 s servo
 //! scenario is nearly all of it); only the `exact` variant is run.
 
-use lda_runtime::observer::Variant;
-use lda_runtime::scenario::Scenario;
-use lda_runtime::simulate::{run_with, runtime_banks, ScenarioMetrics};
+use lda_runtime::observe::observer::Variant;
+use lda_runtime::run::scenario::Scenario;
+use lda_runtime::run::simulate::{run_with, runtime_banks, ScenarioMetrics};
 use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
 

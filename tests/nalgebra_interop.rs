@@ -4,8 +4,8 @@
 
 use lda_kernel::vectors::SVectorBank;
 use lda_kernel::{Estimate, ObserverBank};
-use lda_runtime::observer::{RuntimeBank, Variant};
-use lda_runtime::vectors::DVectorBank;
+use lda_runtime::observe::observer::{RuntimeBank, Variant};
+use lda_runtime::observe::vectors::DVectorBank;
 use lda_synth::{Analysis, Design, Model};
 use nalgebra::{DVector, SVector};
 

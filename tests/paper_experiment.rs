@@ -5,11 +5,11 @@
 //! runtime computes the same estimates to the last bit (`generated_equivalence.rs` checks it
 //! on both scenarios), in a fraction of the time.
 
-use lda_runtime::bank::generated;
-use lda_runtime::metrics::FaultMetrics;
-use lda_runtime::observer::Variant;
-use lda_runtime::scenario::Scenario;
-use lda_runtime::simulate::{run_with, ScenarioMetrics};
+use lda_runtime::assess::metrics::FaultMetrics;
+use lda_runtime::observe::bank::generated;
+use lda_runtime::observe::observer::Variant;
+use lda_runtime::run::scenario::Scenario;
+use lda_runtime::run::simulate::{run_with, ScenarioMetrics};
 use lda_synth::Model;
 use std::path::Path;
 

@@ -7,7 +7,7 @@
 //! 20 kHz and plant step, so that the sweep's rows run at another step than the last one);
 //! the folder has none of the optional sections' files.
 
-use lda_runtime::metrics::{fault_metrics, FaultTrace, MetricOptions, Window};
+use lda_runtime::assess::metrics::{fault_metrics, FaultTrace, MetricOptions, Window};
 use serde_json::json;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -112,7 +112,7 @@ fn has_word(text: &str, word: &str) -> bool {
     })
 }
 
-/// The names of every metric `lda_runtime::metrics` computes: the fields of a
+/// The names of every metric `lda_runtime::assess::metrics` computes: the fields of a
 /// `FaultMetrics` as it serializes (a one-sample fault, so that none is skipped).
 fn metric_names() -> BTreeSet<String> {
     let t = [0.0, 1.0];

@@ -7,10 +7,10 @@
 //! fault of row 1 with f_v = R/L = 1000, which the integral scheme identifies. The friction
 //! observers must not read the biased current: their N and M* are zero in the I column.
 
-use lda_runtime::bank::generated;
-use lda_runtime::observer::Variant;
-use lda_runtime::scenario::Scenario;
-use lda_runtime::simulate::{run_with, runtime_banks};
+use lda_runtime::observe::bank::generated;
+use lda_runtime::observe::observer::Variant;
+use lda_runtime::run::scenario::Scenario;
+use lda_runtime::run::simulate::{run_with, runtime_banks};
 use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
 

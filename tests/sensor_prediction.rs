@@ -1,10 +1,10 @@
 //! The analysis's drift and noise predictions against simulations of the closed loop.
 
 use indexmap::IndexMap;
-use lda_runtime::observer::Variant;
-use lda_runtime::prediction::Trajectory;
-use lda_runtime::scenario::{Scenario, Sensor};
-use lda_runtime::simulate::{run, Mode};
+use lda_runtime::observe::observer::Variant;
+use lda_runtime::predict::prediction::Trajectory;
+use lda_runtime::run::scenario::{Scenario, Sensor};
+use lda_runtime::run::simulate::{run, Mode};
 use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
 

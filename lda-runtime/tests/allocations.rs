@@ -4,7 +4,7 @@
 //! through a C matrix, signals, named expressions, `sqrt`/`abs`; a single-output motor).
 
 use lda_kernel::{Estimate, ObserverBank};
-use lda_runtime::observer::{RuntimeBank, Variant};
+use lda_runtime::observe::observer::{RuntimeBank, Variant};
 use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
 

@@ -14,7 +14,7 @@ use lda_runtime::campaign::summary::{quantile, summarise, Stats};
 use lda_runtime::campaign::{
     Campaign, CampaignError, Distribution, Hooks, Predictor, Shard, Target,
 };
-use lda_runtime::scenario::Scenario;
+use lda_runtime::run::scenario::Scenario;
 use serde_json::{json, Value};
 use std::path::Path;
 

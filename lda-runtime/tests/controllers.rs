@@ -5,7 +5,7 @@
 mod common;
 
 use common::{cart, column, run, scenario, Files};
-use lda_runtime::scenario::Scenario;
+use lda_runtime::run::scenario::Scenario;
 use serde_json::{json, Value};
 
 fn pi() -> Value {

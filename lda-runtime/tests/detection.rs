@@ -10,10 +10,10 @@ mod common;
 
 use common::{cart, scenario, Files};
 use lda_kernel::{Alarm, AlarmError, ObserverBank};
-use lda_runtime::observer::{RuntimeBank, Variant};
-use lda_runtime::output::CsvRecorder;
-use lda_runtime::scenario::Scenario;
-use lda_runtime::simulate::{
+use lda_runtime::observe::observer::{RuntimeBank, Variant};
+use lda_runtime::out::output::CsvRecorder;
+use lda_runtime::run::scenario::Scenario;
+use lda_runtime::run::simulate::{
     run_recorded, run_with, runtime_banks, ErrorClass, Outcome, RunError, RunOptions,
 };
 use lda_synth::{Analysis, Design, Model};

@@ -5,10 +5,10 @@
 //! of a unit error of row ρ is (Φ(ρ₀)·δx₀)_ρ, the row's own initial error).
 
 use lda_kernel::{Alarm, AlarmError, Estimate, ObserverBank, Shape, ShapeError};
-use lda_runtime::bank::VariantBank;
-use lda_runtime::observer::{RuntimeBank, Variant};
-use lda_runtime::scenario::Scenario;
-use lda_runtime::simulate::run_with;
+use lda_runtime::observe::bank::VariantBank;
+use lda_runtime::observe::observer::{RuntimeBank, Variant};
+use lda_runtime::run::scenario::Scenario;
+use lda_runtime::run::simulate::run_with;
 use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
 use std::sync::{Arc, Mutex};

@@ -5,9 +5,9 @@
 
 mod common;
 
-use lda_runtime::observer::Variant;
-use lda_runtime::output::figures;
-use lda_runtime::trace::{ObserverTrace, Trace};
+use lda_runtime::observe::observer::Variant;
+use lda_runtime::out::output::figures;
+use lda_runtime::run::trace::{ObserverTrace, Trace};
 use lda_synth::Model;
 use std::path::Path;
 

@@ -4,7 +4,9 @@
 //! by a correctly rounded division, so `t_530 == 5.0 + 0.3` etc. hold exactly and sample
 //! counts at window boundaries are exact.
 
-use lda_runtime::metrics::{fault_metrics, FaultMetrics, FaultTrace, MetricOptions, Window};
+use lda_runtime::assess::metrics::{
+    fault_metrics, FaultMetrics, FaultTrace, MetricOptions, Window,
+};
 
 const N: usize = 2000;
 const DT: f64 = 0.01;

@@ -5,10 +5,10 @@
 //! squares too), so every field, `rms_error` included, is compared exactly.
 
 use lda_kernel::Alarm;
-use lda_runtime::metrics::{
+use lda_runtime::assess::metrics::{
     detection_metrics, fault_metrics, FaultMetrics, FaultTrace, MetricOptions, Window,
 };
-use lda_runtime::online_metrics::OnlineMetrics;
+use lda_runtime::assess::online_metrics::OnlineMetrics;
 use proptest::prelude::*;
 
 /// A run held in memory: per fault its flags and truth, per observer its traces.

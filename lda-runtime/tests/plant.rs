@@ -2,7 +2,7 @@
 //! eq. 5 written out by hand, fault injection, additive faults, signal errors, and the
 //! convergence of RK4 stepping across speed reversals (Coulomb friction switching).
 
-use lda_runtime::plant::{FaultInjection, Plant, PlantError};
+use lda_runtime::sim::plant::{FaultInjection, Plant, PlantError};
 use lda_synth::lang::expr::Expr;
 use lda_synth::Model;
 use std::path::Path;

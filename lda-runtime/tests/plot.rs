@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use lda_runtime::plot::{chart, decimate, overview, Dash, Panel, PlotError, Series};
+use lda_runtime::out::plot::{chart, decimate, overview, Dash, Panel, PlotError, Series};
 
 const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0D, 0x0A, 0x1A, 0x0A];
 

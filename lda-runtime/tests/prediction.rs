@@ -1,9 +1,9 @@
 //! The analysis's predictions against runs of the nonlinear closed loop with noisy sensors.
 
 use indexmap::IndexMap;
-use lda_runtime::prediction::Trajectory;
-use lda_runtime::scenario::{ControllerInputs, Scenario, Sensor};
-use lda_runtime::simulate::{run, Mode};
+use lda_runtime::predict::prediction::Trajectory;
+use lda_runtime::run::scenario::{ControllerInputs, Scenario, Sensor};
+use lda_runtime::run::simulate::{run, Mode};
 use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
 
@@ -11,7 +11,7 @@ fn load(scenario: &str, rate: f64) -> (Scenario, Model, Design) {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/scenarios");
     let mut s = Scenario::from_file(&dir.join(scenario)).expect("scenario");
     s.sample_rate = rate;
-    s.variants = vec![lda_runtime::observer::Variant::Exact];
+    s.variants = vec![lda_runtime::observe::observer::Variant::Exact];
     let model = Model::from_file(&s.model).expect("model");
     let analysis = Analysis::of(&model).expect("analysis");
     let design = Design::new(&analysis).expect("design");

@@ -7,17 +7,17 @@
 #[path = "common/mcap_log.rs"]
 mod mcap_log;
 
-use lda_runtime::bank::VariantBank;
-use lda_runtime::budget::Limits;
-use lda_runtime::observer::{RuntimeBank, Variant};
-use lda_runtime::output::CsvRecorder;
+use lda_runtime::observe::bank::VariantBank;
+use lda_runtime::observe::observer::{RuntimeBank, Variant};
+use lda_runtime::out::output::CsvRecorder;
 use lda_runtime::replay::channels::{self, InstanceChannels, Time};
 use lda_runtime::replay::mapping::Mapping;
 use lda_runtime::replay::parquet::ParquetWriter;
 use lda_runtime::replay::run::{replay, Instance, Options, ReplayError, Summary};
 use lda_runtime::replay::sink::SinkFormat;
-use lda_runtime::scenario::Scenario;
-use lda_runtime::simulate::{run_recorded, RunOptions};
+use lda_runtime::run::cost::Limits;
+use lda_runtime::run::scenario::Scenario;
+use lda_runtime::run::simulate::{run_recorded, RunOptions};
 use lda_synth::{Analysis, Design, Model};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;

@@ -159,7 +159,7 @@ fn the_controller_sees_the_measured_outputs() {
 
 /// trace.csv of a run of every random effect with `seed`.
 fn trace_with_seed(seed: u64) -> Vec<u8> {
-    use lda_runtime::output::CsvRecorder;
+    use lda_runtime::out::output::CsvRecorder;
     let mut s = scenario(
         "model.json",
         json!({ "kind": "open_loop", "u": { "u": "3*sin(5*t)" } }),
@@ -173,13 +173,13 @@ fn trace_with_seed(seed: u64) -> Vec<u8> {
     let path = files.path("trace.csv");
     let mut csv = CsvRecorder::create(&path).unwrap_or_else(|e| panic!("{e}"));
     let mut go = |_: f64| true;
-    let options = lda_runtime::simulate::RunOptions {
-        limits: lda_runtime::budget::Limits::default(),
+    let options = lda_runtime::run::simulate::RunOptions {
+        limits: lda_runtime::run::cost::Limits::default(),
         decimate: 1,
         recorder: Some(&mut csv),
         progress: &mut go,
     };
-    lda_runtime::simulate::run_recorded(&files.scenario(), &files.model(), &mut [], options)
+    lda_runtime::run::simulate::run_recorded(&files.scenario(), &files.model(), &mut [], options)
         .unwrap_or_else(|e| panic!("{e}"));
     drop(csv);
     std::fs::read(&path).unwrap_or_else(|e| panic!("{e}"))
@@ -233,7 +233,7 @@ fn invalid_sensors_are_refused_at_their_json_path() {
         );
         s["sensors"] = sensor;
         let files = Files::new(&cart(), &s);
-        let e = lda_runtime::scenario::Scenario::from_file(&files.path("scenario.json"))
+        let e = lda_runtime::run::scenario::Scenario::from_file(&files.path("scenario.json"))
             .err()
             .unwrap_or_else(|| panic!("{path}: accepted"));
         assert_eq!(e.location.path.as_deref(), Some(path), "{e}");

@@ -2,9 +2,9 @@
 //! (exact, frozen and drift-free), as banks for the run loop; shared by `tests/generated_equivalence.rs`
 //! and `benches/scenario.rs` (`#[path = …] mod servo_banks;`).
 
-use lda_runtime::bank::{generated, VariantBank};
-use lda_runtime::observer::Variant;
-use lda_runtime::scenario::Scenario;
+use lda_runtime::observe::bank::{generated, VariantBank};
+use lda_runtime::observe::observer::Variant;
+use lda_runtime::run::scenario::Scenario;
 
 mod exact {
     lda_macros::observers!("models/servo.json", module = servo);

@@ -3,7 +3,7 @@
 
 use crate::case::{Answer, Case, Expect};
 use crate::harness::guarded;
-use lda_runtime::scenario::Scenario;
+use lda_runtime::run::scenario::Scenario;
 use lda_synth::diagnose::check::Reference;
 use lda_synth::lang::expr::Expr;
 use lda_synth::{Analysis, Design, Model};

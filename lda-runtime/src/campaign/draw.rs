@@ -5,7 +5,7 @@
 //! the campaign seed, the run index and the key only: not on the shard that runs it, nor on
 //! which other quantities the file draws.
 
-use crate::sensors::Rng;
+use crate::sim::sensors::Rng;
 use serde_json::{json, Value};
 
 /// How a campaign draws one quantity, run by run.
@@ -115,7 +115,7 @@ impl Distribution {
     /// The value of the quantity `key` in the run of seed `seed`; `nominal` is the
     /// scenario's value (used by `relative_normal` only).
     pub fn draw(&self, nominal: f64, seed: u64, key: &str) -> f64 {
-        let mut rng = Rng::stream(seed, super::fnv1a64(key.as_bytes()));
+        let mut rng = Rng::stream(seed, fnv1a64(key.as_bytes()));
         match self {
             Distribution::Fixed(x) => *x,
             Distribution::Uniform { lo, hi } => lo + (hi - lo) * rng.uniform(),
@@ -140,6 +140,13 @@ pub fn run_seed(seed: u64, index: u64) -> u64 {
 }
 
 /// At most 80 characters of `v`, for messages.
+/// FNV-1a, 64 bits: the content hashes of `campaign.json` and the streams of the draws.
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
 fn short(v: &Value) -> String {
     let s = v.to_string();
     match s.char_indices().nth(80) {

@@ -142,7 +142,7 @@ fn pretty<T: Serialize>(v: &T) -> String {
 /// One box plot per variant: rms_rel of every fault, with the median prediction.
 #[cfg(feature = "plot")]
 fn figures(dir: &Path, s: &Summary) -> Result<(), CampaignError> {
-    use crate::plot::{box_plot, BoxStats};
+    use crate::out::plot::{box_plot, BoxStats};
     for (variant, faults) in &s.variants {
         let boxes: Vec<BoxStats> = faults
             .iter()

@@ -8,7 +8,7 @@
 //! i only ([`draw::run_seed`]), and every drawn value from that seed and the quantity's key,
 //! so a run is the same whichever shard of a campaign runs it ([`Shard`]); shards merge into
 //! the summary one job would have written ([`files::merge`]). Each run is
-//! [`crate::simulate::run_recorded`] with the generic runtime observers, no trace file, only
+//! [`crate::run::simulate::run_recorded`] with the generic runtime observers, no trace file, only
 //! its metrics kept ([`summary`]); a [`Predictor`] may put the analysis's prediction beside
 //! each measurement.
 
@@ -18,11 +18,11 @@ mod read;
 mod run;
 pub mod summary;
 
-pub use draw::Distribution;
+pub use draw::{fnv1a64, Distribution};
 
-use crate::scenario::{Scenario, Sensor};
-use crate::sensors::MAX_DELAY;
-use crate::simulate::{ErrorClass, RunError};
+use crate::run::scenario::{Scenario, Sensor};
+use crate::run::simulate::{ErrorClass, RunError};
+use crate::sim::sensors::MAX_DELAY;
 use indexmap::IndexMap;
 use lda_synth::input::error::InputError;
 use lda_synth::lang::expr::Expr;
@@ -227,13 +227,6 @@ pub fn threads() -> usize {
     rayon::current_num_threads()
 }
 
-/// FNV-1a, 64 bits: the content hashes of `campaign.json` and the streams of the draws.
-pub fn fnv1a64(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
-    })
-}
-
 /// The content hashes of the files a campaign reads (FNV-1a 64, hex).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Hashes {
@@ -334,16 +327,6 @@ pub struct Hooks<'a> {
 }
 
 impl Campaign {
-    /// Set the number of runs (`--runs`).
-    ///
-    /// # Errors
-    /// Not within 1 to [`MAX_RUNS`].
-    pub fn set_runs(&mut self, runs: u64) -> Result<(), CampaignError> {
-        read::check_runs(runs).map_err(|m| CampaignError::Usage(format!("--runs {runs}: {m}")))?;
-        self.runs = runs;
-        Ok(())
-    }
-
     /// `$.sensors.<output>.<field>` where the campaign draws that field, else the sensor's.
     fn sensor_path(&self, output: &str, field: &str) -> String {
         let path = format!("$.sensors.{output}.{field}");

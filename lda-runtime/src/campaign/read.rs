@@ -1,10 +1,11 @@
 //! Reading a campaign file: its fields, its scenario, model and observers, every name
 //! checked against them, and the distributions read ([`Distribution::from_json`]).
 
+use super::draw::fnv1a64;
 use super::{
-    fnv1a64, Campaign, CampaignError, Distribution, Hashes, Quantity, SensorField, Target, MAX_RUNS,
+    Campaign, CampaignError, Distribution, Hashes, Quantity, SensorField, Target, MAX_RUNS,
 };
-use crate::scenario::Scenario;
+use crate::run::scenario::Scenario;
 use indexmap::IndexMap;
 use lda_synth::input::error::{InputError, InputErrorKind as K};
 use lda_synth::input::{self, InputLimits};
@@ -73,6 +74,16 @@ fn hash_of(path: &Path) -> Result<String, InputError> {
 }
 
 impl Campaign {
+    /// Set the number of runs (`--runs`).
+    ///
+    /// # Errors
+    /// Not within 1 to [`MAX_RUNS`].
+    pub fn set_runs(&mut self, runs: u64) -> Result<(), CampaignError> {
+        check_runs(runs).map_err(|m| CampaignError::Usage(format!("--runs {runs}: {m}")))?;
+        self.runs = runs;
+        Ok(())
+    }
+
     /// Read and check a campaign file (`-`: standard input), its scenario and model, and
     /// design the model's observers.
     ///

@@ -2,8 +2,10 @@
 //! run's scenario, into one JSON record per run.
 
 use super::{Campaign, CampaignError, Hooks, Predictor, RunPlan};
-use crate::budget::Limits;
-use crate::simulate::{run_recorded, runtime_banks, ErrorClass, Outcome, RunError, RunOptions};
+use crate::run::cost::Limits;
+use crate::run::simulate::{
+    run_recorded, runtime_banks, ErrorClass, Outcome, RunError, RunOptions,
+};
 use indexmap::IndexMap;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -95,7 +97,7 @@ struct Record<'a> {
     seed: u64,
     drawn: &'a Value,
     #[serde(skip_serializing_if = "Option::is_none")]
-    metrics: Option<&'a IndexMap<String, IndexMap<String, crate::metrics::FaultMetrics>>>,
+    metrics: Option<&'a IndexMap<String, IndexMap<String, crate::assess::metrics::FaultMetrics>>>,
     #[serde(skip_serializing_if = "Option::is_none")]
     predicted_rms_error: Option<&'a IndexMap<String, f64>>,
     #[serde(skip_serializing_if = "Option::is_none")]

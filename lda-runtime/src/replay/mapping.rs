@@ -9,7 +9,7 @@
 //! string), or the filtered derivative of another channel, $s/(\tau s+1)$ of it
 //! (`{"derivative": …, "filter_s": τ}`; τ = 0: the backward difference; see `channels`).
 
-use crate::scenario::Detection;
+use crate::run::scenario::Detection;
 use indexmap::IndexMap;
 use lda_synth::input::error::InputErrorKind as K;
 use lda_synth::input::{self, InputLimits};

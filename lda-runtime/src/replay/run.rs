@@ -9,11 +9,11 @@ use super::mapping::{OnGap, Timing};
 use super::sink::{Column, Sink, SinkFormat};
 use super::source::{Source, SourceError};
 use super::timing::{Clock, Step, TimingError};
-use crate::bank::VariantBank;
-use crate::metrics::{FaultMetrics, MetricOptions};
-use crate::online_metrics::OnlineMetrics;
-use crate::scenario::Detection;
-use crate::trace::{ObserverTrace, Trace};
+use crate::assess::metrics::{FaultMetrics, MetricOptions};
+use crate::assess::online_metrics::OnlineMetrics;
+use crate::observe::bank::VariantBank;
+use crate::run::scenario::Detection;
+use crate::run::trace::{ObserverTrace, Trace};
 use indexmap::IndexMap;
 use lda_kernel::{Alarm, AlarmError, Estimate, ShapeError};
 use lda_synth::Model;
@@ -82,7 +82,7 @@ pub enum ReplayError {
     },
     /// A figure or metrics file could not be written.
     #[error(transparent)]
-    Output(#[from] crate::output::OutputError),
+    Output(#[from] crate::out::output::OutputError),
     /// The progress callback asked to stop.
     #[error("stopped")]
     Stopped,
@@ -243,7 +243,8 @@ pub fn replay(
 }
 
 fn write_json(path: &Path, value: &impl Serialize) -> Result<(), ReplayError> {
-    let text = serde_json::to_string_pretty(value).map_err(crate::output::OutputError::from)?;
+    let text =
+        serde_json::to_string_pretty(value).map_err(crate::out::output::OutputError::from)?;
     std::fs::write(path, text + "\n").map_err(|source| ReplayError::Io {
         path: path.to_path_buf(),
         source,
@@ -516,7 +517,7 @@ impl Runner {
         #[cfg(feature = "plot")]
         if figures && !trace.t.is_empty() {
             let title = format!("replay of {}: fault size estimates", self.label);
-            crate::output::figures(&trace, &title, &self.dir, &self.inst.model)?;
+            crate::out::output::figures(&trace, &title, &self.dir, &self.inst.model)?;
         }
         #[cfg(not(feature = "plot"))]
         let _ = figures;

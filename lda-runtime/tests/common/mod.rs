@@ -1,10 +1,10 @@
 //! A small model and scenarios written by the tests, and a recorder that keeps every sample.
 #![allow(dead_code)]
 
-use lda_runtime::budget::Limits;
-use lda_runtime::scenario::Scenario;
-use lda_runtime::simulate::{run_recorded, RunError, RunOptions};
-use lda_runtime::trace::{Recorder, Sample, Trace};
+use lda_runtime::run::cost::Limits;
+use lda_runtime::run::scenario::Scenario;
+use lda_runtime::run::simulate::{run_recorded, RunError, RunOptions};
+use lda_runtime::run::trace::{Recorder, Sample, Trace};
 use lda_synth::Model;
 use serde_json::{json, Value};
 use std::path::PathBuf;

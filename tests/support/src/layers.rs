@@ -218,7 +218,9 @@ impl Tree {
             for u in &use_items {
                 let base = self.scope(m, &u.scope);
                 if let Some(target) = self.resolve(&base, &u.segments, &reexports, 0) {
-                    if self.is_module_path(&target.0) && !u.glob {
+                    // Only a `use` that names a module itself is an alias of it.
+                    let names_module = target.0.last() == u.segments.last();
+                    if names_module && self.is_module_path(&target.0) && !u.glob {
                         aliases.insert((u.scope.clone(), u.alias.clone()), target.0.clone());
                     }
                 }

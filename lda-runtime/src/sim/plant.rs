@@ -12,7 +12,7 @@
 //! Every expression is compiled once ([`crate::eval`]) against one slot table
 //! `[t, parameters, signals, states, inputs, named expressions, internal slots]`, with the
 //! parameters substituted as numbers so that parameter-only parts fold to constants; the
-//! compiled programs then become one graph of shared values ([`crate::tape`]), a slot read
+//! compiled programs then become one graph of shared values ([`crate::eval::tape`]), a slot read
 //! being the node that computes the slot, so that every distinct operation (`sin q3` in H,
 //! h and M_E, the sin and cos of one argument) is done once per evaluation, as straight-line
 //! code. Evaluation has two phases, with results bit-identical to evaluating each
@@ -65,8 +65,8 @@
 //! one step, and discontinuities in t of the signal and size expressions themselves, are
 //! not located. `tests/plant.rs` shows the resulting convergence on the servo.
 
+use crate::eval::tape::{Graph, Tape};
 use crate::eval::{compile, Program, Slots, UnknownName};
-use crate::tape::{Graph, Tape};
 use lda_synth::lang::expr::{Expr, Func};
 use lda_synth::model::Entry;
 use lda_synth::Model;
@@ -327,7 +327,7 @@ const TIME: u8 = 1;
 const STAGE: u8 = 2;
 const SIGN: u8 = 4;
 
-/// Every expression of the plant as one graph of shared values ([`crate::tape`]): the
+/// Every expression of the plant as one graph of shared values ([`crate::eval::tape`]): the
 /// same operations as the compiled programs, each distinct one once.
 #[derive(Debug, Clone)]
 struct Code {

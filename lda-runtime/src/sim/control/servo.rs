@@ -13,13 +13,13 @@
 //!   L/R = 1 ms electrical time constant the discrete current loop has its pole at
 //!   $e^{-1} - (1 - e^{-1})k_c$, stable for $k_c < 2.16$.
 
-use crate::controller::{Controller, ControllerError, ServoSummary};
+use super::controller::{Controller, ControllerError, ServoSummary};
 use crate::eval::{compile, load, Derived, Program, Slots};
 use lda_synth::lang::expr::Expr;
 use lda_synth::Model;
 
 /// Gains and reference of the servo controller, as read from a scenario file
-/// ([`crate::controller::RawController`]).
+/// ([`crate::sim::control::RawController`]).
 #[derive(Debug, Clone)]
 pub struct ServoGains {
     /// Reference joint angle q_r(t).

@@ -12,7 +12,7 @@
 //! ($y_{\text{prev},k+1} = y_k$) or a filter. An `open_loop` controller reads no samples:
 //! its u are expressions of t, constants, parameters and references only.
 
-use crate::controller::{Controller, ControllerError, RawController, SpecError};
+use super::controller::{Controller, ControllerError, RawController, SpecError};
 use crate::eval::{compile, load, Program, Slots};
 use lda_synth::lang::expr::{name_column, Expr};
 use lda_synth::model::suggestion;

@@ -1,15 +1,15 @@
 //! The closed loop of a run — plant, sensors, controller — as a producer of samples.
 //!
-//! Nothing in it depends on the observers, so [`crate::simulate`] runs it on its own thread
+//! Nothing in it depends on the observers, so [`crate::run::simulate`] runs it on its own thread
 //! and the observers on another, the two overlapping on two cores; the samples pass between
 //! them in chunks ([`CHUNK`] samples each), in order, so the run is the same sample for
 //! sample as one thread would make it. Each sample is one row of `f64`s ([`Row`]): t, the
 //! plant's states, the measured outputs, the signals, the controller's u, the plant's
 //! inputs, the model's states and the true fault sizes.
 
-use crate::controller::{Controller, PlantSummary};
-use crate::rig::Rig;
-use crate::sensors::Sensors;
+use crate::run::rig::Rig;
+use crate::sim::control::{Controller, PlantSummary};
+use crate::sim::sensors::Sensors;
 use std::sync::mpsc::SyncSender;
 
 /// Samples per chunk.

@@ -24,6 +24,8 @@
 //! Compiling recurses over the tree, like [`Expr::eval`]; parsed expressions are at most
 //! 1000 levels deep.
 
+pub mod tape;
+
 use lda_synth::lang::expr::{BinOp, Expr, Func};
 use std::collections::HashMap;
 
@@ -107,7 +109,7 @@ pub fn load(table: &mut [f64], slots: &[usize], values: &[f64]) {
 /// Named expressions, each compiled into its own slot and evaluated in order (each may use
 /// the ones before it).
 ///
-/// They run as one tape ([`crate::tape`]) where they are small enough for a value array on
+/// They run as one tape ([`crate::eval::tape`]) where they are small enough for a value array on
 /// the stack ([`DERIVED_NODES`]): a subexpression they share (sin q3 in H, h and M_E) is
 /// computed once, with the same bits.
 #[derive(Debug, Clone, Default)]
@@ -124,13 +126,13 @@ pub const DERIVED_NODES: usize = 256;
 struct DerivedTape {
     init: Vec<f64>,
     loads: Vec<(usize, u32)>,
-    code: crate::tape::Tape,
+    code: crate::eval::tape::Tape,
     stores: Vec<(usize, u32)>,
 }
 
 impl DerivedTape {
     fn new(items: &[(usize, Program)]) -> Option<DerivedTape> {
-        let mut g = crate::tape::Graph::new();
+        let mut g = crate::eval::tape::Graph::new();
         let mut node: HashMap<usize, u32> = HashMap::new();
         let mut loads = Vec::new();
         let mut stores = Vec::new();
@@ -258,12 +260,12 @@ impl Op1 {
 }
 
 /// `a op b` as a node.
-fn arith(g: &mut crate::tape::Graph, op: BinOp, a: u32, b: u32) -> u32 {
+fn arith(g: &mut crate::eval::tape::Graph, op: BinOp, a: u32, b: u32) -> u32 {
     g.binary(op, a, b)
 }
 
 /// `a op k` (or `k op a` where `left`) as a node.
-fn arith_n(g: &mut crate::tape::Graph, op: BinOp, a: u32, k: f64, left: bool) -> u32 {
+fn arith_n(g: &mut crate::eval::tape::Graph, op: BinOp, a: u32, k: f64, left: bool) -> u32 {
     let k = g.num(k);
     if left {
         g.binary(op, k, a)
@@ -274,7 +276,7 @@ fn arith_n(g: &mut crate::tape::Graph, op: BinOp, a: u32, k: f64, left: bool) ->
 
 impl Op2 {
     /// `a op b` as a node.
-    fn node(self, g: &mut crate::tape::Graph, a: u32, b: u32) -> u32 {
+    fn node(self, g: &mut crate::eval::tape::Graph, a: u32, b: u32) -> u32 {
         match self {
             Op2::Arith(op) => g.binary(op, a, b),
             Op2::Call(f) => g.call(f, &[a, b]),
@@ -284,7 +286,7 @@ impl Op2 {
 
 impl Op1 {
     /// `op(a)` as a node.
-    fn node(self, g: &mut crate::tape::Graph, a: u32) -> u32 {
+    fn node(self, g: &mut crate::eval::tape::Graph, a: u32) -> u32 {
         match self {
             Op1::Neg => g.neg(a),
             Op1::Call(f) => g.call(f, &[a]),
@@ -623,15 +625,20 @@ impl Program {
 
     /// The program as nodes of `g`, slot `s` read as node `slot(s)`: every instruction the
     /// same operation on the same operands, so the node computes the same bits.
-    pub fn to_graph(&self, g: &mut crate::tape::Graph, slot: &mut dyn FnMut(usize) -> u32) -> u32 {
+    pub fn to_graph(
+        &self,
+        g: &mut crate::eval::tape::Graph,
+        slot: &mut dyn FnMut(usize) -> u32,
+    ) -> u32 {
         let (mut acc, mut stack) = (None::<u32>, Vec::new());
         for instr in &self.code {
             let a = acc.unwrap_or_else(|| g.num(0.0));
-            let leaf =
-                |g: &mut crate::tape::Graph, l: Leaf, slot: &mut dyn FnMut(usize) -> u32| match l {
-                    Leaf::Num(v) => g.num(v),
-                    Leaf::Slot(s) => slot(s),
-                };
+            let leaf = |g: &mut crate::eval::tape::Graph,
+                        l: Leaf,
+                        slot: &mut dyn FnMut(usize) -> u32| match l {
+                Leaf::Num(v) => g.num(v),
+                Leaf::Slot(s) => slot(s),
+            };
             let next = match *instr {
                 Instr::Num(v) => {
                     stack.extend(acc);

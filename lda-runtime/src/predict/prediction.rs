@@ -9,7 +9,7 @@
 //! RMS or random walk per unit σ. A drifting bias b(t) (variance σ_d² t) gives
 //! $g_j^2\sigma_d^2 t$ through an offset path and $\rho_j^2\sigma_d^2 t^3/3$ through an integrator.
 
-use crate::sensors::Sensor;
+use crate::sim::sensors::Sensor;
 use indexmap::IndexMap;
 use lda_synth::diagnose::robustness::{Bias, FaultRobustness, Noise};
 use serde::Serialize;
@@ -188,19 +188,19 @@ struct Keep {
     rows: Vec<Kept>,
 }
 
-impl crate::trace::Recorder for Keep {
-    fn start(&mut self, trace: &crate::trace::Trace) -> std::io::Result<()> {
+impl crate::run::trace::Recorder for Keep {
+    fn start(&mut self, trace: &crate::run::trace::Trace) -> std::io::Result<()> {
         self.exact = trace
             .observers
             .iter()
             .enumerate()
-            .filter(|(_, o)| o.variant == crate::observer::Variant::Exact)
+            .filter(|(_, o)| o.variant == crate::observe::observer::Variant::Exact)
             .map(|(i, o)| (o.fault.clone(), i))
             .collect();
         Ok(())
     }
 
-    fn sample(&mut self, s: &crate::trace::Sample<'_>) -> std::io::Result<()> {
+    fn sample(&mut self, s: &crate::run::trace::Sample<'_>) -> std::io::Result<()> {
         if self.k.is_multiple_of(self.stride) {
             let est = self.exact.iter().map(|(_, i)| s.estimates[*i]).collect();
             self.rows.push(Kept {
@@ -235,7 +235,7 @@ const THRESHOLD_POINTS: usize = 10_000;
 pub enum PredictionError {
     /// The ideal run failed.
     #[error(transparent)]
-    Run(#[from] crate::simulate::RunError),
+    Run(#[from] crate::run::simulate::RunError),
     /// The analysis failed at a point.
     #[error("at t = {t} s: {source}")]
     Analysis {
@@ -253,14 +253,14 @@ impl Trajectory {
     /// # Errors
     /// The run fails, or an observer cannot be analysed at a sample.
     pub fn of(
-        scenario: &crate::scenario::Scenario,
+        scenario: &crate::run::scenario::Scenario,
         model: &lda_synth::Model,
         design: &lda_synth::Design,
     ) -> Result<Trajectory, PredictionError> {
         let mut ideal = scenario.clone();
         ideal.sensors.clear();
         ideal.detection = None;
-        ideal.variants = vec![crate::observer::Variant::Exact];
+        ideal.variants = vec![crate::observe::observer::Variant::Exact];
         let samples = (scenario.duration * scenario.sample_rate) as usize + 1;
         let stride = samples.div_ceil(KEPT).max(1);
         let mut keep = Keep {
@@ -273,15 +273,15 @@ impl Trajectory {
             exact: Vec::new(),
             rows: Vec::new(),
         };
-        let mut banks = crate::simulate::runtime_banks(&ideal, design)?;
+        let mut banks = crate::run::simulate::runtime_banks(&ideal, design)?;
         let mut go_on = |_: f64| true;
-        let options = crate::simulate::RunOptions {
-            limits: crate::budget::Limits::default(),
+        let options = crate::run::simulate::RunOptions {
+            limits: crate::run::cost::Limits::default(),
             decimate: 1,
             recorder: Some(&mut keep),
             progress: &mut go_on,
         };
-        let outcome = crate::simulate::run_recorded(&ideal, model, &mut banks, options)?;
+        let outcome = crate::run::simulate::run_recorded(&ideal, model, &mut banks, options)?;
         let names = outcome.trace.states.clone();
         analyse(&ideal, model, design, &names, &keep)
     }
@@ -396,7 +396,7 @@ impl Trajectory {
 /// The linear responses at every `every`-th kept sample, the regressor and the guard at
 /// every kept one.
 fn analyse(
-    scenario: &crate::scenario::Scenario,
+    scenario: &crate::run::scenario::Scenario,
     model: &lda_synth::Model,
     design: &lda_synth::Design,
     plant_states: &[String],
@@ -406,7 +406,7 @@ fn analyse(
     let dt = 1.0 / scenario.sample_rate;
     let windows = windows(scenario, model);
     let transitions: Vec<f64> = windows.iter().flatten().flat_map(|w| [w.0, w.1]).collect();
-    let exclusion = crate::metrics::MetricOptions::default().settle_exclusion;
+    let exclusion = crate::assess::metrics::MetricOptions::default().settle_exclusion;
     let mut faults = IndexMap::new();
     for (slot, (fault, _)) in keep.exact.iter().enumerate() {
         let Some(od) = design.observer(fault) else {
@@ -501,7 +501,7 @@ fn analysed(
 /// ψ and the excitation at a kept sample from its outputs, signals and the parameters
 /// (`None` where they need more, e.g. the observer's state).
 fn guard(
-    scenario: &crate::scenario::Scenario,
+    scenario: &crate::run::scenario::Scenario,
     design: &lda_synth::Design,
     lin: &lda_synth::diagnose::robustness::Linearization,
     row: &Kept,
@@ -520,7 +520,10 @@ fn guard(
 }
 
 /// The active windows of every fault of the model, from the scenario's schedule.
-fn windows(scenario: &crate::scenario::Scenario, model: &lda_synth::Model) -> Vec<Vec<(f64, f64)>> {
+fn windows(
+    scenario: &crate::run::scenario::Scenario,
+    model: &lda_synth::Model,
+) -> Vec<Vec<(f64, f64)>> {
     model
         .faults
         .iter()
@@ -537,7 +540,7 @@ fn windows(scenario: &crate::scenario::Scenario, model: &lda_synth::Model) -> Ve
 
 /// The model's point at a sample: its states from the plant's (by name), the signals at t.
 fn point(
-    scenario: &crate::scenario::Scenario,
+    scenario: &crate::run::scenario::Scenario,
     model: &lda_synth::Model,
     plant_states: &[String],
     t: f64,
@@ -661,7 +664,7 @@ impl Trajectory {
 /// # Errors
 /// The ideal run or the analysis fails.
 pub fn resolve_thresholds(
-    scenario: &mut crate::scenario::Scenario,
+    scenario: &mut crate::run::scenario::Scenario,
     model: &lda_synth::Model,
     design: &lda_synth::Design,
 ) -> Result<Vec<String>, PredictionError> {
@@ -682,7 +685,7 @@ impl Trajectory {
     /// Give every fault of `scenario` without a threshold the one its `false_alarm` and
     /// sensors ask for ([`Trajectory::thresholds`]), +∞ where the estimate drifts; a note per
     /// threshold set.
-    pub fn fill_thresholds(&self, scenario: &mut crate::scenario::Scenario) -> Vec<String> {
+    pub fn fill_thresholds(&self, scenario: &mut crate::run::scenario::Scenario) -> Vec<String> {
         let sensors = &scenario.sensors;
         let Some(d) = scenario.detection.as_mut() else {
             return Vec::new();
@@ -726,12 +729,12 @@ impl Trajectory {
 impl crate::campaign::Predictor for Trajectory {
     fn predict(
         &self,
-        scenario: &crate::scenario::Scenario,
+        scenario: &crate::run::scenario::Scenario,
     ) -> Result<IndexMap<String, f64>, String> {
         Ok(Trajectory::predict(self, &scenario.sensors))
     }
 
-    fn prepare(&self, scenario: &mut crate::scenario::Scenario) -> Result<(), String> {
+    fn prepare(&self, scenario: &mut crate::run::scenario::Scenario) -> Result<(), String> {
         self.fill_thresholds(scenario);
         Ok(())
     }

@@ -1,12 +1,12 @@
-//! The accuracy metrics of [`metrics`](crate::metrics), computed online from a run replayed
+//! The accuracy metrics of [`metrics`](crate::assess::metrics), computed online from a run replayed
 //! sample by sample, in memory that does not grow with the number of samples.
 //!
 //! [`OnlineMetrics`] takes one sample at a time ([`OnlineMetrics::push`]) and gives, at the
 //! end ([`OnlineMetrics::finish`]), one [`FaultMetrics`] per observer — with its
 //! [`DetectionMetrics`] where the run decides alarms — equal to what
-//! [`fault_metrics`](crate::metrics::fault_metrics) and
-//! [`detection_metrics`](crate::metrics::detection_metrics) give for the same samples held
-//! in memory. Every definition is the one of the [`metrics` module](crate::metrics); only
+//! [`fault_metrics`](crate::assess::metrics::fault_metrics) and
+//! [`detection_metrics`](crate::assess::metrics::detection_metrics) give for the same samples held
+//! in memory. Every definition is the one of the [`metrics` module](crate::assess::metrics); only
 //! the windows are not given but inferred, causally, from each fault's per-sample *active*
 //! flag.
 //!
@@ -51,7 +51,7 @@
 //! settled part; the worst case, an error decaying over the whole window without entering
 //! the band, holds one entry per excited sample ([`OnlineMetrics::retained`] counts them).
 
-use crate::metrics::{
+use crate::assess::metrics::{
     error, magnitude, relative, DetectionMetrics, FaultMetrics, MetricOptions, Window,
 };
 use lda_kernel::Alarm;

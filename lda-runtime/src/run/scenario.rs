@@ -6,9 +6,9 @@
 //! expression language with `t` (seconds) as the only free name; paths are relative to the
 //! scenario file. Errors name the file and the JSON path.
 
-use crate::controller::{ControllerSpec, RawController};
-use crate::observer::Variant;
-pub use crate::sensors::Sensor;
+use crate::observe::observer::Variant;
+use crate::sim::control::{ControllerSpec, RawController};
+pub use crate::sim::sensors::Sensor;
 use indexmap::IndexMap;
 use lda_kernel::Alarm;
 use lda_synth::input::error::{InputError, InputErrorKind as K};
@@ -88,7 +88,7 @@ mod raw {
     }
 }
 
-/// The simulated plant, where it differs from the observers' model ([`crate::rig`]).
+/// The simulated plant, where it differs from the observers' model ([`crate::run::rig`]).
 #[derive(Debug, Clone, Default)]
 pub struct PlantSpec {
     /// Another model file, resolved against the scenario's folder.
@@ -117,7 +117,7 @@ pub struct FaultSchedule {
 ///
 /// A run needs a threshold for every fault it observes: the file's `thresholds`, or ones the
 /// caller fills in before the run from `false_alarm` ([`Detection::resolve`]); a fault with
-/// neither stops the run before it starts ([`crate::simulate::RunError::Threshold`]).
+/// neither stops the run before it starts ([`crate::run::simulate::RunError::Threshold`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Detection {
     /// Threshold per fault, absolute, in the unit of d̂ (the additive fault of the state

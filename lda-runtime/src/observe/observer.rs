@@ -13,7 +13,7 @@
 //! the coefficients treated as constant at each instant.
 //!
 //! Every expression of the bank is compiled into one graph of shared values
-//! ([`crate::tape`]), term for term as generated code writes it (literal zeros left out, ±1
+//! ([`crate::eval::tape`]), term for term as generated code writes it (literal zeros left out, ±1
 //! exact, the same left folds), parameters folded to numbers. Its nodes run in sections:
 //! what is free of the observer states once per distinct time (RK4's stages 2 and 3 share
 //! t + h/2, and the last estimate's sample is the next interval's start, kept), with only
@@ -26,7 +26,7 @@
 //! for bit; so does the alarm decision on d̂ ([`lda_kernel::Alarm`]), set per observer by
 //! [`ObserverBank::set_alarm`].
 
-use crate::tape::{Graph, Tape};
+use crate::eval::tape::{Graph, Tape};
 use lda_kernel::law::{additive, filter_rate, gate, Alarm};
 use lda_kernel::window::interval;
 use lda_kernel::{

@@ -3,7 +3,7 @@
 //! plant's states, the measurements and the controls, goes to a [`Recorder`] (the trace
 //! file) as it is made, so that a long run does not hold it.
 
-use crate::observer::Variant;
+use crate::observe::observer::Variant;
 use lda_kernel::Estimate;
 
 /// The estimates of one observer over a run.

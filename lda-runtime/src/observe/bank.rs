@@ -1,8 +1,8 @@
 //! The observer banks a run steps: any [`ObserverBank`] of `f64` (the generic
-//! [`RuntimeBank`](crate::observer::RuntimeBank), or a bank `lda-macros` generated), each
+//! [`RuntimeBank`](crate::observe::observer::RuntimeBank), or a bank `lda-macros` generated), each
 //! labelled with the variant it runs.
 
-use crate::observer::Variant;
+use crate::observe::observer::Variant;
 use lda_kernel::{
     Alarm, AlarmError, Bank, Buffer, Estimate, Frame, ObserverBank, Observers, Period, Real, Shape,
     ShapeError,
@@ -33,7 +33,7 @@ impl VariantBank {
 /// at rest until restarted on a run's first sample.
 ///
 /// ```ignore
-/// let bank = lda_runtime::bank::generated::<servo::Cores>(Variant::Exact);
+/// let bank = lda_runtime::observe::bank::generated::<servo::Cores>(Variant::Exact);
 /// ```
 pub fn generated<O: Observers<f64> + Send + 'static>(variant: Variant) -> VariantBank
 where

@@ -1,5 +1,5 @@
 //! nalgebra interop (feature `nalgebra`): every bank of `f64` observers — the generic
-//! [`RuntimeBank`](crate::observer::RuntimeBank) or a generated one — fed with `DVector`s
+//! [`RuntimeBank`](crate::observe::observer::RuntimeBank) or a generated one — fed with `DVector`s
 //! and read as `DVector`s, for sizes known only at run time (`SVector`s:
 //! [`lda_kernel::vectors`]).
 

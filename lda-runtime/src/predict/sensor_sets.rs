@@ -3,13 +3,13 @@
 //! under a sensor spec, the minimal sets that identify every fault within a target, and what
 //! each sensor of a set needs.
 //!
-//! The prediction is at the model's operating point ([`crate::prediction::at_point`]) over a
+//! The prediction is at the model's operating point ([`crate::predict::prediction::at_point`]) over a
 //! horizon, the sizes are the user's (or a scenario's): the set's model is the file with
 //! `outputs` replaced. Where the model's poles do not fit a set's observer, the observer gets
 //! the model's first pole of that fault (90 rad/s where none) for every pole it needs.
 
-use crate::prediction::at_point;
-use crate::sensors::Sensor;
+use crate::predict::prediction::at_point;
+use crate::sim::sensors::Sensor;
 use indexmap::IndexMap;
 use lda_synth::diagnose::robustness::{robustness, At, Bias, FaultRobustness, RobustnessOptions};
 use lda_synth::model::FeedbackSpec;

@@ -10,7 +10,7 @@
 //! fault and each observer's size, d̂, residual and excited flag. Everything else a sample
 //! has (states, outputs, inputs) streams to the trace file and is not kept.
 
-use crate::scenario::Scenario;
+use crate::run::scenario::Scenario;
 
 /// Bounds on a run; a scenario above any of them is refused before it starts.
 #[derive(Debug, Clone, Copy, PartialEq)]

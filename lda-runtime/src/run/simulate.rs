@@ -7,20 +7,20 @@
 //!
 //! With a `detection` section every observer of every bank gets its fault's alarm before the
 //! first sample ([`lda_kernel::ObserverBank::set_alarm`]); the trace then records the alarms
-//! and the metrics say how they went ([`crate::metrics::detection_metrics`]).
+//! and the metrics say how they went ([`crate::assess::metrics::detection_metrics`]).
 
-use crate::bank::VariantBank;
-use crate::budget::{BudgetError, Cost, Limits};
-use crate::closed_loop::{ClosedLoop, Row, SampleRow};
-use crate::controller::{ControllerError, PlantSummary};
-use crate::metrics::{
+use crate::assess::metrics::{
     detection_metrics, fault_metrics, FaultMetrics, FaultTrace, MetricOptions, Window,
 };
-use crate::observer::{ObserverError, RuntimeBank};
-use crate::rig::{Mismatch, Rig, RigError};
-use crate::scenario::{Detection, Scenario};
-use crate::sensors::{Sensor, Sensors};
-use crate::trace::{ObserverTrace, Recorder, Sample, Trace};
+use crate::observe::bank::VariantBank;
+use crate::observe::observer::{ObserverError, RuntimeBank};
+use crate::run::closed_loop::{ClosedLoop, Row, SampleRow};
+use crate::run::cost::{BudgetError, Cost, Limits};
+use crate::run::rig::{Mismatch, Rig, RigError};
+use crate::run::scenario::{Detection, Scenario};
+use crate::run::trace::{ObserverTrace, Recorder, Sample, Trace};
+use crate::sim::control::{ControllerError, PlantSummary};
+use crate::sim::sensors::{Sensor, Sensors};
 use indexmap::IndexMap;
 use lda_kernel::{Alarm, AlarmError, Estimate, ShapeError};
 use lda_synth::design::Design;
@@ -586,8 +586,8 @@ fn closed_loop(s: &Scenario, model: &Model, dt: f64) -> Result<ClosedLoop, RunEr
         controller,
         sensors,
         true_outputs: match s.controller_inputs {
-            crate::scenario::ControllerInputs::True => vec![0.0; model.p()],
-            crate::scenario::ControllerInputs::Measured => Vec::new(),
+            crate::run::scenario::ControllerInputs::True => vec![0.0; model.p()],
+            crate::run::scenario::ControllerInputs::Measured => Vec::new(),
         },
         peaks,
         dt,
@@ -746,7 +746,7 @@ fn detection_of(
     tr: &Trace,
     o: &ObserverTrace,
     windows: &[Window],
-) -> Option<crate::metrics::DetectionMetrics> {
+) -> Option<crate::assess::metrics::DetectionMetrics> {
     let d = s.detection.as_ref().filter(|_| tr.alarms)?;
     // Every observed fault had a threshold when the run started (`set_alarms`).
     let alarm = d.alarm(&o.fault).unwrap_or_else(Alarm::off);

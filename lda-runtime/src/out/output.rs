@@ -3,11 +3,11 @@
 //! overview).
 
 #[cfg(feature = "plot")]
-use crate::observer::Variant;
+use crate::observe::observer::Variant;
 #[cfg(feature = "plot")]
-use crate::plot::{stack, Axis2, Band, Dash, Panel, PlotError, Series};
-use crate::simulate::Outcome;
-use crate::trace::{Recorder, Sample, Trace};
+use crate::out::plot::{stack, Axis2, Band, Dash, Panel, PlotError, Series};
+use crate::run::simulate::Outcome;
+use crate::run::trace::{Recorder, Sample, Trace};
 use lda_synth::Model;
 use std::io::Write;
 use std::path::Path;
@@ -295,7 +295,7 @@ struct FaultRuns<'a> {
 #[cfg(feature = "plot")]
 #[derive(Clone, Copy)]
 struct Run<'a> {
-    o: &'a crate::trace::ObserverTrace,
+    o: &'a crate::run::trace::ObserverTrace,
     color: usize,
     dash: Dash,
     /// Largest finite |estimate|.

@@ -13,8 +13,8 @@
 //! What differs is reported ([`Mismatch`]), so a run with a mismatched plant says so.
 
 use crate::eval::{compile, Program, Slots};
-use crate::plant::{FaultInjection, Plant, PlantError};
-use crate::scenario::Scenario;
+use crate::run::scenario::Scenario;
+use crate::sim::plant::{FaultInjection, Plant, PlantError};
 use lda_synth::Model;
 use serde::Serialize;
 

@@ -1,19 +1,8 @@
-//! What computes u from the sampled outputs. The run loop knows only [`Controller`]; each
-//! kind of controller is its own module, and a scenario's `controller` names the one it runs
-//! ([`ControllerSpec`]):
-//!
-//! - `"kind": "servo"` (or no `kind`): the joint servo of the paper's section 5
-//!   ([`crate::servo`]), for the servo model;
-//! - `"kind": "open_loop"`: u as expressions of t ([`crate::expressions`]);
-//! - `"kind": "expressions"`: u from the sampled outputs, signals, references and controller
-//!   states with their own updates, for any model ([`crate::expressions`]).
+//! The controller trait the run loop knows, the summaries a run reports, and
+//! `$.controller` as written (every kind's fields, read by [`super::spec`]).
 
-use crate::expressions::ExpressionsSpec;
-use crate::servo::{Servo, ServoGains};
 use indexmap::IndexMap;
-use lda_synth::Model;
 use serde::{Deserialize, Serialize};
-
 /// A digital controller at the sample rate, with zero-order hold.
 pub trait Controller: Send {
     /// u at time `t` from the measured outputs `y` and the signals (model order).
@@ -96,41 +85,6 @@ pub enum ControllerError {
     },
 }
 
-/// The controller of a scenario, as configured.
-#[derive(Debug, Clone)]
-pub enum ControllerSpec {
-    /// The cascade servo of section 5 (`"kind": "servo"` or no `kind`).
-    Servo(ServoGains),
-    /// `open_loop` or `expressions`.
-    Expressions(ExpressionsSpec),
-}
-
-impl ControllerSpec {
-    /// The controller for `model`, run every `dt` seconds.
-    ///
-    /// # Errors
-    /// The model lacks what the controller reads.
-    pub fn build(
-        &self,
-        model: &Model,
-        dt: f64,
-    ) -> Result<Box<dyn Controller + Send>, ControllerError> {
-        match self {
-            ControllerSpec::Servo(g) => Ok(Box::new(Servo::new(model, g)?)),
-            ControllerSpec::Expressions(s) => Ok(Box::new(s.build(model, dt)?)),
-        }
-    }
-
-    /// The kind, as written in files.
-    pub fn kind(&self) -> &'static str {
-        match self {
-            ControllerSpec::Servo(_) => "servo",
-            ControllerSpec::Expressions(s) if s.open_loop => "open_loop",
-            ControllerSpec::Expressions(_) => "expressions",
-        }
-    }
-}
-
 /// The kinds of controller a scenario may name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -209,83 +163,3 @@ pub struct RawState {
 
 /// A reading error of `$.controller`: (path below `$.controller`, message, column).
 pub type SpecError = (String, String, Option<usize>);
-
-impl RawController {
-    /// The validated spec: the fields fit the kind, expressions parse.
-    ///
-    /// # Errors
-    /// The path below `$.controller`, the message and, in an expression, the column.
-    pub fn spec(self) -> Result<ControllerSpec, SpecError> {
-        let kind = self.kind.unwrap_or(Kind::Servo);
-        self.only_fields_of(kind)?;
-        match kind {
-            Kind::Servo => {
-                let missing = |f: &str| {
-                    let m = format!("missing field `{f}` (the servo controller needs reference, reference_dot, reference_ddot, kp, kd and kc)");
-                    (String::new(), m, None)
-                };
-                let need = |v: Option<String>, f: &str| v.ok_or_else(|| missing(f));
-                let num = |v: Option<f64>, f: &str| v.ok_or_else(|| missing(f));
-                let gains = ServoGains {
-                    reference: need(self.reference, "reference")?,
-                    reference_dot: need(self.reference_dot, "reference_dot")?,
-                    reference_ddot: need(self.reference_ddot, "reference_ddot")?,
-                    kp: num(self.kp, "kp")?,
-                    kd: num(self.kd, "kd")?,
-                    kc: num(self.kc, "kc")?,
-                };
-                gains
-                    .validate()
-                    .map_err(|(f, m, c)| (format!(".{f}"), m, c))?;
-                Ok(ControllerSpec::Servo(gains))
-            }
-            Kind::OpenLoop | Kind::Expressions => Ok(ControllerSpec::Expressions(
-                ExpressionsSpec::parse(self, kind == Kind::OpenLoop)?,
-            )),
-        }
-    }
-
-    /// Fields of another kind are refused, naming the kind they belong to.
-    fn only_fields_of(&self, kind: Kind) -> Result<(), SpecError> {
-        use Kind::*;
-        let fields: [(&str, bool, &[Kind]); 11] = [
-            ("reference", self.reference.is_some(), &[Servo]),
-            ("reference_dot", self.reference_dot.is_some(), &[Servo]),
-            ("reference_ddot", self.reference_ddot.is_some(), &[Servo]),
-            ("kp", self.kp.is_some(), &[Servo]),
-            ("kd", self.kd.is_some(), &[Servo]),
-            ("kc", self.kc.is_some(), &[Servo]),
-            (
-                "constants",
-                !self.constants.is_empty(),
-                &[OpenLoop, Expressions],
-            ),
-            (
-                "references",
-                !self.references.is_empty(),
-                &[OpenLoop, Expressions],
-            ),
-            ("u", !self.u.is_empty(), &[OpenLoop, Expressions]),
-            ("states", !self.states.is_empty(), &[Expressions]),
-            ("values", !self.values.is_empty(), &[Expressions]),
-        ];
-        let wrong = fields
-            .iter()
-            .find(|(_, given, owners)| *given && !owners.contains(&kind));
-        match wrong {
-            None => Ok(()),
-            Some((f, _, owners)) => {
-                let names: Vec<&str> = owners.iter().map(|k| k.name()).collect();
-                Err((
-                    format!(".{f}"),
-                    format!(
-                        "is a field of a controller of kind {}, not of kind {}",
-                        names.join(" or "),
-                        kind.name()
-                    ),
-                    None,
-                ))
-            }
-        }
-    }
-}
