@@ -2,7 +2,7 @@
 //! observers on it, side by side in one run:
 //! `cargo bench --bench replay -- --warm-up-time 1 --measurement-time 4`.
 //!
-//! The log: 20 000 rows (1 s at 20 kHz) of the servo trajectory of `tests/tools/long_log.rs`
+//! The log: 20 000 rows (1 s at 20 kHz) of the servo trajectory of `lda_test_support::logs`
 //! (`tests/common/trajectory.rs`: smooth, with speed reversals), written once into a temp
 //! dir. Every entry is one pass over all the rows (throughput in rows), the exact variant,
 //! one RK4 step per sample, no figures:
@@ -16,7 +16,7 @@
 //!   generated`;
 //! - `parquet_runtime`: the same samples as Parquet (`ParquetWriter`);
 //! - `mcap_runtime`: the same samples as JSON messages on one MCAP topic `/servo` (lz4
-//!   chunks, written with the `mcap` crate by `lda-runtime/tests/common/mcap_log.rs`),
+//!   chunks, written with the `mcap` crate by `lda_test_support::mcap_log`),
 //!   through a mapping written beside it (servo-columns.json with `/servo.` before each
 //!   column);
 //! - `observers_only_runtime`, `observers_only_generated`: only the banks' `restart` and
@@ -29,10 +29,8 @@
 //! estimates (to the last bit) and every format must replay all rows.
 
 #[allow(dead_code)]
-#[path = "../tests/tools/long_log.rs"]
-mod long_log;
-#[path = "../lda-runtime/tests/common/mcap_log.rs"]
-mod mcap_log;
+use lda_test_support::logs as long_log;
+use lda_test_support::mcap_log;
 
 mod gen {
     lda_macros::observers!("models/servo.json", module = servo);

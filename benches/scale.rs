@@ -8,11 +8,9 @@
 //! point, then the design, whose closed forms (for the Φ̇x correction) stop at the budget of
 //! exact work.
 
-#[path = "../tests/common/sparse.rs"]
-mod sparse;
+use lda_test_support::sparse;
 
-#[path = "../tests/common/servos.rs"]
-mod servos;
+use lda_test_support::servos;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use lda_synth::{Analysis, Design, Model};

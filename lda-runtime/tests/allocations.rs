@@ -8,9 +8,10 @@ use lda_runtime::observe::observer::{RuntimeBank, Variant};
 use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
 
-#[path = "common/counting.rs"]
-mod counting;
-use counting::allocations;
+use lda_test_support::counting::{allocations, Counting};
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
 
 /// Two tanks: the output is the sum of the levels (a C matrix), a signal with its
 /// derivative, named expressions listed out of order, `sqrt` and `abs` in B and a regressor.

@@ -1,12 +1,10 @@
-//! Write a random sparse model file (see `tests/common/sparse.rs`) for timing the CLI.
+//! Write a random sparse model file (`lda_test_support::sparse`) for timing the CLI.
 //!
 //! `cargo run --release --example sparse_model -- N FILE [SEED] [numeric|symbolic]`, e.g.
 //! `cargo run --release --example sparse_model -- 30 /tmp/sparse30.json` and then
 //! `time target/release/lda derive /tmp/sparse30.json`.
 
-#[path = "../common/sparse.rs"]
-mod sparse;
-
+use lda_test_support::sparse;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {

@@ -1,0 +1,4 @@
+//! Accuracy and detection metrics, batch and online.
+
+mod metrics;
+mod online_metrics;

@@ -1,0 +1,3 @@
+//! The observers: the drift-free law on the section-5 servo.
+
+mod drift_free;

@@ -1,0 +1,3 @@
+//! Predictions against runs of the closed loop.
+
+mod prediction;

@@ -1,0 +1,3 @@
+//! Runs: detection alarms along a run.
+
+mod detection;

@@ -1,0 +1,5 @@
+//! The simulated actuator: plant, sensors, controllers.
+
+mod controllers;
+mod plant;
+mod sensors;

@@ -1,0 +1,4 @@
+//! The design: residual feedback and the design value.
+
+mod feedback;
+mod value;

@@ -1,0 +1,4 @@
+//! Isolation and robustness.
+
+mod isolation;
+mod robustness;

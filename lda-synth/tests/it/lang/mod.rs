@@ -1,0 +1,3 @@
+//! The expression language.
+
+mod diff;

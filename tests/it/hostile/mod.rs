@@ -1,0 +1,5 @@
+//! Hostile input to every command, and hostile runs (limits, non-finite values, interrupted
+//! runs, output folders that are not lda's).
+
+mod input;
+mod runs;

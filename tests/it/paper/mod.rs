@@ -1,0 +1,4 @@
+//! `lda paper`: the section-5 experiment and its report.
+
+mod experiment;
+mod report;
