@@ -13,7 +13,7 @@
 //! The samples are recorded from a real run of `paper-constant` (1 s at 20 kHz, its three
 //! faults moved into that second). Before timing, all three are run over the recording and
 //! their estimates compared: the hand-written sizes must agree with the generated ones to
-//! 1e-9 relative, the runtime's to 1e-12.
+//! 1e-11 relative, the runtime's to 1e-12.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use lda_kernel::{Estimate, ObserverBank, Shape, ShapeError};
@@ -44,9 +44,12 @@ mod gen_drift_free {
 /// section 5 (eq. 26, parameters of `models/servo.json`), exact variant (Φ̇x correction).
 ///
 /// The discretisation is that of the generated code and of the runtime: a window of the last
-/// `WINDOW` samples, one ENO piece per channel and interval (`kernel::piece`), classical RK4
-/// with one step per sample interval (`kernel::rk4`), the estimate three samples late
-/// (`kernel::interval`), the guarded division (`kernel::Estimator`, `kernel::gate`).
+/// `WINDOW` samples on the window's own clock (times since its oldest sample), one ENO piece
+/// per channel and interval (`kernel::piece`), classical RK4 with one step of the pushed Δt
+/// per sample interval and the state summed in two words, s + comp (`kernel::rk4_shared`: a
+/// one-word sum leaves the open-loop rows a random walk of their rounding, 1e-10 N·m in d1),
+/// the estimate three samples late (`kernel::interval`), the guarded division
+/// (`kernel::Estimator`, `kernel::gate`).
 ///
 /// What is hand-written is what an expert would write for firmware:
 /// - one window for the three observers, holding only the channels they use (not `q1`);
@@ -58,13 +61,14 @@ mod gen_drift_free {
 ///   right end serves the estimate too; the two RK4 midpoint stages share one evaluation.
 ///   Per step: 7 interpolations and 2 evaluations of eq. 26 (4 `sincos`, using
 ///   sin(a ± b) identities for the compound angles of M_E);
-/// - the three observers integrated as one 15-state system by one `kernel::rk4` call (RK4
-///   acts component-wise, so this is the same arithmetic as three calls).
+/// - the three observers integrated as one 15-state system by one `kernel::rk4_shared` call
+///   (RK4 acts component-wise, so this is the same arithmetic as three calls).
 mod hand {
     use lda_kernel::law::{additive, gate};
     use lda_kernel::math::sign;
+    use lda_kernel::rk4::rk4_shared;
     use lda_kernel::window::{interval, piece, Basis};
-    use lda_kernel::{Piece, WINDOW};
+    use lda_kernel::{Period, Piece, WINDOW};
     type Estimator = lda_kernel::Estimator<f64>;
     // (kernel::Basis: the Lagrange cubics of the window's stencils, as the generated code.)
 
@@ -269,11 +273,15 @@ mod hand {
         out[14] = (-e.i / L - s[14]) / (1.0 / T4);
     }
 
-    /// The last `W` samples of the channels used, with their times t = t_b + j Δt.
+    /// The last `W` samples of the channels used, with their times t = t_b + j Δt, their
+    /// times on the window's own clock (since its oldest sample, as `kernel::Window::local`:
+    /// the interpolation and RK4 run on it) and the Δt that ended each.
     #[derive(Debug, Clone, Copy)]
     struct Window {
         n: usize,
         t: [f64; W],
+        local: [f64; W],
+        span: [f64; W],
         v: [[f64; W]; CH],
         u: [f64; W],
         base: f64,
@@ -283,9 +291,11 @@ mod hand {
 
     impl Window {
         #[inline(always)]
-        fn put(&mut self, t: f64, y: &[f64; 3], u: f64, rho: &[f64; 5]) {
+        fn put(&mut self, (t, dt): (f64, f64), y: &[f64; 3], u: f64, rho: &[f64; 5]) {
             let j = self.n;
             self.t[j] = t;
+            self.local[j] = if j == 0 { 0.0 } else { self.local[j - 1] + dt };
+            self.span[j] = dt;
             let v = [y[0], y[1], y[2], rho[1], rho[2], rho[3], rho[4]];
             for (c, x) in v.into_iter().enumerate() {
                 self.v[c][j] = x;
@@ -304,8 +314,11 @@ mod hand {
             if self.n < W {
                 return;
             }
+            let origin = self.local[1];
             for j in 0..W - 1 {
                 self.t[j] = self.t[j + 1];
+                self.local[j] = self.local[j + 1] - origin;
+                self.span[j] = self.span[j + 1];
                 self.u[j] = self.u[j + 1];
                 for c in 0..CH {
                     self.v[c][j] = self.v[c][j + 1];
@@ -320,6 +333,8 @@ mod hand {
     pub struct Bank {
         win: Window,
         s: [f64; N],
+        /// The low word of `s` (the kernel's two-word sum, `rk4_shared`).
+        comp: [f64; N],
         est: [Estimator; 3],
         /// The exogenous terms at the newest sample whose interval end has been integrated
         /// to (window sample `i + 1` of the last step, sample 0 before the first).
@@ -334,13 +349,15 @@ mod hand {
             let mut win = Window {
                 n: 0,
                 t: [0.0; W],
+                local: [0.0; W],
+                span: [f64::NAN; W],
                 v: [[0.0; W]; CH],
                 u: [0.0; W],
                 base: t0,
                 dt: f64::NAN,
                 count: 0,
             };
-            win.put(t0, y, u[0], rho);
+            win.put((t0, f64::NAN), y, u[0], rho);
             let node = Exo::at(&win.sample(0));
             let mut s = [0.0; N];
             // O1: Φ (eq. 9) on x0.
@@ -358,6 +375,7 @@ mod hand {
             Bank {
                 win,
                 s,
+                comp: [0.0; N],
                 est: [
                     Estimator::new(0.02, 0.1),
                     Estimator::new(2.0, 0.1),
@@ -379,16 +397,13 @@ mod hand {
             }
             w.count += 1;
             let t = w.base + w.count as f64 * dt;
-            w.put(t, y, u[0], rho);
+            w.put((t, dt), y, u[0], rho);
             let out = match interval(w.n) {
                 None => self.estimate(0),
                 Some(i) => {
                     let w = &self.win;
-                    let ts = &w.t[..w.n];
+                    let ts = &w.local[..w.n];
                     let (t0, t1) = (ts[i], ts[i + 1]);
-                    // RK4's stage times, as kernel::rk4 computes them (one step).
-                    let h = t1 - t0;
-                    let mid = t0 + h / 2.0;
                     let pieces: [Piece<f64>; CH] =
                         core::array::from_fn(|c| piece(ts, &w.v[c][..w.n], i));
                     let basis = Basis::new(ts, i);
@@ -398,19 +413,19 @@ mod hand {
                             basis.value(pieces[c], &x, tau, &w.v[c][..w.n])
                         }))
                     };
-                    // The interval's ends: the samples themselves, the left one kept from
-                    // the last step.
+                    // The interval's right end: the samples themselves (the left one is
+                    // `self.node`, kept from the last step).
                     let ends = Exo::at(&w.sample(i + 1));
-                    let stages = [self.node, at(mid), ends];
                     let u_i = w.u[i];
                     let mut work = [0.0; 5 * N];
-                    let mut stage = 0usize;
-                    lda_kernel::rk4::rk4(&mut self.s, &mut work, t0, t1, 1, |_tau, s, out| {
-                        // Stages at t0, t0 + h/2, t0 + h/2, t1.
-                        let e = &stages[stage.div_ceil(2).min(2)];
-                        stage += 1;
-                        rhs(e, u_i, s, out);
-                    });
+                    rk4_shared(
+                        (&mut self.s, &mut self.comp),
+                        &mut work,
+                        (t0, t1, 1, Period::new(w.span[i + 1])),
+                        Some(self.node),
+                        |tau, end| if end { ends } else { at(tau) },
+                        |e: &Exo, s, out| rhs(e, u_i, s, out),
+                    );
                     self.node = ends;
                     self.estimate(i + 1)
                 }
@@ -637,8 +652,9 @@ fn run_bank<F: FnMut(usize) -> [(f64, bool); 3]>(n: usize, mut step: F) -> Run {
 ///
 /// The generated and runtime banks share the kernel and the order of every operation: they
 /// must agree to 1e-12 relative. The hand-written bank computes the same observers with its
-/// own arithmetic (the sine identities, its own grouping of the exogenous terms): its sizes
-/// must agree to 1e-9 relative where |size| > 1e-6.
+/// own arithmetic (the sine identities, its own grouping of the exogenous terms) on the same
+/// clock and two-word state sum: its sizes must agree to 1e-11 relative where |size| > 1e-6
+/// (7.7e-13 measured; a one-word sum or absolute times give 7e-8 to 8e-6).
 fn check(data: &Data, d: &Design) {
     let n = data.len();
     let (y, u, rho, dt) = (&data.y, &data.u, &data.rho, data.dt);
@@ -668,7 +684,7 @@ fn check(data: &Data, d: &Design) {
         );
         eprintln!("  {fault} (max |size| {seen:.3e}) against generated:");
         for (name, other, rel_tol, abs_tol) in [
-            ("handwritten", &hand, 1e-9, 0.0),
+            ("handwritten", &hand, 1e-11, 0.0),
             ("runtime", &runtime, 1e-12, 0.0),
         ] {
             let (rel, k, abs, ratio) = worst(&other.0[o], reference, 1e-6, rel_tol, abs_tol);
