@@ -5,7 +5,7 @@ use crate::fuzz::case::{Case, Expect, Gate};
 use crate::fuzz::grammar::Choices;
 use crate::fuzz::json::{self, Path};
 use crate::fuzz::model_gen::{Generated, Slot};
-use crate::fuzz::mutate::edited;
+use crate::fuzz::mutate::{self, edited};
 use serde_json::{json, Value};
 
 /// Where a mutation applies and what it puts there.
@@ -493,7 +493,7 @@ fn extreme_values(c: &mut Choices, g: &Generated) -> Option<Case> {
     let mut changed = Vec::new();
     for _ in 0..c.range(1, 3) {
         let at = places[c.below(places.len())].clone();
-        let v = *c.pick(&EXTREMES);
+        let v = *c.pick(&mutate::EXTREMES);
         json::set(&mut doc, &at, json!(v));
         changed.push(format!("{at} = {v:e}"));
     }
@@ -504,19 +504,6 @@ fn extreme_values(c: &mut Choices, g: &Generated) -> Option<Case> {
     ))
 }
 
-/// Finite numbers at the edges of f64 (and 0 with both signs).
-pub const EXTREMES: [f64; 10] = [
-    0.0,
-    -0.0,
-    5e-324,
-    -2.2250738585072014e-308,
-    1e-300,
-    1e300,
-    -1e300,
-    f64::MAX,
-    f64::MIN,
-    1.2345678901234568e29,
-];
 
 /// The mutations the readers accept today and refuse once issue 12 lands.
 fn gated(c: &mut Choices, g: &Generated) -> Option<Case> {

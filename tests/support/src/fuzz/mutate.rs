@@ -8,6 +8,20 @@ use crate::fuzz::grammar::Choices;
 use crate::fuzz::json::{self, Path};
 use serde_json::Value;
 
+/// Finite numbers at the edges of f64 (and 0 with both signs).
+pub const EXTREMES: [f64; 10] = [
+    0.0,
+    -0.0,
+    5e-324,
+    -2.2250738585072014e-308,
+    1e-300,
+    1e300,
+    -1e300,
+    f64::MAX,
+    f64::MIN,
+    1.2345678901234568e29,
+];
+
 /// Numbers JSON has no value for: out of the f64 range, or not JSON at all.
 const NON_FINITE: [&str; 6] = [
     "1e999",
@@ -75,7 +89,7 @@ pub fn any(c: &mut Choices, doc: &Value, origin: &str) -> Case {
             let Some(at) = numbers.get(c.below(numbers.len())) else {
                 return flipped(c, text.as_bytes(), origin);
             };
-            let x = *c.pick(&crate::fuzz::model_mut::EXTREMES);
+            let x = *c.pick(&EXTREMES);
             let mut v = doc.clone();
             json::set(&mut v, at, serde_json::json!(x));
             let what = format!("{x:e} at {at}");
