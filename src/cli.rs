@@ -443,7 +443,10 @@ fn emit_rust(path: &Path) -> Result<ExitCode, String> {
         ..Default::default()
     };
     let tokens = lda_synth::codegen::generate_model(&model, &options).map_err(|e| e.to_string())?;
-    print!("{}", lda_synth::codegen::render(&tokens)?);
+    print!(
+        "{}",
+        lda_synth::codegen::render(&tokens).map_err(|e| e.to_string())?
+    );
     Ok(ExitCode::SUCCESS)
 }
 

@@ -48,8 +48,11 @@ pub const FORMS: &str = "a number, {\"uniform\": [lo, hi]}, {\"normal\": [mean, 
 {\"log_uniform\": [lo, hi]}, {\"relative_normal\": sd} or {\"choice\": [a, b, …]}";
 
 impl Distribution {
-    /// Read a distribution as written in a campaign file; the message says what is wrong.
-    pub fn from_json(v: &Value) -> Result<Distribution, String> {
+    /// Read a distribution as written in a campaign file.
+    ///
+    /// # Errors
+    /// Not one of the [`FORMS`], or its arguments do not fit it.
+    pub fn from_json(v: &Value) -> Result<Distribution, DistributionError> {
         if let Some(x) = v.as_f64() {
             return Ok(Distribution::Fixed(x));
         }
@@ -58,39 +61,39 @@ impl Distribution {
             .filter(|o| o.len() == 1)
             .and_then(|o| o.iter().next())
         else {
-            return Err(format!("expected {FORMS}, got {}", short(v)));
+            return Err(DistributionError::NoForm { got: short(v) });
         };
         let d = match form.as_str() {
             "uniform" => {
-                let [lo, hi] = pair(form, arg, "[lo, hi]")?;
+                let [lo, hi] = pair(form, arg, "two numbers [lo, hi]")?;
                 ordered(form, lo, hi)?;
                 Distribution::Uniform { lo, hi }
             }
             "normal" => {
-                let [mean, sd] = pair(form, arg, "[mean, sd]")?;
+                let [mean, sd] = pair(form, arg, "two numbers [mean, sd]")?;
                 Distribution::Normal {
                     mean,
                     sd: non_negative(form, "sd", sd)?,
                 }
             }
             "log_uniform" => {
-                let [lo, hi] = pair(form, arg, "[lo, hi]")?;
+                let [lo, hi] = pair(form, arg, "two numbers [lo, hi]")?;
                 if lo <= 0.0 {
-                    return Err(format!("log_uniform needs 0 < lo, got lo = {lo}"));
+                    return Err(DistributionError::LogOfNonPositive { lo });
                 }
                 ordered(form, lo, hi)?;
                 Distribution::LogUniform { lo, hi }
             }
             "relative_normal" => {
-                let sd = arg.as_f64().ok_or_else(|| {
-                    format!("relative_normal takes one number sd, got {}", short(arg))
-                })?;
+                let sd = arg
+                    .as_f64()
+                    .ok_or_else(|| arguments(form, "one number sd", arg))?;
                 Distribution::RelativeNormal {
                     sd: non_negative(form, "sd", sd)?,
                 }
             }
             "choice" => Distribution::Choice(choices(arg)?),
-            other => return Err(format!("unknown distribution `{other}`: expected {FORMS}")),
+            other => return Err(DistributionError::Unknown(other.to_string())),
         };
         Ok(d)
     }
@@ -155,45 +158,94 @@ fn short(v: &Value) -> String {
     }
 }
 
-fn pair(form: &str, arg: &Value, what: &str) -> Result<[f64; 2], String> {
+/// Why a distribution of a campaign file cannot be read.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DistributionError {
+    /// Neither a number nor an object of one form.
+    #[error("expected {FORMS}, got {got}")]
+    NoForm {
+        /// What was given, shortened.
+        got: String,
+    },
+    /// A form that does not exist.
+    #[error("unknown distribution `{0}`: expected {FORMS}")]
+    Unknown(String),
+    /// The arguments do not fit the form.
+    #[error("{form} takes {takes}, got {got}")]
+    Arguments {
+        /// The form.
+        form: String,
+        /// What it takes.
+        takes: &'static str,
+        /// What was given, shortened.
+        got: String,
+    },
+    /// A range with lo > hi.
+    #[error("{form} needs lo ≤ hi, got [{lo}, {hi}]")]
+    Unordered {
+        /// The form.
+        form: String,
+        /// The lower end.
+        lo: f64,
+        /// The upper end.
+        hi: f64,
+    },
+    /// A negative standard deviation.
+    #[error("{form} needs {name} ≥ 0, got {value}")]
+    Negative {
+        /// The form.
+        form: String,
+        /// The argument's name.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A log-uniform range that does not start above 0.
+    #[error("log_uniform needs 0 < lo, got lo = {lo}")]
+    LogOfNonPositive {
+        /// The lower end.
+        lo: f64,
+    },
+}
+
+fn arguments(form: &str, takes: &'static str, arg: &Value) -> DistributionError {
+    DistributionError::Arguments {
+        form: form.to_string(),
+        takes,
+        got: short(arg),
+    }
+}
+
+fn pair(form: &str, arg: &Value, takes: &'static str) -> Result<[f64; 2], DistributionError> {
     match arg.as_array().map(Vec::as_slice) {
         Some([a, b]) => match (a.as_f64(), b.as_f64()) {
             (Some(a), Some(b)) => Ok([a, b]),
-            _ => Err(format!(
-                "{form} takes two numbers {what}, got {}",
-                short(arg)
-            )),
+            _ => Err(arguments(form, takes, arg)),
         },
-        _ => Err(format!(
-            "{form} takes two numbers {what}, got {}",
-            short(arg)
-        )),
+        _ => Err(arguments(form, takes, arg)),
     }
 }
 
-fn ordered(form: &str, lo: f64, hi: f64) -> Result<(), String> {
+fn ordered(form: &str, lo: f64, hi: f64) -> Result<(), DistributionError> {
     if lo <= hi {
         Ok(())
     } else {
-        Err(format!("{form} needs lo ≤ hi, got [{lo}, {hi}]"))
+        let form = form.to_string();
+        Err(DistributionError::Unordered { form, lo, hi })
     }
 }
 
-fn non_negative(form: &str, name: &str, v: f64) -> Result<f64, String> {
-    if v >= 0.0 {
-        Ok(v)
+fn non_negative(form: &str, name: &'static str, value: f64) -> Result<f64, DistributionError> {
+    if value >= 0.0 {
+        Ok(value)
     } else {
-        Err(format!("{form} needs {name} ≥ 0, got {v}"))
+        let form = form.to_string();
+        Err(DistributionError::Negative { form, name, value })
     }
 }
 
-fn choices(arg: &Value) -> Result<Vec<f64>, String> {
-    let bad = || {
-        format!(
-            "choice takes a non-empty list of numbers, got {}",
-            short(arg)
-        )
-    };
+fn choices(arg: &Value) -> Result<Vec<f64>, DistributionError> {
+    let bad = || arguments("choice", "a non-empty list of numbers", arg);
     let list = arg.as_array().filter(|l| !l.is_empty()).ok_or_else(bad)?;
     list.iter().map(|x| x.as_f64().ok_or_else(bad)).collect()
 }

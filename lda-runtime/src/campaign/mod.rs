@@ -14,11 +14,12 @@
 
 pub mod draw;
 pub mod files;
+mod predict;
 mod read;
 mod run;
 pub mod summary;
 
-pub use draw::{fnv1a64, Distribution};
+pub use draw::{fnv1a64, Distribution, DistributionError};
 
 use crate::run::scenario::{Scenario, Sensor};
 use crate::run::simulate::{ErrorClass, RunError};
@@ -31,17 +32,24 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::path::PathBuf;
 
+/// Why a [`Predictor`] could not predict or complete a run: the implementer's own error.
+pub type PredictorError = Box<dyn std::error::Error + Send + Sync>;
+
 /// What the analysis predicts for one run of a campaign.
 pub trait Predictor: Sync {
-    /// Predicted RMS error of each fault's size estimate (by fault name, in the size's unit) for the run of `scenario`.
-    fn predict(&self, scenario: &Scenario) -> Result<IndexMap<String, f64>, String>;
+    /// Predicted RMS error of each fault's size estimate (by fault name, in the size's unit)
+    /// for the run of `scenario`.
+    ///
+    /// # Errors
+    /// What could not be predicted.
+    fn predict(&self, scenario: &Scenario) -> Result<IndexMap<String, f64>, PredictorError>;
 
     /// Complete a run's scenario before it runs (e.g. the detection thresholds its sensors
     /// give for the scenario's false-alarm rate); by default nothing.
     ///
     /// # Errors
-    /// A message naming what could not be completed.
-    fn prepare(&self, scenario: &mut Scenario) -> Result<(), String> {
+    /// What could not be completed.
+    fn prepare(&self, scenario: &mut Scenario) -> Result<(), PredictorError> {
         let _ = scenario;
         Ok(())
     }

@@ -212,7 +212,8 @@ impl Context<'_> {
         nominal: f64,
     ) -> Result<Quantity, InputError> {
         let path = format!("$.{key}");
-        let distribution = Distribution::from_json(v).map_err(|m| self.err(&path, m))?;
+        let distribution =
+            Distribution::from_json(v).map_err(|e| self.err(&path, e.to_string()))?;
         if distribution.is_relative() && nominal == 0.0 {
             return Err(self.err(
                 &path,

@@ -60,12 +60,18 @@ impl Campaign {
         let mut plan = self.plan(index)?;
         if let Some(p) = predictor {
             p.prepare(&mut plan.scenario)
-                .map_err(|message| CampaignError::Predict { index, message })?;
+                .map_err(|e| CampaignError::Predict {
+                    index,
+                    message: e.to_string(),
+                })?;
         }
         let predicted = predictor
             .map(|p| p.predict(&plan.scenario))
             .transpose()
-            .map_err(|message| CampaignError::Predict { index, message })?;
+            .map_err(|e| CampaignError::Predict {
+                index,
+                message: e.to_string(),
+            })?;
         let run_err = |source| CampaignError::Run {
             index,
             seed: plan.seed,

@@ -35,13 +35,7 @@ pub const STACK: usize = 32;
 /// The stack used for the common short programs (less to clear per call).
 const SMALL_STACK: usize = 8;
 
-/// A name in an expression that the slot table does not hold.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown name `{name}`")]
-pub struct UnknownName {
-    /// The name.
-    pub name: String,
-}
+pub use tape::UnknownName;
 
 /// A table of named value slots: each name gets a fixed index into the values slice.
 #[derive(Debug, Clone, Default)]

@@ -20,6 +20,14 @@ use lda_kernel::math;
 use lda_synth::lang::expr::{BinOp, Expr, Func};
 use std::collections::HashMap;
 
+/// A name in an expression that the slot table does not hold.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown name `{name}`")]
+pub struct UnknownName {
+    /// The name.
+    pub name: String,
+}
+
 /// An operation of the tape.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 enum Op {
@@ -278,10 +286,10 @@ impl Graph {
         &mut self,
         e: &Expr,
         name: &mut dyn FnMut(&mut Graph, &str) -> Option<u32>,
-    ) -> Result<u32, String> {
+    ) -> Result<u32, UnknownName> {
         Ok(match e {
             Expr::Num(v) => self.num(*v),
-            Expr::Name(n) => name(self, n).ok_or_else(|| n.clone())?,
+            Expr::Name(n) => name(self, n).ok_or_else(|| UnknownName { name: n.clone() })?,
             Expr::Neg(a) => {
                 let a = self.expr(a, name)?;
                 self.neg(a)
@@ -530,7 +538,12 @@ mod tests {
                 );
             }
         }
-        assert_eq!(g.expr(&parse("x + z"), &mut name), Err("z".to_string()));
+        assert_eq!(
+            g.expr(&parse("x + z"), &mut name),
+            Err(UnknownName {
+                name: "z".to_string()
+            })
+        );
     }
 
     #[test]

@@ -26,7 +26,7 @@
 //! for bit; so does the alarm decision on d̂ ([`lda_kernel::Alarm`]), set per observer by
 //! [`ObserverBank::set_alarm`].
 
-use crate::eval::tape::{Graph, Tape};
+use crate::eval::tape::{Graph, Tape, UnknownName};
 use lda_kernel::law::{additive, filter_rate, gate, Alarm};
 use lda_kernel::window::interval;
 use lda_kernel::{
@@ -255,7 +255,7 @@ impl<'a> Builder<'a> {
     }
 
     /// The node of `e`, or the first name it cannot resolve.
-    fn resolve(&mut self, e: &Expr, xs: &[u32]) -> Result<u32, String> {
+    fn resolve(&mut self, e: &Expr, xs: &[u32]) -> Result<u32, UnknownName> {
         let mut g = std::mem::take(&mut self.g);
         let node = g.expr(e, &mut |g, n| self.lookup(g, n, xs));
         self.g = g;
@@ -263,10 +263,10 @@ impl<'a> Builder<'a> {
     }
 
     fn node(&mut self, e: &Expr, xs: &[u32], fault: &str) -> Result<u32, ObserverError> {
-        self.resolve(e, xs).map_err(|name| ObserverError::Unknown {
+        self.resolve(e, xs).map_err(|u| ObserverError::Unknown {
             fault: fault.into(),
             expr: e.clone(),
-            name,
+            name: u.name,
         })
     }
 

@@ -711,31 +711,3 @@ impl Trajectory {
         notes
     }
 }
-
-impl Trajectory {
-    /// The analysis along a campaign's base scenario (without faults for a `fault_free` one).
-    ///
-    /// # Errors
-    /// As [`Trajectory::of`].
-    pub fn of_campaign(c: &crate::campaign::Campaign) -> Result<Trajectory, PredictionError> {
-        let mut base = c.scenario.clone();
-        if c.fault_free {
-            base.faults.clear();
-        }
-        Trajectory::of(&base, &c.model, &c.design)
-    }
-}
-
-impl crate::campaign::Predictor for Trajectory {
-    fn predict(
-        &self,
-        scenario: &crate::run::scenario::Scenario,
-    ) -> Result<IndexMap<String, f64>, String> {
-        Ok(Trajectory::predict(self, &scenario.sensors))
-    }
-
-    fn prepare(&self, scenario: &mut crate::run::scenario::Scenario) -> Result<(), String> {
-        self.fill_thresholds(scenario);
-        Ok(())
-    }
-}

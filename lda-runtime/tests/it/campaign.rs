@@ -10,7 +10,7 @@ use indexmap::IndexMap;
 use lda_runtime::campaign::files::{self, Resolved};
 use lda_runtime::campaign::summary::{quantile, summarise, Stats};
 use lda_runtime::campaign::{
-    Campaign, CampaignError, Distribution, Hooks, Predictor, Shard, Target,
+    Campaign, CampaignError, Distribution, Hooks, Predictor, PredictorError, Shard, Target,
 };
 use lda_runtime::run::scenario::Scenario;
 use serde_json::{json, Value};
@@ -170,6 +170,7 @@ fn a_distribution_that_cannot_be_drawn_says_why() {
         Distribution::from_json(&v)
             .err()
             .unwrap_or_else(|| panic!("{v}"))
+            .to_string()
     };
     assert!(err(json!({ "uniform": [3, 1] })).contains("lo ≤ hi"));
     assert!(err(json!({ "uniform": [1] })).contains("two numbers"));
@@ -531,7 +532,7 @@ fn a_run_whose_values_stop_being_finite_is_recorded_and_the_others_summarised() 
 struct Threefold;
 
 impl Predictor for Threefold {
-    fn predict(&self, s: &Scenario) -> Result<IndexMap<String, f64>, String> {
+    fn predict(&self, s: &Scenario) -> Result<IndexMap<String, f64>, PredictorError> {
         let noise = s.sensors.get("v").map_or(0.0, |v| v.noise);
         Ok(IndexMap::from([("d".to_string(), 3.0 * noise)]))
     }
@@ -593,7 +594,7 @@ fn a_predictor_puts_its_prediction_beside_each_measurement() {
 fn a_predictor_that_fails_stops_the_campaign_naming_the_run() {
     struct Refuses;
     impl Predictor for Refuses {
-        fn predict(&self, _: &Scenario) -> Result<IndexMap<String, f64>, String> {
+        fn predict(&self, _: &Scenario) -> Result<IndexMap<String, f64>, PredictorError> {
             Err("no model of this".into())
         }
     }

@@ -7,6 +7,7 @@
 //! generic runtime. Subtrees of numbers and parameters only are evaluated here, by
 //! [`Expr::eval`] itself, and emitted as literals: the same values the runtime computes.
 
+use super::error::EmitError;
 use crate::lang::expr::{BinOp, Expr, Func};
 use indexmap::IndexMap;
 use proc_macro2::{Ident, Span, TokenStream};
@@ -43,14 +44,12 @@ struct Hoist {
 }
 
 /// A Rust identifier for a model name (raw where it is a keyword).
-pub(crate) fn ident(name: &str) -> Result<Ident, String> {
+pub(crate) fn ident(name: &str) -> Result<Ident, EmitError> {
     if name.starts_with("__") {
-        return Err(format!(
-            "the name `{name}` starts with `__`, which the generated code reserves"
-        ));
+        return Err(EmitError::ReservedPrefix(name.to_string()));
     }
     if matches!(name, "self" | "Self" | "super" | "crate" | "_") {
-        return Err(format!("the name `{name}` cannot be a Rust identifier"));
+        return Err(EmitError::NotAnIdentifier(name.to_string()));
     }
     Ok(match syn::parse_str::<Ident>(name) {
         Ok(i) => i,
@@ -189,7 +188,7 @@ impl<'a> Emitter<'a> {
     }
 
     /// Tokens of `e`; every name not a parameter must be bound by the caller.
-    pub fn expr(&self, e: &Expr) -> Result<TokenStream, String> {
+    pub fn expr(&self, e: &Expr) -> Result<TokenStream, EmitError> {
         if let Some(v) = self.constant(e) {
             return Ok(literal(v));
         }
@@ -220,7 +219,7 @@ impl<'a> Emitter<'a> {
         })
     }
 
-    fn call(&self, f: Func, args: &[Expr]) -> Result<TokenStream, String> {
+    fn call(&self, f: Func, args: &[Expr]) -> Result<TokenStream, EmitError> {
         let a: Vec<TokenStream> = args
             .iter()
             .map(|x| self.expr(x))
@@ -262,7 +261,7 @@ impl<'a> Emitter<'a> {
 
     /// `Σ e_j · w_j` over the entries that are not literal zeros, as the runtime's left fold;
     /// `None` when every entry is zero. Entries ±1 multiply exactly and are left out.
-    pub fn dot(&self, row: &[Expr], w: &[TokenStream]) -> Result<Option<TokenStream>, String> {
+    pub fn dot(&self, row: &[Expr], w: &[TokenStream]) -> Result<Option<TokenStream>, EmitError> {
         let mut terms = Vec::new();
         for (e, w) in row.iter().zip(w) {
             match self.constant(e) {
@@ -282,7 +281,7 @@ impl<'a> Emitter<'a> {
 impl Emitter<'_> {
     /// `Σ e_j · w_j` over input names `w` (not the state), as one expression, so that it can
     /// be lifted whole; the same operations as [`Emitter::dot`].
-    pub fn dot_inputs(&self, row: &[Expr], w: &[String]) -> Result<Option<TokenStream>, String> {
+    pub fn dot_inputs(&self, row: &[Expr], w: &[String]) -> Result<Option<TokenStream>, EmitError> {
         let mut terms: Vec<Expr> = Vec::new();
         for (e, w) in row.iter().zip(w) {
             let name = Expr::Name(w.clone());

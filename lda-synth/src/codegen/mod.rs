@@ -7,72 +7,19 @@
 //! crate only. `lda-macros` is a thin shell over [`generate`]; `lda derive --emit rust` prints
 //! [`render`] of the same tokens.
 
-use crate::design::analysis::{Analysis, DesignError, Options as AnalysisOptions};
+use crate::design::analysis::{Analysis, Options as AnalysisOptions};
 use crate::design::{Design, Flag};
-use crate::synth::NoObserver;
-use crate::{InputError, Model};
+use crate::Model;
 use proc_macro2::TokenStream;
 
+mod error;
 mod expr;
 mod module;
 mod observer;
 mod options;
 
+pub use error::{CodegenError, EmitError, RenderError};
 pub use options::{Float, Options};
-
-/// Why code could not be generated.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum CodegenError {
-    /// The model file is missing or invalid (the message `lda derive` prints).
-    #[error(transparent)]
-    Input(#[from] InputError),
-    /// The design failed (bad poles or gains, unknown fault).
-    #[error(transparent)]
-    Design(#[from] DesignError),
-    /// A fault has no observer.
-    #[error("{file}: fault `{fault}` has no observer: {reason}{}", sentence(.explanation))]
-    NoObserver {
-        /// Model file.
-        file: String,
-        /// Fault name.
-        fault: String,
-        /// Why (from the synthesis).
-        reason: NoObserver,
-        /// What would give it one and what blocks it ([`crate::synth::explain`]); may be empty.
-        explanation: String,
-    },
-    /// An observer has no closed form and its Φ moves with the signals, so its frozen numbers
-    /// are not the observer along trajectories.
-    #[error("{file}: the observer of fault `{fault}` has no closed form ({reason}), and its Φ moves with the signals, so it cannot be emitted as code")]
-    NoClosedForm {
-        /// Model file.
-        file: String,
-        /// Fault name.
-        fault: String,
-        /// Why.
-        reason: String,
-    },
-    /// An observer has no feedback design.
-    #[error(
-        "{file}: fault `{fault}` has no feedback, so its observer cannot identify it: {reason}"
-    )]
-    NoFeedback {
-        /// Model file.
-        file: String,
-        /// Fault name.
-        fault: String,
-        /// Why ([`crate::design::ObserverDesign::missing_feedback`]).
-        reason: String,
-    },
-    /// Something else in the design cannot be emitted.
-    #[error("{file}: {message}")]
-    Unsupported {
-        /// Model file.
-        file: String,
-        /// What.
-        message: String,
-    },
-}
 
 /// The observers of the model file `text` (named `file` in errors) as a Rust module.
 ///
@@ -90,19 +37,11 @@ pub fn generate(text: &str, file: &str, options: &Options) -> Result<TokenStream
 /// As [`generate`].
 pub fn generate_model(model: &Model, options: &Options) -> Result<TokenStream, CodegenError> {
     let d = checked_design(model, options)?;
-    let unsupported = |message: String| CodegenError::Unsupported {
+    let unsupported = |source: EmitError| CodegenError::Unsupported {
         file: model.file.clone(),
-        message,
+        source,
     };
     module::module(&d, model, options).map_err(unsupported)
-}
-
-/// `text` as a further sentence of an error message ("" for none).
-fn sentence(text: &str) -> String {
-    match text.is_empty() {
-        true => String::new(),
-        false => format!(". {text}"),
-    }
 }
 
 /// The design, with every fault given a closed-form observer with feedback.
@@ -159,7 +98,7 @@ fn checked_design(model: &Model, options: &Options) -> Result<Design, CodegenErr
 ///
 /// # Errors
 /// The tokens do not parse as a Rust file (a bug of the generator).
-pub fn render(tokens: &TokenStream) -> Result<String, String> {
-    let file: syn::File = syn::parse2(tokens.clone()).map_err(|e| e.to_string())?;
+pub fn render(tokens: &TokenStream) -> Result<String, RenderError> {
+    let file: syn::File = syn::parse2(tokens.clone()).map_err(|e| RenderError(e.to_string()))?;
     Ok(prettyplease::unparse(&file))
 }

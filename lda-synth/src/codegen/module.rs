@@ -1,6 +1,7 @@
 //! The emitted module: constants, the model's `Frame` and `Inputs`, one `Core` per observer,
 //! their composite, and the bank types of `lda_kernel`.
 
+use super::error::EmitError;
 use super::expr::{free_names, ident, Emitter};
 use super::observer::{ix, Lifted, ObserverCode};
 use super::options::{Float, Options};
@@ -41,7 +42,7 @@ fn bind(
     em: &Emitter,
     d: &Design,
     need: &BTreeSet<String>,
-) -> Result<(TokenStream, Vec<String>), String> {
+) -> Result<(TokenStream, Vec<String>), EmitError> {
     let derived = d.derived();
     let mut need = need.clone();
     for (name, e) in derived.iter().rev() {
@@ -75,9 +76,7 @@ fn bind(
         }
     }
     match need.iter().find(|n| !bound.contains(*n)) {
-        Some(missing) => Err(format!(
-            "the observers use `{missing}`, which no sample gives"
-        )),
+        Some(missing) => Err(EmitError::Unsampled(missing.to_string())),
         None => Ok((out, bound)),
     }
 }
@@ -87,7 +86,7 @@ fn inputs(
     d: &Design,
     need: &BTreeSet<String>,
     lifted: &Lifted,
-) -> Result<InputsCode, String> {
+) -> Result<InputsCode, EmitError> {
     let derived = d.derived();
     em.reset_for(
         derived
@@ -144,7 +143,7 @@ fn with_inputs(
     d: &Design,
     names: &[String],
     lifted: &Lifted,
-) -> Result<TokenStream, String> {
+) -> Result<TokenStream, EmitError> {
     let mut dep: BTreeSet<String> = d.inputs.iter().cloned().collect();
     let uses = |e: &Expr, dep: &BTreeSet<String>| e.names().iter().any(|n| dep.contains(n));
     em.reset();
@@ -165,7 +164,7 @@ fn with_inputs(
             let v = em.expr(e)?;
             body.extend(em.flush());
             body.extend(quote!(let #id: Real = #v; self.#id = #id;));
-            Ok::<(), String>(())
+            Ok::<(), EmitError>(())
         };
     for (n, e) in d.derived() {
         if names.iter().any(|x| x == n) && uses(e, &dep) {
@@ -522,13 +521,16 @@ fn wrap(text: &str, width: usize) -> Vec<String> {
 }
 
 /// The whole module.
-pub(crate) fn module(design: &Design, model: &Model, o: &Options) -> Result<TokenStream, String> {
+pub(crate) fn module(
+    design: &Design,
+    model: &Model,
+    o: &Options,
+) -> Result<TokenStream, EmitError> {
     let evaluated = design.for_evaluation();
     let d = &evaluated;
     let name = o.module.clone().unwrap_or_else(|| model.name.clone());
-    let modname = syn::parse_str::<Ident>(&name).map_err(|_| {
-        format!("the model name `{name}` is not a Rust identifier; give `module = NAME`")
-    })?;
+    let modname =
+        syn::parse_str::<Ident>(&name).map_err(|_| EmitError::ModuleName(name.clone()))?;
     let real = match o.float {
         Float::F64 => quote!(f64),
         Float::F32 => quote!(f32),
@@ -543,7 +545,7 @@ pub(crate) fn module(design: &Design, model: &Model, o: &Options) -> Result<Toke
         let fb = od
             .feedback
             .as_ref()
-            .ok_or_else(|| format!("fault `{}` has no feedback design", od.fault))?;
+            .ok_or_else(|| EmitError::NoFeedback(od.fault.clone()))?;
         let drift = o.drift_free || od.identification.law == crate::model::Law::DriftFree;
         let oc = ObserverCode::new(d, od, fb, &em, (o.correction, drift));
         laws.push((oc.drift_free(), oc.nuisances()));
@@ -839,16 +841,17 @@ fn composite(cores: &[(Ident, usize, usize)]) -> TokenStream {
 fn observer_items(
     oc: &ObserverCode,
     model: &Model,
-) -> Result<(TokenStream, BTreeSet<String>, Lifted), String> {
+) -> Result<(TokenStream, BTreeSet<String>, Lifted), EmitError> {
     let od = oc.od;
     let m = ident(&od.fault)?;
     let tname = camel(&od.fault);
     if RESERVED.contains(&tname.as_str()) || tname.is_empty() {
-        return Err(format!(
-            "fault `{}` would name a type `{tname}`, which the generated module uses itself",
-            od.fault
-        ));
+        return Err(EmitError::ReservedType {
+            fault: od.fault.clone(),
+            name: tname,
+        });
     }
+
     let t = Ident::new(&tname, Span::call_site());
     let (start, mut used) = oc.start()?;
     let (rate, needs) = oc.rate()?;

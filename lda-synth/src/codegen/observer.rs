@@ -9,6 +9,7 @@
 //! then the lag-matched regressor filter $\psi_f = \psi/P(s)$ of the kernel. Entries that are
 //! literal zeros emit nothing.
 
+use super::error::EmitError;
 use super::expr::{free_names, ident, literal, sum, Emitter};
 use crate::design::feedback::FeedbackDesign;
 use crate::design::identify::Source;
@@ -199,7 +200,7 @@ impl<'a> ObserverCode<'a> {
     }
 
     /// r = N y − x*₁ over `y`.
-    fn residual(&self, y: &[TokenStream]) -> Result<TokenStream, String> {
+    fn residual(&self, y: &[TokenStream]) -> Result<TokenStream, EmitError> {
         Ok(match self.em.dot(&self.od.n, y)? {
             Some(ny) => quote!((#ny - xs1)),
             None => quote!((-xs1)),
@@ -207,7 +208,7 @@ impl<'a> ObserverCode<'a> {
     }
 
     /// The right-hand side rows, writing `__out` from `__s` and the unpacked names.
-    fn rate_body(&self) -> Result<TokenStream, String> {
+    fn rate_body(&self) -> Result<TokenStream, EmitError> {
         let (k, em, od) = (self.k(), self.em, self.od);
         let (ins, outs) = (&self.design.inputs, &self.design.outputs);
         let xs = self.xs();
@@ -283,7 +284,7 @@ impl<'a> ObserverCode<'a> {
     }
 
     /// `fn rate`, with the subexpressions free of the state lifted into the shared inputs.
-    pub fn rate(&self) -> Result<(TokenStream, Needs), String> {
+    pub fn rate(&self) -> Result<(TokenStream, Needs), EmitError> {
         let od = self.od;
         self.em.reset_for(
             self.matrix_rows()
@@ -333,7 +334,7 @@ impl<'a> ObserverCode<'a> {
     }
 
     /// `fn estimate`: the estimate with the state `__s` and the inputs of its sample.
-    pub fn estimate(&self) -> Result<(TokenStream, BTreeSet<String>), String> {
+    pub fn estimate(&self) -> Result<(TokenStream, BTreeSet<String>), EmitError> {
         let od = self.od;
         let law = &od.identification;
         let drs: Vec<&Expr> = self.nuis.iter().map(|n| &n.dr).collect();
@@ -359,7 +360,7 @@ impl<'a> ObserverCode<'a> {
                 let z = format_ident!("{}", n.names[self.k()]);
                 Ok(quote!(kernel::law::additive(#integral, #t0, __fv, #dr, #z)))
             })
-            .collect::<Result<Vec<_>, String>>()?;
+            .collect::<Result<Vec<_>, EmitError>>()?;
         let pending = self.em.flush();
         let update = if self.drift_free() {
             quote! {
@@ -393,7 +394,7 @@ impl<'a> ObserverCode<'a> {
 
     /// `fn start`: x* = Φ(ρ₀)x₀, z = 0, the regressor filter at rest on ψ(0), from the
     /// inputs at the window's first sample.
-    pub fn start(&self) -> Result<(TokenStream, BTreeSet<String>), String> {
+    pub fn start(&self) -> Result<(TokenStream, BTreeSet<String>), EmitError> {
         let od = self.od;
         let law = &od.identification;
         let phi: Vec<&Expr> = od.phi.iter().flatten().collect();

@@ -504,7 +504,6 @@ fn extreme_values(c: &mut Choices, g: &Generated) -> Option<Case> {
     ))
 }
 
-
 /// The mutations the readers accept today and refuse once issue 12 lands.
 fn gated(c: &mut Choices, g: &Generated) -> Option<Case> {
     match c.below(4) {
