@@ -2,9 +2,9 @@
 
 use faer::Mat;
 use lda_synth::diagnose::robustness::{
-    discrete_lyapunov, expm, local, robustness, At, Bias, Linearization, Noise, Robustness,
-    RobustnessOptions,
+    local, robustness, At, Bias, Linearization, Noise, Robustness, RobustnessOptions,
 };
+use lda_synth::linalg::matrix_functions::{discrete_lyapunov, expm};
 use lda_synth::prelude::*;
 
 const MODELS: [&str; 5] = [
