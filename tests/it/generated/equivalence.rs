@@ -1,11 +1,12 @@
 //! The generated observers (`lda_macros::observers!`) and the generic runtime give the same
-//! estimates at every sample of both section-5 scenarios, exact and frozen variants, and the
-//! drift-free observers the same bits under a motor-speed bias (that the generated drift-free
-//! bank steps without allocating is `tests/allocations.rs`).
+//! estimates, additive estimates and residuals to the last bit at every sample of both
+//! section-5 scenarios, every variant (exact, frozen, drift-free), and the drift-free
+//! observers the same bits under a motor-speed bias (that the generated drift-free bank steps
+//! without allocating is `tests/allocations.rs`).
 //!
 //! They share the kernel (`lda-kernel`: the window, RK4, the identification law) and the
-//! evaluation order of every expression, so in f64 they agree to round-off; the test allows
-//! 1e-12 relative.
+//! evaluation order of every expression, and neither Rust nor the kernel reassociates or
+//! contracts floating-point arithmetic, so the same IEEE operations give the same bits.
 //!
 //! Single precision (`float = f32`, the f32 tests below): the servo's observers run on both
 //! section-5 scenarios (samples rounded to f32 as a firmware would store them), against the
@@ -41,6 +42,14 @@ fn traces(name: &str) -> (Trace, Trace) {
     (a.trace, b.trace)
 }
 
+/// The first sample where `a` and `b` differ in a bit (`None` where every one is the same).
+fn first_difference(a: &[f64], b: &[f64]) -> Option<usize> {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .position(|(x, y)| x.to_bits() != y.to_bits())
+}
+
 /// Largest |a − b| / max(|a|, |b|) over the samples (0 where both are 0).
 fn worst(a: &[f64], b: &[f64]) -> (f64, usize) {
     assert_eq!(a.len(), b.len());
@@ -72,19 +81,13 @@ fn assert_same(name: &str) {
             ("additive", &oa.additive, &ob.additive),
             ("residual", &oa.residual, &ob.residual),
         ] {
-            let (rel, k) = worst(x, y);
-            eprintln!(
-                "{name} {} {} {what}: worst relative difference {rel:.3e} at sample {k}",
-                oa.variant, oa.fault
-            );
+            let k = first_difference(x, y);
             assert!(
-                rel <= 1e-12,
-                "{name}: {} {} {what} differs by {rel:.3e} (relative) at t = {}: {} vs {}",
+                k.is_none(),
+                "{name}: {} {} {what} differs at sample {k:?} (relative {:.3e})",
                 oa.variant,
                 oa.fault,
-                a.t[k],
-                x[k],
-                y[k]
+                worst(x, y).0
             );
         }
         assert_eq!(
