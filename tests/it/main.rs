@@ -10,6 +10,8 @@
 
 mod cli;
 
+mod architecture;
+
 mod campaign;
 mod check;
 mod console;
