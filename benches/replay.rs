@@ -3,7 +3,7 @@
 //! `cargo bench --bench replay -- --warm-up-time 1 --measurement-time 4`.
 //!
 //! The log: 20 000 rows (1 s at 20 kHz) of the servo trajectory of `lda_test_support::logs`
-//! (`tests/common/trajectory.rs`: smooth, with speed reversals), written once into a temp
+//! (`tests/support/src/trajectory.rs`: smooth, with speed reversals), written once into a temp
 //! dir. Every entry is one pass over all the rows (throughput in rows), the exact variant,
 //! one RK4 step per sample, no figures:
 //!

@@ -1,6 +1,6 @@
 //! `lda derive` at scale: the analysis and design of random sparse models (see
-//! `tests/common/sparse.rs`) of 30 and 200 states, 2 outputs, 2 faults (group `derive`), and
-//! of one servo against six side by side (`tests/common/servos.rs`: 30 states, 18 faults,
+//! `tests/support/src/sparse.rs`) of 30 and 200 states, 2 outputs, 2 faults (group `derive`), and
+//! of one servo against six side by side (`tests/support/src/servos.rs`: 30 states, 18 faults,
 //! block diagonal; group `servos`), whose cost should grow with the joints, not faster.
 //!
 //! Run: `cargo bench --bench scale` (`-- servos` for the servos alone). Each iteration is what

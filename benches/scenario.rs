@@ -8,8 +8,7 @@ use lda_runtime::run::simulate::{run, run_with, Mode};
 use lda_synth::{Analysis, Design, Model};
 use std::path::Path;
 
-use lda_test_support::generated as servo_banks;
-use servo_banks::generated_banks;
+use lda_test_support::generated::generated_banks;
 
 fn bench(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// The description of `lda`, the same for `lda`, `lda -h` and `lda --help`; it names every
-/// subcommand (tests/console.rs checks it against the list of commands).
+/// subcommand (tests/it/console.rs checks it against the list of commands).
 pub const ABOUT: &str = "\
 Fault identification for actuators by the logic-dynamic approach (LDA) of Filaretov, Zuev, \
 Zhirabok and Protsenko (2017). From an actuator model file (models/README.md): `derive` the \

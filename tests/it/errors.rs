@@ -1030,7 +1030,7 @@ fn model_feedback_and_identification_fields_are_checked() {
         &["$.parameters.c.derivative", "constant"],
     );
     // The right number of poles, one unstable: wrong whatever the observer (a number that
-    // does not fit the observer is a warning, tests/feedback_fit.rs).
+    // does not fit the observer is a warning, tests/it/derive/feedback_fit.rs).
     derive_error(
         |m| m["faults"][0]["poles"] = json!([-90, 5, -90]),
         &["$.faults[0].poles", "Re ≥ 0"],

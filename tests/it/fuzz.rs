@@ -8,7 +8,7 @@
 //! range, empty arrays, deep nesting, long chains of named expressions, bytes that are not
 //! UTF-8, truncation …) and mutations of unknown validity (byte flips of the corpus in
 //! `tests/fuzz/corpus/`). Every case runs under `catch_unwind` and a watchdog
-//! (`tests/fuzz/harness.rs`): a panic fails the test with the minimised input, a case past
+//! (`tests/support/src/fuzz/harness.rs`): a panic fails the test with the minimised input, a case past
 //! 10 s prints its input and aborts, cases past 1 s are listed. Valid inputs must be
 //! accepted; known-invalid ones refused with a message that names the file and, where the
 //! mutation is localised, the JSON path and the column.
@@ -37,7 +37,7 @@
 //! `LDA_FUZZ_MAX_STATES` (default 3), `LDA_FUZZ_DEPTH` (expression depth, 3),
 //! `LDA_FUZZ_MAX_CHAIN` (named-expression chains, 200) and `LDA_FUZZ_MAX_ALIASES` (reference
 //! alias chains, 12) cap the generated inputs. A failing case, minimised by proptest, belongs
-//! in the corpus (`tests/fuzz/corpus.rs` says how files are named) as a regression seed.
+//! in the corpus (`tests/support/src/fuzz/corpus.rs` says how files are named) as a regression seed.
 
 use lda_test_support::fuzz::case;
 use lda_test_support::fuzz::corpus;
@@ -380,7 +380,7 @@ fn fuzz_expression_parser() {
 }
 
 /// Every corpus file through its reader: none panics or hangs, and each does what its name
-/// says (`tests/fuzz/corpus.rs`).
+/// says (`tests/support/src/fuzz/corpus.rs`).
 #[test]
 fn corpus_replays() {
     let scratch = Scratch::new();

@@ -1,4 +1,4 @@
-//! Synthesis at scale: random sparse models (`tests/common/sparse.rs`) of 20 and 30 states.
+//! Synthesis at scale: random sparse models (`tests/support/src/sparse.rs`) of 20 and 30 states.
 //!
 //! - The observers of a 30-state model satisfy eq. 8 and their decoupling, checked here by
 //!   multiplying the matrices out: each residual relative, column by column, to the size of

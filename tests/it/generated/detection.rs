@@ -1,8 +1,7 @@
 //! Detection with the observers `lda-macros` generates: the same alarms as the generic
 //! runtime's (the same `trace.csv` byte for byte, alarm columns included), a false-alarm rate
 //! turned into thresholds, and the scenario's detection errors through the command line. (The
-//! generated bank's own alarms are in `generated_alloc.rs`, which compiles the servo's
-//! observers already.)
+//! generated bank's own alarms, decided without allocating, are in `tests/allocations.rs`.)
 
 use crate::cli;
 

@@ -9,7 +9,7 @@
 //! - The runtime observers and the generated ones (`lda_macros::observers!` on the same
 //!   model file) identify it within 2 % RMS of its size, the lag-matched regressor ψ_f of
 //!   ψ = u/L included, and agree with each other to 1e-12 relative at every sample, as on
-//!   the paper's scenarios (`tests/generated_equivalence.rs`).
+//!   the paper's scenarios (`tests/it/generated/equivalence.rs`).
 //! - The model file may use inputs in a fault's `regressor` and `excitation`, still not in B or
 //!   a named expression; the default threshold and ψ scale take the input's `value`.
 //!

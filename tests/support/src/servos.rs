@@ -1,5 +1,5 @@
 //! Servos side by side: the servo model (`models/servo.json`) copied once per joint into one
-//! block-diagonal model, for the decomposition test (`lda-synth/tests/decompose.rs`) and the
+//! block-diagonal model, for the decomposition test (`lda-synth/tests/it/synth/decompose.rs`) and the
 //! scale benchmark (`benches/scale.rs`), both.
 //!
 //! Joint j (0-based) gets the servo's states, outputs, named expressions (`q2`, `H`, `h`,

@@ -63,7 +63,7 @@
 //! each stage (`sign(0) = 0`), and so is the rest of a step after [`MAX_EVENTS`] located
 //! switchings. Only one state slides at a time. Two crossings of the same argument within
 //! one step, and discontinuities in t of the signal and size expressions themselves, are
-//! not located. `tests/plant.rs` shows the resulting convergence on the servo.
+//! not located. `tests/it/sim/plant.rs` shows the resulting convergence on the servo.
 
 mod build;
 mod code;

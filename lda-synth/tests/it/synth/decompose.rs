@@ -2,7 +2,7 @@
 //!
 //! - The coupling graph's components on small hand-made models: each kind of edge (F, B, an
 //!   output of two states, a fault column, a fault's law, an unknown input) merges its parts.
-//! - Six servos side by side (`tests/common/servos.rs`) have, joint by joint, the servo's
+//! - Six servos side by side (`tests/support/src/servos.rs`) have, joint by joint, the servo's
 //!   observers: orders 3, 2, 1 and its Φ, N, M* at that joint's states and outputs, zeros
 //!   elsewhere, to [`RTOL`] relative to the largest entry of the servo's matrix.
 //! - A fault whose column touches two joints merges them: it is synthesised on the merged part,
