@@ -306,3 +306,20 @@ fn tests_link_once_and_share_helpers_through_the_support_crate() {
     }
     assert!(bad.is_empty(), "{}", bad.join("\n"));
 }
+
+#[test]
+fn a_folder_is_a_module_by_its_mod_rs() {
+    let all = folders();
+    let mut bad = Vec::new();
+    for f in files() {
+        let s = f.to_string_lossy().replace('\\', "/");
+        if let Some(stem) = s.strip_suffix(".rs") {
+            if all.contains(stem) && s.contains("src/") {
+                bad.push(format!(
+                    "{s} beside the folder {stem}/: the folder's module is its mod.rs"
+                ));
+            }
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
