@@ -10,6 +10,7 @@
 //! a settle time that never came) are counted in `non_finite` and left out of every other
 //! statistic.
 
+use crate::out::format;
 use indexmap::IndexMap;
 use serde::Serialize;
 use serde_json::Value;
@@ -239,17 +240,9 @@ pub fn summarise(name: &str, runs: &[Value]) -> Summary {
     }
 }
 
-/// A number for the tables: four significant digits, `—` for none.
+/// A quantile for the tables ([`format::four_digits`], aligned), [`format::NONE`] for none.
 fn num(v: Option<f64>) -> String {
-    match v {
-        Some(0.0) => "0".into(),
-        Some(x) if (1e-3..1e5).contains(&x.abs()) => {
-            let digits = (3 - x.abs().log10().floor() as i32).max(0) as usize;
-            format!("{x:.digits$}")
-        }
-        Some(x) => format!("{x:.3e}"),
-        None => "—".into(),
-    }
+    v.map_or(format::NONE.into(), format::four_digits)
 }
 
 /// One row of a table: name, p05, p50, p95, non-finite count.
