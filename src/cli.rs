@@ -1,14 +1,10 @@
-//! Command-line arguments and the commands they run.
+//! Command-line arguments (clap) and the dispatch to the [`crate::commands`] they run.
 
+use crate::commands::{self, AnalysisArgs, Format};
 use crate::failure::Failure;
-use crate::text;
+use crate::runs::{Observers, RunArgs};
 use clap::{Parser, Subcommand, ValueEnum};
-use lda_synth::diagnose::check::{self, Reference};
-use lda_synth::model::feedback::{self, FeedbackSpec};
-use lda_synth::model::Symbol;
-use lda_synth::report::{DeriveReport, GainsReport};
-use lda_synth::{Analysis, Design, Model, Options, Point};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// The description of `lda`, the same for `lda`, `lda -h` and `lda --help`; it names every
@@ -136,14 +132,14 @@ enum Command {
         /// Which observers to run: the generic runtime (any model), or the servo model's
         /// observers compiled into this binary by lda-macros (the scenario's model must
         /// design the same observers).
-        #[arg(long, value_enum, default_value_t = crate::run::Observers::Runtime)]
-        observers: crate::run::Observers,
+        #[arg(long, value_enum, default_value_t = Observers::Runtime)]
+        observers: Observers,
         /// Write every N-th recorded sample to trace.csv (the first included); the metrics,
         /// figures and summary still come from every recorded sample, unchanged by N.
         #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
         trace_every: u32,
         #[command(flatten)]
-        run: crate::run::RunArgs,
+        run: RunArgs,
     },
     /// The paper end to end: derive O1–O3, check them against the printed ones (errata),
     /// place the gains, run both section-5 scenarios, compare the paper's sensors with an
@@ -166,10 +162,10 @@ enum Command {
         /// output under 800 MB (2 kHz rows of the 20 kHz runs, about 50 MB per scenario
         /// against 480 MB at 1); metrics, figures and report.md come from every sample
         /// whatever N is. Give 1 for the full trace (e.g. to replay it to the last bit).
-        #[arg(long, value_name = "N", default_value_t = crate::run::PAPER_TRACE_EVERY, value_parser = clap::value_parser!(u32).range(1..))]
+        #[arg(long, value_name = "N", default_value_t = commands::paper::TRACE_EVERY, value_parser = clap::value_parser!(u32).range(1..))]
         trace_every: u32,
         #[command(flatten)]
-        run: crate::run::RunArgs,
+        run: RunArgs,
     },
     /// What real sensors do to each fault-size estimate, from each observer's linear error
     /// dynamics at the model's operating point.
@@ -245,8 +241,8 @@ enum Command {
         format: Format,
     },
     /// Monte Carlo campaigns of a scenario (models/campaigns/README.md); `campaign merge` joins shards.
-    #[command(long_about = crate::campaign::ABOUT)]
-    Campaign(crate::campaign::CampaignArgs),
+    #[command(long_about = commands::campaign::ABOUT)]
+    Campaign(commands::campaign::CampaignArgs),
     /// Run the observers over a recorded log: CSV, Parquet or MCAP (ROS 2 / Foxglove).
     ///
     /// A mapping file (--map, models/mappings/README.md) names, for each output, input and
@@ -261,36 +257,7 @@ enum Command {
     /// sizes the log has, per observer size_, d_, r_, excited_ and with thresholds alarm_, then the
     /// start and held flags), metrics.json where the log has true sizes, the figures of
     /// `lda simulate`, and DIR/replay.json and summary.txt (samples, steps, gaps, rate).
-    Replay(crate::replay::Args),
-}
-
-/// The sample rate and horizon of the sensor analysis.
-#[derive(clap::Args, Debug)]
-struct AnalysisArgs {
-    /// Sample rate of the sensors (Hz).
-    #[arg(long, value_name = "HZ", default_value_t = 20_000.0)]
-    sample_rate: f64,
-    /// Horizon of drifts and random walks (s).
-    #[arg(long, value_name = "S", default_value_t = 30.0)]
-    horizon: f64,
-}
-
-impl AnalysisArgs {
-    fn options(&self) -> Result<lda_synth::diagnose::robustness::RobustnessOptions, String> {
-        for (v, what) in [
-            (self.sample_rate, "--sample-rate"),
-            (self.horizon, "--horizon"),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{what} {v}: must be a finite number > 0"));
-            }
-        }
-        Ok(lda_synth::diagnose::robustness::RobustnessOptions {
-            sample_rate: self.sample_rate,
-            horizon_s: self.horizon,
-            ..Default::default()
-        })
-    }
+    Replay(commands::replay::ReplayArgs),
 }
 
 /// Code `lda derive --emit` prints.
@@ -300,12 +267,6 @@ enum Emit {
     Rust,
 }
 
-#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
-enum Format {
-    Text,
-    Json,
-}
-
 /// Run the parsed command; `Err` is a message for the user and its exit status.
 pub fn run(cli: Cli) -> Result<ExitCode, Failure> {
     match cli.command {
@@ -313,50 +274,47 @@ pub fn run(cli: Cli) -> Result<ExitCode, Failure> {
             model,
             emit: Some(Emit::Rust),
             ..
-        } => Ok(emit_rust(&model)?),
+        } => commands::derive::emit_rust(&model),
         Command::Derive {
             model,
             set,
             format,
             symbolic,
             emit: None,
-        } => Ok(derive(&model, &set, format, symbolic)?),
+        } => commands::derive::run(&model, &set, format, symbolic),
         Command::Check {
             model,
             reference,
             format,
-        } => Ok(check_cmd(&model, &reference, format)?),
-        Command::Isolability { model, set, format } => Ok(isolability_cmd(&model, &set, format)?),
+        } => commands::check::run(&model, &reference, format),
+        Command::Isolability { model, set, format } => {
+            commands::isolability::run(&model, &set, format)
+        }
         Command::Gains {
             model,
             poles,
             from_gains,
             format,
-        } => Ok(gains(&model, &poles, &from_gains, format)?),
+        } => commands::gains::run(&model, &poles, &from_gains, format),
         Command::Simulate {
             scenario,
             out,
             observers,
             trace_every,
             run,
-        } => crate::run::simulate(&scenario, &out, observers, &run, trace_every),
+        } => commands::simulate::run(&scenario, &out, observers, &run, trace_every),
         Command::Paper {
             out,
             models,
             trace_every,
             run,
-        } => crate::run::paper(&models, &out, &run, trace_every),
+        } => commands::paper::run(&models, &out, &run, trace_every),
         Command::Robustness {
             model,
             sensors,
             analysis,
             format,
-        } => Ok(crate::robustness::command(
-            &model,
-            sensors.as_deref(),
-            &analysis.options()?,
-            format == Format::Json,
-        )?),
+        } => commands::robustness::run(&model, sensors.as_deref(), &analysis, format),
         Command::Sensors {
             model,
             candidates,
@@ -366,226 +324,17 @@ pub fn run(cli: Cli) -> Result<ExitCode, Failure> {
             scenario,
             analysis,
             format,
-        } => {
-            let args = crate::sensor_sets::Args {
-                model: &model,
-                candidates,
-                spec: spec.as_deref(),
-                target: &target,
-                sizes: sizes.as_deref(),
-                scenario: scenario.as_deref(),
-                options: analysis.options()?,
-                json: format == Format::Json,
-            };
-            Ok(crate::sensor_sets::command(&args)?)
-        }
-        Command::Campaign(args) => crate::campaign::run(&args),
-        Command::Replay(args) => crate::replay::command(&args),
+        } => commands::sensors::run(&commands::sensors::Args {
+            model: &model,
+            candidates,
+            spec: spec.as_deref(),
+            target: &target,
+            sizes: sizes.as_deref(),
+            scenario: scenario.as_deref(),
+            options: analysis.options()?,
+            format,
+        }),
+        Command::Campaign(args) => commands::campaign::run(&args),
+        Command::Replay(args) => commands::replay::run(&args),
     }
-}
-
-fn parse_set(model: &Model, point: &mut Point, arg: &str) -> Result<(), String> {
-    let (name, value) = arg
-        .split_once('=')
-        .ok_or_else(|| format!("--set {arg}: expected NAME=VALUE"))?;
-    let (name, value) = (name.trim(), value.trim());
-    if name.is_empty() {
-        return Err(format!("--set {arg}: expected NAME=VALUE"));
-    }
-    if let Some(Symbol::Input(_)) = model.symbol(name) {
-        return Err(format!(
-            "--set {arg}: `{name}` is an input of {}; the observers do not depend on its value",
-            model.file
-        ));
-    }
-    let v: f64 = value
-        .parse()
-        .map_err(|_| format!("--set {arg}: `{value}` is not a number"))?;
-    if let Some(Symbol::Expression(_)) = model.symbol(name) {
-        return Err(format!(
-            "--set {arg}: `{name}` is a named expression of {}; set the parameters, signals or states it depends on",
-            model.file
-        ));
-    }
-    point
-        .set(name, v)
-        .map_err(|kind| format!("--set {arg}: {kind} (model {})", model.file))
-}
-
-fn isolability_cmd(path: &Path, set: &[String], format: Format) -> Result<ExitCode, String> {
-    let model = Model::from_file(path).map_err(|e| e.to_string())?;
-    let mut point = model.default_point();
-    for arg in set {
-        parse_set(&model, &mut point, arg)?;
-    }
-    let out = crate::isolability::run(&model, &point, format == Format::Json)?;
-    println!("{}", out.trim_end());
-    Ok(ExitCode::SUCCESS)
-}
-
-fn json<T: serde::Serialize>(value: &T) -> Result<String, String> {
-    serde_json::to_string_pretty(value).map_err(|e| format!("cannot write JSON: {e}"))
-}
-
-/// `lda derive MODEL --emit rust`: the macro's expansion, formatted.
-fn emit_rust(path: &Path) -> Result<ExitCode, String> {
-    let model = Model::from_file(path).map_err(|e| e.to_string())?;
-    // As the macro: the model file's bytes are included, so that editing it rebuilds (there
-    // is no file to include for standard input).
-    let include_path = if lda_synth::input::is_stdin(path) {
-        None
-    } else {
-        let full = std::fs::canonicalize(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        Some(full.display().to_string())
-    };
-    let options = lda_synth::codegen::Options {
-        include_path,
-        ..Default::default()
-    };
-    let tokens = lda_synth::codegen::generate_model(&model, &options).map_err(|e| e.to_string())?;
-    print!("{}", lda_synth::codegen::render(&tokens)?);
-    Ok(ExitCode::SUCCESS)
-}
-
-fn derive(path: &Path, set: &[String], format: Format, symbolic: bool) -> Result<ExitCode, String> {
-    let model = Model::from_file(path).map_err(|e| e.to_string())?;
-    let mut point = model.default_point();
-    for arg in set {
-        parse_set(&model, &mut point, arg)?;
-    }
-    let analysis = Analysis::new(&model, point, Options::default()).map_err(|e| e.to_string())?;
-    let design = Design::new(&analysis).map_err(|e| e.to_string())?;
-    text::warn_misfits(&model, &design);
-    let at = lda_synth::diagnose::robustness::At {
-        point: analysis.point().clone(),
-        inputs: model.inputs.iter().map(|u| u.value).collect(),
-    };
-    let opts = lda_synth::diagnose::robustness::RobustnessOptions::default();
-    let robust = lda_synth::diagnose::robustness::robustness(&model, &design, &at, &opts);
-    let report = DeriveReport::new(&analysis, Some(design), symbolic);
-    match format {
-        Format::Json => {
-            let mut v =
-                serde_json::to_value(&report).map_err(|e| format!("cannot write JSON: {e}"))?;
-            if let (Some(obj), Ok(r)) = (v.as_object_mut(), &robust) {
-                let r = serde_json::to_value(r).map_err(|e| format!("cannot write JSON: {e}"))?;
-                obj.insert("robustness".into(), r);
-            }
-            println!("{}", json(&v)?);
-        }
-        Format::Text => {
-            print!("{}", text::derive(&model, &report));
-            print!("{}", crate::robustness::derive_section(&robust));
-        }
-    }
-    Ok(ExitCode::SUCCESS)
-}
-
-/// `FAULT=list` options as feedback overrides.
-fn overrides(poles: &[String], gains: &[String]) -> Result<Vec<(String, FeedbackSpec)>, String> {
-    let split = |opt: &str, arg: &str| -> Result<(String, String), String> {
-        match arg.split_once('=') {
-            Some((f, list)) if !f.trim().is_empty() => Ok((f.trim().to_string(), list.to_string())),
-            _ => Err(format!(
-                "{opt} {arg}: expected FAULT=LIST, e.g. d1=-90,-90,-90"
-            )),
-        }
-    };
-    let mut out: Vec<(String, FeedbackSpec)> = Vec::new();
-    let mut given: Vec<(String, String)> = Vec::new();
-    let mut once = |f: &str, what: String| match given.iter().find(|(g, _)| g == f) {
-        Some((_, first)) => Err(format!(
-            "{first} and {what}: two feedbacks for fault {f}; give one"
-        )),
-        None => {
-            given.push((f.to_string(), what));
-            Ok(())
-        }
-    };
-    for arg in poles {
-        let (f, list) = split("--poles", arg)?;
-        once(&f, format!("--poles {arg}"))?;
-        let p = feedback::parse_poles(&list).map_err(|e| format!("--poles {arg}: {e}"))?;
-        out.push((f, FeedbackSpec::Poles(p)));
-    }
-    for arg in gains {
-        let (f, list) = split("--from-gains", arg)?;
-        once(&f, format!("--from-gains {arg}"))?;
-        let g = feedback::parse_gains(&list).map_err(|e| format!("--from-gains {arg}: {e}"))?;
-        out.push((f, FeedbackSpec::Gains(g)));
-    }
-    Ok(out)
-}
-
-fn gains(
-    path: &Path,
-    poles: &[String],
-    from: &[String],
-    format: Format,
-) -> Result<ExitCode, String> {
-    let model = Model::from_file(path).map_err(|e| e.to_string())?;
-    let options = Options {
-        feedback: overrides(poles, from)?,
-        ..Default::default()
-    };
-    let analysis =
-        Analysis::new(&model, model.default_point(), options).map_err(|e| e.to_string())?;
-    let d = Design::new(&analysis).map_err(|e| e.to_string())?;
-    text::warn_misfits(&model, &d);
-    let report = GainsReport::new(&d);
-    match format {
-        Format::Json => {
-            let mut v =
-                serde_json::to_value(&report).map_err(|e| format!("cannot write JSON: {e}"))?;
-            mark_poles(&mut v, &report);
-            println!("{}", json(&v)?);
-        }
-        Format::Text => print!("{}", text::gains(&report)),
-    }
-    Ok(ExitCode::SUCCESS)
-}
-
-/// Beside each observer's `poles` in the JSON of `lda gains`: `pole_status`, one of
-/// `stable`, `marginal` (on the imaginary axis, within [`text::MARGINAL_RTOL`]) or `unstable`
-/// per pole, and `marginal`: whether any pole is on the imaginary axis.
-fn mark_poles(v: &mut serde_json::Value, report: &GainsReport) {
-    let Some(entries) = v.get_mut("observers").and_then(|o| o.as_array_mut()) else {
-        return;
-    };
-    for (entry, o) in entries.iter_mut().zip(&report.observers) {
-        let status: Vec<text::PoleStatus> = o
-            .feedback
-            .poles
-            .iter()
-            .map(|p| text::pole_status(*p))
-            .collect();
-        let marginal = status.contains(&text::PoleStatus::Marginal);
-        if let Some(obj) = entry.as_object_mut() {
-            obj.insert(
-                "pole_status".into(),
-                status.iter().map(|s| s.name()).collect::<Vec<_>>().into(),
-            );
-            obj.insert("marginal".into(), marginal.into());
-        }
-    }
-}
-
-fn check_cmd(model: &Path, reference: &Path, format: Format) -> Result<ExitCode, String> {
-    if lda_synth::input::is_stdin(model) && lda_synth::input::is_stdin(reference) {
-        return Err(
-            "the model and the --reference file cannot both be `-` (standard input)".into(),
-        );
-    }
-    let model = Model::from_file(model).map_err(|e| e.to_string())?;
-    let reference = Reference::from_file(reference, &model).map_err(|e| e.to_string())?;
-    let outcome = check::run(&model, &reference).map_err(|e| e.to_string())?;
-    match format {
-        Format::Json => println!("{}", json(&outcome)?),
-        Format::Text => print!("{}", text::check(&outcome)),
-    }
-    Ok(if outcome.passed {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
-    })
 }

@@ -1,5 +1,11 @@
 //! How a command fails, and the exit status each kind gives (documented in `lda --help`).
+//! The libraries' errors say what went wrong; which of them is bad input, a failed write,
+//! a numerical failure or a stop is decided here, once for each error type.
 
+use lda_runtime::campaign::CampaignError;
+use lda_runtime::out::staging::StagingError;
+use lda_runtime::predict::prediction::PredictionError;
+use lda_runtime::replay::run::ReplayError;
 use lda_runtime::run::simulate::{ErrorClass, RunError};
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -26,6 +32,16 @@ pub enum Failure {
 }
 
 impl Failure {
+    /// Bad input, told by `e`.
+    pub fn input(e: impl std::fmt::Display) -> Failure {
+        Failure::Input(e.to_string())
+    }
+
+    /// An output that could not be written, told by `e`.
+    pub fn io(e: impl std::fmt::Display) -> Failure {
+        Failure::Io(e.to_string())
+    }
+
     /// The exit status.
     pub fn status(&self) -> u8 {
         match self {
@@ -33,6 +49,16 @@ impl Failure {
             Failure::Io(_) => IO,
             Failure::Numerical(_) => NUMERICAL,
             Failure::Interrupted => INTERRUPTED,
+        }
+    }
+
+    /// The failure of the class a library gave its error.
+    fn of_class(class: ErrorClass, e: &impl std::fmt::Display) -> Failure {
+        match class {
+            ErrorClass::Input => Failure::input(e),
+            ErrorClass::Io => Failure::io(e),
+            ErrorClass::Numerical => Failure::Numerical(e.to_string()),
+            ErrorClass::Stopped => Failure::Interrupted,
         }
     }
 }
@@ -48,23 +74,48 @@ impl std::fmt::Display for Failure {
     }
 }
 
-impl From<String> for Failure {
-    fn from(message: String) -> Self {
-        Failure::Input(message)
+impl From<RunError> for Failure {
+    fn from(e: RunError) -> Self {
+        Failure::of_class(e.class(), &e)
     }
 }
 
-impl From<RunError> for Failure {
-    fn from(e: RunError) -> Self {
-        match e.class() {
-            ErrorClass::Input => Failure::Input(e.to_string()),
-            ErrorClass::Io => Failure::Io(e.to_string()),
-            ErrorClass::Numerical => Failure::Numerical(e.to_string()),
-            ErrorClass::Stopped => Failure::Interrupted,
+impl From<CampaignError> for Failure {
+    fn from(e: CampaignError) -> Self {
+        Failure::of_class(e.class(), &e)
+    }
+}
+
+/// The analysis along an ideal run: the run's own class, else bad input.
+impl From<PredictionError> for Failure {
+    fn from(e: PredictionError) -> Self {
+        match e {
+            PredictionError::Run(run) => run.into(),
+            analysis => Failure::input(analysis),
         }
     }
 }
 
+impl From<ReplayError> for Failure {
+    fn from(e: ReplayError) -> Self {
+        match e {
+            ReplayError::Io { .. } | ReplayError::Output(_) => Failure::io(e),
+            ReplayError::Stopped => Failure::Interrupted,
+            _ => Failure::input(e),
+        }
+    }
+}
+
+impl From<StagingError> for Failure {
+    fn from(e: StagingError) -> Self {
+        match e {
+            StagingError::Io { .. } => Failure::io(e),
+            _ => Failure::input(e),
+        }
+    }
+}
+
+// A static because a signal handler sets it: the one process-wide fact of the binary.
 static STOP: AtomicBool = AtomicBool::new(false);
 
 /// On SIGINT or SIGTERM, ask the command to stop at its next check (it then removes what

@@ -1,20 +1,25 @@
 //! `lda`: derive, check and run diagnostic observers of actuator models by the
 //! logic-dynamic approach. Errors print as one line; the exit status says what failed
 //! (see [`failure`]).
+//!
+//! Bottom to top:
+//!
+//! - [`failure`]: how a command fails and the exit status of each kind, and the stop a
+//!   signal asks for;
+//! - [`console`]: what people see: the progress of runs and the text view of every
+//!   command (the numbers by `lda_runtime::out::format`);
+//! - [`runs`]: a scenario run from the command line: its options, observers (the runtime's
+//!   or those compiled in), folder and progress;
+//! - [`paper`]: the section-5 study of `lda paper` and its `report.md`;
+//! - [`commands`]: one module per subcommand;
+//! - [`cli`]: the arguments and the dispatch to the commands.
 
-mod campaign;
 mod cli;
-mod drift_free;
+mod commands;
+mod console;
 mod failure;
-mod generated;
-mod isolability;
-mod real_sensors;
-mod replay;
-mod report;
-mod robustness;
-mod run;
-mod sensor_sets;
-mod text;
+mod paper;
+mod runs;
 
 use clap::Parser;
 use std::process::ExitCode;

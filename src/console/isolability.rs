@@ -1,23 +1,14 @@
-//! `lda isolability`: the fault-signature matrix of a bank of residual generators, which
-//! faults it detects and isolates, and why the others are not.
+//! The isolability analysis of `lda isolability` as text for people and as JSON: the
+//! fault-signature matrix of a bank of residual generators, which faults it detects and
+//! isolates, and why the others are not.
 
-use lda_synth::diagnose::isolation::{isolability, Isolability, Residual};
-use lda_synth::{Model, Point, Tolerances};
+use lda_runtime::out::format::NONE;
+use lda_synth::diagnose::isolation::{Isolability, Residual};
+use lda_synth::Model;
 use serde_json::{json, Value};
 use std::fmt::Write;
 
-/// The analysis at `point`, as text or JSON.
-pub fn run(model: &Model, point: &Point, as_json: bool) -> Result<String, String> {
-    let ev = model.evaluate(point).map_err(|e| e.to_string())?;
-    let iso = isolability(model, &ev, &Tolerances::default());
-    if as_json {
-        serde_json::to_string_pretty(&to_json(model, &iso))
-            .map_err(|e| format!("cannot write JSON: {e}"))
-    } else {
-        Ok(text(model, &iso))
-    }
-}
-
+/// The names of the faults with indices `faults`.
 fn names(model: &Model, faults: &[usize]) -> Vec<String> {
     faults
         .iter()
@@ -25,10 +16,12 @@ fn names(model: &Model, faults: &[usize]) -> Vec<String> {
         .collect()
 }
 
+/// The order of a residual's observer (none: it has no observer).
 fn order(r: &Residual) -> Option<usize> {
     r.observer.as_ref().ok().map(|o| o.order)
 }
 
+/// The outputs a residual's observer reads.
 fn outputs_used(model: &Model, r: &Residual) -> Vec<String> {
     r.observer.as_ref().map_or_else(
         |_| Vec::new(),
@@ -60,7 +53,8 @@ fn reason(model: &Model, iso: &Isolability, f: usize) -> Option<String> {
     ))
 }
 
-fn text(model: &Model, iso: &Isolability) -> String {
+/// The analysis for people: the signature matrix, the scheme, the verdicts and why.
+pub fn text(model: &Model, iso: &Isolability) -> String {
     let mut out = String::new();
     let faults: Vec<&str> = model.faults.iter().map(|f| f.name.as_str()).collect();
     let _ = writeln!(
@@ -71,37 +65,7 @@ fn text(model: &Model, iso: &Isolability) -> String {
         faults.join(", "),
         model.outputs.join(", ")
     );
-    let _ = writeln!(
-        out,
-        "\nfault-signature matrix (1: the residual sees the fault, 0: blind to it; rows without \
-         an observer marked —)"
-    );
-    let width = iso
-        .residuals
-        .iter()
-        .map(|r| r.name.len())
-        .max()
-        .unwrap_or(0)
-        .max(8);
-    let mut head = format!("  {:width$}  {:>5}  ", "residual", "order");
-    for f in &faults {
-        let _ = write!(head, "{f:>4}");
-    }
-    let _ = writeln!(out, "{head}   uses");
-    for (i, r) in iso.residuals.iter().enumerate() {
-        let mark = if iso.scheme.contains(&i) { '*' } else { ' ' };
-        let ord = order(r).map_or("—".to_string(), |k| k.to_string());
-        let mut line = format!("{mark} {:width$}  {ord:>5}  ", r.name);
-        for f in 0..faults.len() {
-            let cell = match (&r.observer, r.sees().contains(&f)) {
-                (Err(_), _) => "—",
-                (Ok(_), true) => "1",
-                (Ok(_), false) => "0",
-            };
-            let _ = write!(line, "{cell:>4}");
-        }
-        let _ = writeln!(out, "{line}   {}", outputs_used(model, r).join(", "));
-    }
+    signature_text(&mut out, model, iso, &faults);
     let scheme: Vec<&str> = iso
         .scheme
         .iter()
@@ -123,6 +87,48 @@ fn text(model: &Model, iso: &Isolability) -> String {
     let _ = writeln!(out, "detectable: {}", list(iso.detectable(model)));
     let _ = writeln!(out, "isolable:   {}", list(iso.isolable(model)));
     matrix_text(&mut out, &faults, &iso.matrix());
+    verdicts_text(&mut out, model, iso);
+    out
+}
+
+/// The fault-signature matrix: a row per residual (`*` where the scheme keeps it), its
+/// order, a column per fault, the outputs it uses.
+fn signature_text(out: &mut String, model: &Model, iso: &Isolability, faults: &[&str]) {
+    let _ = writeln!(
+        out,
+        "\nfault-signature matrix (1: the residual sees the fault, 0: blind to it; rows without \
+         an observer marked —)"
+    );
+    let width = iso
+        .residuals
+        .iter()
+        .map(|r| r.name.len())
+        .max()
+        .unwrap_or(0)
+        .max(8);
+    let mut head = format!("  {:width$}  {:>5}  ", "residual", "order");
+    for f in faults {
+        let _ = write!(head, "{f:>4}");
+    }
+    let _ = writeln!(out, "{head}   uses");
+    for (i, r) in iso.residuals.iter().enumerate() {
+        let mark = if iso.scheme.contains(&i) { '*' } else { ' ' };
+        let ord = order(r).map_or(NONE.to_string(), |k| k.to_string());
+        let mut line = format!("{mark} {:width$}  {ord:>5}  ", r.name);
+        for f in 0..faults.len() {
+            let cell = match (&r.observer, r.sees().contains(&f)) {
+                (Err(_), _) => NONE,
+                (Ok(_), true) => "1",
+                (Ok(_), false) => "0",
+            };
+            let _ = write!(line, "{cell:>4}");
+        }
+        let _ = writeln!(out, "{line}   {}", outputs_used(model, r).join(", "));
+    }
+}
+
+/// Per fault: isolable, detectable only, or not detectable, and why.
+fn verdicts_text(out: &mut String, model: &Model, iso: &Isolability) {
     for v in &iso.faults {
         let name = &model.faults[v.fault].name;
         let verdict = match (v.detectable, v.isolable) {
@@ -138,7 +144,6 @@ fn text(model: &Model, iso: &Isolability) -> String {
             let _ = writeln!(out, "  why: {r}");
         }
     }
-    out
 }
 
 /// The isolability matrix as a table: X where no residual tells the row's fault from the
@@ -163,7 +168,8 @@ fn matrix_text(out: &mut String, faults: &[&str], matrix: &[Vec<bool>]) {
     }
 }
 
-fn to_json(model: &Model, iso: &Isolability) -> Value {
+/// The analysis for programs (`isolability.detectable`, `isolability.residuals[].signature`, …).
+pub fn json(model: &Model, iso: &Isolability) -> Value {
     let residuals: Vec<Value> = iso
         .residuals
         .iter()

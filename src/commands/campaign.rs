@@ -2,13 +2,14 @@
 //! parallel with a progress bar into an output folder replaced whole, and the merge of the
 //! folders of a campaign's shards.
 
+use crate::console::campaign::rms_rel;
+use crate::console::Console;
 use crate::failure::{checkpoint, stop_requested, Failure};
-use indicatif::{ProgressBar, ProgressStyle};
+use crate::runs::write_file;
 use lda_runtime::campaign::files::{self, Resolved};
-use lda_runtime::campaign::summary::Summary;
-use lda_runtime::campaign::{self as runner, Campaign, CampaignError, Hooks, Predictor, Shard};
-use lda_runtime::out::staging::{Staging, StagingError};
-use lda_runtime::run::simulate::ErrorClass;
+use lda_runtime::campaign::{threads, Campaign, Hooks, Predictor, Shard};
+use lda_runtime::out::staging::Staging;
+use lda_runtime::predict::prediction::Trajectory;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -102,7 +103,7 @@ pub fn run(args: &CampaignArgs) -> Result<ExitCode, Failure> {
 /// `fault_free` campaign), combined with each run's drawn sensors; `None` (with a note)
 /// where the analysis fails, so that the campaign still runs.
 fn predictor(campaign: &Campaign) -> Option<Box<dyn Predictor>> {
-    match lda_runtime::predict::prediction::Trajectory::of_campaign(campaign) {
+    match Trajectory::of_campaign(campaign) {
         Ok(t) => Some(Box::new(t)),
         Err(e) => {
             eprintln!("lda: no prediction beside the runs: {e}");
@@ -111,32 +112,21 @@ fn predictor(campaign: &Campaign) -> Option<Box<dyn Predictor>> {
     }
 }
 
-fn failure(e: CampaignError) -> Failure {
-    match e.class() {
-        ErrorClass::Io => Failure::Io(e.to_string()),
-        ErrorClass::Numerical => Failure::Numerical(e.to_string()),
-        ErrorClass::Stopped => Failure::Interrupted,
-        ErrorClass::Input => Failure::Input(e.to_string()),
-    }
-}
-
-fn staging_failure(e: StagingError) -> Failure {
-    match e {
-        StagingError::Io { .. } => Failure::Io(e.to_string()),
-        _ => Failure::Input(e.to_string()),
-    }
-}
-
 fn campaign(file: &Path, args: &CampaignArgs) -> Result<ExitCode, Failure> {
     let started = Instant::now();
-    let mut c = Campaign::from_file(file).map_err(failure)?;
+    let mut c = Campaign::from_file(file)?;
     if let Some(n) = args.runs {
-        c.set_runs(n).map_err(failure)?;
+        c.set_runs(n)?;
     }
     if let Some(s) = args.seed {
         c.seed = s;
     }
-    let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
+    let shard = args
+        .shard
+        .as_deref()
+        .map(Shard::parse)
+        .transpose()
+        .map_err(Failure::Input)?;
     let indices = match shard {
         Some(s) => s.indices(c.runs),
         None => (0..c.runs).collect(),
@@ -145,9 +135,9 @@ fn campaign(file: &Path, args: &CampaignArgs) -> Result<ExitCode, Failure> {
         .out
         .clone()
         .unwrap_or_else(|| Path::new("campaign-out").join(&c.name));
-    let staging = Staging::begin(&out, args.force).map_err(staging_failure)?;
+    let staging = Staging::begin(&out, args.force)?;
     let predictor = predictor(&c);
-    let bar = progress_shown().then(|| progress_bar(&c.name, indices.len() as u64));
+    let bar = Console::single().count_bar(&format!("campaign {}", c.name), indices.len() as u64);
     let done = |_: u64| {
         if let Some(b) = &bar {
             b.inc(1);
@@ -161,21 +151,18 @@ fn campaign(file: &Path, args: &CampaignArgs) -> Result<ExitCode, Failure> {
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    let lines = lines.map_err(failure)?;
+    let lines = lines?;
     let wall = started.elapsed().as_secs_f64();
     checkpoint()?;
-    let summary =
-        files::write(staging.path(), &Resolved::of(&c, shard), &lines).map_err(failure)?;
+    let summary = files::write(staging.path(), &Resolved::of(&c, shard), &lines)?;
     timing(staging.path(), wall, lines.len())?;
-    staging
-        .commit(&format!("lda campaign {}", file.display()))
-        .map_err(staging_failure)?;
-    print!("{}", console(&summary));
+    staging.commit(&format!("lda campaign {}", file.display()))?;
+    print!("{}", rms_rel(&summary));
     println!(
         "{} runs in {wall:.1} s ({:.2} s per run, {} threads)",
         lines.len(),
         wall / lines.len().max(1) as f64,
-        runner::threads()
+        threads()
     );
     println!("wrote {}", out.display());
     Ok(ExitCode::SUCCESS)
@@ -183,15 +170,13 @@ fn campaign(file: &Path, args: &CampaignArgs) -> Result<ExitCode, Failure> {
 
 fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<ExitCode, Failure> {
     let started = Instant::now();
-    let (resolved, lines) = files::merge(dirs).map_err(failure)?;
-    let staging = Staging::begin(out, force).map_err(staging_failure)?;
-    let summary = files::write(staging.path(), &resolved, &lines).map_err(failure)?;
+    let (resolved, lines) = files::merge(dirs)?;
+    let staging = Staging::begin(out, force)?;
+    let summary = files::write(staging.path(), &resolved, &lines)?;
     timing(staging.path(), started.elapsed().as_secs_f64(), lines.len())?;
     checkpoint()?;
-    staging
-        .commit(&format!("lda campaign merge ({} folders)", dirs.len()))
-        .map_err(staging_failure)?;
-    print!("{}", console(&summary));
+    staging.commit(&format!("lda campaign merge ({} folders)", dirs.len()))?;
+    print!("{}", rms_rel(&summary));
     println!("merged {} runs of {} folders", lines.len(), dirs.len());
     println!("wrote {}", out.display());
     Ok(ExitCode::SUCCESS)
@@ -204,54 +189,8 @@ fn timing(dir: &Path, wall: f64, runs: usize) -> Result<(), Failure> {
         "wall_s": wall,
         "runs": runs,
         "s_per_run": wall / runs.max(1) as f64,
-        "threads": runner::threads(),
+        "threads": threads(),
     });
     let text = serde_json::to_string_pretty(&v).unwrap_or_default() + "\n";
-    std::fs::write(&path, text).map_err(|e| Failure::Io(format!("{}: {e}", path.display())))
-}
-
-/// What the console shows: rms_rel of every variant and fault (summary.txt has the rest).
-fn console(s: &Summary) -> String {
-    let mut out = format!(
-        "campaign {}: {} runs, {} stopped\n",
-        s.campaign,
-        s.runs,
-        s.failed.len()
-    );
-    let pct = |v: Option<f64>| v.map_or("—".into(), |x| format!("{:.3}%", 100.0 * x));
-    for (v, faults) in &s.variants {
-        for (f, m) in faults {
-            if let Some(q) = m.get("rms_rel") {
-                out += &format!(
-                    "  {v:6} {f}: rms_rel p05 {}, p50 {}, p95 {} ({} not finite)\n",
-                    pct(q.p05),
-                    pct(q.p50),
-                    pct(q.p95),
-                    q.non_finite
-                );
-            }
-        }
-    }
-    out
-}
-
-/// Whether progress bars are drawn: on a terminal, not in CI (`CI` set) or with
-/// `TERM=dumb` (as `src/run.rs` decides).
-fn progress_shown() -> bool {
-    use std::io::IsTerminal;
-    std::io::stderr().is_terminal()
-        && std::env::var_os("CI").is_none()
-        && std::env::var_os("TERM").is_none_or(|t| t != "dumb")
-}
-
-/// A bar of the runs done, with the time left.
-fn progress_bar(name: &str, runs: u64) -> ProgressBar {
-    let b = ProgressBar::new(runs);
-    if let Ok(style) =
-        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} runs ({elapsed}, {eta} left)")
-    {
-        b.set_style(style);
-    }
-    b.set_message(format!("campaign {name}"));
-    b
+    write_file(&path, &text)
 }

@@ -1,24 +1,24 @@
 //! `lda replay`: the observers on a recorded log (CSV, Parquet, MCAP) through a mapping
 //! file, into a folder replaced whole as by `lda simulate`.
 
-use crate::failure::{checkpoint, stop_requested, Failure};
-use crate::run::{progress_bar, progress_shown, staging_failure, Designed, Observers};
-use indicatif::ProgressBar;
+use crate::console::replay::summary;
+use crate::console::Console;
+use crate::failure::{checkpoint, Failure};
+use crate::runs::{generated, write_file, Designed, Observers};
 use lda_runtime::observe::bank::VariantBank;
 use lda_runtime::observe::observer::{RuntimeBank, Variant};
 use lda_runtime::out::staging::Staging;
 use lda_runtime::replay::channels::{self, InstanceChannels, Time};
 use lda_runtime::replay::mapping::Mapping;
-use lda_runtime::replay::run::{self, Instance, Options, ReplayError, Summary};
+use lda_runtime::replay::run::{self as replaying, Instance, Options};
 use lda_runtime::replay::sink::SinkFormat;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Instant;
 
 /// The arguments of `lda replay`.
 #[derive(clap::Args, Debug)]
-pub struct Args {
+pub struct ReplayArgs {
     /// Model file (JSON) of the instances whose mapping names none, e.g. models/servo.json.
     pub model: PathBuf,
     /// The log: .csv (a header row), .parquet or .mcap.
@@ -86,16 +86,16 @@ pub enum FormatArg {
 }
 
 /// Run `lda replay`.
-pub fn command(a: &Args) -> Result<ExitCode, Failure> {
+pub fn run(a: &ReplayArgs) -> Result<ExitCode, Failure> {
     inputs_outside(a)?;
-    let mapping = Mapping::from_file(&a.map).map_err(|e| e.to_string())?;
+    let mapping = Mapping::from_file(&a.map).map_err(Failure::input)?;
     let columns = channels::columns(&mapping);
-    let mut source = lda_runtime::replay::open(&a.data, &columns).map_err(|e| e.to_string())?;
+    let mut source = lda_runtime::replay::open(&a.data, &columns).map_err(Failure::input)?;
     let instances = instances(a, &mapping, &columns)?;
     let mut time = Time::new(&mapping, &columns);
-    let staging = Staging::begin(&a.out, a.force).map_err(staging_failure)?;
+    let staging = Staging::begin(&a.out, a.force)?;
     let file = a.data.display().to_string();
-    let mut progress = Progress::new(&file);
+    let mut progress = Console::single().read_progress(&file);
     let options = Options {
         timing: mapping.timing,
         format: match a.format {
@@ -107,7 +107,7 @@ pub fn command(a: &Args) -> Result<ExitCode, Failure> {
         parallel: !a.serial,
         progress: &mut |n, f| progress.tick(n, f),
     };
-    let summary = run::replay(
+    let replayed = replaying::replay(
         &file,
         source.as_mut(),
         &mut time,
@@ -116,22 +116,18 @@ pub fn command(a: &Args) -> Result<ExitCode, Failure> {
         options,
     );
     progress.done();
-    let summary = summary.map_err(failure)?;
+    let replayed = replayed?;
     checkpoint()?;
-    let text = describe(&summary, &file);
-    let path = staging.path().join("summary.txt");
-    std::fs::write(&path, text.clone() + "\n")
-        .map_err(|e| Failure::Io(format!("{}: {e}", path.display())))?;
-    staging
-        .commit(&format!("lda replay {}", a.data.display()))
-        .map_err(staging_failure)?;
+    let text = summary(&replayed, &file);
+    write_file(&staging.path().join("summary.txt"), &(text.clone() + "\n"))?;
+    staging.commit(&format!("lda replay {}", a.data.display()))?;
     println!("{text}");
     println!("wrote {}", a.out.display());
     Ok(ExitCode::SUCCESS)
 }
 
 /// The log and the mapping are not inside the output folder, which the replay replaces.
-fn inputs_outside(a: &Args) -> Result<(), Failure> {
+fn inputs_outside(a: &ReplayArgs) -> Result<(), Failure> {
     let Ok(out) = a.out.canonicalize() else {
         return Ok(()); // not there yet: nothing in it
     };
@@ -148,16 +144,12 @@ fn inputs_outside(a: &Args) -> Result<(), Failure> {
     Ok(())
 }
 
-fn failure(e: ReplayError) -> Failure {
-    match e {
-        ReplayError::Io { .. } | ReplayError::Output(_) => Failure::Io(e.to_string()),
-        ReplayError::Stopped => Failure::Interrupted,
-        _ => Failure::Input(e.to_string()),
-    }
-}
-
 /// The mapping's instances with their models (each designed once), channels and banks.
-fn instances(a: &Args, mapping: &Mapping, columns: &[String]) -> Result<Vec<Instance>, Failure> {
+fn instances(
+    a: &ReplayArgs,
+    mapping: &Mapping,
+    columns: &[String],
+) -> Result<Vec<Instance>, Failure> {
     let mut designed: HashMap<PathBuf, Designed> = HashMap::new();
     let variants: Vec<Variant> = a.variants.iter().map(|&v| v.into()).collect();
     let mut out = Vec::new();
@@ -170,7 +162,7 @@ fn instances(a: &Args, mapping: &Mapping, columns: &[String]) -> Result<Vec<Inst
             continue;
         };
         let channels = InstanceChannels::new(&mapping.file, inst, &m.model, columns)
-            .map_err(|e| e.to_string())?;
+            .map_err(Failure::input)?;
         out.push(Instance {
             name: inst.name.clone(),
             model: m.model.clone(),
@@ -181,105 +173,27 @@ fn instances(a: &Args, mapping: &Mapping, columns: &[String]) -> Result<Vec<Inst
     Ok(out)
 }
 
+/// The banks of one instance's `variants`, the runtime's or the ones compiled in.
 fn banks(
-    a: &Args,
+    a: &ReplayArgs,
     variants: &[Variant],
     path: &Path,
     m: &Designed,
 ) -> Result<Vec<VariantBank>, Failure> {
     let substeps = a.substeps as usize;
     match a.observers {
-        Observers::Generated => Ok(crate::generated::banks_for(
+        Observers::Generated => generated::banks_for(
             variants,
             (substeps, "the command line", "--substeps"),
             path,
             &m.design,
-        )?),
+        ),
         Observers::Runtime => variants
             .iter()
             .map(|&v| {
-                let bank = RuntimeBank::new(&m.design, v, substeps).map_err(|e| e.to_string())?;
+                let bank = RuntimeBank::new(&m.design, v, substeps).map_err(Failure::input)?;
                 Ok(VariantBank::new(v, bank))
             })
             .collect(),
-    }
-}
-
-/// What the replay did, for people: the log's timing, then per instance and observer.
-fn describe(s: &Summary, file: &str) -> String {
-    let mut lines = vec![format!(
-        "replay of {file}: {} samples, t {} … {} s, step {} … {} s ({} rate changes), {} gaps; \
-         {:.2} s, {:.3e} samples/s",
-        s.samples,
-        s.t_first,
-        s.t_last,
-        s.dt_min,
-        s.dt_max,
-        s.rate_changes,
-        s.gap_count,
-        s.run_time_s,
-        s.samples_per_s
-    )];
-    for g in s.gaps.iter().take(5) {
-        lines.push(format!(
-            "  gap of {:.6} s before row {} (t = {} s)",
-            g.length_s, g.row, g.t
-        ));
-    }
-    for i in &s.instances {
-        let name = i.name.as_deref().unwrap_or("observers");
-        lines.push(format!(
-            "  {name}: {} start(s), {} samples held, observers {:.2} s",
-            i.starts, i.held_samples, i.observer_time_s
-        ));
-        for (v, faults) in &i.metrics {
-            for (f, m) in faults {
-                lines.push(format!(
-                    "    {v} {f}: rms_rel {:.3}%, max_rel {:.3}%, excluded {:.1}%",
-                    100.0 * m.rms_rel,
-                    100.0 * m.max_rel,
-                    100.0 * m.excluded_fraction
-                ));
-            }
-        }
-    }
-    lines.join("\n")
-}
-
-/// A progress bar of the log read, with the samples per second, on a terminal only.
-struct Progress {
-    bar: Option<ProgressBar>,
-    label: String,
-    started: Instant,
-    show: bool,
-}
-
-impl Progress {
-    fn new(file: &str) -> Progress {
-        Progress {
-            bar: None,
-            label: format!("replay {file}"),
-            started: Instant::now(),
-            show: progress_shown(),
-        }
-    }
-
-    fn tick(&mut self, samples: u64, fraction: Option<f64>) -> bool {
-        let elapsed = self.started.elapsed().as_secs_f64();
-        if self.show && self.bar.is_none() && elapsed > 0.5 {
-            self.bar = Some(progress_bar(&self.label));
-        }
-        if let Some(b) = &self.bar {
-            b.set_position((fraction.unwrap_or(0.0) * 1000.0) as u64);
-            let rate = samples as f64 / elapsed.max(1e-9);
-            b.set_message(format!("{}: {samples} samples, {rate:.3e}/s", self.label));
-        }
-        !stop_requested()
-    }
-
-    fn done(&mut self) {
-        if let Some(b) = self.bar.take() {
-            b.finish_and_clear();
-        }
     }
 }

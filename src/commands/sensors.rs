@@ -1,0 +1,133 @@
+//! `lda sensors`: which sets of the candidate sensors identify every fault within a
+//! target, and what each sensor of a set needs.
+
+use super::{json, Format};
+use crate::console::sensors::text;
+use crate::failure::Failure;
+use indexmap::IndexMap;
+use lda_runtime::predict::prediction::read_sensors;
+use lda_runtime::predict::sensor_sets::{study, Question};
+use lda_runtime::run::scenario::Scenario;
+use lda_synth::diagnose::robustness::RobustnessOptions;
+use lda_synth::input::{display_name, read_text, InputLimits};
+use std::path::Path;
+use std::process::ExitCode;
+
+/// What `lda sensors` was given.
+pub struct Args<'a> {
+    /// Model file.
+    pub model: &'a Path,
+    /// Candidate outputs (empty: every state).
+    pub candidates: Vec<String>,
+    /// Sensor spec file.
+    pub spec: Option<&'a Path>,
+    /// Target, e.g. `5%` or `0.05`.
+    pub target: &'a str,
+    /// `d1=0.02,d2=0.02`.
+    pub sizes: Option<&'a str>,
+    /// A scenario whose fault schedule gives the sizes.
+    pub scenario: Option<&'a Path>,
+    /// Sample rate and horizon.
+    pub options: RobustnessOptions,
+    /// Text or JSON.
+    pub format: Format,
+}
+
+/// `lda sensors MODEL`.
+pub fn run(a: &Args) -> Result<ExitCode, Failure> {
+    let text_in = read_text(a.model, InputLimits::default()).map_err(Failure::input)?;
+    let file = display_name(a.model);
+    let model = lda_synth::Model::from_json_str(&text_in, &file).map_err(Failure::input)?;
+    let candidates = if a.candidates.is_empty() {
+        model.states.iter().map(|s| s.name.clone()).collect()
+    } else {
+        a.candidates.clone()
+    };
+    let mut sizes = match a.scenario {
+        Some(p) => scenario_sizes(p)?,
+        None => IndexMap::new(),
+    };
+    if let Some(s) = a.sizes {
+        sizes.extend(parse_sizes(s).map_err(Failure::Input)?);
+    }
+    let spec = match a.spec {
+        Some(p) => read_sensors(p).map_err(Failure::input)?,
+        None => IndexMap::new(),
+    };
+    let q = Question {
+        text: &text_in,
+        file: &file,
+        candidates: &candidates,
+        spec: &spec,
+        target: parse_target(a.target).map_err(Failure::Input)?,
+        sizes: &sizes,
+        options: a.options,
+    };
+    let sets = study(&q).map_err(Failure::input)?;
+    match a.format {
+        Format::Json => println!("{}", json(&sets)?),
+        Format::Text => {
+            let spec_name = a.spec.map_or("ideal sensors (no --spec)".into(), |p| {
+                p.display().to_string()
+            });
+            print!("{}", text(&model, &sets, &spec_name));
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `5%` → 0.05, `0.05` → 0.05.
+fn parse_target(s: &str) -> Result<f64, String> {
+    let (v, scale) = match s.trim().strip_suffix('%') {
+        Some(p) => (p, 0.01),
+        None => (s.trim(), 1.0),
+    };
+    let x: f64 = v
+        .trim()
+        .parse()
+        .map_err(|_| format!("--target {s}: expected a fraction or a percentage, e.g. 5%"))?;
+    let t = x * scale;
+    if t.is_finite() && t > 0.0 {
+        Ok(t)
+    } else {
+        Err(format!("--target {s}: must be > 0"))
+    }
+}
+
+/// `d1=0.02,d2=0.02` → the sizes, each finite and nonzero.
+fn parse_sizes(s: &str) -> Result<IndexMap<String, f64>, String> {
+    s.split(',')
+        .filter(|p| !p.trim().is_empty())
+        .map(|p| {
+            let (f, v) = p
+                .split_once('=')
+                .ok_or_else(|| format!("--sizes {s}: expected FAULT=SIZE,…"))?;
+            let v: f64 = v
+                .trim()
+                .parse()
+                .map_err(|_| format!("--sizes {s}: `{v}` is not a number"))?;
+            if v == 0.0 || !v.is_finite() {
+                return Err(format!(
+                    "--sizes {s}: the size of {f} must be finite and nonzero"
+                ));
+            }
+            Ok((f.trim().to_string(), v))
+        })
+        .collect()
+}
+
+/// The largest |size| of each fault in a scenario's schedule (at each window's middle).
+fn scenario_sizes(path: &Path) -> Result<IndexMap<String, f64>, Failure> {
+    let s = Scenario::from_file(path).map_err(Failure::input)?;
+    let mut out: IndexMap<String, f64> = IndexMap::new();
+    for f in &s.faults {
+        let t = 0.5 * (f.start + f.end);
+        let v = f
+            .size
+            .eval(&|m| (m == "t").then_some(t))
+            .map_err(|e| Failure::Input(format!("{}: size of {}: {e}", s.file, f.fault)))?;
+        let e = out.entry(f.fault.clone()).or_insert(0.0);
+        *e = e.max(v.abs());
+    }
+    Ok(out)
+}
