@@ -269,10 +269,10 @@ fn the_libraries_keep_no_mutable_global_state() {
 fn the_kernel_is_no_std_with_alloc_behind_its_feature() {
     let path = root().join("lda-runtime/kernel/src/lib.rs");
     let lib = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{e}"));
-    assert!(
-        lib.lines().any(|l| l.trim() == "#![no_std]"),
-        "lda-kernel is not #![no_std]"
-    );
+    // no_std but in its own unit tests, which use std's test harness.
+    let no_std = ["#![no_std]", "#![cfg_attr(not(test), no_std)]"];
+    let is_no_std = lib.lines().any(|l| no_std.contains(&l.trim()));
+    assert!(is_no_std, "lda-kernel is not #![no_std]");
     let lines: Vec<&str> = lib.lines().map(str::trim).collect();
     for (i, l) in lines.iter().enumerate() {
         if l.starts_with("extern crate alloc") || l.starts_with("extern crate std") {
