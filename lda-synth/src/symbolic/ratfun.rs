@@ -345,23 +345,7 @@ mod tests {
     const KU: usize = 6;
     const L: usize = 7;
 
-    struct Lcg(u64);
-
-    impl Lcg {
-        fn next(&mut self) -> u64 {
-            self.0 = self
-                .0
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            self.0 >> 33
-        }
-        fn below(&mut self, n: u64) -> u64 {
-            self.next() % n
-        }
-        fn f64_in(&mut self, lo: f64, hi: f64) -> f64 {
-            lo + (hi - lo) * (self.next() as f64 / (1u64 << 31) as f64)
-        }
-    }
+    use lda_test_support::rng::Lcg;
 
     /// Random polynomial with small integer coefficients in `nvars` variables.
     fn rand_poly(rng: &mut Lcg, nvars: usize, nterms: usize) -> Poly {

@@ -4,6 +4,7 @@
 
 #![allow(dead_code)]
 
+pub use lda_test_support::rng::Lcg;
 use faer::Mat;
 use lda_synth::{synthesize_all, Evaluated, Model, Observer, Point, Tolerances};
 use std::path::{Path, PathBuf};
@@ -20,38 +21,6 @@ pub fn servo() -> Model {
 /// The parameters that the tests perturb at random points.
 pub const PERTURBED: [&str; 9] = ["c", "J", "L", "R", "k_vg", "k_vm", "k_m", "k_w", "k_u"];
 
-/// A tiny deterministic linear congruential generator (Knuth's MMIX constants).
-pub struct Lcg(pub u64);
-
-impl Lcg {
-    pub fn next_f64(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// A factor in [0.5, 2], log-uniform.
-    pub fn factor(&mut self) -> f64 {
-        2f64.powf(2.0 * self.next_f64() - 1.0)
-    }
-    /// Uniform in [-1, 1].
-    pub fn sym(&mut self) -> f64 {
-        2.0 * self.next_f64() - 1.0
-    }
-    /// Magnitude in [0.5, 1.5], random sign: bounded away from zero.
-    pub fn nonzero(&mut self) -> f64 {
-        let m = 0.5 + self.next_f64();
-        if self.next_f64() < 0.5 {
-            -m
-        } else {
-            m
-        }
-    }
-    pub fn below(&mut self, n: usize) -> usize {
-        ((self.next_f64() * n as f64) as usize).min(n - 1)
-    }
-}
 
 /// The section-5 trajectory at time t (q2 follows sin 0.5t, a_m = i_g·a_g, I = 0.5 A) set
 /// into `p`: state i (named with `state_suffix`) gets d_i times its value, then `params`.

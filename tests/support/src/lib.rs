@@ -5,6 +5,7 @@
 //!   architecture test and `cargo run --example layers`);
 //! - [`servos`], [`sparse`]: model files built in code — servos side by side, random sparse
 //!   models of any size;
+//! - [`rng`]: the deterministic generator of the tests' random points;
 //! - [`trajectory`]: a smooth servo trajectory with speed reversals, to step observers on
 //!   without a plant;
 //! - [`counting`]: a counting allocator for the zero-allocation tests (each such test binary
@@ -26,6 +27,7 @@ pub mod layers;
 pub mod logs;
 #[cfg(feature = "logs")]
 pub mod mcap_log;
+pub mod rng;
 pub mod servos;
 pub mod sparse;
 pub mod trajectory;

@@ -22,6 +22,7 @@
 //! observer orders near n; its Krylov equations are then too ill-conditioned in floating
 //! point for orders beyond ~20, which the eq. 8 check reports order by order.)
 
+use crate::rng::Lcg;
 use serde_json::{json, Map, Value};
 
 /// Which symbols the coefficients use.
@@ -34,38 +35,6 @@ pub enum Kind {
     Symbolic,
 }
 
-/// A deterministic pseudo-random sequence (Knuth's MMIX multiplier).
-struct Lcg(u64);
-
-impl Lcg {
-    fn next(&mut self) -> u64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        self.0 >> 33
-    }
-
-    /// Uniform in [0, 1).
-    fn unit(&mut self) -> f64 {
-        self.next() as f64 / (1u64 << 31) as f64
-    }
-
-    /// Uniform integer in [0, n).
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-
-    /// A coefficient with two decimals in ±[lo, hi].
-    fn coef(&mut self, lo: f64, hi: f64) -> f64 {
-        let mag = ((lo + (hi - lo) * self.unit()) * 100.0).round() / 100.0;
-        if self.unit() < 0.5 {
-            -mag
-        } else {
-            mag
-        }
-    }
-}
 
 /// The two measured states (0-based), in the core.
 pub fn outputs() -> [usize; 2] {

@@ -2,6 +2,7 @@
 //! contract on hand-made and random examples); the modular and the PRS gcd, and packed and
 //! unpacked trial division over F_p, checked against each other.
 
+use lda_test_support::rng::Lcg;
 use super::gcd::prs_gcd;
 use super::modular::{modular_gcd, reduce_local, to_local, MP};
 use super::probe::PROBE_PRIME;
@@ -28,47 +29,31 @@ fn names(v: &[&str]) -> Vec<String> {
     v.iter().map(|s| s.to_string()).collect()
 }
 
-/// Small deterministic generator (64-bit LCG, high bits).
-struct Lcg(u64);
-
-impl Lcg {
-    fn next(&mut self) -> u64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        self.0 >> 33
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n
-    }
-    fn coef(&mut self, r: i64) -> i64 {
-        let v = self.below(2 * r as u64 + 1) as i64 - r;
-        if v == 0 {
-            1
-        } else {
-            v
-        }
-    }
-    fn f64_in(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * (self.next() as f64 / (1u64 << 31) as f64)
-    }
-}
 
 /// Random polynomial: `nterms` terms in variables `0..nvars`, each exponent ≤ `maxdeg`
 /// and total degree ≤ `maxdeg`, coefficients in [-r, r] \ {0}.
+/// A nonzero integer in [-r, r] (0 becomes 1).
+fn int_coef(rng: &mut Lcg, r: i64) -> i64 {
+    let v = rng.below(2 * r as usize + 1) as i64 - r;
+    if v == 0 {
+        1
+    } else {
+        v
+    }
+}
+
 fn rand_poly(rng: &mut Lcg, nvars: usize, maxdeg: u32, nterms: usize, r: i64) -> Poly {
     let mut terms = Vec::new();
     for _ in 0..nterms {
         let mut left = maxdeg;
         let mut pairs = Vec::new();
         for v in 0..nvars {
-            let e = rng.below(u64::from(left) + 1) as u32;
+            let e = rng.below(left as usize + 1) as u32;
             let e = if rng.below(2) == 0 { e } else { 0 };
             left -= e;
             pairs.push((v, e));
         }
-        terms.push((Monomial::from_pairs(pairs), q(rng.coef(r))));
+        terms.push((Monomial::from_pairs(pairs), q(int_coef(rng, r))));
     }
     Poly::from_terms(terms)
 }

@@ -5,6 +5,7 @@
 //! triple pole, the quadratic formula for the printed O2 gains, and the Faddeev–LeVerrier
 //! recursion for the characteristic polynomial of the closed-loop matrix.
 
+use lda_test_support::rng::Lcg;
 use faer::linalg::solvers::Solve;
 use faer::Mat;
 use lda_synth::design::feedback::{
@@ -252,21 +253,6 @@ fn steady_state_gives_the_fault() {
     assert!(rel(g.t[0] * r / f, d) < 1e-12);
 }
 
-/// Knuth's MMIX linear congruential generator, for reproducible random pole sets.
-struct Lcg(u64);
-
-impl Lcg {
-    fn unit(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
-}
 
 /// `n` stable poles (reals and conjugate pairs), magnitudes in [1, 500], pairwise apart by
 /// at least 5% of the largest magnitude.
@@ -275,7 +261,7 @@ fn random_poles(rng: &mut Lcg, n: usize, allow_complex: bool) -> Vec<Complex64> 
         let mut ps = Vec::with_capacity(n);
         while ps.len() < n {
             let m = rng.range(1.0, 500.0);
-            if allow_complex && n - ps.len() >= 2 && rng.unit() < 0.5 {
+            if allow_complex && n - ps.len() >= 2 && rng.next_f64() < 0.5 {
                 let phi = rng.range(0.1, 1.4);
                 ps.push(c(-m * phi.cos(), m * phi.sin()));
                 ps.push(c(-m * phi.cos(), -m * phi.sin()));

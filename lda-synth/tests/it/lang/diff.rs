@@ -5,6 +5,7 @@
 //! singularities and domain edges within the step) and then must match the symbolic derivative
 //! to within TOL = 1e-6 · max(1, |f|, |f'|).
 
+use lda_test_support::rng::Lcg;
 use lda_synth::lang::diff::{partial, simplify, time_derivative};
 use lda_synth::lang::expr::{BinOp, Expr, Func};
 use lda_synth::symbolic::poly::{Monomial, Poly};
@@ -14,26 +15,6 @@ use num_rational::BigRational;
 
 const TOL: f64 = 1e-6;
 
-struct Lcg(u64);
-
-impl Lcg {
-    fn next(&mut self) -> u64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        self.0 >> 33
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-    fn f64_in(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * (self.next() as f64 / (1u64 << 31) as f64)
-    }
-    fn pick<T: Clone>(&mut self, v: &[T]) -> T {
-        v[self.below(v.len())].clone()
-    }
-}
 
 const XYZ: [&str; 3] = ["x", "y", "z"];
 const SMOOTH: [Func; 6] = [

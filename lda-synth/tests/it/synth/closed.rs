@@ -181,19 +181,19 @@ fn servo_closed_forms_agree_with_numeric_synthesis_at_100_random_points() {
 /// A random sparse model with rational entries (products and sums of parameters over
 /// products of parameters, as in actuator models): n states, the first p measured, 2 or 3 faults.
 fn random_model(rng: &mut Lcg) -> String {
-    let n = 3 + rng.below(3);
-    let p = 2 + rng.below(2);
+    let n = 3 + rng.index(3);
+    let p = 2 + rng.index(2);
     let nparams = 6;
     let params: Vec<String> = (1..=nparams)
         .map(|i| format!("\"p{i}\": {{\"value\": {:.3}}}", 0.5 + 1.5 * rng.next_f64()))
         .collect();
-    let pick = |rng: &mut Lcg| format!("p{}", 1 + rng.below(nparams));
+    let pick = |rng: &mut Lcg| format!("p{}", 1 + rng.index(nparams));
     let entry = |rng: &mut Lcg| -> String {
         if rng.next_f64() < 0.6 {
             return "0".into();
         }
         let (a, b, c) = (pick(rng), pick(rng), pick(rng));
-        match rng.below(6) {
+        match rng.index(6) {
             0 => "1".into(),
             1 => format!("-{a}"),
             2 => format!("{a}*{b}"),
@@ -215,8 +215,8 @@ fn random_model(rng: &mut Lcg) -> String {
         .collect();
     let states: Vec<String> = (1..=n).map(|i| format!("{{\"name\": \"x{i}\"}}")).collect();
     let outputs: Vec<String> = (1..=p).map(|i| format!("\"x{i}\"")).collect();
-    let faults: Vec<String> = (0..2 + rng.below(2))
-        .map(|j| format!("{{\"name\": \"d{j}\", \"enters\": \"x{}\", \"size\": \"s{j}\", \"regressor\": \"1\"}}", 1 + rng.below(n)))
+    let faults: Vec<String> = (0..2 + rng.index(2))
+        .map(|j| format!("{{\"name\": \"d{j}\", \"enters\": \"x{}\", \"size\": \"s{j}\", \"regressor\": \"1\"}}", 1 + rng.index(n)))
         .collect();
     format!(
         "{{\"name\": \"random\", \"states\": [{}], \"outputs\": [{}], \"parameters\": {{{}}}, \"F\": [{}], \"faults\": [{}]}}",

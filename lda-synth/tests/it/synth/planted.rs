@@ -86,9 +86,9 @@ struct Planted {
 }
 
 fn planted(rng: &mut Lcg, n: usize, k: usize, with_b: bool) -> Planted {
-    let v = 1 + rng.below(k);
+    let v = 1 + rng.index(k);
     let b_row = if with_b {
-        Some(k + rng.below(n - k))
+        Some(k + rng.index(n - k))
     } else {
         None
     };
