@@ -3,8 +3,6 @@
 //! ([`mapping`], [`channels`]), the sample times checked and turned into steps
 //! ([`timing`]), and the observers stepped on every sample ([`run`]), in constant memory.
 
-#[cfg(feature = "mcap")]
-mod cdr;
 pub mod channels;
 pub mod csv;
 pub mod mapping;
