@@ -1,9 +1,17 @@
 //! Numbers out of JSON messages: the paths a channel's fields need ([`JsonPlan`]), and the
-//! leaves of a message captured at those paths ([`Captured`]), read back as field values.
+//! leaves of a message at those paths ([`Captured`]), read back as field values.
+//!
+//! serde_json walks the message without building its tree: a member on the way to a wanted
+//! path is walked into, any other is skipped by serde_json unread (checked as JSON, its
+//! numbers not converted). Numbers are read exactly (correctly rounded, as [`str::parse`]):
+//! lda-runtime enables serde_json's `float_roundtrip`. A key given twice: a path's last
+//! value counts; for a field by joint name, the first `name` entry of the joint and the
+//! first element at its index.
 
-use std::borrow::Cow;
 use std::collections::HashMap;
-use std::fmt::Write as _;
+use std::fmt::{self, Write as _};
+
+use serde::de::{DeserializeSeed, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
 
 use super::joints::{joint_field, no_joint, Array, JointField};
 
@@ -18,16 +26,51 @@ pub(super) struct JsonField {
 /// The paths a JSON channel captures.
 #[derive(Default)]
 pub(super) struct JsonPlan {
-    paths: HashMap<String, usize>,
+    /// Every path walked into: a captured one with its slot, and the paths on the way to
+    /// one (`a`, `a.b` for `a.b[2]`) with `None`.
+    paths: HashMap<String, Option<usize>>,
+    slots: usize,
     /// Whether `name` and which arrays are captured (for fields by joint name).
     names: bool,
     arrays: [bool; 3],
 }
 
+/// What a path of a message is to the plan.
+#[derive(Clone, Copy)]
+struct At {
+    slot: Option<usize>,
+    /// Its index, for an element of `name` and of each captured array.
+    name: Option<usize>,
+    arrays: [Option<usize>; 3],
+}
+
+impl At {
+    const NOTHING: At = At {
+        slot: None,
+        name: None,
+        arrays: [None; 3],
+    };
+}
+
 impl JsonPlan {
     fn slot(&mut self, path: String) -> usize {
-        let next = self.paths.len();
-        *self.paths.entry(path).or_insert(next)
+        self.way(&path);
+        let next = self.slots;
+        let slot = *self.paths.entry(path).or_insert(None).get_or_insert(next);
+        if slot == next {
+            self.slots += 1;
+        }
+        slot
+    }
+
+    /// Walks into the members on the way to `path`.
+    fn way(&mut self, path: &str) {
+        let ends = path
+            .char_indices()
+            .filter(|&(i, c)| i > 0 && matches!(c, '.' | '['));
+        for (end, _) in ends {
+            self.paths.entry(path[..end].to_owned()).or_insert(None);
+        }
     }
 
     /// Captures the field `name` (a path, a stamp, or `<array>.<joint>`).
@@ -38,12 +81,47 @@ impl JsonPlan {
             Some(JointField::Name(array, joint)) => {
                 self.names = true;
                 self.arrays[array as usize] = true;
+                for way in ["name", array.name()] {
+                    self.paths.entry(way.to_owned()).or_insert(None);
+                }
                 Some((array, joint))
             }
             _ => None,
         };
         JsonField { slot, stamp, joint }
     }
+
+    /// What `path` is to the plan; `None`: skipped. The root (and a member named `""` of
+    /// it, which keeps the root's path) is always walked.
+    fn at(&self, path: &str) -> Option<At> {
+        let way = self.paths.get(path);
+        let mut at = At {
+            slot: way.copied().flatten(),
+            ..At::NOTHING
+        };
+        if self.names {
+            at.name = element("name", path);
+        }
+        for array in Array::ALL {
+            if self.arrays[array as usize] {
+                at.arrays[array as usize] = element(array.name(), path);
+            }
+        }
+        let walked = way.is_some()
+            || path.is_empty()
+            || at.name.is_some()
+            || at.arrays.iter().any(Option::is_some);
+        walked.then_some(at)
+    }
+}
+
+/// The index `k` of a path `<array>[k]`.
+fn element(array: &str, path: &str) -> Option<usize> {
+    path.strip_prefix(array)?
+        .strip_prefix('[')?
+        .strip_suffix(']')?
+        .parse()
+        .ok()
 }
 
 /// A JSON leaf captured at a wanted path.
@@ -56,6 +134,32 @@ enum Capture {
     Text(String),
 }
 
+/// A leaf of a message (booleans as numbers).
+enum Leaf<'a> {
+    Number(f64),
+    Null,
+    Text(&'a str),
+}
+
+impl Capture {
+    fn of(leaf: &Leaf<'_>) -> Capture {
+        match leaf {
+            Leaf::Number(x) => Capture::Number(*x),
+            Leaf::Null => Capture::Null,
+            Leaf::Text(text) => Capture::Text(short(text)),
+        }
+    }
+}
+
+/// A value's text for an error message: its first 40 characters.
+fn short(text: &str) -> String {
+    let mut out: String = text.chars().take(40).collect();
+    if out.len() < text.len() {
+        out.push('…');
+    }
+    out
+}
+
 /// The leaves of the last message read at its plan's paths (buffers reused message to
 /// message).
 #[derive(Default)]
@@ -63,41 +167,46 @@ pub(super) struct Captured {
     captures: Vec<Capture>,
     names: Vec<(usize, String)>,
     arrays: [Vec<(usize, Capture)>; 3],
+    path: String,
 }
 
 impl Captured {
-    /// Walks a JSON message, capturing the leaves at the plan's paths; why the message is
+    /// Reads a JSON message, capturing the leaves at the plan's paths; why the message is
     /// malformed.
     pub(super) fn read(&mut self, plan: &JsonPlan, data: &[u8]) -> Result<(), String> {
         let text =
             std::str::from_utf8(data).map_err(|e| format!("JSON message is not UTF-8: {e}"))?;
         self.captures.clear();
-        self.captures.resize(plan.paths.len(), Capture::Absent);
+        self.captures.resize(plan.slots, Capture::Absent);
         self.names.clear();
         for array in &mut self.arrays {
             array.clear();
         }
-        let mut path = String::new();
-        let (captures, names, arrays) = (&mut self.captures, &mut self.names, &mut self.arrays);
-        let mut visit = |path: &str, leaf: walk::Leaf<'_>| {
-            if let Some(&slot) = plan.paths.get(path) {
-                captures[slot] = Capture::of(&leaf);
-            }
-            if plan.names {
-                if let (Some(k), walk::Leaf::Text(name)) = (element("name", path), &leaf) {
-                    names.push((k, name.to_string()));
-                }
-            }
-            for array in Array::ALL {
-                if !plan.arrays[array as usize] {
-                    continue;
-                }
-                if let Some(k) = element(array.name(), path) {
-                    arrays[array as usize].push((k, Capture::of(&leaf)));
-                }
-            }
+        self.path.clear();
+        let mut de = serde_json::Deserializer::from_str(text);
+        let root = Node {
+            plan,
+            out: self,
+            at: plan.at("").unwrap_or(At::NOTHING),
         };
-        walk::walk(text, &mut path, &mut visit).map_err(|e| format!("malformed JSON message: {e}"))
+        root.deserialize(&mut de)
+            .and_then(|()| de.end())
+            .map_err(|e| format!("malformed JSON message: {e}"))
+    }
+
+    /// The leaf at `at`.
+    fn leaf(&mut self, at: At, leaf: Leaf<'_>) {
+        if let Some(slot) = at.slot {
+            self.captures[slot] = Capture::of(&leaf);
+        }
+        if let (Some(k), Leaf::Text(name)) = (at.name, &leaf) {
+            self.names.push((k, (*name).to_owned()));
+        }
+        for (array, k) in self.arrays.iter_mut().zip(at.arrays) {
+            if let Some(k) = k {
+                array.push((k, Capture::of(&leaf)));
+            }
+        }
     }
 
     /// The value of `field` in the message just read; why it has none.
@@ -144,310 +253,125 @@ impl Captured {
     }
 }
 
-/// The index `k` of a path `<array>[k]`.
-fn element(array: &str, path: &str) -> Option<usize> {
-    path.strip_prefix(array)?
-        .strip_prefix('[')?
-        .strip_suffix(']')?
-        .parse()
-        .ok()
+/// A value at a walked path (`at`, the path in `out.path`), read by serde_json.
+struct Node<'p, 'o> {
+    plan: &'p JsonPlan,
+    out: &'o mut Captured,
+    at: At,
 }
 
-impl Capture {
-    fn of(leaf: &walk::Leaf<'_>) -> Capture {
-        match leaf {
-            walk::Leaf::Number(text) => match text.parse::<f64>() {
-                Ok(x) => Capture::Number(x),
-                Err(_) => Capture::Text(short(text)),
-            },
-            walk::Leaf::Bool(b) => Capture::Number(f64::from(u8::from(*b))),
-            walk::Leaf::Null => Capture::Null,
-            walk::Leaf::Text(text) => Capture::Text(short(text)),
-        }
+impl Node<'_, '_> {
+    fn leaf<E>(self, leaf: Leaf<'_>) -> Result<(), E> {
+        self.out.leaf(self.at, leaf);
+        Ok(())
     }
 }
 
-/// A value's text for an error message: its first 40 characters.
-fn short(text: &str) -> String {
-    let mut out: String = text.chars().take(40).collect();
-    if out.len() < text.len() {
-        out.push('…');
+impl<'de> DeserializeSeed<'de> for Node<'_, '_> {
+    type Value = ();
+
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<(), D::Error> {
+        d.deserialize_any(self)
     }
-    out
 }
 
-/// A JSON walker that hands every leaf to a visitor with its path (`a.b[2].c`), decoding
-/// nothing it is not asked for: numbers stay text until the visitor parses them (exactly,
-/// with [`str::parse`]), which `serde_json` without `float_roundtrip` would not do.
-mod walk {
-    use super::*;
+impl<'de> Visitor<'de> for Node<'_, '_> {
+    type Value = ();
 
-    /// Deeper documents are refused (the walk is recursive).
-    const MAX_DEPTH: usize = 128;
-
-    /// A leaf of a JSON document.
-    pub(super) enum Leaf<'a> {
-        Number(&'a str),
-        Bool(bool),
-        Null,
-        Text(Cow<'a, str>),
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("a JSON value")
     }
 
-    /// Where and why a document is malformed.
-    #[derive(Debug)]
-    pub(super) struct Error {
-        at: usize,
-        what: &'static str,
+    fn visit_bool<E>(self, b: bool) -> Result<(), E> {
+        self.leaf(Leaf::Number(f64::from(u8::from(b))))
     }
 
-    impl std::fmt::Display for Error {
-        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-            write!(f, "{} at byte {}", self.what, self.at)
-        }
+    // Integers as the nearest f64 (`as` rounds to nearest), as `str::parse` reads them.
+    fn visit_i64<E>(self, x: i64) -> Result<(), E> {
+        self.leaf(Leaf::Number(x as f64))
     }
 
-    /// Walks `text`, calling `visit(path, leaf)` on every leaf; `path` is a scratch buffer.
-    pub(super) fn walk(
-        text: &str,
-        path: &mut String,
-        visit: &mut dyn FnMut(&str, Leaf<'_>),
-    ) -> Result<(), Error> {
-        path.clear();
-        let mut walker = Walker { text, at: 0 };
-        walker.value(path, visit, 0)?;
-        walker.space();
-        if walker.at != text.len() {
-            return Err(walker.error("text after the document"));
+    fn visit_u64<E>(self, x: u64) -> Result<(), E> {
+        self.leaf(Leaf::Number(x as f64))
+    }
+
+    fn visit_f64<E>(self, x: f64) -> Result<(), E> {
+        self.leaf(Leaf::Number(x))
+    }
+
+    fn visit_str<E>(self, text: &str) -> Result<(), E> {
+        self.leaf(Leaf::Text(text))
+    }
+
+    fn visit_unit<E>(self) -> Result<(), E> {
+        self.leaf(Leaf::Null)
+    }
+
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<(), A::Error> {
+        let (plan, out) = (self.plan, self.out);
+        for index in 0usize.. {
+            let len = out.path.len();
+            let _ = write!(out.path, "[{index}]");
+            let more = match plan.at(&out.path) {
+                None => seq.next_element::<IgnoredAny>()?.is_some(),
+                Some(at) => {
+                    let out = &mut *out;
+                    seq.next_element_seed(Node { plan, out, at })?.is_some()
+                }
+            };
+            out.path.truncate(len);
+            if !more {
+                break;
+            }
         }
         Ok(())
     }
 
-    struct Walker<'a> {
-        text: &'a str,
-        at: usize,
+    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<(), A::Error> {
+        let (plan, out) = (self.plan, self.out);
+        loop {
+            let len = out.path.len();
+            if map.next_key_seed(Key(&mut out.path))?.is_none() {
+                return Ok(());
+            }
+            match plan.at(&out.path) {
+                None => {
+                    map.next_value::<IgnoredAny>()?;
+                }
+                Some(at) => {
+                    let out = &mut *out;
+                    map.next_value_seed(Node { plan, out, at })?;
+                }
+            }
+            out.path.truncate(len);
+        }
+    }
+}
+
+/// An object key, appended to the path (`a.b`; a key of the root is the path).
+struct Key<'a>(&'a mut String);
+
+impl<'de> DeserializeSeed<'de> for Key<'_> {
+    type Value = ();
+
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<(), D::Error> {
+        d.deserialize_str(self)
+    }
+}
+
+impl Visitor<'_> for Key<'_> {
+    type Value = ();
+
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("an object key")
     }
 
-    impl<'a> Walker<'a> {
-        fn error(&self, what: &'static str) -> Error {
-            Error { at: self.at, what }
+    fn visit_str<E>(self, key: &str) -> Result<(), E> {
+        if !self.0.is_empty() {
+            self.0.push('.');
         }
-
-        fn peek(&self) -> Option<u8> {
-            self.text.as_bytes().get(self.at).copied()
-        }
-
-        fn space(&mut self) {
-            while matches!(self.peek(), Some(b' ' | b'\t' | b'\n' | b'\r')) {
-                self.at += 1;
-            }
-        }
-
-        fn expect(&mut self, byte: u8, what: &'static str) -> Result<(), Error> {
-            self.space();
-            if self.peek() != Some(byte) {
-                return Err(self.error(what));
-            }
-            self.at += 1;
-            Ok(())
-        }
-
-        fn value(
-            &mut self,
-            path: &mut String,
-            visit: &mut dyn FnMut(&str, Leaf<'_>),
-            depth: usize,
-        ) -> Result<(), Error> {
-            self.space();
-            let leaf = match self.peek() {
-                Some(b'{') => return self.object(path, visit, depth + 1),
-                Some(b'[') => return self.array(path, visit, depth + 1),
-                Some(b'"') => Leaf::Text(self.string()?),
-                Some(b't') => self.literal("true", Leaf::Bool(true))?,
-                Some(b'f') => self.literal("false", Leaf::Bool(false))?,
-                Some(b'n') => self.literal("null", Leaf::Null)?,
-                Some(b'-' | b'0'..=b'9') => Leaf::Number(self.number()),
-                _ => return Err(self.error("expected a value")),
-            };
-            visit(path, leaf);
-            Ok(())
-        }
-
-        fn literal(&mut self, word: &'static str, leaf: Leaf<'a>) -> Result<Leaf<'a>, Error> {
-            if !self.text[self.at..].starts_with(word) {
-                return Err(self.error("expected a value"));
-            }
-            self.at += word.len();
-            Ok(leaf)
-        }
-
-        fn number(&mut self) -> &'a str {
-            let start = self.at;
-            while matches!(
-                self.peek(),
-                Some(b'0'..=b'9' | b'-' | b'+' | b'.' | b'e' | b'E')
-            ) {
-                self.at += 1;
-            }
-            &self.text[start..self.at]
-        }
-
-        fn object(
-            &mut self,
-            path: &mut String,
-            visit: &mut dyn FnMut(&str, Leaf<'_>),
-            depth: usize,
-        ) -> Result<(), Error> {
-            if depth > MAX_DEPTH {
-                return Err(self.error("document nested too deep"));
-            }
-            self.at += 1;
-            self.space();
-            if self.peek() == Some(b'}') {
-                self.at += 1;
-                return Ok(());
-            }
-            loop {
-                self.space();
-                if self.peek() != Some(b'"') {
-                    return Err(self.error("expected a key"));
-                }
-                let key = self.string()?;
-                self.expect(b':', "expected `:`")?;
-                let len = path.len();
-                if !path.is_empty() {
-                    path.push('.');
-                }
-                path.push_str(&key);
-                self.value(path, visit, depth)?;
-                path.truncate(len);
-                if self.close(b'}')? {
-                    return Ok(());
-                }
-            }
-        }
-
-        fn array(
-            &mut self,
-            path: &mut String,
-            visit: &mut dyn FnMut(&str, Leaf<'_>),
-            depth: usize,
-        ) -> Result<(), Error> {
-            if depth > MAX_DEPTH {
-                return Err(self.error("document nested too deep"));
-            }
-            self.at += 1;
-            self.space();
-            if self.peek() == Some(b']') {
-                self.at += 1;
-                return Ok(());
-            }
-            for index in 0usize.. {
-                let len = path.len();
-                let _ = write!(path, "[{index}]");
-                self.value(path, visit, depth)?;
-                path.truncate(len);
-                if self.close(b']')? {
-                    break;
-                }
-            }
-            Ok(())
-        }
-
-        /// After a member: `true` at the closing `end`, `false` after a `,`.
-        fn close(&mut self, end: u8) -> Result<bool, Error> {
-            self.space();
-            match self.peek() {
-                Some(b',') => {
-                    self.at += 1;
-                    Ok(false)
-                }
-                Some(b) if b == end => {
-                    self.at += 1;
-                    Ok(true)
-                }
-                _ => Err(self.error("expected `,` or the end of an object or array")),
-            }
-        }
-
-        /// A string (at its opening quote), unescaped.
-        fn string(&mut self) -> Result<Cow<'a, str>, Error> {
-            self.at += 1;
-            let start = self.at;
-            loop {
-                match self.peek() {
-                    None => return Err(self.error("unterminated string")),
-                    Some(b'"') => {
-                        self.at += 1;
-                        return Ok(Cow::Borrowed(&self.text[start..self.at - 1]));
-                    }
-                    Some(b'\\') => return self.escaped(start).map(Cow::Owned),
-                    Some(_) => self.at += 1,
-                }
-            }
-        }
-
-        /// The rest of a string with escapes, from `start` (its first character).
-        fn escaped(&mut self, start: usize) -> Result<String, Error> {
-            let mut out = self.text[start..self.at].to_owned();
-            loop {
-                let rest = &self.text[self.at..];
-                let mut chars = rest.chars();
-                let c = chars
-                    .next()
-                    .ok_or_else(|| self.error("unterminated string"))?;
-                self.at += c.len_utf8();
-                match c {
-                    '"' => return Ok(out),
-                    '\\' => out.push(self.escape()?),
-                    c => out.push(c),
-                }
-            }
-        }
-
-        /// One escape, after its backslash.
-        fn escape(&mut self) -> Result<char, Error> {
-            let c = self
-                .peek()
-                .ok_or_else(|| self.error("unterminated string"))?;
-            self.at += 1;
-            Ok(match c {
-                b'"' => '"',
-                b'\\' => '\\',
-                b'/' => '/',
-                b'b' => '\u{8}',
-                b'f' => '\u{c}',
-                b'n' => '\n',
-                b'r' => '\r',
-                b't' => '\t',
-                b'u' => return self.unicode(),
-                _ => return Err(self.error("bad escape")),
-            })
-        }
-
-        fn hex4(&mut self) -> Result<u32, Error> {
-            let digits = self
-                .text
-                .get(self.at..self.at + 4)
-                .ok_or_else(|| self.error("bad \\u escape"))?;
-            let code = u32::from_str_radix(digits, 16).map_err(|_| self.error("bad \\u escape"))?;
-            self.at += 4;
-            Ok(code)
-        }
-
-        /// A `\u` escape (a surrogate pair as one character; a lone surrogate as U+FFFD).
-        fn unicode(&mut self) -> Result<char, Error> {
-            let high = self.hex4()?;
-            if !(0xD800..0xDC00).contains(&high) {
-                return Ok(char::from_u32(high).unwrap_or('\u{FFFD}'));
-            }
-            if !self.text[self.at..].starts_with("\\u") {
-                return Ok('\u{FFFD}');
-            }
-            self.at += 2;
-            let low = self.hex4()?;
-            let code = 0x10000 + ((high - 0xD800) << 10) + (low.wrapping_sub(0xDC00) & 0x3FF);
-            Ok(char::from_u32(code).unwrap_or('\u{FFFD}'))
-        }
+        self.0.push_str(key);
+        Ok(())
     }
 }
 
@@ -455,39 +379,59 @@ mod walk {
 mod tests {
     use super::*;
 
-    fn leaves(text: &str) -> Result<Vec<(String, String)>, String> {
-        let mut out = Vec::new();
-        let mut path = String::new();
-        let mut visit = |p: &str, leaf: walk::Leaf<'_>| {
-            let v = match leaf {
-                walk::Leaf::Number(t) => format!("n:{t}"),
-                walk::Leaf::Bool(b) => format!("b:{b}"),
-                walk::Leaf::Null => "null".into(),
-                walk::Leaf::Text(t) => format!("s:{t}"),
-            };
-            out.push((p.to_owned(), v));
-        };
-        walk::walk(text, &mut path, &mut visit).map_err(|e| e.to_string())?;
-        Ok(out)
+    /// The values of `fields` in the message `text` (each a number or its error).
+    fn values(fields: &[&str], text: &str) -> Result<Vec<Result<f64, String>>, String> {
+        let mut plan = JsonPlan::default();
+        let fields: Vec<JsonField> = fields.iter().map(|f| plan.add(f)).collect();
+        let mut captured = Captured::default();
+        captured.read(&plan, text.as_bytes())?;
+        Ok(fields.iter().map(|f| captured.value(f)).collect())
+    }
+
+    fn number(field: &str, text: &str) -> f64 {
+        match values(&[field], text) {
+            Ok(v) => v[0].clone().unwrap_or_else(|e| panic!("{text}: {e}")),
+            Err(e) => panic!("{text}: {e}"),
+        }
     }
 
     #[test]
     fn json_paths() {
-        let got = leaves(
-            r#" {"a": {"b": [1, {"c": -2.5e-3}], "t": true}, "s": "x\"\u00e9\ud83d\ude00", "n": null, "e": {}, "l": []} "#,
-        );
-        let want = [
-            ("a.b[0]", "n:1"),
-            ("a.b[1].c", "n:-2.5e-3"),
-            ("a.t", "b:true"),
-            ("s", "s:x\"é😀"),
-            ("n", "null"),
+        let text = r#" {"a": {"b": [1, {"c": -2.5e-3}], "t": true}, "s": "x\"\u00e9\ud83d\ude00",
+            "n": null, "e": {}, "l": [], "k.d": 4, "": {"r": 5}, "skip": [[{"x": 1e999}]]} "#;
+        let fields = [
+            "a.b[0]", "a.b[1].c", "a.t", "s", "n", "e", "l", "k.d", "r", "a.b[2]",
         ];
-        let want: Vec<(String, String)> = want
-            .iter()
-            .map(|(p, v)| ((*p).to_owned(), (*v).to_owned()))
-            .collect();
-        assert_eq!(got, Ok(want));
+        let got = values(&fields, text).unwrap_or_else(|e| panic!("{e}"));
+        let want: [Result<f64, String>; 10] = [
+            Ok(1.0),
+            Ok(-2.5e-3),
+            Ok(1.0),
+            Err("`x\"é😀` is not a number".into()),
+            Err("missing (null)".into()),
+            Err("missing (no such numeric field)".into()),
+            Err("missing (no such numeric field)".into()),
+            Ok(4.0),
+            Ok(5.0),
+            Err("missing (no such numeric field)".into()),
+        ];
+        assert_eq!(got, want);
+    }
+
+    #[test]
+    fn json_stamps_joints_and_repeated_keys() {
+        let text = r#"{"h": {"sec": 3, "nsec": 5e8}, "name": ["a", "b"], "velocity": [1, 2],
+            "x": 1, "x": 2, "name": ["b"]}"#;
+        let fields = ["h", "velocity.b", "velocity.c", "x"];
+        let got = values(&fields, text).unwrap_or_else(|e| panic!("{e}"));
+        // `x`: the last value; `b`: joint 1 of the first `name`.
+        assert_eq!(got[0], Ok(3.5));
+        assert_eq!(got[1], Ok(2.0));
+        assert_eq!(
+            got[2],
+            Err("missing (no joint `c` in `name`: a, b, b)".into())
+        );
+        assert_eq!(got[3], Ok(2.0));
     }
 
     #[test]
@@ -504,11 +448,98 @@ mod tests {
             "tru",
             "{\"a\":\"\\q\"}",
             "{1:2}",
+            "{\"a\": 01}",
+            "{\"z\": [1.]}",
+            "{\"a\": 1e400}",
         ] {
-            assert!(leaves(text).is_err(), "{text:?}");
+            let e = values(&["a"], text).err();
+            assert!(
+                e.as_deref()
+                    .is_some_and(|e| e.starts_with("malformed JSON message: ")),
+                "{text:?}: {e:?}"
+            );
         }
+        let e = Captured::default().read(&JsonPlan::default(), b"{\"a\": \"\xff\"}");
+        assert!(e.is_err_and(|e| e.starts_with("JSON message is not UTF-8")));
         let deep = "[".repeat(10_000);
-        assert!(leaves(&deep).is_err());
+        assert!(values(&["a"], &deep).is_err());
+        // A walked path deeper than serde_json's recursion limit (128).
+        let path = format!("a{}", "[0]".repeat(200));
+        let doc = format!("{{\"a\": {}1{}}}", "[".repeat(200), "]".repeat(200));
+        let e = values(&[&path], &doc).err().unwrap_or_default();
+        assert!(e.contains("recursion limit exceeded"), "{e}");
+        // Skipped members are checked, not converted: any depth, any number.
+        let doc = format!(
+            "{{\"a\": 1, \"b\": {}1e400{}}}",
+            "[".repeat(200),
+            "]".repeat(200)
+        );
+        assert_eq!(number("a", &doc), 1.0);
+    }
+
+    #[test]
+    fn json_numbers_read_as_str_parse_reads_them() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let mut texts: Vec<String> = [
+            "0",
+            "-0",
+            "-0.0",
+            "0.1",
+            "1e-400",
+            "-1e-400",
+            "4.9e-324",
+            "2.4703282292062328e-324",
+            "2.2250738585072011e-308",
+            "1.7976931348623157e308",
+            "9007199254740993",
+            "18446744073709551615",
+            "18446744073709551616",
+            "-9223372036854775809",
+            "3.8349519697141029e-4",
+            "1.7731000000000001",
+            "0.30000000000000004",
+        ]
+        .map(str::to_owned)
+        .into();
+        for _ in 0..20_000 {
+            let digits = (next() % 30 + 1) as usize;
+            let mut t = String::new();
+            if next() % 2 == 0 {
+                t.push('-');
+            }
+            let point = (next() % (digits as u64 + 1)) as usize;
+            for i in 0..digits {
+                if i == point && i > 0 {
+                    t.push('.');
+                }
+                let d = if i == 0 && digits > 1 {
+                    next() % 9 + 1
+                } else {
+                    next() % 10
+                };
+                t.push(char::from(b'0' + d as u8));
+            }
+            if next() % 2 == 0 {
+                let _ = write!(t, "e{}", (next() % 660) as i64 - 340);
+            }
+            texts.push(t);
+        }
+        for t in &texts {
+            let Ok(want) = t.parse::<f64>() else {
+                panic!("{t}")
+            };
+            if want.is_infinite() {
+                continue;
+            }
+            let got = number("x", &format!("{{\"x\": {t}}}"));
+            assert_eq!(got.to_bits(), want.to_bits(), "{t}");
+        }
     }
 
     #[test]
@@ -529,7 +560,7 @@ mod tests {
             let text: String = (0..len)
                 .map(|_| alphabet[(next() % alphabet.len() as u64) as usize])
                 .collect();
-            parsed += usize::from(leaves(&text).is_ok());
+            parsed += usize::from(values(&["a", "e", "position.u"], &text).is_ok());
         }
         // Mostly malformed, some documents (numbers, literals…).
         assert!(parsed > 0);
