@@ -13,7 +13,7 @@
 //! [`Model`] (a validated file) → [`Analysis`] (evaluated at a point, every fault's
 //! [`Observer`], the closed forms when first asked for, each within a [`Budget`] of exact
 //! work) → [`Design`] (expression trees, feedback, identification law, Φ̇x correction; the
-//! numeric observer where a closed form is refused) → views: [`report`] (JSON), [`check`]
+//! numeric observer where a closed form is refused) → views: [`report`] (JSON), [`check`](diagnose::check)
 //! (reference observers), `codegen` (Rust, with the `codegen` feature).
 //!
 //! ```

@@ -4,9 +4,9 @@
 
 #![allow(dead_code)]
 
-pub use lda_test_support::rng::Lcg;
 use faer::Mat;
 use lda_synth::{synthesize_all, Evaluated, Model, Observer, Point, Tolerances};
+pub use lda_test_support::rng::Lcg;
 use std::path::{Path, PathBuf};
 
 /// The servo model file of the workspace.
@@ -20,7 +20,6 @@ pub fn servo() -> Model {
 
 /// The parameters that the tests perturb at random points.
 pub const PERTURBED: [&str; 9] = ["c", "J", "L", "R", "k_vg", "k_vm", "k_m", "k_w", "k_u"];
-
 
 /// The section-5 trajectory at time t (q2 follows sin 0.5t, a_m = i_g·a_g, I = 0.5 A) set
 /// into `p`: state i (named with `state_suffix`) gets d_i times its value, then `params`.

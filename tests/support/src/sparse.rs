@@ -35,7 +35,6 @@ pub enum Kind {
     Symbolic,
 }
 
-
 /// The two measured states (0-based), in the core.
 pub fn outputs() -> [usize; 2] {
     [2, 5]

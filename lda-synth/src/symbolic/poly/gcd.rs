@@ -14,7 +14,7 @@ use super::probe::Probe;
 use super::Poly;
 
 impl Poly {
-    /// Greatest common divisor, monic (leading coefficient 1 in [`Monomial`] order);
+    /// Greatest common divisor, monic (leading coefficient 1 in [`Monomial`](super::Monomial) order);
     /// `gcd(0, b)` is `b` made monic, `gcd(0, 0) = 0`, and the gcd of nonzero constants is 1.
     pub fn gcd(&self, o: &Self) -> Self {
         match (self.is_zero(), o.is_zero()) {

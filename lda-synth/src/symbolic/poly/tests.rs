@@ -2,12 +2,12 @@
 //! contract on hand-made and random examples); the modular and the PRS gcd, and packed and
 //! unpacked trial division over F_p, checked against each other.
 
-use lda_test_support::rng::Lcg;
 use super::gcd::prs_gcd;
 use super::modular::{modular_gcd, reduce_local, to_local, MP};
 use super::probe::PROBE_PRIME;
 use super::zp::{is_prime_u32, primes, u_divmod, u_gcd, Zp};
 use super::*;
+use lda_test_support::rng::Lcg;
 
 fn q(n: i64) -> BigRational {
     BigRational::from_integer(BigInt::from(n))
@@ -28,7 +28,6 @@ fn c(n: i64) -> Poly {
 fn names(v: &[&str]) -> Vec<String> {
     v.iter().map(|s| s.to_string()).collect()
 }
-
 
 /// Random polynomial: `nterms` terms in variables `0..nvars`, each exponent ≤ `maxdeg`
 /// and total degree ≤ `maxdeg`, coefficients in [-r, r] \ {0}.

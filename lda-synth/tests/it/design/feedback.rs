@@ -5,7 +5,6 @@
 //! triple pole, the quadratic formula for the printed O2 gains, and the Faddeev–LeVerrier
 //! recursion for the characteristic polynomial of the closed-loop matrix.
 
-use lda_test_support::rng::Lcg;
 use faer::linalg::solvers::Solve;
 use faer::Mat;
 use lda_synth::design::feedback::{
@@ -13,6 +12,7 @@ use lda_synth::design::feedback::{
     scheme_for, Complex64, FeedbackDesign, FeedbackError, Gains, Scheme,
 };
 use lda_synth::model::feedback::{parse_gains, parse_poles, FeedbackParseError, FeedbackSpec};
+use lda_test_support::rng::Lcg;
 use proptest::prelude::*;
 
 fn c(re: f64, im: f64) -> Complex64 {
@@ -252,7 +252,6 @@ fn steady_state_gives_the_fault() {
     let r = -f * d / a[(0, 0)];
     assert!(rel(g.t[0] * r / f, d) < 1e-12);
 }
-
 
 /// `n` stable poles (reals and conjugate pairs), magnitudes in [1, 500], pairwise apart by
 /// at least 5% of the largest magnitude.

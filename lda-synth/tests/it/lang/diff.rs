@@ -5,16 +5,15 @@
 //! singularities and domain edges within the step) and then must match the symbolic derivative
 //! to within TOL = 1e-6 · max(1, |f|, |f'|).
 
-use lda_test_support::rng::Lcg;
 use lda_synth::lang::diff::{partial, simplify, time_derivative};
 use lda_synth::lang::expr::{BinOp, Expr, Func};
 use lda_synth::symbolic::poly::{Monomial, Poly};
 use lda_synth::symbolic::ratfun::RatFun;
+use lda_test_support::rng::Lcg;
 use num_bigint::BigInt;
 use num_rational::BigRational;
 
 const TOL: f64 = 1e-6;
-
 
 const XYZ: [&str; 3] = ["x", "y", "z"];
 const SMOOTH: [Func; 6] = [
