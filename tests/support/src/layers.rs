@@ -894,6 +894,23 @@ fn use_tree(
     }
 }
 
+/// Every file-to-file use of the crate whose root file is `root_file`: (from, to, names),
+/// the files relative to its `src/`.
+pub fn crate_uses(root_file: &Path) -> Result<Vec<(String, String, Vec<String>)>, ReadError> {
+    let tree = Tree::read(root_file)?;
+    let mut edges: BTreeMap<(String, String), BTreeSet<String>> = BTreeMap::new();
+    for u in tree.uses()? {
+        if u.from != u.to {
+            let key = (tree.label(u.from, false), tree.label(u.to, false));
+            edges.entry(key).or_default().insert(u.name);
+        }
+    }
+    Ok(edges
+        .into_iter()
+        .map(|((a, b), n)| (a, b, n.into_iter().collect()))
+        .collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -976,21 +993,4 @@ mod tests {
             ]]
         );
     }
-}
-
-/// Every file-to-file use of the crate whose root file is `root_file`: (from, to, names),
-/// the files relative to its `src/`.
-pub fn crate_uses(root_file: &Path) -> Result<Vec<(String, String, Vec<String>)>, ReadError> {
-    let tree = Tree::read(root_file)?;
-    let mut edges: BTreeMap<(String, String), BTreeSet<String>> = BTreeMap::new();
-    for u in tree.uses()? {
-        if u.from != u.to {
-            let key = (tree.label(u.from, false), tree.label(u.to, false));
-            edges.entry(key).or_default().insert(u.name);
-        }
-    }
-    Ok(edges
-        .into_iter()
-        .map(|((a, b), n)| (a, b, n.into_iter().collect()))
-        .collect())
 }

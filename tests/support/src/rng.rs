@@ -1,7 +1,7 @@
 //! A small deterministic generator for tests: Knuth's MMIX linear congruential generator,
 //! $x \leftarrow 6364136223846793005\,x + 1442695040888963407 \bmod 2^{64}$, the same sequence
 //! on every platform. Two ways to read it, as the tests that use it always have: the high
-//! 31 bits of the state ([`Lcg::next`] and what is built on it), or its high 53 bits as a
+//! 31 bits of the state ([`Lcg::bits31`] and what is built on it), or its high 53 bits as a
 //! double in [0, 1) ([`Lcg::next_f64`] and what is built on that).
 
 /// The generator; its state is the seed.
@@ -17,18 +17,18 @@ impl Lcg {
     }
 
     /// The high 31 bits of the next state.
-    pub fn next(&mut self) -> u64 {
+    pub fn bits31(&mut self) -> u64 {
         self.step() >> 33
     }
 
-    /// An integer in [0, n): [`Lcg::next`] modulo n.
+    /// An integer in [0, n): [`Lcg::bits31`] modulo n.
     pub fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
+        (self.bits31() % n as u64) as usize
     }
 
-    /// Uniform in [0, 1) from [`Lcg::next`] (31 bits).
+    /// Uniform in [0, 1) from [`Lcg::bits31`] (31 bits).
     pub fn unit(&mut self) -> f64 {
-        self.next() as f64 / (1u64 << 31) as f64
+        self.bits31() as f64 / (1u64 << 31) as f64
     }
 
     /// Uniform in [lo, hi) from [`Lcg::unit`].

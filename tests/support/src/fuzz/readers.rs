@@ -24,6 +24,12 @@ pub struct Scratch {
     dir: tempfile::TempDir,
 }
 
+impl Default for Scratch {
+    fn default() -> Scratch {
+        Scratch::new()
+    }
+}
+
 impl Scratch {
     /// A new, empty folder.
     pub fn new() -> Scratch {
