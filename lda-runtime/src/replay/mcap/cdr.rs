@@ -327,17 +327,12 @@ mod tests {
         assert!(matches!(js.decode(&bytes), Err(CdrError::Truncated { .. })));
     }
 
-    /// Random bytes (a fixed xorshift sequence), with valid headers half of the time: never a
+    /// Random bytes (a fixed sequence), with valid headers half of the time: never a
     /// panic.
     #[test]
     fn random_bytes_never_panic() {
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut rng = lda_test_support::rng::Lcg(0x9e37_79b9_7f4a_7c15);
+        let mut next = move || rng.bits31();
         let mut js = JointState::default();
         let good = encode(true, &sample());
         for i in 0..20_000 {

@@ -479,13 +479,8 @@ mod tests {
 
     #[test]
     fn json_numbers_read_as_str_parse_reads_them() {
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut rng = lda_test_support::rng::Lcg(0x9e37_79b9_7f4a_7c15);
+        let mut next = move || rng.bits31();
         let mut texts: Vec<String> = [
             "0",
             "-0",
