@@ -1,8 +1,9 @@
 //! CSV logs: a header row of column names, then one row per sample; only the asked columns
 //! are parsed, a record at a time. Fields are decimal numbers (`1.5`, `-2e-3`, `nan`, `inf`);
-//! an empty field is a missing value, an error naming its row and column.
+//! an empty field is a missing value, and a field that is not UTF-8 an error, both naming
+//! its row and column. A header naming a wanted column twice is refused.
 
-use super::source::{listed, Source, SourceError};
+use super::source::{guarded, listed, open_log, Source, SourceError};
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
@@ -24,12 +25,18 @@ impl CsvSource {
     /// # Errors
     /// The file cannot be read, has no header, lacks a wanted column or has it twice.
     pub fn open(path: &Path, wanted: &[String]) -> Result<CsvSource, SourceError> {
-        let io = |source| SourceError::Io {
-            path: path.to_path_buf(),
-            source,
-        };
-        let file = File::open(path).map_err(io)?;
-        let size = file.metadata().map(|m| m.len()).unwrap_or(0);
+        let (file, size) = open_log(path)?;
+        guarded(path, "CSV", || {
+            CsvSource::with_header(path, wanted, file, size)
+        })
+    }
+
+    fn with_header(
+        path: &Path,
+        wanted: &[String],
+        file: File,
+        size: u64,
+    ) -> Result<CsvSource, SourceError> {
         let mut reader = csv::ReaderBuilder::new()
             .buffer_capacity(1 << 20)
             .from_reader(file);
@@ -55,13 +62,20 @@ impl CsvSource {
 
     fn value(&self, i: usize) -> Result<f64, SourceError> {
         let bytes = self.record.get(self.fields[i]).unwrap_or_default();
-        let text = std::str::from_utf8(bytes).unwrap_or("").trim();
         let bad = |message: String| SourceError::Value {
             path: self.path.clone(),
             row: self.row,
             column: self.columns[i].clone(),
             message,
         };
+        let text = std::str::from_utf8(bytes)
+            .map_err(|e| {
+                bad(format!(
+                    "not UTF-8 (invalid byte at offset {} of the field)",
+                    e.valid_up_to()
+                ))
+            })?
+            .trim();
         if text.is_empty() {
             return Err(bad("missing (an empty field)".into()));
         }
@@ -100,10 +114,12 @@ impl Source for CsvSource {
     }
 
     fn next_row(&mut self, row: &mut [f64]) -> Result<bool, SourceError> {
-        let more = self
-            .reader
-            .read_byte_record(&mut self.record)
-            .map_err(|e| format_error(&self.path, &e))?;
+        let (reader, record) = (&mut self.reader, &mut self.record);
+        let more = guarded(&self.path, "CSV", || {
+            reader
+                .read_byte_record(record)
+                .map_err(|e| format_error(&self.path, &e))
+        })?;
         if !more {
             return Ok(false);
         }
@@ -120,6 +136,7 @@ impl Source for CsvSource {
 
     fn fraction(&self) -> Option<f64> {
         let read = self.reader.position().byte();
-        (self.size > 0).then(|| read as f64 / self.size as f64)
+        // At most 1: the file may grow while it is read.
+        (self.size > 0).then(|| (read as f64 / self.size as f64).min(1.0))
     }
 }

@@ -15,7 +15,7 @@ pub mod sink;
 pub mod source;
 pub mod timing;
 
-use source::{Format, Source, SourceError};
+use source::{Format, NotEmpty, Source, SourceError};
 use std::path::Path;
 
 /// Open the log at `path` (its format from its extension) for the `wanted` columns, in
@@ -23,7 +23,7 @@ use std::path::Path;
 ///
 /// # Errors
 /// The file cannot be read, is not of its format, lacks a column, or its format is not in
-/// this build.
+/// this build. A log without rows is refused at its first read ([`NotEmpty`]).
 pub fn open(path: &Path, wanted: &[String]) -> Result<Box<dyn Source>, SourceError> {
     #[cfg_attr(all(feature = "parquet", feature = "mcap"), allow(unused_variables))]
     let missing = |feature: &str| SourceError::Unsupported {
@@ -32,15 +32,16 @@ pub fn open(path: &Path, wanted: &[String]) -> Result<Box<dyn Source>, SourceErr
             "this build reads no {feature} (cargo feature `{feature}` of lda-runtime)"
         ),
     };
-    match Format::of(path)? {
-        Format::Csv => Ok(Box::new(csv::CsvSource::open(path, wanted)?)),
+    let source: Box<dyn Source> = match Format::of(path)? {
+        Format::Csv => Box::new(csv::CsvSource::open(path, wanted)?),
         #[cfg(feature = "parquet")]
-        Format::Parquet => Ok(Box::new(parquet::ParquetSource::open(path, wanted)?)),
+        Format::Parquet => Box::new(parquet::ParquetSource::open(path, wanted)?),
         #[cfg(not(feature = "parquet"))]
-        Format::Parquet => Err(missing("parquet")),
+        Format::Parquet => return Err(missing("parquet")),
         #[cfg(feature = "mcap")]
-        Format::Mcap => Ok(Box::new(mcap::McapSource::open(path, wanted)?)),
+        Format::Mcap => Box::new(mcap::McapSource::open(path, wanted)?),
         #[cfg(not(feature = "mcap"))]
-        Format::Mcap => Err(missing("mcap")),
-    }
+        Format::Mcap => return Err(missing("mcap")),
+    };
+    Ok(Box::new(NotEmpty::new(path, source)))
 }

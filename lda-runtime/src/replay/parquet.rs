@@ -17,10 +17,15 @@
 //! - `BOOLEAN` as 0 or 1.
 //!
 //! Refused, at [`ParquetSource::open`]: a column that is not in the file
-//! ([`SourceError::MissingColumn`], listing the file's columns), a repeated column (a list),
-//! other physical types (strings, `INT96`, fixed-length byte arrays), and a compression this
-//! build does not decode (zstd needs the cargo feature `zstd`; LZO and Brotli are not read).
+//! ([`SourceError::MissingColumn`], listing the file's columns), a column the file has twice
+//! (its name is ambiguous), a repeated column (a list), other physical types (strings,
+//! `INT96`, fixed-length byte arrays), integers typed `DATE` (days, not a number of seconds)
+//! or of a logical type that is not a number (e.g. `UNKNOWN`), and a compression this build
+//! does not decode (zstd needs the cargo feature `zstd`; LZO and Brotli are not read).
 //! A null (an optional column's missing value) is a [`SourceError::Value`] at its row.
+//!
+//! Every call into the parquet crate runs in [`guarded`]: a corrupt file that makes it panic
+//! is a [`SourceError::Format`] "not a valid Parquet file", as one it reports is.
 //!
 //! # Writing
 //!
@@ -41,7 +46,7 @@ use parquet::file::serialized_reader::SerializedFileReader;
 use parquet::file::writer::SerializedFileWriter;
 use parquet::schema::types::{ColumnDescriptor, SchemaDescriptor};
 
-use super::source::{listed, Source, SourceError};
+use super::source::{catch, guarded, listed, open_log, panicked, Source, SourceError};
 
 /// The values read from a column at a time.
 pub const BATCH: usize = 8192;
@@ -140,12 +145,18 @@ impl ParquetSource {
     /// The file cannot be read or is not Parquet, a column is missing, repeated, of a type that
     /// is not numeric, or compressed with a codec this build does not decode ([`SourceError`]).
     pub fn open(path: &Path, wanted: &[String]) -> Result<ParquetSource, SourceError> {
-        let io = |source| SourceError::Io {
-            path: path.to_path_buf(),
-            source,
-        };
-        let file = SerializedFileReader::new(File::open(path).map_err(io)?)
-            .map_err(|e| parquet_error(path, e))?;
+        let (file, _) = open_log(path)?;
+        guarded(path, "Parquet", || {
+            ParquetSource::read_footer(path, wanted, file)
+        })
+    }
+
+    fn read_footer(
+        path: &Path,
+        wanted: &[String],
+        file: File,
+    ) -> Result<ParquetSource, SourceError> {
+        let file = SerializedFileReader::new(file).map_err(|e| parquet_error(path, e))?;
         let schema = file.metadata().file_metadata().schema_descr_ptr();
         let leaves = wanted
             .iter()
@@ -221,6 +232,24 @@ impl Source for ParquetSource {
     }
 
     fn next_row(&mut self, row: &mut [f64]) -> Result<bool, SourceError> {
+        catch(|| self.read_row(row))
+            .unwrap_or_else(|why| Err(panicked(&self.path, "Parquet", &why)))
+    }
+
+    fn row(&self) -> u64 {
+        self.row
+    }
+
+    fn fraction(&self) -> Option<f64> {
+        if self.total == 0 {
+            return Some(1.0);
+        }
+        Some(self.row as f64 / self.total as f64)
+    }
+}
+
+impl ParquetSource {
+    fn read_row(&mut self, row: &mut [f64]) -> Result<bool, SourceError> {
         if self.group_left == 0 && !self.open_group()? {
             return Ok(false);
         }
@@ -238,17 +267,6 @@ impl Source for ParquetSource {
         self.group_left -= 1;
         self.row += 1;
         Ok(true)
-    }
-
-    fn row(&self) -> u64 {
-        self.row
-    }
-
-    fn fraction(&self) -> Option<f64> {
-        if self.total == 0 {
-            return Some(1.0);
-        }
-        Some(self.row as f64 / self.total as f64)
     }
 }
 
@@ -332,12 +350,18 @@ fn leaf(path: &Path, schema: &SchemaDescriptor, name: &str) -> Result<Leaf, Sour
         path: path.to_path_buf(),
         message,
     };
-    let Some((index, column)) = schema
+    let mut found = schema
         .columns()
         .iter()
         .enumerate()
-        .find(|(_, c)| c.path().string() == name)
-    else {
+        .filter(|(_, c)| c.path().string() == name);
+    let (first, second) = (found.next(), found.next());
+    if second.is_some() {
+        return Err(format(format!(
+            "the file has the column `{name}` twice: which one is meant is ambiguous"
+        )));
+    }
+    let Some((index, column)) = first else {
         let names: Vec<String> = schema.columns().iter().map(|c| c.path().string()).collect();
         return Err(SourceError::MissingColumn {
             path: path.to_path_buf(),
@@ -359,11 +383,36 @@ fn leaf(path: &Path, schema: &SchemaDescriptor, name: &str) -> Result<Leaf, Sour
             "column `{name}` is {physical}: only DOUBLE, FLOAT, INT32, INT64 and BOOLEAN columns are read"
         )));
     }
+    if let Some(kind) = not_a_number(column) {
+        return Err(format(format!(
+            "column `{name}` is {physical} typed {kind}, which is not a number of seconds or \
+             units: only numbers, TIMESTAMP and TIME columns are read"
+        )));
+    }
     Ok(Leaf {
         index,
         max_def: column.max_def_level(),
         convert: conversion(column),
     })
+}
+
+/// The logical (or converted) type of a numeric column that does not hold a number
+/// (`DATE`: days; `UNKNOWN`: always null; `INTERVAL`), if it is one.
+fn not_a_number(column: &ColumnDescriptor) -> Option<String> {
+    match column.logical_type_ref() {
+        Some(
+            LogicalType::Integer(_)
+            | LogicalType::Decimal(_)
+            | LogicalType::Timestamp(_)
+            | LogicalType::Time(_),
+        )
+        | None => {}
+        Some(other) => return Some(format!("{other:?}").to_uppercase()),
+    }
+    match column.converted_type() {
+        ConvertedType::DATE | ConvertedType::INTERVAL => Some(column.converted_type().to_string()),
+        _ => None,
+    }
 }
 
 /// How the integers of `column` become numbers, from its logical (or else converted) type.

@@ -96,22 +96,34 @@ pub fn parse_json<T: serde::de::DeserializeOwned>(text: &str, file: &str) -> Res
     })
 }
 
+/// Opens `path` if it is a regular file (after following links), with its length: the
+/// metadata is checked before the file is opened, so that a FIFO or a device is refused
+/// without blocking or reading forever. For files read in a stream (logs), not whole.
+///
+/// # Errors
+/// [`InputErrorKind`](crate::InputErrorKind)`::NotRegular` or `Read`, naming the file.
+pub fn open_regular(path: &Path) -> Result<(std::fs::File, u64), InputError> {
+    let file = display_name(path);
+    let meta = std::fs::metadata(path).map_err(|e| read_error(&file, &e))?;
+    if !meta.is_file() {
+        return Err(InputError::in_file(&file, K::NotRegular(kind_of(&meta))));
+    }
+    let f = std::fs::File::open(path).map_err(|e| read_error(&file, &e))?;
+    Ok((f, meta.len()))
+}
+
 /// A regular file's bytes: the metadata is checked before the file is opened.
 fn read_file(path: &Path, limit: u64, file: &str) -> Result<Vec<u8>, InputError> {
-    let meta = std::fs::metadata(path).map_err(|e| read_error(file, &e))?;
-    if !meta.is_file() {
-        return Err(InputError::in_file(file, K::NotRegular(kind_of(&meta))));
-    }
-    if meta.len() > limit {
+    let (f, len) = open_regular(path)?;
+    if len > limit {
         return Err(InputError::in_file(
             file,
             K::TooLarge {
-                size: Some(meta.len()),
+                size: Some(len),
                 limit,
             },
         ));
     }
-    let f = std::fs::File::open(path).map_err(|e| read_error(file, &e))?;
     // Bounded again: the file may grow, or report no length (`/proc`).
     read_bounded(f, limit, file)
 }

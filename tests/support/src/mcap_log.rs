@@ -254,3 +254,47 @@ impl Cdr {
         }
     }
 }
+
+/// A record of an MCAP file, as [`records`] finds it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RecordAt {
+    /// Byte offset of its opcode.
+    pub offset: usize,
+    /// Its opcode.
+    pub opcode: u8,
+    /// The length its header claims.
+    pub len: u64,
+    /// For a chunk: the offset of its records and their (stored) length.
+    pub chunk_records: Option<(usize, usize)>,
+}
+
+/// The top-level records of a whole MCAP file (after the 8-byte magic, up to the footer),
+/// walked from the file format's specification: opcode (1 byte), length (u64 LE), body; a
+/// chunk's body is start and end times, uncompressed size (u64 each), CRC (u32), compression
+/// name (u32 length, bytes), records length (u64), records. Panics on a malformed file.
+pub fn records(bytes: &[u8]) -> Vec<RecordAt> {
+    let u64_at = |at: usize| u64::from_le_bytes(bytes[at..at + 8].try_into().expect("8 bytes"));
+    let mut out = Vec::new();
+    let mut at = 8;
+    while at + 9 <= bytes.len() - 8 {
+        let (opcode, len) = (bytes[at], u64_at(at + 1));
+        let body = at + 9;
+        let chunk_records = (opcode == 0x06).then(|| {
+            let name_len =
+                u32::from_le_bytes(bytes[body + 28..body + 32].try_into().expect("4 bytes"));
+            let records_len_at = body + 32 + name_len as usize;
+            (records_len_at + 8, u64_at(records_len_at) as usize)
+        });
+        out.push(RecordAt {
+            offset: at,
+            opcode,
+            len,
+            chunk_records,
+        });
+        if opcode == 0x02 {
+            break;
+        }
+        at = body + len as usize;
+    }
+    out
+}

@@ -4,9 +4,11 @@
 //! serde_json walks the message without building its tree: a member on the way to a wanted
 //! path is walked into, any other is skipped by serde_json unread (checked as JSON, its
 //! numbers not converted). Numbers are read exactly (correctly rounded, as [`str::parse`]):
-//! lda-runtime enables serde_json's `float_roundtrip`. A key given twice: a path's last
-//! value counts; for a field by joint name, the first `name` entry of the joint and the
-//! first element at its index.
+//! lda-runtime enables serde_json's `float_roundtrip`. A key given twice in an object walked
+//! into (the root, and every object on the way to a wanted path) makes the message malformed,
+//! an error naming the key's path: serde_json would keep one of the values silently. (In a
+//! member skipped unread, a repeated key changes no value read.) For a field by joint name,
+//! the first `name` entry of the joint and the first element at its index.
 
 use std::collections::HashMap;
 use std::fmt::{self, Write as _};
@@ -168,6 +170,11 @@ pub(super) struct Captured {
     names: Vec<(usize, String)>,
     arrays: [Vec<(usize, Capture)>; 3],
     path: String,
+    /// The keys of the objects being walked: their text, and each key's span in it.
+    key_text: String,
+    keys: Vec<(usize, usize)>,
+    /// The path of a key found twice.
+    duplicate: Option<String>,
 }
 
 impl Captured {
@@ -183,15 +190,41 @@ impl Captured {
             array.clear();
         }
         self.path.clear();
+        self.key_text.clear();
+        self.keys.clear();
+        self.duplicate = None;
         let mut de = serde_json::Deserializer::from_str(text);
         let root = Node {
             plan,
             out: self,
             at: plan.at("").unwrap_or(At::NOTHING),
         };
-        root.deserialize(&mut de)
-            .and_then(|()| de.end())
-            .map_err(|e| format!("malformed JSON message: {e}"))
+        let result = root.deserialize(&mut de).and_then(|()| de.end());
+        result.map_err(|e| match self.duplicate.take() {
+            Some(key) => format!(
+                "malformed JSON message: the key `{key}` appears twice ({e}); each key of an \
+                 object may appear only once"
+            ),
+            None => format!("malformed JSON message: {e}"),
+        })
+    }
+
+    /// Notes the key just appended to the path (its text from byte `from` of the path) as a
+    /// key of the object whose keys start at `base`; `false` if the object has it already.
+    fn new_key(&mut self, base: usize, from: usize) -> bool {
+        let key = self.path.get(from..).unwrap_or("");
+        let text = &self.key_text;
+        let seen = self.keys[base..]
+            .iter()
+            .any(|&(s, e)| text.get(s..e) == Some(key));
+        if seen {
+            self.duplicate = Some(self.path.clone());
+            return false;
+        }
+        let start = self.key_text.len();
+        self.key_text.push_str(key);
+        self.keys.push((start, self.key_text.len()));
+        true
     }
 
     /// The leaf at `at`.
@@ -329,10 +362,17 @@ impl<'de> Visitor<'de> for Node<'_, '_> {
 
     fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<(), A::Error> {
         let (plan, out) = (self.plan, self.out);
+        let (base, text) = (out.keys.len(), out.key_text.len());
         loop {
             let len = out.path.len();
             if map.next_key_seed(Key(&mut out.path))?.is_none() {
+                out.keys.truncate(base);
+                out.key_text.truncate(text);
                 return Ok(());
+            }
+            let from = if len == 0 { 0 } else { len + 1 };
+            if !out.new_key(base, from) {
+                return Err(serde::de::Error::custom("a repeated key"));
             }
             match plan.at(&out.path) {
                 None => {

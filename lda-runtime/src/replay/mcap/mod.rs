@@ -61,15 +61,24 @@
 //!   file, or chunks compressed with zstd in a build without the cargo feature `zstd`:
 //!   [`SourceError::Format`].
 //!
+//! - A corrupt structure: a record, chunk or string claiming more bytes than are left of
+//!   the file or chunk (walked at open, before anything is allocated for it); a
+//!   chunk whose CRC does not match its records (checked before any of them is read) or a
+//!   data section whose CRC does not match: [`SourceError::Format`] naming the chunk's (or
+//!   record's) byte offset. A panic inside the `mcap` crate is such an error too
+//!   ([`guarded`]).
+//!
 //! [`Source::fraction`] is the bytes read over the file's size. Memory: the reader holds at
 //! most one chunk's records (writers default to 1 MiB chunks) and one message, whatever the
-//! file's size; a record over 1 GiB is refused.
+//! file's size; no record larger than the largest that fits the file (or one chunk) is read,
+//! nor one over 1 GiB.
 
 mod cdr;
 mod columns;
 mod decode;
 mod joints;
 mod json;
+mod scan;
 mod summary;
 
 use std::collections::{BTreeMap, HashMap};
@@ -82,17 +91,20 @@ use std::sync::Arc;
 use mcap::sans_io::LinearReaderOptions;
 use mcap::{McapError, Message};
 
-use super::source::{listed, Source, SourceError};
+use super::source::{catch, guarded, listed, open_log, panicked, Source, SourceError};
 use columns::{plan_topics, seconds_text, Slots, Topic};
 use decode::{decode, route, DecodeError, Route, RouteError, Scratch};
-use summary::{check_magic, summary_channels, ChannelInfo, RECORD_LIMIT};
+use scan::{scan, Layout};
+use summary::{check_magic, summary_channels, ChannelInfo};
 
 /// An MCAP file read as a table (see the [module docs](self)).
 pub struct McapSource {
     path: PathBuf,
     columns: Vec<String>,
-    messages: mcap::io::MessageReader<BufReader<Counted>>,
-    /// Bytes read from the file so far, and its size.
+    messages: mcap::io::MessageReader<Counted>,
+    /// The file's records, walked at open.
+    layout: Layout,
+    /// Bytes the reader has taken from the file so far (its position), and its size.
     read: Arc<AtomicU64>,
     size: u64,
     /// The wanted topics; the first is the clock topic.
@@ -112,9 +124,10 @@ pub struct McapSource {
     done: bool,
 }
 
-/// The file, counting the bytes read from it (for [`Source::fraction`]).
+/// The file, counting the bytes the reader takes from it: outside the buffer, so that the
+/// count is the reader's position (for errors naming an offset, and [`Source::fraction`]).
 struct Counted {
-    file: File,
+    file: BufReader<File>,
     read: Arc<AtomicU64>,
 }
 
@@ -134,13 +147,25 @@ impl McapSource {
     /// The file cannot be read or is not MCAP; with a summary, a wanted topic is not in the
     /// file or a column is not a field of its topic's messages ([`SourceError`]).
     pub fn open(path: &Path, wanted: &[String]) -> Result<McapSource, SourceError> {
+        let (file, size) = open_log(path)?;
+        guarded(path, "MCAP", || McapSource::start(path, wanted, file, size))
+    }
+
+    fn start(
+        path: &Path,
+        wanted: &[String],
+        mut file: File,
+        size: u64,
+    ) -> Result<McapSource, SourceError> {
         let io = |source| SourceError::Io {
             path: path.to_path_buf(),
             source,
         };
-        let mut file = File::open(path).map_err(io)?;
-        let size = file.metadata().map_err(io)?.len();
         check_magic(path, &mut file)?;
+        let layout = scan(&file, size).map_err(|message| SourceError::Format {
+            path: path.to_path_buf(),
+            message,
+        })?;
         let summary = summary_channels(&mut file, size);
         file.seek(SeekFrom::Start(0)).map_err(io)?;
         let known: Option<Vec<&str>> = summary
@@ -149,17 +174,18 @@ impl McapSource {
         let (topics, slots) = plan_topics(path, wanted, known.as_deref())?;
         let read = Arc::new(AtomicU64::new(0));
         let counted = Counted {
-            file,
+            file: BufReader::with_capacity(1 << 16, file),
             read: Arc::clone(&read),
         };
-        let options = LinearReaderOptions::default().with_record_length_limit(RECORD_LIMIT);
+        let options = LinearReaderOptions::default()
+            .with_record_length_limit(layout.limit)
+            .with_prevalidate_chunk_crcs(true)
+            .with_validate_data_section_crc(true);
         let mut source = McapSource {
             path: path.to_path_buf(),
             columns: wanted.to_vec(),
-            messages: mcap::io::MessageReader::new_with_options(
-                BufReader::with_capacity(1 << 16, counted),
-                options,
-            ),
+            messages: mcap::io::MessageReader::new_with_options(counted, options),
+            layout,
             read,
             size,
             topics,
@@ -273,12 +299,38 @@ impl McapSource {
                 "the file ends in the middle of a record, at byte {at} (a recording cut short? \
                  `mcap recover` rewrites what it holds as a whole file)"
             ),
+            McapError::RecordTooLarge { len, .. } => self.too_large(len, at),
+            McapError::BadChunkCrc { saved, calculated } => format!(
+                "the chunk at byte {} is corrupt: the CRC of its records is {calculated:#010x}, \
+                 the chunk says {saved:#010x}",
+                self.layout.chunk_at(at).unwrap_or(at)
+            ),
+            McapError::BadDataCrc { saved, calculated } => format!(
+                "the data section is corrupt: its CRC is {calculated:#010x}, the file says \
+                 {saved:#010x} (before byte {at})"
+            ),
             e => format!("not a readable MCAP file: {e} (before byte {at})"),
         };
         SourceError::Format {
             path: self.path.clone(),
             message,
         }
+    }
+
+    /// A record at `at` claims `len` bytes, more than the reader's limit.
+    fn too_large(&self, len: u64, at: u64) -> String {
+        let (left, at) = (self.size.saturating_sub(at), at.saturating_sub(9));
+        if len > left {
+            return format!(
+                "the file ends in the middle of a record, at byte {at}: the record claims {len} \
+                 bytes, {left} are left (a recording cut short? `mcap recover` rewrites what it \
+                 holds as a whole file)"
+            );
+        }
+        format!(
+            "a record at byte {at} claims {len} bytes, more than any record or chunk of the \
+             file holds"
+        )
     }
 
     /// Decodes a message of a wanted topic into its topic's values.
@@ -385,16 +437,7 @@ impl Source for McapSource {
         if self.done {
             return Ok(false);
         }
-        loop {
-            let Some(message) = self.next_message()? else {
-                return self.end(row);
-            };
-            if self.completes(&message) && self.emit(row) {
-                self.stash = Some(message);
-                return Ok(true);
-            }
-            self.apply(&message)?;
-        }
+        catch(|| self.read_row(row)).unwrap_or_else(|why| Err(panicked(&self.path, "MCAP", &why)))
     }
 
     fn row(&self) -> u64 {
@@ -407,5 +450,20 @@ impl Source for McapSource {
         }
         let read = self.read.load(Ordering::Relaxed);
         Some((read as f64 / self.size as f64).min(1.0))
+    }
+}
+
+impl McapSource {
+    fn read_row(&mut self, row: &mut [f64]) -> Result<bool, SourceError> {
+        loop {
+            let Some(message) = self.next_message()? else {
+                return self.end(row);
+            };
+            if self.completes(&message) && self.emit(row) {
+                self.stash = Some(message);
+                return Ok(true);
+            }
+            self.apply(&message)?;
+        }
     }
 }

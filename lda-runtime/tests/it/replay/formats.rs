@@ -936,3 +936,452 @@ fn mcap_million_rows_in_bounded_memory() {
         "reader grew: {early} then {late} bytes"
     );
 }
+
+// ---------------------------------------------------------------------------------------
+// Hostile logs (issue 28): corrupt files are input errors, never panics; logs are regular
+// files; lengths are checked before they are allocated; CRCs are checked.
+
+
+/// Opens `path` for `columns` (by its extension, as `lda replay` does) and reads every row:
+/// the number of rows, or the first error.
+fn read_all(path: &Path, columns: &[&str]) -> Result<usize, SourceError> {
+    let mut source = lda_runtime::replay::open(path, &names(columns))?;
+    let mut row = vec![0.0; columns.len()];
+    let mut n = 0;
+    while source.next_row(&mut row)? {
+        n += 1;
+    }
+    Ok(n)
+}
+
+/// The file an error names.
+fn named(e: &SourceError) -> &Path {
+    match e {
+        SourceError::Io { path, .. }
+        | SourceError::Format { path, .. }
+        | SourceError::MissingColumn { path, .. }
+        | SourceError::Value { path, .. }
+        | SourceError::NotRegular { path, .. }
+        | SourceError::NoSamples { path }
+        | SourceError::Unsupported { path, .. } => path,
+    }
+}
+
+fn write_bytes(path: &Path, bytes: &[u8]) {
+    std::fs::write(path, bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+}
+
+fn small_parquet(path: &Path) -> Vec<u8> {
+    let mut w = ParquetWriter::create(path, &names(&["t", "x"])).unwrap_or_else(|e| panic!("{e}"));
+    for k in 0..5 {
+        w.write_row(&[f64::from(k) * 0.001, f64::from(k)])
+            .unwrap_or_else(|e| panic!("{e}"));
+    }
+    w.finish().unwrap_or_else(|e| panic!("{e}"));
+    std::fs::read(path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Every byte of the footer changed (three ways), every truncation and random files: each is
+/// read to its end or refused with an error naming the file; none panics (a panic would fail
+/// this test). Truncations all lose the end magic and must be refused.
+#[test]
+fn corrupt_parquet_files_are_errors_never_panics() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let good = dir.path().join("good.parquet");
+    let bytes = small_parquet(&good);
+    assert_eq!(read_all(&good, &["t", "x"]).ok(), Some(5));
+    let path = dir.path().join("bad.parquet");
+    let n = bytes.len();
+    let meta = u32::from_le_bytes(bytes[n - 8..n - 4].try_into().unwrap_or([0; 4])) as usize;
+    let footer = n - 8 - meta;
+    let (mut refused, mut caught) = (0, 0);
+    let mut check = |bytes: &[u8], must_fail: bool, what: &str| {
+        write_bytes(&path, bytes);
+        match read_all(&path, &["t", "x"]) {
+            Ok(rows) => assert!(!must_fail, "{what}: {rows} rows read"),
+            Err(e) => {
+                assert_eq!(named(&e), path.as_path(), "{what}: {e}");
+                refused += 1;
+                if e.to_string().contains("not a valid Parquet file") {
+                    caught += 1;
+                }
+            }
+        }
+    };
+    for at in footer..n {
+        for change in [0xffu8, 0x01, 0x80] {
+            let mut bad = bytes.clone();
+            bad[at] ^= change;
+            check(&bad, false, &format!("byte {at} ^ {change:#x}"));
+        }
+    }
+    for len in 0..n {
+        check(&bytes[..len], true, &format!("cut at {len}"));
+    }
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    for i in 0..300 {
+        let mut bad = bytes.clone();
+        // Random bytes over the footer, or anywhere.
+        let from = if i % 2 == 0 { footer } else { 4 };
+        for _ in 0..1 + rng.next() % 8 {
+            let at = from + (rng.next() as usize) % (n - 4 - from);
+            bad[at] = rng.next() as u8;
+        }
+        check(&bad, false, &format!("random {i}"));
+    }
+    // Every cut and the end magic's bytes at least are refused.
+    assert!(refused >= n + 12, "{refused} refused");
+    eprintln!("{refused} corrupt Parquet files refused, {caught} of them from a caught panic");
+}
+
+#[test]
+fn parquet_duplicate_date_and_unknown_columns_are_refused() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let path = dir.path().join("types.parquet");
+    let schema = "message s {
+        required double t;
+        required double t;
+        required int32 day (DATE);
+        required int64 ms (TIMESTAMP(MILLIS,true));
+    }";
+    write_raw(&path, schema, |c| {
+        c.next::<DoubleType>(&[0.5], None, None);
+        c.next::<DoubleType>(&[7.0], None, None);
+        c.next::<Int32Type>(&[19_000], None, None);
+        c.next::<Int64Type>(&[1_500], None, None);
+    });
+    let refused = |column: &str| match ParquetSource::open(&path, &names(&[column])) {
+        Err(SourceError::Format { message, .. }) => message,
+        Err(e) => panic!("{column}: {e}"),
+        Ok(_) => panic!("`{column}` read"),
+    };
+    let m = refused("t");
+    assert!(m.contains("column `t` twice"), "{m}");
+    let m = refused("day");
+    assert!(m.contains("`day`") && m.contains("DATE"), "{m}");
+    // A TIMESTAMP in milliseconds is read in seconds.
+    let mut source = ParquetSource::open(&path, &names(&["ms"])).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(rows(&mut source), vec![(1, vec![1.5])]);
+}
+
+#[test]
+fn logs_without_rows_are_refused_as_no_samples() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let csv = dir.path().join("header.csv");
+    write_bytes(&csv, b"t,x\n");
+    let parquet = dir.path().join("empty.parquet");
+    ParquetWriter::create(&parquet, &names(&["t", "x"]))
+        .and_then(ParquetWriter::finish)
+        .unwrap_or_else(|e| panic!("{e}"));
+    for path in [&csv, &parquet] {
+        match read_all(path, &["t", "x"]) {
+            Err(e @ SourceError::NoSamples { .. }) => {
+                assert_eq!(named(&e), path.as_path());
+                assert!(e.to_string().contains("no samples"), "{e}");
+            }
+            other => panic!("{}: {other:?}", path.display()),
+        }
+    }
+}
+
+#[test]
+fn csv_fields_not_utf8_and_repeated_columns() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let path = dir.path().join("latin1.csv");
+    write_bytes(&path, b"t,x\n0,1\n0.5,caf\xe9\n");
+    match read_all(&path, &["t", "x"]) {
+        Err(SourceError::Value {
+            row,
+            column,
+            message,
+            ..
+        }) => {
+            assert_eq!((row, column.as_str()), (2, "x"));
+            assert!(message.contains("not UTF-8"), "{message}");
+        }
+        other => panic!("{other:?}"),
+    }
+    let twice = dir.path().join("twice.csv");
+    write_bytes(&twice, b"t,x, x\n0,1,2\n");
+    match read_all(&twice, &["t", "x"]) {
+        Err(SourceError::Format { message, .. }) => {
+            assert!(message.contains("`x` twice"), "{message}")
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+/// Directories, FIFOs and links to devices are refused before they are opened, in every
+/// format (the read runs on a thread: a FIFO that blocked would fail the test, not hang it);
+/// empty files are refused as malformed.
+#[cfg(unix)]
+#[test]
+fn logs_that_are_not_regular_files_are_refused_before_opening() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    for ext in ["csv", "parquet", "mcap"] {
+        let folder = dir.path().join(format!("folder.{ext}"));
+        std::fs::create_dir(&folder).unwrap_or_else(|e| panic!("{e}"));
+        let zero = dir.path().join(format!("zero.{ext}"));
+        std::os::unix::fs::symlink("/dev/zero", &zero).unwrap_or_else(|e| panic!("{e}"));
+        let fifo = dir.path().join(format!("fifo.{ext}"));
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        let mut cases = vec![(folder, "a directory"), (zero, "a character device")];
+        if made.is_ok_and(|s| s.success()) {
+            cases.push((fifo, "a FIFO (named pipe)"));
+        }
+        for (path, what) in cases {
+            let (tx, rx) = std::sync::mpsc::channel();
+            let p = path.clone();
+            std::thread::spawn(move || tx.send(read_all(&p, &["t"]).map_err(|e| e.to_string())));
+            let got = rx.recv_timeout(std::time::Duration::from_secs(20));
+            let Ok(got) = got else {
+                let _ = std::fs::OpenOptions::new().write(true).open(&path);
+                panic!("{}: reading blocked", path.display());
+            };
+            let want = format!(
+                "{}: cannot read {what}: a log must be a regular file",
+                path.display()
+            );
+            assert_eq!(got, Err(want));
+        }
+        let empty = dir.path().join(format!("empty.{ext}"));
+        write_bytes(&empty, b"");
+        let e = read_all(&empty, &["t"]).err();
+        assert_eq!(e.as_ref().map(named), Some(empty.as_path()), "{e:?}");
+    }
+}
+
+/// A small MCAP file of `/servo` JSON messages `{"a_g": k.5}` (k = 1…n), with `options`.
+fn servo_mcap(path: &Path, n: u64, options: mcap::WriteOptions) -> Vec<u8> {
+    let mut log = McapLog::create_with(path, options);
+    for k in 1..=n {
+        log.json("/servo", k * MS, &[("a_g", k as f64 + 0.5)]);
+    }
+    log.finish();
+    std::fs::read(path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn lz4() -> mcap::WriteOptions {
+    mcap::WriteOptions::new().compression(Some(mcap::Compression::Lz4))
+}
+
+fn set_u64(bytes: &mut [u8], at: usize, v: u64) {
+    bytes[at..at + 8].copy_from_slice(&v.to_le_bytes());
+}
+
+/// Opens and reads `path` for `/servo.a_g`: the rows before the error, the error, and the
+/// peak of bytes live meanwhile (beyond those live before).
+fn mcap_error_and_peak(path: &Path) -> (usize, SourceError, isize) {
+    let _ = peak_since_last();
+    let before = live();
+    let result = McapSource::open(path, &names(&["/servo.a_g"]))
+        .map(|mut source| rows_until_error(&mut source));
+    let peak = peak_since_last() - before;
+    match result {
+        Ok((n, e)) => (n, e, peak),
+        Err(e) => (0, e, peak),
+    }
+}
+
+/// A record claiming 2³⁰ bytes, at the top level, inside an uncompressed chunk, and a chunk
+/// claiming 2³⁰ bytes uncompressed: each is refused before anything near its size is
+/// allocated (the files are a few kB; the peak is measured by the counting allocator).
+#[test]
+fn mcap_huge_lengths_are_refused_before_allocating() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let huge = 1u64 << 30;
+    let path = dir.path().join("huge.mcap");
+    let bound = 1 << 20;
+    // A message record at the top level.
+    let mut bytes = servo_mcap(&path, 20, mcap::WriteOptions::new().use_chunks(false));
+    let records = mcap_log::records(&bytes);
+    let message = records
+        .iter()
+        .find(|r| r.opcode == 0x05)
+        .unwrap_or_else(|| panic!("no message"));
+    set_u64(&mut bytes, message.offset + 1, huge);
+    write_bytes(&path, &bytes);
+    let (_, e, peak) = mcap_error_and_peak(&path);
+    assert!(peak < bound, "{peak} bytes allocated: {e}");
+    let m = e.to_string();
+    let left = bytes.len() - message.offset - 9;
+    let want = format!("the record claims {huge} bytes, {left} are left");
+    assert!(m.contains(&want) && m.contains(&format!("byte {}", message.offset)), "{m}");
+    // The first record inside an uncompressed chunk.
+    let mut bytes = servo_mcap(&path, 20, mcap::WriteOptions::new().compression(None));
+    let chunk = mcap_log::records(&bytes)
+        .into_iter()
+        .find(|r| r.opcode == 0x06)
+        .unwrap_or_else(|| panic!("no chunk"));
+    let (first, records_len) = chunk.chunk_records.unwrap_or_else(|| panic!("no records"));
+    set_u64(&mut bytes, first + 1, huge);
+    write_bytes(&path, &bytes);
+    let (rows, e, peak) = mcap_error_and_peak(&path);
+    assert!(peak < bound, "{peak} bytes allocated: {e}");
+    let want = format!(
+        "the chunk at byte {} is corrupt: the record at byte {first} (opcode {:#04x}) claims \
+         {huge} bytes, {} are left in the chunk",
+        chunk.offset,
+        bytes[first],
+        records_len - 9
+    );
+    assert_eq!((rows, e.to_string()), (0, format!("{}: {want}", path.display())));
+    // A compressed chunk's uncompressed size.
+    let mut bytes = servo_mcap(&path, 20, lz4());
+    let chunk = mcap_log::records(&bytes)
+        .into_iter()
+        .find(|r| r.opcode == 0x06)
+        .unwrap_or_else(|| panic!("no chunk"));
+    set_u64(&mut bytes, chunk.offset + 9 + 16, huge);
+    write_bytes(&path, &bytes);
+    let (_, e, peak) = mcap_error_and_peak(&path);
+    assert!(peak < bound, "{peak} bytes allocated: {e}");
+    let m = e.to_string();
+    assert!(
+        m.contains(&format!("the chunk at byte {} is corrupt", chunk.offset))
+            && m.contains(&format!("claims {huge} bytes uncompressed")),
+        "{m}"
+    );
+}
+
+/// One byte of a message changed (`1.5` → `3.5`) in an uncompressed chunk: the chunk's CRC
+/// no longer matches, and no row of it is given; without chunks, the data section's CRC.
+#[test]
+fn mcap_crc_mismatches_are_refused() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let path = dir.path().join("crc.mcap");
+    let mut bytes = servo_mcap(&path, 5, mcap::WriteOptions::new().compression(None));
+    let chunk = mcap_log::records(&bytes)
+        .into_iter()
+        .find(|r| r.opcode == 0x06)
+        .unwrap_or_else(|| panic!("no chunk"));
+    let (first, len) = chunk.chunk_records.unwrap_or_else(|| panic!("no records"));
+    let at = first
+        + bytes[first..first + len]
+            .windows(3)
+            .position(|w| w == b"1.5")
+            .unwrap_or_else(|| panic!("no 1.5"));
+    bytes[at] = b'3';
+    write_bytes(&path, &bytes);
+    let (rows, e, _) = mcap_error_and_peak(&path);
+    let m = e.to_string();
+    assert_eq!(rows, 0, "{m}");
+    assert!(
+        m.contains(&format!("the chunk at byte {} is corrupt", chunk.offset)),
+        "{m}"
+    );
+    let mut bytes = servo_mcap(&path, 5, mcap::WriteOptions::new().use_chunks(false));
+    let at = bytes
+        .windows(3)
+        .position(|w| w == b"1.5")
+        .unwrap_or_else(|| panic!("no 1.5"));
+    bytes[at] = b'3';
+    write_bytes(&path, &bytes);
+    let (rows, e, _) = mcap_error_and_peak(&path);
+    let m = e.to_string();
+    assert!(rows <= 5 && m.contains("the data section is corrupt"), "{m}");
+}
+
+/// Every truncation and random changes of lz4-compressed and uncompressed files: read to
+/// the end or refused naming the file, never a panic.
+#[test]
+fn corrupt_mcap_files_are_errors_never_panics() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let path = dir.path().join("bad.mcap");
+    let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+    for options in [
+        lz4(),
+        mcap::WriteOptions::new().compression(None),
+        mcap::WriteOptions::new().use_chunks(false),
+    ] {
+        let bytes = servo_mcap(&path, 8, options);
+        let n = bytes.len();
+        let check = |bad: &[u8], what: &str| {
+            write_bytes(&path, bad);
+            if let Err(e) = read_all(&path, &["/servo.a_g"]) {
+                assert_eq!(named(&e), path.as_path(), "{what}: {e}");
+            }
+        };
+        for len in 0..n {
+            check(&bytes[..len], &format!("cut at {len}"));
+        }
+        for i in 0..300 {
+            let mut bad = bytes.clone();
+            for _ in 0..1 + rng.next() % 4 {
+                let at = 8 + (rng.next() as usize) % (n - 16);
+                bad[at] = rng.next() as u8;
+            }
+            check(&bad, &format!("random {i}"));
+        }
+    }
+}
+
+#[test]
+fn mcap_json_repeated_keys_are_refused() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let path = dir.path().join("keys.mcap");
+    let mut log = McapLog::create(&path);
+    log.json_text("/servo", MS, r#"{"a_g": 1.0, "h": {"s": 1}}"#);
+    log.json_text("/servo", 2 * MS, r#"{"a_g": 1.0, "h": {"s": 1, "s": 2}}"#);
+    log.json_text("/servo", 3 * MS, r#"{"a_g": 1.0, "a_g": 2.0}"#);
+    log.finish();
+    let error = |column: &str| {
+        let mut source =
+            McapSource::open(&path, &names(&[column])).unwrap_or_else(|e| panic!("{e}"));
+        rows_until_error(&mut source)
+    };
+    let (rows, e) = error("/servo.h.s");
+    let m = e.to_string();
+    assert_eq!(rows, 1, "{m}");
+    assert!(
+        m.contains("message 2 of `/servo` (log_time 0.002 s)")
+            && m.contains("the key `h.s` appears twice"),
+        "{m}"
+    );
+    let (rows, e) = error("/servo.a_g");
+    let m = e.to_string();
+    assert_eq!(rows, 2, "{m}");
+    assert!(
+        m.contains("message 3 of `/servo` (log_time 0.003 s)")
+            && m.contains("the key `a_g` appears twice"),
+        "{m}"
+    );
+}
+
+/// A log cut to a tenth of its length after it was opened (a recorder rewriting it): the
+/// rows read then end in an error naming the file, or in fewer rows; never a panic.
+#[test]
+fn a_log_that_shrinks_while_read_is_an_error_or_fewer_rows() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let csv = dir.path().join("servo.csv");
+    lda_test_support::logs::write_csv(&csv, 20_000).unwrap_or_else(|e| panic!("{e}"));
+    let parquet = dir.path().join("servo.parquet");
+    lda_test_support::logs::write_parquet(&parquet, 200_000).unwrap_or_else(|e| panic!("{e}"));
+    let mcap = dir.path().join("servo.mcap");
+    servo_mcap(&mcap, 20_000, lz4());
+    for (path, column, total) in [
+        (&csv, "a_g", 20_000),
+        (&parquet, "a_g", 200_000),
+        (&mcap, "/servo.a_g", 20_000),
+    ] {
+        let mut source =
+            lda_runtime::replay::open(path, &names(&[column])).unwrap_or_else(|e| panic!("{e}"));
+        let len = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+        let file = std::fs::OpenOptions::new().write(true).open(path);
+        file.and_then(|f| f.set_len(len / 10))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let mut row = [0.0];
+        let mut n = 0;
+        let end = loop {
+            match source.next_row(&mut row) {
+                Ok(true) => n += 1,
+                Ok(false) => break None,
+                Err(e) => break Some(e),
+            }
+        };
+        match end {
+            Some(e) => assert_eq!(named(&e), path.as_path(), "{e}"),
+            None => assert!(n < total, "{}: all {n} rows", path.display()),
+        }
+    }
+}
