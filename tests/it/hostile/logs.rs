@@ -2,6 +2,7 @@
 //! not regular files, logs without samples. Each is an input error (status 2, one line
 //! `lda: …` naming the file), never a panic (101), a hang or an allocation of what a corrupt
 //! length claims. Every run has a deadline, and its peak memory is measured (`wait4`).
+#![cfg(unix)]
 
 use std::path::Path;
 use std::process::Stdio;
@@ -76,6 +77,7 @@ fn refused(scratch: &Scratch, log: &Path, parts: &[&str], max_kb: u64) -> String
     has(&line, &[&s(log)]);
     has(&line, parts);
     assert!(kb < max_kb, "{kb} kB resident at peak: {line}");
+    eprintln!("{kb} kB resident at peak: {line}");
     line
 }
 
@@ -111,7 +113,12 @@ fn logs_that_are_not_regular_files_are_refused() {
     let scratch = Scratch::new();
     let zero = scratch.path("zero.csv");
     std::os::unix::fs::symlink("/dev/zero", &zero).expect("symlink");
-    refused(&scratch, &zero, &["a character device", "regular file"], 200_000);
+    refused(
+        &scratch,
+        &zero,
+        &["a character device", "regular file"],
+        200_000,
+    );
     let fifo = scratch.path("fifo.parquet");
     let made = std::process::Command::new("mkfifo").arg(&fifo).status();
     if made.is_ok_and(|s| s.success()) {

@@ -941,7 +941,6 @@ fn mcap_million_rows_in_bounded_memory() {
 // Hostile logs (issue 28): corrupt files are input errors, never panics; logs are regular
 // files; lengths are checked before they are allocated; CRCs are checked.
 
-
 /// Opens `path` for `columns` (by its extension, as `lda replay` does) and reads every row:
 /// the number of rows, or the first error.
 fn read_all(path: &Path, columns: &[&str]) -> Result<usize, SourceError> {
@@ -1206,7 +1205,10 @@ fn mcap_huge_lengths_are_refused_before_allocating() {
     let m = e.to_string();
     let left = bytes.len() - message.offset - 9;
     let want = format!("the record claims {huge} bytes, {left} are left");
-    assert!(m.contains(&want) && m.contains(&format!("byte {}", message.offset)), "{m}");
+    assert!(
+        m.contains(&want) && m.contains(&format!("byte {}", message.offset)),
+        "{m}"
+    );
     // The first record inside an uncompressed chunk.
     let mut bytes = servo_mcap(&path, 20, mcap::WriteOptions::new().compression(None));
     let chunk = mcap_log::records(&bytes)
@@ -1225,7 +1227,10 @@ fn mcap_huge_lengths_are_refused_before_allocating() {
         bytes[first],
         records_len - 9
     );
-    assert_eq!((rows, e.to_string()), (0, format!("{}: {want}", path.display())));
+    assert_eq!(
+        (rows, e.to_string()),
+        (0, format!("{}: {want}", path.display()))
+    );
     // A compressed chunk's uncompressed size.
     let mut bytes = servo_mcap(&path, 20, lz4());
     let chunk = mcap_log::records(&bytes)
@@ -1279,7 +1284,10 @@ fn mcap_crc_mismatches_are_refused() {
     write_bytes(&path, &bytes);
     let (rows, e, _) = mcap_error_and_peak(&path);
     let m = e.to_string();
-    assert!(rows <= 5 && m.contains("the data section is corrupt"), "{m}");
+    assert!(
+        rows <= 5 && m.contains("the data section is corrupt"),
+        "{m}"
+    );
 }
 
 /// Every truncation and random changes of lz4-compressed and uncompressed files: read to
