@@ -98,11 +98,7 @@ impl From<PredictionError> for Failure {
 
 impl From<ReplayError> for Failure {
     fn from(e: ReplayError) -> Self {
-        match e {
-            ReplayError::Io { .. } | ReplayError::Output(_) => Failure::io(e),
-            ReplayError::Stopped => Failure::Interrupted,
-            _ => Failure::input(e),
-        }
+        Failure::of_class(e.class(), &e)
     }
 }
 

@@ -10,7 +10,7 @@ use lda_runtime::observe::observer::{RuntimeBank, Variant};
 use lda_runtime::out::staging::Staging;
 use lda_runtime::replay::channels::{self, InstanceChannels, Time};
 use lda_runtime::replay::mapping::Mapping;
-use lda_runtime::replay::run::{self as replaying, Instance, Options};
+use lda_runtime::replay::run::{self as replaying, Instance, Options, ReplayError, GROUP};
 use lda_runtime::replay::sink::SinkFormat;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -52,6 +52,10 @@ pub struct ReplayArgs {
     /// Replace the output folder even if it holds files lda did not write.
     #[arg(long)]
     pub force: bool,
+    /// The most model instances a mapping may run (each group of 64 is one pass over the
+    /// log).
+    #[arg(long, value_name = "N", default_value_t = 1000)]
+    pub max_instances: usize,
 }
 
 /// An observer variant, as the command line names it.
@@ -88,11 +92,22 @@ pub enum FormatArg {
 /// Run `lda replay`.
 pub fn run(a: &ReplayArgs) -> Result<ExitCode, Failure> {
     inputs_outside(a)?;
+    let variants = variants(&a.variants)?;
     let mapping = Mapping::from_file(&a.map).map_err(Failure::input)?;
+    instance_count(&mapping, a.max_instances)?;
     let columns = channels::columns(&mapping);
-    let mut source = lda_runtime::replay::open(&a.data, &columns).map_err(Failure::input)?;
-    let instances = instances(a, &mapping, &columns)?;
-    let mut time = Time::new(&mapping, &columns);
+    // Opened here once to check it, then again for each pass over it.
+    let source = lda_runtime::replay::open(&a.data, &columns).map_err(Failure::input)?;
+    drop(source);
+    let mut plan = Plan::new(a, &variants, &mapping, &columns)?;
+    let time = Time::new(&mapping, &columns);
+    let count = mapping.instances.len();
+    if count > GROUP {
+        eprintln!(
+            "replaying {count} instances in {} passes over the log, {GROUP} at a time",
+            count.div_ceil(GROUP)
+        );
+    }
     let staging = Staging::begin(&a.out, a.force)?;
     let file = a.data.display().to_string();
     let mut progress = Console::single().read_progress(&file);
@@ -105,13 +120,17 @@ pub fn run(a: &ReplayArgs) -> Result<ExitCode, Failure> {
         detection: mapping.detection.clone(),
         figures: !a.no_figures,
         parallel: !a.serial,
+        group: GROUP,
+        named: a.out.clone(),
         progress: &mut |n, f| progress.tick(n, f),
     };
+    let mut open = || lda_runtime::replay::open(&a.data, &columns);
     let replayed = replaying::replay(
         &file,
-        source.as_mut(),
-        &mut time,
-        instances,
+        &mut open,
+        &time,
+        count,
+        &mut |i| plan.build(i),
         staging.path(),
         options,
     );
@@ -124,6 +143,35 @@ pub fn run(a: &ReplayArgs) -> Result<ExitCode, Failure> {
     println!("{text}");
     println!("wrote {}", a.out.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// The variants of the command line, each once (each names its own estimate columns).
+fn variants(given: &[VariantArg]) -> Result<Vec<Variant>, Failure> {
+    let mut out: Vec<Variant> = Vec::with_capacity(given.len());
+    for &v in given {
+        let v = Variant::from(v);
+        if out.contains(&v) {
+            return Err(Failure::Input(format!(
+                "--variants: `{}` is listed twice (each variant names its own estimate columns)",
+                v.name()
+            )));
+        }
+        out.push(v);
+    }
+    Ok(out)
+}
+
+/// The mapping's instances within `--max-instances`, refused before anything is done.
+fn instance_count(mapping: &Mapping, max: usize) -> Result<(), Failure> {
+    let n = mapping.instances.len();
+    if n > max {
+        return Err(Failure::Input(format!(
+            "{}: $.instances: {n} instances, more than --max-instances {max} (each group of \
+             {GROUP} is one pass over the log); raise --max-instances to run them",
+            mapping.file
+        )));
+    }
+    Ok(())
 }
 
 /// The log and the mapping are not inside the output folder, which the replay replaces.
@@ -144,33 +192,77 @@ fn inputs_outside(a: &ReplayArgs) -> Result<(), Failure> {
     Ok(())
 }
 
-/// The mapping's instances with their models (each designed once), channels and banks.
-fn instances(
-    a: &ReplayArgs,
-    mapping: &Mapping,
-    columns: &[String],
-) -> Result<Vec<Instance>, Failure> {
-    let mut designed: HashMap<PathBuf, Designed> = HashMap::new();
-    let variants: Vec<Variant> = a.variants.iter().map(|&v| v.into()).collect();
-    let mut out = Vec::new();
-    for inst in &mapping.instances {
-        let path = inst.model.clone().unwrap_or_else(|| a.model.clone());
-        if !designed.contains_key(&path) {
-            designed.insert(path.clone(), Designed::load(&path)?);
+/// The mapping's instances: their models designed once each and their channels compiled
+/// (so that every input error is found before the run); their banks are made when their
+/// pass builds them.
+struct Plan<'a> {
+    args: &'a ReplayArgs,
+    variants: &'a [Variant],
+    designed: HashMap<PathBuf, Designed>,
+    /// Per instance: its model file, name and channels (taken when it is built).
+    pending: Vec<(PathBuf, Option<String>, Option<InstanceChannels>)>,
+}
+
+impl<'a> Plan<'a> {
+    fn new(
+        a: &'a ReplayArgs,
+        variants: &'a [Variant],
+        mapping: &Mapping,
+        columns: &[String],
+    ) -> Result<Plan<'a>, Failure> {
+        let mut designed: HashMap<PathBuf, Designed> = HashMap::new();
+        let mut pending = Vec::with_capacity(mapping.instances.len());
+        for inst in &mapping.instances {
+            let path = inst.model.clone().unwrap_or_else(|| a.model.clone());
+            if !designed.contains_key(&path) {
+                let m = Designed::load(&path)?;
+                banks(a, variants, &path, &m)?; // the banks fit: checked once per model
+                designed.insert(path.clone(), m);
+            }
+            let Some(m) = designed.get(&path) else {
+                continue;
+            };
+            let channels = InstanceChannels::new(&mapping.file, inst, &m.model, columns)
+                .map_err(Failure::input)?;
+            pending.push((path, inst.name.clone(), Some(channels)));
         }
-        let Some(m) = designed.get(&path) else {
-            continue;
-        };
-        let channels = InstanceChannels::new(&mapping.file, inst, &m.model, columns)
+        let faults: Vec<&str> = designed
+            .values()
+            .flat_map(|m| m.model.faults.iter().map(|f| f.name.as_str()))
+            .collect();
+        mapping
+            .check_thresholds(faults.iter().copied())
             .map_err(Failure::input)?;
-        out.push(Instance {
-            name: inst.name.clone(),
+        Ok(Plan {
+            args: a,
+            variants,
+            designed,
+            pending,
+        })
+    }
+
+    /// Instance `i`, once.
+    fn build(&mut self, i: usize) -> Result<Instance, ReplayError> {
+        let refuse = |m: String| ReplayError::Instance { index: i, message: m };
+        let (path, name, channels) = self
+            .pending
+            .get_mut(i)
+            .ok_or_else(|| refuse("no such instance".into()))?;
+        let channels = channels
+            .take()
+            .ok_or_else(|| refuse("built twice".into()))?;
+        let m = self
+            .designed
+            .get(path.as_path())
+            .ok_or_else(|| refuse("its model was not designed".into()))?;
+        let banks = banks(self.args, self.variants, path.as_path(), m).map_err(|e| refuse(e.to_string()))?;
+        Ok(Instance {
+            name: name.clone(),
             model: m.model.clone(),
             channels,
-            banks: banks(a, &variants, &path, m)?,
-        });
+            banks,
+        })
     }
-    Ok(out)
 }
 
 /// The banks of one instance's `variants`, the runtime's or the ones compiled in.

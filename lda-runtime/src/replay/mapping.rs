@@ -32,7 +32,7 @@ mod raw {
         #[serde(default)]
         pub timing: Option<super::Timing>,
         #[serde(default)]
-        pub detection: Option<Detection>,
+        pub detection: Option<crate::run::scenario::raw::Detection>,
         #[serde(default)]
         pub outputs: IndexMap<String, Spec>,
         #[serde(default)]
@@ -90,39 +90,141 @@ mod raw {
         pub truth: IndexMap<String, Spec>,
     }
 
-    #[derive(Deserialize)]
-    #[serde(deny_unknown_fields)]
-    pub struct Detection {
-        #[serde(default)]
-        pub thresholds: IndexMap<String, f64>,
-        #[serde(default)]
-        pub arm_s: Option<f64>,
-    }
-
-    #[derive(Deserialize, Clone)]
-    #[serde(untagged)]
+    /// A channel as the file gives it; read by [`super::spec_de`] (not untagged, so that a
+    /// wrong type or field says what a channel may be).
+    #[derive(Clone)]
     pub enum Spec {
         Number(f64),
         Text(String),
         Column {
             column: String,
-            #[serde(default)]
             scale: Option<f64>,
-            #[serde(default)]
             offset: Option<f64>,
         },
         Expr {
             expr: String,
-            #[serde(default)]
             scale: Option<f64>,
-            #[serde(default)]
             offset: Option<f64>,
         },
         Derivative {
             derivative: Box<Spec>,
-            #[serde(default)]
             filter_s: Option<f64>,
         },
+    }
+}
+
+/// The one reading of a channel: a number, a string, or an object of exactly one of
+/// `column`, `expr`, `derivative` with only the fields that form takes.
+mod spec_de {
+    use super::raw::Spec;
+    use serde::de::{self, Deserializer, MapAccess, Visitor};
+    use serde::Deserialize;
+    use std::fmt;
+
+    const FORMS: &str = "a channel: a number (a constant), a string (a column or an \
+        expression of columns and t), {\"column\": …} or {\"expr\": …} (each with optional \
+        \"scale\" and \"offset\"), or {\"derivative\": <channel>, \"filter_s\": τ}";
+
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Object {
+        #[serde(default)]
+        column: Option<String>,
+        #[serde(default)]
+        expr: Option<String>,
+        #[serde(default)]
+        derivative: Option<Box<Spec>>,
+        #[serde(default)]
+        scale: Option<f64>,
+        #[serde(default)]
+        offset: Option<f64>,
+        #[serde(default)]
+        filter_s: Option<f64>,
+    }
+
+    impl Object {
+        fn into_spec(self) -> Result<Spec, String> {
+            let Object {
+                column,
+                expr,
+                derivative,
+                scale,
+                offset,
+                filter_s,
+            } = self;
+            let given = [("column", column.is_some()), ("expr", expr.is_some())];
+            let mut forms: Vec<&str> = given.iter().filter(|g| g.1).map(|g| g.0).collect();
+            if derivative.is_some() {
+                forms.push("derivative");
+            }
+            if forms.len() > 1 {
+                return Err(format!("`{}` together: give one of them", forms.join("` and `")));
+            }
+            let only_derivative = |field: &str| {
+                format!("`{field}` belongs to a `derivative` channel, not to `{}`", forms[0])
+            };
+            match (column, expr, derivative) {
+                (Some(column), None, None) if filter_s.is_none() => Ok(Spec::Column {
+                    column,
+                    scale,
+                    offset,
+                }),
+                (None, Some(expr), None) if filter_s.is_none() => Ok(Spec::Expr {
+                    expr,
+                    scale,
+                    offset,
+                }),
+                (None, None, Some(d)) if scale.is_none() && offset.is_none() => {
+                    Ok(Spec::Derivative {
+                        derivative: d,
+                        filter_s,
+                    })
+                }
+                (None, None, Some(_)) => Err("`scale` and `offset` do not apply to a \
+                    `derivative`: put them on the channel it differentiates"
+                    .into()),
+                (None, None, None) => Err(format!("an object channel needs `column`, `expr` \
+                    or `derivative`; {FORMS}")),
+                _ => Err(only_derivative("filter_s")),
+            }
+        }
+    }
+
+    struct SpecVisitor;
+
+    impl<'de> Visitor<'de> for SpecVisitor {
+        type Value = Spec;
+
+        fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            f.write_str(FORMS)
+        }
+
+        fn visit_f64<E: de::Error>(self, v: f64) -> Result<Spec, E> {
+            Ok(Spec::Number(v))
+        }
+
+        fn visit_i64<E: de::Error>(self, v: i64) -> Result<Spec, E> {
+            Ok(Spec::Number(v as f64))
+        }
+
+        fn visit_u64<E: de::Error>(self, v: u64) -> Result<Spec, E> {
+            Ok(Spec::Number(v as f64))
+        }
+
+        fn visit_str<E: de::Error>(self, v: &str) -> Result<Spec, E> {
+            Ok(Spec::Text(v.to_string()))
+        }
+
+        fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<Spec, A::Error> {
+            let o = Object::deserialize(de::value::MapAccessDeserializer::new(map))?;
+            o.into_spec().map_err(de::Error::custom)
+        }
+    }
+
+    impl<'de> Deserialize<'de> for Spec {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Spec, D::Error> {
+            d.deserialize_any(SpecVisitor)
+        }
     }
 }
 
@@ -293,11 +395,7 @@ impl Mapping {
             }],
             Some(list) => instances(file, dir, &shared, list)?,
         };
-        let detection = raw.detection.map(|d| Detection {
-            thresholds: d.thresholds,
-            false_alarm: None,
-            arm_s: d.arm_s.unwrap_or(0.0),
-        });
+        let detection = raw.detection.map(|d| detection(file, d)).transpose()?;
         Ok(Mapping {
             file: file.to_string(),
             description: raw.description,
@@ -306,6 +404,48 @@ impl Mapping {
             detection,
             instances,
         })
+    }
+}
+
+/// `$.detection` by the scenario files' rule; `false_alarm` needs a run to set thresholds
+/// from, which a replay has not.
+fn detection(
+    file: &str,
+    raw: crate::run::scenario::raw::Detection,
+) -> Result<Detection, InputError> {
+    if raw.false_alarm.is_some() {
+        let m = "a replay takes `thresholds` (per fault), not `false_alarm`".into();
+        return Err(invalid(file, "$.detection.false_alarm", m));
+    }
+    let err = |path: &str, m: String| invalid(file, path, m);
+    crate::run::scenario::detection(raw, &err)
+}
+
+/// The names an instance may have: a folder of the output beside `replay.json` and
+/// `summary.txt`, on any file system.
+fn check_name(
+    file: &str,
+    path: &str,
+    name: &str,
+    taken: &std::collections::HashSet<String>,
+) -> Result<(), InputError> {
+    let ok_char = |c: char| c.is_alphanumeric() || matches!(c, '_' | '-' | '.');
+    let reason = if name.is_empty() || name.len() > 64 {
+        Some("must be 1 to 64 bytes long")
+    } else if !name.chars().all(ok_char) {
+        Some("may hold only letters, digits, `_`, `-` and `.`")
+    } else if name.starts_with(['.', '-']) {
+        Some("may not start with `.` or `-`")
+    } else if ["replay.json", "summary.txt"].contains(&name.to_lowercase().as_str()) {
+        Some("is the name of a file of the output folder")
+    } else if taken.contains(&name.to_lowercase()) {
+        Some("names a second instance (names are compared ignoring case, as some file systems do)")
+    } else {
+        None
+    };
+    match reason {
+        None => Ok(()),
+        Some(r) => Err(invalid(file, path, format!("`{name}` cannot name an instance's folder: it {r}"))),
     }
 }
 
@@ -339,16 +479,12 @@ fn instances(
         return Err(invalid(file, "$.instances", "is empty".into()));
     }
     let mut out: Vec<Instance> = Vec::new();
+    // Lower-cased: names are compared ignoring case.
+    let mut names = std::collections::HashSet::new();
     for (i, inst) in list.into_iter().enumerate() {
         let path = format!("$.instances[{i}]");
-        if out.iter().any(|o| o.name.as_deref() == Some(&inst.name)) {
-            let m = format!("a second instance named `{}`", inst.name);
-            return Err(invalid(file, &format!("{path}.name"), m));
-        }
-        if inst.name.is_empty() || inst.name.contains(['/', '\\']) || inst.name.starts_with('.') {
-            let m = format!("`{}` cannot name an output folder", inst.name);
-            return Err(invalid(file, &format!("{path}.name"), m));
-        }
+        check_name(file, &format!("{path}.name"), &inst.name, &names)?;
+        names.insert(inst.name.to_lowercase());
         let mut all = channels(file, "$", shared.clone())?;
         let (name, model, prefix) = (inst.name.clone(), inst.model.clone(), inst.prefix.clone());
         let own = channels(file, &path, raw::channels_of!(inst))?;
@@ -451,6 +587,30 @@ fn spec(file: &str, raw: raw::Spec, path: &str) -> Result<Spec, InputError> {
             }
         }
     })
+}
+
+impl Mapping {
+    /// Every fault of `$.detection.thresholds` one of `faults` (those of the instances'
+    /// models).
+    ///
+    /// # Errors
+    /// A threshold names no fault, with a suggestion.
+    pub fn check_thresholds<'a>(
+        &self,
+        faults: impl IntoIterator<Item = &'a str> + Clone,
+    ) -> Result<(), InputError> {
+        let Some(d) = &self.detection else {
+            return Ok(());
+        };
+        for f in d.thresholds.keys() {
+            if !faults.clone().into_iter().any(|g| g == f) {
+                let hint = lda_synth::model::suggestion(f, faults.clone().into_iter());
+                let m = format!("`{f}` is not a fault of the instances' models{hint}");
+                return Err(invalid(&self.file, &format!("$.detection.thresholds.{f}"), m));
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Spec {

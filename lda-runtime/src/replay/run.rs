@@ -3,6 +3,15 @@
 //! each writing its estimates as it goes. Memory is constant: a batch of rows, per instance
 //! one row of estimates, the running metrics and a trace for the figures thinned to at most
 //! [`KEPT`] samples.
+//!
+//! Instances run in groups of at most [`Options::group`], one pass over the log per group:
+//! an instance is built, opens its files, runs and is closed within its group's pass, and
+//! only its summary is kept. So memory and open files are bounded by the group whatever
+//! the number of instances (which the caller limits up front; the passes cost time).
+//!
+//! Every value the observers read and every estimate they make is checked finite on every
+//! sample; the first that is not stops the replay ([`ReplayError::NonFinite`], a numerical
+//! failure as in `lda simulate`) naming the row, time, channel or observer, and instance.
 
 use super::channels::{InstanceChannels, Time};
 use super::mapping::{OnGap, Timing};
@@ -13,6 +22,7 @@ use crate::assess::metrics::{FaultMetrics, MetricOptions};
 use crate::assess::online_metrics::OnlineMetrics;
 use crate::observe::bank::VariantBank;
 use crate::run::scenario::Detection;
+use crate::run::simulate::{non_finite_estimate, ErrorClass};
 use crate::run::trace::{ObserverTrace, Trace};
 use indexmap::IndexMap;
 use lda_kernel::{Alarm, AlarmError, Estimate, ShapeError};
@@ -43,7 +53,10 @@ pub enum ReplayError {
         source: TimingError,
     },
     /// A value the observers would read is not finite.
-    #[error("{file}: row {row} (t = {t} s): the {what} is {value}")]
+    #[error(
+        "{file}: row {row} (t = {t} s): {what} is {value}; the replay stops (nothing \
+         after it would mean anything)"
+    )]
     NonFinite {
         /// The log.
         file: String,
@@ -51,7 +64,7 @@ pub enum ReplayError {
         row: u64,
         /// Its time.
         t: f64,
-        /// What (e.g. "output a_g of instance j1").
+        /// What (e.g. "the output a_g of instance j1").
         what: String,
         /// The value.
         value: f64,
@@ -72,6 +85,14 @@ pub enum ReplayError {
         /// Cause.
         source: AlarmError,
     },
+    /// The caller could not make an instance.
+    #[error("instance {index}: {message}")]
+    Instance {
+        /// 0-based, in the mapping's order.
+        index: usize,
+        /// What went wrong.
+        message: String,
+    },
     /// An output file could not be written.
     #[error("{path}: {source}")]
     Io {
@@ -86,6 +107,18 @@ pub enum ReplayError {
     /// The progress callback asked to stop.
     #[error("stopped")]
     Stopped,
+}
+
+impl ReplayError {
+    /// The kind of failure, as [`crate::run::simulate::RunError::class`] tells it.
+    pub fn class(&self) -> ErrorClass {
+        match self {
+            ReplayError::Io { .. } | ReplayError::Output(_) => ErrorClass::Io,
+            ReplayError::NonFinite { .. } => ErrorClass::Numerical,
+            ReplayError::Stopped => ErrorClass::Stopped,
+            _ => ErrorClass::Input,
+        }
+    }
 }
 
 /// One model instance to run over the log.
@@ -112,6 +145,12 @@ pub struct Options<'a> {
     pub figures: bool,
     /// Step several instances on several threads.
     pub parallel: bool,
+    /// The most instances run in one pass over the log (at least 1): bounds the memory and
+    /// the open files.
+    pub group: usize,
+    /// The output folder as it will be named once in place (`replay.json` names it, not
+    /// the folder written to).
+    pub named: PathBuf,
     /// Told the samples done and the fraction of the log read after each batch; `false`
     /// stops the replay.
     pub progress: &'a mut dyn FnMut(u64, Option<f64>) -> bool,
@@ -173,73 +212,117 @@ pub struct Summary {
     pub samples_per_s: f64,
 }
 
-/// Replay the log `source` (named `file` in messages) through `instances`, writing each
-/// instance's estimates, metrics and figures into `dir` (or `dir/<name>`).
+/// The default of [`Options::group`].
+pub const GROUP: usize = 64;
+
+/// Replay the log that `open` opens (named `file` in messages) through the `count`
+/// instances `build` makes (`build(i)` is called once per instance, in its pass), writing
+/// each instance's estimates, metrics and figures into `dir` (or `dir/<name>`).
 ///
 /// # Errors
 /// [`ReplayError`]: the log cannot be read or its times replayed, a value is not finite,
 /// a file cannot be written, or the progress callback stopped it.
 pub fn replay(
     file: &str,
-    source: &mut dyn Source,
-    time: &mut Time,
-    instances: Vec<Instance>,
+    open: &mut dyn FnMut() -> Result<Box<dyn Source>, SourceError>,
+    time: &Time,
+    count: usize,
+    build: &mut dyn FnMut(usize) -> Result<Instance, ReplayError>,
     dir: &Path,
-    options: Options<'_>,
+    mut options: Options<'_>,
 ) -> Result<Summary, ReplayError> {
     let started = Instant::now();
-    let width = source.columns().len();
-    let mut runners = instances
-        .into_iter()
-        .map(|i| Runner::new(i, dir, &options))
-        .collect::<Result<Vec<_>, _>>()?;
-    let mut clock = Clock::new(options.timing.gap_s);
-    let mut stats = Stats::default();
-    let mut rows = vec![0.0; BATCH * width];
-    let mut steps: Vec<(u64, f64, Step)> = Vec::with_capacity(BATCH);
-    loop {
-        steps.clear();
-        while steps.len() < BATCH {
-            let k = steps.len();
-            if !source.next_row(&mut rows[k * width..(k + 1) * width])? {
-                break;
-            }
-            let row = source.row();
-            let t = time.of(&rows[k * width..(k + 1) * width]);
-            let step = clock.next(t, row).map_err(|source| ReplayError::Timing {
-                file: file.to_string(),
-                source,
-            })?;
-            stats.add(row, t, step);
-            steps.push((row, t, step));
-        }
-        if steps.is_empty() {
-            break;
-        }
-        let batch = Batch {
+    let group = options.group.max(1);
+    let passes = count.div_ceil(group).max(1);
+    let mut instances = Vec::with_capacity(count);
+    let mut first: Option<Stats> = None;
+    let mut done = 0;
+    for p in 0..passes {
+        let range = p * group..count.min((p + 1) * group);
+        let runners = range
+            .map(|i| build(i).and_then(|inst| Runner::new(inst, dir, &options)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut source = open()?;
+        let pass = Pass {
             file,
-            rows: &rows,
-            width,
-            steps: &steps,
-            timing: &options.timing,
+            time: time.clone(),
+            done,
+            fraction: (p, passes),
         };
-        if options.parallel && runners.len() > 1 {
-            runners.par_iter_mut().try_for_each(|r| r.batch(&batch))?;
-        } else {
-            runners.iter_mut().try_for_each(|r| r.batch(&batch))?;
+        let (stats, runners) = pass.run(source.as_mut(), runners, &mut options)?;
+        done += stats.samples;
+        for r in runners {
+            instances.push(r.finish(options.figures)?);
         }
-        if !(options.progress)(stats.samples, source.fraction()) {
-            return Err(ReplayError::Stopped);
-        }
+        first.get_or_insert(stats);
     }
-    let instances = runners
-        .into_iter()
-        .map(|r| r.finish(options.figures))
-        .collect::<Result<Vec<_>, _>>()?;
     let run_time_s = started.elapsed().as_secs_f64();
-    let summary = stats.summary(instances, run_time_s);
+    let summary = first.unwrap_or_default().summary(instances, run_time_s);
     write_json(&dir.join("replay.json"), &summary)?;
     Ok(summary)
+}
+
+/// One pass over the log.
+struct Pass<'a> {
+    file: &'a str,
+    time: Time,
+    /// Samples done in the passes before.
+    done: u64,
+    /// This pass and the number of them, for the progress.
+    fraction: (usize, usize),
+}
+
+impl Pass<'_> {
+    fn run(
+        mut self,
+        source: &mut dyn Source,
+        mut runners: Vec<Runner>,
+        options: &mut Options<'_>,
+    ) -> Result<(Stats, Vec<Runner>), ReplayError> {
+        let width = source.columns().len();
+        let mut clock = Clock::new(options.timing.gap_s);
+        let mut stats = Stats::default();
+        let mut rows = vec![0.0; BATCH * width];
+        let mut steps: Vec<(u64, f64, Step)> = Vec::with_capacity(BATCH);
+        loop {
+            steps.clear();
+            while steps.len() < BATCH {
+                let k = steps.len();
+                if !source.next_row(&mut rows[k * width..(k + 1) * width])? {
+                    break;
+                }
+                let row = source.row();
+                let t = self.time.of(&rows[k * width..(k + 1) * width]);
+                let step = clock.next(t, row).map_err(|source| ReplayError::Timing {
+                    file: self.file.to_string(),
+                    source,
+                })?;
+                stats.add(row, t, step);
+                steps.push((row, t, step));
+            }
+            if steps.is_empty() {
+                break;
+            }
+            let batch = Batch {
+                file: self.file,
+                rows: &rows,
+                width,
+                steps: &steps,
+                timing: &options.timing,
+            };
+            if options.parallel && runners.len() > 1 {
+                runners.par_iter_mut().try_for_each(|r| r.batch(&batch))?;
+            } else {
+                runners.iter_mut().try_for_each(|r| r.batch(&batch))?;
+            }
+            let (p, n) = self.fraction;
+            let f = source.fraction().map(|f| (p as f64 + f) / n as f64);
+            if !(options.progress)(self.done + stats.samples, f) {
+                return Err(ReplayError::Stopped);
+            }
+        }
+        Ok((stats, runners))
+    }
 }
 
 fn write_json(path: &Path, value: &impl Serialize) -> Result<(), ReplayError> {
@@ -325,6 +408,8 @@ struct Batch<'a> {
 struct Runner {
     inst: Instance,
     dir: PathBuf,
+    /// `dir` as it will be named once in place.
+    named: PathBuf,
     label: String,
     estimates: Vec<Vec<Estimate<f64>>>,
     sink: Sink,
@@ -343,9 +428,9 @@ struct Runner {
 
 impl Runner {
     fn new(mut inst: Instance, dir: &Path, options: &Options<'_>) -> Result<Runner, ReplayError> {
-        let dir = match &inst.name {
-            Some(n) => dir.join(n),
-            None => dir.to_path_buf(),
+        let (dir, named) = match &inst.name {
+            Some(n) => (dir.join(n), options.named.join(n)),
+            None => (dir.to_path_buf(), options.named.clone()),
         };
         let io = |path: &Path| {
             let path = path.to_path_buf();
@@ -381,6 +466,7 @@ impl Runner {
             observer_time: Duration::ZERO,
             label,
             dir,
+            named,
             inst,
         })
     }
@@ -414,7 +500,7 @@ impl Runner {
         };
         let ch = &mut self.inst.channels;
         ch.eval(t, data, dt);
-        self.check(b.file, row, t)?;
+        self.check(b.file, row, t, dt.is_none())?;
         let ch = &self.inst.channels;
         let clock = Instant::now();
         for (bank, out) in self.inst.banks.iter_mut().zip(&mut self.estimates) {
@@ -431,6 +517,7 @@ impl Runner {
             })?;
         }
         self.observer_time += clock.elapsed();
+        self.estimates_finite(b.file, row, t)?;
         self.starts += u64::from(dt.is_none());
         let held = t < self.held_until;
         if held {
@@ -443,28 +530,46 @@ impl Runner {
         self.record(t, dt.is_none(), held)
     }
 
-    /// Every output, input and signal finite.
-    fn check(&self, file: &str, row: u64, t: f64) -> Result<(), ReplayError> {
+    /// Every output, input and signal, the initial state at a start and the true sizes
+    /// the log has, finite after the mapping.
+    fn check(&self, file: &str, row: u64, t: f64, start: bool) -> Result<(), ReplayError> {
         let ch = &self.inst.channels;
         let m = &self.inst.model;
+        let scored: Vec<f64> = self.scored.iter().map(|&j| ch.truth_values[j]).collect();
+        let x0: &[f64] = if start { &ch.x0 } else { &[] };
         type Named<'a> = (&'a [f64], &'a str, &'a dyn Fn(usize) -> String);
-        let groups: [Named<'_>; 3] = [
+        let groups: [Named<'_>; 5] = [
             (&ch.y, "output", &|i| m.outputs[i].clone()),
             (&ch.u, "input", &|i| m.inputs[i].name.clone()),
             (&ch.rho, "signal", &|i| m.signals[i].name.clone()),
+            (x0, "initial state", &|i| m.states[i].name.clone()),
+            (&scored, "true size", &|i| m.faults[self.scored[i]].name.clone()),
         ];
         for (values, what, name) in groups {
             if let Some(i) = values.iter().position(|v| !v.is_finite()) {
-                return Err(ReplayError::NonFinite {
-                    file: file.to_string(),
-                    row,
-                    t,
-                    what: format!("{what} {} of {}", name(i), self.label),
-                    value: values[i],
-                });
+                return Err(self.non_finite(file, row, t, format!("the {what} {}", name(i)), values[i]));
             }
         }
         Ok(())
+    }
+
+    /// Every observer's size estimate, d̂ and residual finite.
+    fn estimates_finite(&self, file: &str, row: u64, t: f64) -> Result<(), ReplayError> {
+        let observers = &self.kept.trace.observers;
+        match non_finite_estimate(self.estimates.iter().flatten(), observers) {
+            None => Ok(()),
+            Some((what, value)) => Err(self.non_finite(file, row, t, what, value)),
+        }
+    }
+
+    fn non_finite(&self, file: &str, row: u64, t: f64, what: String, value: f64) -> ReplayError {
+        ReplayError::NonFinite {
+            file: file.to_string(),
+            row,
+            t,
+            what: format!("{what} of instance {}", self.label),
+            value,
+        }
     }
 
     /// The row of the estimates file, the running metrics, the figures' trace.
@@ -523,7 +628,7 @@ impl Runner {
         let _ = figures;
         Ok(InstanceSummary {
             name: self.inst.name,
-            dir: self.dir,
+            dir: self.named,
             starts: self.starts,
             held_samples: self.held_samples,
             observer_time_s: self.observer_time.as_secs_f64(),

@@ -18,7 +18,7 @@ use lda_synth::model::RawEntry;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
-mod raw {
+pub(crate) mod raw {
     use super::*;
 
     #[derive(Deserialize)]
@@ -375,7 +375,7 @@ fn plant_spec(
 
 /// `$.detection`: thresholds finite and > 0, 0 < α < 1, `arm_s` finite and ≥ 0, and
 /// thresholds or α to have any (the faults' names are checked when the run starts).
-fn detection(
+pub(crate) fn detection(
     raw: raw::Detection,
     err: &dyn Fn(&str, String) -> InputError,
 ) -> Result<Detection, InputError> {

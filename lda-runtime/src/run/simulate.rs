@@ -510,15 +510,15 @@ impl<'a> Run<'a> {
     }
 
     fn estimates_finite(&self, t: f64) -> Result<(), RunError> {
-        let all = self.estimates.iter().flatten().zip(&self.trace.observers);
-        for (e, o) in all {
-            let values = [e.size, e.additive, e.residual];
-            self.finite(t, &values, |i| {
-                let what = ["size estimate", "additive estimate d̂", "residual"][i];
-                format!("the {} {} observer's {what}", o.variant, o.fault)
-            })?;
+        match non_finite_estimate(self.estimates.iter().flatten(), &self.trace.observers) {
+            None => Ok(()),
+            Some((what, value)) => Err(RunError::NonFinite {
+                file: self.scenario.file.clone(),
+                t,
+                what,
+                value,
+            }),
         }
-        Ok(())
     }
 
     fn keep(&mut self, t: f64, sizes: &[f64]) {
@@ -751,4 +751,21 @@ fn detection_of(
     // Every observed fault had a threshold when the run started (`set_alarms`).
     let alarm = d.alarm(&o.fault).unwrap_or_else(Alarm::off);
     Some(detection_metrics(&tr.t, windows, &o.alarm, alarm))
+}
+
+/// The first size estimate, d̂ or residual of `estimates` (one per observer of
+/// `observers`) that is not finite, named (`the exact d1 observer's residual`), and its value.
+pub(crate) fn non_finite_estimate<'a>(
+    estimates: impl Iterator<Item = &'a Estimate<f64>>,
+    observers: &[ObserverTrace],
+) -> Option<(String, f64)> {
+    const WHAT: [&str; 3] = ["size estimate", "additive estimate d̂", "residual"];
+    for (e, o) in estimates.zip(observers) {
+        let values = [e.size, e.additive, e.residual];
+        if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+            let what = format!("the {} {} observer's {}", o.variant, o.fault, WHAT[i]);
+            return Some((what, values[i]));
+        }
+    }
+    None
 }

@@ -14,6 +14,8 @@ use lda_runtime::replay::mapping::Mapping;
 use lda_runtime::replay::parquet::ParquetWriter;
 use lda_runtime::replay::run::{replay, Instance, Options, ReplayError, Summary};
 use lda_runtime::replay::sink::SinkFormat;
+use lda_runtime::replay::timing::TimingError;
+use lda_runtime::run::simulate::ErrorClass;
 use lda_runtime::run::cost::Limits;
 use lda_runtime::run::scenario::Scenario;
 use lda_runtime::run::simulate::{run_recorded, RunOptions};
@@ -102,10 +104,21 @@ fn run_as(
     format: SinkFormat,
 ) -> Result<Summary, ReplayError> {
     let m = Mapping::from_file(mapping).unwrap_or_else(|e| panic!("{e}"));
-    let columns = channels::columns(&m);
-    let mut source = lda_runtime::replay::open(log, &columns)?;
+    run_mapping(log, &m, variants, out, format)
+}
+
+/// Replay `log` through the read mapping `m`.
+fn run_mapping(
+    log: &Path,
+    m: &Mapping,
+    variants: &[Variant],
+    out: &Path,
+    format: SinkFormat,
+) -> Result<Summary, ReplayError> {
+    let columns = channels::columns(m);
+    lda_runtime::replay::open(log, &columns)?;
     let servo = root().join("models/servo.json");
-    let instances = m
+    let mut instances: Vec<Option<Instance>> = m
         .instances
         .iter()
         .map(|inst| {
@@ -118,15 +131,15 @@ fn run_as(
                 .iter()
                 .map(|&v| VariantBank::new(v, RuntimeBank::new(&d, v, 1).expect("bank")))
                 .collect();
-            Instance {
+            Some(Instance {
                 name: inst.name.clone(),
                 model,
                 channels,
                 banks,
-            }
+            })
         })
         .collect();
-    let mut time = Time::new(&m, &columns);
+    let time = Time::new(m, &columns);
     let mut go = |_, _| true;
     let options = Options {
         timing: m.timing,
@@ -134,17 +147,26 @@ fn run_as(
         detection: m.detection.clone(),
         figures: false,
         parallel: true,
+        group: GROUP_SIZE.with(|g| g.get()),
+        named: out.to_path_buf(),
         progress: &mut go,
     };
     std::fs::create_dir_all(out).expect("out");
+    let count = instances.len();
     replay(
         &log.display().to_string(),
-        source.as_mut(),
-        &mut time,
-        instances,
+        &mut || lda_runtime::replay::open(log, &columns),
+        &time,
+        count,
+        &mut |i| Ok(instances[i].take().expect("built once")),
         out,
         options,
     )
+}
+
+thread_local! {
+    /// The group size of this test's replays (a test may make it small).
+    static GROUP_SIZE: std::cell::Cell<usize> = const { std::cell::Cell::new(lda_runtime::replay::run::GROUP) };
 }
 
 fn out_dir(name: &str) -> PathBuf {
@@ -515,4 +537,157 @@ fn thresholds_in_the_mapping_give_alarms_and_detection_metrics() {
         .expect("detection");
     assert_eq!(det.missed, 0);
     assert!(det.detection_delay_s.is_some_and(|x| x < 0.1), "{det:?}");
+}
+
+#[test]
+fn a_value_that_stops_being_finite_stops_the_replay_naming_row_and_instance() {
+    let (head, rows) = trace_rows();
+    let u = head.iter().position(|h| h == "u").expect("u");
+    let mut text = head.join(",") + "\n";
+    for (k, r) in rows.iter().enumerate().take(40_000) {
+        let mut r = r.clone();
+        // One voltage of 1e308 (finite) at row 30 001: the observers' estimates overflow.
+        if k == 30_000 {
+            r[u] = 1e308;
+        }
+        let fields: Vec<String> = r.iter().map(|v| format!("{v:?}")).collect();
+        text += &(fields.join(",") + "\n");
+    }
+    let log = trace().with_file_name("overflow.csv");
+    std::fs::write(&log, text).expect("log");
+    let e = run(&log, &mapping("servo-trace.json"), &BOTH, &out_dir("overflow"))
+        .expect_err("overflow");
+    assert_eq!(e.class(), ErrorClass::Numerical, "{e}");
+    match &e {
+        // Not before the bad row; within the RK4 stages of the steps that read it.
+        ReplayError::NonFinite { row, t, what, .. } => {
+            assert!((30_001..=30_003).contains(row), "{e}");
+            assert!((t - (*row - 1) as f64 / 20_000.0).abs() < 1e-9, "{e}");
+            assert!(what.contains("observer's") && what.contains("of instance"), "{e}");
+        }
+        _ => panic!("{e}"),
+    }
+}
+
+#[test]
+fn a_gap_ends_the_step_reference_and_a_near_duplicate_is_refused() {
+    // 20 kHz up to t = 2 s, 0.2 s missing, then 1 kHz (every 20th sample): one gap, and
+    // the 1 ms steps after it are regular (with the 50 µs step kept as reference every one
+    // of them would be a gap).
+    let keep = |k: usize| k < 40_000 || (k >= 44_000 && k % 20 == 0);
+    let log = write_log("slower.csv", keep, |_, t| t);
+    let s = run(&log, &mapping("servo-trace.json"), &BOTH, &out_dir("slower"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.gap_count, 1);
+    assert_eq!(s.instances[0].starts, 2);
+    assert!((s.dt_max - 1e-3).abs() < 1e-12, "{}", s.dt_max);
+    assert_eq!(s.rate_changes, 1);
+
+    // 0.1 µs after row 1000: refused at row 1001.
+    let close = write_log(
+        "close.csv",
+        |_| true,
+        |k, t| if k == 1000 { 999.0 / 20_000.0 + 1e-7 } else { t },
+    );
+    let e = run(&close, &mapping("servo-trace.json"), &BOTH, &out_dir("close"))
+        .expect_err("near-duplicate");
+    assert!(
+        matches!(&e, ReplayError::Timing { source: TimingError::TooClose { row: 1001, .. }, .. }),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_gap_limit_below_the_logs_step_is_refused() {
+    let timing = serde_json::json!({"gap_s": 1e-9, "on_gap": "hold"});
+    let e = run(trace(), &with_timing("tiny-gap.json", timing), &BOTH, &out_dir("tiny-gap"))
+        .expect_err("gap_s below the step");
+    assert!(
+        matches!(&e, ReplayError::Timing { source: TimingError::GapBelowStep { row: 2, .. }, .. }),
+        "{e}"
+    );
+    assert!(e.to_string().contains("gap_s"), "{e}");
+}
+
+#[test]
+fn many_instances_run_in_groups_with_the_estimates_of_one() {
+    // Five instances in groups of two: three passes over the log, each instance's
+    // estimates those of the simulation.
+    GROUP_SIZE.with(|g| g.set(2));
+    let text = std::fs::read_to_string(mapping("servo-trace.json")).expect("mapping");
+    let mut m: serde_json::Value = serde_json::from_str(&text).expect("json");
+    let names: Vec<serde_json::Value> = (0..5)
+        .map(|k| serde_json::json!({"name": format!("j{k}")}))
+        .collect();
+    m["instances"] = serde_json::Value::Array(names);
+    let map = trace().with_file_name("five.json");
+    std::fs::write(&map, m.to_string()).expect("mapping");
+    let out = out_dir("five");
+    let s = run(trace(), &map, &BOTH, &out).unwrap_or_else(|e| panic!("{e}"));
+    GROUP_SIZE.with(|g| g.set(lda_runtime::replay::run::GROUP));
+    assert_eq!(s.samples, 80_001, "the samples of one pass");
+    assert_eq!(s.instances.len(), 5);
+    for k in [0, 3, 4] {
+        let j = format!("j{k}");
+        assert_eq!(s.instances[k].name.as_deref(), Some(j.as_str()));
+        assert_eq!(s.instances[k].dir, out.join(&j));
+        assert_same_estimates(trace(), &out.join(&j).join("estimates.csv"));
+    }
+}
+
+/// servo-trace.json with `value` at the JSON pointer `at` (its parent made if missing).
+fn mapping_with(name: &str, at: &str, value: serde_json::Value) -> PathBuf {
+    let text = std::fs::read_to_string(mapping("servo-trace.json")).expect("mapping");
+    let mut m: serde_json::Value = serde_json::from_str(&text).expect("json");
+    let (parent, key) = at.rsplit_once('/').expect("pointer");
+    if m.pointer(parent).is_none() {
+        let (pp, pk) = parent.rsplit_once('/').expect("pointer");
+        m.pointer_mut(pp).expect("grandparent")[pk] = serde_json::json!({});
+    }
+    m.pointer_mut(parent).expect("parent")[key] = value;
+    let path = trace().with_file_name(name);
+    std::fs::write(&path, m.to_string()).expect("mapping");
+    path
+}
+
+#[test]
+fn a_mapping_is_read_by_the_strict_schema_rule() {
+    use serde_json::json;
+    let cases: Vec<(&str, serde_json::Value, &[&str])> = vec![
+        ("/outputs/a_g", json!({"column": "y_a_g", "scael": 2.0}), &["$.outputs.a_g", "scael"]),
+        ("/inputs/u", json!({"column": "u", "filter": 0.1}), &["$.inputs.u", "filter"]),
+        ("/inputs/u", json!({"column": "u", "expr": "u"}), &["$.inputs.u", "`column` and `expr` together"]),
+        ("/inputs/u", json!({"column": "u", "filter_s": 0.1}), &["$.inputs.u", "`filter_s` belongs to a `derivative`"]),
+        ("/inputs/u", json!({"derivative": "u", "scale": 2.0}), &["$.inputs.u", "do not apply to a `derivative`"]),
+        ("/inputs/u", json!({}), &["$.inputs.u", "needs `column`, `expr` or `derivative`"]),
+        ("/inputs/u", json!(true), &["$.inputs.u", "a channel: a number"]),
+        ("/inputs/u", json!(["u"]), &["$.inputs.u", "a channel: a number"]),
+        ("/signals/q3", json!({"derivative": null}), &["$.signals.q3", "a channel: a number"]),
+        ("/detection/thresholds", json!({"d1": -1.0}), &["$.detection.thresholds.d1", "> 0"]),
+        ("/detection/thresholds", json!({"d1": 0.0}), &["$.detection.thresholds.d1", "> 0"]),
+        ("/detection", json!({}), &["$.detection", "needs `thresholds`"]),
+        ("/detection", json!({"false_alarm": 1e-4}), &["$.detection.false_alarm", "not `false_alarm`"]),
+        ("/instances", json!([{"name": "a"}, {"name": "A"}]), &["$.instances[1].name", "second instance"]),
+        ("/instances", json!([{"name": "summary.txt"}]), &["$.instances[0].name", "a file of the output folder"]),
+    ];
+    for (k, (at, value, expected)) in cases.into_iter().enumerate() {
+        let path = mapping_with(&format!("strict{k}.json"), at, value.clone());
+        let e = Mapping::from_file(&path).expect_err(&format!("{at} = {value}"));
+        let text = e.to_string();
+        for x in expected {
+            assert!(text.contains(x), "{at} = {value}: expected {x:?} in\n  {text}");
+        }
+        assert!(!text.contains("untagged"), "{text}");
+    }
+    // An unknown fault: refused against the instances' faults, with a suggestion.
+    let path = mapping_with("strict-fault.json", "/detection/thresholds", json!({"d4": 1.0}));
+    let m = Mapping::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+    let e = m
+        .check_thresholds(["d1", "d2", "d3"])
+        .expect_err("unknown fault");
+    assert!(
+        e.to_string().contains("$.detection.thresholds.d4") && e.to_string().contains("`d4`"),
+        "{e}"
+    );
+    assert!(m.check_thresholds(["d1", "d4"]).is_ok());
 }
