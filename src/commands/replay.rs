@@ -243,7 +243,10 @@ impl<'a> Plan<'a> {
 
     /// Instance `i`, once.
     fn build(&mut self, i: usize) -> Result<Instance, ReplayError> {
-        let refuse = |m: String| ReplayError::Instance { index: i, message: m };
+        let refuse = |m: String| ReplayError::Instance {
+            index: i,
+            message: m,
+        };
         let (path, name, channels) = self
             .pending
             .get_mut(i)
@@ -255,7 +258,8 @@ impl<'a> Plan<'a> {
             .designed
             .get(path.as_path())
             .ok_or_else(|| refuse("its model was not designed".into()))?;
-        let banks = banks(self.args, self.variants, path.as_path(), m).map_err(|e| refuse(e.to_string()))?;
+        let banks = banks(self.args, self.variants, path.as_path(), m)
+            .map_err(|e| refuse(e.to_string()))?;
         Ok(Instance {
             name: name.clone(),
             model: m.model.clone(),

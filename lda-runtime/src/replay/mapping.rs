@@ -158,10 +158,16 @@ mod spec_de {
                 forms.push("derivative");
             }
             if forms.len() > 1 {
-                return Err(format!("`{}` together: give one of them", forms.join("` and `")));
+                return Err(format!(
+                    "`{}` together: give one of them",
+                    forms.join("` and `")
+                ));
             }
             let only_derivative = |field: &str| {
-                format!("`{field}` belongs to a `derivative` channel, not to `{}`", forms[0])
+                format!(
+                    "`{field}` belongs to a `derivative` channel, not to `{}`",
+                    forms[0]
+                )
             };
             match (column, expr, derivative) {
                 (Some(column), None, None) if filter_s.is_none() => Ok(Spec::Column {
@@ -183,8 +189,10 @@ mod spec_de {
                 (None, None, Some(_)) => Err("`scale` and `offset` do not apply to a \
                     `derivative`: put them on the channel it differentiates"
                     .into()),
-                (None, None, None) => Err(format!("an object channel needs `column`, `expr` \
-                    or `derivative`; {FORMS}")),
+                (None, None, None) => Err(format!(
+                    "an object channel needs `column`, `expr` \
+                    or `derivative`; {FORMS}"
+                )),
                 _ => Err(only_derivative("filter_s")),
             }
         }
@@ -445,7 +453,11 @@ fn check_name(
     };
     match reason {
         None => Ok(()),
-        Some(r) => Err(invalid(file, path, format!("`{name}` cannot name an instance's folder: it {r}"))),
+        Some(r) => Err(invalid(
+            file,
+            path,
+            format!("`{name}` cannot name an instance's folder: it {r}"),
+        )),
     }
 }
 
@@ -606,7 +618,11 @@ impl Mapping {
             if !faults.clone().into_iter().any(|g| g == f) {
                 let hint = lda_synth::model::suggestion(f, faults.clone().into_iter());
                 let m = format!("`{f}` is not a fault of the instances' models{hint}");
-                return Err(invalid(&self.file, &format!("$.detection.thresholds.{f}"), m));
+                return Err(invalid(
+                    &self.file,
+                    &format!("$.detection.thresholds.{f}"),
+                    m,
+                ));
             }
         }
         Ok(())

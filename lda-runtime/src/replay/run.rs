@@ -543,11 +543,19 @@ impl Runner {
             (&ch.u, "input", &|i| m.inputs[i].name.clone()),
             (&ch.rho, "signal", &|i| m.signals[i].name.clone()),
             (x0, "initial state", &|i| m.states[i].name.clone()),
-            (&scored, "true size", &|i| m.faults[self.scored[i]].name.clone()),
+            (&scored, "true size", &|i| {
+                m.faults[self.scored[i]].name.clone()
+            }),
         ];
         for (values, what, name) in groups {
             if let Some(i) = values.iter().position(|v| !v.is_finite()) {
-                return Err(self.non_finite(file, row, t, format!("the {what} {}", name(i)), values[i]));
+                return Err(self.non_finite(
+                    file,
+                    row,
+                    t,
+                    format!("the {what} {}", name(i)),
+                    values[i],
+                ));
             }
         }
         Ok(())

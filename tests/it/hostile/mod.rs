@@ -2,5 +2,5 @@
 //! runs, output folders that are not lda's).
 
 mod input;
-mod runs;
 mod replay;
+mod runs;

@@ -34,7 +34,15 @@ fn mapping() -> Value {
 }
 
 fn replay(log: &str, map: &str, out: &str, extra: &[&str]) -> Run {
-    let mut args = vec!["replay", "models/servo.json", log, "--map", map, "--out", out];
+    let mut args = vec![
+        "replay",
+        "models/servo.json",
+        log,
+        "--map",
+        map,
+        "--out",
+        out,
+    ];
     args.extend(["--no-figures"]);
     args.extend(extra);
     lda(&args)
@@ -51,7 +59,10 @@ fn a_value_that_stops_being_finite_is_a_numerical_failure_naming_row_and_channel
     let out = dir.path("out").display().to_string();
     let run = replay(&log, &map, &out, &[]);
     assert_status(&run, 4);
-    has(&run.stderr, &["row 50", "t = 0.0245 s", "the input u", "inf"]);
+    has(
+        &run.stderr,
+        &["row 50", "t = 0.0245 s", "the input u", "inf"],
+    );
     assert!(!dir.path("out").exists(), "{}", describe(&run));
 
     // 1e308 itself is finite: the observers' estimates are what stop being finite.
@@ -68,7 +79,12 @@ fn a_variant_listed_twice_is_refused() {
     let log = log(&dir, 20, None);
     let map = dir.json("map.json", &mapping());
     let out = dir.path("out").display().to_string();
-    let line = input_error(&replay(&log, &map, &out, &["--variants", "exact,frozen,exact"]));
+    let line = input_error(&replay(
+        &log,
+        &map,
+        &out,
+        &["--variants", "exact,frozen,exact"],
+    ));
     has(&line, &["--variants", "`exact` is listed twice"]);
     assert!(!dir.path("out").exists());
 }
@@ -97,15 +113,26 @@ fn a_bad_instance_name_is_bad_input_at_its_path_before_anything_is_written() {
     let log = log(&dir, 20, None);
     let out = dir.path("out");
     let long = "j".repeat(300);
-    for (k, bad) in ["a/b", "", "..", "replay.json", "x\u{0}y", long.as_str(), "J1"]
-        .iter()
-        .enumerate()
+    for (k, bad) in [
+        "a/b",
+        "",
+        "..",
+        "replay.json",
+        "x\u{0}y",
+        long.as_str(),
+        "J1",
+    ]
+    .iter()
+    .enumerate()
     {
         let mut m = mapping();
         m["instances"] = json!([{"name": "j1"}, {"name": bad}]);
         let map = dir.json(&format!("map{k}.json"), &m);
         let line = input_error(&replay(&log, &map, &out.display().to_string(), &[]));
-        has(&line, &["$.instances[1].name", "cannot name an instance's folder"]);
+        has(
+            &line,
+            &["$.instances[1].name", "cannot name an instance's folder"],
+        );
         assert!(!out.exists(), "{line}");
     }
 }
@@ -115,7 +142,9 @@ fn more_instances_than_the_limit_are_refused_before_the_run() {
     let dir = Scratch::new();
     let log = log(&dir, 20, None);
     let mut m = mapping();
-    let names: Vec<Value> = (0..20_000).map(|k| json!({"name": format!("j{k}")})).collect();
+    let names: Vec<Value> = (0..20_000)
+        .map(|k| json!({"name": format!("j{k}")}))
+        .collect();
     m["instances"] = Value::Array(names);
     let map = dir.json("map.json", &m);
     let out = dir.path("out");
@@ -150,7 +179,11 @@ fn more_instances_than_open_files_run_in_passes() {
         .expect("sh")
         .into();
     assert_status(&run, 0);
-    assert!(!run.stderr.contains("Too many open files"), "{}", describe(&run));
+    assert!(
+        !run.stderr.contains("Too many open files"),
+        "{}",
+        describe(&run)
+    );
     has(&run.stderr, &["300 instances in 5 passes"]);
     let text = std::fs::read_to_string(out.join("replay.json")).expect("replay.json");
     let v: Value = serde_json::from_str(&text).expect("json");

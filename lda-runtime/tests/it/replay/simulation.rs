@@ -15,9 +15,9 @@ use lda_runtime::replay::parquet::ParquetWriter;
 use lda_runtime::replay::run::{replay, Instance, Options, ReplayError, Summary};
 use lda_runtime::replay::sink::SinkFormat;
 use lda_runtime::replay::timing::TimingError;
-use lda_runtime::run::simulate::ErrorClass;
 use lda_runtime::run::cost::Limits;
 use lda_runtime::run::scenario::Scenario;
+use lda_runtime::run::simulate::ErrorClass;
 use lda_runtime::run::simulate::{run_recorded, RunOptions};
 use lda_synth::{Analysis, Design, Model};
 use std::path::{Path, PathBuf};
@@ -555,15 +555,23 @@ fn a_value_that_stops_being_finite_stops_the_replay_naming_row_and_instance() {
     }
     let log = trace().with_file_name("overflow.csv");
     std::fs::write(&log, text).expect("log");
-    let e = run(&log, &mapping("servo-trace.json"), &BOTH, &out_dir("overflow"))
-        .expect_err("overflow");
+    let e = run(
+        &log,
+        &mapping("servo-trace.json"),
+        &BOTH,
+        &out_dir("overflow"),
+    )
+    .expect_err("overflow");
     assert_eq!(e.class(), ErrorClass::Numerical, "{e}");
     match &e {
         // Not before the bad row; within the RK4 stages of the steps that read it.
         ReplayError::NonFinite { row, t, what, .. } => {
             assert!((30_001..=30_003).contains(row), "{e}");
             assert!((t - (*row - 1) as f64 / 20_000.0).abs() < 1e-9, "{e}");
-            assert!(what.contains("observer's") && what.contains("of instance"), "{e}");
+            assert!(
+                what.contains("observer's") && what.contains("of instance"),
+                "{e}"
+            );
         }
         _ => panic!("{e}"),
     }
@@ -576,8 +584,13 @@ fn a_gap_ends_the_step_reference_and_a_near_duplicate_is_refused() {
     // of them would be a gap).
     let keep = |k: usize| k < 40_000 || (k >= 44_000 && k % 20 == 0);
     let log = write_log("slower.csv", keep, |_, t| t);
-    let s = run(&log, &mapping("servo-trace.json"), &BOTH, &out_dir("slower"))
-        .unwrap_or_else(|e| panic!("{e}"));
+    let s = run(
+        &log,
+        &mapping("servo-trace.json"),
+        &BOTH,
+        &out_dir("slower"),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(s.gap_count, 1);
     assert_eq!(s.instances[0].starts, 2);
     assert!((s.dt_max - 1e-3).abs() < 1e-12, "{}", s.dt_max);
@@ -587,12 +600,29 @@ fn a_gap_ends_the_step_reference_and_a_near_duplicate_is_refused() {
     let close = write_log(
         "close.csv",
         |_| true,
-        |k, t| if k == 1000 { 999.0 / 20_000.0 + 1e-7 } else { t },
+        |k, t| {
+            if k == 1000 {
+                999.0 / 20_000.0 + 1e-7
+            } else {
+                t
+            }
+        },
     );
-    let e = run(&close, &mapping("servo-trace.json"), &BOTH, &out_dir("close"))
-        .expect_err("near-duplicate");
+    let e = run(
+        &close,
+        &mapping("servo-trace.json"),
+        &BOTH,
+        &out_dir("close"),
+    )
+    .expect_err("near-duplicate");
     assert!(
-        matches!(&e, ReplayError::Timing { source: TimingError::TooClose { row: 1001, .. }, .. }),
+        matches!(
+            &e,
+            ReplayError::Timing {
+                source: TimingError::TooClose { row: 1001, .. },
+                ..
+            }
+        ),
         "{e}"
     );
 }
@@ -600,10 +630,21 @@ fn a_gap_ends_the_step_reference_and_a_near_duplicate_is_refused() {
 #[test]
 fn a_gap_limit_below_the_logs_step_is_refused() {
     let timing = serde_json::json!({"gap_s": 1e-9, "on_gap": "hold"});
-    let e = run(trace(), &with_timing("tiny-gap.json", timing), &BOTH, &out_dir("tiny-gap"))
-        .expect_err("gap_s below the step");
+    let e = run(
+        trace(),
+        &with_timing("tiny-gap.json", timing),
+        &BOTH,
+        &out_dir("tiny-gap"),
+    )
+    .expect_err("gap_s below the step");
     assert!(
-        matches!(&e, ReplayError::Timing { source: TimingError::GapBelowStep { row: 2, .. }, .. }),
+        matches!(
+            &e,
+            ReplayError::Timing {
+                source: TimingError::GapBelowStep { row: 2, .. },
+                ..
+            }
+        ),
         "{e}"
     );
     assert!(e.to_string().contains("gap_s"), "{e}");
@@ -654,33 +695,100 @@ fn mapping_with(name: &str, at: &str, value: serde_json::Value) -> PathBuf {
 fn a_mapping_is_read_by_the_strict_schema_rule() {
     use serde_json::json;
     let cases: Vec<(&str, serde_json::Value, &[&str])> = vec![
-        ("/outputs/a_g", json!({"column": "y_a_g", "scael": 2.0}), &["$.outputs.a_g", "scael"]),
-        ("/inputs/u", json!({"column": "u", "filter": 0.1}), &["$.inputs.u", "filter"]),
-        ("/inputs/u", json!({"column": "u", "expr": "u"}), &["$.inputs.u", "`column` and `expr` together"]),
-        ("/inputs/u", json!({"column": "u", "filter_s": 0.1}), &["$.inputs.u", "`filter_s` belongs to a `derivative`"]),
-        ("/inputs/u", json!({"derivative": "u", "scale": 2.0}), &["$.inputs.u", "do not apply to a `derivative`"]),
-        ("/inputs/u", json!({}), &["$.inputs.u", "needs `column`, `expr` or `derivative`"]),
-        ("/inputs/u", json!(true), &["$.inputs.u", "a channel: a number"]),
-        ("/inputs/u", json!(["u"]), &["$.inputs.u", "a channel: a number"]),
-        ("/signals/q3", json!({"derivative": null}), &["$.signals.q3", "a channel: a number"]),
-        ("/detection/thresholds", json!({"d1": -1.0}), &["$.detection.thresholds.d1", "> 0"]),
-        ("/detection/thresholds", json!({"d1": 0.0}), &["$.detection.thresholds.d1", "> 0"]),
-        ("/detection", json!({}), &["$.detection", "needs `thresholds`"]),
-        ("/detection", json!({"false_alarm": 1e-4}), &["$.detection.false_alarm", "not `false_alarm`"]),
-        ("/instances", json!([{"name": "a"}, {"name": "A"}]), &["$.instances[1].name", "second instance"]),
-        ("/instances", json!([{"name": "summary.txt"}]), &["$.instances[0].name", "a file of the output folder"]),
+        (
+            "/outputs/a_g",
+            json!({"column": "y_a_g", "scael": 2.0}),
+            &["$.outputs.a_g", "scael"],
+        ),
+        (
+            "/inputs/u",
+            json!({"column": "u", "filter": 0.1}),
+            &["$.inputs.u", "filter"],
+        ),
+        (
+            "/inputs/u",
+            json!({"column": "u", "expr": "u"}),
+            &["$.inputs.u", "`column` and `expr` together"],
+        ),
+        (
+            "/inputs/u",
+            json!({"column": "u", "filter_s": 0.1}),
+            &["$.inputs.u", "`filter_s` belongs to a `derivative`"],
+        ),
+        (
+            "/inputs/u",
+            json!({"derivative": "u", "scale": 2.0}),
+            &["$.inputs.u", "do not apply to a `derivative`"],
+        ),
+        (
+            "/inputs/u",
+            json!({}),
+            &["$.inputs.u", "needs `column`, `expr` or `derivative`"],
+        ),
+        (
+            "/inputs/u",
+            json!(true),
+            &["$.inputs.u", "a channel: a number"],
+        ),
+        (
+            "/inputs/u",
+            json!(["u"]),
+            &["$.inputs.u", "a channel: a number"],
+        ),
+        (
+            "/signals/q3",
+            json!({"derivative": null}),
+            &["$.signals.q3", "a channel: a number"],
+        ),
+        (
+            "/detection/thresholds",
+            json!({"d1": -1.0}),
+            &["$.detection.thresholds.d1", "> 0"],
+        ),
+        (
+            "/detection/thresholds",
+            json!({"d1": 0.0}),
+            &["$.detection.thresholds.d1", "> 0"],
+        ),
+        (
+            "/detection",
+            json!({}),
+            &["$.detection", "needs `thresholds`"],
+        ),
+        (
+            "/detection",
+            json!({"false_alarm": 1e-4}),
+            &["$.detection.false_alarm", "not `false_alarm`"],
+        ),
+        (
+            "/instances",
+            json!([{"name": "a"}, {"name": "A"}]),
+            &["$.instances[1].name", "second instance"],
+        ),
+        (
+            "/instances",
+            json!([{"name": "summary.txt"}]),
+            &["$.instances[0].name", "a file of the output folder"],
+        ),
     ];
     for (k, (at, value, expected)) in cases.into_iter().enumerate() {
         let path = mapping_with(&format!("strict{k}.json"), at, value.clone());
         let e = Mapping::from_file(&path).expect_err(&format!("{at} = {value}"));
         let text = e.to_string();
         for x in expected {
-            assert!(text.contains(x), "{at} = {value}: expected {x:?} in\n  {text}");
+            assert!(
+                text.contains(x),
+                "{at} = {value}: expected {x:?} in\n  {text}"
+            );
         }
         assert!(!text.contains("untagged"), "{text}");
     }
     // An unknown fault: refused against the instances' faults, with a suggestion.
-    let path = mapping_with("strict-fault.json", "/detection/thresholds", json!({"d4": 1.0}));
+    let path = mapping_with(
+        "strict-fault.json",
+        "/detection/thresholds",
+        json!({"d4": 1.0}),
+    );
     let m = Mapping::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
     let e = m
         .check_thresholds(["d1", "d2", "d3"])
