@@ -3,4 +3,5 @@
 
 mod input;
 mod logs;
+mod replay;
 mod runs;
