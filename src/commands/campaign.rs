@@ -7,7 +7,8 @@ use crate::console::Console;
 use crate::failure::{checkpoint, stop_requested, Failure};
 use crate::runs::write_file;
 use lda_runtime::campaign::files::{self, Resolved};
-use lda_runtime::campaign::{threads, Campaign, Hooks, Predictor, Shard};
+use lda_runtime::campaign::summary::Summary;
+use lda_runtime::campaign::{threads, Campaign, Hooks, Predictor, Shard, MAX_STEPS};
 use lda_runtime::out::staging::Staging;
 use lda_runtime::predict::prediction::Trajectory;
 use std::path::{Path, PathBuf};
@@ -38,7 +39,17 @@ Writes into DIR (default campaign-out/<name>, replaced whole when everything is 
 campaign.json (the campaign as run, with content hashes), runs.jsonl (per run: index, seed, \
 drawn values, metrics per variant and fault), summary.json and summary.txt (count, mean, \
 min, p05, p25, p50, p75, p95, max of every metric; no times), rms_rel_<variant>.svg/.png \
-(box plots) and timing.json.
+(box plots) and timing.json. Records stream to runs.jsonl and the summary as runs end, so \
+memory does not grow with the runs; the quantiles are exact (read back from the values put \
+on disk).
+
+Before it starts, a campaign says its runs and the RK4 steps they take; it refuses more \
+than --max-steps in all (each run also within the run limits of `lda simulate`).
+
+Exit status: 0 when the summary is written, also where some runs stopped (a value stopped \
+being finite: they are listed in summary.txt and counted on the console); 4 when every run \
+stopped (the output is written all the same); 2 for bad input (including an --out that \
+holds an input of the command); 3 when an output cannot be written; 130 when interrupted.
 
 The format of campaign files in full: models/campaigns/README.md.";
 
@@ -67,6 +78,9 @@ pub struct CampaignArgs {
     /// Replace the output folder even if it holds files lda did not write.
     #[arg(long)]
     force: bool,
+    /// Refuse a campaign of more RK4 steps than this, every run together.
+    #[arg(long, value_name = "N", default_value_t = MAX_STEPS)]
+    max_steps: f64,
 }
 
 #[derive(clap::Subcommand, Debug)]
@@ -135,7 +149,12 @@ fn campaign(file: &Path, args: &CampaignArgs) -> Result<ExitCode, Failure> {
         .out
         .clone()
         .unwrap_or_else(|| Path::new("campaign-out").join(&c.name));
-    let staging = Staging::begin(&out, args.force)?;
+    let work = c.work(indices.len() as u64, args.max_steps)?;
+    let staging = Staging::begin(&out, args.force, &c.inputs(file))?;
+    eprintln!(
+        "lda: campaign {}: {} runs, {:.3e} RK4 steps each, {:.3e} in all (--max-steps {:.3e})",
+        c.name, work.runs, work.per_run.steps, work.steps, args.max_steps
+    );
     let predictor = predictor(&c);
     let bar = Console::single().count_bar(&format!("campaign {}", c.name), indices.len() as u64);
     let done = |_: u64| {
@@ -147,39 +166,62 @@ fn campaign(file: &Path, args: &CampaignArgs) -> Result<ExitCode, Failure> {
         done: &done,
         stop: &stop_requested,
     };
-    let lines = c.run(&indices, predictor.as_deref(), &hooks);
+    let mut writer = files::Writer::new(staging.path(), &c.name)?;
+    let ran = c.run_each(&indices, predictor.as_deref(), &hooks, &mut |l| writer.push(&l));
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    let lines = lines?;
+    ran?;
     let wall = started.elapsed().as_secs_f64();
     checkpoint()?;
-    let summary = files::write(staging.path(), &Resolved::of(&c, shard), &lines)?;
-    timing(staging.path(), wall, lines.len())?;
+    let runs = indices.len();
+    let summary = writer.finish(&Resolved::of(&c, shard))?;
+    timing(staging.path(), wall, runs)?;
     staging.commit(&format!("lda campaign {}", file.display()))?;
     print!("{}", rms_rel(&summary));
     println!(
-        "{} runs in {wall:.1} s ({:.2} s per run, {} threads)",
-        lines.len(),
-        wall / lines.len().max(1) as f64,
+        "{runs} runs in {wall:.1} s ({:.2} s per run, {} threads)",
+        wall / runs.max(1) as f64,
         threads()
     );
     println!("wrote {}", out.display());
-    Ok(ExitCode::SUCCESS)
+    stopped(&summary, &out)
+}
+
+/// Status 4 when every run stopped; a line saying how many did where some did.
+fn stopped(summary: &Summary, out: &Path) -> Result<ExitCode, Failure> {
+    let (n, runs) = (summary.failed.len(), summary.runs);
+    match summary.failed.first() {
+        None => Ok(ExitCode::SUCCESS),
+        Some(f) if n == runs => Err(Failure::Numerical(format!(
+            "every run of the campaign stopped ({n} of {runs}; the first, run {}: {}); \
+             the records are in {}",
+            f.index,
+            f.failure,
+            out.display()
+        ))),
+        Some(_) => {
+            println!(
+                "{n} of {runs} runs stopped (a value stopped being finite): listed in {}",
+                out.join("summary.txt").display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+    }
 }
 
 fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<ExitCode, Failure> {
     let started = Instant::now();
-    let (resolved, lines) = files::merge(dirs)?;
-    let staging = Staging::begin(out, force)?;
-    let summary = files::write(staging.path(), &resolved, &lines)?;
-    timing(staging.path(), started.elapsed().as_secs_f64(), lines.len())?;
+    let inputs: Vec<(&str, &Path)> = dirs.iter().map(|d| ("shard", d.as_path())).collect();
+    let staging = Staging::begin(out, force, &inputs)?;
+    let summary = files::merge_into(dirs, staging.path())?;
+    timing(staging.path(), started.elapsed().as_secs_f64(), summary.runs)?;
     checkpoint()?;
     staging.commit(&format!("lda campaign merge ({} folders)", dirs.len()))?;
     print!("{}", rms_rel(&summary));
-    println!("merged {} runs of {} folders", lines.len(), dirs.len());
+    println!("merged {} runs of {} folders", summary.runs, dirs.len());
     println!("wrote {}", out.display());
-    Ok(ExitCode::SUCCESS)
+    stopped(&summary, out)
 }
 
 /// `timing.json`: the wall-clock time, kept out of summary.json.

@@ -31,7 +31,7 @@ pub fn run(
         )),
         other => other,
     })?;
-    let staging = Staging::begin(out, args.force)?;
+    let staging = Staging::begin(out, args.force, &[("models folder", models)])?;
     let dir = staging.path();
     let plan = Plan::load(models, &servo)?;
     let console = Console::session("lda paper", plan.runs());

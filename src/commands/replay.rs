@@ -87,13 +87,16 @@ pub enum FormatArg {
 
 /// Run `lda replay`.
 pub fn run(a: &ReplayArgs) -> Result<ExitCode, Failure> {
-    inputs_outside(a)?;
     let mapping = Mapping::from_file(&a.map).map_err(Failure::input)?;
     let columns = channels::columns(&mapping);
     let mut source = lda_runtime::replay::open(&a.data, &columns).map_err(Failure::input)?;
     let instances = instances(a, &mapping, &columns)?;
     let mut time = Time::new(&mapping, &columns);
-    let staging = Staging::begin(&a.out, a.force)?;
+    let (log, map, model) = (a.data.as_path(), a.map.as_path(), a.model.as_path());
+    let mut inputs = vec![("log", log), ("mapping", map), ("model", model)];
+    let models = mapping.instances.iter().filter_map(|i| i.model.as_deref());
+    inputs.extend(models.map(|m| ("instance's model", m)));
+    let staging = Staging::begin(&a.out, a.force, &inputs)?;
     let file = a.data.display().to_string();
     let mut progress = Console::single().read_progress(&file);
     let options = Options {
@@ -124,24 +127,6 @@ pub fn run(a: &ReplayArgs) -> Result<ExitCode, Failure> {
     println!("{text}");
     println!("wrote {}", a.out.display());
     Ok(ExitCode::SUCCESS)
-}
-
-/// The log and the mapping are not inside the output folder, which the replay replaces.
-fn inputs_outside(a: &ReplayArgs) -> Result<(), Failure> {
-    let Ok(out) = a.out.canonicalize() else {
-        return Ok(()); // not there yet: nothing in it
-    };
-    for (what, path) in [("log", &a.data), ("mapping", &a.map)] {
-        if path.canonicalize().is_ok_and(|p| p.starts_with(&out)) {
-            return Err(Failure::Input(format!(
-                "{}: the {what} is inside the output folder {}, which lda replay replaces whole; \
-                 choose another --out",
-                path.display(),
-                a.out.display()
-            )));
-        }
-    }
-    Ok(())
 }
 
 /// The mapping's instances with their models (each designed once), channels and banks.

@@ -25,7 +25,9 @@ pub fn run(
     for note in resolve_thresholds(&mut s, &m.model, &m.design)? {
         println!("detection {note}");
     }
-    let staging = Staging::begin(out, args.force)?;
+    let mut inputs = s.files();
+    inputs.push(("scenario", scenario));
+    let staging = Staging::begin(out, args.force, &inputs)?;
     let run = Run::new(&s, &m, observers, args);
     let outcome = run.run_into(staging.path(), trace_every, &Console::single())?;
     checkpoint()?;

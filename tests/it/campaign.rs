@@ -209,3 +209,66 @@ fn the_help_explains_the_file_and_points_to_its_format() {
     assert_status(&run, 0);
     has(&run.stdout, &["--out <DIR>", "different campaigns"]);
 }
+
+/// The lines of `dir`'s runs.jsonl that record a stopped run, and all of them.
+fn stopped_runs(dir: &Path) -> (usize, usize) {
+    let runs = text(&dir.join("runs.jsonl"));
+    let all: Vec<&str> = runs.lines().collect();
+    let stopped = all.iter().filter(|l| l.contains("\"failure\"")).count();
+    (stopped, all.len())
+}
+
+#[test]
+fn a_campaign_whose_every_run_stops_exits_4_with_the_count() {
+    let t = scratch();
+    let mut c = campaign();
+    c["faults"]["d3"]["size"] = json!(1e308);
+    let file = t.json("all.json", &c);
+    let out = s(&t.path("all"));
+    let run = lda(&["campaign", file.as_str(), "--out", out.as_str()]);
+    assert_status(&run, 4);
+    has(&run.stderr, &["every run of the campaign stopped", "3 of 3", "run 0"]);
+    // The records say why, and they are all stopped runs.
+    assert_eq!(stopped_runs(&t.path("all")), (3, 3));
+    // Where only some stop, the status is 0 and the console says how many.
+    c["runs"] = json!(6);
+    c["faults"]["d3"]["size"] = json!({ "choice": [0.2, 1e308] });
+    let file = t.json("some.json", &c);
+    let out = s(&t.path("some"));
+    let run = lda(&["campaign", file.as_str(), "--out", out.as_str()]);
+    let (n, runs) = stopped_runs(&t.path("some"));
+    assert!(0 < n && n < runs, "both kinds in 6 runs: {n} of {runs}");
+    assert_status(&run, 0);
+    has(&run.stdout, &[&format!("{n} of 6 runs stopped"), "summary.txt"]);
+    has(&text(&t.path("some/summary.txt")), &[&format!("6 runs, {n} stopped")]);
+}
+
+#[test]
+fn a_campaign_says_its_work_before_it_starts_and_refuses_more_than_max_steps() {
+    let t = scratch();
+    let file = s(&t.path("campaign.json"));
+    let out = s(&t.path("out"));
+    let line = input_error(&lda(&[
+        "campaign",
+        file.as_str(),
+        "--out",
+        out.as_str(),
+        "--max-steps",
+        "1000",
+    ]));
+    has(&line, &["3 runs", "--max-steps", "above the limit of 1.000e3"]);
+    assert!(!t.path("out").exists(), "nothing written");
+    let run = lda(&["campaign", file.as_str(), "--out", out.as_str(), "--runs", "2"]);
+    assert_status(&run, 0);
+    has(&run.stderr, &["campaign cut: 2 runs", "RK4 steps each", "in all"]);
+}
+
+#[test]
+fn the_help_states_the_exit_status_of_stopped_runs() {
+    let run = lda(&["campaign", "--help"]);
+    assert_status(&run, 0);
+    has(
+        &run.stdout,
+        &["Exit status", "4 when every run", "some runs stopped", "--max-steps"],
+    );
+}

@@ -14,7 +14,6 @@ use super::{Campaign, CampaignError, Hashes, Shard};
 use indexmap::IndexMap;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 /// `campaign.json`: what a campaign's output folder was made from.
@@ -99,39 +98,117 @@ fn write_file(path: &Path, text: &str) -> Result<(), CampaignError> {
     std::fs::write(path, text).map_err(io_err(path))
 }
 
-/// The records of `lines` parsed, as the summary reads them (from the text, so that a
-/// merge, which has only the text, sums the same numbers).
-fn parse_lines(lines: &[String], file: &str) -> Result<Vec<Value>, CampaignError> {
-    lines
-        .iter()
-        .enumerate()
-        .map(|(i, l)| {
-            serde_json::from_str(l).map_err(|e| {
-                CampaignError::Usage(format!("{file}: line {}: not a run record: {e}", i + 1))
-            })
+/// The folder, inside a campaign's output folder while it is written, where the summary
+/// puts the values it does not hold (removed when the summary is written).
+const SPILL: &str = ".summary-values";
+
+/// The output files of a campaign, written as its records come: each record goes to
+/// `runs.jsonl` and into the summary ([`summary::Accumulator`], which spills to disk), so
+/// that no record is held after it is written.
+pub struct Writer {
+    dir: PathBuf,
+    runs: std::io::BufWriter<std::fs::File>,
+    summary: summary::Accumulator,
+    lines: usize,
+}
+
+impl Writer {
+    /// Start the files of the campaign `name` in `dir`.
+    ///
+    /// # Errors
+    /// `runs.jsonl` cannot be created.
+    pub fn new(dir: &Path, name: &str) -> Result<Writer, CampaignError> {
+        Writer::with_chunk(dir, name, summary::CHUNK)
+    }
+
+    /// As [`Writer::new`], the summary's columns holding at most `chunk` values each.
+    ///
+    /// # Errors
+    /// `runs.jsonl` cannot be created.
+    pub fn with_chunk(dir: &Path, name: &str, chunk: usize) -> Result<Writer, CampaignError> {
+        let path = dir.join("runs.jsonl");
+        let file = std::fs::File::create(&path).map_err(io_err(&path))?;
+        Ok(Writer {
+            dir: dir.to_path_buf(),
+            runs: std::io::BufWriter::new(file),
+            summary: summary::Accumulator::new(name, Some(dir.join(SPILL)), chunk),
+            lines: 0,
         })
-        .collect()
+    }
+
+    /// Write the next record (in index order): a line of `runs.jsonl`, parsed from its text
+    /// for the summary (so that a merge, which has only the text, sums the same numbers).
+    ///
+    /// # Errors
+    /// The line is not a record; a file cannot be written.
+    pub fn push(&mut self, line: &str) -> Result<(), CampaignError> {
+        use std::io::Write as _;
+        self.lines += 1;
+        let record: Value = serde_json::from_str(line).map_err(|e| {
+            CampaignError::Usage(format!(
+                "runs.jsonl: line {}: not a run record: {e}",
+                self.lines
+            ))
+        })?;
+        let runs = self.dir.join("runs.jsonl");
+        self.runs
+            .write_all(line.as_bytes())
+            .and_then(|()| self.runs.write_all(b"\n"))
+            .map_err(io_err(&runs))?;
+        let spill = self.dir.join(SPILL);
+        self.summary.push(&record).map_err(io_err(&spill))
+    }
+
+    /// Runs written so far, and how many of them stopped.
+    pub fn counts(&self) -> (usize, usize) {
+        (self.lines, self.summary.stopped())
+    }
+
+    /// Bytes of values the summary holds now.
+    pub fn held(&self) -> usize {
+        self.summary.held()
+    }
+
+    /// Finish `runs.jsonl` and write `campaign.json`, `summary.json`, `summary.txt` and the
+    /// figures; the summary.
+    ///
+    /// # Errors
+    /// A file cannot be written or read back.
+    pub fn finish(self, resolved: &Resolved) -> Result<Summary, CampaignError> {
+        use std::io::Write as _;
+        let Writer {
+            dir,
+            mut runs,
+            summary,
+            ..
+        } = self;
+        let runs_path = dir.join("runs.jsonl");
+        runs.flush().map_err(io_err(&runs_path))?;
+        drop(runs);
+        let spill = dir.join(SPILL);
+        let s = summary.finish();
+        let _ = std::fs::remove_dir_all(&spill);
+        let s = s.map_err(io_err(&spill))?;
+        write_file(&dir.join("campaign.json"), &pretty(resolved))?;
+        write_file(&dir.join("summary.json"), &pretty(&s))?;
+        write_file(&dir.join("summary.txt"), &summary::text(&s))?;
+        #[cfg(feature = "plot")]
+        figures(&dir, &s)?;
+        Ok(s)
+    }
 }
 
 /// Write `campaign.json`, `runs.jsonl`, `summary.json`, `summary.txt` and the figures of
 /// the records `lines` (in index order) into `dir`; the summary.
 ///
 /// # Errors
-/// A file cannot be written.
+/// A line is not a record; a file cannot be written.
 pub fn write(dir: &Path, resolved: &Resolved, lines: &[String]) -> Result<Summary, CampaignError> {
-    let records = parse_lines(lines, "runs.jsonl")?;
-    let s = summary::summarise(&resolved.name, &records);
-    write_file(&dir.join("campaign.json"), &pretty(resolved))?;
-    let mut runs = lines.join("\n");
-    if !runs.is_empty() {
-        runs.push('\n');
+    let mut w = Writer::new(dir, &resolved.name)?;
+    for l in lines {
+        w.push(l)?;
     }
-    write_file(&dir.join("runs.jsonl"), &runs)?;
-    write_file(&dir.join("summary.json"), &pretty(&s))?;
-    write_file(&dir.join("summary.txt"), &summary::text(&s))?;
-    #[cfg(feature = "plot")]
-    figures(dir, &s)?;
-    Ok(s)
+    w.finish(resolved)
 }
 
 /// Pretty JSON with a final newline.
@@ -177,19 +254,26 @@ fn figures(dir: &Path, s: &Summary) -> Result<(), CampaignError> {
     Ok(())
 }
 
-/// One shard's folder, read.
+/// The longest line a shard's `runs.jsonl` may have (a record is a few kB).
+const MAX_LINE: u64 = 1 << 20;
+
+/// One shard's folder, open: its campaign and the next record of its `runs.jsonl`.
 struct ShardDir {
     dir: PathBuf,
     resolved: Resolved,
-    lines: Vec<String>,
+    file: PathBuf,
+    reader: std::io::BufReader<std::fs::File>,
+    line: usize,
+    /// The next record: run index and line.
+    head: Option<(u64, String)>,
 }
 
 fn read_shard(dir: &Path) -> Result<ShardDir, CampaignError> {
     let campaign = dir.join("campaign.json");
-    let text = std::fs::read_to_string(&campaign).map_err(|e| {
+    let limits = lda_synth::input::InputLimits::default();
+    let text = lda_synth::input::read_text(&campaign, limits).map_err(|e| {
         CampaignError::Usage(format!(
-            "{}: {e}; is {} a campaign's output folder?",
-            campaign.display(),
+            "{e}; is {} a campaign's output folder?",
             dir.display()
         ))
     })?;
@@ -199,101 +283,284 @@ fn read_shard(dir: &Path) -> Result<ShardDir, CampaignError> {
             campaign.display()
         ))
     })?;
-    let runs = dir.join("runs.jsonl");
-    let text = std::fs::read_to_string(&runs)
-        .map_err(|e| CampaignError::Usage(format!("{}: {e}", runs.display())))?;
+    let file = dir.join("runs.jsonl");
+    let f = std::fs::File::open(&file)
+        .map_err(|e| CampaignError::Usage(format!("{}: {e}", file.display())))?;
+    if !f.metadata().is_ok_and(|m| m.is_file()) {
+        return Err(CampaignError::Usage(format!(
+            "{}: not a regular file",
+            file.display()
+        )));
+    }
     Ok(ShardDir {
         dir: dir.to_path_buf(),
         resolved,
-        lines: text.lines().map(str::to_string).collect(),
+        file,
+        reader: std::io::BufReader::new(f),
+        line: 0,
+        head: None,
     })
 }
 
-/// The run index of record `line` (line `n` of `file`), checked against `runs`.
-fn index_of(line: &str, file: &Path, n: usize, runs: u64) -> Result<u64, CampaignError> {
-    let at = || format!("{}: line {n}", file.display());
-    let v: Value = serde_json::from_str(line)
-        .map_err(|e| CampaignError::Usage(format!("{}: not a run record: {e}", at())))?;
-    let i = v["index"]
-        .as_u64()
-        .ok_or_else(|| CampaignError::Usage(format!("{}: a run record without an index", at())))?;
+impl ShardDir {
+    /// Read the next record into `head` (`None` at the end), checked against `campaign`.
+    fn advance(&mut self, campaign: &Resolved) -> Result<(), CampaignError> {
+        use std::io::{BufRead as _, Read as _};
+        let before = self.head.take().map(|(i, _)| i);
+        loop {
+            let mut line = String::new();
+            let at = |n: usize| format!("{}: line {n}", self.file.display());
+            let n = (&mut self.reader)
+                .take(MAX_LINE + 1)
+                .read_line(&mut line)
+                .map_err(|e| CampaignError::Usage(format!("{}: {e}", at(self.line + 1))))?;
+            if n == 0 {
+                return Ok(());
+            }
+            self.line += 1;
+            if n as u64 > MAX_LINE {
+                return Err(CampaignError::Usage(format!(
+                    "{}: longer than {MAX_LINE} bytes: not a run record",
+                    at(self.line)
+                )));
+            }
+            let line = line.trim_end_matches(['\n', '\r']);
+            if line.trim().is_empty() {
+                continue;
+            }
+            let i = check_record(line, campaign)
+                .map_err(|m| CampaignError::Usage(format!("{}: {m}", at(self.line))))?;
+            if let Some(b) = before.filter(|&b| i <= b) {
+                return Err(CampaignError::Usage(format!(
+                    "{}: run {i} after run {b}: the records of a shard are in index order",
+                    at(self.line)
+                )));
+            }
+            self.head = Some((i, line.to_string()));
+            return Ok(());
+        }
+    }
+}
+
+/// Check one record of `campaign` (its index, its seed, what it drew, its numbers); its
+/// run index, or what is wrong, naming the JSON path.
+fn check_record(line: &str, campaign: &Resolved) -> Result<u64, String> {
+    let v: Value = serde_json::from_str(line).map_err(|e| format!("not a run record: {e}"))?;
+    let Some(object) = v.as_object() else {
+        return Err("not a run record: not a JSON object".into());
+    };
+    let known = ["index", "seed", "drawn", "metrics", "predicted_rms_error", "failure"];
+    if let Some(k) = object.keys().find(|k| !known.contains(&k.as_str())) {
+        return Err(format!("$.{k}: not a field of a run record"));
+    }
+    let Some(i) = v["index"].as_u64() else {
+        return Err("$.index: a run record without an index".into());
+    };
+    let runs = campaign.runs;
     if i >= runs {
-        return Err(CampaignError::Usage(format!(
-            "{}: run {i} is not one of the campaign's {runs} runs",
-            at()
-        )));
+        return Err(format!("$.index: run {i} is not one of the campaign's {runs} runs"));
+    }
+    let seed = super::draw::run_seed(campaign.seed, i);
+    if v["seed"].as_u64() != Some(seed) {
+        return Err(format!(
+            "$.seed: {} is not run {i}'s seed {seed} (campaign seed {})",
+            v["seed"], campaign.seed
+        ));
+    }
+    if !v["failure"].is_string() && !v["failure"].is_null() {
+        return Err("$.failure: must be a string".into());
+    }
+    let mut drawn = Vec::new();
+    numbers(&v["drawn"], "$.drawn", &mut drawn)?;
+    for (path, x) in &drawn {
+        let key = &path["$.drawn.".len()..];
+        if !campaign.draws.contains_key(key) {
+            return Err(format!("{path}: the campaign draws no `{key}`"));
+        }
+        if !x.is_some_and(f64::is_finite) {
+            return Err(format!("{path}: a drawn value must be a finite number"));
+        }
+    }
+    if let Some(k) = campaign
+        .draws
+        .keys()
+        .find(|k| !drawn.iter().any(|(p, _)| p["$.drawn.".len()..] == **k))
+    {
+        return Err(format!("$.drawn.{k}: missing"));
+    }
+    for field in ["metrics", "predicted_rms_error"] {
+        numbers(&v[field], &format!("$.{field}"), &mut Vec::new())?;
     }
     Ok(i)
 }
 
-/// Read the output folders of a campaign's shards; the resolved campaign (no shard) and
-/// every record, in index order.
-///
-/// # Errors
-/// A folder is not a campaign's output; the folders are of different campaigns; a run is
-/// in two folders, or in none.
-pub fn merge(dirs: &[PathBuf]) -> Result<(Resolved, Vec<String>), CampaignError> {
-    let shards = dirs
-        .iter()
-        .map(|d| read_shard(d))
-        .collect::<Result<Vec<_>, _>>()?;
-    let Some(first) = shards.first() else {
-        return Err(CampaignError::Usage("merge: no folder given".into()));
+/// Every leaf of the object `v` (absent: none) by JSON path: a number, or `null` (how a
+/// non-finite value is written); anything else (a `"NaN"` string, a flag) is refused.
+fn numbers(v: &Value, path: &str, out: &mut Vec<(String, Option<f64>)>) -> Result<(), String> {
+    let object = match v {
+        Value::Null => return Ok(()),
+        Value::Object(o) => o,
+        _ => return Err(format!("{path}: must be an object")),
     };
-    for s in &shards[1..] {
-        if let Some(d) = first.resolved.differs(&s.resolved) {
-            return Err(CampaignError::Usage(format!(
-                "{} and {} are of different campaigns ({d}); merge the shards of one campaign",
-                first.dir.display(),
-                s.dir.display()
-            )));
+    for (k, x) in object {
+        let p = format!("{path}.{k}");
+        match x {
+            Value::Number(n) => match n.as_f64().filter(|f| f.is_finite()) {
+                Some(f) => out.push((p, Some(f))),
+                None => return Err(format!("{p}: {n} is not a finite number")),
+            },
+            Value::Null => out.push((p, None)),
+            Value::Object(_) => numbers(x, &p, out)?,
+            other => {
+                return Err(format!(
+                    "{p}: {other} is not a number (non-finite values are written as null)"
+                ))
+            }
         }
     }
-    let runs = first.resolved.runs;
-    let mut by_index: HashMap<u64, (usize, String)> = HashMap::new();
-    for (k, s) in shards.iter().enumerate() {
-        let file = s.dir.join("runs.jsonl");
-        for (n, line) in s
-            .lines
+    Ok(())
+}
+
+/// The shards of one campaign, open to be merged.
+pub struct Merge {
+    shards: Vec<ShardDir>,
+    resolved: Resolved,
+}
+
+impl Merge {
+    /// Open the output folders of a campaign's shards.
+    ///
+    /// # Errors
+    /// A folder is not a campaign's output; the folders are of different campaigns (by
+    /// name, content hashes, runs, seed, draws).
+    pub fn open(dirs: &[PathBuf]) -> Result<Merge, CampaignError> {
+        let shards = dirs
             .iter()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty())
-        {
-            let i = index_of(line, &file, n + 1, runs)?;
-            if let Some((other, _)) = by_index.insert(i, (k, line.clone())) {
+            .map(|d| read_shard(d))
+            .collect::<Result<Vec<_>, _>>()?;
+        let Some(first) = shards.first() else {
+            return Err(CampaignError::Usage("merge: no folder given".into()));
+        };
+        for s in &shards[1..] {
+            if let Some(d) = first.resolved.differs(&s.resolved) {
                 return Err(CampaignError::Usage(format!(
-                    "run {i} is in both {} and {}: merge each shard once",
-                    shards[other].dir.display(),
+                    "{} and {} are of different campaigns ({d}); merge the shards of one campaign",
+                    first.dir.display(),
                     s.dir.display()
                 )));
             }
         }
+        let resolved = Resolved {
+            shard: None,
+            ..first.resolved.clone()
+        };
+        Ok(Merge { shards, resolved })
     }
-    missing(&by_index, runs)?;
-    let mut lines = Vec::with_capacity(by_index.len());
-    for i in 0..runs {
-        if let Some((_, line)) = by_index.remove(&i) {
-            lines.push(line);
+
+    /// The campaign merged (no shard).
+    pub fn resolved(&self) -> &Resolved {
+        &self.resolved
+    }
+
+    /// Hand every record to `sink` in index order, reading each shard a record at a time.
+    ///
+    /// # Errors
+    /// A record is wrong (file, line, JSON path); a run is in two folders, or in none;
+    /// the sink's error.
+    pub fn each(
+        mut self,
+        sink: &mut dyn FnMut(&str) -> Result<(), CampaignError>,
+    ) -> Result<(), CampaignError> {
+        for s in &mut self.shards {
+            s.advance(&self.resolved)?;
         }
+        let runs = self.resolved.runs;
+        let mut gaps = Gaps::default();
+        let mut expected = 0;
+        loop {
+            let next = self
+                .shards
+                .iter()
+                .enumerate()
+                .filter_map(|(k, s)| s.head.as_ref().map(|(i, _)| (*i, k)))
+                .min();
+            let Some((i, k)) = next else {
+                break;
+            };
+            if let Some(other) = self.shards.iter().skip(k + 1).find(|s| {
+                s.head.as_ref().is_some_and(|(j, _)| *j == i)
+            }) {
+                return Err(CampaignError::Usage(format!(
+                    "run {i} is in both {} and {}: merge each shard once",
+                    self.shards[k].dir.display(),
+                    other.dir.display()
+                )));
+            }
+            gaps.add(expected, i);
+            expected = i + 1;
+            if let Some((_, line)) = &self.shards[k].head {
+                sink(line)?;
+            }
+            self.shards[k].advance(&self.resolved)?;
+        }
+        gaps.add(expected, runs);
+        gaps.check(runs)
     }
-    let resolved = Resolved {
-        shard: None,
-        ..first.resolved.clone()
-    };
+}
+
+/// The runs in none of the folders: how many, and the first few.
+#[derive(Default)]
+struct Gaps {
+    count: u64,
+    first: Vec<u64>,
+}
+
+impl Gaps {
+    fn add(&mut self, from: u64, to: u64) {
+        self.count += to.saturating_sub(from);
+        let room = 9usize.saturating_sub(self.first.len()) as u64;
+        self.first.extend(from..to.min(from.saturating_add(room)));
+    }
+
+    fn check(&self, runs: u64) -> Result<(), CampaignError> {
+        if self.count == 0 {
+            return Ok(());
+        }
+        let shown: Vec<String> = self.first.iter().take(8).map(u64::to_string).collect();
+        Err(CampaignError::Usage(format!(
+            "{} of the campaign's {runs} runs are in none of the folders (runs {}{}); merge every shard",
+            self.count,
+            shown.join(", "),
+            if self.count > 8 { ", …" } else { "" }
+        )))
+    }
+}
+
+/// Read the output folders of a campaign's shards; the resolved campaign (no shard) and
+/// every record, in index order (every record held: [`merge_into`] streams).
+///
+/// # Errors
+/// As [`Merge::each`].
+pub fn merge(dirs: &[PathBuf]) -> Result<(Resolved, Vec<String>), CampaignError> {
+    let m = Merge::open(dirs)?;
+    let resolved = m.resolved().clone();
+    let mut lines = Vec::new();
+    m.each(&mut |l| {
+        lines.push(l.to_string());
+        Ok(())
+    })?;
     Ok((resolved, lines))
 }
 
-/// Every run of `0..runs` is in `by_index`; else the count and the first few missing.
-fn missing<T>(by_index: &HashMap<u64, T>, runs: u64) -> Result<(), CampaignError> {
-    let absent: Vec<u64> = (0..runs).filter(|i| !by_index.contains_key(i)).collect();
-    if absent.is_empty() {
-        return Ok(());
-    }
-    let first: Vec<String> = absent.iter().take(8).map(u64::to_string).collect();
-    Err(CampaignError::Usage(format!(
-        "{} of the campaign's {runs} runs are in none of the folders (runs {}{}); merge every shard",
-        absent.len(),
-        first.join(", "),
-        if absent.len() > 8 { ", …" } else { "" }
-    )))
+/// Merge the output folders of a campaign's shards into `dir`, a record at a time; the
+/// summary.
+///
+/// # Errors
+/// As [`Merge::each`]; a file cannot be written.
+pub fn merge_into(dirs: &[PathBuf], dir: &Path) -> Result<Summary, CampaignError> {
+    let m = Merge::open(dirs)?;
+    let resolved = m.resolved().clone();
+    let mut w = Writer::new(dir, &resolved.name)?;
+    m.each(&mut |l| w.push(l))?;
+    w.finish(&resolved)
 }

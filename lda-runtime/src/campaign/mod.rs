@@ -20,6 +20,7 @@ mod run;
 pub mod summary;
 
 pub use draw::{fnv1a64, Distribution, DistributionError};
+pub use run::{Work, BATCH, MAX_STEPS};
 
 use crate::run::scenario::{Scenario, Sensor};
 use crate::run::simulate::{ErrorClass, RunError};
@@ -335,6 +336,14 @@ pub struct Hooks<'a> {
 }
 
 impl Campaign {
+    /// The files the campaign reads: itself (as `path`), its scenario, the scenario's
+    /// model and the plant's (what its output folder must not contain).
+    pub fn inputs<'a>(&'a self, path: &'a std::path::Path) -> Vec<(&'static str, &'a std::path::Path)> {
+        let mut out = vec![("campaign", path), ("scenario", self.scenario_file.as_path())];
+        out.extend(self.scenario.files());
+        out
+    }
+
     /// `$.sensors.<output>.<field>` where the campaign draws that field, else the sensor's.
     fn sensor_path(&self, output: &str, field: &str) -> String {
         let path = format!("$.sensors.{output}.{field}");

@@ -147,20 +147,20 @@ pub(super) fn check_runs(runs: u64) -> Result<(), String> {
     }
 }
 
-/// The name is a folder name: letters, digits, `-`, `_`, `.`, not starting with `.`.
+/// The name is a folder name: letters, digits, `-`, `_`, `.`, not starting with `.`, short
+/// enough for an output folder ([`crate::out::staging::check_name`]).
 fn check_name(name: &str) -> Result<(), String> {
     let ok = !name.is_empty()
         && !name.starts_with('.')
         && name
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
-    if ok {
-        Ok(())
-    } else {
-        Err(format!(
+    if !ok {
+        return Err(format!(
             "`{name}` names the output folder: use letters, digits, `-`, `_` and `.` (not first)"
-        ))
+        ));
     }
+    crate::out::staging::check_name(name).map_err(|m| format!("names the output folder: {m}"))
 }
 
 /// The campaign's `scenario` against the campaign file's folder (the current directory

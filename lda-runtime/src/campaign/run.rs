@@ -2,7 +2,7 @@
 //! run's scenario, into one JSON record per run.
 
 use super::{Campaign, CampaignError, Hooks, Predictor, RunPlan};
-use crate::run::cost::Limits;
+use crate::run::cost::{Cost, Limits};
 use crate::run::simulate::{
     run_recorded, runtime_banks, ErrorClass, Outcome, RunError, RunOptions,
 };
@@ -12,38 +12,119 @@ use serde::Serialize;
 use serde_json::Value;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+/// Runs run at once between two hand-overs of their records (at least 8 per thread): what
+/// a campaign holds of its runs is at most a batch of records, whatever the number of runs.
+pub const BATCH: usize = 64;
+
+/// The default bound on a campaign's RK4 steps, every run together (`--max-steps`): about
+/// an hour of a 2-core machine.
+pub const MAX_STEPS: f64 = 1e11;
+
+/// The work of a campaign's runs, known before the first starts: every run costs what its
+/// base scenario does ([`Cost`]; the draws change sizes and sensors, not the steps).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Work {
+    /// Runs to run.
+    pub runs: u64,
+    /// One run's cost.
+    pub per_run: Cost,
+    /// RK4 steps of every run together.
+    pub steps: f64,
+}
+
 impl Campaign {
+    /// The work of running `runs` of the campaign's runs, each within the default run
+    /// [`Limits`] and all together within `max_steps` RK4 steps.
+    ///
+    /// # Errors
+    /// One run exceeds a run limit, or the runs together `max_steps` ([`CampaignError::Usage`],
+    /// saying what they would take).
+    pub fn work(&self, runs: u64, max_steps: f64) -> Result<Work, CampaignError> {
+        let banks = runtime_banks(&self.scenario, &self.design).map_err(|source| {
+            CampaignError::Run {
+                index: 0,
+                seed: super::draw::run_seed(self.seed, 0),
+                source,
+            }
+        })?;
+        let observers = banks.iter().map(|b| b.bank.shape().observers).sum();
+        let per_run = Cost::of(&self.scenario, self.model.faults.len(), observers, 1);
+        per_run
+            .check(&Limits::default())
+            .map_err(|e| CampaignError::Usage(format!("{}: each run: {e}", self.file)))?;
+        let steps = per_run.steps * runs as f64;
+        if steps.is_nan() || steps > max_steps {
+            return Err(CampaignError::Usage(format!(
+                "{}: {runs} runs of {:.3e} RK4 steps each would take {steps:.3e} steps, above \
+                 the limit of {max_steps:.3e} (--max-steps; fewer --runs, or --shard)",
+                self.file, per_run.steps
+            )));
+        }
+        Ok(Work {
+            runs,
+            per_run,
+            steps,
+        })
+    }
+
     /// Run the runs `indices` in parallel, every draw checked first; one JSON record per run
     /// (a line of `runs.jsonl`), in the order of `indices`.
     ///
-    /// A run whose values stop being finite is recorded with its `failure`; any other error
-    /// of a run stops the campaign.
-    ///
     /// # Errors
-    /// A draw cannot be used; a run cannot start; the predictor fails; `hooks.stop`.
+    /// As [`Campaign::run_each`].
     pub fn run(
         &self,
         indices: &[u64],
         predictor: Option<&dyn Predictor>,
         hooks: &Hooks<'_>,
     ) -> Result<Vec<String>, CampaignError> {
+        let mut lines = Vec::with_capacity(indices.len());
+        self.run_each(indices, predictor, hooks, &mut |l| {
+            lines.push(l);
+            Ok(())
+        })?;
+        Ok(lines)
+    }
+
+    /// Run the runs `indices` in parallel, a [`BATCH`] at a time, every draw checked first,
+    /// and hand each run's record to `sink` in the order of `indices` as its batch ends, so
+    /// that no more than a batch of records is held.
+    ///
+    /// A run whose values stop being finite is recorded with its `failure`; any other error
+    /// of a run stops the campaign.
+    ///
+    /// # Errors
+    /// A draw cannot be used; a run cannot start; the predictor fails; `hooks.stop`; the
+    /// sink's error.
+    pub fn run_each(
+        &self,
+        indices: &[u64],
+        predictor: Option<&dyn Predictor>,
+        hooks: &Hooks<'_>,
+        sink: &mut dyn FnMut(String) -> Result<(), CampaignError>,
+    ) -> Result<(), CampaignError> {
         for &i in indices {
             self.plan(i)?;
         }
         let abort = AtomicBool::new(false);
-        let results: Vec<Result<String, CampaignError>> = indices
-            .par_iter()
-            .map(|&i| {
-                let r = self.run_one(i, predictor, hooks, &abort);
-                if r.is_err() {
-                    abort.store(true, Ordering::SeqCst);
-                } else {
-                    (hooks.done)(i);
-                }
-                r
-            })
-            .collect();
-        first_error(results)
+        for batch in indices.chunks(BATCH.max(8 * super::threads())) {
+            let results: Vec<Result<String, CampaignError>> = batch
+                .par_iter()
+                .map(|&i| {
+                    let r = self.run_one(i, predictor, hooks, &abort);
+                    if r.is_err() {
+                        abort.store(true, Ordering::SeqCst);
+                    } else {
+                        (hooks.done)(i);
+                    }
+                    r
+                })
+                .collect();
+            for line in first_error(results)? {
+                sink(line)?;
+            }
+        }
+        Ok(())
     }
 
     fn run_one(

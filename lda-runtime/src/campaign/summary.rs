@@ -109,9 +109,6 @@ pub struct Summary {
 /// The variant the predictions are compared with.
 pub const PREDICTED_VARIANT: &str = "exact";
 
-/// Values by key, in the order keys are first seen.
-type Columns = IndexMap<String, Vec<f64>>;
-
 /// Every numeric (or null) field of `v`, nested objects joined by `.`, pushed to `out`.
 fn walk(v: &Value, prefix: &str, out: &mut Vec<(String, f64)>) {
     let Some(object) = v.as_object() else {
@@ -132,66 +129,414 @@ fn walk(v: &Value, prefix: &str, out: &mut Vec<(String, f64)>) {
     }
 }
 
-/// Push one run's fields into `columns`; a key a run lacks (or a field that appears late)
+/// The quantities of one table (the drawn values, one variant's fault, one fault's
+/// prediction), streamed run by run: a key a run lacks (or a field that appears late)
 /// counts as a non-finite value of that run, so that every column has one value per run.
-fn push_run(columns: &mut Columns, fields: Vec<(String, f64)>, run: usize) {
-    for (k, x) in fields {
-        let col = columns.entry(k).or_insert_with(|| vec![f64::NAN; run]);
-        if col.len() == run {
-            col.push(x);
+#[derive(Debug, Default)]
+struct Group {
+    runs: usize,
+    columns: IndexMap<String, Column>,
+}
+
+impl Group {
+    fn push(&mut self, fields: Vec<(String, f64)>, spill: &mut Spill) {
+        for (k, x) in fields {
+            let col = self
+                .columns
+                .entry(k)
+                .or_insert_with(|| Column::new(spill.next_file()));
+            // A key met twice in one run keeps its first value.
+            if col.last_run != Some(self.runs) {
+                col.last_run = Some(self.runs);
+                col.push(x, spill);
+            }
+        }
+        self.runs += 1;
+    }
+
+    fn stats(self, spill: &Spill) -> Result<IndexMap<String, Stats>, std::io::Error> {
+        let runs = self.runs;
+        self.columns
+            .into_iter()
+            .map(|(k, c)| Ok((k, c.stats(runs, spill)?)))
+            .collect()
+    }
+
+    fn held(&self) -> usize {
+        self.columns.values().map(|c| c.held.capacity() * 8).sum()
+    }
+}
+
+/// One quantity's finite values: their count and sum in run order, the values themselves
+/// in memory up to [`Spill::chunk`] and beyond that in sorted runs of that length on disk.
+#[derive(Debug)]
+struct Column {
+    file: Option<std::path::PathBuf>,
+    last_run: Option<usize>,
+    finite: usize,
+    sum: f64,
+    held: Vec<f64>,
+    /// Lengths of the sorted runs on disk, in file order.
+    spilled: Vec<usize>,
+}
+
+impl Column {
+    fn new(file: Option<std::path::PathBuf>) -> Column {
+        Column {
+            file,
+            last_run: None,
+            finite: 0,
+            // The neutral element of f64's `Sum` (−0.0 in current Rust), so that the mean is
+            // bit for bit the one of summing the values at once.
+            sum: std::iter::empty::<f64>().sum(),
+            held: Vec::new(),
+            spilled: Vec::new(),
         }
     }
-    for col in columns.values_mut() {
-        col.resize(run + 1, f64::NAN);
-    }
-}
 
-fn stats(columns: Columns) -> IndexMap<String, Stats> {
-    columns
-        .into_iter()
-        .map(|(k, v)| (k, Stats::of(&v)))
-        .collect()
-}
-
-/// The metrics of the runs that have them: variant → fault → columns.
-fn metric_columns(runs: &[&Value]) -> IndexMap<String, IndexMap<String, Columns>> {
-    let mut out: IndexMap<String, IndexMap<String, Columns>> = IndexMap::new();
-    let mut seen: IndexMap<(String, String), usize> = IndexMap::new();
-    for r in runs {
-        let Some(variants) = r["metrics"].as_object() else {
-            continue;
-        };
-        for (v, faults) in variants {
-            for (f, m) in faults.as_object().into_iter().flatten() {
-                let n = seen.entry((v.clone(), f.clone())).or_insert(0);
-                let mut fields = Vec::new();
-                walk(m, "", &mut fields);
-                let cols = out
-                    .entry(v.clone())
-                    .or_default()
-                    .entry(f.clone())
-                    .or_default();
-                push_run(cols, fields, *n);
-                *n += 1;
+    fn push(&mut self, x: f64, spill: &mut Spill) {
+        if !x.is_finite() {
+            return;
+        }
+        self.finite += 1;
+        self.sum += x;
+        self.held.push(x);
+        if self.held.len() >= spill.chunk {
+            if let Some(file) = &self.file {
+                spill.error = spill.error.take().or_else(|| {
+                    self.held.sort_by(f64::total_cmp);
+                    append(file, &self.held).err()
+                });
+                self.spilled.push(self.held.len());
+                self.held.clear();
             }
         }
     }
-    out
+
+    fn stats(mut self, runs: usize, spill: &Spill) -> Result<Stats, std::io::Error> {
+        let n = self.finite;
+        let mean = (n > 0).then(|| self.sum / n as f64);
+        self.held.sort_by(f64::total_cmp);
+        let at = |ranks: &[usize]| -> Result<Vec<f64>, std::io::Error> {
+            match (&self.file, self.spilled.is_empty()) {
+                (Some(file), false) => ranked(file, &self.spilled, &self.held, ranks, spill),
+                _ => Ok(ranks.iter().map(|&r| self.held[r]).collect()),
+            }
+        };
+        let quantiles = [0.05, 0.25, 0.5, 0.75, 0.95];
+        let mut ranks = vec![0, n.saturating_sub(1)];
+        for p in quantiles {
+            let (j, _) = position(n, p);
+            ranks.extend([j, (j + 1).min(n.saturating_sub(1))]);
+        }
+        let mut s = Stats {
+            count: n,
+            non_finite: runs - n,
+            mean,
+            min: None,
+            p05: None,
+            p25: None,
+            p50: None,
+            p75: None,
+            p95: None,
+            max: None,
+        };
+        if n == 0 {
+            return Ok(s);
+        }
+        let v = at(&ranks)?;
+        let q = |k: usize, p: f64| {
+            let (j, frac) = position(n, p);
+            let (a, b) = (v[2 + 2 * k], v[3 + 2 * k]);
+            // As `quantile`: the next value only where there is one.
+            Some(if j + 1 < n { a + frac * (b - a) } else { a })
+        };
+        s.min = Some(v[0]);
+        s.max = Some(v[1]);
+        s.p05 = q(0, 0.05);
+        s.p25 = q(1, 0.25);
+        s.p50 = q(2, 0.5);
+        s.p75 = q(3, 0.75);
+        s.p95 = q(4, 0.95);
+        Ok(s)
+    }
 }
 
-/// fault → predicted, predicted relative to the exact size, measured over predicted.
-fn prediction_columns(runs: &[&Value]) -> IndexMap<String, Columns> {
-    let mut out: IndexMap<String, Columns> = IndexMap::new();
-    for r in runs {
+/// The type-7 position of the `p`-quantile among `n` values: the index j and h − ⌊h⌋.
+fn position(n: usize, p: f64) -> (usize, f64) {
+    let h = (n.saturating_sub(1)) as f64 * p;
+    let j = h.floor() as usize;
+    (j, h - j as f64)
+}
+
+/// Append `values` (f64, little-endian) to `file`.
+fn append(file: &std::path::Path, values: &[f64]) -> Result<(), std::io::Error> {
+    use std::io::Write as _;
+    let mut f = std::io::BufWriter::new(
+        std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(file)?,
+    );
+    for v in values {
+        f.write_all(&v.to_le_bytes())?;
+    }
+    f.flush()
+}
+
+/// The values of ascending `ranks` (repeats allowed) among the sorted runs of `file`
+/// (lengths `runs`) and the sorted `held`: a k-way merge, one small buffer per run.
+fn ranked(
+    file: &std::path::Path,
+    runs: &[usize],
+    held: &[f64],
+    ranks: &[usize],
+    spill: &Spill,
+) -> Result<Vec<f64>, std::io::Error> {
+    let f = std::fs::File::open(file)?;
+    let mut cursors: Vec<Cursor> = Vec::with_capacity(runs.len() + 1);
+    let mut start = 0u64;
+    for &len in runs {
+        cursors.push(Cursor::disk(start, len, spill.buffer));
+        start += 8 * len as u64;
+    }
+    cursors.push(Cursor::memory(held));
+    let mut heap = std::collections::BinaryHeap::new();
+    for (k, c) in cursors.iter_mut().enumerate() {
+        if let Some(v) = c.next(&f)? {
+            heap.push(std::cmp::Reverse((Key(v), k)));
+        }
+    }
+    let mut order: Vec<(usize, usize)> = ranks.iter().copied().enumerate().collect();
+    order.sort_by_key(|&(_, r)| r);
+    let mut out = vec![f64::NAN; ranks.len()];
+    let (mut rank, mut next) = (0usize, 0usize);
+    while let Some(std::cmp::Reverse((Key(v), k))) = heap.pop() {
+        while next < order.len() && order[next].1 == rank {
+            out[order[next].0] = v;
+            next += 1;
+        }
+        if next == order.len() {
+            break;
+        }
+        rank += 1;
+        if let Some(w) = cursors[k].next(&f)? {
+            heap.push(std::cmp::Reverse((Key(w), k)));
+        }
+    }
+    Ok(out)
+}
+
+/// f64 ordered by `total_cmp`, as the values are sorted.
+#[derive(Debug, Clone, Copy)]
+struct Key(f64);
+
+impl PartialEq for Key {
+    fn eq(&self, other: &Self) -> bool {
+        self.0.total_cmp(&other.0).is_eq()
+    }
+}
+impl Eq for Key {}
+impl PartialOrd for Key {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Key {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&other.0)
+    }
+}
+
+/// A reader of one sorted run: on disk (offset, values left, a small buffer) or in memory.
+struct Cursor<'a> {
+    offset: u64,
+    left: usize,
+    buffer: Vec<f64>,
+    capacity: usize,
+    memory: &'a [f64],
+}
+
+impl<'a> Cursor<'a> {
+    fn disk(offset: u64, left: usize, capacity: usize) -> Cursor<'a> {
+        Cursor {
+            offset,
+            left,
+            buffer: Vec::new(),
+            capacity: capacity.max(1),
+            memory: &[],
+        }
+    }
+
+    fn memory(values: &'a [f64]) -> Cursor<'a> {
+        Cursor {
+            offset: 0,
+            left: 0,
+            buffer: Vec::new(),
+            capacity: 1,
+            memory: values,
+        }
+    }
+
+    fn next(&mut self, f: &std::fs::File) -> Result<Option<f64>, std::io::Error> {
+        if let Some((first, rest)) = self.memory.split_first() {
+            self.memory = rest;
+            return Ok(Some(*first));
+        }
+        if self.buffer.is_empty() && self.left > 0 {
+            let take = self.left.min(self.capacity);
+            let mut bytes = vec![0u8; 8 * take];
+            read_at(f, &mut bytes, self.offset)?;
+            self.offset += bytes.len() as u64;
+            self.left -= take;
+            // Reversed, so that `pop` gives them in order.
+            self.buffer = bytes
+                .chunks_exact(8)
+                .rev()
+                .map(|b| f64::from_le_bytes(b.try_into().unwrap_or([0; 8])))
+                .collect();
+        }
+        Ok(self.buffer.pop())
+    }
+}
+
+#[cfg(unix)]
+fn read_at(f: &std::fs::File, buf: &mut [u8], offset: u64) -> Result<(), std::io::Error> {
+    std::os::unix::fs::FileExt::read_exact_at(f, buf, offset)
+}
+
+#[cfg(not(unix))]
+fn read_at(f: &std::fs::File, buf: &mut [u8], offset: u64) -> Result<(), std::io::Error> {
+    use std::io::{Read as _, Seek as _};
+    let mut f = f;
+    f.seek(std::io::SeekFrom::Start(offset))?;
+    f.read_exact(buf)
+}
+
+/// Where the columns put the values they do not hold.
+#[derive(Debug)]
+struct Spill {
+    dir: Option<std::path::PathBuf>,
+    files: usize,
+    chunk: usize,
+    buffer: usize,
+    error: Option<std::io::Error>,
+}
+
+impl Spill {
+    fn next_file(&mut self) -> Option<std::path::PathBuf> {
+        let dir = self.dir.as_ref()?;
+        self.files += 1;
+        Some(dir.join(format!("{}.f64", self.files)))
+    }
+}
+
+/// The values a column holds in memory before it sorts them to disk, by default.
+pub const CHUNK: usize = 4096;
+
+/// The summary of a campaign's run records, fed one record at a time in index order.
+///
+/// With a spill folder, every column holds at most `chunk` values (8 bytes each) and puts
+/// the rest in sorted runs on disk; the quantiles are then read by a merge of those runs,
+/// exactly the values a sort of every run's value gives. What it holds is bounded by the
+/// number of columns (fixed by the campaign: its draws, variants, faults and metrics) and
+/// `chunk`, not by the number of runs, apart from the runs that stopped, whose failures the
+/// summary lists. Without a spill folder every value is held.
+#[derive(Debug)]
+pub struct Accumulator {
+    name: String,
+    runs: usize,
+    failed: Vec<Failed>,
+    drawn: Group,
+    variants: IndexMap<String, IndexMap<String, Group>>,
+    prediction: IndexMap<String, Group>,
+    spill: Spill,
+}
+
+impl Accumulator {
+    /// A summary of the campaign `name` whose columns spill into the folder `spill` (made
+    /// if needed; the caller removes it) past `chunk` values, or hold everything (`None`).
+    pub fn new(name: &str, spill: Option<std::path::PathBuf>, chunk: usize) -> Accumulator {
+        Accumulator {
+            name: name.to_string(),
+            runs: 0,
+            failed: Vec::new(),
+            drawn: Group::default(),
+            variants: IndexMap::new(),
+            prediction: IndexMap::new(),
+            spill: Spill {
+                dir: spill,
+                files: 0,
+                chunk: chunk.max(1),
+                buffer: (chunk / 64).clamp(1, 512),
+                error: None,
+            },
+        }
+    }
+
+    /// Bytes of values the columns hold now (what grows with the runs without a spill).
+    pub fn held(&self) -> usize {
+        let groups = self.variants.values().flat_map(|f| f.values());
+        let groups = groups.chain(self.prediction.values());
+        self.drawn.held() + groups.map(Group::held).sum::<usize>()
+    }
+
+    /// Add the next run record (a line of `runs.jsonl`, parsed).
+    ///
+    /// # Errors
+    /// The spill folder cannot be written.
+    pub fn push(&mut self, r: &Value) -> Result<(), std::io::Error> {
+        if let Some(dir) = &self.spill.dir {
+            if self.spill.files == 0 {
+                std::fs::create_dir_all(dir)?;
+            }
+        }
+        let mut fields = Vec::new();
+        walk(&r["drawn"], "", &mut fields);
+        self.drawn.push(fields, &mut self.spill);
+        self.runs += 1;
+        match r["failure"].as_str() {
+            Some(f) => self.failed.push(Failed {
+                index: r["index"].as_u64().unwrap_or(0),
+                failure: f.to_string(),
+            }),
+            None => {
+                self.push_metrics(r);
+                self.push_prediction(r);
+            }
+        }
+        match self.spill.error.take() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    fn push_metrics(&mut self, r: &Value) {
+        let Some(variants) = r["metrics"].as_object() else {
+            return;
+        };
+        for (v, faults) in variants {
+            for (f, m) in faults.as_object().into_iter().flatten() {
+                let mut fields = Vec::new();
+                walk(m, "", &mut fields);
+                let group = self.variants.entry(v.clone()).or_default();
+                group
+                    .entry(f.clone())
+                    .or_default()
+                    .push(fields, &mut self.spill);
+            }
+        }
+    }
+
+    /// fault → predicted, predicted relative to the exact size, measured over predicted.
+    fn push_prediction(&mut self, r: &Value) {
         let Some(pred) = r["predicted_rms_error"].as_object() else {
-            continue;
+            return;
         };
         for (f, p) in pred {
             let p = p.as_f64().unwrap_or(f64::NAN);
             let m = &r["metrics"][PREDICTED_VARIANT][f];
             let value = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
-            let cols = out.entry(f.clone()).or_default();
-            let n = cols.values().next().map_or(0, Vec::len);
             let fields = vec![
                 ("predicted_rms_error".to_string(), p),
                 ("predicted_rms_rel".to_string(), p / value("size")),
@@ -200,44 +545,65 @@ fn prediction_columns(runs: &[&Value]) -> IndexMap<String, Columns> {
                     value("rms_error") / p,
                 ),
             ];
-            push_run(cols, fields, n);
+            let group = self.prediction.entry(f.clone()).or_default();
+            group.push(fields, &mut self.spill);
         }
     }
-    out
+
+    /// Runs that stopped so far.
+    pub fn stopped(&self) -> usize {
+        self.failed.len()
+    }
+
+    /// The summary of the records pushed.
+    ///
+    /// # Errors
+    /// A spilled run cannot be read back.
+    pub fn finish(self) -> Result<Summary, std::io::Error> {
+        let spill = self.spill;
+        let variants = self
+            .variants
+            .into_iter()
+            .map(|(v, faults)| {
+                let faults = faults
+                    .into_iter()
+                    .map(|(f, g)| Ok((f, g.stats(&spill)?)))
+                    .collect::<Result<_, std::io::Error>>()?;
+                Ok((v, faults))
+            })
+            .collect::<Result<_, std::io::Error>>()?;
+        let prediction = self
+            .prediction
+            .into_iter()
+            .map(|(f, g)| Ok((f, g.stats(&spill)?)))
+            .collect::<Result<_, std::io::Error>>()?;
+        Ok(Summary {
+            campaign: self.name,
+            runs: self.runs,
+            failed: self.failed,
+            drawn: self.drawn.stats(&spill)?,
+            variants,
+            prediction,
+        })
+    }
 }
 
 /// The summary of the run records `runs` (the lines of `runs.jsonl`, parsed, in index
-/// order) of the campaign `name`.
+/// order) of the campaign `name`, every value held.
 pub fn summarise(name: &str, runs: &[Value]) -> Summary {
-    let mut failed = Vec::new();
-    let mut drawn = Columns::new();
-    let mut ok: Vec<&Value> = Vec::new();
-    for (i, r) in runs.iter().enumerate() {
-        let mut fields = Vec::new();
-        walk(&r["drawn"], "", &mut fields);
-        push_run(&mut drawn, fields, i);
-        match r["failure"].as_str() {
-            Some(f) => failed.push(Failed {
-                index: r["index"].as_u64().unwrap_or(0),
-                failure: f.to_string(),
-            }),
-            None => ok.push(r),
-        }
+    let mut acc = Accumulator::new(name, None, CHUNK);
+    for r in runs {
+        // Nothing spills, so nothing fails.
+        let _ = acc.push(r);
     }
-    Summary {
+    acc.finish().unwrap_or_else(|_| Summary {
         campaign: name.to_string(),
-        runs: runs.len(),
-        failed,
-        drawn: stats(drawn),
-        variants: metric_columns(&ok)
-            .into_iter()
-            .map(|(v, faults)| (v, faults.into_iter().map(|(f, c)| (f, stats(c))).collect()))
-            .collect(),
-        prediction: prediction_columns(&ok)
-            .into_iter()
-            .map(|(f, c)| (f, stats(c)))
-            .collect(),
-    }
+        runs: 0,
+        failed: Vec::new(),
+        drawn: IndexMap::new(),
+        variants: IndexMap::new(),
+        prediction: IndexMap::new(),
+    })
 }
 
 /// A quantile for the tables ([`format::four_digits`], aligned), [`format::NONE`] for none.

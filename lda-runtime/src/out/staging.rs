@@ -6,6 +6,11 @@
 //! elsewhere by two renames. A run that fails or is interrupted drops its staging folder
 //! and leaves the target as it was. A target that exists must be empty or an earlier
 //! output of lda (it holds the [`MARKER`] file), unless the caller forces it.
+//!
+//! A target never contains (or is) an input of the command that writes it: replacing it
+//! would delete the input, or the shard a merge reads. [`Staging::begin`] takes the
+//! command's inputs and refuses, on canonical paths and before anything is written, a
+//! target that holds one of them; this is the one place the rule lives.
 
 use std::path::{Path, PathBuf};
 
@@ -27,6 +32,22 @@ pub enum StagingError {
     /// The target holds the current directory, which no run may replace.
     #[error("{0}: holds the current directory; choose an output folder inside it")]
     HoldsCurrentDir(String),
+    /// An input of the command is inside the target (or is it).
+    #[error(
+        "{input}: the {what} is inside the output folder {out} (or is it), which is replaced \
+         whole; choose another --out"
+    )]
+    HoldsInput {
+        /// What the input is (`scenario`, `model`, `shard`, …).
+        what: String,
+        /// The input as named.
+        input: String,
+        /// The target as named.
+        out: String,
+    },
+    /// The target's name cannot be a folder name beside its staging folder.
+    #[error("{0}: {1}")]
+    BadName(String, String),
     /// A file operation failed.
     #[error("{path}: {source}")]
     Io {
@@ -44,6 +65,52 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> StagingError + '_ {
     }
 }
 
+/// The longest folder name an output may have: with the staging folder's `.`,
+/// `.lda-staging.` and a process id it stays within the 255 bytes of a file name.
+pub const MAX_NAME: usize = 255 - 1 - ".lda-staging.".len() - 10;
+
+/// Whether `name` can name an output folder: at most [`MAX_NAME`] bytes (a staging folder
+/// beside it must fit a file name), not `.`, `..` or empty, no `/` and no NUL.
+///
+/// # Errors
+/// Why not, in words (for the caller to put at its file and JSON path).
+pub fn check_name(name: &str) -> Result<(), String> {
+    if name.is_empty() || name == "." || name == ".." || name.contains(['/', '\0']) {
+        return Err(format!("`{name}` cannot name a folder"));
+    }
+    if name.len() > MAX_NAME {
+        return Err(format!(
+            "a folder name of {} bytes is longer than the {MAX_NAME} an output may have",
+            name.len()
+        ));
+    }
+    Ok(())
+}
+
+/// An input of a command: what it is (`scenario`, `log`, …) and its path as given.
+pub type Input<'a> = (&'a str, &'a Path);
+
+/// The first of `inputs` that is inside `target` or is it, both canonical (an input or
+/// target that does not exist holds nothing; standard input, `-`, is no file).
+fn check_inputs(target: &Path, inputs: &[Input<'_>]) -> Result<(), StagingError> {
+    let Ok(out) = std::fs::canonicalize(target) else {
+        return Ok(());
+    };
+    for &(what, path) in inputs {
+        if path.as_os_str() == "-" {
+            continue;
+        }
+        if std::fs::canonicalize(path).is_ok_and(|p| p.starts_with(&out)) {
+            return Err(StagingError::HoldsInput {
+                what: what.to_string(),
+                input: path.display().to_string(),
+                out: target.display().to_string(),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// A staging folder for one target; removed on drop unless committed.
 #[derive(Debug)]
 pub struct Staging {
@@ -53,18 +120,25 @@ pub struct Staging {
 }
 
 impl Staging {
-    /// Check `target` and create its staging folder beside it (stale staging folders of
-    /// processes that no longer run are removed).
+    /// Check `target` against the command's `inputs` and itself, and create its staging
+    /// folder beside it (stale staging folders of processes that no longer run are removed).
     ///
     /// # Errors
-    /// The target is a file, or a non-empty folder without the marker and `force` is off;
-    /// the staging folder cannot be created.
-    pub fn begin(target: &Path, force: bool) -> Result<Staging, StagingError> {
-        check_target(target, force)?;
+    /// An input is inside the target; the target's name is too long; the target is a file,
+    /// or a non-empty folder without the marker and `force` is off; the staging folder
+    /// cannot be created.
+    pub fn begin(
+        target: &Path,
+        force: bool,
+        inputs: &[Input<'_>],
+    ) -> Result<Staging, StagingError> {
+        check_inputs(target, inputs)?;
         let name = target
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_else(|| "out".into());
+        check_name(&name).map_err(|m| StagingError::BadName(target.display().to_string(), m))?;
+        check_target(target, force)?;
         let parent = match target.parent() {
             Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
             _ => PathBuf::from("."),
@@ -241,13 +315,13 @@ mod tests {
     fn commit_replaces_whole_and_drop_leaves_target_alone() {
         let root = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
         let target = root.path().join("out");
-        let first = Staging::begin(&target, false).unwrap_or_else(|e| panic!("{e}"));
+        let first = Staging::begin(&target, false, &[]).unwrap_or_else(|e| panic!("{e}"));
         std::fs::write(first.path().join("stale.txt"), "old").unwrap_or_else(|e| panic!("{e}"));
         first.commit("test 1").unwrap_or_else(|e| panic!("{e}"));
         let before = files(&target);
         assert!(before.iter().any(|(n, _)| n == "stale.txt"));
         // An uncommitted run leaves the target and no staging folder.
-        let second = Staging::begin(&target, false).unwrap_or_else(|e| panic!("{e}"));
+        let second = Staging::begin(&target, false, &[]).unwrap_or_else(|e| panic!("{e}"));
         std::fs::write(second.path().join("new.txt"), "new").unwrap_or_else(|e| panic!("{e}"));
         drop(second);
         assert_eq!(files(&target), before);
@@ -256,7 +330,7 @@ mod tests {
             Some(1)
         );
         // A committed one replaces everything: the stale file is gone.
-        let third = Staging::begin(&target, false).unwrap_or_else(|e| panic!("{e}"));
+        let third = Staging::begin(&target, false, &[]).unwrap_or_else(|e| panic!("{e}"));
         std::fs::write(third.path().join("new.txt"), "new").unwrap_or_else(|e| panic!("{e}"));
         third.commit("test 3").unwrap_or_else(|e| panic!("{e}"));
         let names: Vec<String> = files(&target).into_iter().map(|(n, _)| n).collect();
@@ -273,21 +347,63 @@ mod tests {
         let target = root.path().join("mine");
         std::fs::create_dir(&target).unwrap_or_else(|e| panic!("{e}"));
         std::fs::write(target.join("thesis.tex"), "x").unwrap_or_else(|e| panic!("{e}"));
-        let e = Staging::begin(&target, false).err().map(|e| e.to_string());
+        let e = Staging::begin(&target, false, &[]).err().map(|e| e.to_string());
         assert!(e.is_some_and(|e| e.contains("--force")));
-        assert!(Staging::begin(&target, true).is_ok());
+        assert!(Staging::begin(&target, true, &[]).is_ok());
         let file = root.path().join("file");
         std::fs::write(&file, "x").unwrap_or_else(|e| panic!("{e}"));
         assert!(matches!(
-            Staging::begin(&file, true),
+            Staging::begin(&file, true, &[]),
             Err(StagingError::NotAFolder(_))
         ));
         // Not even --force replaces the folder a user stands in, or one above it.
         for here in [".", ".."] {
             assert!(matches!(
-                Staging::begin(Path::new(here), true),
+                Staging::begin(Path::new(here), true, &[]),
                 Err(StagingError::HoldsCurrentDir(_))
             ));
+        }
+    }
+
+    #[test]
+    fn a_target_holding_an_input_is_refused_before_anything_is_written() {
+        let root = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let target = root.path().join("out");
+        let first = Staging::begin(&target, false, &[]).unwrap_or_else(|e| panic!("{e}"));
+        first.commit("test").unwrap_or_else(|e| panic!("{e}"));
+        let inside = target.join("scenario.json");
+        std::fs::write(&inside, "{}").unwrap_or_else(|e| panic!("{e}"));
+        let outside = root.path().join("model.json");
+        std::fs::write(&outside, "{}").unwrap_or_else(|e| panic!("{e}"));
+        // A link outside that points inside is inside; so is the target itself.
+        let link = root.path().join("link.json");
+        std::os::unix::fs::symlink(&inside, &link).unwrap_or_else(|e| panic!("{e}"));
+        for (what, input) in [("scenario", &inside), ("log", &link), ("shard", &target)] {
+            let inputs = [("model", outside.as_path()), (what, input.as_path())];
+            let e = Staging::begin(&target, true, &inputs).err();
+            let Some(StagingError::HoldsInput { what: w, input: i, .. }) = e else {
+                panic!("{what}: {e:?}");
+            };
+            assert_eq!((w.as_str(), i), (what, input.display().to_string()));
+        }
+        // Nothing was staged, and the input is still there.
+        assert_eq!(std::fs::read_dir(root.path()).map(|r| r.count()).ok(), Some(3));
+        assert!(inside.is_file());
+        assert!(Staging::begin(&target, false, &[("model", &outside)]).is_ok());
+    }
+
+    #[test]
+    fn names_that_leave_no_room_for_the_staging_folder_are_refused() {
+        let root = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        // 255 − 1 − 13 − 10 = 231 bytes fit, 232 do not.
+        assert_eq!(MAX_NAME, 231);
+        assert!(check_name(&"a".repeat(231)).is_ok());
+        let long = root.path().join("b".repeat(232));
+        let e = Staging::begin(&long, false, &[]).err();
+        assert!(matches!(e, Some(StagingError::BadName(..))), "{e:?}");
+        assert!(!long.exists());
+        for bad in ["", ".", "..", "a/b"] {
+            assert!(check_name(bad).is_err(), "{bad}");
         }
     }
 }

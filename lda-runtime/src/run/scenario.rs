@@ -37,6 +37,8 @@ mod raw {
         pub observer_substeps: Option<usize>,
         #[serde(default)]
         pub initial_state: IndexMap<String, f64>,
+        // A model without signals needs no `"signals": {}`.
+        #[serde(default)]
         pub signals: IndexMap<String, RawEntry>,
         pub controller: RawController,
         #[serde(default)]
@@ -225,6 +227,16 @@ pub struct Scenario {
 }
 
 impl Scenario {
+    /// The files a run of the scenario reads besides the scenario itself: its model and
+    /// the plant's model file, if any (what an output folder must not contain).
+    pub fn files(&self) -> Vec<(&'static str, &Path)> {
+        let mut out = vec![("model", self.model.as_path())];
+        if let Some(plant) = &self.plant.model {
+            out.push(("plant model", plant.as_path()));
+        }
+        out
+    }
+
     /// Read and validate a scenario file (`-`: standard input) within the default
     /// [`InputLimits`]; the model's names are checked when the run starts.
     pub fn from_file(path: &Path) -> Result<Scenario, InputError> {

@@ -702,3 +702,214 @@ fn the_example_of_the_campaign_readme_reads() {
         .map(|q| q.nominal);
     assert_eq!(r, Some(0.5), "relative to the plant's R");
 }
+
+/// A small generator of test values (an LCG; the values' order matters, not their quality).
+struct Lcg(u64);
+
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        // Few distinct values (ties), both zeros, and an occasional non-finite one.
+        match (self.0 >> 33) % 50 {
+            0 => f64::NAN,
+            1 => -0.0,
+            2 => 0.0,
+            k => (k as f64 - 25.0) * 0.37,
+        }
+    }
+}
+
+/// Run record `i` with two drawn values and one metric (null where not finite).
+fn synthetic(i: u64, g: &mut Lcg) -> (Value, [f64; 3]) {
+    let v = [g.next(), g.next(), g.next()];
+    let j = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };
+    let r = json!({
+        "index": i, "seed": i,
+        "drawn": { "sensors": { "v": { "noise": j(v[0]) } }, "faults": { "d": { "size": j(v[1]) } } },
+        "metrics": { "exact": { "d": { "rms_rel": j(v[2]) } } }
+    });
+    (r, v)
+}
+
+#[test]
+fn a_summary_streams_in_memory_that_does_not_grow_with_the_runs_and_stays_exact() {
+    use lda_runtime::campaign::summary::Accumulator;
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let chunk = 64;
+    let mut acc = Accumulator::new("synthetic", Some(dir.path().join("spill")), chunk);
+    let mut g = Lcg(11);
+    let mut columns: [Vec<f64>; 3] = Default::default();
+    let mut held = Vec::new();
+    for i in 0..5000u64 {
+        let (r, v) = synthetic(i, &mut g);
+        acc.push(&r).unwrap_or_else(|e| panic!("{e}"));
+        for (c, x) in columns.iter_mut().zip(v) {
+            c.push(x);
+        }
+        if i == 999 || i == 4999 {
+            held.push(acc.held());
+        }
+    }
+    // Three columns of at most `chunk` values each, after 1000 runs as after 5000.
+    assert_eq!(held[0], held[1]);
+    assert!(held[1] <= 3 * chunk * 8, "{held:?}");
+    let s = acc.finish().unwrap_or_else(|e| panic!("{e}"));
+    // Against every value held and sorted at once (Stats::of), bit for bit.
+    assert_eq!(s.drawn["sensors.v.noise"], Stats::of(&columns[0]));
+    assert_eq!(s.drawn["faults.d.size"], Stats::of(&columns[1]));
+    assert_eq!(s.variants["exact"]["d"]["rms_rel"], Stats::of(&columns[2]));
+    let st = &s.drawn["sensors.v.noise"];
+    assert_eq!(st.count + st.non_finite, 5000);
+    assert!(st.non_finite > 0 && st.count > 4000, "{st:?}");
+}
+
+#[test]
+fn a_campaign_hands_its_records_over_as_batches_end() {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    let mut c = cart_campaign();
+    c["runs"] = json!(130);
+    let f = files(&c);
+    let c = load(&f);
+    let finished = AtomicU64::new(0);
+    let done = |_: u64| {
+        finished.fetch_add(1, Ordering::SeqCst);
+    };
+    let hooks = Hooks {
+        done: &done,
+        stop: &never,
+    };
+    let mut first_seen_after = None;
+    let mut indices = Vec::new();
+    let all: Vec<u64> = (0..130).collect();
+    c.run_each(&all, None, &hooks, &mut |l| {
+        first_seen_after.get_or_insert(finished.load(Ordering::SeqCst));
+        indices.push(records(&[l])[0]["index"].as_u64().unwrap_or(999));
+        Ok(())
+    })
+    .unwrap_or_else(|e| panic!("{e}"));
+    // The first record is handed over when its batch ends, not when every run has.
+    let batch = lda_runtime::campaign::BATCH.max(8 * lda_runtime::campaign::threads()) as u64;
+    assert!(batch < 130, "the test needs more runs than a batch ({batch})");
+    assert_eq!(first_seen_after, Some(batch));
+    assert_eq!(indices, all);
+}
+
+#[test]
+fn the_work_of_a_campaign_is_known_and_bounded_before_it_starts() {
+    let f = files(&cart_campaign());
+    let c = load(&f);
+    // 2 s at 1 kHz: 2001 samples; plant step 1 ms: one plant step a sample; one observer
+    // (fault d, variant exact) of one substep.
+    let w = c.work(8, lda_runtime::campaign::MAX_STEPS);
+    let w = w.unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(w.per_run.steps, 2001.0 * 1.0 + 2001.0 * 1.0 * 1.0);
+    assert_eq!(w.steps, 8.0 * 4002.0);
+    let e = c.work(8, 30_000.0).err().map(|e| e.to_string());
+    let e = e.unwrap_or_default();
+    assert!(e.contains("--max-steps") && e.contains("3.202e4"), "{e}");
+}
+
+#[test]
+fn a_name_too_long_for_an_output_folder_is_refused_at_its_json_path() {
+    // 231 bytes fit beside `.<name>.lda-staging.<pid>` in a file name; 232 do not.
+    let e = load_err(|c| c["name"] = json!("n".repeat(232)));
+    assert_eq!(path_of(&e), "$.name");
+    assert!(matches!(e.class(), lda_runtime::run::simulate::ErrorClass::Input));
+    let mut ok = cart_campaign();
+    ok["name"] = json!("n".repeat(231));
+    assert!(Campaign::from_file(&files(&ok).path("campaign.json")).is_ok());
+}
+
+#[test]
+fn a_scenario_of_a_model_without_signals_needs_no_signals_field() {
+    let mut s = cart_scenario();
+    s.as_object_mut().map(|o| o.remove("signals"));
+    let f = Files::new(&cart(), &s);
+    let sc = Scenario::from_file(&f.path("scenario.json")).unwrap_or_else(|e| panic!("{e}"));
+    assert!(sc.signals.is_empty());
+}
+
+/// Two shards of a 4-run cart campaign, written; their folders.
+fn two_shards(f: &Files) -> (Campaign, Vec<std::path::PathBuf>) {
+    let mut c = load(f);
+    c.set_runs(4).unwrap_or_else(|e| panic!("{e}"));
+    let dirs = (1..=2)
+        .map(|i| {
+            let shard = Shard { index: i, count: 2 };
+            let lines = run(&c, &shard.indices(4), None);
+            write(f.dir.path(), &format!("h{i}"), &Resolved::of(&c, Some(shard)), &lines)
+        })
+        .collect();
+    (c, dirs)
+}
+
+/// Change line `n` (from 1) of `dir`'s runs.jsonl.
+fn edit_line(dir: &Path, n: usize, change: impl FnOnce(&mut Value)) {
+    let path = dir.join("runs.jsonl");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{e}"));
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let mut v: Value = serde_json::from_str(&lines[n - 1]).unwrap_or_else(|e| panic!("{e}"));
+    change(&mut v);
+    lines[n - 1] = v.to_string();
+    std::fs::write(&path, lines.join("\n") + "\n").unwrap_or_else(|e| panic!("{e}"));
+}
+
+#[test]
+fn merge_refuses_records_that_lda_does_not_write_naming_file_line_and_field() {
+    type Change = Box<dyn Fn(&mut Value)>;
+    let cases: Vec<(Change, &str)> = vec![
+        (
+            Box::new(|v| v["drawn"]["sensors"]["v"]["noise"] = json!("NaN")),
+            "$.drawn.sensors.v.noise: \"NaN\" is not a number",
+        ),
+        (
+            Box::new(|v| v["metrics"]["exact"]["d"]["rms_error"] = json!("inf")),
+            "$.metrics.exact.d.rms_error: \"inf\" is not a number",
+        ),
+        (Box::new(|v| v["seed"] = json!(12345)), "$.seed: 12345 is not run 2's seed"),
+        (
+            Box::new(|v| v["drawn"]["parameters"] = json!({})),
+            "$.drawn.parameters.k: missing",
+        ),
+        (Box::new(|v| v["extra"] = json!(1)), "$.extra: not a field"),
+    ];
+    for (change, expected) in cases {
+        let f = files(&cart_campaign());
+        let (_, dirs) = two_shards(&f);
+        // Line 2 of shard 1 (runs 0, 2) is run 2.
+        edit_line(&dirs[0], 2, change);
+        let e = merge_err(&dirs);
+        let at = format!("{}: line 2: ", dirs[0].join("runs.jsonl").display());
+        assert!(e.contains(&at) && e.contains(expected), "{e}");
+    }
+}
+
+#[test]
+fn merge_refuses_repeated_runs_non_finite_numbers_and_other_campaigns() {
+    let f = files(&cart_campaign());
+    let (c, dirs) = two_shards(&f);
+    let runs = dirs[0].join("runs.jsonl");
+    let text = std::fs::read_to_string(&runs).unwrap_or_default();
+    let first = text.lines().next().unwrap_or_default().to_string();
+    // Run 0 twice in one shard (same index and seed): the second is out of order.
+    std::fs::write(&runs, format!("{text}{first}\n")).unwrap_or_else(|e| panic!("{e}"));
+    let e = merge_err(&dirs);
+    assert!(e.contains("line 3") && e.contains("run 0 after run 2"), "{e}");
+    // A number JSON cannot hold as a finite f64.
+    let huge = first.replacen("\"index\":0", "\"index\":0,\"x\":1e999", 1);
+    std::fs::write(&runs, format!("{huge}\n")).unwrap_or_else(|e| panic!("{e}"));
+    let e = merge_err(&dirs);
+    assert!(e.contains("line 1") && e.contains("not a run record"), "{e}");
+    // Shards of campaigns whose files differ (another model hash).
+    std::fs::write(&runs, &text).unwrap_or_else(|e| panic!("{e}"));
+    let cj = dirs[1].join("campaign.json");
+    let mut r: Value = serde_json::from_slice(&bytes(&cj)).unwrap_or_default();
+    r["hashes"]["model"] = json!("0000000000000000");
+    std::fs::write(&cj, r.to_string()).unwrap_or_else(|e| panic!("{e}"));
+    let e = merge_err(&dirs);
+    assert!(e.contains("different campaigns") && e.contains("hashes"), "{e}");
+    assert_eq!(c.runs, 4);
+}

@@ -2,4 +2,5 @@
 //! runs, output folders that are not lda's).
 
 mod input;
+mod outputs;
 mod runs;
