@@ -167,7 +167,9 @@ fn campaign(file: &Path, args: &CampaignArgs) -> Result<ExitCode, Failure> {
         stop: &stop_requested,
     };
     let mut writer = files::Writer::new(staging.path(), &c.name)?;
-    let ran = c.run_each(&indices, predictor.as_deref(), &hooks, &mut |l| writer.push(&l));
+    let ran = c.run_each(&indices, predictor.as_deref(), &hooks, &mut |l| {
+        writer.push(&l)
+    });
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
@@ -215,7 +217,11 @@ fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<ExitCode, Failure>
     let inputs: Vec<(&str, &Path)> = dirs.iter().map(|d| ("shard", d.as_path())).collect();
     let staging = Staging::begin(out, force, &inputs)?;
     let summary = files::merge_into(dirs, staging.path())?;
-    timing(staging.path(), started.elapsed().as_secs_f64(), summary.runs)?;
+    timing(
+        staging.path(),
+        started.elapsed().as_secs_f64(),
+        summary.runs,
+    )?;
     checkpoint()?;
     staging.commit(&format!("lda campaign merge ({} folders)", dirs.len()))?;
     print!("{}", rms_rel(&summary));

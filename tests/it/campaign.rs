@@ -227,7 +227,10 @@ fn a_campaign_whose_every_run_stops_exits_4_with_the_count() {
     let out = s(&t.path("all"));
     let run = lda(&["campaign", file.as_str(), "--out", out.as_str()]);
     assert_status(&run, 4);
-    has(&run.stderr, &["every run of the campaign stopped", "3 of 3", "run 0"]);
+    has(
+        &run.stderr,
+        &["every run of the campaign stopped", "3 of 3", "run 0"],
+    );
     // The records say why, and they are all stopped runs.
     assert_eq!(stopped_runs(&t.path("all")), (3, 3));
     // Where only some stop, the status is 0 and the console says how many.
@@ -239,8 +242,14 @@ fn a_campaign_whose_every_run_stops_exits_4_with_the_count() {
     let (n, runs) = stopped_runs(&t.path("some"));
     assert!(0 < n && n < runs, "both kinds in 6 runs: {n} of {runs}");
     assert_status(&run, 0);
-    has(&run.stdout, &[&format!("{n} of 6 runs stopped"), "summary.txt"]);
-    has(&text(&t.path("some/summary.txt")), &[&format!("6 runs, {n} stopped")]);
+    has(
+        &run.stdout,
+        &[&format!("{n} of 6 runs stopped"), "summary.txt"],
+    );
+    has(
+        &text(&t.path("some/summary.txt")),
+        &[&format!("6 runs, {n} stopped")],
+    );
 }
 
 #[test]
@@ -256,11 +265,24 @@ fn a_campaign_says_its_work_before_it_starts_and_refuses_more_than_max_steps() {
         "--max-steps",
         "1000",
     ]));
-    has(&line, &["3 runs", "--max-steps", "above the limit of 1.000e3"]);
+    has(
+        &line,
+        &["3 runs", "--max-steps", "above the limit of 1.000e3"],
+    );
     assert!(!t.path("out").exists(), "nothing written");
-    let run = lda(&["campaign", file.as_str(), "--out", out.as_str(), "--runs", "2"]);
+    let run = lda(&[
+        "campaign",
+        file.as_str(),
+        "--out",
+        out.as_str(),
+        "--runs",
+        "2",
+    ]);
     assert_status(&run, 0);
-    has(&run.stderr, &["campaign cut: 2 runs", "RK4 steps each", "in all"]);
+    has(
+        &run.stderr,
+        &["campaign cut: 2 runs", "RK4 steps each", "in all"],
+    );
 }
 
 #[test]
@@ -269,6 +291,11 @@ fn the_help_states_the_exit_status_of_stopped_runs() {
     assert_status(&run, 0);
     has(
         &run.stdout,
-        &["Exit status", "4 when every run", "some runs stopped", "--max-steps"],
+        &[
+            "Exit status",
+            "4 when every run",
+            "some runs stopped",
+            "--max-steps",
+        ],
     );
 }

@@ -349,7 +349,14 @@ fn check_record(line: &str, campaign: &Resolved) -> Result<u64, String> {
     let Some(object) = v.as_object() else {
         return Err("not a run record: not a JSON object".into());
     };
-    let known = ["index", "seed", "drawn", "metrics", "predicted_rms_error", "failure"];
+    let known = [
+        "index",
+        "seed",
+        "drawn",
+        "metrics",
+        "predicted_rms_error",
+        "failure",
+    ];
     if let Some(k) = object.keys().find(|k| !known.contains(&k.as_str())) {
         return Err(format!("$.{k}: not a field of a run record"));
     }
@@ -358,7 +365,9 @@ fn check_record(line: &str, campaign: &Resolved) -> Result<u64, String> {
     };
     let runs = campaign.runs;
     if i >= runs {
-        return Err(format!("$.index: run {i} is not one of the campaign's {runs} runs"));
+        return Err(format!(
+            "$.index: run {i} is not one of the campaign's {runs} runs"
+        ));
     }
     let seed = super::draw::run_seed(campaign.seed, i);
     if v["seed"].as_u64() != Some(seed) {
@@ -487,9 +496,12 @@ impl Merge {
             let Some((i, k)) = next else {
                 break;
             };
-            if let Some(other) = self.shards.iter().skip(k + 1).find(|s| {
-                s.head.as_ref().is_some_and(|(j, _)| *j == i)
-            }) {
+            if let Some(other) = self
+                .shards
+                .iter()
+                .skip(k + 1)
+                .find(|s| s.head.as_ref().is_some_and(|(j, _)| *j == i))
+            {
                 return Err(CampaignError::Usage(format!(
                     "run {i} is in both {} and {}: merge each shard once",
                     self.shards[k].dir.display(),

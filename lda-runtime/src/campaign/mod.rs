@@ -338,8 +338,14 @@ pub struct Hooks<'a> {
 impl Campaign {
     /// The files the campaign reads: itself (as `path`), its scenario, the scenario's
     /// model and the plant's (what its output folder must not contain).
-    pub fn inputs<'a>(&'a self, path: &'a std::path::Path) -> Vec<(&'static str, &'a std::path::Path)> {
-        let mut out = vec![("campaign", path), ("scenario", self.scenario_file.as_path())];
+    pub fn inputs<'a>(
+        &'a self,
+        path: &'a std::path::Path,
+    ) -> Vec<(&'static str, &'a std::path::Path)> {
+        let mut out = vec![
+            ("campaign", path),
+            ("scenario", self.scenario_file.as_path()),
+        ];
         out.extend(self.scenario.files());
         out
     }

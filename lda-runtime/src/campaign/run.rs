@@ -40,13 +40,12 @@ impl Campaign {
     /// One run exceeds a run limit, or the runs together `max_steps` ([`CampaignError::Usage`],
     /// saying what they would take).
     pub fn work(&self, runs: u64, max_steps: f64) -> Result<Work, CampaignError> {
-        let banks = runtime_banks(&self.scenario, &self.design).map_err(|source| {
-            CampaignError::Run {
+        let banks =
+            runtime_banks(&self.scenario, &self.design).map_err(|source| CampaignError::Run {
                 index: 0,
                 seed: super::draw::run_seed(self.seed, 0),
                 source,
-            }
-        })?;
+            })?;
         let observers = banks.iter().map(|b| b.bank.shape().observers).sum();
         let per_run = Cost::of(&self.scenario, self.model.faults.len(), observers, 1);
         per_run

@@ -347,7 +347,9 @@ mod tests {
         let target = root.path().join("mine");
         std::fs::create_dir(&target).unwrap_or_else(|e| panic!("{e}"));
         std::fs::write(target.join("thesis.tex"), "x").unwrap_or_else(|e| panic!("{e}"));
-        let e = Staging::begin(&target, false, &[]).err().map(|e| e.to_string());
+        let e = Staging::begin(&target, false, &[])
+            .err()
+            .map(|e| e.to_string());
         assert!(e.is_some_and(|e| e.contains("--force")));
         assert!(Staging::begin(&target, true, &[]).is_ok());
         let file = root.path().join("file");
@@ -381,13 +383,19 @@ mod tests {
         for (what, input) in [("scenario", &inside), ("log", &link), ("shard", &target)] {
             let inputs = [("model", outside.as_path()), (what, input.as_path())];
             let e = Staging::begin(&target, true, &inputs).err();
-            let Some(StagingError::HoldsInput { what: w, input: i, .. }) = e else {
+            let Some(StagingError::HoldsInput {
+                what: w, input: i, ..
+            }) = e
+            else {
                 panic!("{what}: {e:?}");
             };
             assert_eq!((w.as_str(), i), (what, input.display().to_string()));
         }
         // Nothing was staged, and the input is still there.
-        assert_eq!(std::fs::read_dir(root.path()).map(|r| r.count()).ok(), Some(3));
+        assert_eq!(
+            std::fs::read_dir(root.path()).map(|r| r.count()).ok(),
+            Some(3)
+        );
         assert!(inside.is_file());
         assert!(Staging::begin(&target, false, &[("model", &outside)]).is_ok());
     }

@@ -792,7 +792,10 @@ fn a_campaign_hands_its_records_over_as_batches_end() {
     .unwrap_or_else(|e| panic!("{e}"));
     // The first record is handed over when its batch ends, not when every run has.
     let batch = lda_runtime::campaign::BATCH.max(8 * lda_runtime::campaign::threads()) as u64;
-    assert!(batch < 130, "the test needs more runs than a batch ({batch})");
+    assert!(
+        batch < 130,
+        "the test needs more runs than a batch ({batch})"
+    );
     assert_eq!(first_seen_after, Some(batch));
     assert_eq!(indices, all);
 }
@@ -817,7 +820,10 @@ fn a_name_too_long_for_an_output_folder_is_refused_at_its_json_path() {
     // 231 bytes fit beside `.<name>.lda-staging.<pid>` in a file name; 232 do not.
     let e = load_err(|c| c["name"] = json!("n".repeat(232)));
     assert_eq!(path_of(&e), "$.name");
-    assert!(matches!(e.class(), lda_runtime::run::simulate::ErrorClass::Input));
+    assert!(matches!(
+        e.class(),
+        lda_runtime::run::simulate::ErrorClass::Input
+    ));
     let mut ok = cart_campaign();
     ok["name"] = json!("n".repeat(231));
     assert!(Campaign::from_file(&files(&ok).path("campaign.json")).is_ok());
@@ -840,7 +846,12 @@ fn two_shards(f: &Files) -> (Campaign, Vec<std::path::PathBuf>) {
         .map(|i| {
             let shard = Shard { index: i, count: 2 };
             let lines = run(&c, &shard.indices(4), None);
-            write(f.dir.path(), &format!("h{i}"), &Resolved::of(&c, Some(shard)), &lines)
+            write(
+                f.dir.path(),
+                &format!("h{i}"),
+                &Resolved::of(&c, Some(shard)),
+                &lines,
+            )
         })
         .collect();
     (c, dirs)
@@ -869,7 +880,10 @@ fn merge_refuses_records_that_lda_does_not_write_naming_file_line_and_field() {
             Box::new(|v| v["metrics"]["exact"]["d"]["rms_error"] = json!("inf")),
             "$.metrics.exact.d.rms_error: \"inf\" is not a number",
         ),
-        (Box::new(|v| v["seed"] = json!(12345)), "$.seed: 12345 is not run 2's seed"),
+        (
+            Box::new(|v| v["seed"] = json!(12345)),
+            "$.seed: 12345 is not run 2's seed",
+        ),
         (
             Box::new(|v| v["drawn"]["parameters"] = json!({})),
             "$.drawn.parameters.k: missing",
@@ -897,12 +911,18 @@ fn merge_refuses_repeated_runs_non_finite_numbers_and_other_campaigns() {
     // Run 0 twice in one shard (same index and seed): the second is out of order.
     std::fs::write(&runs, format!("{text}{first}\n")).unwrap_or_else(|e| panic!("{e}"));
     let e = merge_err(&dirs);
-    assert!(e.contains("line 3") && e.contains("run 0 after run 2"), "{e}");
+    assert!(
+        e.contains("line 3") && e.contains("run 0 after run 2"),
+        "{e}"
+    );
     // A number JSON cannot hold as a finite f64.
     let huge = first.replacen("\"index\":0", "\"index\":0,\"x\":1e999", 1);
     std::fs::write(&runs, format!("{huge}\n")).unwrap_or_else(|e| panic!("{e}"));
     let e = merge_err(&dirs);
-    assert!(e.contains("line 1") && e.contains("not a run record"), "{e}");
+    assert!(
+        e.contains("line 1") && e.contains("not a run record"),
+        "{e}"
+    );
     // Shards of campaigns whose files differ (another model hash).
     std::fs::write(&runs, &text).unwrap_or_else(|e| panic!("{e}"));
     let cj = dirs[1].join("campaign.json");
@@ -910,6 +930,9 @@ fn merge_refuses_repeated_runs_non_finite_numbers_and_other_campaigns() {
     r["hashes"]["model"] = json!("0000000000000000");
     std::fs::write(&cj, r.to_string()).unwrap_or_else(|e| panic!("{e}"));
     let e = merge_err(&dirs);
-    assert!(e.contains("different campaigns") && e.contains("hashes"), "{e}");
+    assert!(
+        e.contains("different campaigns") && e.contains("hashes"),
+        "{e}"
+    );
     assert_eq!(c.runs, 4);
 }

@@ -144,7 +144,9 @@ fn merge_refuses_an_out_that_is_one_of_its_shards() {
         cli::assert_status(&run, 0);
         shards.push(out);
     }
-    let args = ["campaign", "merge", &shards[0], &shards[1], "--out", &shards[0]];
+    let args = [
+        "campaign", "merge", &shards[0], &shards[1], "--out", &shards[0],
+    ];
     let args = args.map(String::from);
     refused(&args, &t.path("s1"), &shards[0], "the shard");
     // A folder that holds a shard is refused as well.
