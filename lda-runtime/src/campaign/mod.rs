@@ -10,7 +10,10 @@
 //! the summary one job would have written ([`files::merge`]). Each run is
 //! [`crate::run::simulate::run_recorded`] with the generic runtime observers, no trace file, only
 //! its metrics kept ([`summary`]); a [`Predictor`] may put the analysis's prediction beside
-//! each measurement.
+//! each measurement. Records stream a batch at a time ([`Campaign::run_each`],
+//! [`files::Writer`]) into `runs.jsonl` and a summary that spills its values to disk, so
+//! that memory does not grow with the runs; [`Campaign::work`] says and bounds a campaign's
+//! RK4 steps before it starts.
 
 pub mod draw;
 pub mod files;
