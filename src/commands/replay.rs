@@ -91,7 +91,6 @@ pub enum FormatArg {
 
 /// Run `lda replay`.
 pub fn run(a: &ReplayArgs) -> Result<ExitCode, Failure> {
-    inputs_outside(a)?;
     let variants = variants(&a.variants)?;
     let mapping = Mapping::from_file(&a.map).map_err(Failure::input)?;
     instance_count(&mapping, a.max_instances)?;
@@ -108,7 +107,11 @@ pub fn run(a: &ReplayArgs) -> Result<ExitCode, Failure> {
             count.div_ceil(GROUP)
         );
     }
-    let staging = Staging::begin(&a.out, a.force)?;
+    let (log, map, model) = (a.data.as_path(), a.map.as_path(), a.model.as_path());
+    let mut inputs = vec![("log", log), ("mapping", map), ("model", model)];
+    let models = mapping.instances.iter().filter_map(|i| i.model.as_deref());
+    inputs.extend(models.map(|m| ("instance's model", m)));
+    let staging = Staging::begin(&a.out, a.force, &inputs)?;
     let file = a.data.display().to_string();
     let mut progress = Console::single().read_progress(&file);
     let options = Options {
@@ -170,24 +173,6 @@ fn instance_count(mapping: &Mapping, max: usize) -> Result<(), Failure> {
              {GROUP} is one pass over the log); raise --max-instances to run them",
             mapping.file
         )));
-    }
-    Ok(())
-}
-
-/// The log and the mapping are not inside the output folder, which the replay replaces.
-fn inputs_outside(a: &ReplayArgs) -> Result<(), Failure> {
-    let Ok(out) = a.out.canonicalize() else {
-        return Ok(()); // not there yet: nothing in it
-    };
-    for (what, path) in [("log", &a.data), ("mapping", &a.map)] {
-        if path.canonicalize().is_ok_and(|p| p.starts_with(&out)) {
-            return Err(Failure::Input(format!(
-                "{}: the {what} is inside the output folder {}, which lda replay replaces whole; \
-                 choose another --out",
-                path.display(),
-                a.out.display()
-            )));
-        }
     }
     Ok(())
 }

@@ -4,4 +4,5 @@
 mod input;
 mod logs;
 mod replay;
+mod outputs;
 mod runs;
