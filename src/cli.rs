@@ -218,6 +218,9 @@ enum Command {
         /// A scenario whose fault schedule gives the sizes (--sizes wins).
         #[arg(long, value_name = "FILE")]
         scenario: Option<PathBuf>,
+        /// The most candidate sets to derive (n candidates give 2ⁿ − 1); more are refused.
+        #[arg(long, value_name = "N", default_value_t = lda_runtime::predict::sensor_sets::DEFAULT_MAX_SETS)]
+        max_sets: usize,
         #[command(flatten)]
         analysis: AnalysisArgs,
         /// Output format: text for people, json for programs.
@@ -322,6 +325,7 @@ pub fn run(cli: Cli) -> Result<ExitCode, Failure> {
             target,
             sizes,
             scenario,
+            max_sets,
             analysis,
             format,
         } => commands::sensors::run(&commands::sensors::Args {
@@ -331,6 +335,7 @@ pub fn run(cli: Cli) -> Result<ExitCode, Failure> {
             target: &target,
             sizes: sizes.as_deref(),
             scenario: scenario.as_deref(),
+            max_sets,
             options: analysis.options()?,
             format,
         }),

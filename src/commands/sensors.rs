@@ -5,10 +5,12 @@ use super::{json, Format};
 use crate::console::sensors::text;
 use crate::failure::Failure;
 use indexmap::IndexMap;
+use lda_runtime::out::format::six_digits;
 use lda_runtime::predict::prediction::read_sensors;
-use lda_runtime::predict::sensor_sets::{study, Question};
+use lda_runtime::predict::sensor_sets::{set_count, study_with, Question};
 use lda_runtime::run::scenario::Scenario;
 use lda_synth::diagnose::robustness::RobustnessOptions;
+use lda_synth::input::number::Num;
 use lda_synth::input::{display_name, read_text, InputLimits};
 use std::path::Path;
 use std::process::ExitCode;
@@ -27,6 +29,8 @@ pub struct Args<'a> {
     pub sizes: Option<&'a str>,
     /// A scenario whose fault schedule gives the sizes.
     pub scenario: Option<&'a Path>,
+    /// The most sets to derive.
+    pub max_sets: usize,
     /// Sample rate and horizon.
     pub options: RobustnessOptions,
     /// Text or JSON.
@@ -62,8 +66,10 @@ pub fn run(a: &Args) -> Result<ExitCode, Failure> {
         target: parse_target(a.target).map_err(Failure::Input)?,
         sizes: &sizes,
         options: a.options,
+        max_sets: a.max_sets,
     };
-    let sets = study(&q).map_err(Failure::input)?;
+    let sets =
+        study_with(&q, &mut announce(candidates.len(), a.max_sets)).map_err(Failure::input)?;
     match a.format {
         Format::Json => println!("{}", json(&sets)?),
         Format::Text => {
@@ -74,6 +80,27 @@ pub fn run(a: &Args) -> Result<ExitCode, Failure> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Say on stderr how many sets will be derived before the first (when within the limit,
+/// which the study checks before any), and after the first how long all should take.
+fn announce(n: usize, max_sets: usize) -> impl FnMut(usize, usize) {
+    let total = set_count(n);
+    if total > 1 && total <= max_sets as u64 {
+        eprintln!("lda sensors: {total} sets of {n} candidates to derive (--max-sets {max_sets})");
+    }
+    let start = std::time::Instant::now();
+    move |done, total| {
+        if done == 1 && total > 1 {
+            let first = start.elapsed().as_secs_f64();
+            // Larger sets synthesise larger models: the first (one sensor) is the cheapest.
+            eprintln!(
+                "lda sensors: the first took {} s; all {total}: about {} s or more",
+                six_digits(first),
+                six_digits(first * total as f64)
+            );
+        }
+    }
 }
 
 /// `5%` → 0.05, `0.05` → 0.05.
@@ -94,26 +121,35 @@ fn parse_target(s: &str) -> Result<f64, String> {
     }
 }
 
-/// `d1=0.02,d2=0.02` → the sizes, each finite and nonzero.
+/// `d1=0.02,d2=0.02` → the sizes, each finite and > 0, each fault once (whether the faults
+/// are the model's is checked by the study).
 fn parse_sizes(s: &str) -> Result<IndexMap<String, f64>, String> {
-    s.split(',')
-        .filter(|p| !p.trim().is_empty())
-        .map(|p| {
-            let (f, v) = p
-                .split_once('=')
-                .ok_or_else(|| format!("--sizes {s}: expected FAULT=SIZE,…"))?;
-            let v: f64 = v
-                .trim()
-                .parse()
-                .map_err(|_| format!("--sizes {s}: `{v}` is not a number"))?;
-            if v == 0.0 || !v.is_finite() {
-                return Err(format!(
-                    "--sizes {s}: the size of {f} must be finite and nonzero"
-                ));
-            }
-            Ok((f.trim().to_string(), v))
-        })
-        .collect()
+    let mut out = IndexMap::new();
+    for p in s.split(',').filter(|p| !p.trim().is_empty()) {
+        let (f, v) = p
+            .split_once('=')
+            .ok_or_else(|| format!("--sizes {s}: expected FAULT=SIZE,…, got `{p}`"))?;
+        let f = f.trim();
+        if f.is_empty() {
+            return Err(format!("--sizes {s}: `{p}` names no fault"));
+        }
+        let v: f64 = v
+            .trim()
+            .parse()
+            .map_err(|_| format!("--sizes {s}: `{}` is not a number", v.trim()))?;
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!(
+                "--sizes {s}: the size of {f} must be a finite number > 0, got {}",
+                Num(v)
+            ));
+        }
+        if out.insert(f.to_string(), v).is_some() {
+            return Err(format!(
+                "--sizes {s}: {f} is given twice (give each fault once)"
+            ));
+        }
+    }
+    Ok(out)
 }
 
 /// The largest |size| of each fault in a scenario's schedule (at each window's middle).
@@ -130,4 +166,28 @@ fn scenario_sizes(path: &Path) -> Result<IndexMap<String, f64>, Failure> {
         *e = e.max(v.abs());
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_sizes;
+
+    #[test]
+    fn sizes_are_positive_finite_and_each_fault_once() {
+        let ok = parse_sizes("d1=0.02, d2=2e-3").expect("sizes");
+        assert_eq!(ok.get("d1"), Some(&0.02));
+        assert_eq!(ok.get("d2"), Some(&0.002));
+        for (bad, says) in [
+            ("d1=0.02,d1=0.03", "d1 is given twice"),
+            ("d1=0", "> 0, got 0"),
+            ("d1=-0.5", "got -0.5"),
+            ("d1=inf", "got inf"),
+            ("d1=NaN", "got NaN"),
+            ("=0.5", "names no fault"),
+            ("d1", "expected FAULT=SIZE"),
+        ] {
+            let e = parse_sizes(bad).expect_err(bad);
+            assert!(e.contains(says), "{bad}: {e}");
+        }
+    }
 }

@@ -142,6 +142,20 @@ fn prediction_text(out: &mut String, r: &Report) {
             six_digits(p.bias_walk_rms)
         );
     }
+    let mut not_counted: Vec<&str> = r
+        .prediction
+        .values()
+        .flat_map(|p| &p.unpredicted)
+        .map(String::as_str)
+        .collect();
+    not_counted.dedup();
+    if !not_counted.is_empty() {
+        let _ = writeln!(
+            out,
+            "  not predicted (nonlinear; assumed inside its limits): {}",
+            not_counted.join(", ")
+        );
+    }
 }
 
 /// The section of `lda derive`: per fault, what a bias on each output does (drifts first).

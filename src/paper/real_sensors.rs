@@ -257,6 +257,7 @@ fn advice(
             target: 0.05,
             sizes,
             options: options(),
+            max_sets: lda_runtime::predict::sensor_sets::DEFAULT_MAX_SETS,
         };
         let sets = study(&question).map_err(Failure::input)?;
         out.push((spec_path.to_path_buf(), sets));

@@ -181,7 +181,7 @@ pub enum DistributionError {
         got: String,
     },
     /// A range with lo > hi.
-    #[error("{form} needs lo ≤ hi, got [{lo}, {hi}]")]
+    #[error("{form} needs lo ≤ hi, got [{}, {}]", lda_synth::input::number::Num(*lo), lda_synth::input::number::Num(*hi))]
     Unordered {
         /// The form.
         form: String,
@@ -191,7 +191,7 @@ pub enum DistributionError {
         hi: f64,
     },
     /// A negative standard deviation.
-    #[error("{form} needs {name} ≥ 0, got {value}")]
+    #[error("{form} needs {name} ≥ 0, got {}", lda_synth::input::number::Num(*value))]
     Negative {
         /// The form.
         form: String,
@@ -201,7 +201,7 @@ pub enum DistributionError {
         value: f64,
     },
     /// A log-uniform range that does not start above 0.
-    #[error("log_uniform needs 0 < lo, got lo = {lo}")]
+    #[error("log_uniform needs 0 < lo, got lo = {}", lda_synth::input::number::Num(*lo))]
     LogOfNonPositive {
         /// The lower end.
         lo: f64,

@@ -16,11 +16,23 @@
 //! | [`percent_given`] | [`six_digits`] of 100·x, then ` %` | `5 %`, `0.5 %` | a percentage someone asked for (a target) |
 //! | [`percent_fixed`] | fixed decimals, then `%` | `1.307%` | console lines of a run, aligned line under line |
 //! | [`pole`] | [`six_digits`] of each part, a conjugate pair once | `-90`, `-50 ± 20i` | closed-loop poles |
+//! | [`message`] ([`Num`]) | shortest round-trip, exponent form outside 10⁻⁶ ≤ \|x\| < 10⁶ | `0.02`, `1e300`, `1e-320` | a value someone gave, quoted back in an error or a note |
+//!
+//! [`Num`] lives in `lda_synth::input::number` so that lda-synth's own messages follow the
+//! same law (lda-synth cannot depend on this crate); every message of either crate and of
+//! `lda` writes its numbers through it.
 //!
 //! A value that is not there is [`NONE`] (`—`); [`two_digits`] writes a NaN so too and an
 //! infinite value `∞` (an estimate that diverged).
 
+pub use lda_synth::input::number::{Num, Span};
 use num_complex::Complex64;
+
+/// A value quoted in a message: [`Num`]'s shortest round-trip form, in exponent notation
+/// outside 10⁻⁶ ≤ |x| < 10⁶ (`1e300`, not 301 digits).
+pub fn message(x: f64) -> String {
+    Num(x).to_string()
+}
 
 /// What a table shows where it has no value.
 pub const NONE: &str = "—";

@@ -8,6 +8,22 @@
 //! with g_j the offset gain or ρ_j the drift rate of a unit bias, and the noise's stationary
 //! RMS or random walk per unit σ. A drifting bias b(t) (variance σ_d² t) gives
 //! $g_j^2\sigma_d^2 t$ through an offset path and $\rho_j^2\sigma_d^2 t^3/3$ through an integrator.
+//!
+//! **A delay** of n_j samples, τ = n_j Δt, measures $y(t - \tau)$. To first order in τ
+//! (Taylor, $y(t-\tau) = y(t) - \tau\,\dot y(t) + \tfrac12\tau^2\ddot y(\xi)$) that is the
+//! true output plus the error $\delta y = -\tau\,\dot y$: a bias proportional to the signal's
+//! rate. With ẏ frozen at the point it is a constant bias $b_\tau = -n_j\Delta t\,\dot y_j$, so
+//! it moves the estimate by $g_j b_\tau$ (offset path) or drifts it at $\rho_j b_\tau$ (an
+//! open-loop row), which is n_j times the analysis's `delay_per_sample`; along a trajectory
+//! ẏ(t) changes and the same holds sample by sample. It is exact as long as τ is short
+//! against the observer's poles and the signal (the neglected term is $\tau^2\ddot y/2$).
+//!
+//! What this linear analysis cannot predict is said ([`Predicted::unpredicted`]), not
+//! dropped: a `saturation` or a converter's `range` clips the output, which is not linear;
+//! the prediction holds while the output stays within its limits.
+//!
+//! Sums of squares are taken as [`f64::hypot`] chains, so that a large (validated) value
+//! cannot overflow a square into ∞ or NaN.
 
 use crate::sim::sensors::Sensor;
 use indexmap::IndexMap;
@@ -15,11 +31,11 @@ use lda_synth::diagnose::robustness::{Bias, FaultRobustness, Noise};
 use serde::Serialize;
 
 /// The predicted error of one fault's size estimate (in the size's unit).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Predicted {
-    /// The constant part: Σ offset gain × bias.
+    /// The constant part: Σ offset gain × (bias + delay's bias −n·Δt·ẏ).
     pub offset: f64,
-    /// The drift: Σ rate × bias, per second.
+    /// The drift: Σ rate × (bias + delay's bias), per second.
     pub drift_rate: f64,
     /// The RMS of noise and quantisation, over the horizon.
     pub noise_rms: f64,
@@ -29,58 +45,84 @@ pub struct Predicted {
     pub rms: f64,
     /// Horizon (s).
     pub horizon_s: f64,
+    /// The spec's fields the linear analysis does not count, as `output.field`
+    /// (`saturation`, the limits of a `range`): the prediction assumes them inactive.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub unpredicted: Vec<String>,
 }
 
-/// σ of a sensor's white noise and quantisation together.
+/// σ of a sensor's white noise and quantisation together, √(σ² + q²/12) without squaring.
 pub fn effective_noise(s: &Sensor) -> f64 {
-    let q = s.step();
-    (s.noise * s.noise + q * q / 12.0).sqrt()
+    s.noise.hypot(s.step() / 12f64.sqrt())
+}
+
+/// The fields of `s` (output `y`) a linear analysis cannot count.
+fn unpredicted(y: &str, s: &Sensor) -> Vec<String> {
+    let mut out = Vec::new();
+    if s.saturation.is_some() {
+        out.push(format!("{y}.saturation"));
+    }
+    if s.range.is_some() {
+        out.push(format!("{y}.range (its limits; its quantum is counted)"));
+    }
+    out
 }
 
 /// The prediction for one fault at one point, for `sensors` by output name (outputs
-/// without an entry are ideal), over `horizon_s` seconds.
+/// without an entry are ideal), over `horizon_s` seconds: bias, drift, noise, quantisation
+/// (`quantum` or `bits` over `range`) and delay counted, limits named in `unpredicted`.
 pub fn at_point(
     f: &FaultRobustness,
     sensors: &IndexMap<String, Sensor>,
     horizon_s: f64,
 ) -> Predicted {
     let t = horizon_s;
-    let (mut offset, mut drift_rate, mut noise2, mut walk2) = (0.0, 0.0, 0.0, 0.0);
+    let (mut offset, mut drift_rate, mut noise, mut walk) = (0.0, 0.0, 0.0f64, 0.0f64);
     let mut unbounded = false;
+    let mut not_counted = Vec::new();
     for (y, e) in &f.outputs {
         let Some(s) = sensors.get(y) else { continue };
+        not_counted.extend(unpredicted(y, s));
         let sigma = effective_noise(s);
+        let delay = s.delay as f64;
         match &e.bias {
             Bias::Offset { gain } => {
                 offset += gain * s.bias;
                 // b(t) ~ σ_d √t: mean square over [0, T] of g² σ_d² t is g² σ_d² T/2.
-                walk2 += gain * gain * s.drift * s.drift * t / 2.0;
+                walk = walk.hypot(gain * s.drift * (t / 2.0).sqrt());
             }
             Bias::Drift { rate, .. } => {
                 drift_rate += rate * s.bias;
-                walk2 += rate * rate * s.drift * s.drift * t.powi(3) / 12.0;
+                walk = walk.hypot(rate * s.drift * (t.powi(3) / 12.0).sqrt());
             }
             Bias::Unbounded => unbounded |= s.bias != 0.0 || s.drift != 0.0,
         }
+        // n samples of delay: n times the bias −Δt·ẏ of one (first order, module docs).
+        match &e.delay_per_sample {
+            Bias::Offset { gain } => offset += gain * delay,
+            Bias::Drift { rate, .. } => drift_rate += rate * delay,
+            Bias::Unbounded => unbounded |= s.delay > 0,
+        }
         match e.noise {
             Noise::Unbounded if sigma > 0.0 => unbounded = true,
-            _ if sigma > 0.0 => noise2 += (e.noise.rms_over(t) * sigma).powi(2),
+            _ if sigma > 0.0 => noise = noise.hypot(e.noise.rms_over(t) * sigma),
             _ => {}
         }
     }
-    let drift2 = drift_rate * drift_rate * t * t / 3.0;
+    let drift = drift_rate * t / 3f64.sqrt();
     let rms = if unbounded {
         f64::INFINITY
     } else {
-        (offset * offset + drift2 + noise2 + walk2).sqrt()
+        offset.hypot(drift).hypot(noise).hypot(walk)
     };
     Predicted {
         offset,
         drift_rate,
-        noise_rms: noise2.sqrt(),
-        bias_walk_rms: walk2.sqrt(),
+        noise_rms: noise,
+        bias_walk_rms: walk,
         rms,
         horizon_s: t,
+        unpredicted: not_counted,
     }
 }
 
@@ -237,7 +279,7 @@ pub enum PredictionError {
     #[error(transparent)]
     Run(#[from] crate::run::simulate::RunError),
     /// The analysis failed at a point.
-    #[error("at t = {t} s: {source}")]
+    #[error("at t = {} s: {source}", lda_synth::input::number::Num(*t))]
     Analysis {
         /// Time.
         t: f64,
@@ -698,7 +740,7 @@ impl Trajectory {
         let _ = d.resolve::<std::convert::Infallible>(computed.keys().map(String::as_str), |f, _| {
             Ok(match computed.get(f) {
                 Some(Ok(h)) => {
-                    notes.push(format!("{f}: threshold |d̂| > {h:.4e} for a false-alarm rate of {alpha} per sample (analysis)"));
+                    notes.push(format!("{f}: threshold |d̂| > {h:.4e} for a false-alarm rate of {} per sample (analysis)", lda_synth::input::number::Num(alpha)));
                     *h
                 }
                 Some(Err(e)) => {

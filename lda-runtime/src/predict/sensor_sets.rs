@@ -12,13 +12,27 @@ use crate::predict::prediction::at_point;
 use crate::sim::sensors::Sensor;
 use indexmap::IndexMap;
 use lda_synth::diagnose::robustness::{robustness, At, Bias, FaultRobustness, RobustnessOptions};
+use lda_synth::input::number::Num;
 use lda_synth::model::FeedbackSpec;
 use lda_synth::{Analysis, Design, Model, Options};
 use num_complex::Complex64;
 use serde::Serialize;
 
-/// The most candidates (2ⁿ − 1 sets are derived).
-pub const MAX_CANDIDATES: usize = 12;
+/// The most candidates whatever the limit on sets (2ⁿ − 1 sets are derived).
+pub const MAX_CANDIDATES: usize = 20;
+
+/// The default limit on the sets derived: 255 (8 candidates), a few seconds for a servo
+/// (about 17 ms a set); `--max-sets` raises it.
+pub const DEFAULT_MAX_SETS: usize = 255;
+
+/// The number of sets `n` candidates give: 2ⁿ − 1.
+pub fn set_count(n: usize) -> u64 {
+    if n >= 64 {
+        u64::MAX
+    } else {
+        (1u64 << n) - 1
+    }
+}
 
 /// Why the sets could not be studied.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -48,9 +62,29 @@ pub enum SetsError {
         /// The faults.
         faults: String,
     },
-    /// Too many or no candidates.
-    #[error("give 1 to {MAX_CANDIDATES} candidates, not {0}")]
-    Count(usize),
+    /// No candidates.
+    #[error("no candidates: name the sensors to consider with --candidates Y1,Y2,…")]
+    NoCandidates,
+    /// More sets than the limit (or than [`MAX_CANDIDATES`] allow).
+    #[error("{candidates} candidates give {sets} sets to derive, more than the limit of {max} (--max-sets): name fewer sensors with --candidates Y1,Y2,… ({fit} give at most {max}), or raise --max-sets (each set is one synthesis)")]
+    TooManySets {
+        /// The number of candidates.
+        candidates: usize,
+        /// 2ⁿ − 1.
+        sets: u64,
+        /// The limit.
+        max: u64,
+        /// The most candidates within the limit.
+        fit: usize,
+    },
+    /// A size that is not a finite number > 0 (a scenario whose fault is 0 throughout).
+    #[error("the size of {name} must be a finite number > 0 to compare an error with, got {}", Num(*value))]
+    BadSize {
+        /// The fault.
+        name: String,
+        /// The size.
+        value: f64,
+    },
     /// A fault has no size to compare the error with.
     #[error("no size for fault {0}: give it with --sizes (e.g. {0}=0.02) or a --scenario")]
     NoSize(String),
@@ -125,6 +159,8 @@ pub struct Question<'a> {
     pub sizes: &'a IndexMap<String, f64>,
     /// Sample rate and horizon.
     pub options: RobustnessOptions,
+    /// The most sets to derive ([`DEFAULT_MAX_SETS`]).
+    pub max_sets: usize,
 }
 
 /// Every non-empty subset of the candidates, studied.
@@ -133,6 +169,15 @@ pub struct Question<'a> {
 /// A candidate that is not a state, too many candidates, a fault without a size, a model
 /// that cannot be analysed.
 pub fn study(q: &Question) -> Result<Sets, SetsError> {
+    study_with(q, &mut |_, _| {})
+}
+
+/// As [`study`], calling `progress(done, total)` after each set (the limits are checked
+/// before the first).
+///
+/// # Errors
+/// As [`study`].
+pub fn study_with(q: &Question, progress: &mut dyn FnMut(usize, usize)) -> Result<Sets, SetsError> {
     let base = Model::from_json_str(q.text, q.file).map_err(|e| SetsError::Model(e.to_string()))?;
     check(&base, q)?;
     let n = q.candidates.len();
@@ -148,6 +193,7 @@ pub fn study(q: &Question) -> Result<Sets, SetsError> {
         let (report, r) = one_set(q, &base, outputs)?;
         sets.push(report);
         robust.push(r);
+        progress(sets.len(), masks.len());
     }
     let meets: Vec<bool> = sets.iter().map(|s| s.meets).collect();
     let minimal = masks
@@ -182,8 +228,21 @@ pub fn study(q: &Question) -> Result<Sets, SetsError> {
 
 fn check(base: &Model, q: &Question) -> Result<(), SetsError> {
     let n = q.candidates.len();
-    if n == 0 || n > MAX_CANDIDATES {
-        return Err(SetsError::Count(n));
+    if n == 0 {
+        return Err(SetsError::NoCandidates);
+    }
+    let max = set_count(MAX_CANDIDATES).min(q.max_sets as u64);
+    if set_count(n) > max {
+        let fit = (0..=MAX_CANDIDATES)
+            .rev()
+            .find(|&k| set_count(k) <= max)
+            .unwrap_or(0);
+        return Err(SetsError::TooManySets {
+            candidates: n,
+            sets: set_count(n),
+            max,
+            fit,
+        });
     }
     let states: Vec<&str> = base.states.iter().map(|s| s.name.as_str()).collect();
     if let Some(c) = q.candidates.iter().find(|c| !states.contains(&c.as_str())) {
@@ -203,6 +262,12 @@ fn check(base: &Model, q: &Question) -> Result<(), SetsError> {
             file: q.file.to_string(),
             name: name.clone(),
             faults: faults.join(", "),
+        });
+    }
+    if let Some((name, &value)) = q.sizes.iter().find(|(_, v)| !(v.is_finite() && **v > 0.0)) {
+        return Err(SetsError::BadSize {
+            name: name.clone(),
+            value,
         });
     }
     match base.faults.iter().find(|f| !q.sizes.contains_key(&f.name)) {

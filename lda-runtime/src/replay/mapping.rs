@@ -318,11 +318,14 @@ fn check_timing(file: &str, t: &Timing) -> Result<(), InputError> {
         return Err(invalid(
             file,
             "$.timing.gap_s",
-            format!("must be > 0, got {g}"),
+            format!("must be > 0, got {}", lda_synth::input::number::Num(g)),
         ));
     }
     if !(t.hold_s.is_finite() && t.hold_s >= 0.0) {
-        let m = format!("must be ≥ 0, got {}", t.hold_s);
+        let m = format!(
+            "must be ≥ 0, got {}",
+            lda_synth::input::number::Num(t.hold_s)
+        );
         return Err(invalid(file, "$.timing.hold_s", m));
     }
     Ok(())
@@ -442,7 +445,7 @@ fn spec(file: &str, raw: raw::Spec, path: &str) -> Result<Spec, InputError> {
         } => {
             let tau = finite(filter_s, 0.0, "filter_s")?;
             if tau < 0.0 {
-                let m = format!("must be ≥ 0, got {tau}");
+                let m = format!("must be ≥ 0, got {}", lda_synth::input::number::Num(tau));
                 return Err(invalid(file, &format!("{path}.filter_s"), m));
             }
             Spec::Derivative {

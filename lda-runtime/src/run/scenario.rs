@@ -240,7 +240,13 @@ impl Scenario {
             if v.is_finite() && v > 0.0 {
                 Ok(v)
             } else {
-                Err(err(p, format!("must be a finite number > 0, got {v}")))
+                Err(err(
+                    p,
+                    format!(
+                        "must be a finite number > 0, got {}",
+                        lda_synth::input::number::Num(v)
+                    ),
+                ))
             }
         };
         let duration = positive(raw.duration, "$.duration")?;
@@ -281,7 +287,11 @@ impl Scenario {
             if !(f.start.is_finite() && f.end.is_finite() && f.start < f.end) {
                 return Err(err(
                     &p,
-                    format!("needs start < end, got {} and {}", f.start, f.end),
+                    format!(
+                        "needs start < end, got {} and {}",
+                        lda_synth::input::number::Num(f.start),
+                        lda_synth::input::number::Num(f.end)
+                    ),
                 ));
             }
             faults.push(FaultSchedule {
@@ -383,7 +393,10 @@ fn detection(
         if !(h.is_finite() && h > 0.0) {
             return Err(err(
                 &format!("$.detection.thresholds.{f}"),
-                format!("must be a finite number > 0 (in the unit of d̂), got {h}"),
+                format!(
+                    "must be a finite number > 0 (in the unit of d̂), got {}",
+                    lda_synth::input::number::Num(h)
+                ),
             ));
         }
     }
@@ -391,7 +404,10 @@ fn detection(
         if !(a > 0.0 && a < 1.0) {
             return Err(err(
                 "$.detection.false_alarm",
-                format!("must be a probability per sample, 0 < α < 1, got {a}"),
+                format!(
+                    "must be a probability per sample, 0 < α < 1, got {}",
+                    lda_synth::input::number::Num(a)
+                ),
             ));
         }
     }
@@ -399,7 +415,10 @@ fn detection(
     if !(arm_s.is_finite() && arm_s >= 0.0) {
         return Err(err(
             "$.detection.arm_s",
-            format!("must be a finite time ≥ 0 s, got {arm_s}"),
+            format!(
+                "must be a finite time ≥ 0 s, got {}",
+                lda_synth::input::number::Num(arm_s)
+            ),
         ));
     }
     if raw.thresholds.is_empty() && raw.false_alarm.is_none() {

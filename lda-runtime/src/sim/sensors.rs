@@ -13,6 +13,7 @@
 //! `seed` and the output's position, so a run repeats exactly, and giving one sensor noise
 //! does not change the draws of another.
 
+use lda_synth::input::number::{Num, Span};
 use serde::{Deserialize, Serialize};
 
 /// Imperfections of one sensor, as written in a scenario file (`$.sensors.<output>`).
@@ -58,22 +59,54 @@ pub enum Saturation {
 /// The longest delay accepted, in samples (the delay line is held in memory).
 pub const MAX_DELAY: usize = 1_000_000;
 
+/// The largest magnitude of any value of a sensor (noise, bias, drift, quantum, limits):
+/// past it a value is no physical sensor's, and its square (a variance) would overflow.
+pub const MAX_MAGNITUDE: f64 = 1e12;
+
+/// The smallest nonzero σ, σ_d or q: below it a value is a typo or a subnormal, not a
+/// sensor (and v/q would overflow).
+pub const MIN_POSITIVE: f64 = 1e-12;
+
+type Invalid = (&'static str, String);
+
+/// `v` finite and |v| ≤ [`MAX_MAGNITUDE`].
+fn magnitude(field: &'static str, v: f64) -> Result<(), Invalid> {
+    if v.is_finite() && v.abs() <= MAX_MAGNITUDE {
+        Ok(())
+    } else {
+        Err((
+            field,
+            format!(
+                "must be finite with |value| ≤ {}, got {}",
+                Num(MAX_MAGNITUDE),
+                Num(v)
+            ),
+        ))
+    }
+}
+
 impl Sensor {
-    /// Check the values: finite, σ, σ_d, q ≥ 0, lo < hi, `bits` with `range` only (1–52), q
-    /// and `bits` not both; (field, message) otherwise.
-    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+    /// Check the values: finite and within ±[`MAX_MAGNITUDE`]; σ, σ_d, q zero or in
+    /// [[`MIN_POSITIVE`], [`MAX_MAGNITUDE`]]; lo < hi; `bits` with `range` only (1–52), q
+    /// and `bits` not both; `saturation` overlapping `range`; (field, message) otherwise.
+    pub fn validate(&self) -> Result<(), Invalid> {
         for (f, v) in [
             ("noise", self.noise),
             ("drift", self.drift),
             ("quantum", self.quantum),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err((f, format!("must be a finite number ≥ 0, got {v}")));
+            magnitude(f, v)?;
+            if !(v == 0.0 || (MIN_POSITIVE..=MAX_MAGNITUDE).contains(&v)) {
+                let m = format!(
+                    "must be 0 or between {} and {}, got {}",
+                    Num(MIN_POSITIVE),
+                    Num(MAX_MAGNITUDE),
+                    Num(v)
+                );
+                return Err((f, m));
             }
         }
-        if !self.bias.is_finite() {
-            return Err(("bias", format!("must be finite, got {}", self.bias)));
-        }
+        magnitude("bias", self.bias)?;
         if self.delay > MAX_DELAY {
             return Err((
                 "delay",
@@ -82,17 +115,18 @@ impl Sensor {
         }
         if let Some(s) = self.saturation {
             let [lo, hi] = s.limits();
-            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                return Err((
-                    "saturation",
-                    format!("needs finite limits lo < hi, got [{lo}, {hi}]"),
-                ));
+            magnitude("saturation", lo)?;
+            magnitude("saturation", hi)?;
+            if !(lo < hi) {
+                let m = format!("needs limits lo < hi, got {}", Span([lo, hi]));
+                return Err(("saturation", m));
             }
         }
-        self.validate_converter()
+        self.validate_converter()?;
+        self.validate_overlap()
     }
 
-    fn validate_converter(&self) -> Result<(), (&'static str, String)> {
+    fn validate_converter(&self) -> Result<(), Invalid> {
         match (self.bits, self.range) {
             (None, None) => Ok(()),
             (Some(_), None) => Err(("bits", "needs a `range` [lo, hi]".into())),
@@ -101,11 +135,12 @@ impl Sensor {
                 "is the span of a converter: give `bits` too (or `saturation` for limits)".into(),
             )),
             (Some(b), Some([lo, hi])) => {
+                magnitude("range", lo)?;
+                magnitude("range", hi)?;
                 if !(1..=52).contains(&b) {
                     Err(("bits", format!("must be 1 to 52, got {b}")))
-                } else if !(lo < hi && (hi - lo).is_finite()) {
-                    let m = format!("needs lo < hi with a finite span, got [{lo}, {hi}]");
-                    Err(("range", m))
+                } else if !(lo < hi) {
+                    Err(("range", format!("needs lo < hi, got {}", Span([lo, hi]))))
                 } else if self.quantum > 0.0 {
                     Err(("quantum", "give `quantum` or `bits`, not both".into()))
                 } else {
@@ -113,6 +148,24 @@ impl Sensor {
                 }
             }
         }
+    }
+
+    /// The measured value is clamped to `saturation` ∩ `range`: they must overlap.
+    fn validate_overlap(&self) -> Result<(), Invalid> {
+        let (Some(s), Some(r)) = (self.saturation, self.range) else {
+            return Ok(());
+        };
+        let [lo, hi] = self.limits();
+        if lo < hi {
+            return Ok(());
+        }
+        let m = format!(
+            "{} does not overlap the converter's `range` {}: the output would have no value \
+             (give limits that overlap it, or drop one of them)",
+            Span(s.limits()),
+            Span(r)
+        );
+        Err(("saturation", m))
     }
 
     /// The quantization step: `quantum`, or (hi − lo)/2^bits.
@@ -228,9 +281,11 @@ impl Channel {
             0.0
         };
         let [lo, hi] = self.limits;
-        let v = (y + self.bias + noise).clamp(lo, hi);
-        let m = if self.step > 0.0 {
-            (v / self.step).round() * self.step
+        // max/min, not clamp: never a panic, whatever the limits (validated to overlap).
+        let v = (y + self.bias + noise).max(lo).min(hi);
+        let steps = v / self.step;
+        let m = if self.step > 0.0 && steps.is_finite() {
+            steps.round() * self.step
         } else {
             v
         };
@@ -376,6 +431,71 @@ mod tests {
             }),
             Some("saturation")
         );
+    }
+
+    #[test]
+    fn a_saturation_outside_the_range_is_refused_and_never_reaches_clamp() {
+        let s = Sensor {
+            bits: Some(8),
+            range: Some([-1.0, 1.0]),
+            saturation: Some(Saturation::Range([5.0, 6.0])),
+            ..Sensor::default()
+        };
+        let (field, message) = s.validate().expect_err("no overlap");
+        assert_eq!(field, "saturation");
+        assert!(
+            message.contains("[5, 6]") && message.contains("[-1, 1]"),
+            "{message}"
+        );
+        // Unvalidated, the sensor still measures (limits crossed: max then min), no panic.
+        assert_eq!(measured(s, &[0.0]), [1.0]);
+        let inside = Sensor {
+            bits: Some(8),
+            range: Some([-1.0, 1.0]),
+            saturation: Some(Saturation::Symmetric(0.5)),
+            ..Sensor::default()
+        };
+        assert_eq!(inside.validate(), Ok(()));
+        assert_eq!(inside.limits(), [-0.5, 0.5]);
+    }
+
+    #[test]
+    fn magnitudes_past_physical_ones_are_refused_in_exponent_form() {
+        let bad = |s: Sensor| s.validate().err();
+        let (f, m) = bad(Sensor {
+            noise: 1e308,
+            ..Sensor::default()
+        })
+        .expect("huge noise");
+        assert_eq!(f, "noise");
+        assert!(m.contains("1e308") && !m.contains("000000000"), "{m}");
+        let (f, m) = bad(Sensor {
+            quantum: 1e-320,
+            ..Sensor::default()
+        })
+        .expect("subnormal quantum");
+        assert_eq!(f, "quantum");
+        assert!(m.contains("1e-320"), "{m}");
+        for s in [
+            Sensor {
+                bias: -2e12,
+                ..Sensor::default()
+            },
+            Sensor {
+                saturation: Some(Saturation::Symmetric(f64::INFINITY)),
+                ..Sensor::default()
+            },
+        ] {
+            assert!(bad(s).is_some());
+        }
+        // At the bounds: accepted.
+        let edge = Sensor {
+            noise: MAX_MAGNITUDE,
+            drift: MIN_POSITIVE,
+            bias: -MAX_MAGNITUDE,
+            ..Sensor::default()
+        };
+        assert_eq!(edge.validate(), Ok(()));
     }
 
     #[test]

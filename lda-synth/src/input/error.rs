@@ -143,7 +143,7 @@ pub enum InputErrorKind {
     )]
     ZeroRegressor(String),
     /// A value is NaN or infinite at the point.
-    #[error("value is not finite ({value}) at the point{detail}")]
+    #[error("value is not finite ({}) at the point{detail}", crate::input::number::Num(*value))]
     NonFinite {
         /// The value.
         value: f64,

@@ -10,6 +10,7 @@
 
 pub mod error;
 mod json;
+pub mod number;
 
 use crate::input::error::{InputError, InputErrorKind as K, Location};
 use std::io::Read;

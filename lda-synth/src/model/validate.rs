@@ -840,7 +840,10 @@ impl Builder {
         match v {
             Some(x) if !(x.is_finite() && x > 0.0) => Err(self.err(
                 format!("{path}.{field}"),
-                K::Invalid(format!("`{field}` must be a finite number > 0, got {x}")),
+                K::Invalid(format!(
+                    "`{field}` must be a finite number > 0, got {}",
+                    crate::input::number::Num(x)
+                )),
             )),
             _ => Ok(v),
         }
@@ -855,7 +858,10 @@ impl Builder {
         match v {
             Some(x) if !(x.is_finite() && x >= 0.0) => Err(self.err(
                 format!("{path}.{field}"),
-                K::Invalid(format!("`{field}` must be a finite number ≥ 0, got {x}")),
+                K::Invalid(format!(
+                    "`{field}` must be a finite number ≥ 0, got {}",
+                    crate::input::number::Num(x)
+                )),
             )),
             _ => Ok(v),
         }

@@ -42,7 +42,14 @@ impl ServoGains {
     pub fn validate(&self) -> Result<(), (&'static str, String, Option<usize>)> {
         for (f, v) in [("kp", self.kp), ("kd", self.kd), ("kc", self.kc)] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err((f, format!("must be a finite number ≥ 0, got {v}"), None));
+                return Err((
+                    f,
+                    format!(
+                        "must be a finite number ≥ 0, got {}",
+                        lda_synth::input::number::Num(v)
+                    ),
+                    None,
+                ));
             }
         }
         if self.kc >= 2.16 {
