@@ -6,3 +6,4 @@ mod logs;
 mod replay;
 mod outputs;
 mod runs;
+mod sensors;
