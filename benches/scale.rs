@@ -1,18 +1,22 @@
 //! `lda derive` at scale: the analysis and design of random sparse models (see
 //! `tests/support/src/sparse.rs`) of 30 and 200 states, 2 outputs, 2 faults (group `derive`), and
-//! of one servo against six side by side (`tests/support/src/servos.rs`: 30 states, 18 faults,
-//! block diagonal; group `servos`), whose cost should grow with the joints, not faster.
+//! of one servo against 6, 12, 24 and 48 side by side (`tests/support/src/servos.rs`: 5 states
+//! and 3 faults a joint, block diagonal; group `servos`), whose cost should grow with the joints,
+//! not faster: compare `joints/N` with N × `joints/1` (issue 28 asks at most 1.5 times that).
 //!
 //! Run: `cargo bench --bench scale` (`-- servos` for the servos alone). Each iteration is what
 //! `lda derive MODEL` computes without `--symbolic`: the numeric observers at the operating
 //! point, then the design, whose closed forms (for the Φ̇x correction) stop at the budget of
-//! exact work.
+//! exact work; for the servos also the robustness section and the JSON report, every stage of
+//! the command but the printing.
 
 use lda_test_support::sparse;
 
 use lda_test_support::servos;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use lda_synth::diagnose::robustness::{robustness, At, RobustnessOptions};
+use lda_synth::report::DeriveReport;
 use lda_synth::{Analysis, Design, Model};
 use std::hint::black_box;
 use std::time::Duration;
@@ -53,16 +57,28 @@ fn servo_joints(c: &mut Criterion) {
     let mut group = c.benchmark_group("servos");
     group.sample_size(10);
     group.measurement_time(Duration::from_secs(10));
-    for joints in [1, 6] {
+    for joints in [1, 6, 12, 24, 48] {
         let m = servos(joints);
         group.bench_with_input(BenchmarkId::new("joints", joints), &m, |b, m| {
-            b.iter(|| {
-                let analysis = Analysis::of(black_box(m)).unwrap_or_else(|e| panic!("{e}"));
-                Design::new(&analysis).unwrap_or_else(|e| panic!("{e}"))
-            })
+            b.iter(|| derive_command(black_box(m)))
         });
     }
     group.finish();
+}
+
+/// What `lda derive MODEL --format json` computes: analysis, design, robustness, the report.
+fn derive_command(m: &Model) -> serde_json::Value {
+    let analysis = Analysis::of(m).unwrap_or_else(|e| panic!("{e}"));
+    let design = Design::new(&analysis).unwrap_or_else(|e| panic!("{e}"));
+    let at = At::operating(m);
+    let robust = robustness(m, &design, &at, &RobustnessOptions::default());
+    let report = DeriveReport::new(&analysis, Some(design), false);
+    let mut v = serde_json::to_value(&report).unwrap_or_else(|e| panic!("{e}"));
+    if let (Some(obj), Ok(r)) = (v.as_object_mut(), &robust) {
+        let r = serde_json::to_value(r).unwrap_or_else(|e| panic!("{e}"));
+        obj.insert("robustness".into(), r);
+    }
+    v
 }
 
 criterion_group!(benches, derive, servo_joints);

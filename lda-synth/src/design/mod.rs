@@ -440,9 +440,10 @@ impl Design {
         let mut rates = IndexMap::new();
         let mut observers = Vec::new();
         let mut missing = Vec::new();
+        let whole = Whole::new(model);
         for (i, res) in analysis.observers.iter().enumerate() {
             match res {
-                Ok(obs) => observers.push(observer_design(analysis, i, obs, &mut rates)?),
+                Ok(obs) => observers.push(observer_design(analysis, i, obs, &mut rates, &whole)?),
                 Err(e) => missing.push(Missing {
                     fault: model.faults[i].name.clone(),
                     reason: MissingReason::NoObserver(e.clone()),
@@ -548,11 +549,34 @@ struct Forms {
     reconstruction: Vec<(usize, Expr)>,
 }
 
+/// What every observer's design reads of the whole model, computed once per design (not once
+/// per observer, which made a design of many parts cost their square).
+struct Whole {
+    /// The named expressions by name.
+    named: IndexMap<String, Expr>,
+    /// [`phi_varies`] of the model, on first use.
+    frozen: std::cell::OnceCell<bool>,
+}
+
+impl Whole {
+    fn new(model: &Model) -> Whole {
+        Whole {
+            named: model
+                .expressions
+                .iter()
+                .map(|e| (e.name.clone(), e.entry.expr.clone()))
+                .collect(),
+            frozen: std::cell::OnceCell::new(),
+        }
+    }
+}
+
 fn observer_design(
     analysis: &Analysis,
     i: usize,
     obs: &Observer,
     rates: &mut IndexMap<String, Expr>,
+    whole: &Whole,
 ) -> Result<ObserverDesign, DesignError> {
     let model = analysis.model();
     let fault = &model.faults[i];
@@ -571,7 +595,7 @@ fn observer_design(
             )
         }
         Err(reason) => {
-            let frozen = phi_varies(model);
+            let frozen = *whole.frozen.get_or_init(|| phi_varies(model));
             let correction = if frozen {
                 let none = CorrectionError::Closed(reason.clone());
                 CorrectionDesign::unavailable(Some(none))
@@ -649,15 +673,11 @@ fn observer_design(
         nuisance: NuisanceDesign::default(),
         flags,
     };
-    let named: IndexMap<String, Expr> = model
-        .expressions
-        .iter()
-        .map(|e| (e.name.clone(), e.entry.expr.clone()))
-        .collect();
+    let named = &whole.named;
     let (_, py) = od.correction.terms(true, od.order, model.p());
     let open: Vec<usize> = od.open_loop.iter().map(|r| r.row).collect();
     let rows = od.rows(&open);
-    od.nuisance = NuisanceDesign::new(rows, &model.outputs, &named, &py, fault.nuisances).map_err(
+    od.nuisance = NuisanceDesign::new(rows, &model.outputs, named, &py, fault.nuisances).map_err(
         |source| DesignError::Nuisance {
             file: model.file.clone(),
             fault: fault.name.clone(),

@@ -9,7 +9,11 @@
 //!
 //! The rows come from the model's `"isolation"` section; without one, every row that can exist
 //! is tried (every set of faults to be blind to, for up to [`ENUMERATED_UP_TO`] faults; beyond,
-//! the diagonal, the one-blind and the detection rows). A scheme is then chosen among the rows
+//! the diagonal, the one-blind and the detection rows), on each independent part of the model
+//! ([`crate::model::parts`]) where it splits: a row seeing faults of two parts adds nothing a
+//! pair of rows, one per part, does not (with single faults a fault of one part is told from
+//! one of another by any row of its part that sees it), and each row is then synthesised on
+//! its part alone ([`crate::synth::decompose::synthesize_spec`]). A scheme is then chosen among the rows
 //! that exist: few residuals, low orders, separating every pair that can be separated.
 //! Faults that are not isolable get the reason ([`crate::synth::explain`]).
 
@@ -163,23 +167,22 @@ fn rows(model: &Model) -> Vec<(String, Spec)> {
             })
             .collect();
     }
-    let blind_sets: Vec<Vec<usize>> = if nf <= ENUMERATED_UP_TO {
-        let mut sets: Vec<Vec<usize>> = (0u32..(1 << nf) - 1)
-            .map(|mask| (0..nf).filter(|b| mask & (1 << b) != 0).collect())
-            .collect();
-        // The most blind (the diagonal) first, the detection row last.
-        sets.sort_by(|a: &Vec<usize>, b: &Vec<usize>| b.len().cmp(&a.len()).then(a.cmp(b)));
-        sets
-    } else {
-        let all_but = |f: usize| (0..nf).filter(|&g| g != f).collect::<Vec<_>>();
-        (0..nf)
-            .map(all_but)
-            .chain((0..nf).map(|f| vec![f]))
-            .chain(std::iter::once(Vec::new()))
-            .collect()
+    let parts = crate::model::parts::parts(model);
+    let groups: Vec<Vec<usize>> = match parts.len() {
+        1 => vec![(0..nf).collect()],
+        _ => parts.into_iter().map(|p| p.faults).collect(),
     };
+    let others = |group: &[usize], blind: Vec<usize>| -> Vec<usize> {
+        let mut all: Vec<usize> = (0..nf).filter(|f| !group.contains(f)).collect();
+        all.extend(blind);
+        all.sort_unstable();
+        all
+    };
+    let blind_sets = groups
+        .iter()
+        .filter(|g| !g.is_empty())
+        .flat_map(|g| blind_sets(g).into_iter().map(|b| others(g, b)));
     blind_sets
-        .into_iter()
         .map(|blind| {
             let spec = Spec::residual(model, &blind, None);
             let seen: Vec<&str> = spec
@@ -189,6 +192,29 @@ fn rows(model: &Model) -> Vec<(String, Spec)> {
                 .collect();
             (format!("r_{}", seen.join("_")), spec)
         })
+        .collect()
+}
+
+/// The sets of `faults` to be blind to: every proper subset for up to [`ENUMERATED_UP_TO`]
+/// faults, the most blind (the diagonal) first and the detection row last; beyond, the
+/// diagonal, the one-blind and the detection rows.
+fn blind_sets(faults: &[usize]) -> Vec<Vec<usize>> {
+    let nf = faults.len();
+    let pick = |on: &dyn Fn(usize) -> bool| -> Vec<usize> {
+        (0..nf).filter(|&b| on(b)).map(|b| faults[b]).collect()
+    };
+    if nf <= ENUMERATED_UP_TO {
+        let mut sets: Vec<Vec<usize>> = (0u32..(1 << nf) - 1)
+            .map(|mask| pick(&|b| mask & (1 << b) != 0))
+            .collect();
+        sets.sort_by(|a: &Vec<usize>, b: &Vec<usize>| b.len().cmp(&a.len()).then(a.cmp(b)));
+        return sets;
+    }
+    let all_but = |f: usize| pick(&|g| g != f);
+    (0..nf)
+        .map(all_but)
+        .chain((0..nf).map(|f| vec![faults[f]]))
+        .chain(std::iter::once(Vec::new()))
         .collect()
 }
 

@@ -83,11 +83,12 @@ pub fn synthesize_all(
         return (0..model.faults.len()).map(whole).collect();
     };
     let mut out: Vec<Option<Result<Observer, NoObserver>>> = vec![None; model.faults.len()];
+    let deps = term_deps(model);
     for part in parts.iter().filter(|p| !p.faults.is_empty()) {
         let (sub, sub_ev) = (model.restricted(part), ev.restricted(part));
         for (local, &fault) in part.faults.iter().enumerate() {
             let found = synthesize_whole(&sub, &sub_ev, local, tol);
-            out[fault] = Some(embed_result(model, part, fault, found));
+            out[fault] = Some(embed_result(model, part, fault, found, &deps));
         }
     }
     // Every fault is in a part where the model splits; the whole otherwise.
@@ -109,7 +110,58 @@ pub fn synthesize(
     };
     let part = &parts[k];
     let found = synthesize_whole(&model.restricted(part), &ev.restricted(part), local, tol);
-    embed_result(model, part, fault, found)
+    embed_result(model, part, fault, found, &term_deps(model))
+}
+
+/// The observer that does what `spec` asks, synthesised on the one part holding every fault
+/// it must see (see the module documentation: the other parts' faults and unknown inputs meet
+/// zero columns of Φ, so blindness to them is free); on the whole model where those faults
+/// span parts, where it must see none, or where the model is one part (there it is
+/// [`crate::synth::search::synthesize_spec`]).
+pub fn synthesize_spec(
+    model: &Model,
+    ev: &Evaluated,
+    spec: &Spec,
+    tol: &Tolerances,
+) -> Result<Observer, NoObserver> {
+    let parts = split(model).unwrap_or_default();
+    let Some((part, local)) = spec_on_part(&parts, spec) else {
+        return crate::synth::search::synthesize_spec(model, ev, spec, tol);
+    };
+    let (sub, sub_ev) = (model.restricted(part), ev.restricted(part));
+    let found = crate::synth::search::synthesize_spec(&sub, &sub_ev, &local, tol);
+    found
+        .map(|o| embed_observer(model, part, spec, o, &term_deps(model)))
+        .map_err(|e| embed_no_observer(part, spec.primary(), e))
+}
+
+/// The part holding every fault `spec` must see (and the fault it identifies), with the spec
+/// in the part's numbering; `None` where there is no such single part.
+fn spec_on_part<'p>(parts: &'p [Part], spec: &Spec) -> Option<(&'p Part, Spec)> {
+    let first = *spec.sensitive.first()?;
+    let (k, _) = part_of(parts, first)?;
+    let part = &parts[k];
+    let local = |all: &[usize], within: &[usize]| -> Option<Vec<usize>> {
+        all.iter().map(|i| within.binary_search(i).ok()).collect()
+    };
+    let keep = |all: &[usize], within: &[usize]| -> Vec<usize> {
+        all.iter()
+            .filter_map(|i| within.binary_search(i).ok())
+            .collect()
+    };
+    let identifies = match spec.identifies {
+        Some(f) => Some(part.faults.binary_search(&f).ok()?),
+        None => None,
+    };
+    let local = Spec {
+        sensitive: local(&spec.sensitive, &part.faults)?,
+        blind: keep(&spec.blind, &part.faults),
+        outputs: spec.outputs.as_ref().map(|o| keep(o, &part.outputs)),
+        unknown_inputs_seen: keep(&spec.unknown_inputs_seen, &part.unknown_inputs),
+        without_terms: keep(&spec.without_terms, &part.states),
+        identifies,
+    };
+    Some((part, local))
 }
 
 /// A part's result in the whole model's indices.
@@ -118,9 +170,11 @@ fn embed_result(
     part: &Part,
     fault: usize,
     found: Result<Observer, NoObserver>,
+    deps: &[Vec<usize>],
 ) -> Result<Observer, NoObserver> {
+    let spec = Spec::identification(model, fault);
     found
-        .map(|o| embed_observer(model, part, fault, o))
+        .map(|o| embed_observer(model, part, &spec, o, deps))
         .map_err(|e| embed_no_observer(part, fault, e))
 }
 
@@ -177,10 +231,27 @@ fn widen_vec<T: Clone>(v: &[T], at: &[usize], width: usize, zero: T) -> Vec<T> {
     out
 }
 
+/// The states each row of B depends on (empty for a zero row), for [`embed_observer`]: read
+/// once per model, not once per fault.
+fn term_deps(model: &Model) -> Vec<Vec<usize>> {
+    let deps = |e: &crate::model::Entry| match e.expr.is_zero() {
+        true => Vec::new(),
+        false => model.state_deps(&e.expr).into_iter().collect(),
+    };
+    model.b.iter().map(deps).collect()
+}
+
 /// A part's observer in the whole model's indices: Φ, N and M* with zeros on the other
-/// states and outputs, and every other part's term of B annihilated.
-fn embed_observer(model: &Model, part: &Part, fault: usize, o: Observer) -> Observer {
+/// states and outputs, and every other part's term of B annihilated (`deps`: [`term_deps`]).
+fn embed_observer(
+    model: &Model,
+    part: &Part,
+    spec: &Spec,
+    o: Observer,
+    deps: &[Vec<usize>],
+) -> Observer {
     let (n, p) = (model.n(), model.p());
+    let fault = spec.primary();
     let states = |v: &[usize]| -> Vec<usize> { v.iter().map(|&s| part.states[s]).collect() };
     let nonlinear = (0..n)
         .filter(|&r| !model.b[r].expr.is_zero())
@@ -198,7 +269,7 @@ fn embed_observer(model: &Model, part: &Part, fault: usize, o: Observer) -> Obse
                 None => Term {
                     row: r,
                     status: TermStatus::Annihilated,
-                    depends_on: model.state_deps(&model.b[r].expr).into_iter().collect(),
+                    depends_on: deps[r].clone(),
                     missing: Vec::new(),
                 },
             }
@@ -222,8 +293,8 @@ fn embed_observer(model: &Model, part: &Part, fault: usize, o: Observer) -> Obse
         reconstruction,
         annihilated_by_choice: states(&o.annihilated_by_choice),
         sees: o.sees.iter().map(|&j| part.faults[j]).collect(),
-        blind: (0..model.faults.len()).filter(|&j| j != fault).collect(),
-        outputs: Spec::identification(model, fault).allowed_outputs(model),
+        blind: spec.blind.clone(),
+        outputs: spec.allowed_outputs(model),
         ..o
     }
 }

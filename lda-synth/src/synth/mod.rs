@@ -23,11 +23,13 @@ pub mod search;
 pub mod system;
 pub mod verify;
 
-pub use decompose::{closed_forms, closed_forms_within, synthesize, synthesize_all};
+pub use decompose::{
+    closed_forms, closed_forms_within, synthesize, synthesize_all, synthesize_spec,
+};
 pub use observer::{
     bstar, Attempt, Conditioning, Eq8Residual, NoObserver, Observer, Reconstruction, Spec, Term,
     TermStatus, Tolerances, Why, EQ8_RTOL, ZERO_RTOL,
 };
-pub use search::{synthesize_spec, synthesize_whole};
+pub use search::synthesize_whole;
 pub use system::SymSystem;
 pub use verify::{eq8_residuals, reconstruct};

@@ -148,7 +148,7 @@ fn xs(k: usize) -> Vec<String> {
 }
 
 /// Every named expression and rate of `design` written out in the base names.
-fn inliner(design: &Design) -> IndexMap<String, Expr> {
+pub(super) fn inliner(design: &Design) -> IndexMap<String, Expr> {
     let mut map: IndexMap<String, Expr> = IndexMap::new();
     for (n, e) in design.expressions.iter().chain(&design.rates) {
         let inlined = e.substitute(&|m| map.get(m).cloned());
@@ -163,6 +163,17 @@ impl Linearization {
     /// # Errors
     /// The observer has no feedback, or an expression has no derivative.
     pub fn new(design: &Design, od: &ObserverDesign, exact: bool) -> Result<Self, RobustnessError> {
+        Linearization::inlined(design, od, exact, &inliner(design))
+    }
+
+    /// As [`Linearization::new`] with the design's named expressions inlined, `inl`
+    /// ([`inliner`]), which every observer of a design shares.
+    pub(super) fn inlined(
+        design: &Design,
+        od: &ObserverDesign,
+        exact: bool,
+        inl: &IndexMap<String, Expr>,
+    ) -> Result<Self, RobustnessError> {
         let fb = od
             .feedback
             .as_ref()
@@ -172,7 +183,6 @@ impl Linearization {
             })?;
         let k = od.order;
         let (p, xs) = (design.outputs.len(), xs(k));
-        let inl = inliner(design);
         let full = |e: &Expr| e.substitute(&|m| inl.get(m).cloned());
         let (px, py) = od.correction.terms(exact, k, p);
         let none: Vec<Expr> = Vec::new();
@@ -200,7 +210,16 @@ impl Linearization {
                 message: format!("`{e}` has no derivative by {v}"),
             })
         };
-        let jac = |e: &Expr, vars: &[String]| vars.iter().map(|v| d(e, v)).collect();
+        // A name `e` does not hold has derivative 0: only its own are differentiated, so an
+        // observer of one part of a large model costs what its part does.
+        let jac = |e: &Expr, vars: &[String]| {
+            let names = e.names();
+            let each = |v: &String| match names.contains(v) {
+                true => d(e, v),
+                false => Ok(Expr::Num(0.0)),
+            };
+            vars.iter().map(each).collect()
+        };
         let rows: Vec<Expr> = (0..k).map(row).collect();
         let psi = full(&od.identification.regressor);
         let exc = full(&od.identification.excitation);

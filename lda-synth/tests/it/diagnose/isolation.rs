@@ -240,3 +240,89 @@ fn a_fault_of_an_unmeasured_uncoupled_state_is_said_never_to_reach_the_outputs()
     let tol = Tolerances::default();
     assert!(synthesize_spec(&m, &ev, &Spec::identification(&m, 0), &tol).is_ok());
 }
+
+/// `joints` servos side by side (`tests/support/src/servos.rs`), evaluated at their point.
+fn servos(joints: usize) -> (Model, lda_synth::Evaluated) {
+    let text =
+        std::fs::read_to_string(crate::common::servo_path()).unwrap_or_else(|e| panic!("{e}"));
+    let text = lda_test_support::servos::side_by_side(&text, joints);
+    let m = Model::from_json_str(&text, "servos.json").unwrap_or_else(|e| panic!("{e}"));
+    let ev = m
+        .evaluate(&m.default_point())
+        .unwrap_or_else(|e| panic!("{e}"));
+    (m, ev)
+}
+
+#[test]
+fn three_servos_isolate_as_the_servo_does_joint_by_joint() {
+    // Expected: the one servo, a model of one part, analysed whole.
+    let one = crate::common::servo();
+    let one_ev = one
+        .evaluate(&one.default_point())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let tol = Tolerances::default();
+    let want = isolability(&one, &one_ev, &tol);
+    let nf = one.faults.len();
+    let (m, ev) = servos(3);
+    let got = isolability(&m, &ev, &tol);
+    // The rows are the servo's, part by part: each sees faults of its joint only.
+    assert_eq!(got.residuals.len(), 3 * want.residuals.len());
+    for (k, r) in got.residuals.iter().enumerate() {
+        let (joint, w) = (
+            k / want.residuals.len(),
+            &want.residuals[k % want.residuals.len()],
+        );
+        let shifted: Vec<usize> = w.sees().iter().map(|f| f + joint * nf).collect();
+        assert_eq!(r.sees(), shifted.as_slice(), "{}", r.name);
+        let order = |o: &Result<lda_synth::Observer, _>| o.as_ref().map(|o| o.order).ok();
+        assert_eq!(order(&r.observer), order(&w.observer), "{}", r.name);
+    }
+    for v in &got.faults {
+        let w = &want.faults[v.fault % nf];
+        let joint = v.fault / nf;
+        let confused: Vec<usize> = w.confused_with.iter().map(|f| f + joint * nf).collect();
+        assert_eq!(
+            (v.detectable, v.isolable, &v.confused_with),
+            (w.detectable, w.isolable, &confused),
+            "{}",
+            m.faults[v.fault].name
+        );
+    }
+}
+
+#[test]
+fn a_residual_within_one_joint_is_synthesised_on_it_as_on_the_whole() {
+    let (m, ev) = servos(2);
+    let tol = Tolerances::default();
+    // Blind to the second fault of joint 0 and to all of joint 1, sensitive to the rest of 0.
+    let nf = m.faults.len() / 2;
+    let blind: Vec<usize> = std::iter::once(1).chain(nf..2 * nf).collect();
+    let spec = Spec::residual(&m, &blind, None);
+    let got = synthesize_spec(&m, &ev, &spec, &tol).unwrap_or_else(|e| panic!("{e}"));
+    let whole = lda_synth::synth::search::synthesize_spec(&m, &ev, &spec, &tol)
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        (got.order, &got.sees, &got.blind),
+        (whole.order, &whole.sees, &whole.blind)
+    );
+    assert_eq!(got.outputs, whole.outputs);
+    // Φ vanishes off joint 0's states; on them it is the whole model's (up to sign).
+    let n0 = m.n() / 2;
+    let scale = (0..got.phi.nrows())
+        .flat_map(|i| (0..m.n()).map(move |j| (i, j)))
+        .fold(0.0f64, |a, (i, j)| a.max(whole.phi[(i, j)].abs()));
+    for i in 0..got.phi.nrows() {
+        for j in 0..m.n() {
+            if j >= n0 {
+                assert_eq!(got.phi[(i, j)], 0.0, "Φ[{i}][{j}]");
+            }
+            let d = (got.phi[(i, j)].abs() - whole.phi[(i, j)].abs()).abs();
+            assert!(
+                d <= 1e-9 * scale,
+                "Φ[{i}][{j}]: {} against {}",
+                got.phi[(i, j)],
+                whole.phi[(i, j)]
+            );
+        }
+    }
+}
