@@ -13,6 +13,8 @@ use lda_test_support::logs;
 
 const MODEL: &str = "models/servo.json";
 const MAP: &str = "models/mappings/servo-columns.json";
+/// The mapping of MCAP logs (columns `<topic>.<field>`).
+const MCAP_MAP: &str = "models/mappings/servo-trace-mcap.json";
 /// Longer than any run here takes; a run still going then is taken to hang.
 const DEADLINE: Duration = Duration::from_secs(120);
 
@@ -20,7 +22,12 @@ const DEADLINE: Duration = Duration::from_secs(120);
 fn replay(scratch: &Scratch, log: &Path) -> (Run, u64) {
     let out = s(&scratch.path("out"));
     let mut cmd = command();
-    cmd.args(["replay", MODEL, &s(log), "--map", MAP, "--out", &out])
+    let map = if log.extension().is_some_and(|e| e == "mcap") {
+        MCAP_MAP
+    } else {
+        MAP
+    };
+    cmd.args(["replay", MODEL, &s(log), "--map", map, "--out", &out])
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
