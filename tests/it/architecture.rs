@@ -250,7 +250,13 @@ fn only_the_binary_knows_exit_statuses() {
 #[test]
 fn the_libraries_keep_no_mutable_global_state() {
     // plotters keeps its fonts in a registry of its own: the embedded font is registered once.
-    let allowed = ["static FONT_ONCE: Once"];
+    // A panic hook is process-wide: lda-runtime's replay installs one once, silent only for the
+    // panics its `guarded` calls into foreign decoders catch (counted per thread).
+    let allowed = [
+        "static FONT_ONCE: Once",
+        "static QUIET_HOOK: Once",
+        "thread_local!(static GUARDED_CALLS: Cell<u32>",
+    ];
     let mutable = ["Mutex", "RwLock", "Cell", "Atomic", "Once", "static mut"];
     for (file, code) in library_sources() {
         for line in code.lines().map(str::trim) {

@@ -156,10 +156,8 @@ pub fn open_log(path: &Path) -> Result<(std::fs::File, u64), SourceError> {
     })
 }
 
-thread_local! {
-    /// How many [`guarded`] calls this thread is in (their panics are not printed).
-    static GUARDED: Cell<u32> = const { Cell::new(0) };
-}
+// How many [`guarded`] calls this thread is in (their panics are not printed).
+thread_local!(static GUARDED_CALLS: Cell<u32> = const { Cell::new(0) });
 
 /// Runs `f`, a call into the decoder of `format` (e.g. "Parquet"), turning a panic inside it
 /// into [`SourceError::Format`] "not a valid {format} file" naming `path`: the decoders are
@@ -182,9 +180,9 @@ pub fn guarded<T>(
 /// The panic's message.
 pub fn catch<R>(f: impl FnOnce() -> R) -> Result<R, String> {
     quiet_guarded_panics();
-    GUARDED.with(|g| g.set(g.get() + 1));
+    GUARDED_CALLS.with(|g| g.set(g.get() + 1));
     let result = catch_unwind(AssertUnwindSafe(f));
-    GUARDED.with(|g| g.set(g.get().saturating_sub(1)));
+    GUARDED_CALLS.with(|g| g.set(g.get().saturating_sub(1)));
     result.map_err(|payload| {
         payload
             .downcast_ref::<&str>()
@@ -205,11 +203,11 @@ pub fn panicked(path: &Path, format: &str, why: &str) -> SourceError {
 /// Installs (once) a panic hook that stays silent inside [`guarded`] and otherwise does what
 /// the hook before it did.
 fn quiet_guarded_panics() {
-    static ONCE: Once = Once::new();
-    ONCE.call_once(|| {
+    static QUIET_HOOK: Once = Once::new();
+    QUIET_HOOK.call_once(|| {
         let previous = std::panic::take_hook();
         std::panic::set_hook(Box::new(move |info| {
-            if GUARDED.try_with(Cell::get).unwrap_or(0) == 0 {
+            if GUARDED_CALLS.try_with(Cell::get).unwrap_or(0) == 0 {
                 previous(info);
             }
         }));
