@@ -564,9 +564,10 @@ fn a_value_that_stops_being_finite_stops_the_replay_naming_row_and_instance() {
     .expect_err("overflow");
     assert_eq!(e.class(), ErrorClass::Numerical, "{e}");
     match &e {
-        // Not before the bad row; within the RK4 stages of the steps that read it.
+        // Not before the bad row; within the four steps whose interpolation (over the last three
+        // samples) reads it.
         ReplayError::NonFinite { row, t, what, .. } => {
-            assert!((30_001..=30_003).contains(row), "{e}");
+            assert!((30_001..=30_005).contains(row), "{e}");
             assert!((t - (*row - 1) as f64 / 20_000.0).abs() < 1e-9, "{e}");
             assert!(
                 what.contains("observer's") && what.contains("of instance"),
