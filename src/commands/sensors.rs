@@ -7,7 +7,7 @@ use crate::failure::Failure;
 use indexmap::IndexMap;
 use lda_runtime::out::format::six_digits;
 use lda_runtime::predict::prediction::read_sensors;
-use lda_runtime::predict::sensor_sets::{set_count, study_with, Question};
+use lda_runtime::predict::sensor_sets::{study_with, Question};
 use lda_runtime::run::scenario::Scenario;
 use lda_synth::diagnose::robustness::RobustnessOptions;
 use lda_synth::input::number::Num;
@@ -82,16 +82,18 @@ pub fn run(a: &Args) -> Result<ExitCode, Failure> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Say on stderr how many sets will be derived before the first (when within the limit,
-/// which the study checks before any), and after the first how long all should take.
+/// Say on stderr how many sets will be derived once the question is checked (before the
+/// first set), and after the first how long all should take.
 fn announce(n: usize, max_sets: usize) -> impl FnMut(usize, usize) {
-    let total = set_count(n);
-    if total > 1 && total <= max_sets as u64 {
-        eprintln!("lda sensors: {total} sets of {n} candidates to derive (--max-sets {max_sets})");
-    }
-    let start = std::time::Instant::now();
-    move |done, total| {
-        if done == 1 && total > 1 {
+    let mut start = std::time::Instant::now();
+    move |done, total| match done {
+        0 if total > 1 => {
+            eprintln!(
+                "lda sensors: {total} sets of {n} candidates to derive (--max-sets {max_sets})"
+            );
+            start = std::time::Instant::now();
+        }
+        1 if total > 1 => {
             let first = start.elapsed().as_secs_f64();
             // Larger sets synthesise larger models: the first (one sensor) is the cheapest.
             eprintln!(
@@ -100,6 +102,7 @@ fn announce(n: usize, max_sets: usize) -> impl FnMut(usize, usize) {
                 six_digits(first * total as f64)
             );
         }
+        _ => {}
     }
 }
 

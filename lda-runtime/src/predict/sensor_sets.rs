@@ -172,8 +172,8 @@ pub fn study(q: &Question) -> Result<Sets, SetsError> {
     study_with(q, &mut |_, _| {})
 }
 
-/// As [`study`], calling `progress(done, total)` after each set (the limits are checked
-/// before the first).
+/// As [`study`], calling `progress(0, total)` once the question is checked (before the
+/// first set) and `progress(done, total)` after each set.
 ///
 /// # Errors
 /// As [`study`].
@@ -185,6 +185,7 @@ pub fn study_with(q: &Question, progress: &mut dyn FnMut(usize, usize)) -> Resul
     let mut robust = Vec::new();
     let mut masks: Vec<u32> = (1..(1u32 << n)).collect();
     masks.sort_by_key(|m| (m.count_ones(), *m));
+    progress(0, masks.len());
     for mask in &masks {
         let outputs: Vec<String> = (0..n)
             .filter(|i| mask & (1 << i) != 0)

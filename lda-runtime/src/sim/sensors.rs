@@ -117,7 +117,7 @@ impl Sensor {
             let [lo, hi] = s.limits();
             magnitude("saturation", lo)?;
             magnitude("saturation", hi)?;
-            if !(lo < hi) {
+            if lo >= hi {
                 let m = format!("needs limits lo < hi, got {}", Span([lo, hi]));
                 return Err(("saturation", m));
             }
@@ -139,7 +139,7 @@ impl Sensor {
                 magnitude("range", hi)?;
                 if !(1..=52).contains(&b) {
                     Err(("bits", format!("must be 1 to 52, got {b}")))
-                } else if !(lo < hi) {
+                } else if lo >= hi {
                     Err(("range", format!("needs lo < hi, got {}", Span([lo, hi]))))
                 } else if self.quantum > 0.0 {
                     Err(("quantum", "give `quantum` or `bits`, not both".into()))
