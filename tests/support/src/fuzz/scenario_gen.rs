@@ -188,8 +188,10 @@ fn sensors(c: &mut Choices, model: &Model, doc: &mut Value) {
             s.insert("delay".into(), json!(c.below(5)));
         }
         if c.chance(20) {
+            // lo ≤ 0 < hi: the limits overlap any converter range [-1, 1] below, as valid
+            // sensors must.
             let lo = c.float(-10.0, 0.0);
-            s.insert("saturation".into(), json!([lo, lo + c.float(0.1, 10.0)]));
+            s.insert("saturation".into(), json!([lo, c.float(0.1, 10.0)]));
         }
         if c.chance(20) && !s.contains_key("quantum") {
             s.insert("bits".into(), json!(c.range(1, 24)));
