@@ -928,6 +928,11 @@ fn open_loop(
 }
 
 /// x*_row = α·x*_{1..=last_fed} + β·y if φ_row lies in the span of those rows and C.
+///
+/// Solved on the states φ_row and those rows touch and the outputs that measure them (closed
+/// under both): every other row of C meets only states where the target and the rest of the
+/// basis vanish, so its coefficient is zero, and an observer of one part of a large model
+/// costs what its part does.
 fn reset_expr(
     model: &Model,
     obs: &Observer,
@@ -935,17 +940,17 @@ fn reset_expr(
     last_fed: usize,
     tol: &Tolerances,
 ) -> Option<Expr> {
-    let n = model.n();
     let rows = last_fed + 1;
-    let p = model.p();
+    let (states, outputs) = reset_support(model, obs, row, rows);
+    let (n, p) = (states.len(), outputs.len());
     let basis = Mat::from_fn(rows + p, n, |i, j| {
         if i < rows {
-            obs.phi[(i, j)]
+            obs.phi[(i, states[j])]
         } else {
-            model.c[(i - rows, j)]
+            model.c[(outputs[i - rows], states[j])]
         }
     });
-    let target = Mat::from_fn(1, n, |_, j| obs.phi[(row, j)]);
+    let target = Mat::from_fn(1, n, |_, j| obs.phi[(row, states[j])]);
     let coef = &target * pinv(&basis, tol.rank);
     let resid = &target - &coef * &basis;
     if resid.norm_l2() > tol.zero * target.norm_l2() {
@@ -953,9 +958,39 @@ fn reset_expr(
     }
     let names = (0..rows)
         .map(|i| format!("xs{}", i + 1))
-        .chain(model.outputs.iter().cloned());
+        .chain(outputs.iter().map(|&o| model.outputs[o].clone()));
     let terms = (0..rows + p)
         .map(|i| coef[(0, i)])
         .zip(names.map(Expr::Name));
     Some(linear_combination(terms))
+}
+
+/// The states Φ's rows `..rows` and `row` touch with the outputs measuring them, closed
+/// under both (an output's other states join, and the outputs measuring those), ascending.
+fn reset_support(
+    model: &Model,
+    obs: &Observer,
+    row: usize,
+    rows: usize,
+) -> (Vec<usize>, Vec<usize>) {
+    let (n, p) = (model.n(), model.p());
+    let mut state: Vec<bool> = (0..n)
+        .map(|j| obs.phi[(row, j)] != 0.0 || (0..rows).any(|i| obs.phi[(i, j)] != 0.0))
+        .collect();
+    let mut output = vec![false; p];
+    let mut grew = true;
+    while grew {
+        grew = false;
+        for o in 0..p {
+            if !output[o] && (0..n).any(|j| state[j] && model.c[(o, j)] != 0.0) {
+                output[o] = true;
+                grew = true;
+                (0..n)
+                    .filter(|&j| model.c[(o, j)] != 0.0)
+                    .for_each(|j| state[j] = true);
+            }
+        }
+    }
+    let on = |v: &[bool]| (0..v.len()).filter(|&i| v[i]).collect();
+    (on(&state), on(&output))
 }
