@@ -197,7 +197,7 @@ fn invalid_sensors_are_refused_at_their_json_path() {
         (
             json!({ "x": { "noise": -1.0 } }),
             "$.sensors.x.noise",
-            "≥ 0",
+            "must be 0 or between 1e-12 and 1e12, got -1",
         ),
         (
             json!({ "x": { "bits": 12 } }),
@@ -217,7 +217,7 @@ fn invalid_sensors_are_refused_at_their_json_path() {
         (
             json!({ "x": { "bits": 8, "range": [-1e308, 1e308] } }),
             "$.sensors.x.range",
-            "finite span",
+            "|value| ≤ 1e12, got -1e308",
         ),
         (
             json!({ "x": { "quantum": 0.1, "bits": 8, "range": [0, 1] } }),
