@@ -91,17 +91,29 @@ impl Fixture {
 /// One replay of `log` through `m` into `out`.
 fn run(log: &Path, m: &Mapping, instances: Vec<Instance>, out: &Path) -> Summary {
     let columns = channels::columns(m);
-    let mut source = lda_runtime::replay::open(log, &columns).expect("log");
-    let mut time = Time::new(m, &columns);
+    let time = Time::new(m, &columns);
     let options = Options {
         timing: m.timing,
         format: SinkFormat::Csv,
         detection: m.detection.clone(),
         figures: false,
         parallel: false,
+        group: lda_runtime::replay::run::GROUP,
+        named: out.to_path_buf(),
         progress: &mut |_, _| true,
     };
-    let s = replay("log", source.as_mut(), &mut time, instances, out, options).expect("replay");
+    let count = instances.len();
+    let mut instances: Vec<Option<Instance>> = instances.into_iter().map(Some).collect();
+    let s = replay(
+        "log",
+        &mut || lda_runtime::replay::open(log, &columns),
+        &time,
+        count,
+        &mut |i| Ok(instances[i].take().expect("built once")),
+        out,
+        options,
+    )
+    .expect("replay");
     assert_eq!(s.samples, ROWS);
     s
 }

@@ -278,7 +278,7 @@ fn a_drawn_sensor_the_sensors_refuse_is_named_with_its_run() {
         "campaign.json",
         "$.sensors.v.noise: ",
         &format!("run {first}:"),
-        "refused: noise: must be a finite number ≥ 0",
+        "refused: noise: must be 0 or between 1e-12 and 1e12",
     ] {
         assert!(text.contains(part), "{part:?} in {text}");
     }

@@ -981,9 +981,9 @@ fn reset_support(
     let mut grew = true;
     while grew {
         grew = false;
-        for o in 0..p {
-            if !output[o] && (0..n).any(|j| state[j] && model.c[(o, j)] != 0.0) {
-                output[o] = true;
+        for (o, seen) in output.iter_mut().enumerate() {
+            if !*seen && (0..n).any(|j| state[j] && model.c[(o, j)] != 0.0) {
+                *seen = true;
                 grew = true;
                 (0..n)
                     .filter(|&j| model.c[(o, j)] != 0.0)

@@ -1,14 +1,14 @@
 //! Hostile logs to `lda replay` (issue 28): corrupt Parquet and MCAP files, logs that are
 //! not regular files, logs without samples. Each is an input error (status 2, one line
 //! `lda: …` naming the file), never a panic (101), a hang or an allocation of what a corrupt
-//! length claims. Every run has a deadline, and its peak memory is measured (`wait4`).
+//! length claims. Every run has a deadline and a bounded address space (`ulimit -v`).
 #![cfg(unix)]
 
 use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use crate::cli::{command, has, input_error, s, Run, Scratch};
+use crate::cli::{has, input_error, s, Run, Scratch};
 use lda_test_support::logs;
 
 const MODEL: &str = "models/servo.json";
@@ -18,29 +18,37 @@ const MCAP_MAP: &str = "models/mappings/servo-trace-mcap.json";
 /// Longer than any run here takes; a run still going then is taken to hang.
 const DEADLINE: Duration = Duration::from_secs(120);
 
-/// `lda replay MODEL log --map MAP --out …`: the run and its peak resident memory in kB.
-fn replay(scratch: &Scratch, log: &Path) -> (Run, u64) {
+/// `lda replay MODEL log --map MAP --out …` with its address space limited to `limit_kb`
+/// (`ulimit -v`): an allocation of what a corrupt length claims fails there and aborts the
+/// run, which the callers see as a status other than 2. (Peak RSS from `wait4` is no measure
+/// here: a child's counts the test process's own at the moment it was spawned.)
+fn replay(scratch: &Scratch, log: &Path, limit_kb: u64) -> Run {
     let out = s(&scratch.path("out"));
-    let mut cmd = command();
     let map = if log.extension().is_some_and(|e| e == "mcap") {
         MCAP_MAP
     } else {
         MAP
     };
-    cmd.args(["replay", MODEL, &s(log), "--map", map, "--out", &out])
+    let mut cmd = std::process::Command::new("sh");
+    cmd.arg("-c")
+        .arg(format!("ulimit -v {limit_kb} && exec \"$0\" \"$@\""))
+        .arg(env!("CARGO_BIN_EXE_lda"))
+        .args(["replay", MODEL, &s(log), "--map", map, "--out", &out])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env_remove("RUST_BACKTRACE")
+        .env_remove("RUST_LIB_BACKTRACE")
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
-    let mut child = cmd.spawn().expect("cannot run the lda binary");
+    let mut child = cmd.spawn().expect("cannot run sh");
     let out_thread = drain(child.stdout.take());
     let err_thread = drain(child.stderr.take());
-    let (status, max_rss_kb) = wait_with_rusage(&mut child);
-    let run = Run {
+    let status = wait_within_deadline(&mut child);
+    Run {
         status,
         stdout: out_thread.join().unwrap_or_default(),
         stderr: err_thread.join().unwrap_or_default(),
-    };
-    (run, max_rss_kb)
+    }
 }
 
 /// Reads `pipe` to its end on a thread (so that a full pipe cannot block the child).
@@ -54,19 +62,12 @@ fn drain<R: std::io::Read + Send + 'static>(pipe: Option<R>) -> std::thread::Joi
     })
 }
 
-/// Waits for `child` (killing it at the deadline): its exit status and peak resident memory.
-fn wait_with_rusage(child: &mut std::process::Child) -> (Option<i32>, u64) {
+/// Waits for `child`, killing it at the deadline: its exit code (None if a signal ended it).
+fn wait_within_deadline(child: &mut std::process::Child) -> Option<i32> {
     let started = Instant::now();
-    let pid = child.id() as libc::pid_t;
     loop {
-        let mut status = 0;
-        // SAFETY: a zeroed rusage is valid; wait4 fills it for the child it reaps.
-        let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-        // SAFETY: reaps only this test's own child.
-        let got = unsafe { libc::wait4(pid, &mut status, libc::WNOHANG, &mut usage) };
-        if got == pid {
-            let code = libc::WIFEXITED(status).then(|| libc::WEXITSTATUS(status));
-            return (code, u64::try_from(usage.ru_maxrss).unwrap_or(0));
+        if let Some(status) = child.try_wait().expect("wait for lda") {
+            return status.code();
         }
         if started.elapsed() > DEADLINE {
             let _ = child.kill();
@@ -76,15 +77,14 @@ fn wait_with_rusage(child: &mut std::process::Child) -> (Option<i32>, u64) {
     }
 }
 
-/// Asserts an input error naming `log` and containing `parts`, within `max_kb` of memory.
+/// Asserts an input error naming `log` and containing `parts`, within `max_kb` of address
+/// space (a whole replay of 6·10⁴ samples runs within 200 MB).
 #[track_caller]
 fn refused(scratch: &Scratch, log: &Path, parts: &[&str], max_kb: u64) -> String {
-    let (run, kb) = replay(scratch, log);
+    let run = replay(scratch, log, max_kb);
     let line = input_error(&run);
     has(&line, &[&s(log)]);
     has(&line, parts);
-    assert!(kb < max_kb, "{kb} kB resident at peak: {line}");
-    eprintln!("{kb} kB resident at peak: {line}");
     line
 }
 
@@ -102,7 +102,7 @@ fn corrupt_parquet_footers_are_input_errors() {
         let mut b = bytes.clone();
         b[at] ^= 0xff;
         std::fs::write(&bad, &b).expect("write");
-        let (run, _) = replay(&scratch, &bad);
+        let run = replay(&scratch, &bad, 400_000);
         assert!(
             matches!(run.status, Some(0) | Some(2)) && !run.stderr.contains("panicked"),
             "byte {at}: {:?} {}",
@@ -146,7 +146,7 @@ fn a_log_without_samples_is_refused() {
 
 /// An MCAP file written by hand: the magic, a header record (empty profile and library),
 /// then a message record claiming 2³⁰ bytes, of which 64 follow. Reading it must not take
-/// the 1 GiB it claims (the peak is bounded at 200 MB, the binary itself takes some 10).
+/// the 1 GiB it claims (its address space is bounded at 200 MB).
 #[test]
 fn an_mcap_record_claiming_a_gigabyte_is_refused_in_little_memory() {
     let scratch = Scratch::new();

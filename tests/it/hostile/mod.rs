@@ -3,7 +3,7 @@
 
 mod input;
 mod logs;
-mod replay;
 mod outputs;
+mod replay;
 mod runs;
 mod sensors;

@@ -461,17 +461,22 @@ mod tests {
     #[test]
     fn json_stamps_joints_and_repeated_keys() {
         let text = r#"{"h": {"sec": 3, "nsec": 5e8}, "name": ["a", "b"], "velocity": [1, 2],
-            "x": 1, "x": 2, "name": ["b"]}"#;
+            "x": 2}"#;
         let fields = ["h", "velocity.b", "velocity.c", "x"];
         let got = values(&fields, text).unwrap_or_else(|e| panic!("{e}"));
-        // `x`: the last value; `b`: joint 1 of the first `name`.
+        // `h`: 3 s + 5·10⁸ ns; `b`: joint 1 of `name`.
         assert_eq!(got[0], Ok(3.5));
         assert_eq!(got[1], Ok(2.0));
-        assert_eq!(
-            got[2],
-            Err("missing (no joint `c` in `name`: a, b, b)".into())
-        );
+        assert_eq!(got[2], Err("missing (no joint `c` in `name`: a, b)".into()));
         assert_eq!(got[3], Ok(2.0));
+        // A key repeated in an object that is read is refused, whichever value comes last.
+        for text in [
+            r#"{"x": 1, "x": 2}"#,
+            r#"{"h": {"sec": 1, "sec": 2}, "x": 0}"#,
+        ] {
+            let e = values(&fields, text).map(|_| ()).unwrap_err().to_string();
+            assert!(e.contains("appears twice"), "{text}: {e}");
+        }
     }
 
     #[test]

@@ -583,7 +583,7 @@ fn a_gap_ends_the_step_reference_and_a_near_duplicate_is_refused() {
     // 20 kHz up to t = 2 s, 0.2 s missing, then 1 kHz (every 20th sample): one gap, and
     // the 1 ms steps after it are regular (with the 50 µs step kept as reference every one
     // of them would be a gap).
-    let keep = |k: usize| k < 40_000 || (k >= 44_000 && k % 20 == 0);
+    let keep = |k: usize| k < 40_000 || (k >= 44_000 && k.is_multiple_of(20));
     let log = write_log("slower.csv", keep, |_, t| t);
     let s = run(
         &log,
