@@ -66,19 +66,28 @@ fn servo_joints(c: &mut Criterion) {
     group.finish();
 }
 
-/// What `lda derive MODEL --format json` computes: analysis, design, robustness, the report.
-fn derive_command(m: &Model) -> serde_json::Value {
+/// What `lda derive MODEL --format json` computes: analysis, design, robustness, and the JSON
+/// text of the report with the robustness after it (as the command writes it, in one pass).
+fn derive_command(m: &Model) -> String {
     let analysis = Analysis::of(m).unwrap_or_else(|e| panic!("{e}"));
     let design = Design::new(&analysis).unwrap_or_else(|e| panic!("{e}"));
     let at = At::operating(m);
     let robust = robustness(m, &design, &at, &RobustnessOptions::default());
     let report = DeriveReport::new(&analysis, Some(design), false);
-    let mut v = serde_json::to_value(&report).unwrap_or_else(|e| panic!("{e}"));
-    if let (Some(obj), Ok(r)) = (v.as_object_mut(), &robust) {
-        let r = serde_json::to_value(r).unwrap_or_else(|e| panic!("{e}"));
-        obj.insert("robustness".into(), r);
-    }
-    v
+    let whole = WithRobustness {
+        report: &report,
+        robustness: robust.as_ref().ok(),
+    };
+    serde_json::to_string_pretty(&whole).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The command's JSON: the report's fields, then `robustness`.
+#[derive(serde::Serialize)]
+struct WithRobustness<'a> {
+    #[serde(flatten)]
+    report: &'a DeriveReport,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    robustness: Option<&'a lda_synth::diagnose::robustness::Robustness>,
 }
 
 criterion_group!(benches, derive, servo_joints);

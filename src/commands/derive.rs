@@ -5,9 +5,10 @@
 use super::{json, point_with, Format};
 use crate::console::{derive, robustness};
 use crate::failure::Failure;
-use lda_synth::diagnose::robustness::{At, RobustnessOptions};
+use lda_synth::diagnose::robustness::{At, Robustness, RobustnessOptions};
 use lda_synth::report::DeriveReport;
 use lda_synth::{Analysis, Design, Model, Options};
+use serde::Serialize;
 use std::path::Path;
 use std::process::ExitCode;
 
@@ -36,14 +37,11 @@ pub fn run(
     let report = DeriveReport::new(&analysis, Some(design), symbolic);
     match format {
         Format::Json => {
-            let mut v = serde_json::to_value(&report).map_err(cannot_write)?;
-            if let (Some(obj), Ok(r)) = (v.as_object_mut(), &robust) {
-                obj.insert(
-                    "robustness".into(),
-                    serde_json::to_value(r).map_err(cannot_write)?,
-                );
-            }
-            println!("{}", json(&v)?);
+            let whole = WithRobustness {
+                report: &report,
+                robustness: robust.as_ref().ok(),
+            };
+            println!("{}", json(&whole)?);
         }
         Format::Text => {
             print!("{}", derive::text(&model, &report));
@@ -51,6 +49,16 @@ pub fn run(
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The JSON of `lda derive`: the report's fields, then `robustness` where it was computed,
+/// written in one pass (a model of many parts has a large report: no intermediate tree).
+#[derive(Serialize)]
+struct WithRobustness<'a> {
+    #[serde(flatten)]
+    report: &'a DeriveReport,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    robustness: Option<&'a Robustness>,
 }
 
 /// `lda derive MODEL --emit rust`: the macro's expansion, formatted.
@@ -75,8 +83,4 @@ pub fn emit_rust(path: &Path) -> Result<ExitCode, Failure> {
         lda_synth::codegen::render(&tokens).map_err(|e| Failure::Input(e.to_string()))?
     );
     Ok(ExitCode::SUCCESS)
-}
-
-fn cannot_write(e: serde_json::Error) -> Failure {
-    Failure::Io(format!("cannot write JSON: {e}"))
 }

@@ -783,6 +783,8 @@ fn closed_forms(s: &Symbolic, cf: &ClosedForm, obs: &Observer, sensor: Option<us
         None => cf.phi[obs.entry_row]
             .iter()
             .zip(&sys.e[obs.fault])
+            // Exact zeros add nothing (and are most terms in a model of many parts).
+            .filter(|(a, b)| !a.is_zero() && !b.is_zero())
             .fold(RatFun::zero(), |acc, (a, b)| acc.add(&a.mul(b))),
     };
     Forms {

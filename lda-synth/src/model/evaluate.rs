@@ -53,8 +53,9 @@ impl Model {
         let n = self.n();
         let mat = |rows: &[Vec<Entry>], ncols: usize| -> Result<Mat<f64>, InputError> {
             let mut m = Mat::zeros(n, ncols);
+            // The literal zeros (most of a large sparse model) are the zeros m starts with.
             for (i, row) in rows.iter().enumerate() {
-                for (j, e) in row.iter().enumerate() {
+                for (j, e) in row.iter().enumerate().filter(|(_, e)| !e.expr.is_zero()) {
                     m[(i, j)] = self.eval_entry(e, &values)?;
                 }
             }
@@ -63,7 +64,7 @@ impl Model {
         let columns = |cols: Vec<&Vec<Entry>>| -> Result<Mat<f64>, InputError> {
             let mut m = Mat::zeros(n, cols.len());
             for (j, col) in cols.iter().enumerate() {
-                for (i, e) in col.iter().enumerate() {
+                for (i, e) in col.iter().enumerate().filter(|(_, e)| !e.expr.is_zero()) {
                     m[(i, j)] = self.eval_entry(e, &values)?;
                 }
             }

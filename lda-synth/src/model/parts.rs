@@ -159,15 +159,18 @@ fn roots<'g>(
 }
 
 impl Evaluated {
-    /// The evaluated model on `part` (its rows of F, G, C, E, W; every symbol's value kept).
-    pub(crate) fn restricted(&self, part: &Part) -> Evaluated {
+    /// The evaluated model on `part` (its rows of F, G, C, E, W), with the values of the
+    /// symbols of `sub`, the model on the part ([`Model::restricted`]): the other parts'
+    /// states and named expressions are not copied, so each part costs what it names.
+    pub(crate) fn restricted(&self, part: &Part, sub: &Model) -> Evaluated {
         let ev = self;
         let (st, out) = (&part.states, &part.outputs);
         let columns = |m: &Mat<f64>, cols: &[usize]| {
             Mat::from_fn(st.len(), cols.len(), |i, j| m[(st[i], cols[j])])
         };
+        let values = ev.values.iter().filter(|(n, _)| sub.symbol(n).is_some());
         Evaluated {
-            values: ev.values.clone(),
+            values: values.map(|(n, v)| (n.clone(), *v)).collect(),
             f: columns(&ev.f, st),
             g: Mat::from_fn(st.len(), ev.g.ncols(), |i, j| ev.g[(st[i], j)]),
             c: Mat::from_fn(out.len(), st.len(), |i, j| ev.c[(out[i], st[j])]),
@@ -191,7 +194,10 @@ impl Model {
             .map(|&i| {
                 let f = &self.faults[i];
                 let local = |o: usize| part.outputs.binary_search(&o).ok();
+                // Field by field: `..f.clone()` would copy the whole model's column first.
                 Fault {
+                    name: f.name.clone(),
+                    description: f.description.clone(),
                     column: rows(&f.column),
                     row: f.row.and_then(|r| part.local_state(r)),
                     sensor: f.sensor.and_then(local),
@@ -199,7 +205,16 @@ impl Model {
                         .outputs
                         .as_ref()
                         .map(|o| o.iter().filter_map(|&j| local(j)).collect()),
-                    ..f.clone()
+                    size: f.size.clone(),
+                    unit: f.unit.clone(),
+                    regressor: f.regressor.clone(),
+                    feedback: f.feedback.clone(),
+                    excitation: f.excitation.clone(),
+                    min_excitation: f.min_excitation,
+                    hold_s: f.hold_s,
+                    law: f.law.clone(),
+                    tracking_s: f.tracking_s,
+                    nuisances: f.nuisances.clone(),
                 }
             })
             .collect();

@@ -85,7 +85,8 @@ pub fn synthesize_all(
     let mut out: Vec<Option<Result<Observer, NoObserver>>> = vec![None; model.faults.len()];
     let deps = term_deps(model);
     for part in parts.iter().filter(|p| !p.faults.is_empty()) {
-        let (sub, sub_ev) = (model.restricted(part), ev.restricted(part));
+        let sub = model.restricted(part);
+        let sub_ev = ev.restricted(part, &sub);
         for (local, &fault) in part.faults.iter().enumerate() {
             let found = synthesize_whole(&sub, &sub_ev, local, tol);
             out[fault] = Some(embed_result(model, part, fault, found, &deps));
@@ -109,7 +110,8 @@ pub fn synthesize(
         return synthesize_whole(model, ev, fault, tol);
     };
     let part = &parts[k];
-    let found = synthesize_whole(&model.restricted(part), &ev.restricted(part), local, tol);
+    let sub = model.restricted(part);
+    let found = synthesize_whole(&sub, &ev.restricted(part, &sub), local, tol);
     embed_result(model, part, fault, found, &term_deps(model))
 }
 
@@ -128,7 +130,8 @@ pub fn synthesize_spec(
     let Some((part, local)) = spec_on_part(&parts, spec) else {
         return crate::synth::search::synthesize_spec(model, ev, spec, tol);
     };
-    let (sub, sub_ev) = (model.restricted(part), ev.restricted(part));
+    let sub = model.restricted(part);
+    let sub_ev = ev.restricted(part, &sub);
     let found = crate::synth::search::synthesize_spec(&sub, &sub_ev, &local, tol);
     found
         .map(|o| embed_observer(model, part, spec, o, &term_deps(model)))
@@ -366,11 +369,9 @@ fn closed_forms_at(
     let mut pieces: Vec<(Model, Evaluated, SymSystem)> = parts
         .iter()
         .map(|p| {
-            (
-                model.restricted(p),
-                ev.restricted(p),
-                restricted_sys(sys, p),
-            )
+            let sub = model.restricted(p);
+            let sub_ev = ev.restricted(p, &sub);
+            (sub, sub_ev, restricted_sys(sys, p))
         })
         .collect();
     (0..model.faults.len())
@@ -505,7 +506,13 @@ fn local_form(part: &Part, local: usize, cf: &ClosedForm) -> ClosedForm {
             .iter()
             .filter_map(|(s, e)| Some((part.local_state(*s)?, e.clone())))
             .collect(),
-        ..cf.clone()
+        // The rest field by field: the whole's Φ, N and M* are wide, and not needed.
+        order: cf.order,
+        fstar: cf.fstar.clone(),
+        gstar: cf.gstar.clone(),
+        bstar_x: cf.bstar_x.clone(),
+        bstar: cf.bstar.clone(),
+        work: cf.work,
     }
 }
 

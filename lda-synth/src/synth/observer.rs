@@ -416,7 +416,8 @@ pub fn bstar(model: &Model, phi: &Mat<f64>) -> Vec<Expr> {
                     .b
                     .iter()
                     .enumerate()
-                    .filter(|(_, b)| !b.expr.is_zero())
+                    // Only the rows Φ meets are cloned (most, in a model of many parts, not).
+                    .filter(|(r, b)| phi[(i, *r)] != 0.0 && !b.expr.is_zero())
                     .map(|(r, b)| (phi[(i, r)], b.expr.clone())),
             )
         })
@@ -444,22 +445,27 @@ impl Reconstruction {
     /// $\alpha x^{\ast} + \beta y$ in the names `xs_i` (x*_i) and `outputs` (y), coefficients
     /// within 1e-12 of 0 or ±1 rounded to them.
     pub fn expr(&self, outputs: &[String]) -> Expr {
-        let xs = self
-            .xstar
-            .iter()
-            .enumerate()
-            .map(|(i, c)| (*c, Expr::Name(format!("xs{}", i + 1))));
-        let ys = self
-            .y
-            .iter()
-            .zip(outputs)
-            .map(|(c, n)| (*c, Expr::Name(n.clone())));
         let scale = self
             .xstar
             .iter()
             .chain(&self.y)
             .fold(0.0f64, |a, c| a.max(c.abs()));
-        linear_combination(xs.chain(ys).map(|(c, e)| (clean(c, scale), e)))
+        // Names only for the coefficients that stay (a model of many parts has many outputs).
+        let xs = self
+            .xstar
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (clean(*c, scale), i))
+            .filter(|(c, _)| *c != 0.0)
+            .map(|(c, i)| (c, Expr::Name(format!("xs{}", i + 1))));
+        let ys = self
+            .y
+            .iter()
+            .zip(outputs)
+            .map(|(c, n)| (clean(*c, scale), n))
+            .filter(|(c, _)| *c != 0.0)
+            .map(|(c, n)| (c, Expr::Name(n.clone())));
+        linear_combination(xs.chain(ys))
     }
 }
 

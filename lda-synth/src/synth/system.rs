@@ -27,25 +27,20 @@ impl SymSystem {
     /// The system matrices of `model` as rational functions; `None` if an entry divides by zero.
     pub fn of(model: &Model) -> Option<SymSystem> {
         let mut atoms = Atoms::new(model.declared_names());
-        let mut conv = |rows: &[Vec<Entry>]| -> Option<Vec<Vec<RatFun>>> {
+        let mut conv = |rows: &[&Vec<Entry>]| -> Option<Vec<Vec<RatFun>>> {
             rows.iter()
                 .map(|r| r.iter().map(|e| atoms.ratfun(&e.expr)).collect())
                 .collect()
         };
-        let f = conv(&model.f)?;
-        let g = conv(&model.g)?;
-        let e = conv(
-            &model
-                .faults
-                .iter()
-                .map(|f| f.column.clone())
-                .collect::<Vec<_>>(),
-        )?;
+        let f = conv(&model.f.iter().collect::<Vec<_>>())?;
+        let g = conv(&model.g.iter().collect::<Vec<_>>())?;
+        // The columns by reference: a copy of each would copy the whole model's entries.
+        let e = conv(&model.faults.iter().map(|f| &f.column).collect::<Vec<_>>())?;
         let w = conv(
             &model
                 .unknown_inputs
                 .iter()
-                .map(|d| d.column.clone())
+                .map(|d| &d.column)
                 .collect::<Vec<_>>(),
         )?;
         let c = (0..model.c.nrows())

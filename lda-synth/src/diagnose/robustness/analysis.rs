@@ -71,7 +71,7 @@ pub fn local(
 ) -> Result<Local, RobustnessError> {
     let env = Env::new(model, design, at)?;
     let v = env.with_state(model, lin)?;
-    lin.at(&|n| v.get(n).copied())
+    lin.at(&|n| v.get(n))
 }
 
 /// What every observer's robustness at one point shares, each computed on first use (in the
@@ -81,6 +81,8 @@ pub fn local(
 struct Shared {
     env: Option<Env>,
     rate: Option<Vec<f64>>,
+    /// ẏ = C f(x, u).
+    output_rates: Option<Vec<f64>>,
     /// Per parameter of the model, f(x, u) with it moved minus f(x, u), where it moves.
     moved: Option<Vec<Option<Vec<f64>>>>,
 }
@@ -91,6 +93,23 @@ impl Shared {
             self.rate = Some(state_rate(model, at)?);
         }
         Ok(self.rate.clone().unwrap_or_default())
+    }
+
+    fn output_rates(
+        &mut self,
+        model: &Model,
+        at: &At,
+        env: &Env,
+    ) -> Result<&[f64], RobustnessError> {
+        if self.output_rates.is_none() {
+            let rate = self.rate(model, at)?;
+            let c = &env.evaluated.c;
+            let y = (0..c.nrows())
+                .map(|m| (0..model.n()).map(|j| c[(m, j)] * rate[j]).sum())
+                .collect();
+            self.output_rates = Some(y);
+        }
+        Ok(self.output_rates.as_deref().unwrap_or_default())
     }
 }
 
@@ -124,14 +143,13 @@ fn fault_with(
     env: &Env,
 ) -> Result<FaultRobustness, RobustnessError> {
     let v = env.with_state(model, lin)?;
-    let loc = lin.at(&|n| v.get(n).copied())?;
+    let loc = lin.at(&|n| v.get(n))?;
     let per = 1.0 / loc.psi;
     let dt = 1.0 / opts.sample_rate;
-    let rate = shared.rate(model, at)?;
-    let c = &env.evaluated.c;
+    let y_rates = shared.output_rates(model, at, env)?;
     let mut outputs = IndexMap::new();
     for (m, y) in design.outputs.iter().enumerate() {
-        let y_dot: f64 = (0..model.n()).map(|j| c[(m, j)] * rate[j]).sum();
+        let y_dot = y_rates[m];
         let bias = loc.bias(m);
         let noise = loc.noise(m, dt).scaled(per.abs());
         outputs.insert(

@@ -58,19 +58,39 @@ impl Env {
         Ok(Env { values, evaluated })
     }
 
-    /// The values with `xs1 … xsk` = Φx of `lin`.
-    pub(super) fn with_state(
-        &self,
+    /// The values with `xs1 … xsk` = Φx of `lin`: the observer's own names over the shared
+    /// ones, which are not copied (a model of many parts has many observers).
+    pub(super) fn with_state<'e>(
+        &'e self,
         model: &Model,
         lin: &Linearization,
-    ) -> Result<IndexMap<String, f64>, RobustnessError> {
+    ) -> Result<Overlay<'e>, RobustnessError> {
         let names: Vec<String> = model.states.iter().map(|s| s.name.clone()).collect();
-        let xs_v = lin.phi_x(&names, &|n| self.values.get(n).copied())?;
-        let mut v = self.values.clone();
-        for (i, x) in xs_v.into_iter().enumerate() {
-            v.insert(format!("xs{}", i + 1), x);
-        }
-        Ok(v)
+        let xs = lin.phi_x(&names, &|n| self.values.get(n).copied())?;
+        Ok(Overlay {
+            xs,
+            base: &self.values,
+        })
+    }
+}
+
+/// The values of a point with an observer's state `xs1 … xsk` on top.
+pub(super) struct Overlay<'e> {
+    xs: Vec<f64>,
+    base: &'e IndexMap<String, f64>,
+}
+
+impl Overlay<'_> {
+    /// The value of `name`: `xs<i>` from the observer's state where it has row i, else the
+    /// point's.
+    pub(super) fn get(&self, name: &str) -> Option<f64> {
+        let row = name
+            .strip_prefix("xs")
+            .filter(|i| !i.starts_with('0'))
+            .and_then(|i| i.parse::<usize>().ok())
+            .and_then(|i| i.checked_sub(1))
+            .and_then(|i| self.xs.get(i));
+        row.copied().or_else(|| self.base.get(name).copied())
     }
 }
 

@@ -107,8 +107,18 @@ impl Local {
         self.bias_at(m, 0.0)
     }
 
+    /// Whether output `m` does not reach the error or the estimate at all (an output the
+    /// observer does not read): its every response is then exactly zero, with no null space,
+    /// exponential or Lyapunov solve per output (a model of many parts has many such outputs).
+    fn unread(&self, m: usize) -> bool {
+        self.d[m] == 0.0 && (0..self.a.nrows()).all(|i| self.b[(i, m)] == 0.0)
+    }
+
     /// As [`Local::bias`] with a fault of size `delta` present.
     pub fn bias_at(&self, m: usize, delta: f64) -> Bias {
+        if self.unread(m) && self.spectrum().stable {
+            return Bias::Offset { gain: 0.0 };
+        }
         let g: Vec<f64> = (0..self.a.nrows())
             .map(|i| self.b[(i, m)] * self.scale[i])
             .collect();
@@ -126,6 +136,9 @@ impl Local {
         let s = self.spectrum();
         if !s.stable {
             return Noise::Unbounded;
+        }
+        if self.unread(m) {
+            return Noise::Stationary { rms: 0.0 };
         }
         if s.v.ncols() > 0 {
             return match self.bias_at(m, delta) {

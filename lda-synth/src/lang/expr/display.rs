@@ -105,6 +105,14 @@ fn write_num(f: &mut fmt::Formatter<'_>, v: f64) -> fmt::Result {
     if v.is_infinite() {
         return f.write_str(if v > 0.0 { "(1/0)" } else { "(-1/0)" });
     }
+    // Whole numbers (most entries of a large model's matrices are 0) print as the integer
+    // `{:?}` would give, without its allocation; -0 keeps its sign.
+    if v == 0.0 && v.is_sign_positive() {
+        return f.write_str("0");
+    }
+    if v == v.trunc() && v.abs() < 1e15 && !(v == 0.0 && v.is_sign_negative()) {
+        return write!(f, "{}", v as i64);
+    }
     // `{:?}` is Rust's shortest round-trip form: `1.0`, `0.1`, `1e-20`.
     let text = format!("{v:?}");
     f.write_str(text.strip_suffix(".0").unwrap_or(&text))

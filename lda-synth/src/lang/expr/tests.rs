@@ -630,3 +630,37 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn numbers_print_as_their_shortest_round_trip_form() {
+    // The reference: `{:?}` with a trailing `.0` dropped (what the integers' fast path must
+    // reproduce), over whole numbers near the path's edge, both zeros and fractions.
+    let reference = |v: f64| {
+        let t = format!("{v:?}");
+        t.strip_suffix(".0").unwrap_or(&t).to_string()
+    };
+    let mut values = vec![
+        0.0,
+        -0.0,
+        1.0,
+        -1.0,
+        7.0,
+        1e15 - 1.0,
+        -(1e15 - 1.0),
+        1e15,
+        1e16,
+    ];
+    values.extend([0.5, -2.25, 1e-20, 123456.789, 9007199254740993.0, 1e300]);
+    let mut x = 0x2545_f491_4f6c_dd1du64;
+    for _ in 0..2000 {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        let whole = (x % 2_000_000_000_000_000) as f64 - 1e15;
+        values.push(whole);
+        values.push(whole / 8.0);
+    }
+    for v in values {
+        assert_eq!(Expr::Num(v).to_string(), reference(v), "{v:?}");
+    }
+}
