@@ -2,9 +2,14 @@
 //! expressions): valid inputs drawn from each file kind's grammar, mutations that break one
 //! rule in a known place, the corpus of seed files, and the harness that runs one case under
 //! `catch_unwind` and a deadline. The fuzz test itself (its proptest runners) is the root
-//! package's `fuzz` test module; a longer campaign runs there on purpose.
+//! package's `fuzz` test module; a longer campaign runs there on purpose. The command fuzzer
+//! ([`commands`], [`cmd_inputs`], [`cmd_logs`]) runs the `lda` binary on mutated mappings,
+//! logs, campaigns, sensor specs and models.
 
 pub mod case;
+pub mod cmd_inputs;
+pub mod cmd_logs;
+pub mod commands;
 pub mod corpus;
 pub mod expr_gen;
 pub mod grammar;
