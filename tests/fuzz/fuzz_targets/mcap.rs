@@ -2,11 +2,8 @@
 //! first wanted column names the clock topic.
 #![no_main]
 
-#[path = "common.rs"]
-mod common;
-
 libfuzzer_sys::fuzz_target!(|data: &[u8]| {
-    common::replay(
+    lda_fuzz::replay(
         data,
         "mcap",
         &["/servo.t", "/servo.a_g", "/servo.u", "/servo.q3_dot"],

@@ -1,5 +1,5 @@
-//! What the three targets share: the input written to a file of the format's extension (the
-//! readers open paths) and read row by row through `lda_runtime::replay::open`, as
+//! The cargo-fuzz crate of the log readers. What its three targets share: the input written
+//! to a file of the format's extension (the readers open paths) and read row by row through `lda_runtime::replay::open`, as
 //! `lda replay` does. Errors are fine; a panic, a hang or an allocation past libFuzzer's
 //! `-rss_limit_mb` is a finding.
 
