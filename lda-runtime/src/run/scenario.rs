@@ -18,7 +18,7 @@ use lda_synth::model::RawEntry;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
-mod raw {
+pub(crate) mod raw {
     use super::*;
 
     #[derive(Deserialize)]
@@ -37,6 +37,8 @@ mod raw {
         pub observer_substeps: Option<usize>,
         #[serde(default)]
         pub initial_state: IndexMap<String, f64>,
+        // A model without signals needs no `"signals": {}`.
+        #[serde(default)]
         pub signals: IndexMap<String, RawEntry>,
         pub controller: RawController,
         #[serde(default)]
@@ -225,6 +227,16 @@ pub struct Scenario {
 }
 
 impl Scenario {
+    /// The files a run of the scenario reads besides the scenario itself: its model and
+    /// the plant's model file, if any (what an output folder must not contain).
+    pub fn files(&self) -> Vec<(&'static str, &Path)> {
+        let mut out = vec![("model", self.model.as_path())];
+        if let Some(plant) = &self.plant.model {
+            out.push(("plant model", plant.as_path()));
+        }
+        out
+    }
+
     /// Read and validate a scenario file (`-`: standard input) within the default
     /// [`InputLimits`]; the model's names are checked when the run starts.
     pub fn from_file(path: &Path) -> Result<Scenario, InputError> {
@@ -240,7 +252,13 @@ impl Scenario {
             if v.is_finite() && v > 0.0 {
                 Ok(v)
             } else {
-                Err(err(p, format!("must be a finite number > 0, got {v}")))
+                Err(err(
+                    p,
+                    format!(
+                        "must be a finite number > 0, got {}",
+                        lda_synth::input::number::Num(v)
+                    ),
+                ))
             }
         };
         let duration = positive(raw.duration, "$.duration")?;
@@ -281,7 +299,11 @@ impl Scenario {
             if !(f.start.is_finite() && f.end.is_finite() && f.start < f.end) {
                 return Err(err(
                     &p,
-                    format!("needs start < end, got {} and {}", f.start, f.end),
+                    format!(
+                        "needs start < end, got {} and {}",
+                        lda_synth::input::number::Num(f.start),
+                        lda_synth::input::number::Num(f.end)
+                    ),
                 ));
             }
             faults.push(FaultSchedule {
@@ -375,7 +397,7 @@ fn plant_spec(
 
 /// `$.detection`: thresholds finite and > 0, 0 < α < 1, `arm_s` finite and ≥ 0, and
 /// thresholds or α to have any (the faults' names are checked when the run starts).
-fn detection(
+pub(crate) fn detection(
     raw: raw::Detection,
     err: &dyn Fn(&str, String) -> InputError,
 ) -> Result<Detection, InputError> {
@@ -383,7 +405,10 @@ fn detection(
         if !(h.is_finite() && h > 0.0) {
             return Err(err(
                 &format!("$.detection.thresholds.{f}"),
-                format!("must be a finite number > 0 (in the unit of d̂), got {h}"),
+                format!(
+                    "must be a finite number > 0 (in the unit of d̂), got {}",
+                    lda_synth::input::number::Num(h)
+                ),
             ));
         }
     }
@@ -391,7 +416,10 @@ fn detection(
         if !(a > 0.0 && a < 1.0) {
             return Err(err(
                 "$.detection.false_alarm",
-                format!("must be a probability per sample, 0 < α < 1, got {a}"),
+                format!(
+                    "must be a probability per sample, 0 < α < 1, got {}",
+                    lda_synth::input::number::Num(a)
+                ),
             ));
         }
     }
@@ -399,7 +427,10 @@ fn detection(
     if !(arm_s.is_finite() && arm_s >= 0.0) {
         return Err(err(
             "$.detection.arm_s",
-            format!("must be a finite time ≥ 0 s, got {arm_s}"),
+            format!(
+                "must be a finite time ≥ 0 s, got {}",
+                lda_synth::input::number::Num(arm_s)
+            ),
         ));
     }
     if raw.thresholds.is_empty() && raw.false_alarm.is_none() {

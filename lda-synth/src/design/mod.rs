@@ -440,9 +440,10 @@ impl Design {
         let mut rates = IndexMap::new();
         let mut observers = Vec::new();
         let mut missing = Vec::new();
+        let whole = Whole::new(model);
         for (i, res) in analysis.observers.iter().enumerate() {
             match res {
-                Ok(obs) => observers.push(observer_design(analysis, i, obs, &mut rates)?),
+                Ok(obs) => observers.push(observer_design(analysis, i, obs, &mut rates, &whole)?),
                 Err(e) => missing.push(Missing {
                     fault: model.faults[i].name.clone(),
                     reason: MissingReason::NoObserver(e.clone()),
@@ -548,11 +549,34 @@ struct Forms {
     reconstruction: Vec<(usize, Expr)>,
 }
 
+/// What every observer's design reads of the whole model, computed once per design (not once
+/// per observer, which made a design of many parts cost their square).
+struct Whole {
+    /// The named expressions by name.
+    named: IndexMap<String, Expr>,
+    /// [`phi_varies`] of the model, on first use.
+    frozen: std::cell::OnceCell<bool>,
+}
+
+impl Whole {
+    fn new(model: &Model) -> Whole {
+        Whole {
+            named: model
+                .expressions
+                .iter()
+                .map(|e| (e.name.clone(), e.entry.expr.clone()))
+                .collect(),
+            frozen: std::cell::OnceCell::new(),
+        }
+    }
+}
+
 fn observer_design(
     analysis: &Analysis,
     i: usize,
     obs: &Observer,
     rates: &mut IndexMap<String, Expr>,
+    whole: &Whole,
 ) -> Result<ObserverDesign, DesignError> {
     let model = analysis.model();
     let fault = &model.faults[i];
@@ -571,7 +595,7 @@ fn observer_design(
             )
         }
         Err(reason) => {
-            let frozen = phi_varies(model);
+            let frozen = *whole.frozen.get_or_init(|| phi_varies(model));
             let correction = if frozen {
                 let none = CorrectionError::Closed(reason.clone());
                 CorrectionDesign::unavailable(Some(none))
@@ -649,15 +673,11 @@ fn observer_design(
         nuisance: NuisanceDesign::default(),
         flags,
     };
-    let named: IndexMap<String, Expr> = model
-        .expressions
-        .iter()
-        .map(|e| (e.name.clone(), e.entry.expr.clone()))
-        .collect();
+    let named = &whole.named;
     let (_, py) = od.correction.terms(true, od.order, model.p());
     let open: Vec<usize> = od.open_loop.iter().map(|r| r.row).collect();
     let rows = od.rows(&open);
-    od.nuisance = NuisanceDesign::new(rows, &model.outputs, &named, &py, fault.nuisances).map_err(
+    od.nuisance = NuisanceDesign::new(rows, &model.outputs, named, &py, fault.nuisances).map_err(
         |source| DesignError::Nuisance {
             file: model.file.clone(),
             fault: fault.name.clone(),
@@ -908,6 +928,11 @@ fn open_loop(
 }
 
 /// x*_row = α·x*_{1..=last_fed} + β·y if φ_row lies in the span of those rows and C.
+///
+/// Solved on the states φ_row and those rows touch and the outputs that measure them (closed
+/// under both): every other row of C meets only states where the target and the rest of the
+/// basis vanish, so its coefficient is zero, and an observer of one part of a large model
+/// costs what its part does.
 fn reset_expr(
     model: &Model,
     obs: &Observer,
@@ -915,17 +940,17 @@ fn reset_expr(
     last_fed: usize,
     tol: &Tolerances,
 ) -> Option<Expr> {
-    let n = model.n();
     let rows = last_fed + 1;
-    let p = model.p();
+    let (states, outputs) = reset_support(model, obs, row, rows);
+    let (n, p) = (states.len(), outputs.len());
     let basis = Mat::from_fn(rows + p, n, |i, j| {
         if i < rows {
-            obs.phi[(i, j)]
+            obs.phi[(i, states[j])]
         } else {
-            model.c[(i - rows, j)]
+            model.c[(outputs[i - rows], states[j])]
         }
     });
-    let target = Mat::from_fn(1, n, |_, j| obs.phi[(row, j)]);
+    let target = Mat::from_fn(1, n, |_, j| obs.phi[(row, states[j])]);
     let coef = &target * pinv(&basis, tol.rank);
     let resid = &target - &coef * &basis;
     if resid.norm_l2() > tol.zero * target.norm_l2() {
@@ -933,9 +958,39 @@ fn reset_expr(
     }
     let names = (0..rows)
         .map(|i| format!("xs{}", i + 1))
-        .chain(model.outputs.iter().cloned());
+        .chain(outputs.iter().map(|&o| model.outputs[o].clone()));
     let terms = (0..rows + p)
         .map(|i| coef[(0, i)])
         .zip(names.map(Expr::Name));
     Some(linear_combination(terms))
+}
+
+/// The states Φ's rows `..rows` and `row` touch with the outputs measuring them, closed
+/// under both (an output's other states join, and the outputs measuring those), ascending.
+fn reset_support(
+    model: &Model,
+    obs: &Observer,
+    row: usize,
+    rows: usize,
+) -> (Vec<usize>, Vec<usize>) {
+    let (n, p) = (model.n(), model.p());
+    let mut state: Vec<bool> = (0..n)
+        .map(|j| obs.phi[(row, j)] != 0.0 || (0..rows).any(|i| obs.phi[(i, j)] != 0.0))
+        .collect();
+    let mut output = vec![false; p];
+    let mut grew = true;
+    while grew {
+        grew = false;
+        for (o, seen) in output.iter_mut().enumerate() {
+            if !*seen && (0..n).any(|j| state[j] && model.c[(o, j)] != 0.0) {
+                *seen = true;
+                grew = true;
+                (0..n)
+                    .filter(|&j| model.c[(o, j)] != 0.0)
+                    .for_each(|j| state[j] = true);
+            }
+        }
+    }
+    let on = |v: &[bool]| (0..v.len()).filter(|&i| v[i]).collect();
+    (on(&state), on(&output))
 }

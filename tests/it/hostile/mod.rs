@@ -2,4 +2,8 @@
 //! runs, output folders that are not lda's).
 
 mod input;
+mod logs;
+mod outputs;
+mod replay;
 mod runs;
+mod sensors;
