@@ -543,3 +543,209 @@ fn replay_model(bytes: &[u8]) {
     let design = lda_synth::Design::new(&analysis).map(drop);
     eprintln!("design: {design:?} in {:.3?}", t.elapsed());
 }
+// ---------------------------------------------------------------------------------------------
+// The command fuzzer: the `lda` binary on mutated mappings, logs, campaigns, sensor specs and
+// models (tests/support/src/fuzz/commands.rs classifies each run).
+// ---------------------------------------------------------------------------------------------
+
+use lda_test_support::fuzz::cmd_inputs;
+use lda_test_support::fuzz::commands::{self, Class, CmdCase, Ran};
+use lda_test_support::rng::Lcg;
+
+/// Cases of the CI slice of the command fuzzer, 20 of every target (about 5 s on 2 cores).
+const CMD_CI_CASES: usize = 180;
+
+/// Kinds of case (see [`cmd_kind`]) that fail today: findings reported in issue 28 with a
+/// reproducer in `tests/fuzz/corpus/commands/`, printed and not failed by the CI slice
+/// (strict under `LDA_FUZZ_STRICT=1`). Empty it as the fixes land.
+const CMD_OPEN: &[&str] = &[];
+
+/// Case `i` of the run seeded `seed`: target `i` modulo the targets, its decisions from
+/// the generator seeded by both.
+fn cmd_case(seed: u64, i: usize, logs: &cmd_inputs::Logs) -> CmdCase {
+    let target = cmd_inputs::TARGETS[i % cmd_inputs::TARGETS.len()];
+    let mut rng = Lcg(seed ^ (i as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+    let data: Vec<u32> = (0..2048).map(|_| rng.bits31() as u32).collect();
+    cmd_inputs::case(target, &mut Choices::new(&data), logs)
+}
+
+/// The kind of a case for tallies and the open list: its label without numbers, cut at
+/// the first `:` or after four words.
+fn cmd_kind(case: &CmdCase) -> String {
+    let label = case.label.split(':').next().unwrap_or_default();
+    let words: Vec<&str> = label.split_whitespace().take(4).collect();
+    let kind = words.join(" ");
+    kind.chars().filter(|c| !c.is_ascii_digit()).collect()
+}
+
+/// The `lda` binary under test.
+fn lda_exe() -> &'static std::path::Path {
+    std::path::Path::new(env!("CARGO_BIN_EXE_lda"))
+}
+
+/// Run `cases` on `threads` threads, each in a folder of its own; the outcome of each.
+fn run_cmd_cases(cases: &[CmdCase], threads: usize) -> Vec<(Class, Ran)> {
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let done = Mutex::new(vec![None; cases.len()]);
+    let limits = commands::Limits {
+        deadline: std::time::Duration::from_secs(env_number("LDA_FUZZ_HANG_S", 30)),
+        memory_kib: env_number("LDA_FUZZ_MEMORY_KIB", 2 << 20),
+    };
+    std::thread::scope(|s| {
+        for _ in 0..threads.max(1) {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(case) = cases.get(i) else { break };
+                let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+                let ran = commands::run(lda_exe(), case, dir.path(), limits)
+                    .unwrap_or_else(|e| panic!("{}: {e}", case.label));
+                let class = commands::classify(case, &ran);
+                done.lock().unwrap_or_else(|p| p.into_inner())[i] = Some((class, ran));
+            });
+        }
+    });
+    let done = done.into_inner().unwrap_or_else(|p| p.into_inner());
+    done.into_iter().flatten().collect()
+}
+
+/// One line on a failed case: its class, label, arguments and what it printed.
+fn cmd_report(case: &CmdCase, class: Class, ran: &Ran) -> String {
+    let err: String = ran.stderr.chars().take(600).collect();
+    format!(
+        "{}: {} (status {:?}, signal {:?})\n    lda {}\n    {}",
+        class.name(),
+        case.label,
+        ran.status,
+        ran.signal,
+        case.args.join(" "),
+        err.trim().replace('\n', "\n    ")
+    )
+}
+
+/// What a case expects, in tallies.
+fn expect_name(expect: &Expect) -> &'static str {
+    match expect {
+        Expect::Valid => "valid",
+        Expect::Invalid { .. } => "invalid",
+        Expect::Unknown => "unknown",
+    }
+}
+
+/// The failures of `cases` (open ones apart unless strict), the tally by target,
+/// expectation and class printed (and by kind of case with `save`); reproducers saved
+/// under `save` (the first 3 of each kind and class).
+fn cmd_fuzz(cases: &[CmdCase], threads: usize, save: Option<&std::path::Path>) -> Vec<String> {
+    let started = Instant::now();
+    let outcomes = run_cmd_cases(cases, threads);
+    let mut tally: BTreeMap<(String, &str, &str), usize> = BTreeMap::new();
+    let mut kinds: BTreeMap<String, usize> = BTreeMap::new();
+    let mut saved: BTreeMap<(String, Class), usize> = BTreeMap::new();
+    let mut failures = Vec::new();
+    for (i, (case, (class, ran))) in cases.iter().zip(&outcomes).enumerate() {
+        let target = case.target().to_string();
+        *tally
+            .entry((target, expect_name(&case.expect), class.name()))
+            .or_default() += 1;
+        let kind = cmd_kind(case);
+        *kinds.entry(kind.clone()).or_default() += 1;
+        if *class == Class::Pass {
+            continue;
+        }
+        let n = saved.entry((kind.clone(), *class)).or_default();
+        if let (Some(dir), true) = (save, *n < 3) {
+            let name = format!("{}-{i}", case.target().replace('/', "-"));
+            let _ = commands::save(dir, *class, &name, case);
+        }
+        *n += 1;
+        let report = cmd_report(case, *class, ran);
+        if !strict() && CMD_OPEN.iter().any(|k| kind.starts_with(k)) {
+            eprintln!("open finding (reported, not fixed): {report}");
+        } else {
+            failures.push(report);
+        }
+    }
+    eprintln!(
+        "fuzz commands: {} cases in {:.1?}",
+        cases.len(),
+        started.elapsed()
+    );
+    for ((target, expect, class), n) in &tally {
+        eprintln!("  {n:6}  {target} ({expect}) → {class}");
+    }
+    for ((kind, class), n) in &saved {
+        eprintln!("  {n:6}  {} ← {kind}", class.name());
+    }
+    if save.is_some() {
+        eprintln!("by kind of case:");
+        kinds.iter().for_each(|(k, n)| eprintln!("  {n:6}  {k}"));
+    }
+    failures
+}
+
+/// The CI slice: a few cases of every target on a fixed seed, each a pass (or an open
+/// finding).
+#[test]
+fn fuzz_commands() {
+    let logs = cmd_inputs::Logs::new();
+    let cases: Vec<CmdCase> = (0..CMD_CI_CASES)
+        .map(|i| cmd_case(CI_SEED, i, &logs))
+        .collect();
+    let failures = cmd_fuzz(&cases, 2, None);
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// The long campaign of the command fuzzer (README: "Fuzzing"): `LDA_FUZZ_CMD_CASES`
+/// cases (10 000) on `LDA_FUZZ_SEED`, `LDA_FUZZ_THREADS` at a time (2), reproducers of
+/// every failure class saved under `LDA_FUZZ_OUT` (default `target/fuzz-commands`).
+#[test]
+#[ignore = "the long campaign, run on purpose (README: Fuzzing)"]
+fn fuzz_commands_campaign() {
+    let logs = cmd_inputs::Logs::new();
+    let n: usize = env_number("LDA_FUZZ_CMD_CASES", 10_000);
+    let seed = seed();
+    let cases: Vec<CmdCase> = (0..n).map(|i| cmd_case(seed, i, &logs)).collect();
+    let out = std::env::var_os("LDA_FUZZ_OUT")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::env::temp_dir().join("lda-fuzz-commands"));
+    let failures = cmd_fuzz(&cases, env_number("LDA_FUZZ_THREADS", 2), Some(&out));
+    eprintln!("reproducers in {}", out.display());
+    assert!(
+        failures.is_empty(),
+        "{} failures:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+}
+
+/// The reproducers of the command fuzzer's findings
+/// (`tests/fuzz/corpus/commands/<class>--<name>.json`, the class it was found in) each pass.
+#[test]
+fn command_corpus_replays() {
+    let root = corpus::dir("commands");
+    let mut cases = Vec::new();
+    for file in std::fs::read_dir(&root).into_iter().flatten().flatten() {
+        cases.push(commands::load(&file.path()).unwrap_or_else(|e| panic!("{e}")));
+    }
+    assert!(!cases.is_empty(), "no reproducers in {}", root.display());
+    let failures = cmd_fuzz(&cases, 2, None);
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// A tool: writes the valid logs of the command fuzzer as the seeds of the cargo-fuzz
+/// targets (`tests/fuzz/corpus/{csv,parquet,mcap}/valid.*`).
+#[test]
+#[ignore = "a tool: writes the seeds of the cargo-fuzz targets"]
+fn write_log_seeds() {
+    let logs = cmd_inputs::Logs::new();
+    let csv = lda_test_support::fuzz::cmd_logs::csv();
+    for (ext, bytes) in [
+        ("csv", &csv),
+        ("parquet", &logs.parquet),
+        ("mcap", &logs.mcap),
+    ] {
+        let dir = corpus::dir(ext);
+        std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
+        let path = dir.join(format!("valid.{ext}"));
+        std::fs::write(&path, bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    }
+}

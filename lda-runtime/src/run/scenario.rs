@@ -328,6 +328,14 @@ impl Scenario {
         let model = model_path(path, &raw.model).map_err(|m| err("$.model", m))?;
         let plant = plant_spec(path, raw.plant, &err)?;
         let detection = raw.detection.map(|d| detection(d, &err)).transpose()?;
+        let variants = raw
+            .variants
+            .unwrap_or_else(|| vec![Variant::Exact, Variant::Frozen]);
+        // A variant run twice would name its trace columns twice.
+        if let Some(i) = (1..variants.len()).find(|&i| variants[..i].contains(&variants[i])) {
+            let m = format!("`{}` is listed twice", variants[i]);
+            return Err(err(&format!("$.variants[{i}]"), m));
+        }
         Ok(Scenario {
             file: file.clone(),
             name: raw.name,
@@ -345,9 +353,7 @@ impl Scenario {
             controller_inputs: raw.controller_inputs.unwrap_or_default(),
             faults,
             sensors: raw.sensors,
-            variants: raw
-                .variants
-                .unwrap_or_else(|| vec![Variant::Exact, Variant::Frozen]),
+            variants,
             detection,
             notes: raw.notes,
         })

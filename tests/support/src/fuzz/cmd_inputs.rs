@@ -100,8 +100,8 @@ fn mcap_mapping() -> Value {
     for name in ["q1", "q1_dot", "q3", "q3_dot"] {
         m["signals"][name] = col(name);
     }
-    m["signals"]["q3_ddot"] =
-        json!({ "derivative": format!("{}.q3_dot", cmd_logs::TOPIC), "filter_s": 0.002 });
+    // A derivative's channel is a channel: a dotted MCAP name needs the `column` form.
+    m["signals"]["q3_ddot"] = json!({ "derivative": col("q3_dot"), "filter_s": 0.002 });
     m
 }
 
@@ -240,7 +240,7 @@ fn campaign_case(c: &mut Choices) -> CmdCase {
                 Expect::invalid(&["exact"]),
             )
         }
-        _ => mutate::any(c, &doc, "campaign"),
+        _ => distribution_marks(mutate::any(c, &doc, "campaign")),
     };
     CmdCase {
         label: format!("campaign {}", case.label),
@@ -255,6 +255,29 @@ fn campaign_case(c: &mut Choices) -> CmdCase {
     }
 }
 
+/// The forms of a campaign's distributions (lda-runtime's `campaign::draw`).
+const DISTRIBUTIONS: [&str; 5] = [
+    "uniform",
+    "normal",
+    "log_uniform",
+    "relative_normal",
+    "choice",
+];
+
+/// `case` with each mark that is a path into a distribution's arguments cut to the
+/// distribution's path: an error there names the distribution and its form.
+fn distribution_marks(mut case: Case) -> Case {
+    if let Expect::Invalid { marks, .. } = &mut case.expect {
+        for m in marks.iter_mut() {
+            let cut = DISTRIBUTIONS.iter().find_map(|d| m.find(&format!(".{d}")));
+            if let Some(at) = cut {
+                m.truncate(at);
+            }
+        }
+    }
+    case
+}
+
 /// A mutation of the campaign `doc` known to make it invalid.
 fn campaign_known(c: &mut Choices, doc: &Value) -> Case {
     let p = |s: &[&str]| Path(s.iter().map(|k| json::Key::Field(k.to_string())).collect());
@@ -262,7 +285,8 @@ fn campaign_known(c: &mut Choices, doc: &Value) -> Case {
     let (at, value, mark): (Path, Value, &str) = match c.below(10) {
         0 => (p(&["runs"]), json!(0), "runs"),
         1 => (noise, json!([0.02, 0.005]), "uniform"),
-        2 => (noise, json!([-0.02, -0.005]), "uniform"),
+        // A valid distribution whose draws a sensor refuses: named at the distribution.
+        2 => (noise, json!([-0.02, -0.005]), "$.sensors.I.noise"),
         3 => (p(&["faults", "d9"]), json!({ "size": 0.1 }), "d9"),
         4 => (p(&["sensors", "zz"]), json!({ "noise": 0.1 }), "zz"),
         5 => (
@@ -276,7 +300,7 @@ fn campaign_known(c: &mut Choices, doc: &Value) -> Case {
             "no-such-scenario.json",
         ),
         // Every run stops (non-finite): a campaign of stopped runs is no result.
-        7 => (p(&["faults", "d3", "size"]), json!(1e308), "d3"),
+        7 => (p(&["faults", "d3", "size"]), json!(1e308), "stopped"),
         8 => (p(&["sensors", "a_g", "quantum"]), json!(-1.0), "quantum"),
         _ => (p(&["zz_extra"]), json!(1), "zz_extra"),
     };
@@ -300,14 +324,16 @@ fn spec() -> Value {
 fn spec_case(c: &mut Choices, doc: &Value, origin: &str) -> Case {
     match c.below(4) {
         0 => Case::text("valid", json::text(doc), Expect::Valid),
-        1 | 2 => spec_known(c, doc),
+        1 | 2 => spec_known(c, doc, origin),
         _ => mutate::any(c, doc, origin),
     }
 }
 
 /// A mutation of the spec's sensors known to make it invalid (the saturation outside the
-/// bits range is of unknown validity: refused or clamped, it must not panic).
-fn spec_known(c: &mut Choices, doc: &Value) -> Case {
+/// bits range is of unknown validity: refused or clamped, it must not panic). An output the
+/// model lacks is refused in a scenario but ignored in a spec file (`origin` "spec": one
+/// spec serves every candidate set, models/sensors/README.md).
+fn spec_known(c: &mut Choices, doc: &Value, origin: &str) -> Case {
     let s = |out: &str, field: &str| {
         let keys = ["sensors", out, field];
         Path(
@@ -326,6 +352,12 @@ fn spec_known(c: &mut Choices, doc: &Value) -> Case {
         6 => (s("I", "saturation"), json!([5.0, -5.0]), "saturation"),
         7 => {
             let at = Path(vec![json::Key::Field("sensors".into())]).field("no_such_output");
+            if origin == "spec" {
+                let label = format!("an output the model lacks at {at}");
+                return mutate::edited(doc, label, Expect::Valid, |d| {
+                    json::set(d, &at, json!({ "noise": 0.1 }))
+                });
+            }
             (at, json!({ "noise": 0.1 }), "no_such_output")
         }
         8 => (s("I", "zz_extra"), json!(1), "zz_extra"),
@@ -403,7 +435,9 @@ fn sensors_args(c: &mut Choices) -> (Vec<String>, Option<&'static str>) {
             Some("target")
         }
     };
-    let args = ["--sizes", sizes, "--candidates", cands, "--target", target];
+    // `--target=…`: a value such as `-5%` would otherwise read as an option.
+    let target = format!("--target={target}");
+    let args = ["--sizes", sizes, "--candidates", cands, target.as_str()];
     (args.map(String::from).to_vec(), mark)
 }
 

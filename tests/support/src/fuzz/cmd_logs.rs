@@ -76,11 +76,13 @@ pub fn csv_case(c: &mut Choices) -> LogCase {
             )
         }
         4 => {
-            // One huge input: every later estimate is NaN or the run must stop.
+            // One huge input: the run stops (status 4) where an estimate stops being finite,
+            // or every estimate it writes is finite (the bad sample near the end).
             let u = COLUMNS.iter().position(|&n| n == "u").unwrap_or(4);
             let x = *c.pick(&["1e308", "-1e308", "1.7976931348623157e308"]);
             rows[r][u] = x.to_string();
-            bad(format!("u = {x} at row {r}"), csv_of(&h, &rows))
+            let label = format!("csv u = {x} at row {r}");
+            case(label, csv_of(&h, &rows), Expect::Unknown)
         }
         5 => {
             rows[r][0] = rows[r - 1][0].clone();
@@ -237,7 +239,13 @@ pub fn parquet_case(c: &mut Choices, valid: &[u8]) -> LogCase {
                 }
                 row
             });
-            bad(format!("{x} at row {r} column {}", COLUMNS[col]), bytes)
+            // 1e308 is finite: refused only where an estimate stops being finite.
+            let label = format!("parquet {x:?} at row {r} column {}", COLUMNS[col]);
+            let expect = match x.is_finite() {
+                true => Expect::Unknown,
+                false => Expect::invalid(&[]),
+            };
+            case(label, bytes, expect)
         }
         8 => {
             let mut cols = COLUMNS.to_vec();
@@ -367,10 +375,14 @@ pub fn mcap_case(c: &mut Choices, valid: &[u8]) -> LogCase {
             let col = c.range(1, COLUMNS.len() - 1);
             let raw = *c.pick(&["null", "\"NaN\"", "1e308", "true", "{}"]);
             let bytes = mcap_of(|k| (k == r).then(|| replaced(k, col, raw)));
-            bad(
-                format!("`{raw}` for {} at message {r}", COLUMNS[col]),
-                bytes,
-            )
+            let label = format!("mcap `{raw}` for {} at message {r}", COLUMNS[col]);
+            // A boolean reads as 0/1 (models/mappings/README.md); 1e308 is finite.
+            let expect = match raw {
+                "true" => Expect::Valid,
+                "1e308" => Expect::Unknown,
+                _ => Expect::invalid(&[]),
+            };
+            case(label, bytes, expect)
         }
         _ => flips("mcap", c, valid),
     }

@@ -87,6 +87,8 @@ pub struct Ran {
     pub stdout: String,
     /// Its error output.
     pub stderr: String,
+    /// An output file under `<dir>/out` with `NaN` or `inf` in it, if any.
+    pub non_finite_file: Option<PathBuf>,
 }
 
 /// The limits of one run.
@@ -107,10 +109,17 @@ impl Default for Limits {
     }
 }
 
-/// Write the case's files into `dir` and run `exe` on its arguments there.
+/// Write the case's files into `dir` (`{root}` in a text file stands for the workspace, as
+/// in the arguments) and run `exe` on its arguments there.
 pub fn run(exe: &Path, case: &CmdCase, dir: &Path, limits: Limits) -> std::io::Result<Ran> {
+    let root = crate::workspace().display().to_string();
     for (name, bytes) in &case.files {
-        std::fs::write(dir.join(name), bytes)?;
+        match std::str::from_utf8(bytes) {
+            Ok(text) if text.contains("{root}") => {
+                std::fs::write(dir.join(name), text.replace("{root}", &root))?
+            }
+            _ => std::fs::write(dir.join(name), bytes)?,
+        }
     }
     let args = expand(&case.args, dir);
     let mut cmd = Command::new("sh");
@@ -137,7 +146,41 @@ pub fn run(exe: &Path, case: &CmdCase, dir: &Path, limits: Limits) -> std::io::R
         hung,
         stdout: text(out),
         stderr: text(err),
+        non_finite_file: non_finite_file(&dir.join("out")),
     })
+}
+
+/// A text file under `dir` (the command's `--out`) that holds a non-finite number.
+fn non_finite_file(dir: &Path) -> Option<PathBuf> {
+    let entries = std::fs::read_dir(dir).ok()?;
+    for entry in entries.flatten() {
+        let path = entry.path();
+        if path.is_dir() {
+            if let Some(found) = non_finite_file(&path) {
+                return Some(found);
+            }
+            continue;
+        }
+        let text = matches!(
+            path.extension().and_then(|e| e.to_str()),
+            Some("csv" | "txt" | "json" | "jsonl")
+        );
+        let small = entry.metadata().is_ok_and(|m| m.len() < 64 << 20);
+        if text
+            && small
+            && std::fs::read(&path).is_ok_and(|b| has_non_finite(&String::from_utf8_lossy(&b)))
+        {
+            return Some(path);
+        }
+    }
+    None
+}
+
+/// Whether `text` has a word `NaN`, `inf` … (as Rust, serde and Python print them).
+fn has_non_finite(text: &str) -> bool {
+    let mut words = text.split(|c: char| !c.is_ascii_alphanumeric() && c != '-' && c != '+');
+    let bad = |w: &str| matches!(w, "NaN" | "nan" | "inf" | "-inf" | "+inf" | "Infinity");
+    words.any(bad)
 }
 
 /// `{dir}` and `{root}` replaced in every argument.
@@ -211,24 +254,23 @@ fn exited_0(case: &CmdCase, ran: &Ran) -> Class {
     if matches!(case.expect, Expect::Invalid { .. }) {
         return Class::AcceptedInvalid;
     }
-    let mut words = ran
-        .stdout
-        .split(|c: char| !c.is_ascii_alphanumeric() && c != '-' && c != '+');
-    let bad = |w: &str| matches!(w, "NaN" | "nan" | "inf" | "-inf" | "+inf" | "Infinity");
-    if words.any(bad) {
+    if has_non_finite(&ran.stdout) || ran.non_finite_file.is_some() {
         return Class::NonFiniteOutput;
     }
     Class::Pass
 }
 
-/// A non-zero status: a pass if it is a clear error and the input may be refused.
+/// A non-zero status: a pass if it is a clear error and the input may be refused. The
+/// error is the last line; notices (`lda: …`, `lda sensors: …`: what a long run is about to
+/// do) may come before it.
 fn refused(case: &CmdCase, status: i32, err: &str) -> Class {
     let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
-    let one_line = lines.len() == 1 && lines[0].starts_with("lda: ");
+    let last = lines.last().copied().unwrap_or_default();
+    let one_line = last.starts_with("lda: ") && lines.iter().all(|l| l.starts_with("lda"));
     match &case.expect {
         Expect::Valid => Class::RefusedValid,
         Expect::Invalid { marks, .. } => {
-            let named = marks.iter().all(|m| err.contains(m.as_str()));
+            let named = marks.iter().all(|m| last.contains(m.as_str()));
             if one_line && named && matches!(status, 2 | 4) {
                 Class::Pass
             } else {
@@ -241,9 +283,11 @@ fn refused(case: &CmdCase, status: i32, err: &str) -> Class {
 }
 
 /// Save `case` as a reproducer `corpus/<class>--<name>.json`: label, arguments,
-/// expectation and files (UTF-8 ones as text, others in hex), which [`load`] reads back.
+/// expectation and files (UTF-8 ones as text, the workspace's path in them as `{root}`;
+/// others in hex), which [`load`] reads back.
 pub fn save(corpus: &Path, class: Class, name: &str, case: &CmdCase) -> std::io::Result<PathBuf> {
     std::fs::create_dir_all(corpus)?;
+    let root = crate::workspace().display().to_string();
     let (expect, marks) = match &case.expect {
         Expect::Valid => ("valid", Vec::new()),
         Expect::Invalid { marks, .. } => ("invalid", marks.clone()),
@@ -252,7 +296,7 @@ pub fn save(corpus: &Path, class: Class, name: &str, case: &CmdCase) -> std::io:
     let mut files = serde_json::Map::new();
     for (file, bytes) in &case.files {
         let v = match std::str::from_utf8(bytes) {
-            Ok(text) => serde_json::json!({ "text": text }),
+            Ok(text) => serde_json::json!({ "text": text.replace(&root, "{root}") }),
             Err(_) => serde_json::json!({ "hex": hex(bytes) }),
         };
         files.insert(file.clone(), v);

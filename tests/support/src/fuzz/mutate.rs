@@ -39,16 +39,17 @@ pub fn any(c: &mut Choices, doc: &Value, origin: &str) -> Case {
     let text = json::text(doc);
     let label = |kind: &str, what: &str| format!("{origin} {kind}: {what} at {at}");
     match c.below(10) {
-        // No field of any schema takes a boolean.
+        // A boolean where a number, string or object belongs (the few boolean fields, such
+        // as a campaign's `fault_free`, may take either value: unknown).
         0 => {
             let mut v = doc.clone();
             json::set(&mut v, &at, Value::Bool(c.chance(50)));
             let path = at.to_string();
-            Case::text(
-                label("boolean", ""),
-                json::text(&v),
-                Expect::invalid(&[&path]),
-            )
+            let expect = match json::get(doc, &at) {
+                Some(Value::Bool(_)) => Expect::Unknown,
+                _ => Expect::invalid(&[&path]),
+            };
+            Case::text(label("boolean", ""), json::text(&v), expect)
         }
         1 => {
             let raw = *c.pick(&NON_FINITE);
