@@ -570,10 +570,14 @@ fn cmd_case(seed: u64, i: usize, logs: &cmd_inputs::Logs) -> CmdCase {
 }
 
 /// The kind of a case for tallies and the open list: its label without numbers, cut at
-/// the first `:` or after four words.
+/// the first `:`, before the first byte edit (`flip@…`) or after four words.
 fn cmd_kind(case: &CmdCase) -> String {
     let label = case.label.split(':').next().unwrap_or_default();
-    let words: Vec<&str> = label.split_whitespace().take(4).collect();
+    let words: Vec<&str> = label
+        .split_whitespace()
+        .take_while(|w| !w.contains('@'))
+        .take(4)
+        .collect();
     let kind = words.join(" ");
     kind.chars().filter(|c| !c.is_ascii_digit()).collect()
 }
@@ -694,6 +698,76 @@ fn fuzz_commands() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
+/// The classifier on runs of a stand-in program (`sh -c …`): each class of outcome is told
+/// apart, so that a campaign of passes means something.
+#[test]
+fn command_outcomes_are_classified() {
+    let sh = std::path::Path::new("/bin/sh");
+    let limits = commands::Limits {
+        deadline: std::time::Duration::from_millis(300),
+        memory_kib: 1 << 20,
+    };
+    let classify = |script: &str, expect: Expect| {
+        let case = CmdCase {
+            label: "stand-in".into(),
+            files: vec![("in.json".into(), b"{}".to_vec())],
+            args: vec!["-c".into(), script.into()],
+            expect,
+        };
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let ran = commands::run(sh, &case, dir.path(), limits).unwrap_or_else(|e| panic!("{e}"));
+        commands::classify(&case, &ran)
+    };
+    let bad = || Expect::invalid(&["$.x"]);
+    let cases = [
+        ("test -f in.json", Expect::Valid, Class::Pass),
+        ("exit 0", bad(), Class::AcceptedInvalid),
+        ("echo 'rms NaN'", Expect::Unknown, Class::NonFiniteOutput),
+        (
+            "mkdir -p out/a && echo 1,inf > out/a/t.csv",
+            Expect::Valid,
+            Class::NonFiniteOutput,
+        ),
+        ("echo 'lda: f: $.x: bad' >&2; exit 2", bad(), Class::Pass),
+        (
+            "echo 'lda: 3 runs' >&2; echo 'lda: f: $.x: bad' >&2; exit 2",
+            bad(),
+            Class::Pass,
+        ),
+        (
+            "echo 'lda: f: $.y: bad' >&2; exit 2",
+            bad(),
+            Class::UnclearError,
+        ),
+        (
+            "echo 'lda: f: $.x: bad' >&2; exit 3",
+            bad(),
+            Class::UnclearError,
+        ),
+        (
+            "printf 'error: $.x\n  more\n' >&2; exit 2",
+            bad(),
+            Class::UnclearError,
+        ),
+        (
+            "echo 'lda: f: $.x: bad' >&2; exit 2",
+            Expect::Valid,
+            Class::RefusedValid,
+        ),
+        ("exit 101", Expect::Unknown, Class::Panic),
+        ("exec sleep 5", Expect::Unknown, Class::Hang),
+        ("kill -SEGV $$", Expect::Unknown, Class::Crash),
+        (
+            "echo 'memory allocation of 8 bytes failed' >&2; exit 134",
+            bad(),
+            Class::Allocation,
+        ),
+    ];
+    for (script, expect, class) in cases {
+        assert_eq!(classify(script, expect), class, "{script}");
+    }
+}
+
 /// The long campaign of the command fuzzer (README: "Fuzzing"): `LDA_FUZZ_CMD_CASES`
 /// cases (10 000) on `LDA_FUZZ_SEED`, `LDA_FUZZ_THREADS` at a time (2), reproducers of
 /// every failure class saved under `LDA_FUZZ_OUT` (default `target/fuzz-commands`).
@@ -731,17 +805,17 @@ fn command_corpus_replays() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
-/// A tool: writes the valid logs of the command fuzzer as the seeds of the cargo-fuzz
-/// targets (`tests/fuzz/corpus/{csv,parquet,mcap}/valid.*`).
+/// A tool: writes valid logs of the command fuzzer's kind, 64 rows (a few kB) each, as the
+/// seeds of the cargo-fuzz targets (`tests/fuzz/corpus/{csv,parquet,mcap}/valid.*`).
 #[test]
 #[ignore = "a tool: writes the seeds of the cargo-fuzz targets"]
 fn write_log_seeds() {
-    let logs = cmd_inputs::Logs::new();
-    let csv = lda_test_support::fuzz::cmd_logs::csv();
+    use lda_test_support::fuzz::cmd_logs;
+    let rows = 64;
     for (ext, bytes) in [
-        ("csv", &csv),
-        ("parquet", &logs.parquet),
-        ("mcap", &logs.mcap),
+        ("csv", cmd_logs::csv_rows(rows)),
+        ("parquet", cmd_logs::parquet_rows(rows)),
+        ("mcap", cmd_logs::mcap_rows(rows)),
     ] {
         let dir = corpus::dir(ext);
         std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));

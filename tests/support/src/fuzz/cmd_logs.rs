@@ -41,9 +41,9 @@ fn csv_of(header: &[String], values: &[Vec<String>]) -> Vec<u8> {
     text.into_bytes()
 }
 
-/// The rows of the valid log as CSV cells (shortest round-trip decimals).
-fn cells() -> Vec<Vec<String>> {
-    (0..ROWS)
+/// The first `rows` rows of the valid log as CSV cells (shortest round-trip decimals).
+fn cells_of(rows: u64) -> Vec<Vec<String>> {
+    (0..rows)
         .map(|k| logs::row(k).iter().map(|v| format!("{v:?}")).collect())
         .collect()
 }
@@ -52,9 +52,18 @@ fn header() -> Vec<String> {
     COLUMNS.iter().map(|c| c.to_string()).collect()
 }
 
+fn cells() -> Vec<Vec<String>> {
+    cells_of(ROWS)
+}
+
 /// The valid CSV log.
 pub fn csv() -> Vec<u8> {
-    csv_of(&header(), &cells())
+    csv_rows(ROWS)
+}
+
+/// The valid CSV log of `rows` rows.
+pub fn csv_rows(rows: u64) -> Vec<u8> {
+    csv_of(&header(), &cells_of(rows))
 }
 
 /// One mutation of the CSV log.
@@ -179,7 +188,12 @@ fn parquet_of(columns: &[&str], rows: u64, row: impl Fn(u64) -> Vec<f64>) -> Vec
 
 /// The valid Parquet log.
 pub fn parquet() -> Vec<u8> {
-    parquet_of(&COLUMNS, ROWS, |k| logs::row(k).to_vec())
+    parquet_rows(ROWS)
+}
+
+/// The valid Parquet log of `rows` rows.
+pub fn parquet_rows(rows: u64) -> Vec<u8> {
+    parquet_of(&COLUMNS, rows, |k| logs::row(k).to_vec())
 }
 
 /// The footer's length (the 4 bytes before the closing `PAR1`).
@@ -265,10 +279,14 @@ pub const TOPIC: &str = "/servo";
 /// The valid MCAP log: one JSON message per row on [`TOPIC`] (every column a field), in
 /// lz4 chunks with CRCs and a summary; `message` gives a row's text where it is `Some`.
 fn mcap_of(message: impl Fn(u64) -> Option<String>) -> Vec<u8> {
+    mcap_of_rows(ROWS, message)
+}
+
+fn mcap_of_rows(rows: u64, message: impl Fn(u64) -> Option<String>) -> Vec<u8> {
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
     let path = dir.path().join("log.mcap");
     let mut log = McapLog::create(&path);
-    for k in 0..ROWS {
+    for k in 0..rows {
         let t = 1_000_000_000 + k * 50_000;
         match message(k) {
             Some(text) => log.json_text(TOPIC, t, &text),
@@ -285,7 +303,12 @@ fn mcap_of(message: impl Fn(u64) -> Option<String>) -> Vec<u8> {
 
 /// The valid MCAP log.
 pub fn mcap() -> Vec<u8> {
-    mcap_of(|_| None)
+    mcap_rows(ROWS)
+}
+
+/// The valid MCAP log of `rows` rows.
+pub fn mcap_rows(rows: u64) -> Vec<u8> {
+    mcap_of_rows(rows, |_| None)
 }
 
 /// An MCAP record: its opcode, where its length field is, where its body starts and ends.
