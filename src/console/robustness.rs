@@ -64,7 +64,7 @@ pub fn text(model: &Model, r: &Report) -> String {
     for (fault, f) in &rb.faults {
         fault_text(&mut out, model, fault, f);
     }
-    prediction_text(&mut out, r);
+    prediction_text(&mut out, model, r);
     out
 }
 
@@ -114,12 +114,18 @@ fn fault_text(out: &mut String, model: &Model, fault: &str, f: &FaultRobustness)
     }
 }
 
-/// The predicted error of every fault under the sensor spec.
-fn prediction_text(out: &mut String, r: &Report) {
+/// The predicted error of every fault under the sensor spec (its outputs the model lacks
+/// are ignored, and not named).
+fn prediction_text(out: &mut String, model: &Model, r: &Report) {
     let rb = &r.robustness;
     for (fault, p) in &r.prediction {
         if fault == rb.faults.keys().next().map_or("", String::as_str) {
-            let names: Vec<&str> = r.sensors.keys().map(String::as_str).collect();
+            let names: Vec<&str> = r
+                .sensors
+                .keys()
+                .map(String::as_str)
+                .filter(|y| model.outputs.iter().any(|o| o == y))
+                .collect();
             let _ = writeln!(
                 out,
                 "\npredicted with the sensor spec ({}):",
@@ -142,13 +148,13 @@ fn prediction_text(out: &mut String, r: &Report) {
             six_digits(p.bias_walk_rms)
         );
     }
-    let mut not_counted: Vec<&str> = r
-        .prediction
-        .values()
-        .flat_map(|p| &p.unpredicted)
-        .map(String::as_str)
-        .collect();
-    not_counted.dedup();
+    // Every fault lists the same fields: each once, in order.
+    let mut not_counted: Vec<&str> = Vec::new();
+    for u in r.prediction.values().flat_map(|p| &p.unpredicted) {
+        if !not_counted.contains(&u.as_str()) {
+            not_counted.push(u);
+        }
+    }
     if !not_counted.is_empty() {
         let _ = writeln!(
             out,

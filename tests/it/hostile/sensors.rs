@@ -178,3 +178,26 @@ fn a_delay_is_predicted_from_the_table_and_a_saturation_is_named() {
         describe(&text)
     );
 }
+
+/// Found by the command fuzzer: the fields the prediction does not follow were listed once
+/// per fault (`a_g.range, I.range, a_g.range, …`), and an output the model lacks (ignored,
+/// models/sensors/README.md) was named among the spec's sensors.
+#[test]
+fn the_fields_not_predicted_are_named_once_and_an_ignored_output_not_at_all() {
+    let dir = Scratch::new();
+    let file = dir.json(
+        "spec.json",
+        &spec(json!({
+            "a_g": { "bits": 17, "range": [-3.2, 3.2] },
+            "I": { "bits": 12, "range": [-20.0, 20.0] },
+            "no_such_output": { "noise": 0.1 },
+        })),
+    );
+    let run = lda(&["robustness", MODEL, "--sensors", &file]);
+    assert_eq!(run.status, Some(0), "{}", describe(&run));
+    for field in ["a_g.range", "I.range"] {
+        assert_eq!(run.stdout.matches(field).count(), 1, "{}", describe(&run));
+    }
+    has(&run.stdout, &["predicted with the sensor spec (a_g, I):"]);
+    assert!(!run.stdout.contains("no_such_output"), "{}", describe(&run));
+}
