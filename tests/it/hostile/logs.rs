@@ -163,3 +163,29 @@ fn an_mcap_record_claiming_a_gigabyte_is_refused_in_little_memory() {
     let line = refused(&scratch, &log, &["claims 1073741824 bytes"], 200_000);
     has(&line, &[&format!("byte {at}")]);
 }
+
+/// Found by the cargo-fuzz target `mcap`: an attachment record of 24 bytes whose name claims
+/// 2³² − 1 bytes, which the `mcap` crate reserved before reading (an abort in bounded
+/// memory). Every record's strings are now checked against the record before it is parsed.
+#[test]
+fn an_attachment_name_claiming_four_gigabytes_is_refused_in_little_memory() {
+    let scratch = Scratch::new();
+    let mut bytes = b"\x89MCAP0\r\n".to_vec();
+    bytes.push(0x01);
+    bytes.extend_from_slice(&8u64.to_le_bytes());
+    bytes.extend_from_slice(&[0; 8]);
+    let at = bytes.len();
+    bytes.push(0x09);
+    bytes.extend_from_slice(&24u64.to_le_bytes());
+    bytes.extend_from_slice(&[0; 16]);
+    bytes.extend_from_slice(&u32::MAX.to_le_bytes());
+    bytes.extend_from_slice(&[0; 4]);
+    // A message after it, so that the walk is not cut short before the record is read.
+    bytes.push(0x05);
+    bytes.extend_from_slice(&22u64.to_le_bytes());
+    bytes.extend_from_slice(&[0; 22]);
+    let log = scratch.path("attachment.mcap");
+    std::fs::write(&log, &bytes).expect("write");
+    let line = refused(&scratch, &log, &["claims 4294967295 bytes"], 200_000);
+    has(&line, &[&format!("byte {at}")]);
+}

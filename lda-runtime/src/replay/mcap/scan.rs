@@ -5,9 +5,10 @@
 //! length (2³⁰ bytes in a small file) is refused without allocating it.
 //!
 //! The walk reads record headers and chunk headers and seeks over the rest (the records of
-//! uncompressed chunks are walked too). In header, schema, channel and metadata records it
-//! checks every string, byte array and map length against what is left of the record (the
-//! crate reserves a string's claimed length before reading it). It stops, without error, at a record that runs past
+//! uncompressed chunks are walked too). In every record with a string (header, schema,
+//! channel, metadata, attachment and the summary's index and statistics records) it checks
+//! every string, byte array and map length against what is left of the record (the crate
+//! reserves a string's claimed length before reading it). It stops, without error, at a record that runs past
 //! the end of the file: a file cut short gives its rows, then the reader's error there.
 
 use std::fs::File;
@@ -205,6 +206,14 @@ fn fields(w: &mut Walker<'_>, opcode: u8, end: u64) -> Result<(), String> {
         op::SCHEMA => &[Fixed(2), Sized, Sized, Sized],
         op::CHANNEL => &[Fixed(4), Sized, Sized, Map],
         op::METADATA => &[Sized, Map],
+        // The crate reserves these records' strings too (an attachment's name claiming 4 GiB
+        // in a 24-byte record aborted the run); their maps and arrays are skipped whole.
+        op::ATTACHMENT => &[Fixed(16), Sized, Sized],
+        op::MESSAGE_INDEX => &[Fixed(2), Sized],
+        op::CHUNK_INDEX => &[Fixed(32), Sized, Fixed(8), Sized],
+        op::ATTACHMENT_INDEX => &[Fixed(40), Sized, Sized],
+        op::STATISTICS => &[Fixed(42), Sized],
+        op::METADATA_INDEX => &[Fixed(16), Sized],
         _ => return Ok(()),
     };
     for &field in layout {

@@ -313,7 +313,7 @@ fn campaign_known(c: &mut Choices, doc: &Value) -> Case {
 /// The sensor spec (models/sensors/servo-realistic.json without its notes).
 fn spec() -> Value {
     json!({ "sensors": {
-        "a_g": { "bits": 17, "range": [-3.141592653589793, 3.141592653589793] },
+        "a_g": { "bits": 17, "range": [-std::f64::consts::PI, std::f64::consts::PI] },
         "a_m_dot": { "noise": 0.05, "bias": 0.01 },
         "I": { "noise": 0.01, "bits": 12, "range": [-20.0, 20.0], "delay": 1 }
     }})
