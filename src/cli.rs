@@ -270,6 +270,20 @@ enum Emit {
     Rust,
 }
 
+impl Cli {
+    /// Whether the command stages an output folder and checks for a stop between its pieces
+    /// of work ([`crate::failure::checkpoint`]); the others end at the first signal.
+    pub fn checks_for_a_stop(&self) -> bool {
+        matches!(
+            self.command,
+            Command::Simulate { .. }
+                | Command::Paper { .. }
+                | Command::Campaign(_)
+                | Command::Replay(_)
+        )
+    }
+}
+
 /// Run the parsed command; `Err` is a message for the user and its exit status.
 pub fn run(cli: Cli) -> Result<ExitCode, Failure> {
     match cli.command {

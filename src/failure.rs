@@ -114,17 +114,20 @@ impl From<StagingError> for Failure {
 // A static because a signal handler sets it: the one process-wide fact of the binary.
 static STOP: AtomicBool = AtomicBool::new(false);
 
-/// On SIGINT or SIGTERM, ask the command to stop at its next check (it then removes what
-/// it has staged); a second signal exits at once. A closed stdout (`lda derive … | head`)
+/// On SIGINT or SIGTERM, ask a command that `checks` (one that stages an output folder and
+/// calls [`checkpoint`] between its pieces of work) to stop at its next check (it then removes
+/// what it has staged); a second signal exits at once. Any other command (`derive`,
+/// `isolability`, `sensors`, …: nothing staged, no check) exits at the first, so that one
+/// signal (`timeout`, Ctrl-C) always ends a run. A closed stdout (`lda derive … | head`)
 /// ends the process quietly, as it does other Unix tools, instead of a panic in `print!`.
-pub fn handle_signals() {
+pub fn handle_signals(checks: bool) {
     #[cfg(unix)]
     // SAFETY: restoring the default disposition of SIGPIPE before any thread is started.
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    let _ = ctrlc::set_handler(|| {
-        if STOP.swap(true, Ordering::SeqCst) {
+    let _ = ctrlc::set_handler(move || {
+        if STOP.swap(true, Ordering::SeqCst) || !checks {
             std::process::exit(i32::from(INTERRUPTED));
         }
     });

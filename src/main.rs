@@ -26,7 +26,7 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let args = cli::Cli::parse();
-    failure::handle_signals();
+    failure::handle_signals(args.checks_for_a_stop());
     match cli::run(args) {
         Ok(code) => code,
         Err(failure) => {

@@ -212,9 +212,9 @@ impl Model {
                     excitation: f.excitation.clone(),
                     min_excitation: f.min_excitation,
                     hold_s: f.hold_s,
-                    law: f.law.clone(),
+                    law: f.law,
                     tracking_s: f.tracking_s,
-                    nuisances: f.nuisances.clone(),
+                    nuisances: f.nuisances,
                 }
             })
             .collect();

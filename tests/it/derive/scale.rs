@@ -18,6 +18,7 @@ use lda_synth::design::Flag;
 use lda_synth::model::FeedbackSpec;
 use lda_synth::symbolic::budget::{Budget, Exceeded};
 use lda_synth::synth::closed::ClosedFormError;
+use lda_synth::synth::{synthesize_whole, Tolerances};
 use lda_synth::{Analysis, Design, Model, Observer, Options};
 use sparse::{sparse_model, Kind};
 
@@ -237,4 +238,191 @@ fn code_generation_refuses_frozen_numbers_where_phi_moves() {
         other => panic!("{other}"),
     }
     assert!(err.to_string().contains("moves with the signals"), "{err}");
+}
+
+/// The seed of the long-chain model of the tests, the benchmark and the timings.
+const CHAIN_SEED: u64 = 7;
+
+/// The length of its path: d3 enters x50 and reaches the measured x6 through x49 … x11.
+/// (Three outputs, x3, x6 and x1, so that each observer can be blind to the two other faults.)
+const CHAIN_LEN: usize = 40;
+
+/// The prime of the exact rank test: 2⁶¹ − 1.
+const PRIME: u64 = (1 << 61) - 1;
+
+fn mul_mod(a: u64, b: u64) -> u64 {
+    ((a as u128 * b as u128) % PRIME as u128) as u64
+}
+
+fn inv_mod(a: u64) -> u64 {
+    // Fermat: a^(p−2).
+    let (mut base, mut e, mut out) = (a, PRIME - 2, 1);
+    while e > 0 {
+        if e & 1 == 1 {
+            out = mul_mod(out, base);
+        }
+        base = mul_mod(base, base);
+        e >>= 1;
+    }
+    out
+}
+
+/// Rank over GF(p) by Gauss–Jordan elimination.
+fn rank_mod(mut a: Vec<Vec<u64>>) -> usize {
+    let cols = a.first().map_or(0, Vec::len);
+    let mut rank = 0;
+    for c in 0..cols {
+        let Some(piv) = (rank..a.len()).find(|&r| a[r][c] != 0) else {
+            continue;
+        };
+        a.swap(rank, piv);
+        let inv = inv_mod(a[rank][c]);
+        let pivot_row: Vec<u64> = a[rank].iter().map(|x| mul_mod(*x, inv)).collect();
+        for (r, row) in a.iter_mut().enumerate() {
+            if r != rank && row[c] != 0 {
+                let f = row[c];
+                for (x, p) in row.iter_mut().zip(&pivot_row) {
+                    *x = (*x + PRIME - mul_mod(f, *p)) % PRIME;
+                }
+            }
+        }
+        a[rank] = pivot_row;
+        rank += 1;
+    }
+    rank
+}
+
+/// 100·x as an element of GF(p), for the model's entries of two decimals.
+fn hundredths(x: f64) -> u64 {
+    let h = (x * 100.0).round();
+    assert!(
+        (x * 100.0 - h).abs() < 1e-6,
+        "{x} has more than two decimals"
+    );
+    integer(h)
+}
+
+/// An integral entry (of C, E) as an element of GF(p).
+fn integer(x: f64) -> u64 {
+    assert!(x == x.round(), "{x} is not an integer");
+    (x as i64).rem_euclid(PRIME as i64) as u64
+}
+
+/// The least order k with a nonzero observer blind to the columns `blind` of E, decided by
+/// the exact rank over GF(p) of eq. 8 with F* the shift. With F scaled to 100F (integers),
+/// solutions map one to one (φᵢ → 100^{i−1}φᵢ, mᵢ → 100^i mᵢ), so the least order is F's.
+/// Eliminating φ₁ = NC, φᵢ₊₁ = φᵢF − mᵢC leaves v = [N, m₁, …, m_k] with
+/// φᵢ = N C Fⁱ⁻¹ − Σ_{b<i} m_b C F^{i−1−b}: the rows φ_k F − m_k C = 0 and φᵢ w = 0; a
+/// solution exists where their rank is below p(k+1). A rank over GF(p) is at most the
+/// rank over Q, so this order is at most the true one.
+fn least_order_mod_p(ev: &lda_synth::Evaluated, blind: &[usize], max: usize) -> Option<usize> {
+    let (n, p) = (ev.f.nrows(), ev.c.nrows());
+    let f: Vec<Vec<u64>> = (0..n)
+        .map(|i| (0..n).map(|j| hundredths(ev.f[(i, j)])).collect())
+        .collect();
+    let row_times_f = |x: &[u64]| -> Vec<u64> {
+        (0..n)
+            .map(|j| (0..n).fold(0, |s, l| (s + mul_mod(x[l], f[l][j])) % PRIME))
+            .collect()
+    };
+    // g[t][j] = row j of C F^t.
+    let mut g: Vec<Vec<Vec<u64>>> = vec![(0..p)
+        .map(|j| (0..n).map(|s| integer(ev.c[(j, s)])).collect())
+        .collect()];
+    for k in 1..=max {
+        while g.len() <= k {
+            let next = g[g.len() - 1].iter().map(|r| row_times_f(r)).collect();
+            g.push(next);
+        }
+        // The coefficient of unknown (block b, output j) in φᵢ (1-based i), state s.
+        let phi = |i: usize, b: usize, j: usize, s: usize| match b {
+            0 => g[i - 1][j][s],
+            _ if b < i => (PRIME - g[i - 1 - b][j][s]) % PRIME,
+            _ => 0,
+        };
+        let cols = p * (k + 1);
+        // (φ_k F − m_k C)_s: φ_k F brings g one power further.
+        let end = |s: usize| -> Vec<u64> {
+            (0..cols)
+                .map(|col| {
+                    let (b, j) = (col / p, col % p);
+                    match b {
+                        0 => g[k][j][s],
+                        _ if b <= k => (PRIME - g[k - b][j][s]) % PRIME,
+                        _ => 0,
+                    }
+                })
+                .collect()
+        };
+        let mut rows: Vec<Vec<u64>> = (0..n).map(end).collect();
+        for &w in blind {
+            let e: Vec<u64> = (0..n).map(|s| integer(ev.e[(s, w)])).collect();
+            for i in 1..=k {
+                rows.push(
+                    (0..cols)
+                        .map(|col| {
+                            let (b, j) = (col / p, col % p);
+                            (0..n).fold(0, |acc, s| (acc + mul_mod(phi(i, b, j, s), e[s])) % PRIME)
+                        })
+                        .collect(),
+                );
+            }
+        }
+        if rank_mod(rows) < cols {
+            return Some(k);
+        }
+    }
+    None
+}
+
+#[test]
+#[ignore = "issue 28 item 5 unfinished: the power Krylov coordinates lose orders past ~20 to \
+            rounding; an orthogonal (staircase) basis of the chain is still to be written"]
+fn a_200_state_model_with_a_path_of_40_derives_d3_at_its_exact_least_order() {
+    let m = model(200, CHAIN_SEED, Kind::Chain(CHAIN_LEN));
+    let analysis = Analysis::of(&m).unwrap_or_else(|e| panic!("{e}"));
+    let ev = &analysis.evaluated;
+    for (i, r) in analysis.observers.iter().enumerate() {
+        let o = r.as_ref().unwrap_or_else(|e| panic!("d{}: {e}", i + 1));
+        let blind: Vec<usize> = (0..3).filter(|&j| j != i).collect();
+        let least = least_order_mod_p(ev, &blind, 200).expect("an order with a solution");
+        assert_eq!(o.order, least, "d{}", i + 1);
+        let res = residuals(o, ev);
+        assert!(res <= EQ8_RTOL, "d{}: relative residual {res:e}", i + 1);
+    }
+    // d3 reaches an output first through C F^40 (the path, then x6): only a row φᵢ with
+    // i − 1 ≥ 40 can see it.
+    let d3 = analysis.observers[2].as_ref().expect("checked");
+    assert!(
+        d3.order > CHAIN_LEN && d3.entry_row >= CHAIN_LEN,
+        "{}",
+        d3.order
+    );
+}
+
+#[test]
+fn on_a_45_state_model_with_a_path_of_20_the_core_observers_have_their_exact_orders() {
+    // The observers of d1 and d2 alone: d3's search (orders 21–45 lost to rounding) is the
+    // part not finished, and the slow one.
+    let m = model(45, CHAIN_SEED, Kind::Chain(20));
+    let ev = m
+        .evaluate(&m.default_point())
+        .unwrap_or_else(|e| panic!("{e}"));
+    for i in 0..2 {
+        let o = synthesize_whole(&m, &ev, i, &Tolerances::default())
+            .unwrap_or_else(|e| panic!("d{}: {e}", i + 1));
+        let blind: Vec<usize> = (0..3).filter(|&j| j != i).collect();
+        assert_eq!(
+            Some(o.order),
+            least_order_mod_p(&ev, &blind, 45),
+            "d{}",
+            i + 1
+        );
+        let res = residuals(&o, &ev);
+        assert!(res <= EQ8_RTOL, "d{}: relative residual {res:e}", i + 1);
+    }
+    // d3 reaches an output first through C F^20, so no order up to 20 sees it; exactly, a
+    // solution blind to d1 and d2 exists beyond that (order 25 for this seed).
+    let least = least_order_mod_p(&ev, &[0, 1], 45).expect("an order with a solution");
+    assert!(least > 20, "{least}");
 }

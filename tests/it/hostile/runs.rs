@@ -424,3 +424,42 @@ fn controller_expression_errors_name_the_column() {
     ];
     assert!(want.iter().all(|w| r.stderr.contains(w)), "{}", r.stderr);
 }
+
+#[test]
+fn one_sigterm_ends_a_derive_that_stages_nothing() {
+    // A long synthesis (a path of 20 states, whose fault the search tries up to order 45):
+    // `timeout` and Ctrl-C send one signal, and a command with nothing staged must end on it.
+    use lda_test_support::sparse;
+    let tmp = scratch();
+    let file = tmp.path().join("chain45.json");
+    let text = sparse::sparse_model(45, 7, sparse::Kind::Chain(20));
+    std::fs::write(&file, text).unwrap_or_else(|e| panic!("{e}"));
+    let mut child = command()
+        .arg("derive")
+        .arg(&file)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{e}"));
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let running = child.try_wait().unwrap_or_else(|e| panic!("{e}")).is_none();
+    assert!(
+        running,
+        "the derive ended within 1.5 s: the model no longer tests a long run"
+    );
+    let _ = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status();
+    let signalled = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap_or_else(|e| panic!("{e}")) {
+            break s;
+        }
+        if signalled.elapsed().as_secs() > 10 {
+            let _ = child.kill();
+            panic!("lda derive still ran 10 s after one SIGTERM");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    assert_eq!(status.code(), Some(130), "{status:?}");
+}

@@ -18,9 +18,13 @@
 //! The generator is a fixed 64-bit linear congruential sequence: the same (n, seed, kind)
 //! gives the same file on every platform.
 //!
-//! (A fully random sparse graph, with long paths into the measured states, has generic
-//! observer orders near n; its Krylov equations are then too ill-conditioned in floating
-//! point for orders beyond ~20, which the eq. 8 check reports order by order.)
+//! [`Kind::Chain`] adds a long path and a third output, x1 (three faults, so that an observer
+//! blind to two of them exists): a third fault d3 enters the far end of a path of L states
+//! x11 … x(10+L) that drives, state by state, the measured x6 (each path state also feels the
+//! one after it one row in three, and one carries a `sat` of itself), so that the observer of
+//! d3 has an order of about L. Its power Krylov equations are too ill-conditioned in floating
+//! point for orders beyond ~20 (eq. 8's check then refuses them, order by order): the model
+//! that an orthogonal (staircase) basis of the chain, not yet written, has to solve.
 
 use crate::rng::Lcg;
 use serde_json::{json, Map, Value};
@@ -33,6 +37,24 @@ pub enum Kind {
     Numeric,
     /// Numbers, two parameters `k1`, `k2` and a signal `rho` (derivative `rho_dot`).
     Symbolic,
+    /// Numbers only, and a path of this many states from a third fault d3 into x6.
+    Chain(usize),
+}
+
+impl Kind {
+    /// The length of the long path (0 without).
+    pub fn chain(self) -> usize {
+        match self {
+            Kind::Chain(l) => l,
+            _ => 0,
+        }
+    }
+}
+
+/// The states of the long path of [`Kind::Chain`] (0-based), from the fault's entry (the far
+/// end) to the state that drives x6.
+pub fn path(len: usize) -> Vec<usize> {
+    (CORE..CORE + len).rev().collect()
 }
 
 /// The two measured states (0-based), in the core.
@@ -40,11 +62,15 @@ pub fn outputs() -> [usize; 2] {
     [2, 5]
 }
 
-/// The JSON text of the sparse model with `n` ≥ 12 states.
+/// The JSON text of the sparse model with `n` ≥ 12 states (more than 11 + L for
+/// [`Kind::Chain`] of length L).
 pub fn sparse_model(n: usize, seed: u64, kind: Kind) -> String {
     let model = sparse_value(n, seed, kind);
     serde_json::to_string_pretty(&model).unwrap_or_else(|e| panic!("{e}"))
 }
+
+/// The state (0-based, in the core) of the third output of [`Kind::Chain`].
+pub const CHAIN_OUTPUT: usize = 0;
 
 /// Number of states in the measured core.
 pub const CORE: usize = 10;
@@ -77,6 +103,25 @@ fn dynamics(n: usize, rng: &mut Lcg) -> Vec<Vec<Value>> {
     f
 }
 
+/// Replace rows CORE … CORE + len − 1 of F by the path of [`path`]: each state driven by the
+/// one before it on the path (the first by nothing but the fault), one in three also by the
+/// one after it, the last driving x6; the states beyond keep their drivers from behind.
+fn long_path(f: &mut [Vec<Value>], len: usize, rng: &mut Lcg) {
+    let n = f.len();
+    let states = path(len);
+    for (t, &s) in states.iter().enumerate() {
+        f[s] = vec![json!(0); n];
+        f[s][s] = json!(-rng.coef(0.5, 2.0).abs());
+        if t > 0 {
+            f[s][states[t - 1]] = json!(rng.coef(0.5, 1.5));
+        }
+        if t + 1 < len && rng.below(3) == 0 {
+            f[s][states[t + 1]] = json!(rng.coef(0.05, 0.3));
+        }
+    }
+    f[5][states[len - 1]] = json!(rng.coef(0.5, 1.5));
+}
+
 /// B: a term of a measured state and one of an unmeasured state in the core, one downstream.
 fn nonlinear(n: usize, rng: &mut Lcg) -> Vec<Value> {
     let mut b = vec![json!(0); n];
@@ -95,8 +140,19 @@ pub fn sparse_value(n: usize, seed: u64, kind: Kind) -> Value {
         CORE + 1
     );
     let mut rng = Lcg(seed ^ 0x9e37_79b9_7f4a_7c15);
+    let len = kind.chain();
+    assert!(
+        len == 0 || n > CORE + len + 1,
+        "a chain of {len} needs more than {} states",
+        CORE + len + 1
+    );
     let mut f = dynamics(n, &mut rng);
-    let b = nonlinear(n, &mut rng);
+    let mut b = nonlinear(n, &mut rng);
+    if len > 0 {
+        long_path(&mut f, len, &mut rng);
+        let s = path(len)[len / 2];
+        b[s] = json!(format!("{}*sat(x{})", rng.coef(0.05, 0.3), s + 1));
+    }
     let states: Vec<Value> = (0..n)
         .map(|i| json!({"name": format!("x{}", i + 1), "value": rng.coef(0.1, 1.0)}))
         .collect();
@@ -107,27 +163,34 @@ pub fn sparse_value(n: usize, seed: u64, kind: Kind) -> Value {
     model.insert("name".into(), json!(format!("sparse{n}")));
     model.insert(
         "description".into(),
-        json!(format!("random sparse chain, {n} states, seed {seed}")),
+        json!(match len {
+            0 => format!("random sparse chain, {n} states, seed {seed}"),
+            _ => format!("random sparse chain, {n} states, a path of {len}, seed {seed}"),
+        }),
     );
     model.insert("states".into(), json!(states));
     model.insert("inputs".into(), json!([{"name": "u"}]));
-    model.insert(
-        "outputs".into(),
-        json!([format!("x{}", y1 + 1), format!("x{}", y2 + 1)]),
-    );
+    let mut outputs = vec![format!("x{}", y1 + 1), format!("x{}", y2 + 1)];
+    if len > 0 {
+        // A third output, so that each observer can be blind to two faults.
+        outputs.push(format!("x{}", CHAIN_OUTPUT + 1));
+    }
+    model.insert("outputs".into(), json!(outputs));
     if kind == Kind::Symbolic {
         symbolic_entries(&mut model, &mut f, &mut rng);
     }
     model.insert("F".into(), json!(f));
     model.insert("G".into(), json!(g));
     model.insert("B".into(), json!(b));
-    model.insert(
-        "faults".into(),
-        json!([
-            {"name": "d1", "enters": "x2", "size": "s1", "regressor": "1"},
-            {"name": "d2", "enters": "x5", "size": "s2", "regressor": "1"}
-        ]),
-    );
+    let mut faults = vec![
+        json!({"name": "d1", "enters": "x2", "size": "s1", "regressor": "1"}),
+        json!({"name": "d2", "enters": "x5", "size": "s2", "regressor": "1"}),
+    ];
+    if len > 0 {
+        let far = format!("x{}", path(len)[0] + 1);
+        faults.push(json!({"name": "d3", "enters": far, "size": "s3", "regressor": "1"}));
+    }
+    model.insert("faults".into(), json!(faults));
     Value::Object(model)
 }
 
