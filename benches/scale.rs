@@ -16,7 +16,7 @@ use lda_test_support::servos;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use lda_synth::diagnose::robustness::{robustness, At, RobustnessOptions};
-use lda_synth::report::DeriveReport;
+use lda_synth::report::{DeriveJson, DeriveReport};
 use lda_synth::{Analysis, Design, Model};
 use std::hint::black_box;
 use std::time::Duration;
@@ -74,20 +74,11 @@ fn derive_command(m: &Model) -> String {
     let at = At::operating(m);
     let robust = robustness(m, &design, &at, &RobustnessOptions::default());
     let report = DeriveReport::new(&analysis, Some(design), false);
-    let whole = WithRobustness {
+    let whole = DeriveJson {
         report: &report,
         robustness: robust.as_ref().ok(),
     };
     serde_json::to_string_pretty(&whole).unwrap_or_else(|e| panic!("{e}"))
-}
-
-/// The command's JSON: the report's fields, then `robustness`.
-#[derive(serde::Serialize)]
-struct WithRobustness<'a> {
-    #[serde(flatten)]
-    report: &'a DeriveReport,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    robustness: Option<&'a lda_synth::diagnose::robustness::Robustness>,
 }
 
 criterion_group!(benches, derive, servo_joints);

@@ -4,6 +4,7 @@
 use crate::design::analysis::Analysis;
 use crate::design::feedback::{open_loop_rows, FeedbackDesign};
 use crate::design::{Design, Missing, MissingReason};
+use crate::diagnose::robustness::Robustness;
 use crate::lang::expr::Expr;
 use crate::linalg::nullspace::rows;
 use crate::model::Model;
@@ -219,6 +220,19 @@ impl SymbolicJson {
             ..Default::default()
         }
     }
+}
+
+/// The JSON of `lda derive --format json`: the report's fields, then `robustness` where it was
+/// computed, serialised in one pass (a model of many parts has a large report: no
+/// intermediate tree).
+#[derive(Debug, Serialize)]
+pub struct DeriveJson<'a> {
+    /// The report.
+    #[serde(flatten)]
+    pub report: &'a DeriveReport,
+    /// The robustness section, if it could be computed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robustness: Option<&'a Robustness>,
 }
 
 /// The report of `lda derive`.

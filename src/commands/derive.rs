@@ -5,10 +5,9 @@
 use super::{json, point_with, Format};
 use crate::console::{derive, robustness};
 use crate::failure::Failure;
-use lda_synth::diagnose::robustness::{At, Robustness, RobustnessOptions};
-use lda_synth::report::DeriveReport;
+use lda_synth::diagnose::robustness::{At, RobustnessOptions};
+use lda_synth::report::{DeriveJson, DeriveReport};
 use lda_synth::{Analysis, Design, Model, Options};
-use serde::Serialize;
 use std::path::Path;
 use std::process::ExitCode;
 
@@ -37,7 +36,7 @@ pub fn run(
     let report = DeriveReport::new(&analysis, Some(design), symbolic);
     match format {
         Format::Json => {
-            let whole = WithRobustness {
+            let whole = DeriveJson {
                 report: &report,
                 robustness: robust.as_ref().ok(),
             };
@@ -49,16 +48,6 @@ pub fn run(
         }
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// The JSON of `lda derive`: the report's fields, then `robustness` where it was computed,
-/// written in one pass (a model of many parts has a large report: no intermediate tree).
-#[derive(Serialize)]
-struct WithRobustness<'a> {
-    #[serde(flatten)]
-    report: &'a DeriveReport,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    robustness: Option<&'a Robustness>,
 }
 
 /// `lda derive MODEL --emit rust`: the macro's expansion, formatted.

@@ -54,17 +54,7 @@ fn the_drift_of_o1_and_o2_under_a_tachometer_bias_is_the_predicted_one() {
     for fault in ["d1", "d2"] {
         let predicted = traj.additive_error(fault, &bias).expect("prediction");
         let p = slope(predicted.iter().map(|(t, m, _)| (*t, *m)), 1.0, 4.9);
-        let o = out
-            .trace
-            .observers
-            .iter()
-            .find(|o| o.fault == fault)
-            .expect("observer");
-        let simulated = slope(
-            out.trace.t.iter().copied().zip(o.additive.iter().copied()),
-            1.0,
-            4.9,
-        );
+        let simulated = slope(additive(&out, fault).into_iter(), 1.0, 4.9);
         let ratio = simulated / p;
         println!("{fault}: d̂ drifts {simulated:.5e}/s, predicted {p:.5e}/s (ratio {ratio:.4})");
         assert!(

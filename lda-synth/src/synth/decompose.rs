@@ -63,6 +63,13 @@ fn split(model: &Model) -> Option<Vec<Part>> {
     (parts.len() > 1).then_some(parts)
 }
 
+/// The model and its evaluation on `part`.
+fn on_part(model: &Model, ev: &Evaluated, part: &Part) -> (Model, Evaluated) {
+    let sub = model.restricted(part);
+    let sub_ev = ev.restricted(part, &sub);
+    (sub, sub_ev)
+}
+
 /// The index of fault `fault`'s part with the fault's index in it.
 fn part_of(parts: &[Part], fault: usize) -> Option<(usize, usize)> {
     parts.iter().enumerate().find_map(|(k, p)| {
@@ -85,8 +92,7 @@ pub fn synthesize_all(
     let mut out: Vec<Option<Result<Observer, NoObserver>>> = vec![None; model.faults.len()];
     let deps = term_deps(model);
     for part in parts.iter().filter(|p| !p.faults.is_empty()) {
-        let sub = model.restricted(part);
-        let sub_ev = ev.restricted(part, &sub);
+        let (sub, sub_ev) = on_part(model, ev, part);
         for (local, &fault) in part.faults.iter().enumerate() {
             let found = synthesize_whole(&sub, &sub_ev, local, tol);
             out[fault] = Some(embed_result(model, part, fault, found, &deps));
@@ -110,8 +116,8 @@ pub fn synthesize(
         return synthesize_whole(model, ev, fault, tol);
     };
     let part = &parts[k];
-    let sub = model.restricted(part);
-    let found = synthesize_whole(&sub, &ev.restricted(part, &sub), local, tol);
+    let (sub, sub_ev) = on_part(model, ev, part);
+    let found = synthesize_whole(&sub, &sub_ev, local, tol);
     embed_result(model, part, fault, found, &term_deps(model))
 }
 
@@ -130,8 +136,7 @@ pub fn synthesize_spec(
     let Some((part, local)) = spec_on_part(&parts, spec) else {
         return crate::synth::search::synthesize_spec(model, ev, spec, tol);
     };
-    let sub = model.restricted(part);
-    let sub_ev = ev.restricted(part, &sub);
+    let (sub, sub_ev) = on_part(model, ev, part);
     let found = crate::synth::search::synthesize_spec(&sub, &sub_ev, &local, tol);
     found
         .map(|o| embed_observer(model, part, spec, o, &term_deps(model)))
@@ -369,8 +374,7 @@ fn closed_forms_at(
     let mut pieces: Vec<(Model, Evaluated, SymSystem)> = parts
         .iter()
         .map(|p| {
-            let sub = model.restricted(p);
-            let sub_ev = ev.restricted(p, &sub);
+            let (sub, sub_ev) = on_part(model, ev, p);
             (sub, sub_ev, restricted_sys(sys, p))
         })
         .collect();

@@ -144,16 +144,23 @@ fn a_log_without_samples_is_refused() {
     refused(&scratch, &log, &["no samples"], 200_000);
 }
 
+/// The start of an MCAP file written by hand: the magic and a header record (empty profile
+/// and library).
+fn mcap_with_header() -> Vec<u8> {
+    let mut bytes = b"\x89MCAP0\r\n".to_vec();
+    bytes.push(0x01);
+    bytes.extend_from_slice(&8u64.to_le_bytes());
+    bytes.extend_from_slice(&[0; 8]);
+    bytes
+}
+
 /// An MCAP file written by hand: the magic, a header record (empty profile and library),
 /// then a message record claiming 2³⁰ bytes, of which 64 follow. Reading it must not take
 /// the 1 GiB it claims (its address space is bounded at 200 MB).
 #[test]
 fn an_mcap_record_claiming_a_gigabyte_is_refused_in_little_memory() {
     let scratch = Scratch::new();
-    let mut bytes = b"\x89MCAP0\r\n".to_vec();
-    bytes.push(0x01);
-    bytes.extend_from_slice(&8u64.to_le_bytes());
-    bytes.extend_from_slice(&[0; 8]);
+    let mut bytes = mcap_with_header();
     let at = bytes.len();
     bytes.push(0x05);
     bytes.extend_from_slice(&(1u64 << 30).to_le_bytes());
@@ -170,10 +177,7 @@ fn an_mcap_record_claiming_a_gigabyte_is_refused_in_little_memory() {
 #[test]
 fn an_attachment_name_claiming_four_gigabytes_is_refused_in_little_memory() {
     let scratch = Scratch::new();
-    let mut bytes = b"\x89MCAP0\r\n".to_vec();
-    bytes.push(0x01);
-    bytes.extend_from_slice(&8u64.to_le_bytes());
-    bytes.extend_from_slice(&[0; 8]);
+    let mut bytes = mcap_with_header();
     let at = bytes.len();
     bytes.push(0x09);
     bytes.extend_from_slice(&24u64.to_le_bytes());
