@@ -17,7 +17,8 @@ detects and isolates (`isolability`), `check` observers against reference (e.g. 
 the paper's printed) observers, place their residual-feedback `gains`, `simulate` a scenario \
 (plant, sensors, controller, observers), reproduce section 5 end to end with `paper`, predict \
 what real sensors do to the estimates (`robustness`), choose the sensors to fit (`sensors`), \
-run Monte Carlo `campaign`s, and `replay` the observers over a recorded log.";
+run Monte Carlo `campaign`s, and `replay` the observers over a recorded log; `glossary` \
+explains the terms they print.";
 
 #[derive(Parser, Debug)]
 #[command(name = "lda", version, about = ABOUT, long_about = None, after_help = EXIT_STATUS)]
@@ -31,7 +32,9 @@ const EXIT_STATUS: &str = "\
 Exit status: 0 success; 1 `lda check` found a difference that is not a recorded erratum; \
 2 bad input (a file, an option, a scenario beyond the limits); 3 an output could not be \
 written; 4 a numerical failure (a value of a run stopped being finite); 130 interrupted \
-(SIGINT/SIGTERM: the output folder is left as it was).";
+(SIGINT/SIGTERM: the output folder is left as it was).
+
+The terms the outputs print (N, Φ, F*, v, f_v, admissible, held, rms_rel, …): `lda glossary`.";
 
 #[derive(Subcommand, Debug)]
 enum Command {
@@ -261,6 +264,13 @@ enum Command {
     /// start and held flags), metrics.json where the log has true sizes, the figures of
     /// `lda simulate`, and DIR/replay.json and summary.txt (samples, steps, gaps, rate).
     Replay(commands::replay::ReplayArgs),
+    /// The terms the outputs print: N, Φ, F*, M*, the chain row v and f_v, admissible and
+    /// annihilated terms, the feedback, regressor, excitation and held samples, the variants
+    /// (exact, frozen, drift-free), every metric and the sensor results.
+    Glossary {
+        /// Print only the entries whose term contains this (any case), e.g. `f_v`, `held`.
+        term: Option<String>,
+    },
 }
 
 /// Code `lda derive --emit` prints.
@@ -355,5 +365,6 @@ pub fn run(cli: Cli) -> Result<ExitCode, Failure> {
         }),
         Command::Campaign(args) => commands::campaign::run(&args),
         Command::Replay(args) => commands::replay::run(&args),
+        Command::Glossary { term } => commands::glossary::run(term.as_deref()),
     }
 }

@@ -9,6 +9,7 @@ pub mod campaign;
 pub mod check;
 pub mod derive;
 pub mod gains;
+pub mod glossary;
 pub mod isolability;
 pub mod paper;
 pub mod replay;

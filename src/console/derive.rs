@@ -7,6 +7,7 @@ use super::poles::{poles_text, stability_note};
 use lda_runtime::out::format::six_digits;
 use lda_synth::design::identify::Source;
 use lda_synth::design::{Design, ObserverDesign};
+use lda_synth::lang::expr::Expr;
 use lda_synth::report::{DeriveReport, NumericJson, ObserverJson, Rows, SymbolicJson};
 use lda_synth::synth::correction::CorrectionStatus;
 use lda_synth::Model;
@@ -75,6 +76,21 @@ pub fn text(model: &Model, r: &DeriveReport) -> String {
         }
     }
     out
+}
+
+/// `e` with its numbers at the six significant digits of the matrices beside it: the text
+/// view reads `1000*(…)` where the numeric synthesis left 1000.0000000000003 (the JSON keeps
+/// every digit).
+fn to_six_digits(e: &Expr) -> Expr {
+    match e {
+        Expr::Num(v) => Expr::Num(six_digits(*v).parse().unwrap_or(*v)),
+        Expr::Name(_) => e.clone(),
+        Expr::Neg(a) => Expr::Neg(Box::new(to_six_digits(a))),
+        Expr::Bin(op, a, b) => {
+            Expr::Bin(*op, Box::new(to_six_digits(a)), Box::new(to_six_digits(b)))
+        }
+        Expr::Call(f, args) => Expr::Call(*f, args.iter().map(to_six_digits).collect()),
+    }
 }
 
 /// Feedback, identification law, correction and flags of one observer design.
@@ -209,7 +225,7 @@ fn numeric(out: &mut String, n: &NumericJson) {
     }
     for (i, e) in n.Bstar.iter().enumerate() {
         let label = if i == 0 { "Bstar =" } else { "" };
-        let _ = writeln!(out, "  {label:<9}[ {e} ]");
+        let _ = writeln!(out, "  {label:<9}[ {} ]", to_six_digits(e));
     }
     let _ = writeln!(
         out,
@@ -316,5 +332,20 @@ fn symbolic(out: &mut String, s: &SymbolicJson) {
     }
     for r in s.reconstruction_sym.iter().flatten() {
         let _ = writeln!(out, "    where {r}");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn b_star_reads_six_digits_in_text() {
+        let e = Expr::parse("1000.0000000000003*(-M0*sign(w)/J) + 0.12345678*w")
+            .unwrap_or_else(|e| panic!("{e}"));
+        let text = to_six_digits(&e).to_string();
+        assert!(text.starts_with("1000*"), "{text}");
+        assert!(text.contains("0.123457*w"), "{text}");
+        assert!(!text.contains("0000000000003"), "{text}");
     }
 }

@@ -39,7 +39,31 @@ pub fn summary(label: &str, o: &Outcome) -> String {
             }
         }
     }
+    lines.extend(frozen_note(&m.variants));
     lines.join("\n")
+}
+
+/// Where the frozen variant is far off while the exact one is not: that it is the paper's
+/// observer without the Φ̇x correction, so the error is the expected finding.
+fn frozen_note(
+    variants: &indexmap::IndexMap<String, indexmap::IndexMap<String, FaultMetrics>>,
+) -> Option<String> {
+    let (frozen, exact) = (variants.get("frozen")?, variants.get("exact")?);
+    let off: Vec<&str> = frozen
+        .iter()
+        .filter(|(f, m)| {
+            let e = exact.get(*f).map_or(f64::INFINITY, |e| e.rms_rel);
+            active(m) && m.rms_rel > 0.1 && m.rms_rel > 10.0 * e
+        })
+        .map(|(f, _)| f.as_str())
+        .collect();
+    (!off.is_empty()).then(|| {
+        format!(
+            "  note: frozen is the paper's observer without the Φ̇x correction; where Φ moves \
+             ({}) its error is the expected finding, not a failure (`lda glossary frozen`)",
+            off.join(", ")
+        )
+    })
 }
 
 /// The plant's peaks: the servo's current and voltage, else every input's.

@@ -1313,3 +1313,69 @@ fn replay_errors_name_the_file_row_column_or_json_path() {
         &["log.txt", ".csv, .parquet or .mcap"],
     );
 }
+
+#[test]
+fn another_kind_of_lda_file_given_as_a_model_says_which_command_reads_it() {
+    // (file, its top-level field that a model does not have, the command to suggest)
+    let cases = [
+        (
+            "models/scenarios/dc-motor.json",
+            "$.model",
+            "lda simulate models/scenarios/dc-motor.json --out DIR",
+        ),
+        (
+            "models/servo.paper.json",
+            "$.model",
+            "lda check MODEL --reference models/servo.paper.json",
+        ),
+        (
+            "models/campaigns/servo-encoder-4khz.json",
+            "$.scenario",
+            "lda campaign models/campaigns/servo-encoder-4khz.json --out DIR",
+        ),
+        (
+            "models/sensors/servo-realistic.json",
+            "$.sensors",
+            "lda robustness MODEL --sensors models/sensors/servo-realistic.json",
+        ),
+        (
+            "models/mappings/servo-trace.json",
+            "$.time",
+            "lda replay --map models/mappings/servo-trace.json MODEL LOG",
+        ),
+    ];
+    for (file, path, command) in cases {
+        let line = derive_path_error(file);
+        has(&line, &[file, path, "this is not a model file", command]);
+        // The schema's list of model fields says nothing useful here.
+        has_not(&line, &["expected one of"]);
+    }
+}
+
+#[test]
+fn a_fault_without_feedback_says_where_to_put_how_many_poles() {
+    // The motor of models/README.md without its poles: an order-1 observer whose fault enters
+    // row v = 1 takes v + 1 = 2 poles (eq. 20), or 1 (the proportional scheme, eq. 24).
+    let scratch = Scratch::new();
+    let mut model = load("models/motor.json");
+    model["faults"][0]
+        .as_object_mut()
+        .expect("fault")
+        .remove("poles");
+    let model_path = scratch.json("motor.json", &model);
+    let mut scenario = load("models/scenarios/motor.json");
+    scenario["model"] = json!("motor.json");
+    let scenario_path = scratch.json("scenario.json", &scenario);
+    let out = scratch.path("out").display().to_string();
+    let line = input_error(&lda(&["simulate", &scenario_path, "--out", &out]));
+    has(
+        &line,
+        &[
+            &model_path,
+            "$.faults[0]",
+            "no `poles` or `gains`",
+            "needs 1 pole (proportional, eq. 24) or 2 (integral, eq. 20)",
+            "\"poles\": [-20, -25]",
+        ],
+    );
+}

@@ -53,7 +53,7 @@ pub enum ObserverError {
         name: String,
     },
     /// The design has no feedback (no poles or gains, or the model file's do not fit).
-    #[error("observer {fault}: no feedback design ({reason})")]
+    #[error("observer {fault}: no feedback design: {reason}")]
     NoFeedback {
         /// Fault name.
         fault: String,

@@ -163,7 +163,14 @@ pub enum Flag {
         state: String,
     },
     /// No poles or gains: the observer detects but does not identify.
-    NoFeedback,
+    NoFeedback {
+        /// The model file.
+        file: String,
+        /// Where they would go: the fault's JSON path (`$.faults[0]`).
+        place: String,
+        /// What the observer needs.
+        expected: Expected,
+    },
     /// The model file's poles or gains do not fit the observer found (written for another
     /// order or entry row, e.g. before the sensors changed): it has no feedback, as with
     /// [`Flag::NoFeedback`].
@@ -208,7 +215,17 @@ impl fmt::Display for Flag {
                 f,
                 "the {what} needs the state `{state}`, which this observer cannot reconstruct"
             ),
-            Flag::NoFeedback => f.write_str("no feedback: give `poles` or `gains` for this fault"),
+            Flag::NoFeedback {
+                file,
+                place,
+                expected,
+            } => write!(
+                f,
+                "{file}: {place}: no `poles` or `gains`, so the fault is detected but not \
+                 identified; {expected}: add them there, e.g. `\"poles\": [{}]` (try them \
+                 with `lda gains`)",
+                example_poles(expected.counts().last().copied().unwrap_or(1))
+            ),
             Flag::FeedbackMisfit {
                 fault,
                 place,
@@ -329,6 +346,12 @@ impl fmt::Display for Expected {
     }
 }
 
+/// `count` distinct stable real poles to start from: −20, −25, … (rad/s).
+fn example_poles(count: usize) -> String {
+    let poles: Vec<String> = (0..count).map(|i| format!("-{}", 20 + 5 * i)).collect();
+    poles.join(", ")
+}
+
 /// `noun` for `count` of them.
 fn plural(noun: &str, count: usize) -> String {
     if count == 1 {
@@ -346,7 +369,11 @@ impl ObserverDesign {
         if self.feedback.is_some() {
             return None;
         }
-        Some(self.feedback_misfit().map_or_else(
+        let flag = self
+            .flags
+            .iter()
+            .find(|f| matches!(f, Flag::FeedbackMisfit { .. } | Flag::NoFeedback { .. }));
+        Some(flag.map_or_else(
             || "give `poles` or `gains`".to_string(),
             ToString::to_string,
         ))
@@ -629,7 +656,15 @@ fn observer_design(
     let feedback = match feedback {
         Fed::Designed(f) => Some(f),
         Fed::NotGiven => {
-            flags.push(Flag::NoFeedback);
+            flags.push(Flag::NoFeedback {
+                file: model.file.clone(),
+                place: format!("$.faults[{i}]"),
+                expected: Expected {
+                    order: obs.order,
+                    entry_row: obs.entry_row,
+                    gains: false,
+                },
+            });
             None
         }
         Fed::Misfit(m) => {

@@ -31,19 +31,52 @@ impl Model {
 
     /// Read and validate a model file (`-`: standard input) within `limits`.
     pub fn from_file_with(path: &Path, limits: InputLimits) -> Result<Model, InputError> {
-        let raw: raw::Model = input::read_json_with(path, limits)?;
+        let raw: raw::Model = input::read_json_with(path, limits).map_err(other_file_kind)?;
         Builder::new(&input::display_name(path)).build(raw)
     }
 
     /// Validate a model given as JSON text; `file` names it in errors.
     pub fn from_json_str(text: &str, file: &str) -> Result<Model, InputError> {
-        let raw: raw::Model = parse_json(text, file)?;
+        let raw: raw::Model = parse_json(text, file).map_err(other_file_kind)?;
         Builder::new(file).build(raw)
     }
 }
 
 /// Where a fault enters: its column of E, the state row of `enters`, the output of `sensor`.
 type WhereFaultEnters = (Vec<Entry>, Option<usize>, Option<usize>);
+
+/// An unknown top-level field that another kind of lda file has, with what to do with such a
+/// file: a scenario given to `lda derive` says to run it with `lda simulate`.
+fn other_file_kind(mut e: InputError) -> InputError {
+    let K::Schema(message) = &e.kind else {
+        return e;
+    };
+    let file = &e.location.file;
+    let hint = match e.location.path.as_deref() {
+        Some("$.model") => format!(
+            "a scenario names the `model` it runs: run it with `lda simulate {file} --out DIR`; \
+             a reference file, with `lda check MODEL --reference {file}`"
+        ),
+        Some("$.scenario" | "$.runs") => {
+            format!("a campaign names its `scenario`: run it with `lda campaign {file} --out DIR`")
+        }
+        Some("$.sensors") => format!(
+            "a sensor spec: give it to `lda robustness MODEL --sensors {file}` or `lda sensors \
+             MODEL --spec {file}`"
+        ),
+        Some("$.time") => {
+            format!("a log mapping: give it to `lda replay --map {file} MODEL LOG`")
+        }
+        _ => return e,
+    };
+    if let Some(field) = message.strip_prefix("unknown field ") {
+        let field = field.split(',').next().unwrap_or(field);
+        e.kind = K::Schema(format!(
+            "unknown field {field}: this is not a model file; {hint}"
+        ));
+    }
+    e
+}
 
 /// Validation of a raw model, one rule at a time.
 struct Builder {

@@ -82,7 +82,7 @@ fn derive_warns_exactly_for_the_faults_whose_feedback_no_longer_fits() {
             (o["fault"].as_str().expect("fault").to_string(), order, row)
         })
         .collect();
-    // Hand derivation (DESIGN.md "Real sensors"): with the motor angle measured every fault
+    // Hand derivation: with the motor angle measured every fault
     // enters the last row, orders 2, 2, 1; d1 has 3 poles for v = 2 (fits), d2 the 2 gains
     // written for O2 of the paper (v = 1 there) where v = 2 now needs 3, d3 the single T₄ of
     // a first-order observer (fits).
