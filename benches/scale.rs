@@ -78,7 +78,7 @@ fn derive_command(m: &Model) -> String {
         report: &report,
         robustness: robust.as_ref().ok(),
     };
-    serde_json::to_string_pretty(&whole).unwrap_or_else(|e| panic!("{e}"))
+    lda_synth::report::to_json_pretty(&whole).unwrap_or_else(|e| panic!("{e}"))
 }
 
 criterion_group!(benches, derive, servo_joints);

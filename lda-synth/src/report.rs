@@ -235,6 +235,117 @@ pub struct DeriveJson<'a> {
     pub robustness: Option<&'a Robustness>,
 }
 
+/// `value` as the text [`serde_json::to_string_pretty`] writes, byte for byte, written faster:
+/// a line break and its indentation in one piece, and the numbers 0 and 1 without formatting
+/// (the report of a model of many parts lists Φ, M* and F over every state: mostly zeros).
+pub fn to_json_pretty<T: Serialize + ?Sized>(value: &T) -> serde_json::Result<String> {
+    let mut out = Vec::with_capacity(4096);
+    let mut ser = serde_json::Serializer::with_formatter(&mut out, Pretty::default());
+    value.serialize(&mut ser)?;
+    // The serializer writes UTF-8 only; an error here would be its bug, reported as one.
+    String::from_utf8(out).map_err(|e| serde::ser::Error::custom(e.to_string()))
+}
+
+/// serde_json's `PrettyFormatter` with its indent of two spaces (the same output).
+#[derive(Default)]
+struct Pretty {
+    level: usize,
+    has_value: bool,
+}
+
+/// A line break and the indentation of the levels up to 64, sliced.
+const BREAK: [u8; 129] = {
+    let mut b = [b' '; 129];
+    b[0] = b'\n';
+    b
+};
+
+impl Pretty {
+    fn line<W: ?Sized + std::io::Write>(&self, w: &mut W, comma: bool) -> std::io::Result<()> {
+        if comma {
+            w.write_all(b",")?;
+        }
+        let n = 2 * self.level;
+        match BREAK.get(..n + 1) {
+            Some(s) => w.write_all(s),
+            None => {
+                w.write_all(b"\n")?;
+                (0..self.level).try_for_each(|_| w.write_all(b"  "))
+            }
+        }
+    }
+
+    fn open<W: ?Sized + std::io::Write>(&mut self, w: &mut W, c: &[u8]) -> std::io::Result<()> {
+        self.level += 1;
+        self.has_value = false;
+        w.write_all(c)
+    }
+
+    fn close<W: ?Sized + std::io::Write>(&mut self, w: &mut W, c: &[u8]) -> std::io::Result<()> {
+        self.level = self.level.saturating_sub(1);
+        if self.has_value {
+            self.line(w, false)?;
+        }
+        w.write_all(c)
+    }
+}
+
+impl serde_json::ser::Formatter for Pretty {
+    fn write_f64<W: ?Sized + std::io::Write>(&mut self, w: &mut W, x: f64) -> std::io::Result<()> {
+        match x {
+            0.0 if x.is_sign_positive() => w.write_all(b"0.0"),
+            1.0 => w.write_all(b"1.0"),
+            _ => serde_json::ser::CompactFormatter.write_f64(w, x),
+        }
+    }
+
+    fn begin_array<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        self.open(w, b"[")
+    }
+
+    fn end_array<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        self.close(w, b"]")
+    }
+
+    fn begin_array_value<W: ?Sized + std::io::Write>(
+        &mut self,
+        w: &mut W,
+        first: bool,
+    ) -> std::io::Result<()> {
+        self.line(w, !first)
+    }
+
+    fn end_array_value<W: ?Sized + std::io::Write>(&mut self, _: &mut W) -> std::io::Result<()> {
+        self.has_value = true;
+        Ok(())
+    }
+
+    fn begin_object<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        self.open(w, b"{")
+    }
+
+    fn end_object<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        self.close(w, b"}")
+    }
+
+    fn begin_object_key<W: ?Sized + std::io::Write>(
+        &mut self,
+        w: &mut W,
+        first: bool,
+    ) -> std::io::Result<()> {
+        self.line(w, !first)
+    }
+
+    fn begin_object_value<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        w.write_all(b": ")
+    }
+
+    fn end_object_value<W: ?Sized + std::io::Write>(&mut self, _: &mut W) -> std::io::Result<()> {
+        self.has_value = true;
+        Ok(())
+    }
+}
+
 /// The report of `lda derive`.
 #[derive(Debug, Clone, Serialize)]
 pub struct DeriveReport {
@@ -436,5 +547,43 @@ impl GainsReport {
             observers,
             missing,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::to_json_pretty;
+    use serde_json::json;
+
+    /// The fast writer against serde_json's own pretty printer, on values that exercise every
+    /// rule: empty and nested containers, depth past the indentation kept in one piece, the
+    /// numbers written without formatting next to their neighbours (-0, 1e-320, 1 − ε), and
+    /// strings that need escapes.
+    #[test]
+    fn pretty_json_is_serde_json_pretty() {
+        let mut deep = json!([0.0]);
+        for i in 0..70 {
+            deep = json!({ format!("k{i}"): [deep, [], {}] });
+        }
+        let values = [
+            json!(null),
+            json!([]),
+            json!({}),
+            json!([[], {}, [[]], {"a": {}}]),
+            json!([0.0, -0.0, 1.0, -1.0, 1e-320, 0.999_999_999_999_999_9, 2.5e300, 7]),
+            json!({"s": "a\"b\\c\n\u{1}é", "t": true, "f": false, "n": null}),
+            json!({"rows": [[1.0, 0.0], [0.0, 1.0]], "x": {"y": [{"z": 0.0}]}}),
+            deep,
+        ];
+        for v in &values {
+            let ours = to_json_pretty(v).map_err(|e| e.to_string());
+            let theirs = serde_json::to_string_pretty(v).map_err(|e| e.to_string());
+            assert_eq!(ours, theirs, "{v}");
+        }
+        // f64 values go through Serialize for f64, not serde_json::Value: NaN is null there.
+        let floats = vec![0.0, -0.0, 1.0, f64::NAN, f64::INFINITY, 0.1];
+        let ours = to_json_pretty(&floats).map_err(|e| e.to_string());
+        assert_eq!(ours, serde_json::to_string_pretty(&floats).map_err(|e| e.to_string()));
+        assert!(ours.is_ok_and(|s| s.contains("  -0.0,\n  1.0,\n  null,")));
     }
 }

@@ -102,5 +102,6 @@ fn set_one(model: &Model, point: &mut Point, arg: &str) -> Result<(), String> {
 /// Pretty JSON for stdout; a value that cannot be written as JSON is an output that
 /// cannot be written.
 fn json<T: serde::Serialize + ?Sized>(value: &T) -> Result<String, Failure> {
-    serde_json::to_string_pretty(value).map_err(|e| Failure::Io(format!("cannot write JSON: {e}")))
+    lda_synth::report::to_json_pretty(value)
+        .map_err(|e| Failure::Io(format!("cannot write JSON: {e}")))
 }

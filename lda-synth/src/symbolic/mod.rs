@@ -87,6 +87,8 @@ impl Atoms {
 
     fn ratfun_of(&mut self, e: &Expr) -> Option<RatFun> {
         Some(match e {
+            // A zero entry (most of a model of many parts) without a number allocated.
+            Expr::Num(x) if *x == 0.0 => RatFun::zero(),
             Expr::Num(x) => RatFun::constant(decimal(*x)?),
             Expr::Name(n) => RatFun::var(self.var(n)),
             Expr::Neg(a) => self.ratfun_of(a)?.neg(),

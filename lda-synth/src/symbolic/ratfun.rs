@@ -17,6 +17,7 @@ use num_bigint::BigInt;
 use num_integer::Integer;
 use num_rational::BigRational;
 use num_traits::{One, Signed};
+use std::sync::LazyLock;
 
 use super::poly::{integer, name_atom, product, term_factors, Poly};
 use crate::lang::expr::{BinOp, Expr};
@@ -24,7 +25,8 @@ use crate::lang::expr::{BinOp, Expr};
 /// A rational function num/den in lowest terms.
 ///
 /// Invariant: den ≠ 0, gcd(num, den) = 1, den has coprime integer coefficients and a positive
-/// leading coefficient; zero is 0/1.
+/// leading coefficient; zero is 0/1, stored with an empty `den` that stands for 1 (most
+/// entries of a model of many parts are zeros: they allocate nothing), read by [`RatFun::den`].
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub struct RatFun {
     num: Poly,
@@ -96,6 +98,9 @@ impl RatFun {
 
     /// The polynomial `p` as `p/1`.
     pub fn from_poly(p: Poly) -> Self {
+        if p.is_zero() {
+            return RatFun::zero();
+        }
         RatFun {
             num: p,
             den: Poly::one(),
@@ -104,7 +109,10 @@ impl RatFun {
 
     /// The zero function `0/1`.
     pub fn zero() -> Self {
-        RatFun::from_poly(Poly::zero())
+        RatFun {
+            num: Poly::zero(),
+            den: Poly::zero(),
+        }
     }
 
     /// The constant 1.
@@ -129,7 +137,11 @@ impl RatFun {
 
     /// The denominator (integer-primitive, positive leading coefficient).
     pub fn den(&self) -> &Poly {
-        &self.den
+        static ONE: LazyLock<Poly> = LazyLock::new(Poly::one);
+        match self.num.is_zero() {
+            true => &ONE,
+            false => &self.den,
+        }
     }
 
     /// Whether this is zero.
@@ -218,6 +230,9 @@ impl RatFun {
             return Some(RatFun::one());
         }
         let base = if e < 0 { self.inv()? } else { self.clone() };
+        if base.is_zero() {
+            return Some(RatFun::zero());
+        }
         let k = e.unsigned_abs();
         // Powers of coprime polynomials stay coprime; Gauss's lemma keeps den primitive.
         Some(RatFun::normalised(base.num.pow(k), base.den.pow(k)))
@@ -225,13 +240,16 @@ impl RatFun {
 
     /// Floating-point value num(values)/den(values) (see [`Poly::eval`]).
     pub fn eval(&self, values: &[f64]) -> f64 {
+        if self.is_zero() {
+            return 0.0;
+        }
         self.num.eval(values) / self.den.eval(values)
     }
 
     /// Exact equality as rational functions (cross-multiplication), independent of
     /// normalisation.
     pub fn equals(&self, o: &Self) -> bool {
-        self.num.mul(&o.den) == o.num.mul(&self.den)
+        self.num.mul(o.den()) == o.num.mul(self.den())
     }
 
     /// The rational function as an expression tree that reads like a paper: `(k_vg + h)/H`,
@@ -245,7 +263,7 @@ impl RatFun {
     /// negation; a denominator is bare only if it is one variable to some power with
     /// coefficient 1 (`a/x^2`), an integer factor multiplies it (`(2*b)`, `(6*(c + d))`).
     pub fn to_expr(&self, atom: &dyn Fn(usize) -> Expr) -> Expr {
-        if self.den.is_one() {
+        if self.den().is_one() {
             return self.num.to_expr(atom);
         }
         // Common denominator of the numerator's coefficients.
@@ -289,6 +307,9 @@ impl RatFun {
     /// The partial derivative with respect to variable `var` by the quotient rule,
     /// (num'·den − num·den')/den², in canonical lowest terms.
     pub fn derivative(&self, var: usize) -> RatFun {
+        if self.is_zero() {
+            return RatFun::zero();
+        }
         let dn = self.num.derivative(var);
         let dd = self.den.derivative(var);
         // den ≠ 0, so `new` succeeds; num' may share factors with den (d/dx (xy + 1)/y = 1).

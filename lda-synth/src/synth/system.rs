@@ -46,7 +46,10 @@ impl SymSystem {
         let c = (0..model.c.nrows())
             .map(|i| {
                 (0..model.c.ncols())
-                    .map(|j| decimal(model.c[(i, j)]).map(RatFun::constant))
+                    .map(|j| match model.c[(i, j)] {
+                        0.0 => Some(RatFun::zero()),
+                        x => decimal(x).map(RatFun::constant),
+                    })
                     .collect()
             })
             .collect::<Option<Vec<Vec<RatFun>>>>()?;
