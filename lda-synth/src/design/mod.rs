@@ -980,16 +980,14 @@ fn reset_support(
         .map(|j| obs.phi[(row, j)] != 0.0 || (0..rows).any(|i| obs.phi[(i, j)] != 0.0))
         .collect();
     let mut output = vec![false; p];
-    let mut grew = true;
-    while grew {
-        grew = false;
-        for (o, seen) in output.iter_mut().enumerate() {
-            if !*seen && (0..n).any(|j| state[j] && model.c[(o, j)] != 0.0) {
-                *seen = true;
-                grew = true;
-                (0..n)
-                    .filter(|&j| model.c[(o, j)] != 0.0)
-                    .for_each(|j| state[j] = true);
+    // From each state of the support once (not every output against every state per pass):
+    // the cost is that of the support's columns and rows of C.
+    let mut todo: Vec<usize> = (0..n).filter(|&j| state[j]).collect();
+    while let Some(j) = todo.pop() {
+        for o in (0..p).filter(|&o| model.c[(o, j)] != 0.0) {
+            if !std::mem::replace(&mut output[o], true) {
+                let new = (0..n).filter(|&k| model.c[(o, k)] != 0.0);
+                todo.extend(new.filter(|&k| !std::mem::replace(&mut state[k], true)));
             }
         }
     }
