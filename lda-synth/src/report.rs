@@ -253,23 +253,22 @@ struct Pretty {
     has_value: bool,
 }
 
-/// A line break and the indentation of the levels up to 64, sliced.
-const BREAK: [u8; 129] = {
-    let mut b = [b' '; 129];
-    b[0] = b'\n';
+/// A comma, a line break and the indentation of the levels up to 64, sliced (from 1 where
+/// no comma is due).
+const BREAK: [u8; 130] = {
+    let mut b = [b' '; 130];
+    b[0] = b',';
+    b[1] = b'\n';
     b
 };
 
 impl Pretty {
     fn line<W: ?Sized + std::io::Write>(&self, w: &mut W, comma: bool) -> std::io::Result<()> {
-        if comma {
-            w.write_all(b",")?;
-        }
-        let n = 2 * self.level;
-        match BREAK.get(..n + 1) {
+        let from = usize::from(!comma);
+        match BREAK.get(from..2 * self.level + 2) {
             Some(s) => w.write_all(s),
             None => {
-                w.write_all(b"\n")?;
+                w.write_all(&BREAK[from..2])?;
                 (0..self.level).try_for_each(|_| w.write_all(b"  "))
             }
         }
@@ -375,6 +374,8 @@ impl DeriveReport {
         let model = analysis.model();
         let ev = &analysis.evaluated;
         let names = |v: &[crate::model::Variable]| v.iter().map(|s| s.name.clone()).collect();
+        // The outputs' names in reconstructions, made once (not once per observer).
+        let y: Vec<String> = (1..=model.p()).map(|j| format!("y{j}")).collect();
         // Only with `symbolic` are the closed forms asked for (and derived, if the design
         // has not needed them).
         let closed = |i: usize| match symbolic.then(|| analysis.symbolic()) {
@@ -408,7 +409,7 @@ impl DeriveReport {
                     order: r.as_ref().ok().map(|o| o.order),
                     reason: r.as_ref().err().cloned(),
                     explanation: analysis.explanation(i),
-                    numeric: r.as_ref().ok().map(|o| numeric_json(model, o)),
+                    numeric: r.as_ref().ok().map(|o| numeric_json(model, o, &y)),
                     symbolic: closed(i),
                 })
                 .collect(),
@@ -417,9 +418,9 @@ impl DeriveReport {
     }
 }
 
-fn numeric_json(model: &Model, o: &Observer) -> NumericJson {
+/// One observer's numbers; `y` names the outputs `y1 … yp`.
+fn numeric_json(model: &Model, o: &Observer, y: &[String]) -> NumericJson {
     let state = |s: usize| model.states[s].name.clone();
-    let y: Vec<String> = (1..=model.p()).map(|j| format!("y{j}")).collect();
     NumericJson {
         N: o.n.clone(),
         Phi: rows(&o.phi),
@@ -432,7 +433,7 @@ fn numeric_json(model: &Model, o: &Observer) -> NumericJson {
             .iter()
             .map(|r| ReconstructionJson {
                 state: state(r.state),
-                expr: format!("{} = {}", state(r.state), r.expr(&y)),
+                expr: format!("{} = {}", state(r.state), r.expr(y)),
                 xstar: r.xstar.clone(),
                 y: r.y.clone(),
             })

@@ -263,6 +263,10 @@ impl RatFun {
     /// negation; a denominator is bare only if it is one variable to some power with
     /// coefficient 1 (`a/x^2`), an integer factor multiplies it (`(2*b)`, `(6*(c + d))`).
     pub fn to_expr(&self, atom: &dyn Fn(usize) -> Expr) -> Expr {
+        // Zero (most entries of a model of many parts) as `Poly::to_expr` writes it.
+        if self.num.is_zero() {
+            return Expr::Num(0.0);
+        }
         if self.den().is_one() {
             return self.num.to_expr(atom);
         }

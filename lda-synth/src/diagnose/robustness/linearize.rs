@@ -262,7 +262,7 @@ impl Linearization {
     /// x* = Φ x at the point `values` (the model's states and symbols).
     pub fn phi_x(
         &self,
-        states: &[String],
+        states: &[&str],
         values: &dyn Fn(&str) -> Option<f64>,
     ) -> Result<Vec<f64>, RobustnessError> {
         self.phi

@@ -65,7 +65,7 @@ impl Env {
         model: &Model,
         lin: &Linearization,
     ) -> Result<Overlay<'e>, RobustnessError> {
-        let names: Vec<String> = model.states.iter().map(|s| s.name.clone()).collect();
+        let names: Vec<&str> = model.states.iter().map(|s| s.name.as_str()).collect();
         let xs = lin.phi_x(&names, &|n| self.values.get(n).copied())?;
         Ok(Overlay {
             xs,
