@@ -587,4 +587,25 @@ mod tests {
         assert_eq!(ours, serde_json::to_string_pretty(&floats).map_err(|e| e.to_string()));
         assert!(ours.is_ok_and(|s| s.contains("  -0.0,\n  1.0,\n  null,")));
     }
+
+    /// An expression is written as the string it prints as, also where it is a zero or a
+    /// name written without `Display` (and -0, which prints with its sign, through it).
+    #[test]
+    fn expressions_are_written_as_they_print() {
+        use crate::lang::expr::Expr;
+        let exprs = [
+            Expr::Num(0.0),
+            Expr::Num(-0.0),
+            Expr::Num(2.5),
+            Expr::Name("a_g_dot_0".into()),
+            Expr::Neg(Box::new(Expr::Name("x".into()))),
+        ];
+        let ours = to_json_pretty(&exprs).map_err(|e| e.to_string());
+        let quoted: Vec<String> = exprs.iter().map(|e| format!("  \"{e}\"")).collect();
+        assert_eq!(ours, Ok(format!("[\n{}\n]", quoted.join(",\n"))));
+        assert_eq!(
+            quoted[..4],
+            ["  \"0\"", "  \"-0\"", "  \"2.5\"", "  \"a_g_dot_0\""]
+        );
+    }
 }

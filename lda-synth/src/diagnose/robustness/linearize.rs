@@ -268,7 +268,10 @@ impl Linearization {
         self.phi
             .iter()
             .map(|row| {
-                row.iter().zip(states).try_fold(0.0, |acc, (e, s)| {
+                // A zero entry adds nothing (a point's values are finite), and is most of Φ on
+                // a model of many parts: its state is not looked up.
+                let mut terms = row.iter().zip(states).filter(|(e, _)| !e.is_zero());
+                terms.try_fold(0.0, |acc, (e, s)| {
                     Ok(acc + self.eval(e, values)? * values(s).unwrap_or(f64::NAN))
                 })
             })
