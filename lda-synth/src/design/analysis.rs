@@ -15,7 +15,8 @@ use crate::symbolic::budget::Budget;
 use crate::synth::closed::{ClosedForm, ClosedFormError, ClosedForms};
 use crate::synth::correction::{Correction, CorrectionError};
 use crate::synth::explain::explain;
-use crate::synth::{synthesize_all, NoObserver, Observer, Spec, Tolerances};
+use crate::synth::decompose::{synthesize_all_on, Split};
+use crate::synth::{NoObserver, Observer, Spec, Tolerances};
 use std::sync::OnceLock;
 
 /// What an analysis may be told beyond the model file.
@@ -94,6 +95,8 @@ pub struct Analysis<'m> {
     /// Closed forms and corrections, derived on first use; `None` where an entry of the
     /// model divides by zero.
     symbolic: OnceLock<Option<Symbolic>>,
+    /// The model's parts, found once for the observers and the closed forms.
+    split: Split,
 }
 
 impl<'m> Analysis<'m> {
@@ -114,7 +117,8 @@ impl<'m> Analysis<'m> {
             }
         }
         let evaluated = model.evaluate(&point)?;
-        let observers = synthesize_all(model, &evaluated, &options.tolerances);
+        let split = Split::of(model);
+        let observers = synthesize_all_on(model, &split, &evaluated, &options.tolerances);
         Ok(Analysis {
             model,
             point,
@@ -122,6 +126,7 @@ impl<'m> Analysis<'m> {
             evaluated,
             observers,
             symbolic: OnceLock::new(),
+            split,
         })
     }
 
@@ -129,7 +134,7 @@ impl<'m> Analysis<'m> {
     /// [`Options::exact`]); `None` where an entry of the model divides by zero.
     pub fn symbolic(&self) -> Option<&Symbolic> {
         self.symbolic
-            .get_or_init(|| Symbolic::of(self.model, &self.options))
+            .get_or_init(|| Symbolic::of(self.model, &self.split, &self.options))
             .as_ref()
     }
 
@@ -179,8 +184,8 @@ impl<'m> Analysis<'m> {
 
 impl Symbolic {
     /// The closed forms of `model` and their corrections, each within `options.exact`.
-    fn of(model: &Model, options: &Options) -> Option<Symbolic> {
-        let mut closed = ClosedForms::within(model, &options.tolerances, &options.exact)?;
+    fn of(model: &Model, split: &Split, options: &Options) -> Option<Symbolic> {
+        let mut closed = ClosedForms::within_on(model, split, &options.tolerances, &options.exact)?;
         let ClosedForms { sys, forms } = &mut closed;
         // The correction spends what the closed form left of the budget, on the fault's part
         // of the model as the closed form was derived.
@@ -188,7 +193,7 @@ impl Symbolic {
             let work = options.exact.work.saturating_sub(cf.work);
             Budget { work }.meter()
         };
-        let corrections = crate::synth::decompose::corrections(model, sys, forms, &left);
+        let corrections = crate::synth::decompose::corrections(model, split, sys, forms, &left);
         Some(Symbolic {
             closed,
             corrections,

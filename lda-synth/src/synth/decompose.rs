@@ -63,8 +63,35 @@ fn split(model: &Model) -> Option<Vec<Part>> {
     (parts.len() > 1).then_some(parts)
 }
 
-/// The model and its evaluation on `part`.
-fn on_part(model: &Model, ev: &Evaluated, part: &Part) -> (Model, Evaluated) {
+/// The parts of a model with the model on each and the states each row of B depends on,
+/// found once for every stage that works on the parts (the numeric observers, the closed
+/// forms, the corrections): no parts where the model is one part.
+#[derive(Debug, Clone, Default)]
+pub struct Split {
+    parts: Vec<Part>,
+    /// The model on each part ([`Model::restricted`]).
+    subs: Vec<Model>,
+    /// [`term_deps`] of the whole model (empty where it is one part).
+    deps: Vec<Vec<usize>>,
+}
+
+impl Split {
+    /// The parts of `model` and the model on each.
+    pub fn of(model: &Model) -> Split {
+        let Some(parts) = split(model) else {
+            return Split::default();
+        };
+        Split {
+            subs: parts.iter().map(|p| model.restricted(p)).collect(),
+            deps: term_deps(model),
+            parts,
+        }
+    }
+}
+
+
+/// The model and its evaluation on `part`, for one fault's synthesis.
+fn one_part(model: &Model, ev: &Evaluated, part: &Part) -> (Model, Evaluated) {
     let sub = model.restricted(part);
     let sub_ev = ev.restricted(part, &sub);
     (sub, sub_ev)
@@ -85,17 +112,30 @@ pub fn synthesize_all(
     ev: &Evaluated,
     tol: &Tolerances,
 ) -> Vec<Result<Observer, NoObserver>> {
+    synthesize_all_on(model, &Split::of(model), ev, tol)
+}
+
+/// As [`synthesize_all`], on the parts `split` of `model` ([`Split::of`]).
+pub(crate) fn synthesize_all_on(
+    model: &Model,
+    split: &Split,
+    ev: &Evaluated,
+    tol: &Tolerances,
+) -> Vec<Result<Observer, NoObserver>> {
     let whole = |i| synthesize_whole(model, ev, i, tol);
-    let Some(parts) = split(model) else {
+    if split.parts.is_empty() {
         return (0..model.faults.len()).map(whole).collect();
-    };
+    }
     let mut out: Vec<Option<Result<Observer, NoObserver>>> = vec![None; model.faults.len()];
-    let deps = term_deps(model);
-    for part in parts.iter().filter(|p| !p.faults.is_empty()) {
-        let (sub, sub_ev) = on_part(model, ev, part);
+    for (k, part) in split.parts.iter().enumerate() {
+        if part.faults.is_empty() {
+            continue;
+        }
+        let sub = &split.subs[k];
+        let sub_ev = ev.restricted(part, sub);
         for (local, &fault) in part.faults.iter().enumerate() {
-            let found = synthesize_whole(&sub, &sub_ev, local, tol);
-            out[fault] = Some(embed_result(model, part, fault, found, &deps));
+            let found = synthesize_whole(sub, &sub_ev, local, tol);
+            out[fault] = Some(embed_result(model, part, fault, found, &split.deps));
         }
     }
     // Every fault is in a part where the model splits; the whole otherwise.
@@ -116,7 +156,7 @@ pub fn synthesize(
         return synthesize_whole(model, ev, fault, tol);
     };
     let part = &parts[k];
-    let (sub, sub_ev) = on_part(model, ev, part);
+    let (sub, sub_ev) = one_part(model, ev, part);
     let found = synthesize_whole(&sub, &sub_ev, local, tol);
     embed_result(model, part, fault, found, &term_deps(model))
 }
@@ -136,7 +176,7 @@ pub fn synthesize_spec(
     let Some((part, local)) = spec_on_part(&parts, spec) else {
         return crate::synth::search::synthesize_spec(model, ev, spec, tol);
     };
-    let (sub, sub_ev) = on_part(model, ev, part);
+    let (sub, sub_ev) = one_part(model, ev, part);
     let found = crate::synth::search::synthesize_spec(&sub, &sub_ev, &local, tol);
     found
         .map(|o| embed_observer(model, part, spec, o, &term_deps(model)))
@@ -316,8 +356,18 @@ impl ClosedForms {
 
     /// As [`ClosedForms::of`], each fault's exact work within `budget`.
     pub fn within(model: &Model, tol: &Tolerances, budget: &Budget) -> Option<ClosedForms> {
+        ClosedForms::within_on(model, &Split::of(model), tol, budget)
+    }
+
+    /// As [`ClosedForms::within`], on the parts `split` of `model` ([`Split::of`]).
+    pub(crate) fn within_on(
+        model: &Model,
+        split: &Split,
+        tol: &Tolerances,
+        budget: &Budget,
+    ) -> Option<ClosedForms> {
         let mut sys = SymSystem::of(model)?;
-        let forms = closed_forms_within(model, &mut sys, tol, budget);
+        let forms = closed_forms_within_on(model, split, &mut sys, tol, budget);
         Some(ClosedForms { sys, forms })
     }
 }
@@ -339,6 +389,17 @@ pub fn closed_forms_within(
     tol: &Tolerances,
     budget: &Budget,
 ) -> Vec<Result<ClosedForm, ClosedFormError>> {
+    closed_forms_within_on(model, &Split::of(model), sys, tol, budget)
+}
+
+/// As [`closed_forms_within`], on the parts `split` of `model` ([`Split::of`]).
+fn closed_forms_within_on(
+    model: &Model,
+    split: &Split,
+    sys: &mut SymSystem,
+    tol: &Tolerances,
+    budget: &Budget,
+) -> Vec<Result<ClosedForm, ClosedFormError>> {
     let point = generic_point(model);
     let ev = match model
         .evaluate(&point)
@@ -354,7 +415,7 @@ pub fn closed_forms_within(
         }
     };
     // Each fault on its independent part of the model: the exact work of its own equations.
-    closed_forms_at(model, sys, &ev, tol, budget)
+    closed_forms_at(model, split, sys, &ev, tol, budget)
 }
 
 /// The closed form of every fault's observer, each derived on its part at the evaluated
@@ -365,25 +426,25 @@ pub fn closed_forms_within(
 /// derivation would intern them.
 fn closed_forms_at(
     model: &Model,
+    split: &Split,
     sys: &mut SymSystem,
     ev: &Evaluated,
     tol: &Tolerances,
     budget: &Budget,
 ) -> Vec<Result<ClosedForm, ClosedFormError>> {
-    let parts = split(model).unwrap_or_default();
-    let mut pieces: Vec<(Model, Evaluated, SymSystem)> = parts
-        .iter()
-        .map(|p| {
-            let (sub, sub_ev) = on_part(model, ev, p);
-            (sub, sub_ev, restricted_sys(sys, p))
+    let parts = &split.parts;
+    let mut pieces: Vec<(Evaluated, SymSystem)> = (0..parts.len())
+        .map(|k| {
+            let sub_ev = ev.restricted(&parts[k], &split.subs[k]);
+            (sub_ev, restricted_sys(sys, &parts[k]))
         })
         .collect();
     (0..model.faults.len())
         .map(|fault| {
-            let Some((k, local)) = part_of(&parts, fault) else {
+            let Some((k, local)) = part_of(parts, fault) else {
                 return closed_form_of(model, sys, synthesize_whole(model, ev, fault, tol), budget);
             };
-            let (part, (sub, sub_ev, sub_sys)) = (&parts[k], &mut pieces[k]);
+            let (part, sub, (sub_ev, sub_sys)) = (&parts[k], &split.subs[k], &mut pieces[k]);
             let found = synthesize_whole(sub, sub_ev, local, tol);
             let form = with_atoms(sys, sub_sys, |s| closed_form_of(sub, s, found, budget));
             form.map(|cf| embed_form(model, part, fault, cf))
@@ -416,15 +477,16 @@ fn closed_form_of(
 /// whose cost grows with them). `sys` gains the rate atoms, in the order of the faults.
 pub(crate) fn corrections(
     model: &Model,
+    split: &Split,
     sys: &mut SymSystem,
     forms: &[Result<ClosedForm, ClosedFormError>],
     meter: &dyn Fn(&ClosedForm) -> Meter,
 ) -> Vec<Result<Correction, CorrectionError>> {
-    let parts = split(model).unwrap_or_default();
+    let parts = &split.parts;
     let mut systems: Vec<SymSystem> = parts.iter().map(|p| restricted_sys(sys, p)).collect();
     let (n, p) = (model.n(), model.p());
     let mut one = |fault: usize, cf: &ClosedForm| {
-        let Some((k, local)) = part_of(&parts, fault) else {
+        let Some((k, local)) = part_of(parts, fault) else {
             return correction::correction_within(model, sys, cf, &mut meter(cf));
         };
         let part = &parts[k];
