@@ -496,8 +496,8 @@ pub(crate) fn corrections(
             correction::correction_within(model, s, &cf_part, &mut meter(cf))
         });
         found.map(|c| Correction {
-            phi_dot: widen_rows(&c.phi_dot, &part.states, n),
-            py: widen_rows(&c.py, &part.outputs, p),
+            phi_dot: widen_rows(c.phi_dot, &part.states, n),
+            py: widen_rows(c.py, &part.outputs, p),
             ..c
         })
     };
@@ -544,13 +544,13 @@ fn embed_form(model: &Model, part: &Part, fault: usize, cf: ClosedForm) -> Close
     let (n, p) = (model.n(), model.p());
     ClosedForm {
         fault,
-        n: widen_vec(&cf.n, &part.outputs, p, RatFun::zero()),
-        phi: widen_rows(&cf.phi, &part.states, n),
-        mstar: widen_rows(&cf.mstar, &part.outputs, p),
+        n: widen_owned(cf.n, &part.outputs, p),
+        phi: widen_rows(cf.phi, &part.states, n),
+        mstar: widen_rows(cf.mstar, &part.outputs, p),
         reconstruction: cf
             .reconstruction
-            .iter()
-            .map(|(s, e)| (part.states[*s], e.clone()))
+            .into_iter()
+            .map(|(s, e)| (part.states[s], e))
             .collect(),
         ..cf
     }
@@ -583,8 +583,18 @@ fn local_form(part: &Part, local: usize, cf: &ClosedForm) -> ClosedForm {
 }
 
 /// Rows of a part's matrix with their entries placed at `at` of `width`, zeros elsewhere.
-fn widen_rows(rows: &[Vec<RatFun>], at: &[usize], width: usize) -> Vec<Vec<RatFun>> {
-    rows.iter()
-        .map(|r| widen_vec(r, at, width, RatFun::zero()))
+fn widen_rows(rows: Vec<Vec<RatFun>>, at: &[usize], width: usize) -> Vec<Vec<RatFun>> {
+    rows.into_iter()
+        .map(|r| widen_owned(r, at, width))
         .collect()
+}
+
+/// `v` (one entry per item of `at`) moved to `at` of `width` entries, zeros elsewhere: a
+/// part's exact entries are moved, not copied.
+fn widen_owned(v: Vec<RatFun>, at: &[usize], width: usize) -> Vec<RatFun> {
+    let mut out: Vec<RatFun> = std::iter::repeat_with(RatFun::zero).take(width).collect();
+    for (x, &w) in v.into_iter().zip(at) {
+        out[w] = x;
+    }
+    out
 }
