@@ -571,7 +571,16 @@ mod tests {
             json!([]),
             json!({}),
             json!([[], {}, [[]], {"a": {}}]),
-            json!([0.0, -0.0, 1.0, -1.0, 1e-320, 0.999_999_999_999_999_9, 2.5e300, 7]),
+            json!([
+                0.0,
+                -0.0,
+                1.0,
+                -1.0,
+                1e-320,
+                0.999_999_999_999_999_9,
+                2.5e300,
+                7
+            ]),
             json!({"s": "a\"b\\c\n\u{1}é", "t": true, "f": false, "n": null}),
             json!({"rows": [[1.0, 0.0], [0.0, 1.0]], "x": {"y": [{"z": 0.0}]}}),
             deep,
@@ -584,7 +593,10 @@ mod tests {
         // f64 values go through Serialize for f64, not serde_json::Value: NaN is null there.
         let floats = vec![0.0, -0.0, 1.0, f64::NAN, f64::INFINITY, 0.1];
         let ours = to_json_pretty(&floats).map_err(|e| e.to_string());
-        assert_eq!(ours, serde_json::to_string_pretty(&floats).map_err(|e| e.to_string()));
+        assert_eq!(
+            ours,
+            serde_json::to_string_pretty(&floats).map_err(|e| e.to_string())
+        );
         assert!(ours.is_ok_and(|s| s.contains("  -0.0,\n  1.0,\n  null,")));
     }
 

@@ -14,8 +14,8 @@ use crate::model::{suggestion, Evaluated, Model, Point};
 use crate::symbolic::budget::Budget;
 use crate::synth::closed::{ClosedForm, ClosedFormError, ClosedForms};
 use crate::synth::correction::{Correction, CorrectionError};
-use crate::synth::explain::explain;
 use crate::synth::decompose::{synthesize_all_on, Split};
+use crate::synth::explain::explain;
 use crate::synth::{NoObserver, Observer, Spec, Tolerances};
 use std::sync::OnceLock;
 

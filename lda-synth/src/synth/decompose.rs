@@ -89,7 +89,6 @@ impl Split {
     }
 }
 
-
 /// The model and its evaluation on `part`, for one fault's synthesis.
 fn one_part(model: &Model, ev: &Evaluated, part: &Part) -> (Model, Evaluated) {
     let sub = model.restricted(part);

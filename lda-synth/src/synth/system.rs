@@ -27,9 +27,14 @@ impl SymSystem {
     /// The system matrices of `model` as rational functions; `None` if an entry divides by zero.
     pub fn of(model: &Model) -> Option<SymSystem> {
         let mut atoms = Atoms::new(model.declared_names());
+        // The zero entries (most of a model of many parts) without a look at the expression.
+        let mut one = |e: &Entry| match e.expr.is_zero() {
+            true => Some(RatFun::zero()),
+            false => atoms.ratfun(&e.expr),
+        };
         let mut conv = |rows: &[&Vec<Entry>]| -> Option<Vec<Vec<RatFun>>> {
             rows.iter()
-                .map(|r| r.iter().map(|e| atoms.ratfun(&e.expr)).collect())
+                .map(|r| r.iter().map(&mut one).collect())
                 .collect()
         };
         let f = conv(&model.f.iter().collect::<Vec<_>>())?;
