@@ -235,6 +235,116 @@ pub struct DeriveJson<'a> {
     pub robustness: Option<&'a Robustness>,
 }
 
+/// `value` as the text [`serde_json::to_string_pretty`] writes, byte for byte, written faster:
+/// a line break and its indentation in one piece, and the numbers 0 and 1 without formatting
+/// (the report of a model of many parts lists Φ, M* and F over every state: mostly zeros).
+pub fn to_json_pretty<T: Serialize + ?Sized>(value: &T) -> serde_json::Result<String> {
+    let mut out = Vec::with_capacity(4096);
+    let mut ser = serde_json::Serializer::with_formatter(&mut out, Pretty::default());
+    value.serialize(&mut ser)?;
+    // The serializer writes UTF-8 only; an error here would be its bug, reported as one.
+    String::from_utf8(out).map_err(|e| serde::ser::Error::custom(e.to_string()))
+}
+
+/// serde_json's `PrettyFormatter` with its indent of two spaces (the same output).
+#[derive(Default)]
+struct Pretty {
+    level: usize,
+    has_value: bool,
+}
+
+/// A comma, a line break and the indentation of the levels up to 64, sliced (from 1 where
+/// no comma is due).
+const BREAK: [u8; 130] = {
+    let mut b = [b' '; 130];
+    b[0] = b',';
+    b[1] = b'\n';
+    b
+};
+
+impl Pretty {
+    fn line<W: ?Sized + std::io::Write>(&self, w: &mut W, comma: bool) -> std::io::Result<()> {
+        let from = usize::from(!comma);
+        match BREAK.get(from..2 * self.level + 2) {
+            Some(s) => w.write_all(s),
+            None => {
+                w.write_all(&BREAK[from..2])?;
+                (0..self.level).try_for_each(|_| w.write_all(b"  "))
+            }
+        }
+    }
+
+    fn open<W: ?Sized + std::io::Write>(&mut self, w: &mut W, c: &[u8]) -> std::io::Result<()> {
+        self.level += 1;
+        self.has_value = false;
+        w.write_all(c)
+    }
+
+    fn close<W: ?Sized + std::io::Write>(&mut self, w: &mut W, c: &[u8]) -> std::io::Result<()> {
+        self.level = self.level.saturating_sub(1);
+        if self.has_value {
+            self.line(w, false)?;
+        }
+        w.write_all(c)
+    }
+}
+
+impl serde_json::ser::Formatter for Pretty {
+    fn write_f64<W: ?Sized + std::io::Write>(&mut self, w: &mut W, x: f64) -> std::io::Result<()> {
+        match x {
+            0.0 if x.is_sign_positive() => w.write_all(b"0.0"),
+            1.0 => w.write_all(b"1.0"),
+            _ => serde_json::ser::CompactFormatter.write_f64(w, x),
+        }
+    }
+
+    fn begin_array<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        self.open(w, b"[")
+    }
+
+    fn end_array<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        self.close(w, b"]")
+    }
+
+    fn begin_array_value<W: ?Sized + std::io::Write>(
+        &mut self,
+        w: &mut W,
+        first: bool,
+    ) -> std::io::Result<()> {
+        self.line(w, !first)
+    }
+
+    fn end_array_value<W: ?Sized + std::io::Write>(&mut self, _: &mut W) -> std::io::Result<()> {
+        self.has_value = true;
+        Ok(())
+    }
+
+    fn begin_object<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        self.open(w, b"{")
+    }
+
+    fn end_object<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        self.close(w, b"}")
+    }
+
+    fn begin_object_key<W: ?Sized + std::io::Write>(
+        &mut self,
+        w: &mut W,
+        first: bool,
+    ) -> std::io::Result<()> {
+        self.line(w, !first)
+    }
+
+    fn begin_object_value<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        w.write_all(b": ")
+    }
+
+    fn end_object_value<W: ?Sized + std::io::Write>(&mut self, _: &mut W) -> std::io::Result<()> {
+        self.has_value = true;
+        Ok(())
+    }
+}
+
 /// The report of `lda derive`.
 #[derive(Debug, Clone, Serialize)]
 pub struct DeriveReport {
@@ -264,6 +374,8 @@ impl DeriveReport {
         let model = analysis.model();
         let ev = &analysis.evaluated;
         let names = |v: &[crate::model::Variable]| v.iter().map(|s| s.name.clone()).collect();
+        // The outputs' names in reconstructions, made once (not once per observer).
+        let y: Vec<String> = (1..=model.p()).map(|j| format!("y{j}")).collect();
         // Only with `symbolic` are the closed forms asked for (and derived, if the design
         // has not needed them).
         let closed = |i: usize| match symbolic.then(|| analysis.symbolic()) {
@@ -297,7 +409,7 @@ impl DeriveReport {
                     order: r.as_ref().ok().map(|o| o.order),
                     reason: r.as_ref().err().cloned(),
                     explanation: analysis.explanation(i),
-                    numeric: r.as_ref().ok().map(|o| numeric_json(model, o)),
+                    numeric: r.as_ref().ok().map(|o| numeric_json(model, o, &y)),
                     symbolic: closed(i),
                 })
                 .collect(),
@@ -306,9 +418,9 @@ impl DeriveReport {
     }
 }
 
-fn numeric_json(model: &Model, o: &Observer) -> NumericJson {
+/// One observer's numbers; `y` names the outputs `y1 … yp`.
+fn numeric_json(model: &Model, o: &Observer, y: &[String]) -> NumericJson {
     let state = |s: usize| model.states[s].name.clone();
-    let y: Vec<String> = (1..=model.p()).map(|j| format!("y{j}")).collect();
     NumericJson {
         N: o.n.clone(),
         Phi: rows(&o.phi),
@@ -321,7 +433,7 @@ fn numeric_json(model: &Model, o: &Observer) -> NumericJson {
             .iter()
             .map(|r| ReconstructionJson {
                 state: state(r.state),
-                expr: format!("{} = {}", state(r.state), r.expr(&y)),
+                expr: format!("{} = {}", state(r.state), r.expr(y)),
                 xstar: r.xstar.clone(),
                 y: r.y.clone(),
             })
@@ -436,5 +548,76 @@ impl GainsReport {
             observers,
             missing,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::to_json_pretty;
+    use serde_json::json;
+
+    /// The fast writer against serde_json's own pretty printer, on values that exercise every
+    /// rule: empty and nested containers, depth past the indentation kept in one piece, the
+    /// numbers written without formatting next to their neighbours (-0, 1e-320, 1 − ε), and
+    /// strings that need escapes.
+    #[test]
+    fn pretty_json_is_serde_json_pretty() {
+        let mut deep = json!([0.0]);
+        for i in 0..70 {
+            deep = json!({ format!("k{i}"): [deep, [], {}] });
+        }
+        let values = [
+            json!(null),
+            json!([]),
+            json!({}),
+            json!([[], {}, [[]], {"a": {}}]),
+            json!([
+                0.0,
+                -0.0,
+                1.0,
+                -1.0,
+                1e-320,
+                0.999_999_999_999_999_9,
+                2.5e300,
+                7
+            ]),
+            json!({"s": "a\"b\\c\n\u{1}é", "t": true, "f": false, "n": null}),
+            json!({"rows": [[1.0, 0.0], [0.0, 1.0]], "x": {"y": [{"z": 0.0}]}}),
+            deep,
+        ];
+        for v in &values {
+            let ours = to_json_pretty(v).map_err(|e| e.to_string());
+            let theirs = serde_json::to_string_pretty(v).map_err(|e| e.to_string());
+            assert_eq!(ours, theirs, "{v}");
+        }
+        // f64 values go through Serialize for f64, not serde_json::Value: NaN is null there.
+        let floats = vec![0.0, -0.0, 1.0, f64::NAN, f64::INFINITY, 0.1];
+        let ours = to_json_pretty(&floats).map_err(|e| e.to_string());
+        assert_eq!(
+            ours,
+            serde_json::to_string_pretty(&floats).map_err(|e| e.to_string())
+        );
+        assert!(ours.is_ok_and(|s| s.contains("  -0.0,\n  1.0,\n  null,")));
+    }
+
+    /// An expression is written as the string it prints as, also where it is a zero or a
+    /// name written without `Display` (and -0, which prints with its sign, through it).
+    #[test]
+    fn expressions_are_written_as_they_print() {
+        use crate::lang::expr::Expr;
+        let exprs = [
+            Expr::Num(0.0),
+            Expr::Num(-0.0),
+            Expr::Num(2.5),
+            Expr::Name("a_g_dot_0".into()),
+            Expr::Neg(Box::new(Expr::Name("x".into()))),
+        ];
+        let ours = to_json_pretty(&exprs).map_err(|e| e.to_string());
+        let quoted: Vec<String> = exprs.iter().map(|e| format!("  \"{e}\"")).collect();
+        assert_eq!(ours, Ok(format!("[\n{}\n]", quoted.join(",\n"))));
+        assert_eq!(
+            quoted[..4],
+            ["  \"0\"", "  \"-0\"", "  \"2.5\"", "  \"a_g_dot_0\""]
+        );
     }
 }

@@ -262,13 +262,16 @@ impl Linearization {
     /// x* = Φ x at the point `values` (the model's states and symbols).
     pub fn phi_x(
         &self,
-        states: &[String],
+        states: &[&str],
         values: &dyn Fn(&str) -> Option<f64>,
     ) -> Result<Vec<f64>, RobustnessError> {
         self.phi
             .iter()
             .map(|row| {
-                row.iter().zip(states).try_fold(0.0, |acc, (e, s)| {
+                // A zero entry adds nothing (a point's values are finite), and is most of Φ on
+                // a model of many parts: its state is not looked up.
+                let mut terms = row.iter().zip(states).filter(|(e, _)| !e.is_zero());
+                terms.try_fold(0.0, |acc, (e, s)| {
                     Ok(acc + self.eval(e, values)? * values(s).unwrap_or(f64::NAN))
                 })
             })
