@@ -45,7 +45,7 @@ pub fn run(
         Format::Text => {
             print!("{}", derive::text(&model, &report));
             print!("{}", robustness::derive_section(&robust));
-            println!("\nfor the terms see `lda glossary` (one of them: `lda glossary f_v`)");
+            println!("\nfor the terms see `lda glossary`, or `lda glossary f_v` for one");
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -208,6 +208,30 @@ fn observer(out: &mut String, model: &Model, o: &ObserverJson) {
         "  solution space: dimension {} ({}); rank margin {:.1e} kept / {:.1e} dropped",
         c.feasible_dim, c.note, c.smallest_kept_sv, c.largest_dropped_sv
     );
+    if let Some(line) = outputs_read(model, n) {
+        let _ = writeln!(out, "{line}");
+    }
+}
+
+/// Where the observer reads fewer outputs than the model has (the others are zero in N and
+/// M*), which it reads and how to choose: a fault's `outputs` in the model file.
+fn outputs_read(model: &Model, n: &NumericJson) -> Option<String> {
+    let used = |j: usize| {
+        n.N.get(j).is_some_and(|x| *x != 0.0)
+            || n.Mstar.iter().any(|r| r.get(j).is_some_and(|x| *x != 0.0))
+    };
+    let read: Vec<&str> = (0..model.outputs.len())
+        .filter(|&j| used(j))
+        .map(|j| model.outputs[j].as_str())
+        .collect();
+    (read.len() < model.outputs.len()).then(|| {
+        format!(
+            "  reads the outputs {} of {} (N and M* are zero for the others; the fault's \
+             `outputs` in the model file sets which it may use)",
+            read.join(", "),
+            model.outputs.join(", ")
+        )
+    })
 }
 
 /// The numeric observer: its matrices, the chain row the fault enters, the nonlinear terms,

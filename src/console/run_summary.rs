@@ -157,3 +157,45 @@ fn detection_line(d: &DetectionMetrics) -> String {
 fn seconds(s: Option<f64>) -> String {
     s.map_or(NONE.into(), |s| format!("{s:.3} s"))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use indexmap::IndexMap;
+
+    fn metrics(rms_rel: f64) -> FaultMetrics {
+        let m = serde_json::json!({
+            "size": 0.02, "rms_error": rms_rel * 0.02, "max_error": rms_rel * 0.04,
+            "rms_rel": rms_rel, "max_rel": 2.0 * rms_rel, "excluded_fraction": 0.08,
+            "crosstalk": 0.0, "crosstalk_abs": 0.0, "settle_s": 0.1,
+            "fault_free_max": 0.0, "fault_free_rel": 0.0, "samples": 1000
+        });
+        serde_json::from_value(m).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    #[test]
+    fn a_frozen_estimate_far_off_where_the_exact_one_is_not_is_explained() {
+        let variant = |d1: f64, d2: f64| {
+            IndexMap::from([
+                ("d1".to_string(), metrics(d1)),
+                ("d2".to_string(), metrics(d2)),
+            ])
+        };
+        // Frozen d1 at 10⁵ % beside exact 0.01 %; d2 alike in both.
+        let runs = IndexMap::from([
+            ("exact".to_string(), variant(1e-4, 1e-5)),
+            ("frozen".to_string(), variant(1e3, 1e-5)),
+        ]);
+        let note = frozen_note(&runs).unwrap_or_else(|| panic!("no note"));
+        assert!(
+            note.contains("where Φ moves (d1) its error is the expected finding"),
+            "{note}"
+        );
+        // Both variants equally good: nothing to explain.
+        let runs = IndexMap::from([
+            ("exact".to_string(), variant(1e-4, 1e-5)),
+            ("frozen".to_string(), variant(1e-4, 1e-5)),
+        ]);
+        assert_eq!(frozen_note(&runs), None);
+    }
+}

@@ -203,11 +203,7 @@ fn trace_every_thins_trace_csv_and_changes_no_metric() {
     let (full_dir, full, _) = run("1");
     let (thin_dir, thin, stdout) = run("7");
     assert!(stdout.contains("1 recorded sample in 7"), "{stdout}");
-    // q3 moves Φ of O1 alone: the frozen d1 is far off, and the summary says why.
-    assert!(
-        stdout.contains("Φ̇x correction; where Φ moves (d1) its error is the expected finding"),
-        "{stdout}"
-    );
+
     let full: Vec<&str> = full.lines().collect();
     let thin: Vec<&str> = thin.lines().collect();
     // 0.5 s at 2 kHz: 1001 samples, of which rows 0, 7, 14, … are written.

@@ -21,10 +21,11 @@ fn motor_example(root: &Path) -> String {
 }
 
 #[test]
-fn the_model_readme_example_is_the_library_file_it_names() {
+fn the_model_readme_example_is_the_template_file_it_names() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let shown: serde_json::Value = serde_json::from_str(&motor_example(root)).expect("JSON");
-    let file = std::fs::read_to_string(root.join("models/motor.json")).expect("models/motor.json");
+    let file = std::fs::read_to_string(root.join("models/motor/model.json"))
+        .expect("models/motor/model.json");
     let file: serde_json::Value = serde_json::from_str(&file).expect("JSON");
     assert_eq!(shown, file);
 }
@@ -70,7 +71,7 @@ fn the_model_readme_example_simulates_as_written() {
     let out_dir = dir.path().join("motor-out");
     let out = Command::new(env!("CARGO_BIN_EXE_lda"))
         .current_dir(root)
-        .args(["simulate", "models/scenarios/motor.json", "--out"])
+        .args(["simulate", "models/motor/scenario.json", "--out"])
         .arg(&out_dir)
         .output()
         .expect("run lda");
@@ -195,10 +196,13 @@ fn every_label_lda_derive_prints_is_in_the_glossary() {
                 .expect("run lda");
             assert!(out.status.success(), "{}", m.display());
             for line in String::from_utf8_lossy(&out.stdout).lines() {
+                // Without the model's names (`d1 (dM_cfg0, N·m)` is no term), or with them
+                // where a name is also a letter of a term (a state `v`, `x`).
                 let Some(label) = label(line, &own) else {
                     continue;
                 };
-                if !terms.contains(&label) {
+                let whole = self::label(line, &[]).unwrap_or_default();
+                if !terms.contains(&label) && !terms.contains(&whole) {
                     missing.insert(label);
                 }
             }

@@ -1357,13 +1357,13 @@ fn a_fault_without_feedback_says_where_to_put_how_many_poles() {
     // The motor of models/README.md without its poles: an order-1 observer whose fault enters
     // row v = 1 takes v + 1 = 2 poles (eq. 20), or 1 (the proportional scheme, eq. 24).
     let scratch = Scratch::new();
-    let mut model = load("models/motor.json");
+    let mut model = load("models/motor/model.json");
     model["faults"][0]
         .as_object_mut()
         .expect("fault")
         .remove("poles");
     let model_path = scratch.json("motor.json", &model);
-    let mut scenario = load("models/scenarios/motor.json");
+    let mut scenario = load("models/motor/scenario.json");
     scenario["model"] = json!("motor.json");
     let scenario_path = scratch.json("scenario.json", &scenario);
     let out = scratch.path("out").display().to_string();
