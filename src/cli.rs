@@ -351,6 +351,7 @@ pub fn run(cli: Cli) -> Result<ExitCode, Failure> {
             scenario: scenario.as_deref(),
             max_sets,
             options: analysis.options()?,
+            rate_given: analysis.rate_given(),
             format,
         }),
         Command::Campaign(args) => commands::campaign::run(&args),

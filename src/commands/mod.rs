@@ -32,21 +32,28 @@ pub enum Format {
 /// The sample rate and horizon of the sensor analysis.
 #[derive(clap::Args, Debug)]
 pub struct AnalysisArgs {
-    /// Sample rate of the sensors (Hz).
-    #[arg(long, value_name = "HZ", default_value_t = 20_000.0)]
-    sample_rate: f64,
+    /// Sample rate of the sensors (Hz) [default: the sample_rate of a scenario given as the
+    /// sensor spec or --scenario, else 20000].
+    #[arg(long, value_name = "HZ")]
+    sample_rate: Option<f64>,
     /// Horizon of drifts and random walks (s).
     #[arg(long, value_name = "S", default_value_t = 30.0)]
     horizon: f64,
 }
 
+/// The sample rate of the sensor analysis where neither --sample-rate nor a scenario gives one.
+pub const DEFAULT_RATE: f64 = 20_000.0;
+
 impl AnalysisArgs {
+    /// Whether --sample-rate was given (it then wins over a scenario's).
+    pub fn rate_given(&self) -> bool {
+        self.sample_rate.is_some()
+    }
+
     /// The options, once both are finite and positive.
     pub fn options(&self) -> Result<RobustnessOptions, Failure> {
-        for (v, what) in [
-            (self.sample_rate, "--sample-rate"),
-            (self.horizon, "--horizon"),
-        ] {
+        let rate = self.sample_rate.unwrap_or(DEFAULT_RATE);
+        for (v, what) in [(rate, "--sample-rate"), (self.horizon, "--horizon")] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(Failure::Input(format!(
                     "{what} {v}: must be a finite number > 0"
@@ -54,7 +61,7 @@ impl AnalysisArgs {
             }
         }
         Ok(RobustnessOptions {
-            sample_rate: self.sample_rate,
+            sample_rate: rate,
             horizon_s: self.horizon,
             ..Default::default()
         })

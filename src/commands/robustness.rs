@@ -7,7 +7,7 @@ use crate::console::derive::warn_misfits;
 use crate::console::robustness::{text, Report};
 use crate::failure::Failure;
 use indexmap::IndexMap;
-use lda_runtime::predict::prediction::{at_point, read_sensors};
+use lda_runtime::predict::prediction::{at_point, read_sensor_spec};
 use lda_synth::diagnose::robustness::{robustness, At};
 use lda_synth::{Analysis, Design, Model, Options};
 use std::path::Path;
@@ -20,17 +20,25 @@ pub fn run(
     analysis: &AnalysisArgs,
     format: Format,
 ) -> Result<ExitCode, Failure> {
-    let opts = analysis.options()?;
+    let mut opts = analysis.options()?;
+    let rate_given = analysis.rate_given();
     let model = Model::from_file(path).map_err(Failure::input)?;
     let analysis =
         Analysis::new(&model, model.default_point(), Options::default()).map_err(Failure::input)?;
     let design = Design::new(&analysis).map_err(Failure::input)?;
     warn_misfits(&model, &design);
-    let spec = match sensors {
-        Some(p) => read_sensors(p).map_err(Failure::input)?,
-        None => IndexMap::new(),
+    let (spec, rate) = match sensors {
+        Some(p) => read_sensor_spec(p).map_err(Failure::input)?,
+        None => (IndexMap::new(), None),
     };
+    // A scenario given as the spec samples at its own rate.
+    if let (Some(r), false) = (rate, rate_given) {
+        opts.sample_rate = r;
+    }
     let r = robustness(&model, &design, &At::operating(&model), &opts).map_err(Failure::input)?;
+    for w in &r.warnings {
+        eprintln!("lda robustness: warning: {w}");
+    }
     let prediction = if spec.is_empty() {
         IndexMap::new()
     } else {

@@ -6,7 +6,7 @@ use crate::console::sensors::text;
 use crate::failure::Failure;
 use indexmap::IndexMap;
 use lda_runtime::out::format::six_digits;
-use lda_runtime::predict::prediction::read_sensors;
+use lda_runtime::predict::prediction::read_sensor_spec;
 use lda_runtime::predict::sensor_sets::{study_with, Question};
 use lda_runtime::run::scenario::Scenario;
 use lda_synth::diagnose::robustness::RobustnessOptions;
@@ -33,6 +33,8 @@ pub struct Args<'a> {
     pub max_sets: usize,
     /// Sample rate and horizon.
     pub options: RobustnessOptions,
+    /// Whether --sample-rate was given (else a scenario's rate wins over the default).
+    pub rate_given: bool,
     /// Text or JSON.
     pub format: Format,
 }
@@ -47,17 +49,28 @@ pub fn run(a: &Args) -> Result<ExitCode, Failure> {
     } else {
         a.candidates.clone()
     };
-    let mut sizes = match a.scenario {
-        Some(p) => scenario_sizes(p)?,
+    let scenario = match a.scenario {
+        Some(p) => Some(Scenario::from_file(p).map_err(Failure::input)?),
+        None => None,
+    };
+    let mut sizes = match &scenario {
+        Some(s) => scenario_sizes(s)?,
         None => IndexMap::new(),
     };
+    let scenario_rate = scenario.as_ref().map(|s| s.sample_rate);
     if let Some(s) = a.sizes {
         sizes.extend(parse_sizes(s).map_err(Failure::Input)?);
     }
-    let spec = match a.spec {
-        Some(p) => read_sensors(p).map_err(Failure::input)?,
-        None => IndexMap::new(),
+    // Without --spec, a scenario's own sensors.
+    let (spec, spec_rate) = match (a.spec, &scenario) {
+        (Some(p), _) => read_sensor_spec(p).map_err(Failure::input)?,
+        (None, Some(s)) => (s.sensors.clone(), None),
+        (None, None) => (IndexMap::new(), None),
     };
+    let mut options = a.options;
+    if let (Some(r), false) = (scenario_rate.or(spec_rate), a.rate_given) {
+        options.sample_rate = r;
+    }
     let q = Question {
         text: &text_in,
         file: &file,
@@ -65,17 +78,20 @@ pub fn run(a: &Args) -> Result<ExitCode, Failure> {
         spec: &spec,
         target: parse_target(a.target).map_err(Failure::Input)?,
         sizes: &sizes,
-        options: a.options,
+        options,
         max_sets: a.max_sets,
+        scenario: scenario.as_ref(),
     };
     let sets =
         study_with(&q, &mut announce(candidates.len(), a.max_sets)).map_err(Failure::input)?;
     match a.format {
         Format::Json => println!("{}", json(&sets)?),
         Format::Text => {
-            let spec_name = a.spec.map_or("ideal sensors (no --spec)".into(), |p| {
-                p.display().to_string()
-            });
+            let spec_name = match (a.spec, a.scenario) {
+                (Some(p), _) => p.display().to_string(),
+                (None, Some(p)) => format!("the sensors of {}", p.display()),
+                (None, None) => "ideal sensors (no --spec)".into(),
+            };
             print!("{}", text(&model, &sets, &spec_name));
         }
     }
@@ -156,8 +172,7 @@ fn parse_sizes(s: &str) -> Result<IndexMap<String, f64>, String> {
 }
 
 /// The largest |size| of each fault in a scenario's schedule (at each window's middle).
-fn scenario_sizes(path: &Path) -> Result<IndexMap<String, f64>, Failure> {
-    let s = Scenario::from_file(path).map_err(Failure::input)?;
+fn scenario_sizes(s: &Scenario) -> Result<IndexMap<String, f64>, Failure> {
     let mut out: IndexMap<String, f64> = IndexMap::new();
     for f in &s.faults {
         let t = 0.5 * (f.start + f.end);

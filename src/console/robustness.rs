@@ -64,6 +64,9 @@ pub fn text(model: &Model, r: &Report) -> String {
     for (fault, f) in &rb.faults {
         fault_text(&mut out, model, fault, f);
     }
+    for (fault, why) in &rb.not_computed {
+        let _ = writeln!(out, "\n{fault}: not computed: {why}");
+    }
     prediction_text(&mut out, model, r);
     out
 }
@@ -138,6 +141,13 @@ fn prediction_text(out: &mut String, model: &Model, r: &Report) {
         } else {
             String::new()
         };
+        if !p.rms.is_finite() {
+            let _ = writeln!(
+                out,
+                "  {fault}: UNBOUNDED (an unstable or integrating response meets a sensor error)"
+            );
+            continue;
+        }
         let _ = writeln!(
             out,
             "  {fault}: RMS {} {unit} over {} s (offset {}{drift}, noise {}, bias walk {})",
@@ -197,6 +207,9 @@ pub fn derive_section(r: &Result<Robustness, RobustnessError>) -> String {
             list.join("; ")
         };
         let _ = writeln!(out, "  {fault} ({}, {}): {none}", f.size, f.unit);
+    }
+    for (fault, why) in &r.not_computed {
+        let _ = writeln!(out, "  {fault}: not computed: {why}");
     }
     out
 }

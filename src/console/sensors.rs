@@ -17,8 +17,8 @@ pub fn text(model: &Model, s: &Sets, spec: &str) -> String {
         .collect();
     let _ = writeln!(
         out,
-        "sensor sets of {} from [{}]: predicted RMS error over {} s at {} Hz (operating point), \
-         relative to the sizes {}, with {spec}; target {}",
+        "sensor sets of {} from [{}]: predicted RMS error over {} s at {} Hz (at the operating point: \
+         quantisation as white noise, no closed loop; or along a --scenario's run), relative to the sizes {}, with {spec}; target {}",
         model.name,
         s.candidates.join(", "),
         six_digits(s.horizon_s),
@@ -58,8 +58,18 @@ pub fn text(model: &Model, s: &Sets, spec: &str) -> String {
             m.join(", ")
         );
     }
-    requirements(&mut out, s);
+    requirements(&mut out, model, s);
     out
+}
+
+/// ` (N bits over one turn)` beside a quantum `q` of an angle in rad: log₂(2π/q).
+fn encoder_bits(model: &Model, y: &str, q: f64) -> String {
+    let rad = model.states.iter().any(|s| s.name == y && s.unit == "rad");
+    if !(rad && q.is_finite() && q > 0.0) {
+        return String::new();
+    }
+    let bits = (std::f64::consts::TAU / q).log2();
+    format!(" = {bits:.1} bits over one turn")
 }
 
 /// One set: its outputs (✓ where it meets the target), orders, errors, drifting rows.
@@ -77,10 +87,12 @@ fn set_line(out: &mut String, set: &SetReport, faults: &[&String]) {
         orders.join(",")
     );
     for f in faults {
-        let v = set
-            .relative
-            .get(*f)
-            .map_or("no observer".into(), |r| percent(*r));
+        let v = match (set.not_predicted.get(*f), set.relative.get(*f)) {
+            (Some(_), _) => "not predicted".into(),
+            (None, Some(r)) if r.is_finite() => percent(*r),
+            (None, Some(_)) => "UNBOUNDED".into(),
+            (None, None) => "no observer".into(),
+        };
         let _ = write!(out, " {v:>14}");
     }
     let rows: Vec<String> = set
@@ -98,10 +110,38 @@ fn set_line(out: &mut String, set: &SetReport, faults: &[&String]) {
         rows.join("; ")
     };
     let _ = writeln!(out, "  {rows}");
+    notes(out, set);
+}
+
+/// Where a set's numbers hold and what they leave out, beside them.
+fn notes(out: &mut String, set: &SetReport) {
+    let along: Vec<String> = set
+        .operating_point_rms
+        .keys()
+        .filter_map(|f| {
+            let r = set.relative.get(f)?;
+            let op = set.operating_point_rms[f] / set.predicted_rms[f] * r;
+            Some(format!("{f} {}", percent(op)))
+        })
+        .collect();
+    if !along.is_empty() {
+        let _ = writeln!(
+            out,
+            "    along the scenario's run (at its operating point: {})",
+            along.join(", ")
+        );
+    }
+    for (f, why) in &set.not_predicted {
+        let _ = writeln!(out, "    {f} not predicted: {why}");
+    }
+    // The operating point's omissions are said once, in the heading.
+    if !set.left_out.is_empty() && !set.operating_point_rms.is_empty() {
+        let _ = writeln!(out, "    left out: {}", set.left_out.join("; "));
+    }
 }
 
 /// What each sensor of a set with an observer for every fault needs.
-fn requirements(out: &mut String, s: &Sets) {
+fn requirements(out: &mut String, model: &Model, s: &Sets) {
     let _ = writeln!(out, "\nwhat each sensor of a set with an observer for every fault needs (each of its m sensors an equal share, target/√m, in quadrature):");
     for set in &s.sets {
         let key = set.outputs.join(",");
@@ -117,9 +157,10 @@ fn requirements(out: &mut String, s: &Sets) {
                 let spec = match (r.noise_max.is_finite(), r.bias_max.is_finite()) {
                     (false, false) => "anything".to_string(),
                     _ => format!(
-                        "σ ≤ {} (quantum ≤ {}), bias ≤ {}",
+                        "σ ≤ {} (quantum ≤ {}{}), bias ≤ {}",
                         six_digits(r.noise_max),
                         six_digits(r.quantum_max),
+                        encoder_bits(model, y, r.quantum_max),
                         six_digits(r.bias_max)
                     ),
                 };

@@ -258,6 +258,7 @@ fn advice(
             sizes,
             options: options(),
             max_sets: lda_runtime::predict::sensor_sets::DEFAULT_MAX_SETS,
+            scenario: None,
         };
         let sets = study(&question).map_err(Failure::input)?;
         out.push((spec_path.to_path_buf(), sets));

@@ -25,6 +25,7 @@
 //! Sums of squares are taken as [`f64::hypot`] chains, so that a large (validated) value
 //! cannot overflow a square into ∞ or NaN.
 
+use super::{closed, quantise};
 use crate::sim::sensors::Sensor;
 use indexmap::IndexMap;
 use lda_synth::diagnose::robustness::{Bias, FaultRobustness, Noise};
@@ -131,6 +132,9 @@ pub fn at_point(
 #[derive(Debug, Clone, serde::Deserialize)]
 struct SpecFile {
     sensors: IndexMap<String, Sensor>,
+    /// A scenario's sample rate (Hz), which the analysis then takes.
+    #[serde(default)]
+    sample_rate: Option<f64>,
 }
 
 /// Read and validate a sensor spec (`-`: standard input); errors name the file and the JSON
@@ -141,10 +145,32 @@ struct SpecFile {
 pub fn read_sensors(
     path: &std::path::Path,
 ) -> Result<IndexMap<String, Sensor>, lda_synth::input::error::InputError> {
+    Ok(read_sensor_spec(path)?.0)
+}
+
+/// As [`read_sensors`], with the file's `sample_rate` where it has one (a scenario file),
+/// finite and > 0.
+///
+/// # Errors
+/// As [`read_sensors`], and a `sample_rate` that is not a finite number > 0.
+pub fn read_sensor_spec(
+    path: &std::path::Path,
+) -> Result<(IndexMap<String, Sensor>, Option<f64>), lda_synth::input::error::InputError> {
     use lda_synth::input::error::{InputError, InputErrorKind};
     let spec: SpecFile =
         lda_synth::input::read_json_with(path, lda_synth::input::InputLimits::default())?;
     let file = lda_synth::input::display_name(path);
+    if let Some(r) = spec.sample_rate.filter(|r| !(r.is_finite() && *r > 0.0)) {
+        let m = format!(
+            "must be a finite number > 0, got {}",
+            lda_synth::input::number::Num(r)
+        );
+        return Err(InputError::at(
+            &file,
+            "$.sample_rate",
+            InputErrorKind::Invalid(m),
+        ));
+    }
     for (n, s) in &spec.sensors {
         s.validate().map_err(|(f, m)| {
             InputError::at(
@@ -154,7 +180,7 @@ pub fn read_sensors(
             )
         })?;
     }
-    Ok(spec.sensors)
+    Ok((spec.sensors, spec.sample_rate))
 }
 
 /// One output's linear responses at one point of a trajectory, in d̂ units.
@@ -188,7 +214,25 @@ struct PointAt {
 struct Analysed {
     exc_dy: Vec<f64>,
     channels: Vec<ChannelAt>,
+    /// Per output, |H|² on [`quantise::grid`] (shared by the samples near the one computed).
+    spectra: Spectra,
+    /// ψ and the excitation, and their gradients by the model's states, where the closed
+    /// loop feeds the sensors' noise to the plant ([`closed`]).
+    guard: Option<std::sync::Arc<Guard>>,
 }
+
+/// ψ and the excitation at a point and their gradients by the model's states.
+type Guard = ((f64, f64), Vec<(f64, f64)>);
+
+/// Above this ratio of ψ's variance (from the closed loop) to ψ², the second-order
+/// E[1/ψ²] no longer holds.
+const SPREAD_LIMIT: f64 = 0.1;
+
+/// Per output, |H(e^{jω})|² of the estimate on the grid, where the response is stationary.
+type Spectra = std::sync::Arc<Vec<Option<Vec<f64>>>>;
+
+/// At most this many spectra per observer along a run (each is a few hundred small solves).
+const SPECTRA: usize = 300;
 
 /// One observer along the run.
 #[derive(Debug, Clone)]
@@ -203,6 +247,13 @@ struct Along {
 pub struct Trajectory {
     outputs: Vec<String>,
     dt: f64,
+    /// The ω grid of the spectra.
+    grid: Vec<f64>,
+    /// The closed loop's covariances, where the controller reads the measured outputs.
+    closed: Option<closed::LoopNoise>,
+    /// Whether the controller reads the measured outputs (else the true ones).
+    reads_measured: bool,
+
     /// Per fault: how far below its value a noisy excitation dips within the hold
     /// (√(2 ln N) σ for the N samples of `hold_s`).
     dips: IndexMap<String, f64>,
@@ -325,7 +376,15 @@ impl Trajectory {
         };
         let outcome = crate::run::simulate::run_recorded(&ideal, model, &mut banks, options)?;
         let names = outcome.trace.states.clone();
-        analyse(&ideal, model, design, &names, &keep)
+        let reads_measured =
+            ideal.controller_inputs == crate::run::scenario::ControllerInputs::Measured;
+        let closed = reads_measured
+            .then(|| closed::LoopNoise::of(&ideal, model))
+            .flatten();
+        let mut traj = analyse(&ideal, model, design, &names, &keep, closed.is_some())?;
+        traj.closed = closed;
+        traj.reads_measured = reads_measured;
+        Ok(traj)
     }
 
     /// The predicted `rms_error` of every fault (size units) under `sensors`, over the
@@ -338,24 +397,132 @@ impl Trajectory {
     }
 
     fn rms(&self, fault: &str, along: &Along, sensors: &IndexMap<String, Sensor>) -> f64 {
+        self.rms_spread(fault, along, sensors).0
+    }
+
+    /// The predicted RMS, and the share of the counted samples where the closed loop
+    /// spreads ψ beyond [`SPREAD_LIMIT`].
+    fn rms_spread(
+        &self,
+        fault: &str,
+        along: &Along,
+        sensors: &IndexMap<String, Sensor>,
+    ) -> (f64, f64) {
         let dip = self.dips.get(fault).copied().unwrap_or(1.0);
-        let Some(moments) = self.moments(along, sensors) else {
-            return f64::INFINITY;
+        let Some(moments) = self.moments(along, sensors, false) else {
+            return (f64::INFINITY, 0.0);
         };
-        let (mut sum, mut n) = (0.0, 0usize);
+        let (mut sum, mut n, mut wide) = (0.0, 0usize, 0usize);
         for (p, (mean, var)) in along.points.iter().zip(moments) {
             let an = &along.analysed[p.at];
-            if p.counted && p.margin > dip * self.excitation_noise(an, sensors) {
-                let e2 = (mean * mean + var) / (p.psi * p.psi);
+            let (psi_var, exc_var) = self.loop_spread(an, p.t, sensors);
+            let exc_sigma = self.excitation_noise(an, sensors).hypot(exc_var.sqrt());
+            if p.counted && p.margin > dip * exc_sigma {
+                let spread = psi_var / (p.psi * p.psi);
+                wide += usize::from(spread > SPREAD_LIMIT);
+                let psi2 = p.psi * p.psi;
+                let size_var = var / psi2 + self.stationary_var(an, p, sensors);
+                let e2 = (mean * mean / psi2 + size_var) * (1.0 + 3.0 * spread);
                 sum += e2 + p.ideal_error * p.ideal_error;
                 n += 1;
             }
         }
-        if n == 0 {
-            0.0
-        } else {
-            (sum / n as f64).sqrt()
+        match n {
+            0 => (0.0, 0.0),
+            n => ((sum / n as f64).sqrt(), wide as f64 / n as f64),
         }
+    }
+
+    /// The size estimate's variance at `p` from the stationary responses (quantisation by
+    /// its spectrum, [`quantise`]).
+    fn stationary_var(
+        &self,
+        an: &Analysed,
+        p: &PointAt,
+        sensors: &IndexMap<String, Sensor>,
+    ) -> f64 {
+        let mut v = 0.0;
+        for (j, c) in an.channels.iter().enumerate() {
+            let (Some(s), Noise::Stationary { rms }) = (sensors.get(&self.outputs[j]), &c.noise)
+            else {
+                continue;
+            };
+            let table = an.spectra[j].as_deref().map(|t| (&self.grid[..], t));
+            v += quantise::variance(rms * rms, table, s.noise, s.step(), c.y_dot, self.dt);
+        }
+        v / (p.psi * p.psi)
+    }
+
+    /// The variances of ψ and of the excitation that the closed loop gives at time `t`
+    /// under `sensors` (0 where the controller reads the true outputs).
+    fn loop_spread(&self, an: &Analysed, t: f64, sensors: &IndexMap<String, Sensor>) -> (f64, f64) {
+        let (Some(cl), Some(g)) = (&self.closed, &an.guard) else {
+            return (0.0, 0.0);
+        };
+        let k = (t / self.dt).round() as usize;
+        let (gp, ge): (Vec<f64>, Vec<f64>) = g.1.iter().copied().unzip();
+        let (mut vp, mut ve) = (0.0, 0.0);
+        for (j, y) in self.outputs.iter().enumerate() {
+            let Some(s) = sensors.get(y) else { continue };
+            let s2 = effective_noise(s).powi(2);
+            vp += s2 * cl.variance(k, j, &gp);
+            ve += s2 * cl.variance(k, j, &ge);
+        }
+        (vp, ve)
+    }
+
+    /// Per fault, why its prediction under `sensors` does not hold, where it does not: the
+    /// closed loop spreads its regressor too wide on more than 5 % of the counted samples
+    /// (the second-order E[1/ψ²] fails), or the response is unbounded.
+    pub fn not_predicted(&self, sensors: &IndexMap<String, Sensor>) -> IndexMap<String, String> {
+        let mut out = IndexMap::new();
+        for (f, along) in &self.faults {
+            let (rms, wide) = self.rms_spread(f, along, sensors);
+            if !rms.is_finite() {
+                out.insert(
+                    f.clone(),
+                    "the linear response is unbounded along the run".into(),
+                );
+            } else if wide > 0.05 {
+                out.insert(
+                    f.clone(),
+                    format!(
+                        "the noise the controller feeds the plant spreads the regressor ψ by more than {:.0} % of it on {:.0} % of the samples (beyond the second-order analysis)",
+                        100.0 * SPREAD_LIMIT.sqrt(),
+                        100.0 * wide
+                    ),
+                );
+            }
+        }
+        out
+    }
+
+    /// What this prediction leaves out under `sensors`, in words.
+    pub fn left_out(&self, sensors: &IndexMap<String, Sensor>) -> Vec<String> {
+        let mut out = Vec::new();
+        let noisy = self
+            .outputs
+            .iter()
+            .any(|y| sensors.get(y).is_some_and(|s| effective_noise(s) > 0.0));
+        match (self.reads_measured && noisy, self.closed.is_some()) {
+            (true, true) => out.push(
+                "the noise the controller feeds the plant beyond its first-order spread of ψ and the excitation".into(),
+            ),
+            (true, false) => out.push(
+                "the noise the controller feeds the plant (its closed loop could not be linearised)".into(),
+            ),
+            _ => {}
+        }
+        let limits: Vec<String> = self
+            .outputs
+            .iter()
+            .filter_map(|y| sensors.get(y).map(|s| unpredicted(y, s)))
+            .flatten()
+            .collect();
+        if !limits.is_empty() {
+            out.push(format!("{} (assumed inside its limits)", limits.join(", ")));
+        }
+        out
     }
 
     /// The predicted error of `fault`'s additive estimate d̂ at every kept sample of the run
@@ -367,7 +534,7 @@ impl Trajectory {
         sensors: &IndexMap<String, Sensor>,
     ) -> Option<Vec<(f64, f64, f64)>> {
         let along = self.faults.get(fault)?;
-        let m = self.moments(along, sensors)?;
+        let m = self.moments(along, sensors, true)?;
         Some(
             along
                 .points
@@ -384,6 +551,7 @@ impl Trajectory {
         &self,
         along: &Along,
         sensors: &IndexMap<String, Sensor>,
+        stationary: bool,
     ) -> Option<Vec<(f64, f64)>> {
         let mut drift = vec![0.0; self.outputs.len()];
         let mut walk = vec![0.0; self.outputs.len()];
@@ -408,8 +576,21 @@ impl Trajectory {
                     Bias::Unbounded if b != 0.0 => return None,
                     Bias::Unbounded => {}
                 }
+                let table = along.analysed[p.at].spectra[j]
+                    .as_deref()
+                    .map(|t| (&self.grid[..], t));
                 match c.noise {
-                    Noise::Stationary { rms } => var += rms * rms * sigma2,
+                    Noise::Stationary { rms } if stationary => {
+                        var += quantise::variance(
+                            rms * rms,
+                            table,
+                            s.noise,
+                            s.step(),
+                            c.y_dot,
+                            self.dt,
+                        )
+                    }
+                    Noise::Stationary { .. } => {}
                     Noise::RandomWalk { .. } => var += walk[j] * sigma2 * self.dt,
                     Noise::Unbounded if sigma2 > 0.0 => return None,
                     Noise::Unbounded => {}
@@ -443,12 +624,14 @@ fn analyse(
     design: &lda_synth::Design,
     plant_states: &[String],
     keep: &Keep,
+    gradients: bool,
 ) -> Result<Trajectory, PredictionError> {
     use lda_synth::diagnose::robustness::Linearization;
     let dt = 1.0 / scenario.sample_rate;
     let windows = windows(scenario, model);
     let transitions: Vec<f64> = windows.iter().flatten().flat_map(|w| [w.0, w.1]).collect();
     let exclusion = crate::assess::metrics::MetricOptions::default().settle_exclusion;
+    let grid = quantise::grid();
     let mut faults = IndexMap::new();
     for (slot, (fault, _)) in keep.exact.iter().enumerate() {
         let Some(od) = design.observer(fault) else {
@@ -462,12 +645,28 @@ fn analyse(
             analysed: Vec::new(),
         };
         let mut coarse = (f64::NAN, f64::NAN);
+        let spectrum_every = (keep.rows.len() / keep.every / SPECTRA).max(1);
         for (k, row) in keep.rows.iter().enumerate() {
             let delta = row.truth.get(fi).copied().unwrap_or(0.0);
             if k % keep.every == 0 {
                 let at = point(scenario, model, plant_states, row.t, &row.x, &row.u);
-                let (an, psi, exc) = analysed(model, design, &lin, &at, dt, delta)
-                    .map_err(|source| PredictionError::Analysis { t: row.t, source })?;
+                let reuse = match along.analysed.len() % spectrum_every {
+                    0 => None,
+                    _ => along.analysed.last().map(|a| a.spectra.clone()),
+                };
+                let guard = match (&reuse, gradients) {
+                    (_, false) => None,
+                    (Some(_), true) => along.analysed.last().and_then(|a| a.guard.clone()),
+                    (None, true) => {
+                        lda_synth::diagnose::robustness::guard_gradient(model, design, &lin, &at)
+                            .ok()
+                            .map(std::sync::Arc::new)
+                    }
+                };
+                let (mut an, psi, exc) =
+                    analysed(model, design, &lin, &at, (dt, &grid), delta, reuse)
+                        .map_err(|source| PredictionError::Analysis { t: row.t, source })?;
+                an.guard = guard;
                 along.analysed.push(an);
                 coarse = (psi, exc);
             }
@@ -503,6 +702,10 @@ fn analyse(
     Ok(Trajectory {
         outputs: design.outputs.clone(),
         dt,
+        grid,
+        closed: None,
+        reads_measured: false,
+
         dips,
         faults,
     })
@@ -520,11 +723,20 @@ fn analysed(
     design: &lda_synth::Design,
     lin: &lda_synth::diagnose::robustness::Linearization,
     at: &lda_synth::diagnose::robustness::At,
-    dt: f64,
+    (dt, grid): (f64, &[f64]),
     delta: f64,
+    reuse: Option<Spectra>,
 ) -> Result<(Analysed, f64, f64), lda_synth::diagnose::robustness::RobustnessError> {
     use lda_synth::diagnose::robustness::{local, state_rate};
     let loc = local(model, design, lin, at)?;
+    let spectra = reuse.unwrap_or_else(|| {
+        let p = design.outputs.len();
+        std::sync::Arc::new(
+            (0..p)
+                .map(|m| loc.gain_squared(m, dt, delta, grid))
+                .collect(),
+        )
+    });
     let rate = state_rate(model, at)?;
     let channels = (0..design.outputs.len())
         .map(|m| ChannelAt {
@@ -536,6 +748,8 @@ fn analysed(
     let an = Analysed {
         exc_dy: loc.excitation_dy.clone(),
         channels,
+        spectra,
+        guard: None,
     };
     Ok((an, loc.psi, loc.excitation))
 }

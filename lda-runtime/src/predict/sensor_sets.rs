@@ -108,6 +108,19 @@ pub struct SetReport {
     pub relative: IndexMap<String, f64>,
     /// Whether every fault is identified within the target.
     pub meets: bool,
+    /// Per fault: where `predicted_rms` holds, `operating point` or `trajectory` (along the
+    /// scenario's run, over the samples `lda simulate` counts).
+    #[serde(skip_serializing_if = "IndexMap::is_empty")]
+    pub predicted_at: IndexMap<String, String>,
+    /// Per fault predicted along the trajectory: the operating point's prediction.
+    #[serde(skip_serializing_if = "IndexMap::is_empty")]
+    pub operating_point_rms: IndexMap<String, f64>,
+    /// Per fault with an observer whose error is not predicted: why.
+    #[serde(skip_serializing_if = "IndexMap::is_empty")]
+    pub not_predicted: IndexMap<String, String>,
+    /// What the prediction of this set leaves out.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub left_out: Vec<String>,
 }
 
 /// What one sensor of a set needs for every fault to meet its share of the target.
@@ -161,6 +174,9 @@ pub struct Question<'a> {
     pub options: RobustnessOptions,
     /// The most sets to derive ([`DEFAULT_MAX_SETS`]).
     pub max_sets: usize,
+    /// A scenario of the model: the set of the model file's own outputs is then predicted
+    /// along its run ([`crate::predict::prediction::Trajectory`]), at its sample rate.
+    pub scenario: Option<&'a crate::run::scenario::Scenario>,
 }
 
 /// Every non-empty subset of the candidates, studied.
@@ -294,6 +310,10 @@ fn one_set(
         predicted_rms: IndexMap::new(),
         relative: IndexMap::new(),
         meets: true,
+        predicted_at: IndexMap::new(),
+        operating_point_rms: IndexMap::new(),
+        not_predicted: IndexMap::new(),
+        left_out: Vec::new(),
     };
     for f in &model.faults {
         let od = design.observer(&f.name);
@@ -311,8 +331,71 @@ fn one_set(
         report.meets &= rel <= q.target;
         report.predicted_rms.insert(f.name.clone(), p.rms);
         report.relative.insert(f.name.clone(), rel);
+        report
+            .predicted_at
+            .insert(f.name.clone(), "operating point".into());
+    }
+    for (f, why) in &r.not_computed {
+        report.not_predicted.insert(f.clone(), why.clone());
+    }
+    let own = {
+        let (mut a, mut b) = (base.outputs.clone(), report.outputs.clone());
+        a.sort();
+        b.sort();
+        a == b
+    };
+    match q.scenario {
+        Some(sc) if own => along(q, sc, &model, &design, &mut report),
+        _ => report.left_out.push(
+            "quantisation counted as white noise; the closed loop at the operating point".into(),
+        ),
     }
     Ok((report, r.faults))
+}
+
+/// The set's prediction along the scenario's run, in place of the operating point's.
+fn along(
+    q: &Question,
+    sc: &crate::run::scenario::Scenario,
+    model: &Model,
+    design: &Design,
+    report: &mut SetReport,
+) {
+    let traj = match crate::predict::prediction::Trajectory::of(sc, model, design) {
+        Ok(t) => t,
+        Err(e) => {
+            report.left_out.push(format!(
+                "not along the scenario ({e}): at the operating point"
+            ));
+            return;
+        }
+    };
+    report.meets = report.relative.len() == model.faults.len();
+    for (f, rms) in traj.predict(q.spec) {
+        let Some(size) = q.sizes.get(&f) else {
+            continue;
+        };
+        if !rms.is_finite() {
+            report.not_predicted.insert(
+                f.clone(),
+                "the linear response is unbounded along the run (an open-loop row or an unstable loop)".into(),
+            );
+            report.meets = false;
+            continue;
+        }
+        if let Some(old) = report.predicted_rms.insert(f.clone(), rms) {
+            report.operating_point_rms.insert(f.clone(), old);
+        }
+        let rel = rms / size.abs();
+        report.relative.insert(f.clone(), rel);
+        report.meets &= rel <= q.target;
+        report.predicted_at.insert(f.clone(), "trajectory".into());
+    }
+    for (f, why) in traj.not_predicted(q.spec) {
+        report.meets = false;
+        report.not_predicted.insert(f, why);
+    }
+    report.left_out.extend(traj.left_out(q.spec));
 }
 
 fn with_outputs(q: &Question, outputs: &[String]) -> Result<Model, SetsError> {

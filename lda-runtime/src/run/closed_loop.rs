@@ -89,8 +89,25 @@ impl Row {
     }
 }
 
+/// An impulse on what the controller reads: `size` added to output `output` at every
+/// `every`-th sample from `first` (the closed loop's response to a sensor's error, by
+/// finite differences against the run without it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Kick {
+    /// The output (model order).
+    pub output: usize,
+    /// The impulse.
+    pub size: f64,
+    /// The first sample kicked.
+    pub first: usize,
+    /// Samples between kicks (≥ 1).
+    pub every: usize,
+}
+
 /// Plant, sensors and controller, and the state between samples.
 pub struct ClosedLoop {
+    /// An impulse on what the controller reads, if any.
+    pub kick: Option<Kick>,
     /// The plant and its wiring.
     pub rig: Rig,
     /// The controller.
@@ -136,8 +153,20 @@ impl ClosedLoop {
         }
         self.sensors.measure(y);
         self.rig.signals(t, rho);
+        let kicked = self
+            .kick
+            .filter(|c| k >= c.first && (k - c.first) % c.every.max(1) == 0);
         let read = if truth { &self.true_outputs[..] } else { &*y };
-        self.controller.control(t, read, rho, u);
+        match kicked {
+            Some(c) => {
+                let mut v = read.to_vec();
+                if let Some(r) = v.get_mut(c.output) {
+                    *r += c.size;
+                }
+                self.controller.control(t, &v, rho, u);
+            }
+            None => self.controller.control(t, read, rho, u),
+        }
         self.rig.plant_inputs(u, up);
         if self.rig.is_identity() {
             xm.copy_from_slice(&self.x);
@@ -157,6 +186,20 @@ impl ClosedLoop {
             }
         }
         out.iter().all(|v| v.is_finite())
+    }
+
+    /// The model's states at every sample, to the end or the first sample not finite.
+    pub fn model_path(mut self) -> Vec<Vec<f64>> {
+        let mut row = vec![0.0; self.row.width()];
+        let mut out = Vec::with_capacity(self.samples + 1);
+        for k in 0..=self.samples {
+            let finite = self.sample(k, &mut row);
+            out.push(self.row.unpack(&row).xm.to_vec());
+            if !finite {
+                break;
+            }
+        }
+        out
     }
 
     /// Make every sample, in chunks sent to `to`; stops early at a sample that is not

@@ -548,6 +548,21 @@ fn name_error(s: &Scenario, path: String, message: String) -> RunError {
     }
 }
 
+/// The model's states at every sample of `s`'s closed loop (no observers), with `kick` on
+/// what its controller reads.
+///
+/// # Errors
+/// The plant, the sensors or the controller cannot be built.
+pub fn model_path(
+    s: &Scenario,
+    model: &Model,
+    kick: Option<crate::run::closed_loop::Kick>,
+) -> Result<Vec<Vec<f64>>, RunError> {
+    let mut cl = closed_loop(s, model, 1.0 / s.sample_rate)?;
+    cl.kick = kick;
+    Ok(cl.model_path())
+}
+
 /// Plant, sensors and controller of `s`, at their initial state.
 fn closed_loop(s: &Scenario, model: &Model, dt: f64) -> Result<ClosedLoop, RunError> {
     let rig = build_rig(s, model)?;
@@ -580,6 +595,7 @@ fn closed_loop(s: &Scenario, model: &Model, dt: f64) -> Result<ClosedLoop, RunEr
         model.faults.len(),
     );
     Ok(ClosedLoop {
+        kick: None,
         sub: ((dt / s.plant_step).round() as usize).max(1),
         samples: (s.duration * s.sample_rate).round() as usize,
         rig,

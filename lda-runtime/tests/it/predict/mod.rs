@@ -2,3 +2,4 @@
 
 mod at_point;
 mod prediction;
+mod quantise;

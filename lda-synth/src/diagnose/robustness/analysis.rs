@@ -40,6 +40,7 @@ pub fn robustness(
     opts: &RobustnessOptions,
 ) -> Result<Robustness, RobustnessError> {
     let mut faults = IndexMap::new();
+    let (mut not_computed, mut warnings) = (IndexMap::new(), Vec::new());
     let mut shared = Shared::default();
     let inl = super::linearize::inliner(design);
     for od in &design.observers {
@@ -47,15 +48,24 @@ pub fn robustness(
             continue;
         }
         let lin = Linearization::inlined(design, od, false, &inl)?;
-        faults.insert(
-            od.fault.clone(),
-            fault_robustness(model, design, od, &lin, at, opts, &mut shared)?,
-        );
+        let (fr, excitation) = fault_robustness(model, design, od, &lin, at, opts, &mut shared)?;
+        let spot = super::degenerate::Spot { model, at, od };
+        warnings.extend(spot.low_excitation(excitation));
+        match spot.not_computable(&fr) {
+            Some(why) => {
+                not_computed.insert(od.fault.clone(), why);
+            }
+            None => {
+                faults.insert(od.fault.clone(), fr);
+            }
+        }
     }
     Ok(Robustness {
         sample_rate: opts.sample_rate,
         horizon_s: opts.horizon_s,
         faults,
+        not_computed,
+        warnings,
     })
 }
 
@@ -121,7 +131,7 @@ fn fault_robustness(
     at: &At,
     opts: &RobustnessOptions,
     shared: &mut Shared,
-) -> Result<FaultRobustness, RobustnessError> {
+) -> Result<(FaultRobustness, f64), RobustnessError> {
     let env = match shared.env.take() {
         Some(env) => env,
         None => Env::new(model, design, at)?,
@@ -141,7 +151,7 @@ fn fault_with(
     opts: &RobustnessOptions,
     shared: &mut Shared,
     env: &Env,
-) -> Result<FaultRobustness, RobustnessError> {
+) -> Result<(FaultRobustness, f64), RobustnessError> {
     let v = env.with_state(model, lin)?;
     let loc = lin.at(&|n| v.get(n))?;
     let per = 1.0 / loc.psi;
@@ -167,13 +177,14 @@ fn fault_with(
         .map(|(n, b)| (n, b.scaled(per)))
         .collect();
     let law = &od.identification;
-    Ok(FaultRobustness {
+    let fr = FaultRobustness {
         size: law.size.clone(),
         unit: law.unit.clone(),
         regressor: loc.psi,
         outputs,
         parameters,
-    })
+    };
+    Ok((fr, loc.excitation))
 }
 
 /// Every parameter the model's equations use, with the estimate's response (d̂ units) to a
@@ -226,4 +237,37 @@ fn moved_rates(
             (!df.iter().all(|&x| x == 0.0)).then_some(df)
         })
         .collect()
+}
+
+/// ψ and the excitation of `lin` at `at`, with their gradients by the model's states
+/// (central differences; the observer's state x* = Φx follows the plant's): how a
+/// perturbation of the plant's state, such as the noise the controller feeds it, moves them.
+///
+/// # Errors
+/// As [`robustness`].
+pub fn guard_gradient(
+    model: &Model,
+    design: &Design,
+    lin: &Linearization,
+    at: &At,
+) -> Result<((f64, f64), Vec<(f64, f64)>), RobustnessError> {
+    let eval = |at: &At| -> Result<(f64, f64), RobustnessError> {
+        let env = Env::new(model, design, at)?;
+        let v = env.with_state(model, lin)?;
+        lin.guard_at(&|n| v.get(n))
+    };
+    let base = eval(at)?;
+    let mut grad = Vec::with_capacity(model.n());
+    for s in &model.states {
+        let x = at.point.get(&s.name).unwrap_or(0.0);
+        let h = 1e-6 * x.abs().max(1e-3);
+        let moved = |d: f64| {
+            let mut a = at.clone();
+            let _ = a.point.set(&s.name, x + d);
+            eval(&a)
+        };
+        let (p, m) = (moved(h)?, moved(-h)?);
+        grad.push(((p.0 - m.0) / (2.0 * h), (p.1 - m.1) / (2.0 * h)));
+    }
+    Ok((base, grad))
 }

@@ -33,11 +33,12 @@
 //! observer (a test holds it), which checks signs and the law at once.
 
 mod analysis;
+mod degenerate;
 mod linearize;
 mod point;
 mod response;
 
-pub use analysis::{local, robustness, RobustnessOptions};
+pub use analysis::{guard_gradient, local, robustness, RobustnessOptions};
 pub use linearize::{Linearization, Local};
 pub use point::{state_rate, At};
 
@@ -190,4 +191,11 @@ pub struct Robustness {
     /// Per fault with an observer.
     #[serde(flatten)]
     pub faults: IndexMap<String, FaultRobustness>,
+    /// Per fault whose robustness cannot be computed at this point: why, and what to set
+    /// (a regressor ψ = 0 would turn every result into NaN or ∞).
+    #[serde(skip_serializing_if = "IndexMap::is_empty")]
+    pub not_computed: IndexMap<String, String>,
+    /// What the point makes doubtful, e.g. an excitation below its threshold.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }

@@ -153,6 +153,64 @@ impl Local {
         self.stationary(m, dt, delta)
     }
 
+    /// The discrete error dynamics of output `m` sampled every `dt` and held, on the stable
+    /// invariant part: $(A_d, b_d, c, d)$ with $e_{k+1} = A_d e_k + b_d w_k$,
+    /// $\delta\hat d_k = c\,e_k + d\,w_k$ (a fault of size `delta` present).
+    fn sampled(&self, m: usize, dt: f64, delta: f64) -> (Mat<f64>, Vec<f64>, Vec<f64>, f64) {
+        let (q, a) = restricted(&self.a, &self.spectrum().w);
+        let n = q.ncols();
+        let bm = Mat::from_fn(self.a.nrows(), 1, |i, _| self.b[(i, m)]);
+        let b = transpose(&q) * bm;
+        let row = self.row(delta);
+        let cm = Mat::from_fn(1, self.a.nrows(), |_, j| row[j]);
+        let c = cm * &q;
+        let aug = Mat::from_fn(n + 1, n + 1, |i, j| match (i < n, j < n) {
+            (true, true) => a[(i, j)] * dt,
+            (true, false) => b[(i, 0)] * dt,
+            _ => 0.0,
+        });
+        let e = expm(&aug);
+        let ad = Mat::from_fn(n, n, |i, j| e[(i, j)]);
+        let bd: Vec<f64> = (0..n).map(|i| e[(i, n)]).collect();
+        (ad, bd, (0..n).map(|j| c[(0, j)]).collect(), self.d[m])
+    }
+
+    /// $|H(e^{j\omega})|^2$ of the estimate's response (d̂ units) to output `m` sampled every
+    /// `dt` and held, at each ω (rad per sample) of `omegas`: what a coloured measurement
+    /// error (an encoder's quantisation while the signal moves slowly) weighs. Its mean over
+    /// ω ∈ [0, π] is the white-noise variance of [`Local::noise_at`]. `None` where that is
+    /// not a stationary RMS (an unstable or integrating response).
+    pub fn gain_squared(&self, m: usize, dt: f64, delta: f64, omegas: &[f64]) -> Option<Vec<f64>> {
+        if !matches!(self.noise_at(m, dt, delta), Noise::Stationary { .. }) {
+            return None;
+        }
+        if self.unread(m) {
+            return Some(vec![0.0; omegas.len()]);
+        }
+        let (ad, bd, c, d) = self.sampled(m, dt, delta);
+        let n = bd.len();
+        // (e^{jω} I − A_d) x = b_d in real form: [[cI − A, −sI], [sI, cI − A]] [xr; xi] = [b; 0].
+        let one = |w: f64| {
+            let (sn, cs) = w.sin_cos();
+            let k = Mat::from_fn(2 * n, 2 * n, |i, j| {
+                let (bi, bj) = (i / n, j / n);
+                let (i, j) = (i % n, j % n);
+                let eye = f64::from(u8::from(i == j));
+                match (bi, bj) {
+                    (0, 0) | (1, 1) => cs * eye - ad[(i, j)],
+                    (0, 1) => -sn * eye,
+                    _ => sn * eye,
+                }
+            });
+            let rhs = Mat::from_fn(2 * n, 1, |i, _| if i < n { bd[i] } else { 0.0 });
+            let x = k.partial_piv_lu().solve(rhs);
+            let re: f64 = d + (0..n).map(|i| c[i] * x[(i, 0)]).sum::<f64>();
+            let im: f64 = (0..n).map(|i| c[i] * x[(n + i, 0)]).sum();
+            re * re + im * im
+        };
+        Some(omegas.iter().map(|&w| one(w)).collect())
+    }
+
     fn stationary(&self, m: usize, dt: f64, delta: f64) -> Noise {
         // On range A = ker Wᵀ, invariant and stable, where an input that does not reach the
         // marginal modes keeps the error.

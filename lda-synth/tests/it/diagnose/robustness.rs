@@ -230,3 +230,61 @@ fn the_discrete_lyapunov_solution_is_the_series() {
     let unstable = Mat::from_fn(1, 1, |_, _| 1.0);
     assert!(discrete_lyapunov(&unstable, &[1.0]).is_none());
 }
+
+/// Parseval: the mean of |H(e^{jω})|² over ω ∈ [0, π] is the white-noise variance the
+/// Lyapunov equation gives, for every stationary output response of dc-motor's observers
+/// (the spectrum and the Lyapunov solve are two computations of one system).
+#[test]
+fn the_spectrum_of_a_response_integrates_to_its_white_noise_variance() {
+    let model = load("dc-motor");
+    let d = design(&model);
+    let at = At::operating(&model);
+    let dt = 1.0 / 5000.0;
+    let n = 20_000;
+    let omegas: Vec<f64> = (0..n)
+        .map(|i| std::f64::consts::PI * (i as f64 + 0.5) / n as f64)
+        .collect();
+    let mut checked = 0;
+    for od in &d.observers {
+        let lin = Linearization::new(&d, od, false).expect("linearization");
+        let loc = local(&model, &d, &lin, &at).expect("local");
+        for m in 0..model.outputs.len() {
+            let Noise::Stationary { rms } = loc.noise_at(m, dt, 0.0) else {
+                continue;
+            };
+            let g = loc.gain_squared(m, dt, 0.0, &omegas).expect("spectrum");
+            let mean = g.iter().sum::<f64>() / n as f64;
+            assert!(
+                close(mean, rms * rms, 1e-3),
+                "{} output {m}: mean |H|² {mean}, Lyapunov {}",
+                od.fault,
+                rms * rms
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 3, "{checked} responses checked");
+}
+
+/// With the speed at 0 the friction regressor −sign(w)/J is 0: the fault is not computed
+/// (no NaN or ∞ in the results), and why names the state w and where to set it.
+#[test]
+fn a_zero_regressor_is_not_computed_and_names_the_state_to_set() {
+    let model = load("dc-motor");
+    let d = design(&model);
+    let mut at = At::operating(&model);
+    at.point.set("w", 0.0).expect("w");
+    let r = robustness(&model, &d, &at, &RobustnessOptions::default()).expect("robustness");
+    assert!(!r.faults.contains_key("d1"), "{:?}", r.faults.keys());
+    let why = &r.not_computed["d1"];
+    assert!(why.contains("state w (now 0, $.states[1].value)"), "{why}");
+    assert!(r.faults.contains_key("d2"));
+    // The excitation of d1 is w itself: 0 is below its threshold.
+    assert!(
+        r.warnings
+            .iter()
+            .any(|w| w.starts_with("d1: excitation `w` = 0")),
+        "{:?}",
+        r.warnings
+    );
+}
