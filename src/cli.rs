@@ -215,7 +215,9 @@ enum Command {
         /// Fault sizes, e.g. `d1=0.02,d2=0.02,d3=0.2`.
         #[arg(long, value_name = "FAULT=SIZE,…")]
         sizes: Option<String>,
-        /// A scenario whose fault schedule gives the sizes (--sizes wins).
+        /// A scenario whose fault schedule gives the sizes (--sizes wins), whose sensors are
+        /// the spec without --spec, and along whose run (at its sample rate, its controller
+        /// reading the sensors) the set of the model's own outputs is predicted.
         #[arg(long, value_name = "FILE")]
         scenario: Option<PathBuf>,
         /// The most candidate sets to derive (n candidates give 2ⁿ − 1); more are refused.

@@ -25,4 +25,5 @@ mod isolability;
 mod paper;
 mod robustness;
 mod sensors;
+mod sensors_along;
 mod simulate;

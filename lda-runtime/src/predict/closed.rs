@@ -74,6 +74,16 @@ impl LoopNoise {
         Some(LoopNoise { every, n, windows })
     }
 
+    /// Samples between impulses.
+    pub fn every(&self) -> usize {
+        self.every
+    }
+
+    /// Samples covered.
+    pub fn samples(&self) -> usize {
+        self.every * self.windows.len()
+    }
+
     /// $g^T \Sigma_j g$ at sample `k`: the variance per unit σ_j² of output j's error that
     /// the closed loop gives the quantity of gradient `g` (by the model's states).
     pub fn variance(&self, k: usize, j: usize, g: &[f64]) -> f64 {

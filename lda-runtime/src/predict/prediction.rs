@@ -18,6 +18,12 @@
 //! ẏ(t) changes and the same holds sample by sample. It is exact as long as τ is short
 //! against the observer's poles and the signal (the neglected term is $\tau^2\ddot y/2$).
 //!
+//! **Along a trajectory** quantisation is counted by its spectrum ([`super::quantise`]: an
+//! encoder moving less than a few steps per sample makes a sawtooth, not white noise), and
+//! where the scenario's controller reads the measured outputs, the closed loop's first-order
+//! spread of the regressor ψ and of the excitation ([`super::closed`]): E[1/ψ²] to second
+//! order and the samples the guard then holds.
+//!
 //! What this linear analysis cannot predict is said ([`Predicted::unpredicted`]), not
 //! dropped: a `saturation` or a converter's `range` clips the output, which is not linear;
 //! the prediction holds while the output stays within its limits.
@@ -228,6 +234,11 @@ type Guard = ((f64, f64), Vec<(f64, f64)>);
 /// E[1/ψ²] no longer holds.
 const SPREAD_LIMIT: f64 = 0.1;
 
+/// Above this ratio of the closed loop's jitter of a true output to its sensor's own error,
+/// the run is no longer near the trajectory the analysis linearises about (second-order
+/// terms in the state's excursion rival the first-order ones in the sensor's error).
+const JITTER_LIMIT: f64 = 3.0;
+
 /// Per output, |H(e^{jω})|² of the estimate on the grid, where the response is stationary.
 type Spectra = std::sync::Arc<Vec<Option<Vec<f64>>>>;
 
@@ -253,6 +264,8 @@ pub struct Trajectory {
     closed: Option<closed::LoopNoise>,
     /// Whether the controller reads the measured outputs (else the true ones).
     reads_measured: bool,
+    /// The output matrix C, rows by output.
+    c: Vec<Vec<f64>>,
 
     /// Per fault: how far below its value a noisy excitation dips within the hold
     /// (√(2 ln N) σ for the N samples of `hold_s`).
@@ -476,12 +489,23 @@ impl Trajectory {
     /// (the second-order E[1/ψ²] fails), or the response is unbounded.
     pub fn not_predicted(&self, sensors: &IndexMap<String, Sensor>) -> IndexMap<String, String> {
         let mut out = IndexMap::new();
+        let jitter = self.loop_jitter(sensors);
         for (f, along) in &self.faults {
             let (rms, wide) = self.rms_spread(f, along, sensors);
             if !rms.is_finite() {
                 out.insert(
                     f.clone(),
                     "the linear response is unbounded along the run".into(),
+                );
+            } else if let Some((y, j, own)) = self.jittered(along, &jitter, sensors) {
+                out.insert(
+                    f.clone(),
+                    format!(
+                        "the controller, reading the sensors, makes the true {y} jitter by {} (RMS), {:.0}× its sensor's own error {}: the run leaves the trajectory the analysis is linear about",
+                        crate::out::format::six_digits(j),
+                        j / own,
+                        crate::out::format::six_digits(own)
+                    ),
                 );
             } else if wide > 0.05 {
                 out.insert(
@@ -495,6 +519,48 @@ impl Trajectory {
             }
         }
         out
+    }
+
+    /// Per output, the RMS over the run of the jitter the closed loop gives the true output
+    /// under `sensors` (empty where the controller reads the true outputs).
+    fn loop_jitter(&self, sensors: &IndexMap<String, Sensor>) -> Vec<f64> {
+        let Some(cl) = &self.closed else {
+            return Vec::new();
+        };
+        (0..self.outputs.len())
+            .map(|m| {
+                let (mut sum, mut n) = (0.0, 0usize);
+                for k in (0..cl.samples()).step_by(cl.every().max(1)) {
+                    for (j, y) in self.outputs.iter().enumerate() {
+                        if let Some(s) = sensors.get(y) {
+                            sum += effective_noise(s).powi(2) * cl.variance(k, j, &self.c[m]);
+                        }
+                    }
+                    n += 1;
+                }
+                (sum / n.max(1) as f64).sqrt()
+            })
+            .collect()
+    }
+
+    /// An output the observer of `along` reads that the closed loop jitters by more than
+    /// [`JITTER_LIMIT`] times its sensor's own error: (output, jitter, σ).
+    fn jittered(
+        &self,
+        along: &Along,
+        jitter: &[f64],
+        sensors: &IndexMap<String, Sensor>,
+    ) -> Option<(String, f64, f64)> {
+        (0..self.outputs.len()).find_map(|m| {
+            let own = sensors.get(&self.outputs[m]).map_or(0.0, effective_noise);
+            let read = along.analysed.iter().any(|a| {
+                let c = &a.channels[m];
+                !matches!(c.noise, Noise::Stationary { rms } if rms == 0.0)
+                    || !matches!(c.bias, Bias::Offset { gain } if gain == 0.0)
+            });
+            let j = jitter.get(m).copied().unwrap_or(0.0);
+            (read && own > 0.0 && j > JITTER_LIMIT * own).then(|| (self.outputs[m].clone(), j, own))
+        })
     }
 
     /// What this prediction leaves out under `sensors`, in words.
@@ -705,6 +771,9 @@ fn analyse(
         grid,
         closed: None,
         reads_measured: false,
+        c: (0..model.p())
+            .map(|m| (0..model.n()).map(|i| model.c[(m, i)]).collect())
+            .collect(),
 
         dips,
         faults,

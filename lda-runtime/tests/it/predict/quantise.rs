@@ -56,12 +56,14 @@ fn predicted(v: f64, sigma: f64) -> f64 {
 }
 
 /// Slow (0.013 steps per sample: the sawtooth's fundamental inside the filter's band), fast
-/// (0.37: its harmonics far above it) and dithered (σ = q: white): the predicted variance is
-/// the simulated one within 8 %, where white noise of q²/12 would be off by 1.8× and 30×.
+/// (0.6/φ ≈ 0.371, irrational so that no two harmonics alias onto one line: its harmonics far
+/// above the band) and dithered (σ = q: white): the predicted variance is the simulated one
+/// within 8 %, where white noise of q²/12 would be off by 2× and 30×.
 #[test]
 fn a_quantised_ramp_through_a_filter_has_the_variance_of_its_harmonics() {
     let white = (1.0 - A).powi(2) / (1.0 - A * A) / 12.0;
-    for (v, sigma, white_off) in [(0.013, 0.0, true), (0.37, 0.0, true), (0.013, 1.0, false)] {
+    let fast = 0.6 * (5f64.sqrt() - 1.0) / 2.0;
+    for (v, sigma, white_off) in [(0.013, 0.0, true), (fast, 0.0, true), (0.013, 1.0, false)] {
         let (s, p) = (simulated(v, sigma), predicted(v, sigma));
         println!("v {v}, σ {sigma}: simulated {s:.4e}, predicted {p:.4e}, white {white:.4e}");
         assert!(

@@ -24,7 +24,7 @@ impl Spot<'_> {
             let what = fault.map_or(String::new(), |f| format!(" `{}`", f.regressor.src));
             return Some(format!(
                 "regressor ψ{what} = {} at the operating point, so the size d̂/ψ is not defined; {}",
-                Num(psi),
+                Num(psi + 0.0),
                 self.hint(fault.map(|f| &f.regressor))
             ));
         }
