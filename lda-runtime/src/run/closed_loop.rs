@@ -155,7 +155,7 @@ impl ClosedLoop {
         self.rig.signals(t, rho);
         let kicked = self
             .kick
-            .filter(|c| k >= c.first && (k - c.first) % c.every.max(1) == 0);
+            .filter(|c| k >= c.first && (k - c.first).is_multiple_of(c.every.max(1)));
         let read = if truth { &self.true_outputs[..] } else { &*y };
         match kicked {
             Some(c) => {

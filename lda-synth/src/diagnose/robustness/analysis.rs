@@ -239,6 +239,9 @@ fn moved_rates(
         .collect()
 }
 
+/// (ψ, excitation) at a point, and per state of the model (∂ψ/∂x_i, ∂excitation/∂x_i).
+pub type GuardGradient = ((f64, f64), Vec<(f64, f64)>);
+
 /// ψ and the excitation of `lin` at `at`, with their gradients by the model's states
 /// (central differences; the observer's state x* = Φx follows the plant's): how a
 /// perturbation of the plant's state, such as the noise the controller feeds it, moves them.
@@ -250,7 +253,7 @@ pub fn guard_gradient(
     design: &Design,
     lin: &Linearization,
     at: &At,
-) -> Result<((f64, f64), Vec<(f64, f64)>), RobustnessError> {
+) -> Result<GuardGradient, RobustnessError> {
     let eval = |at: &At| -> Result<(f64, f64), RobustnessError> {
         let env = Env::new(model, design, at)?;
         let v = env.with_state(model, lin)?;
