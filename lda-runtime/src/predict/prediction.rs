@@ -502,9 +502,9 @@ impl Trajectory {
                     f.clone(),
                     format!(
                         "the controller, reading the sensors, makes the true {y} jitter by {} (RMS), {:.0}× its sensor's own error {}: the run leaves the trajectory the analysis is linear about",
-                        crate::out::format::six_digits(j),
+                        lda_synth::input::number::Num(sig3(j)),
                         j / own,
-                        crate::out::format::six_digits(own)
+                        lda_synth::input::number::Num(sig3(own))
                     ),
                 );
             } else if wide > 0.05 {
@@ -778,6 +778,11 @@ fn analyse(
         dips,
         faults,
     })
+}
+
+/// `x` to 3 significant digits, for a message.
+fn sig3(x: f64) -> f64 {
+    format!("{x:.2e}").parse().unwrap_or(x)
 }
 
 /// The runtime's own lag-matched regressor ψ_f = d̂/size where it divided.
