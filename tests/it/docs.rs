@@ -1,5 +1,6 @@
 //! The examples in the documentation work as documented.
 
+use crate::cli::{assert_status, lda, s};
 use std::path::Path;
 use std::process::Command;
 
@@ -36,16 +37,9 @@ fn the_model_readme_example_derives_the_observer_computed_by_hand() {
     let dir = tempfile::tempdir().expect("temp dir");
     let file = dir.path().join("motor.json");
     std::fs::write(&file, motor_example(root)).expect("write");
-    let out = Command::new(env!("CARGO_BIN_EXE_lda"))
-        .args(["derive", &file.display().to_string(), "--format", "json"])
-        .output()
-        .expect("run lda");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let run = lda(&["derive", &file.display().to_string(), "--format", "json"]);
+    assert_status(&run, 0);
+    let r: serde_json::Value = serde_json::from_str(&run.stdout).expect("JSON");
     let o = &r["observers"][0];
     // By hand, with F = [[−b/J, k/J], [−k/L, −R/L]], G = [0, 1/L]ᵀ and y = (w, I): order 1
     // with N = [1, 0] gives φ1 = e1, and φ1 F = m1 C (C = I) gives M* = [−b/J, k/J],
@@ -69,17 +63,14 @@ fn the_model_readme_example_simulates_as_written() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = tempfile::tempdir().expect("temp dir");
     let out_dir = dir.path().join("motor-out");
-    let out = Command::new(env!("CARGO_BIN_EXE_lda"))
-        .current_dir(root)
-        .args(["simulate", "models/motor/scenario.json", "--out"])
-        .arg(&out_dir)
-        .output()
-        .expect("run lda");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    // `lda` runs from the repository's root.
+    let run = lda(&[
+        "simulate",
+        "models/motor/scenario.json",
+        "--out",
+        &s(&out_dir),
+    ]);
+    assert_status(&run, 0);
     let metrics = std::fs::read_to_string(out_dir.join("metrics.json")).expect("metrics.json");
     let m: serde_json::Value = serde_json::from_str(&metrics).expect("JSON");
     // A constant friction change, measured by an order-1 observer from noiseless sensors:
@@ -188,14 +179,11 @@ fn every_label_lda_derive_prints_is_in_the_glossary() {
             serde_json::from_str(&std::fs::read_to_string(m).expect("model")).expect("JSON");
         let own = own_names(&model);
         for extra in [&[][..], &["--symbolic"][..]] {
-            let out = Command::new(env!("CARGO_BIN_EXE_lda"))
-                .arg("derive")
-                .arg(m)
-                .args(extra)
-                .output()
-                .expect("run lda");
-            assert!(out.status.success(), "{}", m.display());
-            for line in String::from_utf8_lossy(&out.stdout).lines() {
+            let mut args = vec!["derive".to_string(), s(m)];
+            args.extend(extra.iter().map(|x| x.to_string()));
+            let run = lda(&args);
+            assert_status(&run, 0);
+            for line in run.stdout.lines() {
                 // Without the model's names (`d1 (dM_cfg0, N·m)` is no term), or with them
                 // where a name is also a letter of a term (a state `v`, `x`).
                 let Some(label) = label(line, &own) else {

@@ -214,24 +214,11 @@ impl Local {
     fn stationary(&self, m: usize, dt: f64, delta: f64) -> Noise {
         // On range A = ker Wᵀ, invariant and stable, where an input that does not reach the
         // marginal modes keeps the error.
-        let (q, a) = restricted(&self.a, &self.spectrum().w);
-        let n = q.ncols();
-        let bm = Mat::from_fn(self.a.nrows(), 1, |i, _| self.b[(i, m)]);
-        let b = transpose(&q) * bm;
-        let row = self.row(delta);
-        let cm = Mat::from_fn(1, self.a.nrows(), |_, j| row[j]);
-        let c = cm * &q;
-        let aug = Mat::from_fn(n + 1, n + 1, |i, j| match (i < n, j < n) {
-            (true, true) => a[(i, j)] * dt,
-            (true, false) => b[(i, 0)] * dt,
-            _ => 0.0,
-        });
-        let e = expm(&aug);
-        let ad = Mat::from_fn(n, n, |i, j| e[(i, j)]);
-        let bd: Vec<f64> = (0..n).map(|i| e[(i, n)]).collect();
+        let (ad, bd, c, d) = self.sampled(m, dt, delta);
         match discrete_lyapunov(&ad, &bd) {
             Some(p) => {
-                let var = self.d[m] * self.d[m] + (&c * p * transpose(&c))[(0, 0)];
+                let c = Mat::from_fn(1, c.len(), |_, j| c[j]);
+                let var = d * d + (&c * p * transpose(&c))[(0, 0)];
                 Noise::Stationary {
                     rms: var.max(0.0).sqrt(),
                 }
